@@ -1,0 +1,53 @@
+"""Typed exceptions. Each message names the bad quantity and, where there is a
+finite set, the valid choices."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class MobmanError(Exception):
+    """Base class of every error this package raises on purpose."""
+
+
+class ModelFileError(MobmanError):
+    """An MJCF file is missing, unreadable or malformed."""
+
+
+class UnknownNameError(MobmanError, KeyError):
+    """A body, joint, geom, actuator, controller or scenario name does not exist."""
+
+    def __init__(self, kind: str, name: str, valid: Iterable[str]):
+        self.kind, self.name, self.valid = kind, name, sorted(valid)
+        super().__init__(
+            f"unknown {kind} {name!r}; valid {kind} names: {', '.join(self.valid) or '(none)'}"
+        )
+
+    def __str__(self) -> str:  # KeyError would print the repr of the message
+        return self.args[0]
+
+
+class InvalidParameterError(MobmanError, ValueError):
+    """A parameter is out of its valid range or of the wrong type."""
+
+    def __init__(self, name: str, value: object, requirement: str):
+        self.name, self.value, self.requirement = name, value, requirement
+        super().__init__(f"{name} = {value!r}: {requirement}")
+
+
+class SingularConfigurationError(MobmanError, ArithmeticError):
+    """The reduction is undefined at this state (a guard of seed-notes E10, or J^1 loses rank)."""
+
+    def __init__(self, quantity: str, value: float, limit: float, why: str):
+        self.quantity, self.value, self.limit = quantity, value, limit
+        super().__init__(f"{quantity} = {value:.6g} beyond the limit {limit:.6g}: {why}")
+
+
+class ConstraintViolationError(MobmanError, ArithmeticError):
+    """A state is off the constraint manifold by more than the tolerance."""
+
+    def __init__(self, quantity: str, value: float, tolerance: float):
+        self.quantity, self.value, self.tolerance = quantity, value, tolerance
+        super().__init__(
+            f"{quantity} = {value:.6g} exceeds the tolerance {tolerance:.6g}: the state is off the constraint"
+        )

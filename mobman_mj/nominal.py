@@ -1,0 +1,194 @@
+"""Pinocchio side: the nominal model built from the same MJCF as the plant, its error knobs, dynamics terms.
+
+The free functions take ``(model, data, q, v)`` like Pinocchio's own API and
+return arrays in Pinocchio's coordinates (see ``coordinates.py``):
+``q`` (nq,), ``v`` (nv,). Units: SI (kg, m, s, N, N m).
+
+Equation of motion of the unconstrained robot (seed eq. (1) without the
+constraint forces): ``M(q) v' + C(q, v) v + G(q) = tau``.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from mobman_mj.errors import ModelFileError, UnknownNameError
+from mobman_mj.mjcf import compile_spec, flattened_xml, load_spec
+from mobman_mj.variation import InertialVariation
+
+ROOT_JOINTS = ("planar", "freeflyer", "fixed")
+
+
+def _mj_body_inertia(m: mujoco.MjModel, body: int) -> pin.Inertia:
+    """The body's spatial inertia in its own frame, from MuJoCo's compiled (full-precision) values."""
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, m.body_iquat[body])
+    R = R.reshape(3, 3)
+    I_c = R @ np.diag(m.body_inertia[body]) @ R.T
+    return pin.Inertia(float(m.body_mass[body]), m.body_ipos[body].copy(), I_c)
+
+
+def build_pinocchio(
+    path: str | Path,
+    *,
+    root_joint: str = "planar",
+    root_name: str = "root",
+) -> tuple[pin.Model, mujoco.MjModel]:
+    """Pinocchio's model of an MJCF file, and MuJoCo's compiled model of the same file.
+
+    ``root_joint``: "planar" or "freeflyer" replace the root body's free joint;
+    "fixed" keeps the file's own root (a fixed base, or a free joint that
+    Pinocchio turns into its own). Works around two parser gaps: Pinocchio
+    ignores a root joint when the base carries a free joint (we drop the free
+    joint first), and it drops the base body's position under a root joint
+    (we restore it from MuJoCo's compiled model).
+    """
+    if root_joint not in ROOT_JOINTS:
+        raise UnknownNameError("root joint", root_joint, ROOT_JOINTS)
+    path = Path(path)
+    mj_model = compile_spec(load_spec(path), path)
+    xml, had_free = flattened_xml(path, drop_root_freejoint=root_joint != "fixed")
+    with tempfile.TemporaryDirectory() as tmp:
+        flat = Path(tmp) / path.name
+        flat.write_text(xml)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            try:
+                if root_joint == "fixed":
+                    model = pin.buildModelFromMJCF(str(flat))
+                else:
+                    jm = pin.JointModelPlanar() if root_joint == "planar" else pin.JointModelFreeFlyer()
+                    model = pin.buildModelFromMJCF(str(flat), jm, root_name)
+            except Exception as exc:
+                raise ModelFileError(f"Pinocchio cannot parse {path}: {exc}") from exc
+    if isinstance(model, tuple):
+        model = model[0]
+    if root_joint != "fixed":
+        # the root body's placement in the world, which the parser drops under a root joint
+        root_body = int(mj_model.body_rootid[1]) if mj_model.nbody > 1 else 0
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, mj_model.body_quat[root_body])
+        model.jointPlacements[1] = pin.SE3(R.reshape(3, 3), mj_model.body_pos[root_body].copy())
+    return model, mj_model
+
+
+def apply_variation(model: pin.Model, mj_model: mujoco.MjModel, variation: InertialVariation) -> None:
+    """Apply an inertial variation to ``model`` in place.
+
+    Each joint's inertia is the sum of the inertias of the MJCF bodies that
+    move with it; a body's factor scales its mass and rotational inertia, its
+    centre of mass stays where it is. The overall ``scale`` multiplies every
+    joint inertia exactly by that number.
+    """
+    body_names = {mj_model.body(b).name for b in range(1, mj_model.nbody)}
+    for name in variation.body_scales:
+        if name not in body_names:
+            raise UnknownNameError("body", name, body_names)
+    for b in range(1, mj_model.nbody):
+        name = mj_model.body(b).name
+        extra = variation.body_scales.get(name, 1.0)
+        if extra == 1.0:
+            continue
+        fid = model.getFrameId(name, pin.FrameType.BODY)
+        frame = model.frames[fid]
+        I_b = frame.placement.act(_mj_body_inertia(mj_model, b))
+        J = model.inertias[frame.parentJoint]
+        model.inertias[frame.parentJoint] = _scaled_sum(J, I_b, extra)
+    if variation.scale != 1.0:
+        s = variation.scale
+        for j in range(1, model.njoints):
+            J = model.inertias[j]
+            model.inertias[j] = pin.Inertia(s * J.mass, J.lever.copy(), s * J.inertia)
+    p = variation.payload
+    if p.mass_kg > 0.0:
+        if p.body not in body_names:
+            raise UnknownNameError("body", p.body, body_names)
+        fid = model.getFrameId(p.body, pin.FrameType.BODY)
+        frame = model.frames[fid]
+        I_p = frame.placement.act(pin.Inertia(p.mass_kg, np.array(p.pos_m), np.diag(p.inertia_diag)))
+        model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + I_p
+
+
+def _scaled_sum(J: pin.Inertia, I_b: pin.Inertia, factor: float) -> pin.Inertia:
+    """``J - I_b + factor * I_b``: replace body inertia ``I_b`` inside joint inertia ``J`` by its scaled copy."""
+    scaled = pin.Inertia(factor * I_b.mass, I_b.lever.copy(), factor * I_b.inertia)
+    # Pinocchio's Inertia supports +, and -I = Inertia(-m, c, -I_c)
+    neg = pin.Inertia(-I_b.mass, I_b.lever.copy(), -I_b.inertia)
+    return J + neg + scaled
+
+
+@dataclass
+class NominalModel:
+    """The nominal model: Pinocchio's model and data, and the frames the reduction uses."""
+
+    model: pin.Model
+    data: pin.Data
+    tip_frame: int
+    variation: InertialVariation
+    source: Path
+
+    @classmethod
+    def from_mjcf(
+        cls,
+        path: str | Path,
+        *,
+        variation: InertialVariation | None = None,
+        tip: str = "tip",
+    ) -> NominalModel:
+        """Build the nominal model of the scene ``path`` (planar root joint) with an inertial ``variation``."""
+        variation = variation or InertialVariation()
+        model, mj_model = build_pinocchio(path, root_joint="planar")
+        apply_variation(model, mj_model, variation)
+        frames = [f.name for f in model.frames]
+        if tip not in frames:
+            raise UnknownNameError("frame", tip, frames)
+        return cls(model, model.createData(), model.getFrameId(tip), variation, Path(path))
+
+
+# --- dynamics terms, Pinocchio style: free functions of (model, data, q, v) -------------
+
+
+def mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """``M(q)`` (nv, nv), symmetric (kg, kg m, kg m^2)."""
+    M = pin.crba(model, data, q)
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def bias(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``C(q, v) v + G(q)`` (nv,) (N, N m)."""
+    return pin.nonLinearEffects(model, data, q, v).copy()
+
+
+def gravity(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """``G(q)`` (nv,) (N, N m)."""
+    return pin.computeGeneralizedGravity(model, data, q).copy()
+
+
+def coriolis_matrix(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``C(q, v)`` (nv, nv) with ``M' - 2 C`` skew-symmetric (Pinocchio's Christoffel-consistent choice)."""
+    return pin.computeCoriolisMatrix(model, data, q, v).copy()
+
+
+def frame_position(model: pin.Model, data: pin.Data, q: np.ndarray, frame: int) -> np.ndarray:
+    """World position of a frame's origin (3,) (m)."""
+    pin.framesForwardKinematics(model, data, q)
+    return data.oMf[frame].translation.copy()
+
+
+def frame_jacobian(model: pin.Model, data: pin.Data, q: np.ndarray, frame: int) -> np.ndarray:
+    """Translational Jacobian of a frame's origin in world axes (3, nv): ``p' = J v``."""
+    J = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)
+    return J[:3].copy()
+
+
+def frame_drift(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, frame: int) -> np.ndarray:
+    """``J'(q, v) v`` (3,) (m/s^2): the frame origin's world acceleration when ``v' = 0``."""
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    return pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED).linear.copy()

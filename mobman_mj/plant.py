@@ -1,0 +1,272 @@
+"""MuJoCo side: compile the scene, apply plant variations, measure, apply torques, step.
+
+The plant is the true system. Its measurements are expressed in the nominal
+model's coordinates (``coordinates.py``). Measurement timing: after
+``mj_step`` the state ``(qpos, qvel)`` is the new one, while the contact
+forces are those of the step just taken (the forces that produced the
+current velocity), as a force sensor sampled at the step would read them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from mobman_mj.contact import STIFF, ContactParams
+from mobman_mj.coordinates import JOINTS, MjLayout, coords_to_mj, mj_to_coords, tilt_from_quat
+from mobman_mj.errors import InvalidParameterError, UnknownNameError
+from mobman_mj.mjcf import compile_spec, load_spec
+from mobman_mj.variation import InertialVariation
+
+WHEEL_GEOMS = ("wheel_R_contact", "wheel_L_contact")
+CASTER_GEOMS = ("caster_R", "caster_L")
+TIP_GEOM = "tip"
+SURFACE_GEOM = "surface"
+PAYLOAD_BODY = "payload"
+
+# contact roles in the lookup table
+_NONE, _TIP, _WHEEL_R, _WHEEL_L, _CASTER_R, _CASTER_L, _SURFACE = range(7)
+
+
+@dataclass
+class Measurement:
+    """What the plant reports at one instant (preallocated, filled in place by ``Plant.measure``).
+
+    q, qd: nominal coordinates (7,) and their rates (7,) (see ``coordinates.py``).
+    lambda_h: normal force of the tip on the surface (N), >= 0.
+    in_contact: whether the tip touches the surface.
+    contact_pos: world position of the tip-surface contact (3,) (m); NaN without contact.
+    slip: lateral speed of the axle centre along the axle (m/s), signed.
+    tilt: angle of the platform's z axis from the vertical (rad).
+    wheel_normal: normal forces of the floor on (wheel_R, wheel_L, caster_R, caster_L) (N).
+    """
+
+    q: np.ndarray = field(default_factory=lambda: np.zeros(7))
+    qd: np.ndarray = field(default_factory=lambda: np.zeros(7))
+    lambda_h: float = 0.0
+    in_contact: bool = False
+    contact_pos: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    slip: float = 0.0
+    tilt: float = 0.0
+    wheel_normal: np.ndarray = field(default_factory=lambda: np.zeros(4))
+
+
+def _geom_id(m: mujoco.MjModel, name: str) -> int:
+    i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
+    if i < 0:
+        raise UnknownNameError("geom", name, [m.geom(g).name for g in range(m.ngeom) if m.geom(g).name])
+    return i
+
+
+def _body_id(m: mujoco.MjModel, name: str) -> int:
+    i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+    if i < 0:
+        raise UnknownNameError("body", name, [m.body(b).name for b in range(m.nbody)])
+    return i
+
+
+def build_spec(
+    path: str | Path,
+    *,
+    variation: InertialVariation | None = None,
+    tip_friction: float = 0.0,
+) -> mujoco.MjSpec:
+    """The scene's ``MjSpec`` with a payload body (possibly massless) and the tip's friction set.
+
+    A payload body always exists on ``variation.payload.body`` so that its mass can
+    change during a run (``Plant.set_payload_mass``).
+    """
+    variation = variation or InertialVariation()
+    if not (math.isfinite(tip_friction) and tip_friction >= 0):
+        raise InvalidParameterError("tip_friction", tip_friction, "must be a finite number >= 0")
+    spec = load_spec(path)
+    p = variation.payload
+    parent = spec.body(p.body)
+    if parent is None:
+        raise UnknownNameError("body", p.body, [b.name for b in spec.bodies])
+    body = parent.add_body(name=PAYLOAD_BODY, pos=list(p.pos_m))
+    body.explicitinertial = True
+    body.mass = p.mass_kg
+    body.ipos = [0.0, 0.0, 0.0]
+    body.inertia = list(p.inertia_diag)
+    tip = spec.geom(TIP_GEOM)
+    if tip is None:
+        raise UnknownNameError("geom", TIP_GEOM, [g.name for g in spec.geoms if g.name])
+    if tip_friction > 0:
+        tip.condim = 3
+        tip.friction = [tip_friction, 0.0, 0.0]
+    return spec
+
+
+class Plant:
+    """The MuJoCo plant: model, data, and the addresses measurement needs.
+
+    Build with ``Plant.from_mjcf``; the plant's variations (payload, scaled
+    bodies) are not known to the nominal model unless it is given the same.
+    """
+
+    def __init__(self, model: mujoco.MjModel, *, variation: InertialVariation, source: Path):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.variation = variation
+        self.source = source
+        self.layout = MjLayout.from_model(model)
+        m = model
+        self.tip_geom = _geom_id(m, TIP_GEOM)
+        self.surface_geom = _geom_id(m, SURFACE_GEOM)
+        self.payload_body = _body_id(m, PAYLOAD_BODY)
+        self.platform_body = self.layout.root_body
+        roles = np.zeros(m.ngeom, dtype=np.int64)
+        roles[self.tip_geom] = _TIP
+        roles[self.surface_geom] = _SURFACE
+        for role, name in zip((_WHEEL_R, _WHEEL_L), WHEEL_GEOMS, strict=True):
+            roles[_geom_id(m, name)] = role
+        for role, name in zip((_CASTER_R, _CASTER_L), CASTER_GEOMS, strict=True):
+            roles[_geom_id(m, name)] = role
+        self._roles = roles
+        self._elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        self._force6 = np.zeros(6)
+        # actuators in nominal joint order, and their ranges (N m)
+        act_for_joint = {}
+        for a in range(m.nu):
+            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
+                act_for_joint[m.joint(m.actuator_trnid[a, 0]).name] = a
+        missing = [j for j in JOINTS if j not in act_for_joint]
+        if missing:
+            raise UnknownNameError("actuated joint", missing[0], act_for_joint)
+        self.actuators = np.array([act_for_joint[j] for j in JOINTS])
+        lo = np.full(len(JOINTS), -np.inf)
+        hi = np.full(len(JOINTS), np.inf)
+        for k, a in enumerate(self.actuators):
+            if m.actuator_ctrllimited[a]:
+                lo[k], hi[k] = m.actuator_ctrlrange[a]
+            if m.actuator_gear[a, 0] != 1.0:
+                raise InvalidParameterError(f"actuator {m.actuator(a).name} gear", m.actuator_gear[a, 0], "must be 1")
+        self.tau_min, self.tau_max = lo, hi
+        self.rest_height = float(m.body_pos[self.platform_body][2])
+
+    @classmethod
+    def from_mjcf(
+        cls,
+        path: str | Path,
+        *,
+        variation: InertialVariation | None = None,
+        contact: ContactParams | None = STIFF,
+        tip_friction: float = 0.0,
+    ) -> Plant:
+        """Compile the scene ``path`` with a plant ``variation`` and stiff contacts.
+
+        ``contact``: parameters set on the wheel, caster and tip contact geoms;
+        None keeps the file's values.
+        """
+        variation = variation or InertialVariation()
+        spec = build_spec(path, variation=variation, tip_friction=tip_friction)
+        m = compile_spec(spec, path)
+        for name in (*WHEEL_GEOMS, *CASTER_GEOMS, TIP_GEOM):
+            g = _geom_id(m, name)
+            if contact is not None:
+                m.geom_solref[g] = contact.solref
+                m.geom_solimp[g] = contact.solimp
+        body_names = {m.body(b).name for b in range(m.nbody)}
+        for name in variation.body_scales:
+            if name not in body_names:
+                raise UnknownNameError("body", name, body_names)
+        for b in range(1, m.nbody):
+            if m.body(b).name == PAYLOAD_BODY:
+                continue
+            f = variation.factor(m.body(b).name)
+            m.body_mass[b] *= f
+            m.body_inertia[b] *= f
+        plant = cls(m, variation=variation, source=Path(path))
+        mujoco.mj_setConst(m, plant.data)
+        return plant
+
+    # --- state ---------------------------------------------------------------------
+
+    def set_state(self, q: np.ndarray, qd: np.ndarray, *, height_m: float | None = None) -> None:
+        """Set a level platform state from nominal coordinates ``q`` (7,) and rates ``qd`` (7,), then ``mj_forward``."""
+        d = self.data
+        coords_to_mj(self.layout, q, qd, d.qpos, d.qvel, height_m=self.rest_height if height_m is None else height_m)
+        d.qacc_warmstart[:] = 0.0
+        mujoco.mj_forward(self.model, d)
+
+    def set_payload_mass(self, mass_kg: float) -> None:
+        """Change the payload's mass during a run (its inertia follows as a solid sphere)."""
+        if not (math.isfinite(mass_kg) and mass_kg >= 0):
+            raise InvalidParameterError("payload mass_kg", mass_kg, "must be a finite number >= 0")
+        m, b = self.model, self.payload_body
+        r = self.variation.payload.radius_m
+        m.body_mass[b] = mass_kg
+        m.body_inertia[b] = 0.4 * mass_kg * r * r
+        mujoco.mj_setConst(m, self.data)
+
+    # --- measure, apply, step ------------------------------------------------------
+
+    def measure(self, out: Measurement) -> Measurement:
+        """Fill ``out`` with the current measurement (see the module docstring for timing)."""
+        m, d = self.model, self.data
+        mj_to_coords(self.layout, d.qpos, d.qvel, out.q, out.qd)
+        a = self.layout.root_qpos
+        quat = d.qpos[a + 3 : a + 7]
+        out.tilt = tilt_from_quat(quat)
+        # lateral slip: velocity of the axle centre along the body x axis (first column of R)
+        w, x, y, z = quat
+        b = self.layout.root_qvel
+        out.slip = (1.0 - 2.0 * (y * y + z * z)) * d.qvel[b] + 2.0 * (x * y + w * z) * d.qvel[b + 1] + 2.0 * (
+            x * z - w * y
+        ) * d.qvel[b + 2]
+        out.lambda_h = 0.0
+        out.in_contact = False
+        out.contact_pos[:] = np.nan
+        out.wheel_normal[:] = 0.0
+        ncon = d.ncon
+        if ncon:
+            con = d.contact
+            pair = self._roles[con.geom[:ncon]]
+            role = pair.max(axis=1)
+            if self._elliptic:
+                adr = con.efc_address[:ncon]
+                fn = np.where(adr >= 0, d.efc_force[np.maximum(adr, 0)], 0.0)
+            else:
+                fn = np.zeros(ncon)
+                for i in range(ncon):
+                    mujoco.mj_contactForce(m, d, i, self._force6)
+                    fn[i] = self._force6[0]
+            tip = (pair.min(axis=1) == _TIP) & (role == _SURFACE)
+            if tip.any():
+                out.in_contact = True
+                out.lambda_h = float(fn[tip].sum())
+                out.contact_pos[:] = con.pos[:ncon][tip][0]
+            for k, r in enumerate((_WHEEL_R, _WHEEL_L, _CASTER_R, _CASTER_L)):
+                sel = role == r
+                if sel.any():
+                    out.wheel_normal[k] = fn[sel].sum()
+        return out
+
+    def apply(self, tau: np.ndarray, *, force_world: np.ndarray | None = None) -> bool:
+        """Set the joint torques ``tau`` (4,) (N m, nominal joint order), clipped to the actuators' ranges.
+
+        ``force_world``: a world-frame force (3,) (N) on the platform's centre of mass.
+        Returns whether any torque was clipped.
+        """
+        clipped = np.clip(tau, self.tau_min, self.tau_max)
+        self.data.ctrl[self.actuators] = clipped
+        if force_world is not None:
+            self.data.xfrc_applied[self.platform_body, :3] = force_world
+        return bool(np.any(clipped != tau))
+
+    def step(self) -> None:
+        """Advance one timestep (``mj_step``)."""
+        mujoco.mj_step(self.model, self.data)
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
