@@ -95,5 +95,7 @@ class ContactParams:
         return cls(timeconst_s=tc, damping_ratio=damping_ratio, impedance=impedance)
 
 
-#: The stiff contacts of the shipped robot: wheel-floor, caster-floor and tip-surface.
+#: The stiff contacts of the shipped robot: wheel-floor and tip-surface.
 STIFF = ContactParams(timeconst_s=0.005, damping_ratio=1.0, impedance=0.99)
+#: The softer caster-floor contacts, so that the driven wheels carry most of the weight.
+CASTER = ContactParams(timeconst_s=0.02, damping_ratio=1.0, impedance=0.99)

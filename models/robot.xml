@@ -23,16 +23,22 @@
     I_p = 1 about the vertical; 0.6 + 0.6 >= 1 keeps the triangle inequality).
   * link inertias 1 kg m^2 about each principal axis at the link's centre of
     mass (the seed gives one number per link).
-  * ballast, 5 kg, 0.75 m below the axle and d = 1 m ahead of it, and two
-    casters at (+-0.9, 2.0) m: the seed's 3 kg robot with its centre of mass
-    about 1.3 m high lifts its wheels under the 10 N tip force; the ballast
-    keeps every wheel and caster loaded and the casters put the tip's reach
-    inside the support polygon.
+  * ballast, 5 kg, 0.75 m below the axle centre, and four casters, at
+    (+-0.9, 2.0) m and (+-0.9, -1.0) m: the seed's 3 kg robot with its centre
+    of mass about 1.3 m high lifts its wheels under the 10 N tip force and
+    under the wheel motors' reaction torque (the motors push the chassis in
+    pitch with the sum of the wheel torques, tens of N m with r = 1 m). The
+    ballast keeps the driven wheels loaded (traction mu N r of about 38 N m
+    per wheel); the casters put the tip's reach inside the support polygon and
+    take the pitch reaction in both directions.
   * wheel collision shape: a sphere of radius r, touching the floor at one
     point (a cylinder touches at two rim points and adds a yaw scrub torque).
     It collides with the floor only.
   * contacts: wheel-floor and tip-surface contacts are stiffer than MuJoCo's
-    default (time constant 5 ms, damping ratio 1, impedance 0.99), set through
+    default (time constant 5 ms, damping ratio 1, impedance 0.99); the caster
+    contacts are softer (time constant 20 ms), so that on the flat floor the
+    hyperstatic six-point support puts most of the weight on the driven
+    wheels (about 38 N each at rest, the casters 3-7 N). All are set through
     mobman_mj/contact.py; the numbers below are that helper's output and a
     test checks that they match.
 
@@ -55,7 +61,7 @@
       <!-- frictionless (condim 1) and priority 2, so the floor's friction is ignored -->
       <geom type="sphere" contype="1" conaffinity="0" group="3" priority="2"
             condim="1" friction="0 0 0" rgba="0.3 0.3 0.3 1"
-            solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2"/>
+            solref="0.02 1" solimp="0.99 0.99 0.001 0.5 2"/>
     </default>
   </default>
 
@@ -63,14 +69,18 @@
     <body name="platform" pos="0 0 1.0">
       <freejoint name="root"/>
       <inertial pos="0 0 0" mass="1.0" diaginertia="0.6 0.6 1.0"/>
-      <geom name="chassis" class="visual" type="box" size="0.85 1.15 0.05" pos="0 0.95 0" rgba="0.25 0.45 0.7 1"/>
+      <geom name="chassis" class="visual" type="box" size="0.85 1.6 0.05" pos="0 0.5 0" rgba="0.25 0.45 0.7 1"/>
       <geom name="axle" class="visual" type="capsule" fromto="-1 0 0 1 0 0" size="0.04" rgba="0.2 0.2 0.2 1"/>
       <geom name="caster_R" class="caster_contact" size="0.1" pos="0.9 2.0 -0.9"/>
       <geom name="caster_L" class="caster_contact" size="0.1" pos="-0.9 2.0 -0.9"/>
+      <geom name="caster_BR" class="caster_contact" size="0.1" pos="0.9 -1.0 -0.9"/>
+      <geom name="caster_BL" class="caster_contact" size="0.1" pos="-0.9 -1.0 -0.9"/>
       <geom name="caster_R_fork" class="visual" type="capsule" fromto="0.9 2.0 -0.8 0.9 2.0 -0.05" size="0.03" rgba="0.2 0.2 0.2 1"/>
       <geom name="caster_L_fork" class="visual" type="capsule" fromto="-0.9 2.0 -0.8 -0.9 2.0 -0.05" size="0.03" rgba="0.2 0.2 0.2 1"/>
+      <geom name="caster_BR_fork" class="visual" type="capsule" fromto="0.9 -1.0 -0.8 0.9 -1.0 -0.05" size="0.03" rgba="0.2 0.2 0.2 1"/>
+      <geom name="caster_BL_fork" class="visual" type="capsule" fromto="-0.9 -1.0 -0.8 -0.9 -1.0 -0.05" size="0.03" rgba="0.2 0.2 0.2 1"/>
 
-      <body name="ballast" pos="0 1.0 -0.75">
+      <body name="ballast" pos="0 0 -0.75">
         <inertial pos="0 0 0" mass="5.0" diaginertia="0.1 0.1 0.1"/>
         <geom name="ballast" class="visual" type="box" size="0.3 0.3 0.1" rgba="0.4 0.4 0.4 1"/>
         <geom name="ballast_hanger" class="visual" type="capsule" fromto="0 0 0.1 0 0 0.7" size="0.03" rgba="0.2 0.2 0.2 1"/>

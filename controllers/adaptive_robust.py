@@ -1,0 +1,74 @@
+"""Adaptive robust control, seed eqs. (38)-(41) with notes E2-E4 and E12.
+
+    L^T u_a = -K_p r - K_i int(r) - sum_i r c_i Psi_i^2 / (||r|| Psi_i + delta_i)      (38)
+    c_i' = -omega_i c_i + gamma_i Psi_i^2 ||r||^2 / (||r|| Psi_i + delta_i)             (40), E3
+    u_b = c_1 chi/(chi + delta_1) Z^ L^{+T} zeta_d'' + lambda_hd - K_f e_lambda,
+    chi = c_1 ||Z^ L^{+T}||                                                              (39), (41), E4
+
+The adaptation is integrated at the control step, implicit in the leakage and
+explicit in the drive: ``c_{k+1} = (c_k + dt g_k) / (1 + dt omega_k)``, which
+keeps ``c >= 0`` and is stable for any ``dt`` (the torque at step k uses c_k).
+Seed: ``delta_i = omega_i = 1/(1+t)^2``, ``C_r(0) = 1``, ``Gamma = 2.5``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.base import N_ESTIMATES, ControlInput, Controller, ForceGains, MotionGains, Vanishing, _vec
+from controllers.robust import force_feedforward, psi_r
+
+
+@dataclass(frozen=True)
+class AdaptiveParams:
+    """c0: initial estimates C_r(0) (5,), >= 0; gamma: adaptation gains Gamma (5,), > 0;
+    delta: boundary layers delta_i(t); omega: leakage omega_i(t) (1/s). Seed: ones, 2.5, 1/(1+t)^2."""
+
+    c0: tuple[float, ...] = (1.0,) * N_ESTIMATES
+    gamma: tuple[float, ...] = (2.5,) * N_ESTIMATES
+    delta: Vanishing = Vanishing()
+    omega: Vanishing = Vanishing()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "c0", _vec("c0", self.c0, N_ESTIMATES))
+        object.__setattr__(self, "gamma", _vec("gamma", self.gamma, N_ESTIMATES, strict=True))
+
+
+class AdaptiveRobust(Controller):
+    name = "adaptive_robust"
+
+    def __init__(
+        self, motion: MotionGains | None = None, force: ForceGains | None = None, params: AdaptiveParams | None = None
+    ):
+        super().__init__(motion or MotionGains(), force or ForceGains())
+        self.params = params or AdaptiveParams()
+        self._gamma = np.array(self.params.gamma)
+        self.c_hat = np.array(self.params.c0, dtype=float)
+        self.psi = np.zeros(N_ESTIMATES)
+        self._w = np.zeros(N_ESTIMATES)
+
+    def reset(self) -> None:
+        super().reset()
+        self.c_hat[:] = self.params.c0
+
+    def law(self, inp: ControlInput, dt: float) -> tuple[np.ndarray, float]:
+        delta = self.params.delta(inp.t)
+        omega = self.params.omega(inp.t)
+        psi = psi_r(self.zr2, self.zr1, inp.zetad, self.psi)
+        nr = math.sqrt(float(self.r @ self.r))
+        # w_i = Psi_i^2 / (||r|| Psi_i + delta_i)
+        np.divide(psi * psi, nr * psi + delta, out=self._w)
+        c = self.c_hat
+        LTua = self.feedback() - self.r * float(c @ self._w)
+        ub = self.force_feedback(inp, LTua)
+        if not self.force.compensate_bias:
+            ub += force_feedforward(inp, float(c[0]), delta)
+        self.diag.c_hat[:] = c
+        self.diag.delta = delta
+        # (40) with E3, integrated over dt (see module docstring)
+        c += dt * self._gamma * self._w * (nr * nr)
+        c /= 1.0 + dt * omega
+        return LTua, ub

@@ -1,0 +1,71 @@
+"""Desired motion zeta_d(t) with its first two derivatives, and the desired force lambda_hd(t).
+
+Each coordinate of zeta = [y, theta, theta_1] follows
+
+    zeta_d,i(t) = offset_i + rate_i t + sin_amp_i sin(omega_i t) + cos_amp_i cos(omega_i t)
+
+(m or rad; rate in m/s or rad/s; omega in rad/s). The seed's Section IV is
+``y_d = 1.5 sin t``, ``theta_d = sin t``, ``theta_1d = pi/4 (1 - cos t)``,
+``lambda_hd = 10 N``: ``SEED``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mobman_mj.errors import InvalidParameterError
+
+
+def _triple(name: str, value) -> tuple[float, float, float]:
+    try:
+        t = tuple(float(x) for x in value)
+    except TypeError as exc:
+        raise InvalidParameterError(name, value, "must be three numbers (y, theta, theta1)") from exc
+    if len(t) != 3 or not all(math.isfinite(x) for x in t):
+        raise InvalidParameterError(name, value, "must be three finite numbers (y, theta, theta1)")
+    return t
+
+
+@dataclass(frozen=True)
+class Reference:
+    """zeta_d(t) and lambda_hd(t); fields are per coordinate (y, theta, theta1).
+
+    offset: (m, rad, rad); rate: (m/s, rad/s, rad/s); sin_amp, cos_amp: (m, rad, rad);
+    omega: angular frequency (rad/s); lambda_hd_n: desired normal force (N), > 0;
+    lambda_step_n, lambda_step_time_s: a step added to lambda_hd at that time (N, s).
+    """
+
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rate: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    sin_amp: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    cos_amp: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    omega: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    lambda_hd_n: float = 10.0
+    lambda_step_n: float = 0.0
+    lambda_step_time_s: float = math.inf
+
+    def __post_init__(self) -> None:
+        for name in ("offset", "rate", "sin_amp", "cos_amp", "omega"):
+            object.__setattr__(self, name, _triple(name, getattr(self, name)))
+        if not (math.isfinite(self.lambda_hd_n) and self.lambda_hd_n > 0):
+            raise InvalidParameterError(
+                "lambda_hd_n", self.lambda_hd_n, "must be a positive force in N (the surface can only push)"
+            )
+        arrays = tuple(np.array(getattr(self, n)) for n in ("offset", "rate", "sin_amp", "cos_amp", "omega"))
+        object.__setattr__(self, "_arrays", arrays)
+
+    def evaluate(self, t: float, zd: np.ndarray, zd1: np.ndarray, zd2: np.ndarray) -> float:
+        """Fill zeta_d (3,), zeta_d' (3,), zeta_d'' (3,) at time ``t`` (s); return lambda_hd (N)."""
+        off, rate, a, b, w = self._arrays
+        s, c = np.sin(w * t), np.cos(w * t)
+        zd[:] = off + rate * t + a * s + b * c
+        zd1[:] = rate + w * (a * c - b * s)
+        zd2[:] = -w * w * (a * s + b * c)
+        return self.lambda_hd_n + (self.lambda_step_n if t >= self.lambda_step_time_s else 0.0)
+
+
+#: The seed's Section IV reference.
+SEED = Reference(offset=(0.0, 0.0, math.pi / 4), sin_amp=(1.5, 1.0, 0.0), cos_amp=(0.0, 0.0, -math.pi / 4))
