@@ -102,7 +102,7 @@ class Trajectory:
 
 
 def initial_state(
-    reduction: Reduction, *, x: float, y: float, theta: float, theta1: float, preload_m: float = 1e-5
+    reduction: Reduction, *, x: float, y: float, theta: float, theta1: float, preload_m: float = 1e-7
 ) -> np.ndarray:
     """Nominal coordinates (7,) with the wheels at 0 and theta_2 on the constraint (note E7).
 
@@ -153,8 +153,8 @@ def run(
     n = int(round(duration_s / dt))
     traj = Trajectory(capacity=n, nq=plant.model.nq, dt=dt)
     A = traj.arrays
-    # the platform a hair into the floor, so that every wheel and caster touches at t = 0
-    plant.set_state(q0, np.zeros(7), height_m=plant.rest_height - 1e-5)
+    # the platform 1 um into the floor, so that every wheel and caster touches at t = 0
+    plant.set_state(q0, np.zeros(7), height_m=plant.rest_height - 1e-6)
     controller.reset()
     sens = Sensors(sensors or SensorModel(), seed)
     true_m, seen = Measurement(), Measurement()
@@ -235,10 +235,10 @@ def run(
         elif lost_since is not None:
             events.append(Event(t, k, "contact_regained", f"after {t - lost_since:.3f} s"))
             lost_since = None
-        if not wheel_lifted and true_m.wheel_normal.min() <= 0.0:
+        if not wheel_lifted and min(true_m.wheel_normal[0], true_m.wheel_normal[1]) <= 0.0:
+            # a driven wheel off the floor (the passive casters may unload; their forces are in the rows)
             wheel_lifted = True
-            names = ("wheel_R", "wheel_L", "caster_FR", "caster_FL", "caster_BR", "caster_BL")
-            off = [names[i] for i in range(6) if true_m.wheel_normal[i] <= 0.0]
+            off = [n for n, f in zip(("wheel_R", "wheel_L"), true_m.wheel_normal[:2], strict=True) if f <= 0.0]
             events.append(Event(t, k, "wheel_lift", f"no floor contact on {', '.join(off)}"))
         plant.step()
         if not (np.isfinite(d.qacc).all() and d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0):
