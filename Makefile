@@ -18,6 +18,7 @@ $(STAMP): pyproject.toml
 
 paper: $(STAMP)
 	$(BIN)/mobman check
+	$(BIN)/python scripts/paper_table.py
 
 test: $(STAMP)
 	$(BIN)/ruff check .

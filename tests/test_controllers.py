@@ -1,0 +1,129 @@
+"""The control laws: the input split (21), the closed-loop identities they are built on, validation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import controllers
+from controllers.base import ControlInput, Vanishing
+from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.errors import InvalidParameterError, UnknownNameError
+from mobman_mj.nominal import NominalModel
+from mobman_mj.paper import SURFACE_SCENE
+from mobman_mj.plant import Plant
+from mobman_mj.reduction import Reduction, predicted_lambda, predicted_zeta_ddot
+from mobman_mj.reference import SEED
+
+
+@pytest.fixture(scope="module")
+def reduction() -> Reduction:
+    plant = Plant.from_mjcf(SURFACE_SCENE)
+    nominal = NominalModel.from_mjcf(SURFACE_SCENE)
+    return Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+
+
+def _input(reduction: Reduction, rng: np.random.Generator, t: float = 0.7) -> ControlInput:
+    q = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1), 0.3, -0.2, rng.uniform(-1, 1), -0.5])
+    q[6] = reduction.solve_theta2(q)
+    inp = ControlInput()
+    inp.t = t
+    inp.zeta[:] = q[[1, 2, 5]]
+    inp.zetad[:] = rng.uniform(-1, 1, 3)
+    inp.lambda_h = 9.0 + rng.uniform(-1, 1)
+    inp.lambda_hd = SEED.evaluate(t, inp.zeta_d, inp.zeta_d1, inp.zeta_d2)
+    inp.red = reduction.evaluate(q, inp.zetad)
+    return inp
+
+
+@pytest.mark.parametrize("name", sorted(controllers.CONTROLLERS))
+def test_input_split_decouples_motion_and_force(name, reduction):
+    """u = u_a - J^1T u_b: L^T u = L^T u_a (15), and the predicted lambda_h is Z (h1 - u_a) + u_b (23)."""
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        inp = _input(reduction, rng)
+        ctrl = controllers.make(name)
+        tau = ctrl.compute(inp, 1e-3)
+        red = inp.red
+        u = red.B1 @ tau
+        np.testing.assert_allclose(red.L.T @ u, ctrl.diag.LTua, rtol=1e-12, atol=1e-12)
+        ua = red.Lpt @ ctrl.diag.LTua
+        expected = float(red.Z @ (red.h1 - ua)) + ctrl.diag.u_b
+        assert predicted_lambda(red, u) == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+def test_model_based_closed_loop_is_eq_27(reduction):
+    """With the exact model, (24) turns (22) into M_L r' + C_L r = -K_p r - K_i int(r) (eq. (27)-(28), E1)."""
+    rng = np.random.default_rng(2)
+    gains = controllers.MotionGains(K_zeta=(2.0, 1.5, 1.0), K_p=(3.0, 4.0, 5.0), K_i=(0.5, 0.5, 0.5))
+    for _ in range(5):
+        inp = _input(reduction, rng)
+        ctrl = controllers.make("model_based", motion=gains)
+        ctrl.int_r[:] = rng.uniform(-1, 1, 3)
+        int_r = ctrl.int_r.copy()
+        tau = ctrl.compute(inp, 1e-3)
+        red = inp.red
+        zdd = predicted_zeta_ddot(red, red.B1 @ tau)
+        r_dot = zdd - ctrl.zr2
+        lhs = red.ML @ r_dot + red.CL @ ctrl.r
+        rhs = -np.array(gains.K_p) * ctrl.r - np.array(gains.K_i) * int_r
+        np.testing.assert_allclose(lhs, rhs, rtol=1e-9, atol=1e-10)
+
+
+def test_model_based_force_law_removes_the_acceleration_term(reduction):
+    """(32): with the exact model and zeta'' = zeta_d'', (1 + K_f) e_lambda equals only the E5 bias term."""
+    rng = np.random.default_rng(3)
+    inp = _input(reduction, rng)
+    ctrl = controllers.make("model_based")
+    tau = ctrl.compute(inp, 1e-3)
+    red = inp.red
+    lam = predicted_lambda(red, red.B1 @ tau)
+    zdd = predicted_zeta_ddot(red, red.B1 @ tau)
+    # (32) with the E5 term written out: (1 + K_f) e = -Z L^+T M_L zeta'' + chi_m zeta_d'' + bias
+    bias = float(red.J1 @ red.h1) / float(red.J1 @ red.J1)
+    chi_m = red.Z @ red.Lpt @ red.ML
+    lhs = lam - inp.lambda_hd + ctrl.force.K_f * (inp.lambda_h - inp.lambda_hd)
+    rhs = float(-chi_m @ zdd + chi_m @ inp.zeta_d2) + bias
+    assert lhs == pytest.approx(rhs, rel=1e-9, abs=1e-9)
+
+
+def test_adaptive_update_matches_eq_40(reduction):
+    """One step of the estimates against a plain implementation of (40) with E3."""
+    rng = np.random.default_rng(4)
+    inp = _input(reduction, rng, t=2.0)
+    ctrl = controllers.make("adaptive_robust")
+    c0 = ctrl.c_hat.copy()
+    dt = 1e-3
+    ctrl.compute(inp, dt)
+    r = ctrl.r
+    nr = np.linalg.norm(r)
+    psi = np.array([np.linalg.norm(ctrl.zr2), np.linalg.norm(ctrl.zr1),
+                    np.linalg.norm(inp.zetad) * np.linalg.norm(ctrl.zr1), 1.0, 1.0])  # fmt: skip
+    delta = omega = 1.0 / (1.0 + 2.0) ** 2
+    drive = 2.5 * psi**2 * nr**2 / (nr * psi + delta)
+    expected = (c0 + dt * drive) / (1.0 + dt * omega)
+    np.testing.assert_allclose(ctrl.c_hat, expected, rtol=1e-13)
+    # and the torque used the estimates before the update
+    np.testing.assert_allclose(ctrl.diag.c_hat, c0)
+
+
+def test_vanishing_schedule_and_floor():
+    v = Vanishing()
+    assert v(0.0) == 1.0 and v(1.0) == 0.25
+    assert Vanishing(floor=0.1)(100.0) == 0.1
+    with pytest.raises(InvalidParameterError, match="floor"):
+        Vanishing(floor=-1.0)
+
+
+def test_bad_gains_and_names_are_named():
+    with pytest.raises(InvalidParameterError, match="K_p"):
+        controllers.MotionGains(K_p=(1.0, -1.0, 1.0))
+    with pytest.raises(InvalidParameterError, match="K_zeta"):
+        controllers.MotionGains(K_zeta=(1.0, 1.0))
+    with pytest.raises(InvalidParameterError, match="K_f"):
+        controllers.ForceGains(K_f=math.nan)
+    with pytest.raises(UnknownNameError, match="adaptive_robust") as err:
+        controllers.make("adaptive")
+    assert "model_based" in str(err.value)
