@@ -107,9 +107,9 @@ def apply_variation(model: pin.Model, mj_model: mujoco.MjModel, variation: Inert
             J = model.inertias[j]
             model.inertias[j] = pin.Inertia(s * J.mass, J.lever.copy(), s * J.inertia)
     p = variation.payload
+    if p.body not in body_names:  # checked even for a massless payload, as the plant does
+        raise UnknownNameError("body", p.body, body_names)
     if p.mass_kg > 0.0:
-        if p.body not in body_names:
-            raise UnknownNameError("body", p.body, body_names)
         fid = model.getFrameId(p.body, pin.FrameType.BODY)
         frame = model.frames[fid]
         I_p = frame.placement.act(pin.Inertia(p.mass_kg, np.array(p.pos_m), np.diag(p.inertia_diag)))
@@ -117,11 +117,12 @@ def apply_variation(model: pin.Model, mj_model: mujoco.MjModel, variation: Inert
 
 
 def _scaled_sum(J: pin.Inertia, I_b: pin.Inertia, factor: float) -> pin.Inertia:
-    """``J - I_b + factor * I_b``: replace body inertia ``I_b`` inside joint inertia ``J`` by its scaled copy."""
-    scaled = pin.Inertia(factor * I_b.mass, I_b.lever.copy(), factor * I_b.inertia)
-    # Pinocchio's Inertia supports +, and -I = Inertia(-m, c, -I_c)
-    neg = pin.Inertia(-I_b.mass, I_b.lever.copy(), -I_b.inertia)
-    return J + neg + scaled
+    """``J - I_b + factor * I_b``: replace body inertia ``I_b`` inside joint inertia ``J`` by its scaled copy.
+
+    Done on the dynamic parameters ``(m, m c, I_origin)``, which are linear in the inertia: Pinocchio
+    refuses to build the intermediate ``-I_b`` ("The 3d inertia should be positive").
+    """
+    return pin.Inertia.FromDynamicParameters(J.toDynamicParameters() + (factor - 1.0) * I_b.toDynamicParameters())
 
 
 @dataclass

@@ -14,22 +14,26 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
+import numba
 import numpy as np
 
-from mobman_mj.contact import STIFF, ContactParams
-from mobman_mj.coordinates import JOINTS, MjLayout, coords_to_mj, mj_to_coords, tilt_from_quat
+from mobman_mj.contact import CASTER, STIFF, ContactParams
+from mobman_mj.coordinates import JOINTS, MjLayout, coords_to_mj
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
 from mobman_mj.mjcf import compile_spec, load_spec
 from mobman_mj.variation import InertialVariation
 
 WHEEL_GEOMS = ("wheel_R_contact", "wheel_L_contact")
-CASTER_GEOMS = ("caster_R", "caster_L")
+CASTER_GEOMS = ("caster_R", "caster_L", "caster_BR", "caster_BL")
+#: the floor contacts, in the order of Measurement.wheel_normal
+FLOOR_CONTACTS = (*WHEEL_GEOMS, *CASTER_GEOMS)
 TIP_GEOM = "tip"
 SURFACE_GEOM = "surface"
 PAYLOAD_BODY = "payload"
 
 # contact roles in the lookup table
-_NONE, _TIP, _WHEEL_R, _WHEEL_L, _CASTER_R, _CASTER_L, _SURFACE = range(7)
+_NONE, _TIP, _WHEEL_R, _WHEEL_L, _CASTER_R, _CASTER_L, _CASTER_BR, _CASTER_BL, _SURFACE = range(9)
+_N_FLOOR = len(FLOOR_CONTACTS)
 
 
 @dataclass
@@ -42,7 +46,8 @@ class Measurement:
     contact_pos: world position of the tip-surface contact (3,) (m); NaN without contact.
     slip: lateral speed of the axle centre along the axle (m/s), signed.
     tilt: angle of the platform's z axis from the vertical (rad).
-    wheel_normal: normal forces of the floor on (wheel_R, wheel_L, caster_R, caster_L) (N).
+    wheel_normal: normal forces of the floor on FLOOR_CONTACTS (wheel_R, wheel_L, front casters R, L,
+        back casters R, L) (N), shape (6,).
     """
 
     q: np.ndarray = field(default_factory=lambda: np.zeros(7))
@@ -52,7 +57,62 @@ class Measurement:
     contact_pos: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     slip: float = 0.0
     tilt: float = 0.0
-    wheel_normal: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    wheel_normal: np.ndarray = field(default_factory=lambda: np.zeros(_N_FLOOR))
+
+
+@numba.njit(cache=True)
+def _measure_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, q, qd, wheel_normal, scalars):
+    """``Plant.measure``'s arithmetic, in place; returns the index of the first tip contact, or -1.
+
+    addr: (10,) [root qpos address, root qvel address, 4 hinge qpos addresses, 4 hinge qvel addresses].
+    roles: (ngeom,) contact role of each geom. geom (ncon, 2), efc_address (ncon,): MuJoCo's contacts.
+    efc_force: where ``efc_address`` points, the contacts' normal forces.
+    Writes q (7,), qd (7,), wheel_normal (6,) and scalars = (tilt, slip, lambda_h).
+    The expressions are those of coordinates.mj_to_coords, heading_from_quat and tilt_from_quat, in the
+    same order, so the results are the same to the last bit.
+    """
+    a = addr[0]
+    b = addr[1]
+    w = qpos[a + 3]
+    x = qpos[a + 4]
+    y = qpos[a + 5]
+    z = qpos[a + 6]
+    q[0] = qpos[a]
+    q[1] = qpos[a + 1]
+    q[2] = math.atan2(-(2.0 * (x * y - w * z)), 1.0 - 2.0 * (x * x + z * z))
+    qd[0] = qvel[b]
+    qd[1] = qvel[b + 1]
+    r20 = 2.0 * (x * z - w * y)
+    r21 = 2.0 * (y * z + w * x)
+    r22 = 1.0 - 2.0 * (x * x + y * y)
+    qd[2] = r20 * qvel[b + 3] + r21 * qvel[b + 4] + r22 * qvel[b + 5]
+    for k in range(4):
+        q[3 + k] = qpos[addr[2 + k]]
+        qd[3 + k] = qvel[addr[6 + k]]
+    scalars[0] = math.acos(max(-1.0, min(1.0, r22)))
+    # lateral slip: velocity of the axle centre along the body x axis (first column of R)
+    scalars[1] = (
+        (1.0 - 2.0 * (y * y + z * z)) * qvel[b] + 2.0 * (x * y + w * z) * qvel[b + 1] + 2.0 * (x * z - w * y) * qvel[b + 2]
+    )
+    lam = 0.0
+    for k in range(wheel_normal.shape[0]):
+        wheel_normal[k] = 0.0
+    tip = -1
+    for i in range(geom.shape[0]):
+        r1 = roles[geom[i, 0]]
+        r2 = roles[geom[i, 1]]
+        if r1 < r2:
+            r1, r2 = r2, r1
+        f = efc_force[efc_address[i]] if efc_address[i] >= 0 else 0.0
+        if _WHEEL_R <= r1 <= _CASTER_BL:
+            # the floor's contacts: wheel_normal is ordered as the roles _WHEEL_R .. _CASTER_BL
+            wheel_normal[r1 - _WHEEL_R] += f
+        elif r1 == _SURFACE and r2 == _TIP:
+            lam += f
+            if tip < 0:
+                tip = i
+    scalars[2] = lam
+    return tip
 
 
 def _geom_id(m: mujoco.MjModel, name: str) -> int:
@@ -125,11 +185,17 @@ class Plant:
         roles[self.surface_geom] = _SURFACE
         for role, name in zip((_WHEEL_R, _WHEEL_L), WHEEL_GEOMS, strict=True):
             roles[_geom_id(m, name)] = role
-        for role, name in zip((_CASTER_R, _CASTER_L), CASTER_GEOMS, strict=True):
+        for role, name in zip((_CASTER_R, _CASTER_L, _CASTER_BR, _CASTER_BL), CASTER_GEOMS, strict=True):
             roles[_geom_id(m, name)] = role
         self._roles = roles
         self._elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        # measure()'s buffers: the kernel's addresses, its scalar outputs, the pyramidal-cone forces
+        lay = self.layout
+        self._addr = np.array([lay.root_qpos, lay.root_qvel, *lay.hinge_qpos, *lay.hinge_qvel], dtype=np.int64)
+        self._scalars = np.zeros(3)
         self._force6 = np.zeros(6)
+        self._fn = np.zeros(16)  # grown on demand
+        self._arange = np.arange(16, dtype=np.int32)
         # actuators in nominal joint order, and their ranges (N m)
         act_for_joint = {}
         for a in range(m.nu):
@@ -156,21 +222,23 @@ class Plant:
         *,
         variation: InertialVariation | None = None,
         contact: ContactParams | None = STIFF,
+        caster_contact: ContactParams | None = CASTER,
         tip_friction: float = 0.0,
     ) -> Plant:
-        """Compile the scene ``path`` with a plant ``variation`` and stiff contacts.
+        """Compile the scene ``path`` with a plant ``variation`` and the contact parameters.
 
-        ``contact``: parameters set on the wheel, caster and tip contact geoms;
-        None keeps the file's values.
+        ``contact``: parameters set on the wheel and tip contact geoms; ``caster_contact``:
+        on the caster geoms; None keeps the file's values.
         """
         variation = variation or InertialVariation()
         spec = build_spec(path, variation=variation, tip_friction=tip_friction)
         m = compile_spec(spec, path)
-        for name in (*WHEEL_GEOMS, *CASTER_GEOMS, TIP_GEOM):
-            g = _geom_id(m, name)
-            if contact is not None:
-                m.geom_solref[g] = contact.solref
-                m.geom_solimp[g] = contact.solimp
+        for names, params in (((*WHEEL_GEOMS, TIP_GEOM), contact), (CASTER_GEOMS, caster_contact)):
+            for name in names:
+                g = _geom_id(m, name)
+                if params is not None:
+                    m.geom_solref[g] = params.solref
+                    m.geom_solimp[g] = params.solimp
         body_names = {m.body(b).name for b in range(m.nbody)}
         for name in variation.body_scales:
             if name not in body_names:
@@ -207,44 +275,38 @@ class Plant:
     # --- measure, apply, step ------------------------------------------------------
 
     def measure(self, out: Measurement) -> Measurement:
-        """Fill ``out`` with the current measurement (see the module docstring for timing)."""
-        m, d = self.model, self.data
-        mj_to_coords(self.layout, d.qpos, d.qvel, out.q, out.qd)
-        a = self.layout.root_qpos
-        quat = d.qpos[a + 3 : a + 7]
-        out.tilt = tilt_from_quat(quat)
-        # lateral slip: velocity of the axle centre along the body x axis (first column of R)
-        w, x, y, z = quat
-        b = self.layout.root_qvel
-        out.slip = (1.0 - 2.0 * (y * y + z * z)) * d.qvel[b] + 2.0 * (x * y + w * z) * d.qvel[b + 1] + 2.0 * (
-            x * z - w * y
-        ) * d.qvel[b + 2]
-        out.lambda_h = 0.0
-        out.in_contact = False
-        out.contact_pos[:] = np.nan
-        out.wheel_normal[:] = 0.0
-        ncon = d.ncon
-        if ncon:
-            con = d.contact
-            pair = self._roles[con.geom[:ncon]]
-            role = pair.max(axis=1)
-            if self._elliptic:
-                adr = con.efc_address[:ncon]
-                fn = np.where(adr >= 0, d.efc_force[np.maximum(adr, 0)], 0.0)
-            else:
-                fn = np.zeros(ncon)
-                for i in range(ncon):
-                    mujoco.mj_contactForce(m, d, i, self._force6)
-                    fn[i] = self._force6[0]
-            tip = (pair.min(axis=1) == _TIP) & (role == _SURFACE)
-            if tip.any():
-                out.in_contact = True
-                out.lambda_h = float(fn[tip].sum())
-                out.contact_pos[:] = con.pos[:ncon][tip][0]
-            for k, r in enumerate((_WHEEL_R, _WHEEL_L, _CASTER_R, _CASTER_L)):
-                sel = role == r
-                if sel.any():
-                    out.wheel_normal[k] = fn[sel].sum()
+        """Fill ``out`` with the current measurement (see the module docstring for timing).
+
+        The work is done by ``_measure_kernel`` (compiled); the result equals
+        ``coordinates.mj_to_coords`` and a per-contact ``mujoco.mj_contactForce``
+        sum bit for bit (tests/test_plant.py checks it).
+        """
+        d = self.data
+        con = d.contact
+        if self._elliptic:
+            # elliptic cones: a contact's normal force is its first efc row
+            force, adr = d.efc_force, con.efc_address
+        else:
+            # pyramidal cones: the normal force is a sum over the pyramid's edges
+            ncon = d.ncon
+            if ncon > self._fn.size:
+                self._fn = np.zeros(2 * ncon)
+                self._arange = np.arange(2 * ncon, dtype=np.int32)
+            force, adr, f6 = self._fn, self._arange[:ncon], self._force6
+            for i in range(ncon):
+                mujoco.mj_contactForce(self.model, d, i, f6)
+                force[i] = f6[0]
+        s = self._scalars
+        tip = _measure_kernel(
+            d.qpos, d.qvel, self._addr, self._roles, con.geom, adr, force, out.q, out.qd, out.wheel_normal, s
+        )
+        out.tilt, out.slip, out.lambda_h = s.tolist()
+        if tip >= 0:
+            out.in_contact = True
+            out.contact_pos[:] = con.pos[tip]
+        else:
+            out.in_contact = False
+            out.contact_pos.fill(math.nan)
         return out
 
     def apply(self, tau: np.ndarray, *, force_world: np.ndarray | None = None) -> bool:
