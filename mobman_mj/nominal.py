@@ -54,7 +54,7 @@ def build_pinocchio(
         raise UnknownNameError("root joint", root_joint, ROOT_JOINTS)
     path = Path(path)
     mj_model = compile_spec(load_spec(path), path)
-    xml, had_free = flattened_xml(path, drop_root_freejoint=root_joint != "fixed")
+    xml, _had_free = flattened_xml(path, drop_root_freejoint=root_joint != "fixed")
     with tempfile.TemporaryDirectory() as tmp:
         flat = Path(tmp) / path.name
         flat.write_text(xml)
@@ -186,7 +186,8 @@ def frame_position(model: pin.Model, data: pin.Data, q: np.ndarray, frame: int) 
 def frame_jacobian(model: pin.Model, data: pin.Data, q: np.ndarray, frame: int) -> np.ndarray:
     """Translational Jacobian of a frame's origin in world axes (3, nv): ``p' = J v``."""
     J = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)
-    return J[:3].copy()
+    # reshape: with nv = 1 Pinocchio returns the (6, 1) Jacobian as a (6,) array
+    return np.reshape(J, (6, model.nv))[:3].copy()
 
 
 def frame_drift(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, frame: int) -> np.ndarray:

@@ -91,9 +91,10 @@ def _measure_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, q, qd
         qd[3 + k] = qvel[addr[6 + k]]
     scalars[0] = math.acos(max(-1.0, min(1.0, r22)))
     # lateral slip: velocity of the axle centre along the body x axis (first column of R)
-    scalars[1] = (
-        (1.0 - 2.0 * (y * y + z * z)) * qvel[b] + 2.0 * (x * y + w * z) * qvel[b + 1] + 2.0 * (x * z - w * y) * qvel[b + 2]
-    )
+    vx = qvel[b]
+    vy = qvel[b + 1]
+    vz = qvel[b + 2]
+    scalars[1] = (1.0 - 2.0 * (y * y + z * z)) * vx + 2.0 * (x * y + w * z) * vy + 2.0 * (x * z - w * y) * vz
     lam = 0.0
     for k in range(wheel_normal.shape[0]):
         wheel_normal[k] = 0.0

@@ -1,0 +1,37 @@
+"""Helpers shared by the tests: the scene files, random robot states, discrepancy measures."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+MODELS = REPO / "models"
+SURFACE = MODELS / "scene_surface.xml"
+WALL = MODELS / "scene_wall.xml"
+SCENES = {"surface": SURFACE, "wall": WALL}
+
+
+def random_robot_states(seed: int, n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n`` random nominal states ``(q (7,), q' (7,))`` with the heading in (-pi, pi)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        q = np.empty(7)
+        q[:2] = rng.uniform(-3.0, 3.0, 2)
+        q[2] = rng.uniform(-math.pi, math.pi)
+        q[3:5] = rng.uniform(-4.0, 4.0, 2)
+        q[5] = rng.uniform(-math.pi, math.pi)
+        q[6] = rng.uniform(-0.5 * math.pi, 0.5 * math.pi)
+        qd = rng.normal(0.0, 1.5, 7)
+        out.append((q, qd))
+    return out
+
+
+def rel_err(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a - b| relative to max |b| (b is the reference; it must not vanish)."""
+    scale = float(np.max(np.abs(b)))
+    assert scale > 0.0, "reference is zero: a relative error is meaningless"
+    return float(np.max(np.abs(np.asarray(a) - np.asarray(b)))) / scale
