@@ -14,7 +14,7 @@ Seed: ``delta_i = omega_i = 1/(1+t)^2``, ``C_r(0) = 1``, ``Gamma = 2.5``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,8 +29,8 @@ class AdaptiveParams:
 
     c0: tuple[float, ...] = (1.0,) * N_ESTIMATES
     gamma: tuple[float, ...] = (2.5,) * N_ESTIMATES
-    delta: Vanishing = Vanishing()
-    omega: Vanishing = Vanishing()
+    delta: Vanishing = field(default_factory=Vanishing)
+    omega: Vanishing = field(default_factory=Vanishing)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "c0", _vec("c0", self.c0, N_ESTIMATES))

@@ -12,7 +12,7 @@ with ``C_r`` the known bounds of Assumption 3.2 and ``Z*`` from the nominal mode
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -44,7 +44,7 @@ class RobustParams:
     delta: the boundary layer delta(t) (Assumption 3.3), N or N m."""
 
     bounds: tuple[float, ...] = (1.0,) * N_ESTIMATES
-    delta: Vanishing = Vanishing()
+    delta: Vanishing = field(default_factory=Vanishing)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bounds", _vec("bounds", self.bounds, N_ESTIMATES))

@@ -79,14 +79,12 @@ def heading_from_quat(quat_wxyz: np.ndarray) -> float:
 
 def tilt_from_quat(quat_wxyz: np.ndarray) -> float:
     """Angle (rad) between the platform's +z axis and the world's vertical."""
-    w, x, y, z = quat_wxyz
+    _w, x, y, _z = quat_wxyz
     r22 = 1.0 - 2.0 * (x * x + y * y)
     return math.acos(max(-1.0, min(1.0, r22)))
 
 
-def mj_to_coords(
-    layout: MjLayout, qpos: np.ndarray, qvel: np.ndarray, q_out: np.ndarray, qd_out: np.ndarray
-) -> None:
+def mj_to_coords(layout: MjLayout, qpos: np.ndarray, qvel: np.ndarray, q_out: np.ndarray, qd_out: np.ndarray) -> None:
     """Fill the nominal coordinates ``q_out`` (7,) and rates ``qd_out`` (7,) from MuJoCo's state."""
     a, b = layout.root_qpos, layout.root_qvel
     quat = qpos[a + 3 : a + 7]

@@ -19,9 +19,7 @@ class UnknownNameError(MobmanError, KeyError):
 
     def __init__(self, kind: str, name: str, valid: Iterable[str]):
         self.kind, self.name, self.valid = kind, name, sorted(valid)
-        super().__init__(
-            f"unknown {kind} {name!r}; valid {kind} names: {', '.join(self.valid) or '(none)'}"
-        )
+        super().__init__(f"unknown {kind} {name!r}; valid {kind} names: {', '.join(self.valid) or '(none)'}")
 
     def __str__(self) -> str:  # KeyError would print the repr of the message
         return self.args[0]

@@ -15,6 +15,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -81,7 +82,7 @@ class Trajectory:
     events: list[Event] = field(default_factory=list)
     wall_s: float = 0.0
 
-    SHAPES = {
+    SHAPES: ClassVar[dict[str, tuple[int, ...]]] = {
         "t": (), "q": (7,), "qd": (7,), "zeta": (3,), "zetad": (3,), "zeta_d": (3,), "zeta_d1": (3,),
         "lambda_h": (), "lambda_hd": (), "e_lambda": (), "tau": (4,), "tau_cmd": (4,), "saturated": (),
         "c_hat": (5,), "delta": (), "r": (3,), "slip": (), "tilt": (), "wheel_normal": (6,),
@@ -150,7 +151,7 @@ def run(
     if q0.shape != (7,) or not np.isfinite(q0).all():
         raise InvalidParameterError("q0", q0, "must be 7 finite nominal coordinates")
     dt = plant.timestep
-    n = int(round(duration_s / dt))
+    n = round(duration_s / dt)
     traj = Trajectory(capacity=n, nq=plant.model.nq, dt=dt)
     A = traj.arrays
     # the platform 1 um into the floor, so that every wheel and caster touches at t = 0

@@ -94,7 +94,7 @@ _O_zetad = _OFFSET['zetad']
 
 
 @numba.njit(cache=True)
-def _selection(theta, l, r, S):  # noqa: E741
+def _selection(theta, l, r, S):
     """S(theta) (7, 4) of eq. (6) in Pinocchio's velocity coordinates."""
     sec = 1.0 / math.cos(theta)
     S[:] = 0.0
@@ -144,7 +144,7 @@ def _spd_inverse(A, out):
 
 
 @numba.njit(cache=True)
-def _phase1(theta, l, r, n, Jtip, w):  # noqa: E741
+def _phase1(theta, l, r, n, Jtip, w):
     """S, J_h = n^T J_tip, J^1 = J_h S, L (eq. (14)), and v = S L zeta' on both manifolds."""
     S = w[_O_S : _O_S + NV * NXI].reshape(NV, NXI)
     Jh = w[_O_Jh : _O_Jh + NV]
@@ -178,7 +178,7 @@ def _phase1(theta, l, r, n, Jtip, w):  # noqa: E741
 
 
 @numba.njit(cache=True)
-def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w):  # noqa: E741
+def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w):
     """Everything of eqs. (16)-(18) given Pinocchio's M (upper triangle), C, G and J_tip'."""
     S = w[_O_S : _O_S + NV * NXI].reshape(NV, NXI)
     Sd = w[_O_Sd : _O_Sd + NV * NXI].reshape(NV, NXI)

@@ -35,8 +35,10 @@ def main() -> None:
     step_us = raw_step_us()
     print(f"raw mj_step: {step_us:.1f} us")
     hdr = " | ".join(f"tail rms {z}" for z in ZETA) + " | " + " | ".join(f"tail max {z}" for z in ZETA)
-    print(f"| law | status | {hdr} | force tail mean (N) | force tail rms (N) | TV tau (N m/s) | max tau (N m) "
-          f"| c_hat final | us/step (x mj_step) |")
+    print(
+        f"| law | status | {hdr} | force tail mean (N) | force tail rms (N) | TV tau (N m/s) | max tau (N m) "
+        f"| c_hat final | us/step (x mj_step) |"
+    )
     print("|" + "---|" * 15)
     for name in controllers.CONTROLLERS:
         tr, _ = run_paper(name, duration_s=args.duration)
@@ -51,9 +53,11 @@ def main() -> None:
         c = "-" if np.isnan(tr.c_hat[-1]).all() else "[" + ", ".join(f"{x:.2f}" for x in tr.c_hat[-1]) + "]"
         us = tr.wall_s / tr.steps * 1e6
         cells = [*(f"{x:.4f}" for x in rms), *(f"{x:.4f}" for x in mx)]
-        print(f"| {name} | {status} | {' | '.join(cells)} | {el.mean() if el.size else np.nan:.3f} | "
-              f"{np.sqrt((el**2).mean()) if el.size else np.nan:.3f} | {', '.join(f'{x:.0f}' for x in tv)} | "
-              f"{', '.join(f'{x:.1f}' for x in np.abs(tr.tau).max(axis=0))} | {c} | {us:.0f} ({us / step_us:.1f}x) |")
+        print(
+            f"| {name} | {status} | {' | '.join(cells)} | {el.mean() if el.size else np.nan:.3f} | "
+            f"{np.sqrt((el**2).mean()) if el.size else np.nan:.3f} | {', '.join(f'{x:.0f}' for x in tv)} | "
+            f"{', '.join(f'{x:.1f}' for x in np.abs(tr.tau).max(axis=0))} | {c} | {us:.0f} ({us / step_us:.1f}x) |"
+        )
 
 
 if __name__ == "__main__":

@@ -47,9 +47,8 @@ def test_adaptive_robust_tracks_better_than_model_based_on_every_coordinate(pape
 
 def _exact_reduction() -> Reduction:
     plant = Plant.from_mjcf(SURFACE_SCENE)
-    return Reduction(
-        NominalModel.from_mjcf(SURFACE_SCENE), DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model)
-    )
+    nominal = NominalModel.from_mjcf(SURFACE_SCENE)
+    return Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
 
 
 def _expected_bias(tr, K_f: float) -> float:
@@ -99,7 +98,7 @@ def test_chain_sanity_force_error_is_the_e5_bias(sanity_run):
 
 def test_singularity_guard_aborts_with_theta_named():
     """Exact model, seed gains, from E7's state: theta is driven toward pi/2 and the run must stop cleanly."""
-    tr, red = run_paper("model_based", model_scale=1.0, disturbance=SEED_DISTURBANCE)
+    tr, _red = run_paper("model_based", model_scale=1.0, disturbance=SEED_DISTURBANCE)
     assert tr.status == "aborted"
     assert "theta" in tr.reason and "singularity" in tr.reason
     assert abs(tr.q[-1, 2]) > 1.25
