@@ -633,3 +633,7 @@ def main(args: argparse.Namespace, file: TextIO | None = None) -> int:
     print(f"mobman check: {args.model}", file=file)
     print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
     return 0 if print_checks(checks, file) else 1
+
+
+# checks registered by other modules (imported last: they import this module)
+from mobman_mj import reduction_checks as _reduction_checks  # noqa: E402, F401

@@ -62,32 +62,32 @@ for _name, _shape in _FIELDS:
     _OFFSET[_name] = _size
     _size += int(np.prod(_shape))
 WORKSPACE_SIZE = _size
-_O_S = _OFFSET['S']
-_O_Sd = _OFFSET['Sd']
-_O_Jh = _OFFSET['Jh']
-_O_dJh = _OFFSET['dJh']
-_O_J1 = _OFFSET['J1']
-_O_J1d = _OFFSET['J1d']
-_O_L = _OFFSET['L']
-_O_Ld = _OFFSET['Ld']
-_O_Lpt = _OFFSET['Lpt']
-_O_W = _OFFSET['W']
-_O_Wd = _OFFSET['Wd']
-_O_v = _OFFSET['v']
-_O_xid = _OFFSET['xid']
-_O_M = _OFFSET['M']
-_O_M1 = _OFFSET['M1']
-_O_M1inv = _OFFSET['M1inv']
-_O_C1 = _OFFSET['C1']
-_O_G1 = _OFFSET['G1']
-_O_h1 = _OFFSET['h1']
-_O_ML = _OFFSET['ML']
-_O_CL = _OFFSET['CL']
-_O_GL = _OFFSET['GL']
-_O_B1 = _OFFSET['B1']
-_O_B1inv = _OFFSET['B1inv']
-_O_Z = _OFFSET['Z']
-_O_zetad = _OFFSET['zetad']
+_O_S = _OFFSET["S"]
+_O_Sd = _OFFSET["Sd"]
+_O_Jh = _OFFSET["Jh"]
+_O_dJh = _OFFSET["dJh"]
+_O_J1 = _OFFSET["J1"]
+_O_J1d = _OFFSET["J1d"]
+_O_L = _OFFSET["L"]
+_O_Ld = _OFFSET["Ld"]
+_O_Lpt = _OFFSET["Lpt"]
+_O_W = _OFFSET["W"]
+_O_Wd = _OFFSET["Wd"]
+_O_v = _OFFSET["v"]
+_O_xid = _OFFSET["xid"]
+_O_M = _OFFSET["M"]
+_O_M1 = _OFFSET["M1"]
+_O_M1inv = _OFFSET["M1inv"]
+_O_C1 = _OFFSET["C1"]
+_O_G1 = _OFFSET["G1"]
+_O_h1 = _OFFSET["h1"]
+_O_ML = _OFFSET["ML"]
+_O_CL = _OFFSET["CL"]
+_O_GL = _OFFSET["GL"]
+_O_B1 = _OFFSET["B1"]
+_O_B1inv = _OFFSET["B1inv"]
+_O_Z = _OFFSET["Z"]
+_O_zetad = _OFFSET["zetad"]
 
 
 # --- kernels -----------------------------------------------------------------------------
@@ -233,13 +233,13 @@ def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w):
     # W = S L, W' = S' L + S L'
     for i in range(NV):
         for j in range(NZ):
-            w = 0.0
-            wd = 0.0
+            acc_w = 0.0
+            acc_wd = 0.0
             for k in range(NXI):
-                w += S[i, k] * L[k, j]
-                wd += Sd[i, k] * L[k, j] + S[i, k] * Ld[k, j]
-            W[i, j] = w
-            Wd[i, j] = wd
+                acc_w += S[i, k] * L[k, j]
+                acc_wd += Sd[i, k] * L[k, j] + S[i, k] * Ld[k, j]
+            W[i, j] = acc_w
+            Wd[i, j] = acc_wd
     # M^1 = S^T M S, G^1 = S^T G
     MS = np.empty((NV, NXI))
     for i in range(NV):

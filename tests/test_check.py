@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -180,7 +181,7 @@ def test_check_passes_on_generic_models(tmp_path, capsys, text, mode):
     for name, (value, le, limit, verdict) in lines.items():
         assert verdict == "ok" and le == "<=", name
         assert float(value) <= float(limit)
-    assert "all 8 checks ok" in out
+    assert re.search(r"^all \d+ checks ok$", out, re.M)
 
 
 @pytest.mark.parametrize("scene", sorted(SCENES))
@@ -216,7 +217,7 @@ def test_check_fails_on_a_wrong_nominal_model(tmp_path, capsys, scene):
     # kinematics and Pinocchio's own identities are untouched by a mass error
     for name in ("tip position (m)", "tip Jacobian (rel)", "C v = b - G identity (rel)"):
         assert lines[name][-1] == "ok"
-    assert "3 of 8 checks FAILED" in out
+    assert re.search(r"^3 of \d+ checks FAILED$", out, re.M)
 
 
 def test_check_fails_on_a_discrepancy_in_mujocos_model(capsys):
@@ -310,4 +311,4 @@ def test_console_entry_point_runs(tmp_path):
         timeout=120,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "all 8 checks ok" in proc.stdout
+    assert re.search(r"^all \d+ checks ok$", proc.stdout, re.M)
