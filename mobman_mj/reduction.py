@@ -531,3 +531,14 @@ def force_bias(red: Reduced) -> float:
 def torque(red: Reduced, u: np.ndarray) -> np.ndarray:
     """tau = (B^1)^-1 u (4,) (N m), in the joint order (wheel_R, wheel_L, theta1, theta2)."""
     return red.B1inv @ u
+
+
+def manifold_rates(reduction: Reduction, q: np.ndarray, zetad: np.ndarray) -> np.ndarray:
+    """Nominal rates q' (7,) on both manifolds for ``zeta'`` (3,) at ``q`` (7,): x' = -tan(theta) y', rolling
+    wheels, theta_2' = the dependent rate of eq. (14)."""
+    o = reduction.evaluate(q, zetad)
+    qd = np.empty(7)
+    qd[1], qd[2], qd[5], qd[6] = o.xid
+    qd[0] = -math.tan(q[2]) * qd[1]
+    qd[3], qd[4] = o.v[3], o.v[4]
+    return qd

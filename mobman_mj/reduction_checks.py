@@ -31,7 +31,7 @@ from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import MobmanError
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Measurement, Plant
-from mobman_mj.reduction import Reduction, predicted_lambda, predicted_zeta_ddot
+from mobman_mj.reduction import Reduction, manifold_rates, predicted_lambda, predicted_zeta_ddot
 
 Row = tuple[str, float, float, bool]
 
@@ -157,15 +157,6 @@ def identity_residuals(red: Reduction, q0: np.ndarray, n: int = 10) -> tuple[flo
     return lt, zt
 
 
-def _manifold_rates(red: Reduction, q: np.ndarray, zd: np.ndarray) -> np.ndarray:
-    o = red.evaluate(q, zd)
-    qd = np.empty(7)
-    qd[1], qd[2], qd[5], qd[6] = o.xid
-    qd[0] = -math.tan(q[2]) * qd[1]
-    qd[3], qd[4] = o.v[3], o.v[4]
-    return qd
-
-
 def _tip_force(plant: Plant, f6: np.ndarray) -> tuple[float, int]:
     m, d = plant.model, plant.data
     lam, k = 0.0, 0
@@ -194,7 +185,7 @@ def mujoco_prediction_errors(plant: Plant, red: Reduction, q0: np.ndarray) -> tu
     lost = 0
     for tau_fn in profiles:
         mujoco.mj_resetData(m, d)
-        plant.set_state(q0, _manifold_rates(red, q0, ZETA_D0))
+        plant.set_state(q0, manifold_rates(red, q0, ZETA_D0))
         for _ in range(round(DURATION_S / m.opt.timestep)):
             tau = tau_fn(d.time)
             plant.apply(tau)

@@ -43,6 +43,7 @@ from mobman_mj.reduction import (
     Reduction,
     drift_acceleration,
     force_bias,
+    manifold_rates,
     predicted_lambda,
     predicted_zeta_ddot,
     torque,
@@ -510,16 +511,6 @@ SINE_AMP = 2.0  # N m
 SINE_HZ = 2.0
 LAMBDA_TOL = 5e-3  # 0.5 %
 ZDD_TOL = 1e-2  # 1 %
-
-
-def manifold_rates(red: Reduction, q: np.ndarray, zd: np.ndarray) -> np.ndarray:
-    """Nominal rates q' (7,) on both manifolds for zeta' (world x' = -tan(theta) y', rolling wheels)."""
-    o = red.evaluate(q, zd)
-    qd = np.empty(7)
-    qd[1], qd[2], qd[5], qd[6] = o.xid
-    qd[0] = -math.tan(q[2]) * qd[1]
-    qd[3], qd[4] = o.v[3], o.v[4]
-    return qd
 
 
 def balanced_torque(red: Reduction, q: np.ndarray, lambda_d: float, zdd: np.ndarray) -> np.ndarray:
