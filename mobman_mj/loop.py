@@ -1,21 +1,25 @@
-"""The closed loop at MuJoCo's timestep, its guards, and the Trajectory it returns.
+"""The closed loop at MuJoCo's timestep, its guards, and the rows it writes.
 
 One step (see README): measure the plant -> sense (noise, delay) -> evaluate the
 nominal reduced dynamics at the sensed state -> the controller's tau ->
 clip to the actuators' ranges, add the disturbance -> ``mj_step``. Every step
-writes one row of preallocated arrays. A guard that trips (the H singularity,
-J^1 losing rank, a lost contact beyond a timeout, a non-finite number, a
-MuJoCo instability) ends the run with status "aborted" and a reason; the rows
-written so far are returned intact.
+writes one row into a preallocated chunk of ``chunk_rows`` rows; a full chunk
+(and the last, partial one) goes to each *sink*: the Trajectory that keeps
+every row (``keep_rows=True``), the streaming metrics, the Rerun recorder. With
+``keep_rows=False`` and streaming sinks, memory does not grow with the run's
+length. A guard that trips (the H singularity, J^1 losing rank, a lost contact
+beyond a timeout, a non-finite number, a MuJoCo instability) ends the run with
+status "aborted" and a reason; the rows written so far are flushed to every
+sink, and every sink's ``end`` is called even if the run raises.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import ClassVar, Protocol
 
 import mujoco
 import numpy as np
@@ -36,6 +40,19 @@ class Disturbance:
     sin_amp: tuple[float, float] = (0.0, 0.0)
     cos_amp: tuple[float, float] = (0.0, 0.0)
     omega: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("sin_amp", "cos_amp"):
+            v = getattr(self, name)
+            try:
+                t = tuple(float(x) for x in v)
+            except TypeError as exc:
+                raise InvalidParameterError(name, v, "must be two numbers (x, y) in N") from exc
+            if len(t) != 2 or not all(math.isfinite(x) for x in t):
+                raise InvalidParameterError(name, v, "must be two finite numbers (x, y) in N")
+            object.__setattr__(self, name, t)
+        if not math.isfinite(self.omega):
+            raise InvalidParameterError("omega", self.omega, "must be a finite angular frequency in rad/s")
 
     def force(self, t: float, out: np.ndarray) -> np.ndarray:
         s, c = math.sin(self.omega * t), math.cos(self.omega * t)
@@ -58,23 +75,58 @@ class Event:
     message: str
 
 
-EVENT_KINDS = ("contact_lost", "contact_regained", "saturation_start", "saturation_end", "wheel_lift", "abort")
+EVENT_KINDS = (
+    "contact_lost", "contact_regained", "saturation_start", "saturation_end", "wheel_lift", "payload_change", "abort",
+)  # fmt: skip
+
+#: The columns of a row and their per-row shapes. Units: t s; q, qd nominal coordinates
+#: [x, y, theta, phi_R, phi_L, theta1, theta2] (m, rad) and rates; zeta, zetad, zeta_d, zeta_d1
+#: [y, theta, theta1] (m, rad) and rates; lambda_h, lambda_hd, e_lambda N; tau, tau_cmd N m
+#: [wheel_R, wheel_L, theta1, theta2] (applied after clipping, and as commanded); saturated bool;
+#: c_hat (5,) estimates (NaN without); delta (NaN without); r (3,); slip m/s; tilt rad;
+#: wheel_normal (6,) N (plant.FLOOR_CONTACTS); in_contact bool; contact_pos (3,) m (NaN without contact);
+#: qpos (nq,) MuJoCo's, added per plant.
+COLUMNS: dict[str, tuple[int, ...]] = {
+    "t": (), "q": (7,), "qd": (7,), "zeta": (3,), "zetad": (3,), "zeta_d": (3,), "zeta_d1": (3,),
+    "lambda_h": (), "lambda_hd": (), "e_lambda": (), "tau": (4,), "tau_cmd": (4,), "saturated": (),
+    "c_hat": (5,), "delta": (), "r": (3,), "slip": (), "tilt": (), "wheel_normal": (6,),
+    "in_contact": (), "contact_pos": (3,),
+}  # fmt: skip
+BOOL_COLUMNS = ("saturated", "in_contact")
+
+
+def allocate(rows: int, nq: int) -> dict[str, np.ndarray]:
+    """Arrays for ``rows`` rows of every column (COLUMNS plus qpos (nq,))."""
+    out = {
+        name: np.zeros((rows, *shape), dtype=bool if name in BOOL_COLUMNS else float) for name, shape in COLUMNS.items()
+    }
+    out["qpos"] = np.zeros((rows, nq))
+    return out
+
+
+class Sink(Protocol):
+    """Receives a run's rows in chunks. ``rows[name]`` has shape (m, *COLUMNS[name]) for steps
+    ``start .. start + m - 1``; the arrays are views valid only during the call."""
+
+    def begin(self, *, dt: float, total_steps: int) -> None: ...
+    def write(self, rows: Mapping[str, np.ndarray], start: int) -> None: ...
+    def event(self, event: Event) -> None: ...
+    def end(self, *, status: str, reason: str) -> None: ...
 
 
 @dataclass
 class Trajectory:
-    """The time series of a run; row k is the state at t[k] and the command applied over [t[k], t[k] + dt).
+    """A run's outcome (status, reason, events, timing) and, if kept, its time series.
 
-    Shapes (n = rows written, ``steps``): t (n,) s; q, qd (n, 7) nominal coordinates;
-    zeta, zetad, zeta_d, zeta_d1 (n, 3); lambda_h, lambda_hd, e_lambda (n,) N;
-    tau, tau_cmd (n, 4) N m (applied after clipping, and as commanded); saturated (n,) bool;
-    c_hat (n, 5); delta (n,); r (n, 3); slip (n,) m/s; tilt (n,) rad;
-    wheel_normal (n, 4) N; in_contact (n,) bool; contact_pos (n, 3) m; qpos (n, nq) MuJoCo's.
+    ``traj.<column>`` is the array of that column trimmed to the rows written (see COLUMNS for shapes
+    and units); row k is the state at t[k] and the command applied over [t[k], t[k] + dt).
+    The Trajectory is a sink: the loop copies each chunk into its arrays.
     """
 
     capacity: int
     nq: int
     dt: float
+    keep_rows: bool = True
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     steps: int = 0
     status: str = "running"
@@ -82,24 +134,36 @@ class Trajectory:
     events: list[Event] = field(default_factory=list)
     wall_s: float = 0.0
 
-    SHAPES: ClassVar[dict[str, tuple[int, ...]]] = {
-        "t": (), "q": (7,), "qd": (7,), "zeta": (3,), "zetad": (3,), "zeta_d": (3,), "zeta_d1": (3,),
-        "lambda_h": (), "lambda_hd": (), "e_lambda": (), "tau": (4,), "tau_cmd": (4,), "saturated": (),
-        "c_hat": (5,), "delta": (), "r": (3,), "slip": (), "tilt": (), "wheel_normal": (6,),
-        "in_contact": (), "contact_pos": (3,),
-    }  # fmt: skip
+    SHAPES: ClassVar[dict[str, tuple[int, ...]]] = COLUMNS
 
     def __post_init__(self) -> None:
-        for name, shape in self.SHAPES.items():
-            dtype = bool if name in ("saturated", "in_contact") else float
-            self.arrays[name] = np.zeros((self.capacity, *shape), dtype=dtype)
-        self.arrays["qpos"] = np.zeros((self.capacity, self.nq))
+        if self.keep_rows:
+            self.arrays = allocate(self.capacity, self.nq)
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
         if name in arrays:
             return arrays[name][: self.__dict__["steps"]]
+        if name in COLUMNS or name == "qpos":
+            raise AttributeError(f"{name}: this run did not keep its rows (keep_rows=False)")
         raise AttributeError(name)
+
+    # --- the sink interface -----------------------------------------------------------------
+    def begin(self, *, dt: float, total_steps: int) -> None:
+        pass
+
+    def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
+        m = len(rows["t"])
+        if self.keep_rows:
+            for name, arr in self.arrays.items():
+                arr[start : start + m] = rows[name]
+        self.steps = start + m
+
+    def event(self, event: Event) -> None:
+        self.events.append(event)
+
+    def end(self, *, status: str, reason: str) -> None:
+        self.status, self.reason = status, reason
 
 
 def initial_state(
@@ -130,16 +194,23 @@ def run(
     seed: int = 0,
     decimation: int = 1,
     lost_contact_timeout_s: float = 0.05,
-    events_at: Callable[[float], None] | None = None,
+    events_at: Callable[[float], str | None] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    sinks: Sequence[Sink] = (),
+    keep_rows: bool = True,
+    chunk_rows: int = 1000,
 ) -> Trajectory:
     """Run the closed loop from nominal state ``q0`` (7,) at rest for ``duration_s`` (s).
 
     decimation: control every this many plant steps (the torque is held between).
     lost_contact_timeout_s: a tip contact lost for longer than this aborts the run (s).
     events_at: called with the time at every step before the measurement (for mid-run
-        plant changes such as a payload jump).
-    progress: called as ``progress(step, total)`` every 1000 steps.
+        plant changes such as a payload jump); a string it returns is logged as a
+        "payload_change" event.
+    progress: called as ``progress(step, total)`` every ``chunk_rows`` steps and at the end.
+    sinks: receive the rows in chunks (``Sink``), the events, and the end of the run.
+    keep_rows: whether the returned Trajectory keeps every row (memory grows with the run).
+    chunk_rows: rows per chunk handed to the sinks.
     """
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise InvalidParameterError("duration_s", duration_s, "must be a positive number of seconds")
@@ -147,13 +218,23 @@ def run(
         raise InvalidParameterError("decimation", decimation, "must be a whole number >= 1")
     if not lost_contact_timeout_s >= 0:
         raise InvalidParameterError("lost_contact_timeout_s", lost_contact_timeout_s, "must be >= 0 s")
+    if not (isinstance(chunk_rows, int) and chunk_rows >= 1):
+        raise InvalidParameterError("chunk_rows", chunk_rows, "must be a whole number >= 1")
     q0 = np.asarray(q0, dtype=float)
     if q0.shape != (7,) or not np.isfinite(q0).all():
         raise InvalidParameterError("q0", q0, "must be 7 finite nominal coordinates")
     dt = plant.timestep
     n = round(duration_s / dt)
-    traj = Trajectory(capacity=n, nq=plant.model.nq, dt=dt)
-    A = traj.arrays
+    traj = Trajectory(capacity=n, nq=plant.model.nq, dt=dt, keep_rows=keep_rows)
+    all_sinks: tuple[Sink, ...] = (traj, *sinks)
+    C = min(chunk_rows, n)
+    B = allocate(C, plant.model.nq)
+    t_c, q_c, qd_c, zeta_c, zetad_c = B["t"], B["q"], B["qd"], B["zeta"], B["zetad"]
+    zd_c, zd1_c, lam_c, lamd_c, el_c = B["zeta_d"], B["zeta_d1"], B["lambda_h"], B["lambda_hd"], B["e_lambda"]
+    taucmd_c, tau_c, sat_c, c_c, delta_c, r_c = B["tau_cmd"], B["tau"], B["saturated"], B["c_hat"], B["delta"], B["r"]
+    slip_c, tilt_c, wn_c, inc_c, cp_c, qpos_c = (
+        B["slip"], B["tilt"], B["wheel_normal"], B["in_contact"], B["contact_pos"], B["qpos"],
+    )  # fmt: skip
     # the platform 1 um into the floor, so that every wheel and caster touches at t = 0
     plant.set_state(q0, np.zeros(7), height_m=plant.rest_height - 1e-6)
     controller.reset()
@@ -167,87 +248,130 @@ def run(
     saturating = False
     wheel_lifted = False
     d = plant.data
-    events = traj.events
+    act = plant.actuators
+    diag = controller.diag
+    status, reason = "running", ""
+    start = 0  # step of the chunk's first row
+    j = 0  # rows in the chunk
+
+    def emit(ev: Event) -> None:
+        for s in all_sinks:
+            s.event(ev)
+
+    def flush() -> None:
+        nonlocal start, j
+        if j:
+            view = {name: arr[:j] for name, arr in B.items()}
+            for s in all_sinks:
+                s.write(view, start)
+            start += j
+            j = 0
+        if progress is not None:
+            progress(start, n)
+
+    for s in all_sinks:
+        s.begin(dt=dt, total_steps=n)
     t0 = time.perf_counter()
-
-    def abort(k: int, t: float, reason: str) -> None:
-        traj.status, traj.reason = "aborted", reason
-        events.append(Event(t, k, "abort", reason))
-
-    for k in range(n):
-        t = d.time
-        if events_at is not None:
-            events_at(t)
-        plant.measure(true_m)
-        sens.sense(true_m, seen)
-        lam_d = reference.evaluate(t, inp.zeta_d, inp.zeta_d1, inp.zeta_d2)
-        if k % decimation == 0:
-            inp.t = t
-            inp.zeta[:] = seen.q[[1, 2, 5]]
-            inp.zetad[:] = seen.qd[[1, 2, 5]]
-            inp.lambda_h = seen.lambda_h
-            inp.lambda_hd = lam_d
-            try:
-                inp.red = reduction.evaluate(seen.q, inp.zetad)
-                tau = controller.compute(inp, dctrl)
-            except MobmanError as exc:
-                abort(k, t, str(exc))
+    try:
+        for k in range(n):
+            t = d.time
+            if events_at is not None:
+                msg = events_at(t)
+                if msg:
+                    emit(Event(t, k, "payload_change", msg))
+            plant.measure(true_m)
+            sens.sense(true_m, seen)
+            lam_d = reference.evaluate(t, inp.zeta_d, inp.zeta_d1, inp.zeta_d2)
+            if k % decimation == 0:
+                inp.t = t
+                inp.zeta[:] = seen.q[[1, 2, 5]]
+                inp.zetad[:] = seen.qd[[1, 2, 5]]
+                inp.lambda_h = seen.lambda_h
+                inp.lambda_hd = lam_d
+                try:
+                    inp.red = reduction.evaluate(seen.q, inp.zetad)
+                    tau = controller.compute(inp, dctrl)
+                except MobmanError as exc:
+                    status, reason = "aborted", str(exc)
+                    emit(Event(t, k, "abort", reason))
+                    break
+                if not np.isfinite(tau).all():
+                    status = "aborted"
+                    reason = f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s"
+                    emit(Event(t, k, "abort", reason))
+                    break
+            clipped = plant.apply(tau, force_world=None if disturbance is None else disturbance.force(t, f_dist))
+            # --- the row ----------------------------------------------------------------------
+            tq = true_m.q
+            tqd = true_m.qd
+            t_c[j] = t
+            q_c[j] = tq
+            qd_c[j] = tqd
+            zeta_c[j, 0], zeta_c[j, 1], zeta_c[j, 2] = tq[1], tq[2], tq[5]
+            zetad_c[j, 0], zetad_c[j, 1], zetad_c[j, 2] = tqd[1], tqd[2], tqd[5]
+            zd_c[j] = inp.zeta_d
+            zd1_c[j] = inp.zeta_d1
+            lam_c[j] = true_m.lambda_h
+            lamd_c[j] = lam_d
+            el_c[j] = true_m.lambda_h - lam_d
+            taucmd_c[j] = tau
+            tau_c[j] = d.ctrl[act]
+            sat_c[j] = clipped
+            c_c[j] = diag.c_hat
+            delta_c[j] = diag.delta
+            r_c[j] = diag.r
+            slip_c[j] = true_m.slip
+            tilt_c[j] = true_m.tilt
+            wn_c[j] = true_m.wheel_normal
+            inc_c[j] = true_m.in_contact
+            cp_c[j] = true_m.contact_pos
+            qpos_c[j] = d.qpos
+            j += 1
+            # --- events and guards ----------------------------------------------------------
+            if clipped != saturating:
+                saturating = clipped
+                kind = "saturation_start" if clipped else "saturation_end"
+                emit(Event(t, k, kind, f"torque {'clipped to' if clipped else 'back within'} actuator range"))
+            if not true_m.in_contact:
+                if lost_since is None:
+                    lost_since = t
+                    emit(Event(t, k, "contact_lost", "the tip left the surface"))
+                elif t - lost_since > lost_contact_timeout_s:
+                    status, reason = (
+                        "aborted",
+                        f"contact lost for {t - lost_since:.3f} s (since t = {lost_since:.3f} s)",
+                    )
+                    emit(Event(t, k, "abort", reason))
+                    break
+            elif lost_since is not None:
+                emit(Event(t, k, "contact_regained", f"after {t - lost_since:.3f} s"))
+                lost_since = None
+            wn = true_m.wheel_normal
+            if not wheel_lifted and min(wn[0], wn[1]) <= 0.0:
+                # a driven wheel off the floor (the passive casters may unload; their forces are in the rows)
+                wheel_lifted = True
+                off = [n for n, f in zip(("wheel_R", "wheel_L"), wn[:2], strict=True) if f <= 0.0]
+                emit(Event(t, k, "wheel_lift", f"no floor contact on {', '.join(off)}"))
+            plant.step()
+            if not (np.isfinite(d.qacc).all() and d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0):
+                status, reason = (
+                    "aborted",
+                    f"the simulation diverged at t = {t:.4f} s (non-finite or unstable acceleration)",
+                )
+                emit(Event(t, k, "abort", reason))
                 break
-            if not np.isfinite(tau).all():
-                abort(k, t, f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s")
-                break
-        clipped = plant.apply(tau, force_world=None if disturbance is None else disturbance.force(t, f_dist))
-        # --- the row --------------------------------------------------------------------
-        A["t"][k] = t
-        A["q"][k] = true_m.q
-        A["qd"][k] = true_m.qd
-        A["zeta"][k] = true_m.q[[1, 2, 5]]
-        A["zetad"][k] = true_m.qd[[1, 2, 5]]
-        A["zeta_d"][k] = inp.zeta_d
-        A["zeta_d1"][k] = inp.zeta_d1
-        A["lambda_h"][k] = true_m.lambda_h
-        A["lambda_hd"][k] = lam_d
-        A["e_lambda"][k] = true_m.lambda_h - lam_d
-        A["tau_cmd"][k] = tau
-        A["tau"][k] = d.ctrl[plant.actuators]
-        A["saturated"][k] = clipped
-        A["c_hat"][k] = controller.diag.c_hat
-        A["delta"][k] = controller.diag.delta
-        A["r"][k] = controller.diag.r
-        A["slip"][k] = true_m.slip
-        A["tilt"][k] = true_m.tilt
-        A["wheel_normal"][k] = true_m.wheel_normal
-        A["in_contact"][k] = true_m.in_contact
-        A["contact_pos"][k] = true_m.contact_pos
-        A["qpos"][k] = d.qpos
-        traj.steps = k + 1
-        # --- events and guards ------------------------------------------------------------
-        if clipped != saturating:
-            saturating = clipped
-            kind = "saturation_start" if clipped else "saturation_end"
-            events.append(Event(t, k, kind, f"torque {'clipped to' if clipped else 'back within'} actuator range"))
-        if not true_m.in_contact:
-            if lost_since is None:
-                lost_since = t
-                events.append(Event(t, k, "contact_lost", "the tip left the surface"))
-            elif t - lost_since > lost_contact_timeout_s:
-                abort(k, t, f"contact lost for {t - lost_since:.3f} s (since t = {lost_since:.3f} s)")
-                break
-        elif lost_since is not None:
-            events.append(Event(t, k, "contact_regained", f"after {t - lost_since:.3f} s"))
-            lost_since = None
-        if not wheel_lifted and min(true_m.wheel_normal[0], true_m.wheel_normal[1]) <= 0.0:
-            # a driven wheel off the floor (the passive casters may unload; their forces are in the rows)
-            wheel_lifted = True
-            off = [n for n, f in zip(("wheel_R", "wheel_L"), true_m.wheel_normal[:2], strict=True) if f <= 0.0]
-            events.append(Event(t, k, "wheel_lift", f"no floor contact on {', '.join(off)}"))
-        plant.step()
-        if not (np.isfinite(d.qacc).all() and d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0):
-            abort(k, t, f"the simulation diverged at t = {t:.4f} s (non-finite or unstable acceleration)")
-            break
-        if progress is not None and k % 1000 == 0:
-            progress(k, n)
-    else:
-        traj.status = "completed"
-    traj.wall_s = time.perf_counter() - t0
+            if j == C:
+                flush()
+        else:
+            status = "completed"
+    except BaseException as exc:
+        status, reason = "aborted", f"{type(exc).__name__}: {exc}"
+        raise
+    finally:
+        traj.wall_s = time.perf_counter() - t0
+        try:
+            flush()
+        finally:
+            for s in all_sinks:
+                s.end(status=status, reason=reason)
     return traj
