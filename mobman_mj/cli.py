@@ -1,8 +1,8 @@
 """The ``mobman`` command line: one subcommand per module, each adding its own parser.
 
-A subcommand module provides ``add_parser(subparsers)``, which creates the
-subparser and sets ``func`` (called with the parsed arguments, returning the
-exit status). Add a new one to ``SUBCOMMANDS``.
+Each entry of ``SUBCOMMANDS`` is a function ``add(subparsers)`` that creates
+subparsers and sets ``func`` on each (called with the parsed arguments,
+returning the exit status). Add a new one there.
 """
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from mobman_mj import __version__, check
+from mobman_mj import __version__, check, commands
 from mobman_mj.errors import MobmanError
 
-SUBCOMMANDS = (check,)  # later: run, compare, list, bench
+SUBCOMMANDS = (check.add_parser, commands.add_parsers)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,8 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in SUBCOMMANDS:
-        module.add_parser(subparsers)
+    for add in SUBCOMMANDS:
+        add(subparsers)
     return parser
 
 

@@ -199,6 +199,7 @@ def run(
     sinks: Sequence[Sink] = (),
     keep_rows: bool = True,
     chunk_rows: int = 1000,
+    saturation_hold_s: float = 0.1,
 ) -> Trajectory:
     """Run the closed loop from nominal state ``q0`` (7,) at rest for ``duration_s`` (s).
 
@@ -211,6 +212,8 @@ def run(
     sinks: receive the rows in chunks (``Sink``), the events, and the end of the run.
     keep_rows: whether the returned Trajectory keeps every row (memory grows with the run).
     chunk_rows: rows per chunk handed to the sinks.
+    saturation_hold_s: a saturation period ends (event "saturation_end") once no torque has been
+        clipped for this long (s); the row column ``saturated`` is exact at every step.
     """
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise InvalidParameterError("duration_s", duration_s, "must be a positive number of seconds")
@@ -246,6 +249,7 @@ def run(
     dctrl = decimation * dt
     lost_since = None
     saturating = False
+    sat_since = last_clip = 0.0
     wheel_lifted = False
     d = plant.data
     act = plant.actuators
@@ -328,10 +332,15 @@ def run(
             qpos_c[j] = d.qpos
             j += 1
             # --- events and guards ----------------------------------------------------------
-            if clipped != saturating:
-                saturating = clipped
-                kind = "saturation_start" if clipped else "saturation_end"
-                emit(Event(t, k, kind, f"torque {'clipped to' if clipped else 'back within'} actuator range"))
+            # saturation events with hysteresis: a period ends after saturation_hold_s unclipped
+            if clipped:
+                if not saturating:
+                    saturating, sat_since = True, t
+                    emit(Event(t, k, "saturation_start", "torque clipped to the actuator range"))
+                last_clip = t
+            elif saturating and t - last_clip >= saturation_hold_s:
+                saturating = False
+                emit(Event(t, k, "saturation_end", f"torques within range again after {last_clip - sat_since:.3f} s"))
             if not true_m.in_contact:
                 if lost_since is None:
                     lost_since = t

@@ -271,7 +271,8 @@ class Plant:
         r = self.variation.payload.radius_m
         m.body_mass[b] = mass_kg
         m.body_inertia[b] = 0.4 * mass_kg * r * r
-        mujoco.mj_setConst(m, self.data)
+        # mj_setConst works in (and overwrites the state of) the MjData it is given: a scratch one
+        mujoco.mj_setConst(m, mujoco.MjData(m))
 
     # --- measure, apply, step ------------------------------------------------------
 

@@ -1,0 +1,153 @@
+"""The ``mobman list``, ``mobman run`` and ``mobman compare`` subcommands."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import controllers
+from mobman_mj import scenario as scn
+from mobman_mj.errors import InvalidParameterError
+from mobman_mj.reduction import ZETA
+
+DEFAULT_OUT = Path("out")
+
+
+def _list(args: argparse.Namespace) -> int:
+    print("scenarios (mobman run NAME, or a path to a .toml file):")
+    for name, path in scn.shipped().items():
+        sc = scn.load(path)
+        print(f"  {name:<22} {sc.description}  [{', '.join(sc.controllers)}]")
+    print("controllers (--controller NAME):")
+    for name, (_, line) in controllers.CONTROLLERS.items():
+        print(f"  {name:<22} {line}")
+    return 0
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 s, got {text!r}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return v
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", metavar="NAME|FILE", help="a shipped scenario name (see `mobman list`) or a .toml file")
+    p.add_argument("--duration", type=_positive, metavar="S", help="simulated seconds (default: the scenario's)")
+    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: out/<scenario>)")
+    p.add_argument("--seed", type=_seed, metavar="N", help="sensor-noise seed (default: the scenario's)")
+    p.add_argument("--no-record", action="store_true", help="do not write the Rerun recording (faster)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
+def _summary(res) -> str:
+    m = res.metrics
+    tr = m["tracking"]["tail_rms"]
+    cells = ", ".join(f"{z} {tr[z]:.4f}" if tr[z] is not None else f"{z} -" for z in ZETA)
+    status = m["status"] if m["status"] == "completed" else f"ABORTED at {m['run']['simulated_s']:.3f} s: {m['reason']}"
+    return f"{res.controller}: {status}; tail RMS {cells}; real-time factor {m['timing']['real_time_factor']:.2f}"
+
+
+def _run(args: argparse.Namespace) -> int:
+    from mobman_mj.runner import run_scenario
+
+    sc = scn.resolve(args.scenario)
+    name = args.controller or sc.controllers[0]
+    out = args.out or DEFAULT_OUT / sc.name / name
+    if args.view:
+        return _view(sc, name, args)
+    res = run_scenario(
+        sc, name, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
+        progress=not args.quiet,
+    )  # fmt: skip
+    if not args.quiet:
+        print(_summary(res))
+        print(f"outputs in {out}/: " + ", ".join(sorted(p.name for p in res.files.values())))
+        if "recording" in res.files:
+            print(f"open the recording with: rerun {res.files['recording']}")
+    return 0 if res.metrics["status"] == "completed" else 1
+
+
+def _view(sc, name: str, args: argparse.Namespace) -> int:
+    """Run with MuJoCo's passive viewer (interactive; needs a display)."""
+    import mujoco.viewer
+
+    from mobman_mj.loop import run
+    from mobman_mj.runner import build
+    from mobman_mj.scenario import make_controller
+
+    setup = build(sc)
+    with mujoco.viewer.launch_passive(setup.plant.model, setup.plant.data) as viewer:
+
+        def sync(step: int, total: int) -> None:
+            viewer.sync()
+
+        tr = run(
+            plant=setup.plant, reduction=setup.reduction, controller=make_controller(sc, name),
+            reference=sc.reference.build(), q0=setup.q0, duration_s=args.duration or sc.duration_s,
+            disturbance=sc.disturbance.build(), sensors=sc.sensors.build(), events_at=setup.events_at,
+            progress=sync, chunk_rows=20, keep_rows=False,
+        )  # fmt: skip
+    print(f"{name}: {tr.status} {tr.reason}")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from mobman_mj.runner import compare
+
+    sc = scn.resolve(args.scenario)
+    names = None
+    if args.controllers:
+        names = [n.strip() for n in args.controllers.split(",") if n.strip()]
+        if not names:
+            raise InvalidParameterError("--controllers", args.controllers, "must name at least one controller")
+    out = args.out or DEFAULT_OUT / sc.name
+    results = compare(
+        sc, names, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
+        progress=not args.quiet,
+    )  # fmt: skip
+    if not args.quiet:
+        for r in results:
+            print(_summary(r))
+        print(f"table: {out / 'comparison.md'}; overlay figures: {out / 'figures'}/")
+        print(f"per-run outputs (metrics.json, recording.rrd, figures/): {out}/<controller>/")
+    return 0
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("list", help="list the shipped scenarios and the controllers", description=_list.__doc__)
+    p.set_defaults(func=_list)
+
+    p = sub.add_parser(
+        "run",
+        help="run one controller on a scenario; write metrics.json, recording.rrd and figures",
+        description="Run one controller on a scenario headless and write its outputs: metrics.json, "
+        "recording.rrd (open with `rerun FILE`) and figures/*.png. Exit status 1 if the run aborted.",
+    )
+    _common(p)
+    p.add_argument("--controller", metavar="NAME", help="controller (default: the scenario's first; see `mobman list`)")
+    p.add_argument("--view", action="store_true", help="watch the run in MuJoCo's passive viewer (needs a display)")
+    p.set_defaults(func=_run)
+
+    p = sub.add_parser(
+        "compare",
+        help="run several controllers on a scenario; overlay figures and a comparison table",
+        description="Run each controller on the scenario, write each run's outputs in DIR/<controller>/, "
+        "overlay figures in DIR/figures/ and the table DIR/comparison.md.",
+    )
+    _common(p)
+    p.add_argument("--controllers", metavar="A,B,...", help="comma-separated controllers (default: the scenario's)")
+    p.set_defaults(func=_compare)

@@ -1,0 +1,349 @@
+"""A run's metrics (``metrics.json``), computed while it runs, and their JSON schema.
+
+``MetricsSink`` is a loop sink: it folds each chunk of rows into running sums,
+maxima and last values, so memory does not grow with the run. ``from_trajectory``
+is the plain reference the tests compare it with. Definitions (e = zeta - zeta_d
+per coordinate of ``ZETA``; "tail" is t >= the scenario's ``tail_start``, by
+default the last half; dt is the plant's timestep):
+
+- tracking.rms / max: sqrt(mean e^2) and max |e| over the run; tail_rms / tail_max: over the tail
+  (null when the run ended before the tail). settling_time_s: the time after which |e| stays
+  within the scenario's ``settle_band`` to the end (null if it is outside the band at the end).
+- force: e_lambda = lambda_h - lambda_hd (N): tail_rms_error, tail_mean_error, tail_max_abs_error,
+  max_abs_error (whole run, start-up included).
+- slip.max_lateral_speed: max |lateral speed of the axle centre| (m/s).
+- contact.losses: times the tip left the surface; lost_time_s: rows out of contact times dt.
+- effort: integral_tau_sq: sum over actuators of the integral of tau^2 dt (N^2 m^2 s), also per
+  actuator; max_abs_tau per actuator (N m); saturated_time_s: time with a clipped torque.
+- chattering.tau_total_variation_per_s: per actuator, sum |tau[k+1] - tau[k]| over the simulated
+  time (N m/s).
+- adaptation: final c_hat (null for laws without estimates) and delta.
+- timing: wall_s of the loop, real_time_factor = simulated s / wall s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from mobman_mj.reduction import ZETA
+
+ACTUATORS = ("wheel_R", "wheel_L", "theta1", "theta2")
+
+_NUM = {"type": "number"}
+_NUM_OR_NULL = {"type": ["number", "null"]}
+
+
+def _per(names, value=_NUM) -> dict:
+    return {
+        "type": "object",
+        "properties": {n: value for n in names},
+        "required": list(names),
+        "additionalProperties": False,
+    }
+
+
+def _obj(props: dict, required=None) -> dict:
+    return {"type": "object", "properties": props, "required": list(required or props), "additionalProperties": False}
+
+
+#: JSON Schema (draft 2020-12) of metrics.json
+SCHEMA: dict[str, Any] = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "mobman-mj run metrics",
+    **_obj(
+        {
+            "schema_version": {"const": 1},
+            "status": {"enum": ["completed", "aborted"]},
+            "reason": {"type": "string"},
+            "scenario": {"type": "string"},
+            "scenario_file": {"type": "string"},
+            "controller": {"type": "string"},
+            "seed": {"type": "integer", "minimum": 0},
+            "versions": _obj({k: {"type": "string"} for k in ("mobman_mj", "mujoco", "pin", "numpy", "python")}),
+            "determinism": _obj(
+                {"mujoco": {"type": "string"}, "machine": {"type": "string"}, "cpu_flags": {"type": "string"}}
+            ),
+            "run": _obj(
+                {
+                    "duration_s": _NUM,
+                    "simulated_s": _NUM,
+                    "timestep_s": _NUM,
+                    "steps": {"type": "integer"},
+                    "tail_start_s": _NUM,
+                }
+            ),
+            "tracking": _obj(
+                {
+                    "rms": _per(ZETA),
+                    "max": _per(ZETA),
+                    "tail_rms": _per(ZETA, _NUM_OR_NULL),
+                    "tail_max": _per(ZETA, _NUM_OR_NULL),
+                    "settling_time_s": _per(ZETA, _NUM_OR_NULL),
+                }
+            ),
+            "force": _obj(
+                {k: _NUM_OR_NULL for k in ("tail_rms_error", "tail_mean_error", "tail_max_abs_error")}
+                | {"max_abs_error": _NUM}
+            ),
+            "slip": _obj({"max_lateral_speed": _NUM}),
+            "contact": _obj({"losses": {"type": "integer", "minimum": 0}, "lost_time_s": _NUM}),
+            "effort": _obj(
+                {
+                    "integral_tau_sq": _NUM,
+                    "integral_tau_sq_per_actuator": _per(ACTUATORS),
+                    "max_abs_tau": _per(ACTUATORS),
+                    "saturated_time_s": _NUM,
+                }
+            ),
+            "chattering": _obj({"tau_total_variation_per_s": _per(ACTUATORS)}),
+            "adaptation": _obj({"c_hat": {"type": ["array", "null"], "items": _NUM}, "delta": _NUM_OR_NULL}),
+            "events": {"type": "object", "additionalProperties": {"type": "integer"}},
+            "timing": _obj({"wall_s": _NUM, "real_time_factor": _NUM, "us_per_step": _NUM}),
+        },
+        required=[
+            "schema_version",
+            "status",
+            "reason",
+            "scenario",
+            "controller",
+            "seed",
+            "versions",
+            "determinism",
+            "run",
+            "tracking",
+            "force",
+            "slip",
+            "contact",
+            "effort",
+            "chattering",
+            "adaptation",
+            "events",
+            "timing",
+        ],
+    ),
+}
+
+
+def _num(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+class MetricsSink:
+    """Streaming metrics of one run (a loop sink). ``result()`` gives the numeric sections of metrics.json."""
+
+    def __init__(self, *, tail_start_s: float, settle_band: tuple[float, float, float]):
+        self.tail_start = float(tail_start_s)
+        self.band = np.asarray(settle_band, dtype=float)
+        self.dt = 0.0
+        self.n = 0
+        self.n_tail = 0
+        self.sum_e2 = np.zeros(3)
+        self.max_e = np.zeros(3)
+        self.sum_e2_tail = np.zeros(3)
+        self.max_e_tail = np.zeros(3)
+        self.last_out = np.full(3, -np.inf)  # last time |e| was outside the band
+        self.sum_el_tail = 0.0
+        self.sum_el2_tail = 0.0
+        self.max_el_tail = 0.0
+        self.max_el = 0.0
+        self.max_slip = 0.0
+        self.losses = 0
+        self.lost_rows = 0
+        self.sum_tau2 = np.zeros(4)
+        self.max_tau = np.zeros(4)
+        self.sat_rows = 0
+        self.tv = np.zeros(4)
+        self.prev_tau: np.ndarray | None = None
+        self.t_first = math.nan
+        self.t_last = math.nan
+        self.c_hat = np.full(5, np.nan)
+        self.delta = math.nan
+        self.events: dict[str, int] = {}
+
+    def begin(self, *, dt: float, total_steps: int) -> None:
+        self.dt = dt
+
+    def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
+        t = rows["t"]
+        m = t.shape[0]
+        if m == 0:
+            return
+        if self.n == 0:
+            self.t_first = float(t[0])
+        e = rows["zeta"] - rows["zeta_d"]
+        a = np.abs(e)
+        self.sum_e2 += (e * e).sum(axis=0)
+        np.maximum(self.max_e, a.max(axis=0), out=self.max_e)
+        tail = t >= self.tail_start
+        if tail.any():
+            et, at = e[tail], a[tail]
+            self.n_tail += et.shape[0]
+            self.sum_e2_tail += (et * et).sum(axis=0)
+            np.maximum(self.max_e_tail, at.max(axis=0), out=self.max_e_tail)
+            el = rows["e_lambda"][tail]
+            self.sum_el_tail += float(el.sum())
+            self.sum_el2_tail += float((el * el).sum())
+            self.max_el_tail = max(self.max_el_tail, float(np.abs(el).max()))
+        out = a > self.band
+        for i in range(3):
+            idx = np.flatnonzero(out[:, i])
+            if idx.size:
+                self.last_out[i] = t[idx[-1]]
+        self.max_el = max(self.max_el, float(np.abs(rows["e_lambda"]).max()))
+        self.max_slip = max(self.max_slip, float(np.abs(rows["slip"]).max()))
+        self.lost_rows += int(m - np.count_nonzero(rows["in_contact"]))
+        tau = rows["tau"]
+        self.sum_tau2 += (tau * tau).sum(axis=0)
+        np.maximum(self.max_tau, np.abs(tau).max(axis=0), out=self.max_tau)
+        self.sat_rows += int(np.count_nonzero(rows["saturated"]))
+        if self.prev_tau is not None:
+            self.tv += np.abs(tau[0] - self.prev_tau)
+        self.tv += np.abs(np.diff(tau, axis=0)).sum(axis=0)
+        self.prev_tau = tau[-1].copy()
+        self.c_hat = rows["c_hat"][-1].copy()
+        self.delta = float(rows["delta"][-1])
+        self.t_last = float(t[-1])
+        self.n += m
+
+    def event(self, event) -> None:
+        self.events[event.kind] = self.events.get(event.kind, 0) + 1
+        if event.kind == "contact_lost":
+            self.losses += 1
+
+    def end(self, *, status: str, reason: str) -> None:
+        pass
+
+    def result(self) -> dict[str, Any]:
+        """The sections tracking, force, slip, contact, effort, chattering, adaptation, events."""
+        n, nt, dt = max(self.n, 1), self.n_tail, self.dt
+        has_tail = nt > 0
+        rms = np.sqrt(self.sum_e2 / n)
+        trms = np.sqrt(self.sum_e2_tail / nt) if has_tail else np.full(3, np.nan)
+        tmax = self.max_e_tail if has_tail else np.full(3, np.nan)
+        settle = []
+        for i in range(3):
+            if self.n == 0:
+                settle.append(None)
+            elif self.last_out[i] == -np.inf:
+                settle.append(0.0)
+            elif self.last_out[i] >= self.t_last:
+                settle.append(None)
+            else:
+                settle.append(float(self.last_out[i] + dt))
+        span = (self.t_last - self.t_first) if self.n > 1 else math.nan
+        tv = self.tv / span if self.n > 1 and span > 0 else np.zeros(4)
+        c_final = None if np.isnan(self.c_hat).all() else [float(x) for x in self.c_hat]
+        return {
+            "tracking": {
+                "rms": dict(zip(ZETA, map(float, rms), strict=True)),
+                "max": dict(zip(ZETA, map(float, self.max_e), strict=True)),
+                "tail_rms": dict(zip(ZETA, map(_num, trms), strict=True)),
+                "tail_max": dict(zip(ZETA, map(_num, tmax), strict=True)),
+                "settling_time_s": dict(zip(ZETA, settle, strict=True)),
+            },
+            "force": {
+                "tail_rms_error": math.sqrt(self.sum_el2_tail / nt) if has_tail else None,
+                "tail_mean_error": self.sum_el_tail / nt if has_tail else None,
+                "tail_max_abs_error": self.max_el_tail if has_tail else None,
+                "max_abs_error": self.max_el,
+            },
+            "slip": {"max_lateral_speed": self.max_slip},
+            "contact": {"losses": self.losses, "lost_time_s": self.lost_rows * dt},
+            "effort": {
+                "integral_tau_sq": float(self.sum_tau2.sum() * dt),
+                "integral_tau_sq_per_actuator": dict(zip(ACTUATORS, map(float, self.sum_tau2 * dt), strict=True)),
+                "max_abs_tau": dict(zip(ACTUATORS, map(float, self.max_tau), strict=True)),
+                "saturated_time_s": self.sat_rows * dt,
+            },
+            "chattering": {"tau_total_variation_per_s": dict(zip(ACTUATORS, map(float, tv), strict=True))},
+            "adaptation": {"c_hat": c_final, "delta": _num(self.delta)},
+            "events": dict(sorted(self.events.items())),
+        }
+
+
+def from_trajectory(traj, *, tail_start_s: float, settle_band) -> dict[str, Any]:
+    """The same sections from a whole Trajectory, written plainly (the reference for the tests)."""
+    t, dt = traj.t, traj.dt
+    e = traj.zeta - traj.zeta_d
+    a = np.abs(e)
+    tail = t >= tail_start_s
+    el = traj.e_lambda
+    band = np.asarray(settle_band)
+    settle = []
+    for i in range(3):
+        out = np.flatnonzero(a[:, i] > band[i])
+        if out.size == 0:
+            settle.append(0.0)
+        elif out[-1] == len(t) - 1:
+            settle.append(None)
+        else:
+            settle.append(float(t[out[-1]] + dt))
+    tau = traj.tau
+    span = t[-1] - t[0]
+    has_tail = bool(tail.any())
+    nan3 = [None] * 3
+    c = traj.c_hat[-1]
+    events: dict[str, int] = {}
+    for ev in traj.events:
+        events[ev.kind] = events.get(ev.kind, 0) + 1
+    return {
+        "tracking": {
+            "rms": dict(zip(ZETA, np.sqrt((e**2).mean(axis=0)).tolist(), strict=True)),
+            "max": dict(zip(ZETA, a.max(axis=0).tolist(), strict=True)),
+            "tail_rms": dict(
+                zip(ZETA, np.sqrt((e[tail] ** 2).mean(axis=0)).tolist() if has_tail else nan3, strict=True)
+            ),
+            "tail_max": dict(zip(ZETA, a[tail].max(axis=0).tolist() if has_tail else nan3, strict=True)),
+            "settling_time_s": dict(zip(ZETA, settle, strict=True)),
+        },
+        "force": {
+            "tail_rms_error": float(np.sqrt((el[tail] ** 2).mean())) if has_tail else None,
+            "tail_mean_error": float(el[tail].mean()) if has_tail else None,
+            "tail_max_abs_error": float(np.abs(el[tail]).max()) if has_tail else None,
+            "max_abs_error": float(np.abs(el).max()),
+        },
+        "slip": {"max_lateral_speed": float(np.abs(traj.slip).max())},
+        "contact": {
+            "losses": sum(ev.kind == "contact_lost" for ev in traj.events),
+            "lost_time_s": float((~traj.in_contact).sum() * dt),
+        },
+        "effort": {
+            "integral_tau_sq": float((tau**2).sum() * dt),
+            "integral_tau_sq_per_actuator": dict(zip(ACTUATORS, ((tau**2).sum(axis=0) * dt).tolist(), strict=True)),
+            "max_abs_tau": dict(zip(ACTUATORS, np.abs(tau).max(axis=0).tolist(), strict=True)),
+            "saturated_time_s": float(traj.saturated.sum() * dt),
+        },
+        "chattering": {
+            "tau_total_variation_per_s": dict(
+                zip(ACTUATORS, (np.abs(np.diff(tau, axis=0)).sum(axis=0) / span).tolist(), strict=True)
+            )
+        },
+        "adaptation": {
+            "c_hat": None if np.isnan(c).all() else c.tolist(),
+            "delta": None if np.isnan(traj.delta[-1]) else float(traj.delta[-1]),
+        },
+        "events": dict(sorted(events.items())),
+    }
+
+
+def validate(metrics: Mapping[str, Any]) -> None:
+    """Raise ``jsonschema.ValidationError`` if ``metrics`` does not follow SCHEMA (numbers must be finite)."""
+    import jsonschema
+
+    jsonschema.validate(metrics, SCHEMA)
+
+    def finite(x, path="") -> None:
+        if isinstance(x, float) and not math.isfinite(x):
+            raise jsonschema.ValidationError(f"{path}: non-finite number {x}")
+        if isinstance(x, Mapping):
+            for k, v in x.items():
+                finite(v, f"{path}.{k}")
+        elif isinstance(x, list):
+            for i, v in enumerate(x):
+                finite(v, f"{path}[{i}]")
+
+    finite(metrics)

@@ -1,0 +1,462 @@
+"""A scenario as data: the TOML schema, loading with validation, and the objects a run needs.
+
+A scenario file (see ``scenarios/*.toml``) has these tables; every key is
+optional unless marked, and an unknown key, a wrong type or an out-of-range
+value is a ``ScenarioError`` naming the field (``reference.sin_amp``) and what
+it must be::
+
+    name = "paper"                    # required; a word
+    description = "..."
+    scene = "surface"                 # "surface", "wall", or an MJCF path (relative to the file)
+    duration_s = 20.0                 # s, > 0
+    timestep_s = 0.001                # s, MuJoCo's dt (default: the scene's)
+    seed = 0                          # sensor-noise seed
+    controllers = ["adaptive_robust", "model_based"]   # required; names from `mobman list`
+    decimation = 1                    # control every N plant steps
+    lost_contact_timeout_s = 0.05     # s
+    tail_start_s = 10.0               # s; default: half the duration
+    settle_band = [0.02, 0.02, 0.02]  # m, rad, rad: |e| within which a coordinate counts as settled
+
+    [initial]      x, y (m), theta, theta1 (rad); theta_2 is solved onto the constraint (note E7)
+    [reference]    offset, rate, sin_amp, cos_amp, omega: three numbers each (y, theta, theta1);
+                   lambda_hd_n (N); lambda_step_n (N), lambda_step_time_s (s)   -> reference.Reference
+    [nominal]      scale, body_scales = {link2 = 0.9}, payload_kg   (the controller's model error)
+    [plant]        scale, body_scales, payload_kg, tip_friction, and
+                   [[plant.payload_steps]] time_s, mass_kg            (the true robot)
+    [disturbance]  sin_amp, cos_amp (N, x and y), omega (rad/s)      -> loop.Disturbance
+    [sensors]      force_noise_std_n, position_noise_std, velocity_noise_std, delay_steps
+    [gains.<controller>]  that controller's gains, flat (see ``GAIN_KEYS``); the rest stay its defaults
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import controllers
+from controllers.base import Vanishing
+from mobman_mj.errors import MobmanError, UnknownNameError
+from mobman_mj.loop import Disturbance
+from mobman_mj.reference import Reference
+from mobman_mj.sensors import SensorModel
+from mobman_mj.variation import InertialVariation, Payload
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+ROOT = Path(__file__).resolve().parent.parent
+MODELS = ROOT / "models"
+SCENARIO_DIR = ROOT / "scenarios"
+SCENES = {"surface": MODELS / "scene_surface.xml", "wall": MODELS / "scene_wall.xml"}
+
+
+class ScenarioError(MobmanError, ValueError):
+    """A scenario file or table is malformed; ``field`` is the dotted path of the bad entry."""
+
+    def __init__(self, field: str, message: str, source: str = ""):
+        self.field, self.source = field, source
+        where = f"{source}: " if source else ""
+        super().__init__(f"{where}{field}: {message}")
+
+
+# --- the schema ---------------------------------------------------------------------------------
+Triple = tuple[float, float, float]
+Pair = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Initial:
+    """Initial platform pose and arm angle (m, m, rad, rad); theta_2 is solved onto the constraint."""
+
+    x: float = 0.0
+    y: float = 0.4
+    theta: float = 0.785
+    theta1: float = 0.1
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """See ``reference.Reference``; defaults are a constant zeta_d = 0 and 10 N."""
+
+    offset: Triple = (0.0, 0.0, 0.0)
+    rate: Triple = (0.0, 0.0, 0.0)
+    sin_amp: Triple = (0.0, 0.0, 0.0)
+    cos_amp: Triple = (0.0, 0.0, 0.0)
+    omega: Triple = (1.0, 1.0, 1.0)
+    lambda_hd_n: float = 10.0
+    lambda_step_n: float = 0.0
+    lambda_step_time_s: float = math.inf
+
+    def build(self) -> Reference:
+        return Reference(**dataclasses.asdict(self))
+
+
+@dataclass(frozen=True)
+class ModelError:
+    """The nominal model's inertial error: scale on every body (1), per-body scales, a payload it assumes (kg)."""
+
+    scale: float = 1.0
+    body_scales: dict[str, float] = field(default_factory=dict)
+    payload_kg: float = 0.0
+
+    def build(self) -> InertialVariation:
+        return InertialVariation(scale=self.scale, body_scales=self.body_scales, payload=Payload(self.payload_kg))
+
+
+@dataclass(frozen=True)
+class PayloadStep:
+    """At ``time_s`` (s) the plant's payload becomes ``mass_kg`` (kg)."""
+
+    time_s: float
+    mass_kg: float
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """The true robot: inertial scale, per-body scales, payload on link 2 (kg), its steps, tip friction (1)."""
+
+    scale: float = 1.0
+    body_scales: dict[str, float] = field(default_factory=dict)
+    payload_kg: float = 0.0
+    payload_steps: tuple[PayloadStep, ...] = ()
+    tip_friction: float = 0.0
+
+    def build(self) -> InertialVariation:
+        return InertialVariation(scale=self.scale, body_scales=self.body_scales, payload=Payload(self.payload_kg))
+
+
+@dataclass(frozen=True)
+class DisturbanceSpec:
+    """World-frame force on the platform (N): sin_amp, cos_amp per axis (x, y), omega (rad/s)."""
+
+    sin_amp: Pair = (0.0, 0.0)
+    cos_amp: Pair = (0.0, 0.0)
+    omega: float = 1.0
+
+    def build(self) -> Disturbance | None:
+        if not any(self.sin_amp) and not any(self.cos_amp):
+            return None
+        return Disturbance(sin_amp=self.sin_amp, cos_amp=self.cos_amp, omega=self.omega)
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """See ``sensors.SensorModel``."""
+
+    force_noise_std_n: float = 0.0
+    position_noise_std: float = 0.0
+    velocity_noise_std: float = 0.0
+    delay_steps: int = 0
+
+    def build(self) -> SensorModel:
+        return SensorModel(**dataclasses.asdict(self))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario; ``source`` is the file it came from (for messages and relative paths)."""
+
+    name: str
+    controllers: tuple[str, ...]
+    description: str = ""
+    scene: str = "surface"
+    duration_s: float = 20.0
+    timestep_s: float = 0.0  # 0: the scene's own
+    seed: int = 0
+    decimation: int = 1
+    lost_contact_timeout_s: float = 0.05
+    tail_start_s: float = -1.0  # < 0: half the duration
+    settle_band: Triple = (0.02, 0.02, 0.02)
+    initial: Initial = field(default_factory=Initial)
+    reference: ReferenceSpec = field(default_factory=ReferenceSpec)
+    nominal: ModelError = field(default_factory=ModelError)
+    plant: PlantSpec = field(default_factory=PlantSpec)
+    disturbance: DisturbanceSpec = field(default_factory=DisturbanceSpec)
+    sensors: SensorSpec = field(default_factory=SensorSpec)
+    gains: dict[str, dict[str, Any]] = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def tail_start(self) -> float:
+        """Start of the tail window (s)."""
+        return self.duration_s / 2 if self.tail_start_s < 0 else self.tail_start_s
+
+    @property
+    def scene_path(self) -> Path:
+        if self.scene in SCENES:
+            return SCENES[self.scene]
+        p = Path(self.scene)
+        if not p.is_absolute() and self.source:
+            p = Path(self.source).parent / p
+        return p
+
+    def with_overrides(self, **changes) -> Scenario:
+        """A copy with top-level fields replaced (validated like a file: e.g. ``duration_s=2``)."""
+        data = to_dict(self)
+        data.update(changes)
+        return from_dict(data, source=self.source)
+
+
+#: flat keys of a [gains.<controller>] table, by the constructor argument they build
+GAIN_KEYS: dict[str, tuple[str, ...]] = {
+    "motion": ("K_zeta", "K_p", "K_i"),
+    "force": ("K_f", "K_fi", "compensate_bias"),
+    "params": ("c0", "gamma", "bounds", "delta_scale", "delta_floor", "omega_scale", "omega_floor"),
+    "pd": ("K_pd", "K_dd"),
+}
+_KEYS_OF = {
+    "model_based": ("motion", "force"),
+    "robust": ("motion", "force", "params"),
+    "adaptive_robust": ("motion", "force", "params"),
+    "adaptive_robust_plus": ("motion", "force", "params"),
+    "pd": ("motion", "force", "pd"),
+}
+_PARAM_KEYS = {
+    "robust": ("bounds", "delta_scale", "delta_floor"),
+    "adaptive_robust": ("c0", "gamma", "delta_scale", "delta_floor", "omega_scale", "omega_floor"),
+}
+_PARAM_KEYS["adaptive_robust_plus"] = _PARAM_KEYS["adaptive_robust"]
+
+
+def gain_keys(controller: str) -> tuple[str, ...]:
+    """The keys a [gains.<controller>] table accepts."""
+    keys: list[str] = []
+    for group in _KEYS_OF.get(controller, ("motion", "force")):
+        keys.extend(_PARAM_KEYS[controller] if group == "params" else GAIN_KEYS[group])
+    return tuple(keys)
+
+
+def _defaults(controller: str) -> dict[str, Any]:
+    """The constructor's default gain objects of ``controller``."""
+    c = controllers.make(controller)
+    out: dict[str, Any] = {"motion": c.motion, "force": c.force}
+    if hasattr(c, "params"):
+        out["params"] = c.params
+    if hasattr(c, "pd"):
+        out["pd"] = c.pd
+    return out
+
+
+def make_controller(scenario: Scenario, name: str) -> controllers.Controller:
+    """Build controller ``name`` with the scenario's [gains.<name>] applied over its defaults."""
+    if name not in controllers.CONTROLLERS:
+        raise UnknownNameError("controller", name, controllers.CONTROLLERS)
+    table = dict(scenario.gains.get(name, {}))
+    base = _defaults(name)
+    where = f"gains.{name}"
+    try:
+        motion = dataclasses.replace(base["motion"], **{k: table.pop(k) for k in GAIN_KEYS["motion"] if k in table})
+        force = dataclasses.replace(base["force"], **{k: table.pop(k) for k in GAIN_KEYS["force"] if k in table})
+        kwargs: dict[str, Any] = {"motion": motion, "force": force}
+        if "params" in base:
+            p = base["params"]
+            changes = {k: table.pop(k) for k in ("c0", "gamma", "bounds") if k in table}
+            for v in ("delta", "omega"):
+                if hasattr(p, v):
+                    old: Vanishing = getattr(p, v)
+                    sc, fl = table.pop(f"{v}_scale", old.scale), table.pop(f"{v}_floor", old.floor)
+                    changes[v] = Vanishing(scale=float(sc), floor=float(fl))
+            kwargs["params"] = dataclasses.replace(p, **changes)
+        if "pd" in base:
+            kwargs["pd"] = dataclasses.replace(base["pd"], **{k: table.pop(k) for k in GAIN_KEYS["pd"] if k in table})
+    except MobmanError as exc:
+        bad = getattr(exc, "name", "")
+        raise ScenarioError(f"{where}.{bad}" if bad else where, str(exc), scenario.source) from None
+    except TypeError as exc:
+        raise ScenarioError(where, str(exc), scenario.source) from None
+    if table:  # unreachable after validation; kept as a guard for programmatic scenarios
+        raise ScenarioError(f"{where}.{next(iter(table))}", f"unknown key; valid: {', '.join(gain_keys(name))}")
+    ctrl = controllers.make(name, **kwargs)
+    return ctrl
+
+
+# --- loading and validation ------------------------------------------------------------------------
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if tp is float:
+        return "a number"
+    if tp is int:
+        return "a whole number"
+    if tp is bool:
+        return "true or false"
+    if tp is str:
+        return "a string"
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_type_name(args[0])[2:] if _type_name(args[0]).startswith('a ') else 'items'}s"
+        return f"a list of {len(args)} numbers"
+    if origin is dict:
+        return "a table"
+    if dataclasses.is_dataclass(tp):
+        return "a table"
+    return str(tp)
+
+
+def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
+    """Check ``value`` (from TOML) against annotation ``tp`` and convert it; ``path`` names it."""
+    origin = typing.get_origin(tp)
+    bad = ScenarioError(path, f"must be {_type_name(tp)}, got {value!r}", source)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise bad
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad
+        if math.isnan(value):
+            raise ScenarioError(path, "must be a number, not nan", source)
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise bad
+        return value
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise bad
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{path}[{i}]", source) for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ScenarioError(path, f"must be {_type_name(tp)}, got {len(value)}: {value!r}", source)
+        return tuple(_convert(v, a, f"{path}[{i}]", source) for i, (v, a) in enumerate(zip(value, args, strict=True)))
+    if origin is dict:
+        _, vt = typing.get_args(tp)
+        if not isinstance(value, Mapping):
+            raise bad
+        return {str(k): (_convert(v, vt, f"{path}.{k}", source) if vt is not Any else v) for k, v in value.items()}
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, Mapping):
+            raise bad
+        return _build(tp, value, path, source)
+    if origin in (typing.Union, types.UnionType):  # pragma: no cover - not used in the schema
+        raise TypeError(tp)
+    raise TypeError(f"unsupported annotation {tp!r} at {path}")
+
+
+def _build(cls: type, table: Mapping[str, Any], path: str, source: str) -> Any:
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "source"}
+    prefix = f"{path}." if path else ""
+    for key in table:
+        if key not in fields:
+            raise ScenarioError(f"{prefix}{key}", f"unknown key; valid keys: {', '.join(fields)}", source)
+    kwargs = {}
+    for name, f in fields.items():
+        if name in table:
+            kwargs[name] = _convert(table[name], hints[name], f"{prefix}{name}", source)
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ScenarioError(f"{prefix}{name}", f"missing (required, {_type_name(hints[name])})", source)
+    return cls(**kwargs)
+
+
+def _check(sc: Scenario) -> None:
+    """Range checks and cross-field checks that the types alone do not catch."""
+    src = sc.source
+
+    def need(ok: bool, fld: str, msg: str) -> None:
+        if not ok:
+            raise ScenarioError(fld, msg, src)
+
+    word = sc.name.replace("_", "").replace("-", "")
+    need(word.isalnum(), "name", f"must be a word (letters, digits, _ -): {sc.name!r}")
+    need(len(sc.controllers) > 0, "controllers", "must name at least one controller")
+    for i, c in enumerate(sc.controllers):
+        if c not in controllers.CONTROLLERS:
+            raise ScenarioError(
+                f"controllers[{i}]", f"unknown controller {c!r}; valid: {', '.join(controllers.CONTROLLERS)}", src
+            )
+    for c, table in sc.gains.items():
+        if c not in controllers.CONTROLLERS:
+            raise ScenarioError(f"gains.{c}", f"unknown controller; valid: {', '.join(controllers.CONTROLLERS)}", src)
+        if not isinstance(table, Mapping):
+            raise ScenarioError(f"gains.{c}", "must be a table of gains", src)
+        valid = gain_keys(c)
+        for k in table:
+            if k not in valid:
+                raise ScenarioError(f"gains.{c}.{k}", f"unknown gain; valid for {c}: {', '.join(valid)}", src)
+    need(sc.scene in SCENES or sc.scene_path.is_file(), "scene",
+         f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {sc.scene!r}")  # fmt: skip
+    need(math.isfinite(sc.duration_s) and sc.duration_s > 0, "duration_s", f"must be > 0 s, got {sc.duration_s}")
+    dt_ok = sc.timestep_s == 0 or (0 < sc.timestep_s <= 0.01)
+    need(dt_ok, "timestep_s", f"must be in (0, 0.01] s, got {sc.timestep_s}")
+    need(sc.seed >= 0, "seed", f"must be >= 0, got {sc.seed}")
+    need(sc.decimation >= 1, "decimation", f"must be >= 1, got {sc.decimation}")
+    need(sc.lost_contact_timeout_s >= 0, "lost_contact_timeout_s", "must be >= 0 s")
+    need(sc.tail_start < sc.duration_s, "tail_start_s", f"must be before the end ({sc.duration_s} s)")
+    need(all(b > 0 for b in sc.settle_band), "settle_band", "every entry must be > 0")
+    for step in sc.plant.payload_steps:
+        need(0 <= step.time_s < sc.duration_s, "plant.payload_steps.time_s", f"must be in [0, {sc.duration_s}) s")
+        need(step.mass_kg >= 0, "plant.payload_steps.mass_kg", f"must be >= 0 kg, got {step.mass_kg}")
+    # the objects' own validators (ranges of the reference, the sensors, the variations, the gains)
+    for fld, build in (
+        ("reference", sc.reference.build), ("sensors", sc.sensors.build), ("nominal", sc.nominal.build),
+        ("plant", sc.plant.build), ("disturbance", sc.disturbance.build),
+    ):  # fmt: skip
+        try:
+            build()
+        except MobmanError as exc:
+            name = getattr(exc, "name", "")
+            raise ScenarioError(f"{fld}.{name}" if name else fld, str(exc), src) from None
+    for c in sc.controllers:
+        make_controller(sc, c)
+
+
+def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
+    """Validate a scenario table (as parsed from TOML) and build the Scenario."""
+    if not isinstance(data, Mapping):
+        raise ScenarioError("(top level)", "must be a table", source)
+    data = {k: v for k, v in data.items() if k != "source"}
+    sc = _build(Scenario, data, "", source)
+    sc = dataclasses.replace(sc, source=source)
+    _check(sc)
+    return sc
+
+
+def to_dict(sc: Scenario) -> dict[str, Any]:
+    """The scenario as TOML-ready data (``from_dict(to_dict(sc))`` gives ``sc`` back)."""
+    d = dataclasses.asdict(sc)
+    d.pop("source")
+    d["plant"]["payload_steps"] = [dict(s) for s in d["plant"]["payload_steps"]]
+    return d
+
+
+def load(path: str | Path) -> Scenario:
+    """Load and validate a scenario file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError("(file)", f"no scenario file {str(p)!r}")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError("(syntax)", f"not valid TOML: {exc}", str(p)) from None
+    return from_dict(data, source=str(p))
+
+
+def shipped() -> dict[str, Path]:
+    """The scenario files shipped in ``scenarios/``, by name."""
+    return {p.stem: p for p in sorted(SCENARIO_DIR.glob("*.toml"))}
+
+
+def resolve(name_or_path: str | Path) -> Scenario:
+    """A shipped scenario by name, or a scenario file by path."""
+    s = str(name_or_path)
+    files = shipped()
+    if s in files:
+        return load(files[s])
+    if s.endswith(".toml") or Path(s).exists():
+        return load(s)
+    raise UnknownNameError("scenario", s, files)
