@@ -1,6 +1,6 @@
 """Adaptive robust control, seed eqs. (38)-(41) with notes E2-E4 and E12.
 
-    L^T u_a = -K_p r - K_i int(r) - sum_i r c_i Psi_i^2 / (||r|| Psi_i + delta_i)      (38)
+    L^T u_a = [Phi^] - K_p r - K_i int(r) - sum_i r c_i Psi_i^2 / (||r|| Psi_i + delta_i)      (38)
     c_i' = -omega_i c_i + gamma_i Psi_i^2 ||r||^2 / (||r|| Psi_i + delta_i)             (40), E3
     u_b = c_1 chi/(chi + delta_1) Z^ L^{+T} zeta_d'' + lambda_hd - K_f e_lambda,
     chi = c_1 ||Z^ L^{+T}||                                                              (39), (41), E4
@@ -9,6 +9,15 @@ The adaptation is integrated at the control step, implicit in the leakage and
 explicit in the drive: ``c_{k+1} = (c_k + dt g_k) / (1 + dt omega_k)``, which
 keeps ``c >= 0`` and is stable for any ``dt`` (the torque at step k uses c_k).
 Seed: ``delta_i = omega_i = 1/(1+t)^2``, ``C_r(0) = 1``, ``Gamma = 2.5``.
+
+``[Phi^]`` is an option (``AdaptiveParams.feedforward``, off in the seed's law): the
+nominal model's ``Phi^ = M^_L zeta_r'' + C^_L zeta_r' + G^_L`` of (26). The proof of
+Theorem 3.3 then holds with ``mu`` replaced by ``mu - Phi^``, so the bounds ``c_i`` have
+to cover only the model's error instead of the whole of ``mu``. Without it the
+bound ``c^T Psi_r`` must exceed ``||mu||``, whose y entry grows with
+``M_L[0, 0] ~ sec^2(theta)`` (12 kg at theta = 0, 42 kg at |theta| = 1 rad), while
+``Psi_r`` does not depend on theta; where it falls short, r leaves the boundary
+layer and only ``K_p r`` is left to hold it.
 """
 
 from __future__ import annotations
@@ -20,21 +29,27 @@ import numpy as np
 
 from controllers.base import N_ESTIMATES, ControlInput, Controller, ForceGains, MotionGains, Vanishing, _vec
 from controllers.robust import force_feedforward, psi_r
+from mobman_mj.errors import InvalidParameterError
 
 
 @dataclass(frozen=True)
 class AdaptiveParams:
     """c0: initial estimates C_r(0) (5,), >= 0; gamma: adaptation gains Gamma (5,), > 0;
-    delta: boundary layers delta_i(t); omega: leakage omega_i(t) (1/s). Seed: ones, 2.5, 1/(1+t)^2."""
+    delta: boundary layers delta_i(t); omega: leakage omega_i(t) (1/s). Seed: ones, 2.5, 1/(1+t)^2.
+    feedforward: add the nominal model's Phi^ = M^_L zeta_r'' + C^_L zeta_r' + G^_L to L^T u_a, so
+        that the adaptive bounds cover only the model's error (see the module docstring); off in the seed."""
 
     c0: tuple[float, ...] = (1.0,) * N_ESTIMATES
     gamma: tuple[float, ...] = (2.5,) * N_ESTIMATES
     delta: Vanishing = field(default_factory=Vanishing)
     omega: Vanishing = field(default_factory=Vanishing)
+    feedforward: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "c0", _vec("c0", self.c0, N_ESTIMATES))
         object.__setattr__(self, "gamma", _vec("gamma", self.gamma, N_ESTIMATES, strict=True))
+        if not isinstance(self.feedforward, bool):
+            raise InvalidParameterError("feedforward", self.feedforward, "must be true or false")
 
 
 class AdaptiveRobust(Controller):
@@ -49,6 +64,7 @@ class AdaptiveRobust(Controller):
         self.c_hat = np.array(self.params.c0, dtype=float)
         self.psi = np.zeros(N_ESTIMATES)
         self._w = np.zeros(N_ESTIMATES)
+        self.Phi_m = np.zeros(3)
 
     def reset(self) -> None:
         super().reset()
@@ -63,6 +79,10 @@ class AdaptiveRobust(Controller):
         np.divide(psi * psi, nr * psi + delta, out=self._w)
         c = self.c_hat
         LTua = self.feedback() - self.r * float(c @ self._w)
+        if self.params.feedforward:
+            red = inp.red
+            self.Phi_m[:] = red.ML @ self.zr2 + red.CL @ self.zr1 + red.GL
+            LTua += self.Phi_m
         ub = self.force_feedback(inp, LTua)
         if not self.force.compensate_bias:
             ub += force_feedforward(inp, float(c[0]), delta)

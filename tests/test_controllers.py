@@ -109,6 +109,35 @@ def test_adaptive_update_matches_eq_40(reduction):
     np.testing.assert_allclose(ctrl.diag.c_hat, c0)
 
 
+def test_adaptive_feedforward_adds_the_nominal_phi_m(reduction):
+    """With feedforward and zero estimates, L^T u_a is the model-based law's Phi_m - K_p r - K_i int(r) (24);
+    with estimates it is the seed's (38) plus that Phi_m."""
+    rng = np.random.default_rng(5)
+    gains = controllers.MotionGains(K_zeta=(2.0, 1.5, 1.0), K_p=(3.0, 4.0, 5.0), K_i=(0.5, 0.5, 0.5))
+    for _ in range(3):
+        inp = _input(reduction, rng, t=1.5)
+        int_r = rng.uniform(-1, 1, 3)
+        mb = controllers.make("model_based", motion=gains)
+        ff0 = controllers.make(
+            "adaptive_robust", motion=gains, params=controllers.AdaptiveParams(c0=(0.0,) * 5, feedforward=True)
+        )
+        ff = controllers.make("adaptive_robust", motion=gains, params=controllers.AdaptiveParams(feedforward=True))
+        seed = controllers.make("adaptive_robust", motion=gains)
+        for c in (mb, ff0, ff, seed):
+            c.int_r[:] = int_r
+            c.compute(inp, 1e-3)
+        np.testing.assert_allclose(ff0.diag.LTua, mb.diag.LTua, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(ff.diag.LTua - seed.diag.LTua, mb.Phi_m, rtol=1e-12, atol=1e-12)
+        assert np.linalg.norm(mb.Phi_m) > 1.0  # the term is not negligible at these states
+
+
+def test_plus_law_uses_the_feedforward():
+    c = controllers.make("adaptive_robust_plus")
+    assert c.params.feedforward and not controllers.make("adaptive_robust").params.feedforward
+    with pytest.raises(InvalidParameterError, match="feedforward"):
+        controllers.AdaptiveParams(feedforward=1)
+
+
 def test_vanishing_schedule_and_floor():
     v = Vanishing()
     assert v(0.0) == 1.0 and v(1.0) == 0.25

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import controllers
+from controllers.robust import psi_r
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.loop import SEED_DISTURBANCE, initial_state, run
 from mobman_mj.nominal import NominalModel
@@ -59,6 +60,39 @@ def _expected_bias(tr, K_f: float) -> float:
     return float(np.mean(vals)) / (1.0 + K_f)
 
 
+def test_adaptive_robust_bound_falls_short_of_mu_where_theta_nears_1(paper_runs):
+    """The cause of the seed law's e_y peaks (issue 4): its bound c^T Psi_r stays below ||mu|| of the true model
+    where |theta| > 0.95 rad (M_L[0, 0] ~ sec^2 theta), and holds it easily where |theta| < 0.5 rad."""
+    tr = paper_runs["adaptive_robust"]
+    red = _exact_reduction()
+    zd, z1, z2, psi = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(5)
+    ratio, theta = [], []
+    for k in np.flatnonzero(tr.t >= 10.0)[::50]:
+        SEED.evaluate(tr.t[k], zd, z1, z2)
+        e, ed = tr.zeta[k] - zd, tr.zetad[k] - z1  # seed K_zeta = 1
+        zr1, zr2 = z1 - e, z2 - ed
+        o = red.evaluate(tr.q[k], tr.zetad[k], check_manifold=False)
+        mu = o.ML @ zr2 + o.CL @ zr1 + o.GL
+        ratio.append(np.linalg.norm(mu) / float(tr.c_hat[k] @ psi_r(zr2, zr1, tr.zetad[k], psi)))
+        theta.append(abs(tr.q[k, 2]))
+    ratio, theta = np.array(ratio), np.array(theta)
+    assert ratio[theta > 0.95].max() > 1.2, ratio[theta > 0.95].max()
+    assert ratio[theta < 0.5].max() < 0.3, ratio[theta < 0.5].max()
+
+
+def test_adaptive_robust_plus_meets_the_paper_targets():
+    """Issue 4's targets for the project's law on the paper scenario: tail RMS of each coordinate <= 0.01,
+    total variation of each torque <= 100 N m/s, tail RMS force error <= 0.2 N, no tip or wheel event."""
+    tr, _red = run_paper("adaptive_robust_plus")
+    assert tr.status == "completed", tr.reason
+    assert (tail_rms(tr) <= 0.01).all(), tail_rms(tr)
+    tv = np.abs(np.diff(tr.tau, axis=0)).sum(axis=0) / (tr.t[-1] - tr.t[0])
+    assert (tv <= 100.0).all(), tv
+    el = tr.e_lambda[tr.t >= 10.0]
+    assert np.sqrt((el**2).mean()) <= 0.2
+    assert not [e for e in tr.events if e.kind in ("contact_lost", "wheel_lift", "saturation_start")], tr.events
+
+
 def test_adaptive_robust_force_error_is_the_e5_bias(paper_runs):
     """The printed force law settles near the dropped term of note E5 over (1 + K_f), not at zero."""
     tr = paper_runs["adaptive_robust"]
@@ -83,7 +117,12 @@ def sanity_run():
     return tr
 
 
-@pytest.mark.xfail(strict=True, reason="measured tail RMS of y 1.24e-3 m (target 1e-3); theta, theta1 pass")
+@pytest.mark.xfail(
+    strict=True,
+    reason="tail RMS of y 1.24e-3 m (target 1e-3; theta, theta1 pass): the wheels' lateral creep (slip RMS 2.5 mm/s, "
+    "slip sin(theta) 1.1 mm/s, absent from the nominal model) against a y loop K_p/M_L[0,0] = 0.24-0.83 rad/s, "
+    "below the reference's 1 rad/s; at K_p = 20 it is 6.3e-4 m (issue 4 notes)",
+)
 def test_chain_sanity_tracking(sanity_run):
     """With the exact model the chain should track within 1e-3 on every coordinate."""
     assert (tail_rms(sanity_run) <= 1e-3).all(), tail_rms(sanity_run)
