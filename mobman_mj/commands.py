@@ -46,7 +46,12 @@ def _seed(text: str) -> int:
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", metavar="NAME|FILE", help="a shipped scenario name (see `mobman list`) or a .toml file")
-    p.add_argument("--duration", type=_positive, metavar="S", help="simulated seconds (default: the scenario's)")
+    p.add_argument(
+        "--duration",
+        type=_positive,
+        metavar="S",
+        help="simulated seconds (default: the scenario's; a tail window starting later falls back to the last half)",
+    )
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: out/<scenario>)")
     p.add_argument("--seed", type=_seed, metavar="N", help="sensor-noise seed (default: the scenario's)")
     p.add_argument("--no-record", action="store_true", help="do not write the Rerun recording (faster)")

@@ -153,7 +153,9 @@ def run_scenario(
     if seed is not None and not (isinstance(seed, int) and seed >= 0):
         raise InvalidParameterError("seed", seed, "must be a whole number >= 0")
     if duration_s is not None:
-        scenario = scenario.with_overrides(duration_s=float(duration_s))
+        # a tail window that would start after the shortened end falls back to the last half
+        tail = {} if scenario.tail_start_s < duration_s else {"tail_start_s": -1.0}
+        scenario = scenario.with_overrides(duration_s=float(duration_s), **tail)
     seed = scenario.seed if seed is None else seed
     setup = build(scenario)
     ctrl = make_controller(scenario, controller)

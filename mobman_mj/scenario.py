@@ -210,7 +210,7 @@ class Scenario:
 GAIN_KEYS: dict[str, tuple[str, ...]] = {
     "motion": ("K_zeta", "K_p", "K_i"),
     "force": ("K_f", "K_fi", "compensate_bias"),
-    "params": ("c0", "gamma", "bounds", "delta_scale", "delta_floor", "omega_scale", "omega_floor"),
+    "params": ("c0", "gamma", "bounds", "delta_scale", "delta_floor", "omega_scale", "omega_floor", "feedforward"),
     "pd": ("K_pd", "K_dd"),
 }
 _KEYS_OF = {
@@ -222,7 +222,7 @@ _KEYS_OF = {
 }
 _PARAM_KEYS = {
     "robust": ("bounds", "delta_scale", "delta_floor"),
-    "adaptive_robust": ("c0", "gamma", "delta_scale", "delta_floor", "omega_scale", "omega_floor"),
+    "adaptive_robust": ("c0", "gamma", "delta_scale", "delta_floor", "omega_scale", "omega_floor", "feedforward"),
 }
 _PARAM_KEYS["adaptive_robust_plus"] = _PARAM_KEYS["adaptive_robust"]
 
@@ -259,7 +259,7 @@ def make_controller(scenario: Scenario, name: str) -> controllers.Controller:
         kwargs: dict[str, Any] = {"motion": motion, "force": force}
         if "params" in base:
             p = base["params"]
-            changes = {k: table.pop(k) for k in ("c0", "gamma", "bounds") if k in table}
+            changes = {k: table.pop(k) for k in ("c0", "gamma", "bounds", "feedforward") if k in table}
             for v in ("delta", "omega"):
                 if hasattr(p, v):
                     old: Vanishing = getattr(p, v)
@@ -399,7 +399,8 @@ def _check(sc: Scenario) -> None:
     need(sc.tail_start < sc.duration_s, "tail_start_s", f"must be before the end ({sc.duration_s} s)")
     need(all(b > 0 for b in sc.settle_band), "settle_band", "every entry must be > 0")
     for step in sc.plant.payload_steps:
-        need(0 <= step.time_s < sc.duration_s, "plant.payload_steps.time_s", f"must be in [0, {sc.duration_s}) s")
+        # (a step after the end of a shortened run simply does not happen)
+        need(0 <= step.time_s, "plant.payload_steps.time_s", f"must be >= 0 s, got {step.time_s}")
         need(step.mass_kg >= 0, "plant.payload_steps.mass_kg", f"must be >= 0 kg, got {step.mass_kg}")
     # the objects' own validators (ranges of the reference, the sensors, the variations, the gains)
     for fld, build in (
