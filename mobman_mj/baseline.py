@@ -1,0 +1,278 @@
+"""Baselines of the metrics that matter, and the regression check against them.
+
+A baseline file (``<dir>/<scenario>.json``) holds, for each controller, the
+run's status and the metrics in ``KEYS``, with the settings that produced
+them (scenario file, duration, seed) and what determinism depends on
+(``runner.determinism_info``: MuJoCo's version, the CPU). ``check`` reruns
+every scenario and controller and compares: a metric that got *worse* than
+its tolerance allows is a regression; one that got *better* beyond it is
+also reported, so that baselines stay true (update them on purpose with
+``mobman baseline --update``, which prints what changed). All metrics here are
+"lower is better". Regenerating without a change to the code gives identical
+files (no timing is stored, floats are written exactly).
+
+Tolerance of a metric: ``|new - old| <= max(rel * |old|, abs)`` with
+(rel, abs) from ``TOLERANCES`` by the metric's section. The runs are
+bit-for-bit deterministic on one machine and software stack, so on the
+machine that wrote the baseline any difference comes from the code; the
+tolerances leave room for other CPUs and library builds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import controllers
+from mobman_mj import scenario as scn
+from mobman_mj.errors import InvalidParameterError
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_DIR = ROOT / "tests" / "baselines"
+
+#: the metrics stored in a baseline, as paths into metrics.json (a trailing ".*" takes every entry of a map)
+KEYS = (
+    "tracking.tail_rms.*",
+    "tracking.tail_max.*",
+    "force.tail_rms_error",
+    "slip.max_lateral_speed",
+    "contact.losses",
+    "effort.max_abs_tau.*",
+)
+#: (relative, absolute) tolerance by section; units of the absolute part: m or rad, N, m/s, count, N m
+TOLERANCES: dict[str, tuple[float, float]] = {
+    "tracking": (0.02, 1e-5),
+    "force": (0.02, 1e-3),
+    "slip": (0.05, 1e-5),
+    "contact": (0.0, 2.0),
+    "effort": (0.02, 0.05),
+}
+
+
+def extract(metrics: Mapping[str, Any]) -> dict[str, float | None]:
+    """The baseline's metrics of one run, as a flat map from dotted path to number (None where undefined)."""
+    out: dict[str, float | None] = {}
+    for key in KEYS:
+        parts = key.split(".")
+        node: Any = metrics
+        for p in parts[:-1] if parts[-1] == "*" else parts:
+            node = node[p]
+        if parts[-1] == "*":
+            for k, v in node.items():
+                out[f"{'.'.join(parts[:-1])}.{k}"] = v
+        else:
+            out[key] = node
+    return out
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One difference from the baseline: ``kind`` is "worse", "better", "status" or "missing"."""
+
+    scenario: str
+    controller: str
+    metric: str
+    old: Any
+    new: Any
+    kind: str
+
+    def __str__(self) -> str:
+        run = f"{self.scenario}/{self.controller}"
+        if self.kind == "missing":
+            return f"{run}: no baseline for this run; create it with `mobman baseline --update`"
+        if self.kind == "status":
+            return f"{run}: status changed from {self.old!r} to {self.new!r}"
+        rel = ""
+        if isinstance(self.old, (int, float)) and isinstance(self.new, (int, float)) and self.old:
+            rel = f" ({(self.new - self.old) / abs(self.old):+.1%})"
+        if self.kind == "worse":
+            return f"{run}: {self.metric} regressed from {self.old!r} to {self.new!r}{rel}"
+        return (
+            f"{run}: {self.metric} improved from {self.old!r} to {self.new!r}{rel}, beyond the tolerance: "
+            "update the baseline on purpose with `mobman baseline --update`"
+        )
+
+
+def tolerance(metric: str, old: float) -> float:
+    rel, ab = TOLERANCES[metric.split(".")[0]]
+    return max(rel * abs(old), ab)
+
+
+def compare_run(scenario: str, controller: str, old: Mapping[str, Any], new: Mapping[str, Any]) -> list[Finding]:
+    """Findings for one run; ``old``/``new`` are {"status": ..., "metrics": extract(...)}."""
+    found: list[Finding] = []
+    if old["status"] != new["status"]:
+        found.append(Finding(scenario, controller, "status", old["status"], new["status"], "status"))
+    for metric, o in old["metrics"].items():
+        n = new["metrics"].get(metric)
+        if o is None or n is None:
+            if (o is None) != (n is None):
+                found.append(Finding(scenario, controller, metric, o, n, "worse" if n is None else "better"))
+            continue
+        if abs(n - o) > tolerance(metric, o):
+            found.append(Finding(scenario, controller, metric, o, n, "worse" if n > o else "better"))
+    return found
+
+
+def _settings(sc: scn.Scenario, duration_s: float | None) -> dict[str, Any]:
+    try:
+        rel = str(Path(sc.source).resolve().relative_to(ROOT))
+    except ValueError:
+        rel = Path(sc.source).name
+    return {"scenario_file": rel, "duration_s": duration_s or sc.duration_s, "seed": sc.seed}
+
+
+def measure(sc: scn.Scenario, names: Sequence[str] | None = None, *, duration_s: float | None = None) -> dict[str, Any]:
+    """Run every controller (default: all of ``controllers.CONTROLLERS``) on ``sc``; the baseline document."""
+    from mobman_mj.runner import determinism_info, run_scenario, versions
+
+    runs = {}
+    for name in names or controllers.CONTROLLERS:
+        res = run_scenario(sc, name, duration_s=duration_s, record=False, figures=False, keep_rows=False)
+        runs[name] = {"status": res.metrics["status"], "metrics": extract(res.metrics)}
+    v = versions()
+    return {
+        "scenario": sc.name,
+        "settings": _settings(sc, duration_s),
+        "versions": {k: v[k] for k in ("mujoco", "pin", "numpy")},
+        "determinism": determinism_info(),
+        "tolerances": {k: list(t) for k, t in TOLERANCES.items()},
+        "runs": runs,
+    }
+
+
+def dumps(doc: Mapping[str, Any]) -> str:
+    """Stable text: sorted keys, floats as Python's shortest exact repr."""
+    return json.dumps(doc, indent=2, sort_keys=True) + "\n"
+
+
+def path_for(directory: Path, scenario: str) -> Path:
+    return Path(directory) / f"{scenario}.json"
+
+
+def load(directory: Path, scenario: str) -> dict[str, Any] | None:
+    p = path_for(directory, scenario)
+    if not p.is_file():
+        return None
+    try:
+        doc = json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise InvalidParameterError(str(p), "(file)", f"is not valid JSON: {exc}") from None
+    if not (isinstance(doc, dict) and isinstance(doc.get("runs"), dict) and "settings" in doc):
+        raise InvalidParameterError(str(p), "(file)", "is not a baseline file (no 'runs' and 'settings' tables)")
+    return doc
+
+
+def platform_note(doc: Mapping[str, Any]) -> str:
+    """A line saying whether this machine matches the one that wrote the baseline."""
+    from mobman_mj.runner import determinism_info
+
+    here = determinism_info()
+    there = doc.get("determinism", {})
+    if there == here:
+        return "this machine matches the baseline's (MuJoCo, CPU): differences come from the code"
+    return (
+        f"the baseline was written on {there} and this machine is {here}: "
+        "a small difference may come from the platform rather than the code"
+    )
+
+
+def check(
+    scenarios: Iterable[scn.Scenario], directory: Path = DEFAULT_DIR, *, names: Sequence[str] | None = None
+) -> tuple[list[Finding], list[str]]:
+    """Rerun and compare against the baselines in ``directory``; returns the findings and notes."""
+    findings: list[Finding] = []
+    notes: list[str] = []
+    for sc in scenarios:
+        doc = load(directory, sc.name)
+        if doc is None:
+            findings.append(Finding(sc.name, "*", "", None, None, "missing"))
+            continue
+        new = measure(sc, names or list(doc["runs"]), duration_s=doc["settings"]["duration_s"])
+        for ctrl, old in doc["runs"].items():
+            findings += compare_run(sc.name, ctrl, old, new["runs"][ctrl])
+        notes.append(f"{sc.name}: {platform_note(doc)}")
+    return findings, notes
+
+
+def diff(old: Mapping[str, Any] | None, new: Mapping[str, Any]) -> list[str]:
+    """Lines describing what changed between two baseline documents."""
+    if old is None:
+        return [f"{new['scenario']}: new baseline with {', '.join(new['runs'])}"]
+    lines = []
+    for section in ("settings", "versions", "determinism"):
+        if old.get(section) != new.get(section):
+            lines.append(f"{new['scenario']}: {section} {old.get(section)} -> {new.get(section)}")
+    for ctrl, run in new["runs"].items():
+        o = old["runs"].get(ctrl)
+        if o is None:
+            lines.append(f"{new['scenario']}/{ctrl}: added")
+            continue
+        if o["status"] != run["status"]:
+            lines.append(f"{new['scenario']}/{ctrl}: status {o['status']} -> {run['status']}")
+        for m, v in run["metrics"].items():
+            ov = o["metrics"].get(m)
+            if ov != v and not (isinstance(ov, float) and isinstance(v, float) and math.isnan(ov) and math.isnan(v)):
+                lines.append(f"{new['scenario']}/{ctrl}: {m} {ov!r} -> {v!r}")
+    for ctrl in old["runs"]:
+        if ctrl not in new["runs"]:
+            lines.append(f"{new['scenario']}/{ctrl}: removed")
+    return lines
+
+
+def update(
+    scenarios: Iterable[scn.Scenario],
+    directory: Path = DEFAULT_DIR,
+    *,
+    names: Sequence[str] | None = None,
+    duration_s: float | None = None,
+) -> list[str]:
+    """Regenerate the baselines in ``directory``; returns the lines of the diff (empty: nothing changed)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    lines: list[str] = []
+    for sc in scenarios:
+        old = load(directory, sc.name)
+        new = measure(sc, names, duration_s=duration_s)
+        lines += diff(old, new)
+        text = dumps(new)
+        p = path_for(directory, sc.name)
+        if not p.is_file() or p.read_text() != text:
+            p.write_text(text)
+    return lines
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "baseline",
+        help="check the metrics of every scenario and controller against committed baselines, or update them",
+        description="Rerun each scenario with each controller and compare the metrics that matter "
+        f"({', '.join(KEYS)}) with the baselines in DIR. Exit 1 on any difference beyond the tolerances "
+        "(worse or better). With --update, rewrite the baselines and print what changed.",
+    )
+    p.add_argument("scenarios", nargs="*", metavar="NAME|FILE", help="scenarios (default: every shipped one)")
+    p.add_argument("--dir", type=Path, default=DEFAULT_DIR, help=f"baseline folder (default: {DEFAULT_DIR})")
+    p.add_argument("--update", action="store_true", help="regenerate the baselines and print the diff")
+    p.add_argument("--controllers", metavar="A,B,...", help="controllers (default: every controller)")
+    p.add_argument("--duration", type=float, metavar="S", help="with --update: a shorter horizon (s)")
+    p.set_defaults(func=_main)
+
+
+def _main(args) -> int:
+    scs = [scn.resolve(s) for s in args.scenarios] or [scn.load(p) for p in scn.shipped().values()]
+    names = [n.strip() for n in args.controllers.split(",")] if args.controllers else None
+    if args.update:
+        lines = update(scs, args.dir, names=names, duration_s=args.duration)
+        print("\n".join(lines) if lines else "baselines unchanged")
+        return 0
+    findings, notes = check(scs, args.dir, names=names)
+    for n in notes:
+        print(n)
+    for f in findings:
+        print(f)
+    print(f"{len(findings)} difference(s) beyond the tolerances" if findings else "all runs match their baselines")
+    return 1 if findings else 0

@@ -1,0 +1,78 @@
+"""The baseline machinery itself: comparison both ways, tolerances, messages, stable regeneration."""
+
+from __future__ import annotations
+
+import pytest
+
+from mobman_mj import baseline
+from mobman_mj import scenario as scn
+from mobman_mj.cli import main
+from mobman_mj.errors import InvalidParameterError
+
+
+def _run(**metrics):
+    base = {"tracking.tail_rms.y": 0.01, "force.tail_rms_error": 0.2, "contact.losses": 3}
+    base.update(metrics)
+    return {"status": "completed", "metrics": base}
+
+
+def test_within_tolerance_passes_and_beyond_fails_both_ways():
+    old = _run()
+    assert baseline.compare_run("paper", "pd", old, _run(**{"tracking.tail_rms.y": 0.0101})) == []
+    worse = baseline.compare_run("paper", "pd", old, _run(**{"tracking.tail_rms.y": 0.012}))
+    assert [f.kind for f in worse] == ["worse"]
+    assert "paper/pd: tracking.tail_rms.y regressed from 0.01 to 0.012 (+20.0%)" == str(worse[0])
+    better = baseline.compare_run("paper", "pd", old, _run(**{"force.tail_rms_error": 0.1}))
+    assert [f.kind for f in better] == ["better"] and "mobman baseline --update" in str(better[0])
+    # counts: an absolute tolerance of 2
+    assert baseline.compare_run("paper", "pd", old, _run(**{"contact.losses": 5})) == []
+    assert baseline.compare_run("paper", "pd", old, _run(**{"contact.losses": 6}))[0].kind == "worse"
+
+
+def test_status_and_undefined_metrics():
+    old = _run()
+    new = {"status": "aborted", "metrics": {**old["metrics"], "tracking.tail_rms.y": None}}
+    kinds = {f.kind for f in baseline.compare_run("paper", "pd", old, new)}
+    assert kinds == {"status", "worse"}
+    assert "status changed from 'completed' to 'aborted'" in str(baseline.compare_run("a", "b", old, new)[0])
+
+
+def test_extract_takes_every_key():
+    from mobman_mj.runner import run_scenario
+
+    res = run_scenario(scn.resolve("paper"), "pd", duration_s=0.2, record=False, figures=False)
+    flat = baseline.extract(res.metrics)
+    assert "tracking.tail_rms.theta1" in flat and "effort.max_abs_tau.wheel_L" in flat
+    assert flat["slip.max_lateral_speed"] == res.metrics["slip"]["max_lateral_speed"]
+
+
+def test_update_is_stable_and_check_fails_on_a_degraded_gain(tmp_path, capsys):
+    """Two regenerations give identical bytes; a scenario whose gain is degraded fails the check with a
+    message naming the run and the metric."""
+    paper = scn.to_dict(scn.resolve("paper"))
+    paper.update(name="mine", duration_s=1.0, tail_start_s=0.5, controllers=["adaptive_robust_plus"])
+    src = tmp_path / "mine.toml"
+    sc = scn.from_dict(paper, source=str(src))
+    names = ["adaptive_robust_plus"]
+    assert baseline.update([sc], tmp_path, names=names) == ["mine: new baseline with adaptive_robust_plus"]
+    first = (tmp_path / "mine.json").read_bytes()
+    assert baseline.update([sc], tmp_path, names=names) == []
+    assert (tmp_path / "mine.json").read_bytes() == first
+    findings, _ = baseline.check([sc], tmp_path)
+    assert findings == []
+    degraded = scn.from_dict({**paper, "gains": {"adaptive_robust_plus": {"K_p": 2.0}}}, source=str(src))
+    findings, _ = baseline.check([degraded], tmp_path)
+    assert findings and all(f.controller == "adaptive_robust_plus" for f in findings)
+    assert any(f.kind == "worse" and f.metric.startswith("tracking.") for f in findings), [str(f) for f in findings]
+
+
+def test_cli_reports_a_missing_baseline(tmp_path, capsys):
+    assert main(["baseline", "paper", "--dir", str(tmp_path)]) == 1
+    assert "no baseline for this run" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("bad", "words"), [("{not json", "not valid JSON"), ("[]", "not a baseline file")])
+def test_a_corrupt_baseline_file_is_a_clear_error(tmp_path, bad, words):
+    (tmp_path / "paper.json").write_text(bad)
+    with pytest.raises(InvalidParameterError, match=words):
+        baseline.load(tmp_path, "paper")
