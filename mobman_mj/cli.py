@@ -11,10 +11,10 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from mobman_mj import __version__, baseline, check, commands
+from mobman_mj import __version__, baseline, bench, check, commands
 from mobman_mj.errors import MobmanError
 
-SUBCOMMANDS = (check.add_parser, commands.add_parsers, baseline.add_parser)
+SUBCOMMANDS = (check.add_parser, commands.add_parsers, baseline.add_parser, bench.add_parser)
 
 
 def build_parser() -> argparse.ArgumentParser:
