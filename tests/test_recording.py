@@ -1,0 +1,217 @@
+"""The Rerun recorder: what a recording holds, read back from the .rrd file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+rr = pytest.importorskip("rerun")
+from rerun.chunk import RrdReader  # noqa: E402
+
+from mobman_mj.loop import Event  # noqa: E402
+from mobman_mj.paper import SURFACE_SCENE, run_paper  # noqa: E402
+from mobman_mj.plant import Plant  # noqa: E402
+from mobman_mj.recording import ENTITY_PATHS, SERIES, Recorder, _BatchKinematics  # noqa: E402
+
+CHUNK = 500
+
+
+@pytest.fixture(scope="module")
+def run2s():
+    """A real 2 s paper run: its rows (full arrays) and the plant."""
+    tr, _ = run_paper("adaptive_robust", duration_s=2.0)
+    rows = {k: v[: tr.steps].copy() for k, v in tr.arrays.items()}
+    return rows, tr.steps, tr.dt, Plant.from_mjcf(SURFACE_SCENE)
+
+
+@pytest.fixture(autouse=True)
+def strict():
+    was = rr.strict_mode()
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(was)
+
+
+def feed(rec: Recorder, rows: dict, start: int, stop: int, chunk: int = CHUNK) -> None:
+    for s in range(start, stop, chunk):
+        e = min(s + chunk, stop)
+        # views of a scratch copy, overwritten after the call as the loop's chunk buffer is
+        scratch = {k: v[s:e].copy() for k, v in rows.items()}
+        rec.write(scratch, s)
+        for v in scratch.values():
+            v.fill(0)
+
+
+def read(path: Path) -> dict[str, list]:
+    """entity path -> its chunks (rerun.chunk.Chunk), temporal and static."""
+    store = RrdReader(path).stream().collect()
+    out: dict[str, list] = {}
+    for c in store.stream():
+        out.setdefault(c.entity_path.lstrip("/"), []).append(c)
+    return out
+
+
+def temporal(chunks: list, column: str) -> tuple[np.ndarray, np.ndarray, list]:
+    """(step, sim_time ns, values) of one component over an entity's temporal chunks, sorted by step."""
+    steps, times, vals = [], [], []
+    for c in chunks:
+        if c.is_static:
+            continue
+        rb = c.to_record_batch()
+        steps.append(rb.column("step").to_numpy())
+        times.append(rb.column("sim_time").cast("int64").to_numpy())
+        vals.extend(rb.column(column).to_pylist())
+    step, t = np.concatenate(steps), np.concatenate(times)
+    order = np.argsort(step, kind="stable")
+    return step[order], t[order], [vals[i] for i in order]
+
+
+@pytest.fixture(scope="module")
+def recording(run2s, tmp_path_factory):
+    rows, n, dt, plant = run2s
+    path = tmp_path_factory.mktemp("rec") / "run.rrd"
+    rec = Recorder(path, plant=plant, title="test run")
+    rec.begin(dt=dt, total_steps=n)
+    feed(rec, rows, 0, n)
+    rec.event(Event(0.25, 250, "contact_lost", "synthetic: the tip left the surface"))
+    rec.event(Event(0.30, 300, "saturation_start", "synthetic: torque clipped"))
+    rec.end(status="completed", reason="")
+    return read(path), rows, n, plant
+
+
+def test_entity_paths(recording):
+    ents, _, _, _ = recording
+    expected = {ENTITY_PATHS[k] for k in ("contact_point", "contact_force", "events", "summary")}
+    expected |= set(SERIES)
+    for b in ("platform", "wheel_R", "wheel_L", "link1", "link2"):
+        expected.add(ENTITY_PATHS["body"].format(body=b))
+    expected |= {"world/robot/link2/tip", "world/robot/link1/link1", "world/robot/platform/chassis"}
+    expected |= {"world/scene/floor", "world/scene/surface"}
+    missing = expected - set(ents)
+    assert not missing, missing
+
+
+def test_one_row_per_step_and_values(recording):
+    ents, rows, n, _ = recording
+    for path, (col, i) in SERIES.items():
+        step, t, vals = temporal(ents[path], "Scalars:scalars")
+        assert np.array_equal(step, np.arange(n)), path
+        assert np.array_equal(t, np.round(rows["t"] * 1e9).astype(np.int64)), path
+        v = np.array([x[0] for x in vals])
+        if col == "e_zeta":
+            ref = rows["zeta"][:, i] - rows["zeta_d"][:, i]
+        else:
+            ref = rows[col] if i is None else rows[col][:, i]
+        np.testing.assert_array_equal(v, ref, err_msg=path)
+    # one picked step, by hand
+    step, _, vals = temporal(ents["plots/zeta/y"], "Scalars:scalars")
+    assert vals[1234][0] == rows["zeta"][1234, 0]
+
+
+def test_both_timelines(recording):
+    ents, _, _, _ = recording
+    for path in ("plots/zeta/y", "world/robot/platform", "world/contact/force", "events"):
+        for c in ents[path]:
+            if not c.is_static:
+                assert set(c.timeline_names) >= {"sim_time", "step"}, path
+
+
+def test_body_poses_follow_qpos(recording):
+    ents, rows, n, _ = recording
+    step, _, trans = temporal(ents["world/robot/platform"], "Transform3D:translation")
+    _, _, quat = temporal(ents["world/robot/platform"], "Transform3D:quaternion")
+    assert np.array_equal(step, np.arange(n))
+    # Rerun stores translations and quaternions as float32
+    np.testing.assert_allclose(np.array(trans)[:, 0], rows["qpos"][:, :3], rtol=1e-6, atol=1e-7)
+    q = rows["qpos"][:, 3:7] / np.linalg.norm(rows["qpos"][:, 3:7], axis=1, keepdims=True)
+    np.testing.assert_allclose(np.array(quat)[:, 0], q[:, [1, 2, 3, 0]], atol=1e-7)
+
+
+def test_batch_kinematics_matches_mujoco(run2s):
+    rows, n, _, plant = run2s
+    m = plant.model
+    K = _BatchKinematics(m)
+    assert K.supported
+    xpos, xquat = K(rows["qpos"])
+    d = mujoco.MjData(m)
+    for k in range(0, n, 97):
+        d.qpos[:] = rows["qpos"][k]
+        mujoco.mj_kinematics(m, d)
+        np.testing.assert_allclose(xpos[k], d.xpos, atol=1e-12)
+        np.testing.assert_allclose(np.abs(np.sum(xquat[k] * d.xquat, axis=1)), 1.0, atol=1e-12)
+
+
+def test_contact_arrow_only_in_contact(recording):
+    ents, rows, n, _ = recording
+    step, _, vec = temporal(ents["world/contact/force"], "Arrows3D:vectors")
+    _, _, orig = temporal(ents["world/contact/force"], "Arrows3D:origins")
+    assert np.array_equal(step, np.arange(n))
+    inc = rows["in_contact"]
+    assert [len(v) for v in vec] == [int(x) for x in inc]
+    k = int(np.flatnonzero(inc)[len(np.flatnonzero(inc)) // 2])
+    np.testing.assert_allclose(orig[k][0], rows["contact_pos"][k])
+    assert vec[k][0][2] == pytest.approx(0.05 * rows["lambda_h"][k])  # along the surface normal +z
+
+
+def test_events_as_text(recording):
+    ents, _, n, _ = recording
+    step, _, text = temporal(ents["events"], "TextLog:text")
+    flat = [x[0] for x in text]
+    assert "contact_lost: synthetic: the tip left the surface" in flat
+    assert "saturation_start: synthetic: torque clipped" in flat
+    assert flat[-1] == "end: completed"
+    assert step[flat.index("contact_lost: synthetic: the tip left the surface")] == 250
+    assert step[-1] == n - 1
+    summary = [c for c in ents["run/summary"] if c.is_static][-1].to_record_batch()
+    assert "status: completed" in summary.column("TextDocument:text").to_pylist()[-1][0]
+
+
+def test_exception_mid_run_leaves_a_readable_file(run2s, tmp_path):
+    rows, n, dt, plant = run2s
+    path = tmp_path / "crash.rrd"
+    sent = 3 * CHUNK
+
+    def doomed(rec: Recorder) -> None:
+        rec.begin(dt=dt, total_steps=n)
+        feed(rec, rows, 0, sent)
+        raise RuntimeError("boom")
+
+    rec = Recorder(path, plant=plant, send_rows=700)  # some rows sent, some still buffered at the raise
+    with pytest.raises(RuntimeError, match="boom"):
+        try:
+            doomed(rec)
+        finally:
+            rec.end(status="aborted", reason="RuntimeError: boom")
+    rec.end(status="aborted", reason="again")  # a second end is a no-op
+    ents = read(path)
+    step, _, vals = temporal(ents["plots/zeta/y"], "Scalars:scalars")
+    assert np.array_equal(step, np.arange(sent))
+    np.testing.assert_array_equal([v[0] for v in vals], rows["zeta"][:sent, 0])
+    _, _, text = temporal(ents["events"], "TextLog:text")
+    assert text[-1][0] == "end: aborted (RuntimeError: boom)"
+
+
+def test_context_manager_and_straddling_chunks(run2s, tmp_path):
+    rows, n, dt, plant = run2s
+    path = tmp_path / "ctx.rrd"
+    with pytest.raises(ValueError, match="bad"), Recorder(path, plant=plant, send_rows=400) as rec:
+        rec.begin(dt=dt, total_steps=n)
+        feed(rec, rows, 0, 1300, chunk=300)  # chunks straddle the buffer's 400-row sends
+        raise ValueError("bad")
+    ents = read(path)
+    step, _, vals = temporal(ents["plots/torque/wheel_R"], "Scalars:scalars")
+    assert np.array_equal(step, np.arange(1300))
+    np.testing.assert_array_equal([v[0] for v in vals], rows["tau"][:1300, 0])
+    _, _, text = temporal(ents["events"], "TextLog:text")
+    assert text[-1][0] == "end: error (ValueError: bad)"
+
+
+def test_end_without_begin_and_bad_send_rows(run2s, tmp_path):
+    _, _, _, plant = run2s
+    Recorder(tmp_path / "never.rrd", plant=plant).end(status="aborted", reason="failed before begin")
+    assert not (tmp_path / "never.rrd").exists()
+    with pytest.raises(ValueError, match="send_rows"):
+        Recorder(tmp_path / "x.rrd", plant=plant, send_rows=0)
