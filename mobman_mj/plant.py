@@ -17,7 +17,7 @@ import mujoco
 import numba
 import numpy as np
 
-from mobman_mj.contact import CASTER, STIFF, ContactParams
+from mobman_mj.contact import CASTER, STIFF, TIP, ContactParams
 from mobman_mj.coordinates import JOINTS, MjLayout, coords_to_mj
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
 from mobman_mj.mjcf import compile_spec, load_spec
@@ -224,17 +224,18 @@ class Plant:
         variation: InertialVariation | None = None,
         contact: ContactParams | None = STIFF,
         caster_contact: ContactParams | None = CASTER,
+        tip_contact: ContactParams | None = TIP,
         tip_friction: float = 0.0,
     ) -> Plant:
         """Compile the scene ``path`` with a plant ``variation`` and the contact parameters.
 
-        ``contact``: parameters set on the wheel and tip contact geoms; ``caster_contact``:
-        on the caster geoms; None keeps the file's values.
+        ``contact``: parameters set on the wheel contact geoms; ``caster_contact``: on the caster
+        geoms; ``tip_contact``: on the tip (contact.TIP says why it is softer); None keeps the file's values.
         """
         variation = variation or InertialVariation()
         spec = build_spec(path, variation=variation, tip_friction=tip_friction)
         m = compile_spec(spec, path)
-        for names, params in (((*WHEEL_GEOMS, TIP_GEOM), contact), (CASTER_GEOMS, caster_contact)):
+        for names, params in ((WHEEL_GEOMS, contact), (CASTER_GEOMS, caster_contact), ((TIP_GEOM,), tip_contact)):
             for name in names:
                 g = _geom_id(m, name)
                 if params is not None:

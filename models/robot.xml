@@ -112,10 +112,10 @@
           <inertial pos="0 0.3 0" mass="1.0" diaginertia="1.0 1.0 1.0"/>
           <geom name="link2" class="visual" type="capsule" fromto="0 0 0 0 0.6 0" size="0.035" rgba="0.9 0.7 0.2 1"/>
           <site name="tip" pos="0 0.6 0" size="0.01"/>
-          <!-- 2 l_2 = 0.6 m; massless tip sphere, frictionless by default -->
+          <!-- 2 l_2 = 0.6 m; massless tip sphere, frictionless by default; impedance 0.9: see contact.TIP -->
           <geom name="tip" type="sphere" size="0.02" pos="0 0.6 0" contype="2" conaffinity="0"
                 priority="1" condim="1" friction="0 0 0" rgba="0.9 0.1 0.1 1" density="0"
-                solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2"/>
+                solref="0.005 1" solimp="0.9 0.9 0.001 0.5 2"/>
         </body>
       </body>
     </body>

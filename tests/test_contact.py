@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from helpers import SCENES, SURFACE, WALL
 
-from mobman_mj.contact import CASTER, STIFF, ContactParams
+from mobman_mj.contact import CASTER, STIFF, TIP, ContactParams
 from mobman_mj.plant import CASTER_GEOMS, TIP_GEOM, WHEEL_GEOMS, Measurement, Plant
 
 # --- the helper against a free sphere on a plane ------------------------------------------------
@@ -79,9 +79,9 @@ def test_from_stiffness_gives_that_stiffness_in_mujoco():
 
 @pytest.mark.parametrize("scene", sorted(SCENES))
 def test_file_contact_parameters_are_the_helpers(scene):
-    """wheels and tip: STIFF; the four casters: CASTER (softer, robot.xml says why)."""
+    """wheels: STIFF; the four casters: CASTER (softer, robot.xml says why); the tip: TIP (contact.py says why)."""
     m = mujoco.MjModel.from_xml_path(str(SCENES[scene]))
-    expected = {**{n: STIFF for n in (*WHEEL_GEOMS, TIP_GEOM)}, **{n: CASTER for n in CASTER_GEOMS}}
+    expected = {**{n: STIFF for n in WHEEL_GEOMS}, **{n: CASTER for n in CASTER_GEOMS}, TIP_GEOM: TIP}
     assert len(expected) == 7
     for name, params in expected.items():
         g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
@@ -114,7 +114,7 @@ def test_contacts_use_the_robots_parameters_not_the_floors():
         by_geom[robot] = (tuple(d.contact.solref[i]), tuple(d.contact.solimp[i]))
     assert set(by_geom) == {*WHEEL_GEOMS, *CASTER_GEOMS, TIP_GEOM}
     for name, (solref, solimp) in by_geom.items():
-        params = CASTER if name in CASTER_GEOMS else STIFF
+        params = CASTER if name in CASTER_GEOMS else TIP if name == TIP_GEOM else STIFF
         assert solref == params.solref and solimp == params.solimp, name
 
 
