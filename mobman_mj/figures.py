@@ -28,6 +28,7 @@ NaN samples are kept only where a whole bucket is NaN, so gaps stay gaps.
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -172,7 +173,8 @@ def _new_figure(nrows: int, title: str, what: str) -> tuple[Figure, list[Axes]]:
     fig = Figure(figsize=FIGSIZE, layout="constrained")
     FigureCanvasAgg(fig)
     axes = list(np.atleast_1d(fig.subplots(nrows, 1, sharex=True)))
-    fig.suptitle(f"{what}: {title}", fontsize=12)
+    # wrapped so that a comparison of many laws stays inside the figure
+    fig.suptitle(textwrap.fill(f"{what}: {title}", width=90), fontsize=12)
     for ax in axes:
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]")
