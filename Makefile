@@ -1,5 +1,5 @@
 # Two commands on a fresh machine:
-#   make paper   - runs the main job (the paper scenario)
+#   make paper   - runs the main job: the paper scenario's comparison (out/paper/)
 #   make test    - runs the test suite
 # Each creates .venv and installs the project into it first.
 
@@ -8,7 +8,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: paper test test-fast lint check bench clean
+.PHONY: paper test test-fast lint check bench baseline readme clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -17,8 +17,16 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 paper: $(STAMP)
-	$(BIN)/mobman check
-	$(BIN)/python scripts/paper_table.py
+	$(BIN)/mobman compare paper --out out/paper
+
+readme: paper
+	$(BIN)/python scripts/update_readme.py --out out/paper
+
+baseline: $(STAMP)
+	$(BIN)/mobman baseline --update
+
+bench: $(STAMP)
+	$(BIN)/mobman bench
 
 test: $(STAMP)
 	$(BIN)/ruff check .

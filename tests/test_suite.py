@@ -77,3 +77,23 @@ def test_payload_jump_happens_once_and_keeps_the_state_continuous():
     across = np.abs(tr.q[k + 1] - tr.q[k]).max()
     assert across < 10 * before + 1e-9, (before, across)
     assert res.metrics["events"]["payload_change"] == 1
+
+
+def test_wall_reference_keeps_the_constraint_solvable_with_margin():
+    """Along the wall scenario's reference (platform on x = 0), |dh/dtheta_2| stays >= 0.2 m/rad, four
+    times the reduction's guard, and |theta| far from the tan(theta) singularity (README states the margin)."""
+    from mobman_mj.runner import build
+
+    sc = scn.resolve("wall")
+    red = build(sc).reduction
+    ref = sc.reference.build()
+    zd, zd1, zd2 = np.zeros(3), np.zeros(3), np.zeros(3)
+    worst, max_theta = np.inf, 0.0
+    for t in np.arange(0.0, sc.duration_s, 0.01):
+        ref.evaluate(t, zd, zd1, zd2)
+        q = np.array([0.0, zd[0], zd[1], 0.0, 0.0, zd[2], -0.7])
+        q[6] = red.solve_theta2(q)
+        worst = min(worst, abs(red.constraint(q)[1]))
+        max_theta = max(max_theta, abs(zd[1]))
+    assert worst >= 0.2 >= 4 * red.guards.min_lever_m, worst
+    assert max_theta <= 0.2
