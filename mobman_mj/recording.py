@@ -49,7 +49,7 @@ chunk (``_BatchKinematics``, MuJoCo's kinematics in NumPy, checked against ``mj_
 construction; ``mj_kinematics`` row by row otherwise); every ``send_rows`` rows (default 10000)
 and at ``end`` the buffer goes out with one ``send_columns`` per entity (never one ``log`` per
 step: each call costs about 0.15 ms, whatever its length). Measured on a shared 2-core machine
-(``/tmp/rec/bench.py``, 20000 rows in chunks of 1000): about 2.8 us a row of the calling thread's
+(20000 rows in chunks of 1000): about 2.8 us a row of the calling thread's
 CPU, 5.4 us with Rerun's encoder and writer threads, 6.5 us wall.
 
 Rows still in the buffer are sent by ``end`` (the loop calls it in a ``finally``); a process
