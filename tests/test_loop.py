@@ -119,9 +119,10 @@ def sanity_run():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="tail RMS of y 1.24e-3 m (target 1e-3; theta, theta1 pass): the wheels' lateral creep (slip RMS 2.5 mm/s, "
-    "slip sin(theta) 1.1 mm/s, absent from the nominal model) against a y loop K_p/M_L[0,0] = 0.24-0.83 rad/s, "
-    "below the reference's 1 rad/s; at K_p = 20 it is 6.3e-4 m (issue 4 notes)",
+    reason="tail RMS of y 1.24e-3 m (target 1e-3; theta, theta1 pass); cause not found. Measured: it scales as 1/K_p "
+    "(6.3e-4 m at K_p = 20); it does not follow the wheels' lateral creep (wheel contacts at 2 ms cut slip RMS "
+    "2.5 -> 1.0 mm/s, y stays 1.25e-3), the casters' tilt, the force error (bias compensated: unchanged), and "
+    "shrinks little with dt (1.10e-3 at 0.5 ms, 1.05e-3 at 0.25 ms) while theta and theta1 scale with dt",
 )
 def test_chain_sanity_tracking(sanity_run):
     """With the exact model the chain should track within 1e-3 on every coordinate."""
