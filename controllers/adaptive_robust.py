@@ -18,6 +18,8 @@ bound ``c^T Psi_r`` must exceed ``||mu||``, whose y entry grows with
 ``M_L[0, 0] ~ sec^2(theta)`` (12 kg at theta = 0, 42 kg at |theta| = 1 rad), while
 ``Psi_r`` does not depend on theta; where it falls short, r leaves the boundary
 layer and only ``K_p r`` is left to hold it.
+
+``law`` is the plain NumPy form; ``_kernel`` the compiled one ``compute`` runs (the same arithmetic).
 """
 
 from __future__ import annotations
@@ -25,9 +27,37 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
-from controllers.base import N_ESTIMATES, ControlInput, Controller, ForceGains, MotionGains, Vanishing, _vec
+from controllers._blas import dot
+from controllers.base import (
+    D_C,
+    D_DELTA,
+    D_LTUA,
+    N_ESTIMATES,
+    P_COMP,
+    P_LAW,
+    S_CHAT,
+    S_PHI,
+    S_PSI,
+    S_R,
+    S_TMP,
+    S_W,
+    ControlInput,
+    Controller,
+    ForceGains,
+    MotionGains,
+    Vanishing,
+    _vec,
+    k_feedback,
+    k_finish,
+    k_force_feedback,
+    k_force_feedforward,
+    k_phi_m,
+    k_psi_r,
+    k_signals,
+)
 from controllers.robust import force_feedforward, psi_r
 from mobman_mj.errors import InvalidParameterError
 
@@ -52,8 +82,47 @@ class AdaptiveParams:
             raise InvalidParameterError("feedforward", self.feedforward, "must be true or false")
 
 
+P_FF = P_LAW + N_ESTIMATES  # feedforward flag, after gamma (5,)
+
+
+@numba.njit(cache=True)
+def _step(dt, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, p, s, delta, omega):
+    k_signals(zeta, zetad, zd, zd1, zd2, p, s)
+    k_psi_r(s, zetad)
+    psi = s[S_PSI : S_PSI + N_ESTIMATES]
+    w = s[S_W : S_W + N_ESTIMATES]
+    r = s[S_R : S_R + 3]
+    nr = math.sqrt(dot(r, r))
+    # w_i = Psi_i^2 / (||r|| Psi_i + delta_i)
+    for i in range(N_ESTIMATES):
+        w[i] = psi[i] * psi[i] / (nr * psi[i] + delta)
+    c = s[S_CHAT : S_CHAT + N_ESTIMATES]
+    cw = dot(c, w)
+    LTua = s[D_LTUA : D_LTUA + 3]
+    for i in range(3):
+        LTua[i] = k_feedback(p, s, i) - r[i] * cw
+    if p[P_FF] != 0.0:
+        phi = s[S_PHI : S_PHI + 3]
+        k_phi_m(redw, s, phi)
+        for i in range(3):
+            LTua[i] += phi[i]
+    ub = k_force_feedback(lam, lamd, redw, p, s, LTua, s[S_TMP : S_TMP + 4])
+    if p[P_COMP] == 0.0:
+        ub += k_force_feedforward(redw, zd2, c[0], delta, s[S_TMP + 4 : S_TMP + 7])
+    for i in range(N_ESTIMATES):
+        s[D_C + i] = c[i]
+    s[D_DELTA] = delta
+    # (40) with E3, integrated over dt (see module docstring)
+    nr2 = nr * nr
+    den = 1.0 + dt * omega
+    for i in range(N_ESTIMATES):
+        c[i] = (c[i] + dt * p[P_LAW + i] * w[i] * nr2) / den
+    k_finish(dt, lam, lamd, redw, s, ub)
+
+
 class AdaptiveRobust(Controller):
     name = "adaptive_robust"
+    _has_kernel = True
 
     def __init__(
         self, motion: MotionGains | None = None, force: ForceGains | None = None, params: AdaptiveParams | None = None
@@ -61,10 +130,14 @@ class AdaptiveRobust(Controller):
         super().__init__(motion or MotionGains(), force or ForceGains())
         self.params = params or AdaptiveParams()
         self._gamma = np.array(self.params.gamma)
-        self.c_hat = np.array(self.params.c0, dtype=float)
-        self.psi = np.zeros(N_ESTIMATES)
-        self._w = np.zeros(N_ESTIMATES)
-        self.Phi_m = np.zeros(3)
+        self._p[P_LAW : P_LAW + N_ESTIMATES] = self._gamma
+        self._p[P_FF] = 1.0 if self.params.feedforward else 0.0
+        s = self._s
+        self.c_hat = s[S_CHAT : S_CHAT + N_ESTIMATES]
+        self.c_hat[:] = self.params.c0
+        self.psi = s[S_PSI : S_PSI + N_ESTIMATES]
+        self._w = s[S_W : S_W + N_ESTIMATES]
+        self.Phi_m = s[S_PHI : S_PHI + 3]
 
     def reset(self) -> None:
         super().reset()
@@ -92,3 +165,8 @@ class AdaptiveRobust(Controller):
         c += dt * self._gamma * self._w * (nr * nr)
         c /= 1.0 + dt * omega
         return LTua, ub
+
+    def _kernel(self, inp: ControlInput, dt: float) -> None:
+        t = inp.t
+        _step(dt, inp.lambda_h, inp.lambda_hd, inp.zeta, inp.zetad, inp.zeta_d, inp.zeta_d1, inp.zeta_d2,
+              inp.red.w, self._p, self._s, self.params.delta(t), self.params.omega(t))  # fmt: skip

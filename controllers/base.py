@@ -19,10 +19,12 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
+from controllers._blas import dot, matvec, vecmat
 from mobman_mj.errors import InvalidParameterError
-from mobman_mj.reduction import Reduced
+from mobman_mj.reduction import _O_CL, _O_GL, _O_J1, _O_ML, _O_Z, Reduced, _O_B1inv, _O_h1, _O_Lpt
 
 N_ESTIMATES = 5  # c_1 .. c_5 of Assumption 3.2
 
@@ -117,45 +119,191 @@ class ControlInput:
     red: Reduced | None = None
 
 
-@dataclass
+# --- the flat state every law keeps (the compiled kernels take one array) --------------------
+
+#: offsets into ``Controller._s``: the diagnostics block first (``Diagnostics`` views it), then the signals
+D_R, D_E, D_LTUA, D_C, D_EL, D_UB, D_DELTA = 0, 3, 6, 9, 14, 15, 16
+S_E, S_ED, S_ZR1, S_ZR2, S_R, S_INT_R, S_INT_EL, S_U, S_TAU = 17, 20, 23, 26, 29, 32, 35, 36, 40
+S_PSI, S_W, S_CHAT, S_PHI, S_TMP = 44, 49, 54, 59, 62  # S_TMP: 8 entries of scratch
+STATE_SIZE = 70
+#: offsets into ``Controller._p``: the common gains, then each law's own from P_LAW
+P_KZ, P_KP, P_KI, P_KF, P_KFI, P_COMP, P_LAW = 0, 3, 6, 9, 10, 11, 12
+
+
 class Diagnostics:
-    """What a controller reports at each step (filled in place).
+    """What a controller reports at each step (filled in place; views into the controller's state).
 
     r (3,); e (3,); e_lambda (N); LTua (3,) (N, N m, N m); u_b (N); c_hat (5,) (the
     adaptive estimates, or the fixed bounds); delta (the boundary layer delta_1 now).
     """
 
-    r: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    e: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    e_lambda: float = 0.0
-    LTua: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    u_b: float = 0.0
-    c_hat: np.ndarray = field(default_factory=lambda: np.full(N_ESTIMATES, np.nan))
-    delta: float = np.nan
+    def __init__(self, w: np.ndarray | None = None):
+        if w is None:
+            w = np.zeros(D_DELTA + 1)
+            w[D_C : D_C + N_ESTIMATES] = np.nan
+            w[D_DELTA] = np.nan
+        self.w = w
+        self.r = w[D_R : D_R + 3]
+        self.e = w[D_E : D_E + 3]
+        self.LTua = w[D_LTUA : D_LTUA + 3]
+        self.c_hat = w[D_C : D_C + N_ESTIMATES]
+
+    @property
+    def e_lambda(self) -> float:
+        return float(self.w[D_EL])
+
+    @e_lambda.setter
+    def e_lambda(self, v: float) -> None:
+        self.w[D_EL] = v
+
+    @property
+    def u_b(self) -> float:
+        return float(self.w[D_UB])
+
+    @u_b.setter
+    def u_b(self, v: float) -> None:
+        self.w[D_UB] = v
+
+    @property
+    def delta(self) -> float:
+        return float(self.w[D_DELTA])
+
+    @delta.setter
+    def delta(self, v: float) -> None:
+        self.w[D_DELTA] = v
+
+
+@numba.njit(cache=True, inline="always")
+def k_signals(zeta, zetad, zd, zd1, zd2, p, s):
+    """e, e', zeta_r', zeta_r'', r of Section III into the state ``s`` (as ``Controller.signals``)."""
+    for i in range(3):
+        e = zeta[i] - zd[i]
+        ed = zetad[i] - zd1[i]
+        zr1 = zd1[i] - p[P_KZ + i] * e
+        s[S_E + i] = e
+        s[S_ED + i] = ed
+        s[S_ZR1 + i] = zr1
+        s[S_ZR2 + i] = zd2[i] - p[P_KZ + i] * ed
+        s[S_R + i] = zetad[i] - zr1
+
+
+@numba.njit(cache=True, inline="always")
+def k_feedback(p, s, i):
+    """Entry i of -K_p r - K_i int(r) (as ``Controller.feedback``)."""
+    return -p[P_KP + i] * s[S_R + i] - p[P_KI + i] * s[S_INT_R + i]
+
+
+@numba.njit(cache=True, inline="always")
+def k_force_feedback(lam, lamd, redw, p, s, LTua, tmp4):
+    """As ``Controller.force_feedback`` (LTua (3,) given; tmp4 (4,) scratch)."""
+    e_l = lam - lamd
+    ub = lamd - p[P_KF] * e_l - p[P_KFI] * s[S_INT_EL]
+    if p[P_COMP] != 0.0:
+        Lpt = redw[_O_Lpt : _O_Lpt + 12].reshape(4, 3)
+        matvec(Lpt, LTua, tmp4)
+        for i in range(4):
+            tmp4[i] = redw[_O_h1 + i] - tmp4[i]
+        ub -= dot(redw[_O_Z : _O_Z + 4], tmp4)
+    return ub
+
+
+@numba.njit(cache=True, inline="always")
+def k_force_feedforward(redw, zd2, c1, delta, tmp3):
+    """As ``controllers.robust.force_feedforward`` (E4) (tmp3 (3,) scratch)."""
+    vecmat(redw[_O_Z : _O_Z + 4], redw[_O_Lpt : _O_Lpt + 12].reshape(4, 3), tmp3)
+    chi = c1 * math.sqrt(dot(tmp3, tmp3))
+    return c1 * chi / (chi + delta) * dot(tmp3, zd2)
+
+
+@numba.njit(cache=True, inline="always")
+def k_psi_r(s, zetad):
+    """Psi_r (5,) of note E2 into the state (as ``controllers.robust.psi_r``)."""
+    zr1 = s[S_ZR1 : S_ZR1 + 3]
+    zr2 = s[S_ZR2 : S_ZR2 + 3]
+    n1 = math.sqrt(dot(zr1, zr1))
+    s[S_PSI] = math.sqrt(dot(zr2, zr2))
+    s[S_PSI + 1] = n1
+    s[S_PSI + 2] = math.sqrt(dot(zetad, zetad)) * n1
+    s[S_PSI + 3] = 1.0
+    s[S_PSI + 4] = 1.0
+
+
+@numba.njit(cache=True, inline="always")
+def k_phi_m(redw, s, out):
+    """Phi_m = M_L zeta_r'' + C_L zeta_r' + G_L (3,) of (26) into ``out`` (as the model-based law)."""
+    a = s[S_TMP : S_TMP + 3]
+    b = s[S_TMP + 3 : S_TMP + 6]
+    matvec(redw[_O_ML : _O_ML + 9].reshape(3, 3), s[S_ZR2 : S_ZR2 + 3], a)
+    matvec(redw[_O_CL : _O_CL + 9].reshape(3, 3), s[S_ZR1 : S_ZR1 + 3], b)
+    for i in range(3):
+        out[i] = a[i] + b[i] + redw[_O_GL + i]
+
+
+@numba.njit(cache=True, inline="always")
+def k_finish(dt, lam, lamd, redw, s, ub):
+    """The common tail of ``Controller.compute``: u, tau, the diagnostics, the integrators."""
+    LTua = s[D_LTUA : D_LTUA + 3]
+    u = s[S_U : S_U + 4]
+    matvec(redw[_O_Lpt : _O_Lpt + 12].reshape(4, 3), LTua, u)
+    for i in range(4):
+        u[i] = u[i] - redw[_O_J1 + i] * ub
+    matvec(redw[_O_B1inv : _O_B1inv + 16].reshape(4, 4), u, s[S_TAU : S_TAU + 4])
+    el = lam - lamd
+    for i in range(3):
+        s[D_R + i] = s[S_R + i]
+        s[D_E + i] = s[S_E + i]
+    s[D_EL] = el
+    s[D_UB] = ub
+    for i in range(3):
+        s[S_INT_R + i] += dt * s[S_R + i]
+    s[S_INT_EL] += dt * el
 
 
 class Controller(ABC):
-    """A motion/force control law. Subclasses implement ``law``; ``compute`` wraps the common signals."""
+    """A motion/force control law. Subclasses implement ``law``; ``compute`` wraps the common signals.
+
+    The shipped laws also compile their arithmetic (``_kernel``, numba, on the flat state ``_s``
+    and gains ``_p``); ``compute`` runs that, and ``compute_reference`` the plain NumPy form
+    (``signals``, ``law``, the torque) that it must match bit for bit (tests/test_controllers.py).
+    A subclass without a kernel runs the NumPy form.
+    """
 
     name: str = ""
 
     def __init__(self, motion: MotionGains, force: ForceGains):
         self.motion = motion
         self.force = force
+        self._s = np.zeros(STATE_SIZE)
+        self._p = np.zeros(P_LAW + 16)
+        self._p[P_KZ : P_KZ + 3] = motion.K_zeta
+        self._p[P_KP : P_KP + 3] = motion.K_p
+        self._p[P_KI : P_KI + 3] = motion.K_i
+        self._p[P_KF], self._p[P_KFI] = force.K_f, force.K_fi
+        self._p[P_COMP] = 1.0 if force.compensate_bias else 0.0
         self._Kz = np.array(motion.K_zeta)
         self._Kp = np.array(motion.K_p)
         self._Ki = np.array(motion.K_i)
-        self.diag = Diagnostics()
-        # signals, reused
-        self.e = np.zeros(3)
-        self.ed = np.zeros(3)
-        self.zr1 = np.zeros(3)
-        self.zr2 = np.zeros(3)
-        self.r = np.zeros(3)
-        self.int_r = np.zeros(3)
-        self.int_e_lambda = 0.0
-        self.u = np.zeros(4)
-        self.tau = np.zeros(4)
+        s = self._s
+        s[D_C : D_C + N_ESTIMATES] = np.nan
+        s[D_DELTA] = np.nan
+        self.diag = Diagnostics(s[: D_DELTA + 1])
+        # signals, reused (views into the flat state)
+        self.e = s[S_E : S_E + 3]
+        self.ed = s[S_ED : S_ED + 3]
+        self.zr1 = s[S_ZR1 : S_ZR1 + 3]
+        self.zr2 = s[S_ZR2 : S_ZR2 + 3]
+        self.r = s[S_R : S_R + 3]
+        self.int_r = s[S_INT_R : S_INT_R + 3]
+        self.u = s[S_U : S_U + 4]
+        self.tau = s[S_TAU : S_TAU + 4]
+
+    @property
+    def int_e_lambda(self) -> float:
+        return float(self._s[S_INT_EL])
+
+    @int_e_lambda.setter
+    def int_e_lambda(self, v: float) -> None:
+        self._s[S_INT_EL] = v
 
     def reset(self) -> None:
         """Forget the integrators and estimates (called at the start of a run)."""
@@ -188,8 +336,21 @@ class Controller(ABC):
     def law(self, inp: ControlInput, dt: float) -> tuple[np.ndarray, float]:
         """Return ``(L^T u_a (3,), u_b)``; may update estimates (advance them by ``dt``)."""
 
+    def _kernel(self, inp: ControlInput, dt: float) -> None:
+        """The compiled law: fill ``self._s`` (tau, diagnostics, estimates) for this step; None: no kernel."""
+        raise NotImplementedError
+
+    _has_kernel = False
+
     def compute(self, inp: ControlInput, dt: float) -> np.ndarray:
         """Joint torques tau (4,) (N m) for this step; ``dt`` (s) is the time to the next control step."""
+        if self._has_kernel:
+            self._kernel(inp, dt)
+            return self.tau
+        return self.compute_reference(inp, dt)
+
+    def compute_reference(self, inp: ControlInput, dt: float) -> np.ndarray:
+        """``compute`` in plain NumPy (``signals``, ``law``, eq. (21)); the kernels must match it."""
         self.signals(inp)
         LTua, ub = self.law(inp, dt)
         red = inp.red

@@ -7,6 +7,7 @@
     chi = c_1 ||Z* L^{+T}||                                                     (34), E4
 
 with ``C_r`` the known bounds of Assumption 3.2 and ``Z*`` from the nominal model.
+``law`` is the plain NumPy form; ``_kernel`` the compiled one ``compute`` runs (the same arithmetic).
 """
 
 from __future__ import annotations
@@ -14,9 +15,33 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
-from controllers.base import N_ESTIMATES, ControlInput, Controller, ForceGains, MotionGains, Vanishing, _vec
+from controllers._blas import dot
+from controllers.base import (
+    D_C,
+    D_DELTA,
+    D_LTUA,
+    N_ESTIMATES,
+    P_COMP,
+    P_LAW,
+    S_PSI,
+    S_R,
+    S_TMP,
+    ControlInput,
+    Controller,
+    ForceGains,
+    MotionGains,
+    Vanishing,
+    _vec,
+    k_feedback,
+    k_finish,
+    k_force_feedback,
+    k_force_feedforward,
+    k_psi_r,
+    k_signals,
+)
 
 
 def psi_r(zr2: np.ndarray, zr1: np.ndarray, zetad: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -50,8 +75,30 @@ class RobustParams:
         object.__setattr__(self, "bounds", _vec("bounds", self.bounds, N_ESTIMATES))
 
 
+@numba.njit(cache=True)
+def _step(dt, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, p, s, delta):
+    k_signals(zeta, zetad, zd, zd1, zd2, p, s)
+    k_psi_r(s, zetad)
+    C = p[P_LAW : P_LAW + N_ESTIMATES]
+    Phi = dot(C, s[S_PSI : S_PSI + N_ESTIMATES])
+    r = s[S_R : S_R + 3]
+    nr = math.sqrt(dot(r, r))
+    k = Phi * Phi / (nr * Phi + delta)
+    LTua = s[D_LTUA : D_LTUA + 3]
+    for i in range(3):
+        LTua[i] = k_feedback(p, s, i) - r[i] * k
+    ub = k_force_feedback(lam, lamd, redw, p, s, LTua, s[S_TMP : S_TMP + 4])
+    if p[P_COMP] == 0.0:
+        ub += k_force_feedforward(redw, zd2, C[0], delta, s[S_TMP + 4 : S_TMP + 7])
+    for i in range(N_ESTIMATES):
+        s[D_C + i] = C[i]
+    s[D_DELTA] = delta
+    k_finish(dt, lam, lamd, redw, s, ub)
+
+
 class Robust(Controller):
     name = "robust"
+    _has_kernel = True
 
     def __init__(
         self, motion: MotionGains | None = None, force: ForceGains | None = None, params: RobustParams | None = None
@@ -59,7 +106,8 @@ class Robust(Controller):
         super().__init__(motion or MotionGains(), force or ForceGains())
         self.params = params or RobustParams()
         self._C = np.array(self.params.bounds)
-        self.psi = np.zeros(N_ESTIMATES)
+        self._p[P_LAW : P_LAW + N_ESTIMATES] = self._C
+        self.psi = self._s[S_PSI : S_PSI + N_ESTIMATES]
 
     def law(self, inp: ControlInput, dt: float) -> tuple[np.ndarray, float]:
         delta = self.params.delta(inp.t)
@@ -73,3 +121,7 @@ class Robust(Controller):
         self.diag.c_hat[:] = self._C
         self.diag.delta = delta
         return LTua, ub
+
+    def _kernel(self, inp: ControlInput, dt: float) -> None:
+        _step(dt, inp.lambda_h, inp.lambda_hd, inp.zeta, inp.zetad, inp.zeta_d, inp.zeta_d1, inp.zeta_d2,
+              inp.red.w, self._p, self._s, self.params.delta(inp.t))  # fmt: skip

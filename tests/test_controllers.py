@@ -156,3 +156,41 @@ def test_bad_gains_and_names_are_named():
     with pytest.raises(UnknownNameError, match="adaptive_robust") as err:
         controllers.make("adaptive")
     assert "model_based" in str(err.value)
+
+
+VARIANTS = [
+    *((name, {}) for name in sorted(controllers.CONTROLLERS)),
+    ("model_based", {"force": controllers.ForceGains(K_fi=3.0, compensate_bias=True)}),
+    ("robust", {"force": controllers.ForceGains(K_fi=3.0, compensate_bias=True)}),
+    ("adaptive_robust", {"force": controllers.ForceGains(K_fi=3.0, compensate_bias=True)}),
+    ("pd", {"force": controllers.ForceGains(K_f=0.2, K_fi=1.0)}),
+]
+
+
+@pytest.mark.parametrize(("name", "kwargs"), VARIANTS, ids=[f"{n}-{i}" for i, (n, _) in enumerate(VARIANTS)])
+def test_compiled_law_matches_the_numpy_form_bit_for_bit(name, kwargs, reduction):
+    """``compute`` runs each law's numba kernel; ``compute_reference`` the plain NumPy form (signals, law, (21)).
+    Over a sequence of steps (integrators and estimates evolving) the torques, the diagnostics, the signals and
+    the estimates must be identical, not merely close: the closed loop amplifies last-bit differences."""
+    from controllers import _blas
+
+    fast, ref = controllers.make(name, **kwargs), controllers.make(name, **kwargs)
+    assert fast._has_kernel
+    rng = np.random.default_rng(6)
+    for k in range(30):
+        inp = _input(reduction, rng, t=0.05 * k)
+        tf = fast.compute(inp, 1e-3).copy()
+        tr = ref.compute_reference(inp, 1e-3).copy()
+        if _blas.EXACT:
+            np.testing.assert_array_equal(tf, tr)
+            for attr in ("e", "ed", "zr1", "zr2", "r", "int_r", "u"):
+                np.testing.assert_array_equal(getattr(fast, attr), getattr(ref, attr), err_msg=attr)
+            for attr in ("r", "e", "LTua", "c_hat"):
+                np.testing.assert_array_equal(getattr(fast.diag, attr), getattr(ref.diag, attr), err_msg=attr)
+            for attr in ("e_lambda", "u_b", "delta"):
+                assert np.array_equal(getattr(fast.diag, attr), getattr(ref.diag, attr), equal_nan=True), attr
+            assert fast.int_e_lambda == ref.int_e_lambda
+            if hasattr(fast, "c_hat"):
+                np.testing.assert_array_equal(fast.c_hat, ref.c_hat)
+        else:  # a NumPy without its bundled OpenBLAS: the kernels' plain loops agree to rounding
+            np.testing.assert_allclose(tf, tr, rtol=1e-12, atol=1e-12)
