@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Protocol
 
 import mujoco
+import numba
 import numpy as np
 
 from controllers.base import ControlInput, Controller
@@ -93,6 +94,68 @@ COLUMNS: dict[str, tuple[int, ...]] = {
     "in_contact": (), "contact_pos": (3,),
 }  # fmt: skip
 BOOL_COLUMNS = ("saturated", "in_contact")
+
+
+def _layout(nq: int) -> dict[str, tuple[int, tuple[int, ...]]]:
+    """Column offsets and per-row shapes of the loop's flat float chunk (COLUMNS, then qpos)."""
+    out, o = {}, 0
+    for name, shape in (*COLUMNS.items(), ("qpos", (nq,))):
+        out[name] = (o, shape)
+        o += int(np.prod(shape, dtype=int))
+    return out
+
+
+# offsets of the flat chunk's columns (qpos last, its width the plant's nq)
+_L = _layout(0)
+_R_T, _R_Q, _R_QD, _R_ZETA, _R_ZETAD = (_L[n][0] for n in ("t", "q", "qd", "zeta", "zetad"))
+_R_ZD, _R_ZD1, _R_LAM, _R_LAMD, _R_EL = (_L[n][0] for n in ("zeta_d", "zeta_d1", "lambda_h", "lambda_hd", "e_lambda"))
+_R_TAU, _R_TAUC, _R_SAT, _R_C, _R_DELTA = (_L[n][0] for n in ("tau", "tau_cmd", "saturated", "c_hat", "delta"))
+_R_R, _R_SLIP, _R_TILT, _R_WN, _R_INC = (_L[n][0] for n in ("r", "slip", "tilt", "wheel_normal", "in_contact"))
+_R_CP, _R_QPOS = _L["contact_pos"][0], _L["qpos"][0]
+
+
+@numba.njit(cache=True)
+def _write_row(F, j, t, q, qd, zd, zd1, lamd, tau_cmd, ctrl, act, clipped, dw, wn, cp, sc, qpos):
+    """Row j of the flat chunk F (see ``_layout``). dw: the controller's diagnostics block (r, e, LTua, c_hat,
+    e_lambda, u_b, delta); sc: (lambda_h, slip, tilt, in_contact)."""
+    row = F[j]
+    row[_R_T] = t
+    for i in range(7):
+        row[_R_Q + i] = q[i]
+        row[_R_QD + i] = qd[i]
+    row[_R_ZETA], row[_R_ZETA + 1], row[_R_ZETA + 2] = q[1], q[2], q[5]
+    row[_R_ZETAD], row[_R_ZETAD + 1], row[_R_ZETAD + 2] = qd[1], qd[2], qd[5]
+    for i in range(3):
+        row[_R_ZD + i] = zd[i]
+        row[_R_ZD1 + i] = zd1[i]
+        row[_R_R + i] = dw[i]
+        row[_R_CP + i] = cp[i]
+    lam = sc[0]
+    row[_R_LAM] = lam
+    row[_R_LAMD] = lamd
+    row[_R_EL] = lam - lamd
+    for i in range(4):
+        row[_R_TAUC + i] = tau_cmd[i]
+        row[_R_TAU + i] = ctrl[act[i]]
+    row[_R_SAT] = 1.0 if clipped else 0.0
+    for i in range(5):
+        row[_R_C + i] = dw[9 + i]
+    row[_R_DELTA] = dw[16]
+    row[_R_SLIP] = sc[1]
+    row[_R_TILT] = sc[2]
+    for i in range(wn.shape[0]):
+        row[_R_WN + i] = wn[i]
+    row[_R_INC] = sc[3]
+    for i in range(qpos.shape[0]):
+        row[_R_QPOS + i] = qpos[i]
+
+
+@numba.njit(cache=True)
+def _all_finite(x):
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return False
+    return True
 
 
 def allocate(rows: int, nq: int) -> dict[str, np.ndarray]:
@@ -231,19 +294,19 @@ def run(
     traj = Trajectory(capacity=n, nq=plant.model.nq, dt=dt, keep_rows=keep_rows)
     all_sinks: tuple[Sink, ...] = (traj, *sinks)
     C = min(chunk_rows, n)
-    B = allocate(C, plant.model.nq)
-    t_c, q_c, qd_c, zeta_c, zetad_c = B["t"], B["q"], B["qd"], B["zeta"], B["zetad"]
-    zd_c, zd1_c, lam_c, lamd_c, el_c = B["zeta_d"], B["zeta_d1"], B["lambda_h"], B["lambda_hd"], B["e_lambda"]
-    taucmd_c, tau_c, sat_c, c_c, delta_c, r_c = B["tau_cmd"], B["tau"], B["saturated"], B["c_hat"], B["delta"], B["r"]
-    slip_c, tilt_c, wn_c, inc_c, cp_c, qpos_c = (
-        B["slip"], B["tilt"], B["wheel_normal"], B["in_contact"], B["contact_pos"], B["qpos"],
-    )  # fmt: skip
+    layout = _layout(plant.model.nq)
+    o_last, shape_last = layout["qpos"]
+    F = np.zeros((C, o_last + shape_last[0]))  # the chunk, one flat row per step (see _layout)
     # the platform 1 um into the floor, so that every wheel and caster touches at t = 0
     plant.set_state(q0, np.zeros(7), height_m=plant.rest_height - 1e-6)
     controller.reset()
     sens = Sensors(sensors or SensorModel(), seed)
-    true_m, seen = Measurement(), Measurement()
+    true_m = Measurement()
+    ideal = sens.model.is_ideal
+    seen = true_m if ideal else Measurement()  # ideal sensors: the controller reads the measurement itself
     inp = ControlInput()
+    zeta_in, zetad_in, zd_in, zd1_in, zd2_in = inp.zeta, inp.zetad, inp.zeta_d, inp.zeta_d1, inp.zeta_d2
+    sc = np.zeros(4)  # lambda_h, slip, tilt, in_contact of the row
     f_dist = np.zeros(3)
     tau = np.zeros(4)
     dctrl = decimation * dt
@@ -253,7 +316,11 @@ def run(
     wheel_lifted = False
     d = plant.data
     act = plant.actuators
-    diag = controller.diag
+    diag_w = controller.diag.w
+    ctrl, qpos, qacc = d.ctrl, d.qpos, d.qacc  # views into MjData (fixed for its lifetime)
+    bad_qacc = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+    tq, tqd, twn, tcp = true_m.q, true_m.qd, true_m.wheel_normal, true_m.contact_pos
+    sq, sqd = seen.q, seen.qd
     status, reason = "running", ""
     start = 0  # step of the chunk's first row
     j = 0  # rows in the chunk
@@ -265,7 +332,11 @@ def run(
     def flush() -> None:
         nonlocal start, j
         if j:
-            view = {name: arr[:j] for name, arr in B.items()}
+            view = {}
+            for name, (o, shape) in layout.items():
+                w = int(np.prod(shape, dtype=int))
+                col = F[:j, o : o + w].reshape(j, *shape)
+                view[name] = col.astype(bool) if name in BOOL_COLUMNS else np.ascontiguousarray(col)
             for s in all_sinks:
                 s.write(view, start)
             start += j
@@ -284,52 +355,32 @@ def run(
                 if msg:
                     emit(Event(t, k, "payload_change", msg))
             plant.measure(true_m)
-            sens.sense(true_m, seen)
-            lam_d = reference.evaluate(t, inp.zeta_d, inp.zeta_d1, inp.zeta_d2)
+            if not ideal:
+                sens.sense(true_m, seen)
+            lam_d = reference.evaluate(t, zd_in, zd1_in, zd2_in)
             if k % decimation == 0:
                 inp.t = t
-                inp.zeta[:] = seen.q[[1, 2, 5]]
-                inp.zetad[:] = seen.qd[[1, 2, 5]]
+                zeta_in[0], zeta_in[1], zeta_in[2] = sq[1], sq[2], sq[5]
+                zetad_in[0], zetad_in[1], zetad_in[2] = sqd[1], sqd[2], sqd[5]
                 inp.lambda_h = seen.lambda_h
                 inp.lambda_hd = lam_d
                 try:
-                    inp.red = reduction.evaluate(seen.q, inp.zetad)
+                    inp.red = reduction.evaluate(sq, zetad_in)
                     tau = controller.compute(inp, dctrl)
                 except MobmanError as exc:
                     status, reason = "aborted", str(exc)
                     emit(Event(t, k, "abort", reason))
                     break
-                if not np.isfinite(tau).all():
+                if not _all_finite(tau):
                     status = "aborted"
                     reason = f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s"
                     emit(Event(t, k, "abort", reason))
                     break
             clipped = plant.apply(tau, force_world=None if disturbance is None else disturbance.force(t, f_dist))
             # --- the row ----------------------------------------------------------------------
-            tq = true_m.q
-            tqd = true_m.qd
-            t_c[j] = t
-            q_c[j] = tq
-            qd_c[j] = tqd
-            zeta_c[j, 0], zeta_c[j, 1], zeta_c[j, 2] = tq[1], tq[2], tq[5]
-            zetad_c[j, 0], zetad_c[j, 1], zetad_c[j, 2] = tqd[1], tqd[2], tqd[5]
-            zd_c[j] = inp.zeta_d
-            zd1_c[j] = inp.zeta_d1
-            lam_c[j] = true_m.lambda_h
-            lamd_c[j] = lam_d
-            el_c[j] = true_m.lambda_h - lam_d
-            taucmd_c[j] = tau
-            tau_c[j] = d.ctrl[act]
-            sat_c[j] = clipped
-            c_c[j] = diag.c_hat
-            delta_c[j] = diag.delta
-            r_c[j] = diag.r
-            slip_c[j] = true_m.slip
-            tilt_c[j] = true_m.tilt
-            wn_c[j] = true_m.wheel_normal
-            inc_c[j] = true_m.in_contact
-            cp_c[j] = true_m.contact_pos
-            qpos_c[j] = d.qpos
+            in_contact = true_m.in_contact
+            sc[0], sc[1], sc[2], sc[3] = true_m.lambda_h, true_m.slip, true_m.tilt, in_contact
+            _write_row(F, j, t, tq, tqd, zd_in, zd1_in, lam_d, tau, ctrl, act, clipped, diag_w, twn, tcp, sc, qpos)
             j += 1
             # --- events and guards ----------------------------------------------------------
             # saturation events with hysteresis: a period ends after saturation_hold_s unclipped
@@ -341,7 +392,7 @@ def run(
             elif saturating and t - last_clip >= saturation_hold_s:
                 saturating = False
                 emit(Event(t, k, "saturation_end", f"torques within range again after {last_clip - sat_since:.3f} s"))
-            if not true_m.in_contact:
+            if not in_contact:
                 if lost_since is None:
                     lost_since = t
                     emit(Event(t, k, "contact_lost", "the tip left the surface"))
@@ -355,14 +406,14 @@ def run(
             elif lost_since is not None:
                 emit(Event(t, k, "contact_regained", f"after {t - lost_since:.3f} s"))
                 lost_since = None
-            wn = true_m.wheel_normal
+            wn = twn
             if not wheel_lifted and min(wn[0], wn[1]) <= 0.0:
                 # a driven wheel off the floor (the passive casters may unload; their forces are in the rows)
                 wheel_lifted = True
                 off = [n for n, f in zip(("wheel_R", "wheel_L"), wn[:2], strict=True) if f <= 0.0]
                 emit(Event(t, k, "wheel_lift", f"no floor contact on {', '.join(off)}"))
             plant.step()
-            if not (np.isfinite(d.qacc).all() and d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0):
+            if not (_all_finite(qacc) and bad_qacc.number == 0):
                 status, reason = (
                     "aborted",
                     f"the simulation diverged at t = {t:.4f} s (non-finite or unstable acceleration)",

@@ -116,6 +116,27 @@ def _measure_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, q, qd
     return tip
 
 
+@numba.njit(cache=True)
+def _apply_kernel(tau, lo, hi, act, ctrl, force, xfrc):
+    """``Plant.apply``'s work: ctrl[act] = clip(tau, lo, hi) (as ``np.clip``), xfrc[:3] = force if given
+    (force.size == 3); returns whether any torque was clipped (NaN counts as clipped, as ``clipped != tau``)."""
+    clipped = False
+    for i in range(tau.shape[0]):
+        x = tau[i]
+        c = x
+        if c < lo[i]:
+            c = lo[i]
+        if c > hi[i]:
+            c = hi[i]
+        ctrl[act[i]] = c
+        if c != x:
+            clipped = True
+    if force.shape[0] == 3:
+        for i in range(3):
+            xfrc[i] = force[i]
+    return clipped
+
+
 def _geom_id(m: mujoco.MjModel, name: str) -> int:
     i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
     if i < 0:
@@ -214,6 +235,10 @@ class Plant:
             if m.actuator_gear[a, 0] != 1.0:
                 raise InvalidParameterError(f"actuator {m.actuator(a).name} gear", m.actuator_gear[a, 0], "must be 1")
         self.tau_min, self.tau_max = lo, hi
+        # views into MjData (its buffers do not move) for apply()
+        self._ctrl = self.data.ctrl
+        self._xfrc_platform = self.data.xfrc_applied[self.platform_body]
+        self._no_force = np.zeros(0)
         self.rest_height = float(m.body_pos[self.platform_body][2])
 
     @classmethod
@@ -318,11 +343,13 @@ class Plant:
         ``force_world``: a world-frame force (3,) (N) on the platform's centre of mass.
         Returns whether any torque was clipped.
         """
-        clipped = np.clip(tau, self.tau_min, self.tau_max)
-        self.data.ctrl[self.actuators] = clipped
-        if force_world is not None:
-            self.data.xfrc_applied[self.platform_body, :3] = force_world
-        return bool(np.any(clipped != tau))
+        tau = np.asarray(tau, dtype=float)
+        force = self._no_force if force_world is None else np.asarray(force_world, dtype=float)
+        if force.shape not in ((0,), (3,)):
+            raise InvalidParameterError("force_world", force_world, "must be 3 numbers (N)")
+        return bool(
+            _apply_kernel(tau, self.tau_min, self.tau_max, self.actuators, self._ctrl, force, self._xfrc_platform)
+        )
 
     def step(self) -> None:
         """Advance one timestep (``mj_step``)."""

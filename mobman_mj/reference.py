@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from mobman_mj.errors import InvalidParameterError
@@ -27,6 +28,18 @@ def _triple(name: str, value) -> tuple[float, float, float]:
     if len(t) != 3 or not all(math.isfinite(x) for x in t):
         raise InvalidParameterError(name, value, "must be three finite numbers (y, theta, theta1)")
     return t
+
+
+@numba.njit(cache=True)
+def _evaluate(t, off, rate, a, b, w, zd, zd1, zd2):
+    """``Reference.evaluate``'s arithmetic per coordinate, in NumPy's order (same bits)."""
+    for i in range(3):
+        wt = w[i] * t
+        s = math.sin(wt)
+        c = math.cos(wt)
+        zd[i] = off[i] + rate[i] * t + a[i] * s + b[i] * c
+        zd1[i] = rate[i] + w[i] * (a[i] * c - b[i] * s)
+        zd2[i] = -w[i] * w[i] * (a[i] * s + b[i] * c)
 
 
 @dataclass(frozen=True)
@@ -60,10 +73,7 @@ class Reference:
     def evaluate(self, t: float, zd: np.ndarray, zd1: np.ndarray, zd2: np.ndarray) -> float:
         """Fill zeta_d (3,), zeta_d' (3,), zeta_d'' (3,) at time ``t`` (s); return lambda_hd (N)."""
         off, rate, a, b, w = self._arrays
-        s, c = np.sin(w * t), np.cos(w * t)
-        zd[:] = off + rate * t + a * s + b * c
-        zd1[:] = rate + w * (a * c - b * s)
-        zd2[:] = -w * w * (a * s + b * c)
+        _evaluate(float(t), off, rate, a, b, w, zd, zd1, zd2)
         return self.lambda_hd_n + (self.lambda_step_n if t >= self.lambda_step_time_s else 0.0)
 
 
