@@ -10,12 +10,13 @@ the same run:
 * the whole closed loop of each controller, ``runner.run_scenario`` over ``--steps`` steps from the
   scenario's start with recording off and ``keep_rows=False`` (its ``timing.wall_s`` per step, which
   covers the loop only), with its real-time factor and the part left after the timed pieces (the
-  reference, the sensors, the row, the guards, the disturbance, the clip);
+  reference, the sensors, the row, the guards, the disturbance, the clip); its ratio to mj_step is also
+  given paired: each loop run over a raw ``mj_step`` batch timed just before it (the target uses that);
 * recording: the same loop (adaptive robust) with the Rerun recorder on against off, the ratio of
   their ``wall_s``;
 * memory: the peak resident set size (``resource.getrusage(RUSAGE_SELF).ru_maxrss``, the whole
   process: interpreter, MuJoCo, Pinocchio, numba) of a ``--long-s`` run against a ``SHORT_S`` run,
-  each in a fresh subprocess with recording off and ``keep_rows=False``, and how much each run
+  each in a fresh subprocess with recording off and ``keep_rows=False`` (MEMORY_CONTROLLER), and how much each run
   raised the peak over what the process held before it started.
 
 Each figure is the median over ``--repeat`` batches (batches of the different pieces alternate, so
@@ -46,6 +47,9 @@ TARGET_MEMORY = 1.2  # peak memory, long run / short run
 SETTLE_S = 1.0
 SHORT_S = 20.0
 LOOP_CONTROLLER = "adaptive_robust"
+# the seed's adaptive robust law aborts on the paper scenario after about 217 s (the H singularity guard), so the
+# long memory run uses the project's law, which completes it
+MEMORY_CONTROLLER = "adaptive_robust_plus"
 SCENARIO = "paper"
 
 
@@ -140,11 +144,22 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
         us, per = _median_us(b, steps)
         rows.append(Row(labels.get(key, f"{key}.compute"), us, batches=per))
     info = {"ncon": int(d.ncon), "t": float(inp.t), "lambda_h": float(meas.lambda_h), "dt": dt}
+
+    def raw_step_us(n: int) -> float:
+        """A fresh batch of raw mj_steps from the settled state (us per step), to pair with a loop run."""
+        restore()
+        return _time_calls(mj_step, n) / n / 1e3
+
+    info["raw_step_us"] = raw_step_us
     return rows, info
 
 
-def loops(steps: int, repeat: int, names: list[str]) -> dict[str, tuple[float, float, str]]:
-    """Per controller: (us per step, real-time factor, status) of the closed loop with recording off."""
+def loops(
+    steps: int, repeat: int, names: list[str], raw_step_us: Callable[[int], float]
+) -> dict[str, tuple[float, float, str, float]]:
+    """Per controller: (us per step, real-time factor, status, ratio to mj_step) of the closed loop with recording
+    off; the ratio is the median over batches of each loop run over a raw mj_step batch timed just before it (so
+    that a change in the machine's load between the pieces and the loops does not skew it)."""
     from mobman_mj import scenario as scn
     from mobman_mj.runner import run_scenario
 
@@ -155,15 +170,20 @@ def loops(steps: int, repeat: int, names: list[str]) -> dict[str, tuple[float, f
     per: dict[str, list[float]] = {n: [] for n in names}
     status: dict[str, str] = {}
     rtf: dict[str, list[float]] = {n: [] for n in names}
+    ratio: dict[str, list[float]] = {n: [] for n in names}
     for _ in range(repeat):
         for n in names:
+            raw = raw_step_us(steps)
             r = run_scenario(sc, n, duration_s=dur, record=False, figures=False, keep_rows=False)
             per[n].append(r.metrics["timing"]["us_per_step"])
+            ratio[n].append(per[n][-1] / raw)
             rtf[n].append(r.metrics["timing"]["real_time_factor"])
             status[n] = r.metrics["status"]
             if status[n] != "completed":
                 status[n] += f" at {r.metrics['run']['simulated_s']:.2f} s"
-    return {n: (float(np.median(per[n])), float(np.median(rtf[n])), status[n]) for n in names}
+    return {
+        n: (float(np.median(per[n])), float(np.median(rtf[n])), status[n], float(np.median(ratio[n]))) for n in names
+    }
 
 
 def recording(steps: int, repeat: int) -> tuple[float, float] | str:
@@ -205,9 +225,9 @@ print(json.dumps({"before_kib": before, "peak_kib": after, "status": r.metrics["
 
 
 def memory(duration_s: float) -> dict:
-    """Peak RSS of a fresh process running the adaptive robust loop for ``duration_s`` (recording off, no rows)."""
+    """Peak RSS of a fresh process running MEMORY_CONTROLLER's loop for ``duration_s`` (recording off, no rows)."""
     out = subprocess.run(
-        [sys.executable, "-c", _MEMORY_CHILD, SCENARIO, LOOP_CONTROLLER, repr(duration_s)],
+        [sys.executable, "-c", _MEMORY_CHILD, SCENARIO, MEMORY_CONTROLLER, repr(duration_s)],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     if out.returncode != 0:
@@ -241,15 +261,16 @@ def main(args: argparse.Namespace) -> int:
     print(f"  {'piece':<40} {'us/step':>9} {'x mj_step':>9}")
     for r in rows:
         print(f"  {r.name:<40} {r.us:9.2f} {_ratio(r.us, step_us)}")
-    loop = loops(steps, repeat, names)
+    loop = loops(steps, repeat, names, info["raw_step_us"])
     by = {r.name: r.us for r in rows}
     base = by["raw mj_step"] + by["Plant.measure"] + by["Reduction.evaluate"]
     print(f"closed loop, recording off, keep_rows=False, {steps} steps from the start ({steps * info['dt']:g} s):")
-    print(f"  {'controller':<22} {'us/step':>9} {'x mj_step':>9} {'RTF':>7} {'rest us':>8}  status")
-    for n, (us, rtf, st) in loop.items():
+    print(f"  {'controller':<22} {'us/step':>9} {'x mj_step':>9} {'paired':>8} {'RTF':>7} {'rest us':>8}  status")
+    for n, (us, rtf, st, paired) in loop.items():
         rest = us - base - by[f"{n}.compute"]
-        print(f"  {n:<22} {us:9.2f} {_ratio(us, step_us)} {rtf:7.2f} {rest:8.2f}  {st}")
-    print("  (rest: loop - mj_step - measure - evaluate - compute: reference, sensors, row, guards, apply)")
+        print(f"  {n:<22} {us:9.2f} {_ratio(us, step_us)} {paired:7.2f}x {rtf:7.2f} {rest:8.2f}  {st}")
+    print("  (x mj_step: against the raw mj_step above; paired: median of each run over a raw mj_step batch timed")
+    print("  just before it; rest: loop - mj_step - measure - evaluate - compute: reference, row, guards, apply)")
     rec = recording(steps, repeat)
     if isinstance(rec, str):
         print(f"recording: not measured ({rec})")
@@ -264,15 +285,15 @@ def main(args: argparse.Namespace) -> int:
         mem[dur] = memory(dur)
     a, b = mem[short_s], mem[long_s]
     mem_ratio = b["peak_kib"] / a["peak_kib"]
-    print(f"memory (peak RSS, ru_maxrss of a fresh process; {LOOP_CONTROLLER}, recording off, keep_rows=False):")
+    print(f"memory (peak RSS, ru_maxrss of a fresh process; {MEMORY_CONTROLLER}, recording off, keep_rows=False):")
     for dur, m in mem.items():
         rise = (m["peak_kib"] - m["before_kib"]) / 1024
         print(f"  {dur:g} s: peak {m['peak_kib'] / 1024:.1f} MiB, raised by the run {rise:.1f} MiB, "
               f"{m['status']} ({m['simulated_s']:g} s simulated in {m['wall_s']:.1f} s)")  # fmt: skip
     print(f"  {long_s:g} s / {short_s:g} s = {mem_ratio:.3f}")
-    ar = loop[LOOP_CONTROLLER][0] / step_us
+    ar = loop[LOOP_CONTROLLER][3]
     print("targets (issue 6; not assertions):")
-    print(f"  closed loop {LOOP_CONTROLLER} / mj_step = {ar:.2f}  (target <= {TARGET_LOOP:g}): "
+    print(f"  closed loop {LOOP_CONTROLLER} / mj_step (paired) = {ar:.2f}  (target <= {TARGET_LOOP:g}): "
           f"{_verdict(ar, TARGET_LOOP)}")  # fmt: skip
     if rec_ratio is None:
         print(f"  recording on / off: not measured  (target <= {TARGET_RECORDING:g})")
