@@ -13,8 +13,8 @@ or, outside the loop, ``with Recorder(...) as rec: rec.begin(...); rec.write(row
 What the file holds (entity paths in :data:`ENTITY_PATHS`; ``{body}``, ``{geom}`` are MuJoCo's names):
 
 * ``world/robot/{body}``: each body that has drawn geoms, its world pose (``Transform3D``
-  translation + quaternion) per step, from the row's ``qpos`` through ``mj_kinematics``
-  on the recorder's own ``MjData``;
+  translation + quaternion) every ``pose_every`` steps (``POSE_EVERY``), from the row's ``qpos``
+  through ``mj_kinematics`` on the recorder's own ``MjData``;
   ``world/robot/{body}/{geom}``: that geom's shape, static, in the body frame (boxes as
   ``Boxes3D``, spheres and ellipsoids as ``Ellipsoids3D``, capsules as ``Capsules3D``,
   cylinders as ``Cylinders3D``; meshes, height fields and SDFs are not drawn). Drawn are
@@ -26,7 +26,7 @@ What the file holds (entity paths in :data:`ENTITY_PATHS`; ``{body}``, ``{geom}`
 * ``world/contact/point`` (``Points3D``) and ``world/contact/force`` (``Arrows3D``): the tip's
   contact point and the measured normal force the surface exerts on the tip, an arrow from
   the contact point along the surface normal, ``FORCE_SCALE_M_PER_N`` metres per newton;
-  both empty on steps without contact.
+  both empty on steps without contact; at the pose rate, like the bodies.
 * ``plots/...``: one ``Scalars`` entity per series (see :data:`SERIES`): ``plots/zeta/{c}`` and
   ``plots/zeta/{c}_d`` (c in y m, theta rad, theta1 rad), ``plots/e_zeta/{c}`` = zeta - zeta_d,
   ``plots/force/lambda_h``, ``plots/force/lambda_hd``, ``plots/force/e_lambda`` (N),
@@ -44,13 +44,11 @@ step index). Every row is one entry on both. A default blueprint (a 3D view with
 log under it, and grouped time-series views: tracking, force, torques, adaptation, slip)
 is sent with the recording, so the file opens ready to read.
 
-Cost: ``write`` copies the rows into a buffer and computes the body poses vectorised over the
-chunk (``_BatchKinematics``, MuJoCo's kinematics in NumPy, checked against ``mj_kinematics`` at
-construction; ``mj_kinematics`` row by row otherwise); every ``send_rows`` rows (default 10000)
+Cost: ``write`` copies the rows into a buffer and, on pose steps, runs ``mj_kinematics``
+(about 2 us, so 0.2 us a row at ``POSE_EVERY = 10``); every ``send_rows`` rows (default 10000)
 and at ``end`` the buffer goes out with one ``send_columns`` per entity (never one ``log`` per
-step: each call costs about 0.15 ms, whatever its length). Measured on a shared 2-core machine
-(20000 rows in chunks of 1000): about 2.8 us a row of the calling thread's
-CPU, 5.4 us with Rerun's encoder and writer threads, 6.5 us wall.
+step: each call costs about 0.15 ms, whatever its length). ``mobman bench`` prints the
+recording's cost as the loop's wall time with recording on over off.
 
 Rows still in the buffer are sent by ``end`` (the loop calls it in a ``finally``); a process
 killed without it loses them, and ``os._exit`` loses the whole file.
@@ -111,6 +109,9 @@ SERIES: dict[str, tuple[str, int | None]] = {
 }
 
 TIMELINES = ("sim_time", "step")
+#: the 3D scene (body poses, contact point and force arrow) is logged every this many steps (10 ms at
+#: dt = 1 ms: smooth to scrub, a tenth of the cost); the plots get every step
+POSE_EVERY = 10
 FORCE_SCALE_M_PER_N = 0.05
 FLOOR_HALF_SIZE_M = 5.0
 PLANE_THICKNESS_M = 0.002
@@ -213,130 +214,6 @@ def _drawn(m: mujoco.MjModel, g: int) -> bool:
     return alpha > 0.0 and (int(m.geom_group[g]) < 3 or alpha >= 0.5)
 
 
-# --- body poses for a batch of rows ------------------------------------------------------------
-
-
-def _quat_right(b: np.ndarray) -> np.ndarray:
-    """M (4, 4) with a * b = a @ M for quaternions (w, x, y, z) as row vectors."""
-    w, x, y, z = b
-    return np.array([[w, x, y, z], [-x, w, -z, y], [-y, z, w, -x], [-z, -y, x, w]])
-
-
-def _rot_tensor() -> np.ndarray:
-    """T (3, 3, 4, 4): R(q)[r, c] = q^T T[r, c] q for a unit quaternion q = (w, x, y, z)."""
-    T = np.zeros((3, 3, 4, 4))
-    w, x, y, z = 0, 1, 2, 3
-    for r, signs in enumerate(((1, 1, -1, -1), (1, -1, 1, -1), (1, -1, -1, 1))):
-        for i, sgn in enumerate(signs):
-            T[r, r, i, i] = sgn
-    for r, c, i, j, k, sgn in ((0, 1, x, y, z, -1), (0, 2, x, z, y, 1), (1, 2, y, z, x, -1)):
-        T[r, c, i, j] = T[c, r, i, j] = 2.0  # the symmetric parts 2 (q_i q_j)
-        T[r, c, w, k] = 2.0 * sgn  # and the antisymmetric ones -+ 2 w q_k
-        T[c, r, w, k] = -2.0 * sgn
-    return T
-
-
-_ROT = _rot_tensor()
-_QMUL = np.stack([_quat_right(e) for e in np.eye(4)], axis=1)  # (a * b)_k = a_i b_j _QMUL[i, j, k]
-
-
-def _rot_op(v: np.ndarray) -> np.ndarray:
-    """B (16, 3) with R(q) v = kron(q, q) @ B."""
-    return np.einsum("rcij,c->ijr", _ROT, np.asarray(v, dtype=float)).reshape(16, 3)
-
-
-def _qq(q: np.ndarray) -> np.ndarray:
-    return (q[:, :, None] * q[:, None, :]).reshape(len(q), 16)
-
-
-class _BatchKinematics:
-    """World poses of every body for a batch of ``qpos`` rows, in NumPy over the whole batch.
-
-    MuJoCo's ``mj_kinematics`` for trees of free, ball, slide and hinge joints without mocap
-    bodies (``supported``); at construction it is checked against ``mj_kinematics`` on a few
-    configurations and marked unsupported if it differs (the recorder then calls
-    ``mj_kinematics`` row by row).
-    """
-
-    def __init__(self, m: mujoco.MjModel) -> None:
-        J = mujoco.mjtJoint
-        self.nbody = m.nbody
-        self.plan: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[tuple]]] = []
-        self.supported = m.nmocap == 0
-        for b in range(1, m.nbody):
-            joints = []
-            for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
-                typ, a = int(m.jnt_type[j]), int(m.jnt_qposadr[j])
-                jpos, axis = m.jnt_pos[j].astype(float), m.jnt_axis[j].astype(float)
-                if typ == J.mjJNT_FREE and m.body_jntnum[b] != 1:
-                    self.supported = False
-                joints.append((typ, a, float(m.qpos0[a]), _rot_op(axis), _quat_right(np.r_[0.0, axis]), _rot_op(jpos),
-                               bool(np.any(jpos != 0))))  # fmt: skip
-            self.plan.append((
-                int(m.body_parentid[b]), m.body_pos[b].astype(float), m.body_quat[b].astype(float),
-                _rot_op(m.body_pos[b]), _quat_right(m.body_quat[b]), joints,
-            ))  # fmt: skip
-        if self.supported:
-            self.supported = self._check(m)
-
-    def __call__(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """xpos (n, nbody, 3) and xquat (n, nbody, 4) (w, x, y, z) of ``qpos`` (n, nq)."""
-        J = mujoco.mjtJoint
-        n = len(qpos)
-        xpos = np.zeros((n, self.nbody, 3))
-        xquat = np.zeros((n, self.nbody, 4))
-        xquat[:, 0, 0] = 1.0
-        for b, (parent, bpos, bquat, bpos_op, bquat_m, joints) in enumerate(self.plan, start=1):
-            if joints and joints[0][0] == J.mjJNT_FREE:
-                a = joints[0][1]
-                p = qpos[:, a : a + 3]
-                q = qpos[:, a + 3 : a + 7]
-            elif parent == 0:
-                p = np.broadcast_to(bpos, (n, 3))
-                q = np.broadcast_to(bquat, (n, 4))
-            else:
-                qp = xquat[:, parent]
-                p = xpos[:, parent] + _qq(qp) @ bpos_op
-                q = qp @ bquat_m
-            for typ, a, q0, axis_op, axis_m, jpos_op, has_jpos in joints:
-                if typ == J.mjJNT_FREE:
-                    continue
-                if typ == J.mjJNT_SLIDE:
-                    p = p + (_qq(q) @ axis_op) * (qpos[:, a] - q0)[:, None]
-                    continue
-                anchor = p + _qq(q) @ jpos_op if has_jpos else p
-                if typ == J.mjJNT_HINGE:
-                    h = 0.5 * (qpos[:, a] - q0)
-                    q = np.cos(h)[:, None] * q + np.sin(h)[:, None] * (q @ axis_m)
-                else:  # ball
-                    qb = qpos[:, a : a + 4]
-                    qb = qb / np.linalg.norm(qb, axis=1, keepdims=True)
-                    q = np.einsum("ni,nj,ijk->nk", q, qb, _QMUL)
-                if has_jpos:
-                    p = anchor - _qq(q) @ jpos_op
-            xpos[:, b] = p
-            xquat[:, b] = q / np.linalg.norm(q, axis=1, keepdims=True)
-        return xpos, xquat
-
-    def _check(self, m: mujoco.MjModel) -> bool:
-        d = mujoco.MjData(m)
-        rng = np.random.default_rng(0)
-        qs = [m.qpos0.copy()]
-        for _ in range(3):
-            q = m.qpos0 + rng.uniform(-1.0, 1.0, m.nq)
-            mujoco.mj_normalizeQuat(m, q)
-            qs.append(q)
-        xpos, xquat = self(np.array(qs))
-        for k, q in enumerate(qs):
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-            if not (
-                np.allclose(xpos[k], d.xpos, atol=1e-9) and np.allclose(np.abs(np.sum(xquat[k] * d.xquat, axis=1)), 1.0)
-            ):
-                return False
-        return True
-
-
 class Recorder:
     """A loop sink that records a run to a Rerun ``.rrd`` file at ``path`` (see the module docstring).
 
@@ -354,11 +231,15 @@ class Recorder:
         recording_id: str | None = None,
         title: str = "",
         send_rows: int = 10_000,
+        pose_every: int = POSE_EVERY,
     ) -> None:
         if not (isinstance(send_rows, int) and send_rows >= 1):
             raise ValueError(f"send_rows must be a whole number >= 1, got {send_rows!r}")
+        if not (isinstance(pose_every, int) and pose_every >= 1):
+            raise ValueError(f"pose_every must be a whole number >= 1, got {pose_every!r}")
         self.path = Path(path)
         self.send_rows = send_rows
+        self.pose_every = pose_every
         self.plant = plant
         self.app_id = app_id
         self.recording_id = recording_id if recording_id is not None else uuid.uuid4().hex
@@ -382,7 +263,6 @@ class Recorder:
         self._body_paths = [ENTITY_PATHS["body"].format(body=_name(m, m.body(b), "body", b)) for b in bodies]
         self._tip_normal = self._surface_normal(m)
         self._series_src = list(SERIES.values())
-        self._kin = _BatchKinematics(m)
 
     @staticmethod
     def _surface_normal(m: mujoco.MjModel) -> np.ndarray:
@@ -416,11 +296,16 @@ class Recorder:
         cap = self._cap = max(1, min(self.send_rows, self.total_steps))
         nb = self._model.nbody
         self._t = np.zeros(cap)
-        self._xpos = np.zeros((cap, nb, 3))
-        self._xquat = np.zeros((cap, nb, 4))
-        self._cpos = np.zeros((cap, 3))
-        self._inc = np.zeros(cap, dtype=bool)
-        self._lam = np.zeros(cap)
+        # the 3D scene's rows: every pose_every-th step (its step index and time kept alongside)
+        pcap = cap // self.pose_every + 2
+        self._np = 0
+        self._pstep = np.zeros(pcap, dtype=np.int64)
+        self._pt = np.zeros(pcap)
+        self._xpos = np.zeros((pcap, nb, 3))
+        self._xquat = np.zeros((pcap, nb, 4))
+        self._cpos = np.zeros((pcap, 3))
+        self._inc = np.zeros(pcap, dtype=bool)
+        self._lam = np.zeros(pcap)
         self._series = np.zeros((len(SERIES), cap))
         self.path.parent.mkdir(parents=True, exist_ok=True)
         rec = rr.RecordingStream(self.app_id, recording_id=self.recording_id)
@@ -461,25 +346,27 @@ class Recorder:
             self._last = (float(rows["t"][m - 1]), int(start + m - 1))
 
     def _take(self, rows: Mapping[str, np.ndarray], off: int, m: int) -> None:
-        """Copy rows ``off .. off + m - 1`` of the chunk into the buffer."""
+        """Copy rows ``off .. off + m - 1`` of the chunk into the buffer (the 3D scene's rows at the pose rate)."""
         j0, j1 = self._n, self._n + m
         src = slice(off, off + m)
         self._t[j0:j1] = rows["t"][src]
-        qpos = rows["qpos"][src]
-        if self._kin.supported:  # body poses, vectorised over the chunk
-            self._xpos[j0:j1], self._xquat[j0:j1] = self._kin(qpos)
-        else:  # the recorder's own MjData, one mj_kinematics per row
-            mdl, d = self._model, self._data
-            dq, dxp, dxq, kin = d.qpos, d.xpos, d.xquat, mujoco.mj_kinematics
-            xp, xq = self._xpos, self._xquat
-            for k in range(m):
-                dq[:] = qpos[k]
-                kin(mdl, d)
-                xp[j0 + k] = dxp
-                xq[j0 + k] = dxq
-        self._cpos[j0:j1] = rows["contact_pos"][src]
-        self._inc[j0:j1] = rows["in_contact"][src]
-        self._lam[j0:j1] = rows["lambda_h"][src]
+        # the steps of this slice that are pose steps, and MuJoCo's kinematics at each
+        first = self._buf_start + j0
+        ks = np.arange((-first) % self.pose_every, m, self.pose_every)
+        mdl, d, kin = self._model, self._data, mujoco.mj_kinematics
+        qpos = rows["qpos"]
+        for k in ks:
+            i = self._np
+            d.qpos[:] = qpos[off + k]
+            kin(mdl, d)
+            self._xpos[i] = d.xpos
+            self._xquat[i] = d.xquat
+            self._pstep[i] = first + k
+            self._pt[i] = rows["t"][off + k]
+            self._cpos[i] = rows["contact_pos"][off + k]
+            self._inc[i] = rows["in_contact"][off + k]
+            self._lam[i] = rows["lambda_h"][off + k]
+            self._np = i + 1
         S = self._series
         for i, (col, c) in enumerate(self._series_src):
             if col == "e_zeta":
@@ -500,18 +387,25 @@ class Recorder:
         rr, send = self._rr, self._rec.send_columns
         steps = np.arange(self._buf_start, self._buf_start + n, dtype=np.int64)
         index = [rr.TimeColumn("sim_time", duration=_ns(self._t[:n])), rr.TimeColumn("step", sequence=steps)]
-        bodies = self._bodies
-        xpos = self._xpos[:n, bodies]
-        xquat = _wxyz_to_xyzw(self._xquat[:n, bodies])
-        for i, path in enumerate(self._body_paths):
-            send(path, index, rr.Transform3D.columns(translation=xpos[:, i], quaternion=xquat[:, i]))
-        # the contact point and the force arrow, only on rows in contact
-        inc = self._inc[:n] & np.isfinite(self._cpos[:n]).all(axis=1)
-        lengths = inc.astype(np.int32)
-        pts = self._cpos[:n][inc]
-        vec = self._lam[:n][inc, None] * FORCE_SCALE_M_PER_N * self._tip_normal
-        send(ENTITY_PATHS["contact_point"], index, rr.Points3D.columns(positions=pts).partition(lengths))
-        send(ENTITY_PATHS["contact_force"], index, rr.Arrows3D.columns(origins=pts, vectors=vec).partition(lengths))
+        npose, self._np = self._np, 0
+        if npose:
+            pindex = [
+                rr.TimeColumn("sim_time", duration=_ns(self._pt[:npose])),
+                rr.TimeColumn("step", sequence=self._pstep[:npose].copy()),
+            ]
+            bodies = self._bodies
+            xpos = self._xpos[:npose, bodies]
+            xquat = _wxyz_to_xyzw(self._xquat[:npose, bodies])
+            for i, path in enumerate(self._body_paths):
+                send(path, pindex, rr.Transform3D.columns(translation=xpos[:, i], quaternion=xquat[:, i]))
+            # the contact point and the force arrow, only on rows in contact
+            inc = self._inc[:npose] & np.isfinite(self._cpos[:npose]).all(axis=1)
+            lengths = inc.astype(np.int32)
+            pts = self._cpos[:npose][inc]
+            vec = self._lam[:npose][inc, None] * FORCE_SCALE_M_PER_N * self._tip_normal
+            send(ENTITY_PATHS["contact_point"], pindex, rr.Points3D.columns(positions=pts).partition(lengths))
+            arrows = rr.Arrows3D.columns(origins=pts, vectors=vec).partition(lengths)
+            send(ENTITY_PATHS["contact_force"], pindex, arrows)
         for i, path in enumerate(SERIES):
             v = self._series[i, :n]
             if self._series_src[i][0] in ("c_hat", "delta") and np.isnan(v).all():

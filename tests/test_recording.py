@@ -14,7 +14,7 @@ from rerun.chunk import RrdReader  # noqa: E402
 from mobman_mj.loop import Event  # noqa: E402
 from mobman_mj.paper import SURFACE_SCENE, run_paper  # noqa: E402
 from mobman_mj.plant import Plant  # noqa: E402
-from mobman_mj.recording import ENTITY_PATHS, SERIES, Recorder, _BatchKinematics  # noqa: E402
+from mobman_mj.recording import ENTITY_PATHS, POSE_EVERY, SERIES, Recorder  # noqa: E402
 
 CHUNK = 500
 
@@ -120,40 +120,37 @@ def test_both_timelines(recording):
 
 
 def test_body_poses_follow_qpos(recording):
-    ents, rows, n, _ = recording
+    """The 3D scene every POSE_EVERY steps: the platform's pose is its free joint's qpos, and link 2's is
+    MuJoCo's kinematics at that step (Rerun stores translations and quaternions as float32)."""
+    ents, rows, n, plant = recording
+    poses = np.arange(0, n, POSE_EVERY)
     step, _, trans = temporal(ents["world/robot/platform"], "Transform3D:translation")
     _, _, quat = temporal(ents["world/robot/platform"], "Transform3D:quaternion")
-    assert np.array_equal(step, np.arange(n))
-    # Rerun stores translations and quaternions as float32
-    np.testing.assert_allclose(np.array(trans)[:, 0], rows["qpos"][:, :3], rtol=1e-6, atol=1e-7)
-    q = rows["qpos"][:, 3:7] / np.linalg.norm(rows["qpos"][:, 3:7], axis=1, keepdims=True)
+    assert np.array_equal(step, poses)
+    np.testing.assert_allclose(np.array(trans)[:, 0], rows["qpos"][poses, :3], rtol=1e-6, atol=1e-7)
+    q = rows["qpos"][poses, 3:7] / np.linalg.norm(rows["qpos"][poses, 3:7], axis=1, keepdims=True)
     np.testing.assert_allclose(np.array(quat)[:, 0], q[:, [1, 2, 3, 0]], atol=1e-7)
-
-
-def test_batch_kinematics_matches_mujoco(run2s):
-    rows, n, _, plant = run2s
     m = plant.model
-    K = _BatchKinematics(m)
-    assert K.supported
-    xpos, xquat = K(rows["qpos"])
     d = mujoco.MjData(m)
-    for k in range(0, n, 97):
-        d.qpos[:] = rows["qpos"][k]
+    step, _, trans = temporal(ents["world/robot/link2"], "Transform3D:translation")
+    b = m.body("link2").id
+    for i in (0, len(step) // 2, len(step) - 1):
+        d.qpos[:] = rows["qpos"][step[i]]
         mujoco.mj_kinematics(m, d)
-        np.testing.assert_allclose(xpos[k], d.xpos, atol=1e-12)
-        np.testing.assert_allclose(np.abs(np.sum(xquat[k] * d.xquat, axis=1)), 1.0, atol=1e-12)
+        np.testing.assert_allclose(np.array(trans[i][0]), d.xpos[b], rtol=1e-6, atol=1e-6)
 
 
 def test_contact_arrow_only_in_contact(recording):
     ents, rows, n, _ = recording
+    poses = np.arange(0, n, POSE_EVERY)
     step, _, vec = temporal(ents["world/contact/force"], "Arrows3D:vectors")
     _, _, orig = temporal(ents["world/contact/force"], "Arrows3D:origins")
-    assert np.array_equal(step, np.arange(n))
-    inc = rows["in_contact"]
+    assert np.array_equal(step, poses)
+    inc = rows["in_contact"][poses]
     assert [len(v) for v in vec] == [int(x) for x in inc]
     k = int(np.flatnonzero(inc)[len(np.flatnonzero(inc)) // 2])
-    np.testing.assert_allclose(orig[k][0], rows["contact_pos"][k])
-    assert vec[k][0][2] == pytest.approx(0.05 * rows["lambda_h"][k])  # along the surface normal +z
+    np.testing.assert_allclose(orig[k][0], rows["contact_pos"][poses[k]])
+    assert vec[k][0][2] == pytest.approx(0.05 * rows["lambda_h"][poses[k]])  # along the surface normal +z
 
 
 def test_events_as_text(recording):
