@@ -144,8 +144,25 @@ def _spd_inverse(A, out):
 
 
 @numba.njit(cache=True)
-def _phase1(theta, l, r, n, Jtip, w):
-    """S, J_h = n^T J_tip, J^1 = J_h S, L (eq. (14)), and v = S L zeta' on both manifolds."""
+def _prepare(q, zetad, qp, w):
+    """Pinocchio's configuration qp (8,) from nominal q (7,) (the planar root's angle as cos, sin), and
+    the workspace's zeta' (3,)."""
+    qp[0] = q[0]
+    qp[1] = q[1]
+    qp[2] = math.cos(q[2])
+    qp[3] = math.sin(q[2])
+    for i in range(4):
+        qp[4 + i] = q[3 + i]
+    for i in range(NZ):
+        w[_O_zetad + i] = zetad[i]
+
+
+@numba.njit(cache=True)
+def _phase1(theta, l, r, n, c, tip, Jtip, w):
+    """S, J_h = n^T J_tip, J^1 = J_h S, L (eq. (14)), and v = S L zeta' on both manifolds.
+
+    Returns (h, J^1_4): the constraint h = n . tip - c (m) at the tip position ``tip`` (3,), as NumPy's
+    ``n @ tip - c`` (BLAS dot, ``controllers._blas``), and the lever dh/dtheta_2 (m/rad)."""
     S = w[_O_S : _O_S + NV * NXI].reshape(NV, NXI)
     Jh = w[_O_Jh : _O_Jh + NV]
     J1 = w[_O_J1 : _O_J1 + NXI]
@@ -175,6 +192,7 @@ def _phase1(theta, l, r, n, Jtip, w):
         for j in range(NXI):
             acc += S[i, j] * xid[j]
         v[i] = acc
+    return dot(n, tip) - c, J1[3]
 
 
 @numba.njit(cache=True)
@@ -430,6 +448,19 @@ class Reduction:
         self._q_pin = np.zeros(8)
         self._l = geometry.half_axle_m
         self._r = geometry.wheel_radius_m
+        self._data = None
+        self._bind()
+
+    def _bind(self) -> None:
+        """Cache the nominal model's objects evaluate uses, and views into its Pinocchio data (they do not move
+        while that data lives): the tip frame's placement (its translation) and the mass matrix."""
+        nom = self.nominal
+        self._data = nom.data
+        self._model = nom.model
+        self._fid = nom.tip_frame
+        self._oMf_tip = nom.data.oMf[self._fid]  # a reference into data.oMf, kept alive with its view
+        self._tip_pos = self._oMf_tip.translation
+        self._M = nom.data.M
 
     def evaluate(self, q: np.ndarray, zetad: np.ndarray, *, check_manifold: bool = True) -> Reduced:
         """The reduced dynamics at nominal coordinates ``q`` (7,) and ``zeta'`` (3,).
@@ -445,25 +476,25 @@ class Reduction:
             raise SingularConfigurationError(
                 "theta", theta, g.theta_max_rad, "too close to the tan(theta) singularity of H at +-pi/2 (note E10)"
             )
-        model, data, fid = self.nominal.model, self.nominal.data, self.nominal.tip_frame
-        qp = self._q_pin
-        qp[0], qp[1] = q[0], q[1]
-        qp[2], qp[3] = math.cos(theta), math.sin(theta)
-        qp[4:] = q[3:]
+        if self.nominal.data is not self._data:
+            self._bind()
+        model, data, fid, qp = self._model, self._data, self._fid, self._q_pin
         o = self.out
-        o.zetad[:] = zetad
+        w = o.w
+        _prepare(q, zetad, qp, w)
         pin.computeJointJacobians(model, data, qp)
-        pin.updateFramePlacement(model, data, fid)
-        h = float(self._n @ data.oMf[fid].translation) - self._c
+        # (getFrameJacobian also places the frame: data.oMf[fid], the tip position h is taken from)
+        Jtip = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        h, lever = _phase1(theta, self._l, self._r, self._n, self._c, self._tip_pos, Jtip, w)
+        if not EXACT:  # the kernel's dot agrees with NumPy's only to rounding then
+            h = float(self._n @ self._tip_pos) - self._c
         o.h = h
         if check_manifold and not abs(h) <= g.manifold_tol_m:
             raise ConstraintViolationError("h(q), the tip's distance from the surface (m)", h, g.manifold_tol_m)
-        Jtip = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        _phase1(theta, self._l, self._r, self._n, Jtip, o.w)
-        o.lever = float(o.J1[3])
-        if not abs(o.lever) >= g.min_lever_m:
+        o.lever = lever
+        if not abs(lever) >= g.min_lever_m:
             raise SingularConfigurationError(
-                "dh/dtheta2 (m/rad)", o.lever, g.min_lever_m, "the constraint cannot be solved for theta2"
+                "dh/dtheta2 (m/rad)", lever, g.min_lever_m, "the constraint cannot be solved for theta2"
             )
         v = o.v
         pin.crba(model, data, qp)
@@ -471,7 +502,7 @@ class Reduction:
         G = pin.computeGeneralizedGravity(model, data, qp)
         pin.computeJointJacobiansTimeVariation(model, data, qp, v)
         dJtip = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        _phase2(theta, self._l, self._r, self._n, data.M, C, G, dJtip, o.w)
+        _phase2(theta, self._l, self._r, self._n, self._M, C, G, dJtip, w)
         return o
 
     # --- position level ------------------------------------------------------------
@@ -542,3 +573,8 @@ def manifold_rates(reduction: Reduction, q: np.ndarray, zetad: np.ndarray) -> np
     qd[0] = -math.tan(q[2]) * qd[1]
     qd[3], qd[4] = o.v[3], o.v[4]
     return qd
+
+
+# NumPy's dot through its own BLAS, for h in _phase1 (bound when the kernel first compiles). Imported last:
+# the controllers package imports this module's offsets, so importing it at the top would be circular.
+from controllers._blas import EXACT, dot  # noqa: E402
