@@ -116,6 +116,36 @@ def _measure_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, q, qd
     return tip
 
 
+#: offsets of the flat measurement ``Plant.measure_flat`` writes (MEASUREMENT_SIZE floats): q (7,), qd (7,),
+#: wheel_normal (6,), contact_pos (3,), then tilt, slip, lambda_h and in_contact (1.0 or 0.0)
+MF_Q, MF_QD, MF_WN, MF_CP, MF_TILT, MF_SLIP, MF_LAM, MF_INC = 0, 7, 14, 20, 23, 24, 25, 26
+MEASUREMENT_SIZE = 27
+
+
+@numba.njit(cache=True, inline="always")
+def measure_flat_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, cpos, mb):
+    """``_measure_kernel`` into the flat measurement ``mb`` (see MF_*), with the tip contact's position
+    (``cpos`` (ncon, 3): MuJoCo's contact positions) and in_contact; returns the tip contact's index or -1."""
+    tip = _measure_kernel(
+        qpos, qvel, addr, roles, geom, efc_address, efc_force,
+        mb[MF_Q : MF_Q + 7], mb[MF_QD : MF_QD + 7], mb[MF_WN : MF_WN + _N_FLOOR], mb[MF_TILT : MF_TILT + 3],
+    )  # fmt: skip
+    if tip >= 0:
+        mb[MF_INC] = 1.0
+        for i in range(3):
+            mb[MF_CP + i] = cpos[tip, i]
+    else:
+        mb[MF_INC] = 0.0
+        for i in range(3):
+            mb[MF_CP + i] = math.nan
+    return tip
+
+
+@numba.njit(cache=True)
+def _measure_flat(qpos, qvel, addr, roles, geom, efc_address, efc_force, cpos, mb):
+    return measure_flat_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, cpos, mb)
+
+
 @numba.njit(cache=True)
 def _apply_kernel(tau, lo, hi, act, ctrl, force, xfrc):
     """``Plant.apply``'s work: ctrl[act] = clip(tau, lo, hi) (as ``np.clip``), xfrc[:3] = force if given
@@ -266,10 +296,22 @@ class Plant:
                 if params is not None:
                     m.geom_solref[g] = params.solref
                     m.geom_solimp[g] = params.solimp
-        body_names = {m.body(b).name for b in range(m.nbody)}
+        # bodies that can be scaled: all but the world (body 0, no mass) and the payload (its mass is the payload's)
+        scalable = [m.body(b).name for b in range(1, m.nbody) if m.body(b).name != PAYLOAD_BODY]
         for name in variation.body_scales:
-            if name not in body_names:
-                raise UnknownNameError("body", name, body_names)
+            if name in scalable:
+                continue
+            if name == m.body(0).name or name == PAYLOAD_BODY:
+                why = (
+                    "the world body has no mass to scale"
+                    if name == m.body(0).name
+                    else "the payload's mass is set by the payload (payload_kg, set_payload_mass), not scaled"
+                )
+                valid = ", ".join(scalable)
+                raise InvalidParameterError(
+                    f"body_scales[{name!r}]", variation.body_scales[name], f"{why}; valid body names: {valid}"
+                )
+            raise UnknownNameError("body", name, scalable)
         for b in range(1, m.nbody):
             if m.body(b).name == PAYLOAD_BODY:
                 continue
@@ -311,19 +353,7 @@ class Plant:
         """
         d = self.data
         con = d.contact
-        if self._elliptic:
-            # elliptic cones: a contact's normal force is its first efc row
-            force, adr = d.efc_force, con.efc_address
-        else:
-            # pyramidal cones: the normal force is a sum over the pyramid's edges
-            ncon = d.ncon
-            if ncon > self._fn.size:
-                self._fn = np.zeros(2 * ncon)
-                self._arange = np.arange(2 * ncon, dtype=np.int32)
-            force, adr, f6 = self._fn, self._arange[:ncon], self._force6
-            for i in range(ncon):
-                mujoco.mj_contactForce(self.model, d, i, f6)
-                force[i] = f6[0]
+        force, adr = self.normal_forces(con)
         s = self._scalars
         tip = _measure_kernel(
             d.qpos, d.qvel, self._addr, self._roles, con.geom, adr, force, out.q, out.qd, out.wheel_normal, s
@@ -336,6 +366,34 @@ class Plant:
             out.in_contact = False
             out.contact_pos.fill(math.nan)
         return out
+
+    def normal_forces(self, con) -> tuple[np.ndarray, np.ndarray]:
+        """``(force, adr)``: the normal force of contact i (< ncon) of ``con`` (``data.contact``) is
+        ``force[adr[i]]``; MuJoCo's own arrays for elliptic cones, for pyramidal ones a sum over the pyramid's
+        edges (``mj_contactForce``)."""
+        d = self.data
+        if self._elliptic:
+            # elliptic cones: a contact's normal force is its first efc row
+            return d.efc_force, con.efc_address
+        # pyramidal cones: the normal force is a sum over the pyramid's edges
+        ncon = d.ncon
+        if ncon > self._fn.size:
+            self._fn = np.zeros(2 * ncon)
+            self._arange = np.arange(2 * ncon, dtype=np.int32)
+        force, adr, f6 = self._fn, self._arange[:ncon], self._force6
+        for i in range(ncon):
+            mujoco.mj_contactForce(self.model, d, i, f6)
+            force[i] = f6[0]
+        return force, adr
+
+    def measure_flat(self, mb: np.ndarray) -> np.ndarray:
+        """``measure`` into one flat array ``mb`` (MEASUREMENT_SIZE,) (offsets MF_*; in_contact as 1.0 or 0.0),
+        the same numbers bit for bit."""
+        d = self.data
+        con = d.contact
+        force, adr = self.normal_forces(con)
+        _measure_flat(d.qpos, d.qvel, self._addr, self._roles, con.geom, adr, force, con.pos, mb)
+        return mb
 
     def apply(self, tau: np.ndarray, *, force_world: np.ndarray | None = None) -> bool:
         """Set the joint torques ``tau`` (4,) (N m, nominal joint order), clipped to the actuators' ranges.

@@ -10,8 +10,25 @@ import pytest
 from helpers import SURFACE, WALL, random_robot_states
 
 from mobman_mj.coordinates import mj_to_coords, tilt_from_quat
+from mobman_mj.errors import InvalidParameterError, UnknownNameError
 from mobman_mj.mjcf import compile_spec
-from mobman_mj.plant import FLOOR_CONTACTS, SURFACE_GEOM, TIP_GEOM, Measurement, Plant, build_spec
+from mobman_mj.plant import (
+    FLOOR_CONTACTS,
+    MEASUREMENT_SIZE,
+    MF_CP,
+    MF_INC,
+    MF_LAM,
+    MF_Q,
+    MF_QD,
+    MF_SLIP,
+    MF_TILT,
+    MF_WN,
+    SURFACE_GEOM,
+    TIP_GEOM,
+    Measurement,
+    Plant,
+    build_spec,
+)
 from mobman_mj.variation import InertialVariation
 
 R_WHEEL = 1.0  # m
@@ -186,6 +203,18 @@ def assert_same(out: Measurement, ref: dict[str, object]) -> None:
     assert np.array_equal(out.wheel_normal, ref["wheel_normal"])
 
 
+def assert_flat_same(plant: Plant, out: Measurement) -> None:
+    """``Plant.measure_flat`` (the loop's) holds the very numbers of ``Plant.measure``."""
+    mb = plant.measure_flat(np.full(MEASUREMENT_SIZE, 7.0))
+    flat = {
+        "q": mb[MF_Q : MF_Q + 7], "qd": mb[MF_QD : MF_QD + 7], "slip": mb[MF_SLIP], "tilt": mb[MF_TILT],
+        "lambda_h": mb[MF_LAM], "in_contact": bool(mb[MF_INC]), "contact_pos": mb[MF_CP : MF_CP + 3],
+        "wheel_normal": mb[MF_WN : MF_WN + 6],
+    }  # fmt: skip
+    assert mb[MF_INC] in (0.0, 1.0)
+    assert_same(out, flat)
+
+
 def _press(plant: Plant, q0: np.ndarray, tau2: float, steps: int, hold_wheels: bool) -> None:
     plant.set_state(q0, np.zeros(7))
     m = Measurement()
@@ -242,11 +271,13 @@ def test_measure_equals_the_reference_bit_for_bit(scene, cone):
     for label in _states(plant, wall=scene == WALL):
         plant.measure(out)
         assert_same(out, reference_measure(plant))
+        assert_flat_same(plant, out)
         seen.add((label, out.in_contact, plant.data.ncon > 0))
         # and once more after a step (contacts of the step just taken)
         plant.step()
         plant.measure(out)
         assert_same(out, reference_measure(plant))
+        assert_flat_same(plant, out)
     in_contact = {c for _, c, _ in seen}
     assert in_contact == {True, False}, seen
     assert any(not has_contacts for *_, has_contacts in seen)
@@ -270,3 +301,29 @@ def test_measure_overwrites_a_reused_measurement():
     assert np.isnan(out.contact_pos).all()
     assert np.array_equal(out.wheel_normal, np.zeros(6))
     assert isinstance(out.lambda_h, float) and isinstance(out.slip, float) and isinstance(out.tilt, float)
+
+
+@pytest.mark.parametrize("name", ["payload", "world"])
+def test_body_scale_on_the_payload_or_the_world_is_an_error(name):
+    """Both bodies are skipped by the scaling (the payload's mass is its own, the world has none): a scale given
+    for them is refused, naming the key and the bodies that can be scaled."""
+    with pytest.raises(InvalidParameterError, match=rf"body_scales\['{name}'\] = 2\.0: .*valid body names: ") as info:
+        Plant.from_mjcf(SURFACE, variation=InertialVariation(body_scales={name: 2.0}))
+    valid = str(info.value).split("valid body names: ")[1].split(", ")
+    assert "ballast" in valid and "link2" in valid
+    assert "payload" not in valid and "world" not in valid
+
+
+def test_unknown_body_scale_lists_the_scalable_bodies():
+    with pytest.raises(UnknownNameError, match="unknown body 'ballas'") as info:
+        Plant.from_mjcf(SURFACE, variation=InertialVariation(body_scales={"ballas": 2.0}))
+    valid = str(info.value).split("valid body names: ")[1].split(", ")
+    assert "ballast" in valid and "payload" not in valid and "world" not in valid
+
+
+def test_body_scales_scale_the_named_body():
+    base = Plant.from_mjcf(SURFACE)
+    scaled = Plant.from_mjcf(SURFACE, variation=InertialVariation(body_scales={"link2": 2.0}))
+    for b in range(base.model.nbody):
+        f = 2.0 if base.model.body(b).name == "link2" else 1.0
+        assert scaled.model.body_mass[b] == base.model.body_mass[b] * f
