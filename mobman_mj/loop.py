@@ -27,9 +27,23 @@ import numpy as np
 
 from controllers.base import ControlInput, Controller
 from mobman_mj.errors import InvalidParameterError, MobmanError
-from mobman_mj.plant import Measurement, Plant
+from mobman_mj.plant import (
+    MEASUREMENT_SIZE,
+    MF_CP,
+    MF_INC,
+    MF_LAM,
+    MF_Q,
+    MF_QD,
+    MF_SLIP,
+    MF_TILT,
+    MF_WN,
+    Measurement,
+    Plant,
+    _apply_kernel,
+    measure_flat_kernel,
+)
 from mobman_mj.reduction import Reduction
-from mobman_mj.reference import Reference
+from mobman_mj.reference import Reference, evaluate_flat
 from mobman_mj.sensors import SensorModel, Sensors
 
 
@@ -114,23 +128,34 @@ _R_R, _R_SLIP, _R_TILT, _R_WN, _R_INC = (_L[n][0] for n in ("r", "slip", "tilt",
 _R_CP, _R_QPOS = _L["contact_pos"][0], _L["qpos"][0]
 
 
-@numba.njit(cache=True)
-def _write_row(F, j, t, q, qd, zd, zd1, lamd, tau_cmd, ctrl, act, clipped, dw, wn, cp, sc, qpos):
-    """Row j of the flat chunk F (see ``_layout``). dw: the controller's diagnostics block (r, e, LTua, c_hat,
-    e_lambda, u_b, delta); sc: (lambda_h, slip, tilt, in_contact)."""
+#: offsets of the loop's flat controller input (ControlInput's arrays are views into it)
+X_LAM, X_LAMD, X_ZETA, X_ZETAD, X_ZD, X_ZD1, X_ZD2 = 0, 1, 2, 5, 8, 11, 14
+X_SIZE = 17
+#: flags ``_post`` returns
+F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, F_NONFINITE_TAU = 1, 2, 4, 8
+#: ``_post``'s disturbance modes (dp[0]): none, a ``Disturbance`` from its parameters, a force given in fdist
+D_NONE, D_PARAMS, D_GIVEN = 0.0, 1.0, 2.0
+
+
+@numba.njit(cache=True, inline="always")
+def _write_row(F, j, t, mb, x, tau_cmd, ctrl, act, clipped, dw, qpos):
+    """Row j of the flat chunk F (see ``_layout``) from the measurement ``mb`` (plant.MF_*), the controller input
+    ``x`` (X_*: the reference), the commanded and applied torques; dw: the controller's diagnostics block
+    (r, e, LTua, c_hat, e_lambda, u_b, delta)."""
     row = F[j]
     row[_R_T] = t
     for i in range(7):
-        row[_R_Q + i] = q[i]
-        row[_R_QD + i] = qd[i]
-    row[_R_ZETA], row[_R_ZETA + 1], row[_R_ZETA + 2] = q[1], q[2], q[5]
-    row[_R_ZETAD], row[_R_ZETAD + 1], row[_R_ZETAD + 2] = qd[1], qd[2], qd[5]
+        row[_R_Q + i] = mb[MF_Q + i]
+        row[_R_QD + i] = mb[MF_QD + i]
+    row[_R_ZETA], row[_R_ZETA + 1], row[_R_ZETA + 2] = mb[MF_Q + 1], mb[MF_Q + 2], mb[MF_Q + 5]
+    row[_R_ZETAD], row[_R_ZETAD + 1], row[_R_ZETAD + 2] = mb[MF_QD + 1], mb[MF_QD + 2], mb[MF_QD + 5]
     for i in range(3):
-        row[_R_ZD + i] = zd[i]
-        row[_R_ZD1 + i] = zd1[i]
+        row[_R_ZD + i] = x[X_ZD + i]
+        row[_R_ZD1 + i] = x[X_ZD1 + i]
         row[_R_R + i] = dw[i]
-        row[_R_CP + i] = cp[i]
-    lam = sc[0]
+        row[_R_CP + i] = mb[MF_CP + i]
+    lam = mb[MF_LAM]
+    lamd = x[X_LAMD]
     row[_R_LAM] = lam
     row[_R_LAMD] = lamd
     row[_R_EL] = lam - lamd
@@ -141,13 +166,64 @@ def _write_row(F, j, t, q, qd, zd, zd1, lamd, tau_cmd, ctrl, act, clipped, dw, w
     for i in range(5):
         row[_R_C + i] = dw[9 + i]
     row[_R_DELTA] = dw[16]
-    row[_R_SLIP] = sc[1]
-    row[_R_TILT] = sc[2]
-    for i in range(wn.shape[0]):
-        row[_R_WN + i] = wn[i]
-    row[_R_INC] = sc[3]
+    row[_R_SLIP] = mb[MF_SLIP]
+    row[_R_TILT] = mb[MF_TILT]
+    for i in range(6):
+        row[_R_WN + i] = mb[MF_WN + i]
+    row[_R_INC] = mb[MF_INC]
     for i in range(qpos.shape[0]):
         row[_R_QPOS + i] = qpos[i]
+
+
+@numba.njit(cache=True)
+def _pre(qpos, qvel, addr, roles, geom, adr, force, cpos, mb, t, refp, x, fill):
+    """A step's start: the measurement into ``mb`` (``Plant.measure_flat``); the reference at ``t`` into ``x``
+    (``Reference.evaluate`` on ``refp``, ``Reference.flat``; none if refp is empty); if ``fill``, the controller's
+    zeta, zeta' and lambda_h from the measurement (ideal sensors)."""
+    measure_flat_kernel(qpos, qvel, addr, roles, geom, adr, force, cpos, mb)
+    if refp.shape[0] > 0:
+        x[X_LAMD] = evaluate_flat(t, refp, x[X_ZD : X_ZD + 3], x[X_ZD1 : X_ZD1 + 3], x[X_ZD2 : X_ZD2 + 3])
+    if fill:
+        x[X_LAM] = mb[MF_LAM]
+        x[X_ZETA], x[X_ZETA + 1], x[X_ZETA + 2] = mb[MF_Q + 1], mb[MF_Q + 2], mb[MF_Q + 5]
+        x[X_ZETAD], x[X_ZETAD + 1], x[X_ZETAD + 2] = mb[MF_QD + 1], mb[MF_QD + 2], mb[MF_QD + 5]
+
+
+@numba.njit(cache=True)
+def _post(tau, lo, hi, act, ctrl, xfrc, dp, fdist, t, F, j, mb, x, dw, qpos):
+    """A step's end before mj_step: F_NONFINITE_TAU (and nothing else) if tau is not finite; otherwise the
+    disturbance (dp: D_* mode, then sin_amp, cos_amp, omega of ``Disturbance``; D_GIVEN: fdist holds it),
+    ``Plant.apply`` (clip into ctrl, the force into xfrc), row j of F, and the flags F_CLIPPED, F_NO_CONTACT,
+    F_WHEEL_OFF (a driven wheel's floor force <= 0, as ``min(wn[0], wn[1]) <= 0``)."""
+    for i in range(tau.shape[0]):
+        if not math.isfinite(tau[i]):
+            return F_NONFINITE_TAU
+    mode = dp[0]
+    if mode == D_PARAMS:
+        # Disturbance.force's arithmetic
+        s = math.sin(dp[5] * t)
+        c = math.cos(dp[5] * t)
+        fdist[0] = dp[1] * s + dp[3] * c
+        fdist[1] = dp[2] * s + dp[4] * c
+        fdist[2] = 0.0
+    clipped = _apply_kernel(tau, lo, hi, act, ctrl, fdist if mode != D_NONE else fdist[:0], xfrc)
+    _write_row(F, j, t, mb, x, tau, ctrl, act, clipped, dw, qpos)
+    flags = F_CLIPPED if clipped else 0
+    if mb[MF_INC] == 0.0:
+        flags |= F_NO_CONTACT
+    a, b = mb[MF_WN], mb[MF_WN + 1]
+    if (b if b < a else a) <= 0.0:
+        flags |= F_WHEEL_OFF
+    return flags
+
+
+@numba.njit(cache=True)
+def _stepped_ok(qacc, warnings, bad):
+    """After mj_step: every acceleration finite and no ``bad`` (mjWARN_BADQACC) warning counted."""
+    for i in range(qacc.shape[0]):
+        if not math.isfinite(qacc[i]):
+            return False
+    return warnings[bad] == 0
 
 
 @numba.njit(cache=True)
@@ -301,26 +377,47 @@ def run(
     plant.set_state(q0, np.zeros(7), height_m=plant.rest_height - 1e-6)
     controller.reset()
     sens = Sensors(sensors or SensorModel(), seed)
-    true_m = Measurement()
     ideal = sens.model.is_ideal
+    mb = np.zeros(MEASUREMENT_SIZE)  # the true measurement, flat (plant.MF_*)
+    true_m = Measurement(
+        q=mb[MF_Q : MF_Q + 7], qd=mb[MF_QD : MF_QD + 7], wheel_normal=mb[MF_WN : MF_WN + 6],
+        contact_pos=mb[MF_CP : MF_CP + 3],
+    )  # fmt: skip
     seen = true_m if ideal else Measurement()  # ideal sensors: the controller reads the measurement itself
-    inp = ControlInput()
+    x = np.zeros(X_SIZE)  # the controller's input, flat (X_*)
+    inp = ControlInput(
+        zeta=x[X_ZETA : X_ZETA + 3], zetad=x[X_ZETAD : X_ZETAD + 3], zeta_d=x[X_ZD : X_ZD + 3],
+        zeta_d1=x[X_ZD1 : X_ZD1 + 3], zeta_d2=x[X_ZD2 : X_ZD2 + 3],
+    )  # fmt: skip
     zeta_in, zetad_in, zd_in, zd1_in, zd2_in = inp.zeta, inp.zetad, inp.zeta_d, inp.zeta_d1, inp.zeta_d2
-    sc = np.zeros(4)  # lambda_h, slip, tilt, in_contact of the row
+    # the reference compiled into _pre when it is a plain Reference (else its evaluate, here)
+    fused_ref = type(reference) is Reference
+    refp = reference.flat if fused_ref else np.zeros(0)
+    # the disturbance computed in _post from its parameters when it is a plain Disturbance (else its force, here)
     f_dist = np.zeros(3)
+    if disturbance is None:
+        dp = np.array([D_NONE, 0, 0, 0, 0, 0], dtype=float)
+    elif type(disturbance) is Disturbance:
+        dp = np.array([D_PARAMS, *disturbance.sin_amp, *disturbance.cos_amp, disturbance.omega], dtype=float)
+    else:
+        dp = np.array([D_GIVEN, 0, 0, 0, 0, 0], dtype=float)
+    given_force = dp[0] == D_GIVEN
     tau = np.zeros(4)
     dctrl = decimation * dt
     lost_since = None
     saturating = False
     sat_since = last_clip = 0.0
     wheel_lifted = False
-    d = plant.data
-    act = plant.actuators
+    m, d = plant.model, plant.data
+    mj_step = mujoco.mj_step
+    act, lo, hi = plant.actuators, plant.tau_min, plant.tau_max
+    addr, roles, normal_forces, elliptic = plant._addr, plant._roles, plant.normal_forces, plant._elliptic
+    xfrc = plant._xfrc_platform
     diag_w = controller.diag.w
-    ctrl, qpos, qacc = d.ctrl, d.qpos, d.qacc  # views into MjData (fixed for its lifetime)
-    bad_qacc = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
-    tq, tqd, twn, tcp = true_m.q, true_m.qd, true_m.wheel_normal, true_m.contact_pos
-    sq, sqd = seen.q, seen.qd
+    ctrl, qpos, qvel, qacc = d.ctrl, d.qpos, d.qvel, d.qacc  # views into MjData (fixed for its lifetime)
+    warnings, bad_qacc = d.warning.number, int(mujoco.mjtWarning.mjWARN_BADQACC)
+    sq = seen.q
+    evaluate, compute = reduction.evaluate, controller.compute
     status, reason = "running", ""
     start = 0  # step of the chunk's first row
     j = 0  # rows in the chunk
@@ -354,66 +451,80 @@ def run(
                 msg = events_at(t)
                 if msg:
                     emit(Event(t, k, "payload_change", msg))
-            plant.measure(true_m)
+            control = k % decimation == 0
+            con = d.contact
+            if elliptic:
+                force, adr = d.efc_force, con.efc_address
+            else:
+                force, adr = normal_forces(con)
+            _pre(qpos, qvel, addr, roles, con.geom, adr, force, con.pos, mb, t, refp, x, ideal and control)
+            if not fused_ref:
+                x[X_LAMD] = reference.evaluate(t, zd_in, zd1_in, zd2_in)
             if not ideal:
+                true_m.lambda_h, true_m.in_contact = float(mb[MF_LAM]), bool(mb[MF_INC])
+                true_m.tilt, true_m.slip = float(mb[MF_TILT]), float(mb[MF_SLIP])
                 sens.sense(true_m, seen)
-            lam_d = reference.evaluate(t, zd_in, zd1_in, zd2_in)
-            if k % decimation == 0:
+                if control:
+                    sqd = seen.qd
+                    zeta_in[0], zeta_in[1], zeta_in[2] = sq[1], sq[2], sq[5]
+                    zetad_in[0], zetad_in[1], zetad_in[2] = sqd[1], sqd[2], sqd[5]
+                    x[X_LAM] = seen.lambda_h
+            if control:
                 inp.t = t
-                zeta_in[0], zeta_in[1], zeta_in[2] = sq[1], sq[2], sq[5]
-                zetad_in[0], zetad_in[1], zetad_in[2] = sqd[1], sqd[2], sqd[5]
-                inp.lambda_h = seen.lambda_h
-                inp.lambda_hd = lam_d
+                inp.lambda_h = float(x[X_LAM])
+                inp.lambda_hd = float(x[X_LAMD])
                 try:
-                    inp.red = reduction.evaluate(sq, zetad_in)
-                    tau = controller.compute(inp, dctrl)
+                    inp.red = evaluate(sq, zetad_in)
+                    tau = compute(inp, dctrl)
                 except MobmanError as exc:
                     status, reason = "aborted", str(exc)
                     emit(Event(t, k, "abort", reason))
                     break
-                if not _all_finite(tau):
-                    status = "aborted"
-                    reason = f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s"
-                    emit(Event(t, k, "abort", reason))
-                    break
-            clipped = plant.apply(tau, force_world=None if disturbance is None else disturbance.force(t, f_dist))
-            # --- the row ----------------------------------------------------------------------
-            in_contact = true_m.in_contact
-            sc[0], sc[1], sc[2], sc[3] = true_m.lambda_h, true_m.slip, true_m.tilt, in_contact
-            _write_row(F, j, t, tq, tqd, zd_in, zd1_in, lam_d, tau, ctrl, act, clipped, diag_w, twn, tcp, sc, qpos)
+            if given_force:
+                f_dist[:] = disturbance.force(t, f_dist)
+            flags = _post(tau, lo, hi, act, ctrl, xfrc, dp, f_dist, t, F, j, mb, x, diag_w, qpos)
+            if flags & F_NONFINITE_TAU:
+                status = "aborted"
+                reason = f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s"
+                emit(Event(t, k, "abort", reason))
+                break
             j += 1
-            # --- events and guards ----------------------------------------------------------
-            # saturation events with hysteresis: a period ends after saturation_hold_s unclipped
-            if clipped:
-                if not saturating:
-                    saturating, sat_since = True, t
-                    emit(Event(t, k, "saturation_start", "torque clipped to the actuator range"))
-                last_clip = t
-            elif saturating and t - last_clip >= saturation_hold_s:
-                saturating = False
-                emit(Event(t, k, "saturation_end", f"torques within range again after {last_clip - sat_since:.3f} s"))
-            if not in_contact:
-                if lost_since is None:
-                    lost_since = t
-                    emit(Event(t, k, "contact_lost", "the tip left the surface"))
-                elif t - lost_since > lost_contact_timeout_s:
-                    status, reason = (
-                        "aborted",
-                        f"contact lost for {t - lost_since:.3f} s (since t = {lost_since:.3f} s)",
+            # --- events and guards (all quiet: nothing clipped, the tip on the surface, both wheels down) ------
+            if flags or saturating or lost_since is not None:
+                clipped = flags & F_CLIPPED
+                # saturation events with hysteresis: a period ends after saturation_hold_s unclipped
+                if clipped:
+                    if not saturating:
+                        saturating, sat_since = True, t
+                        emit(Event(t, k, "saturation_start", "torque clipped to the actuator range"))
+                    last_clip = t
+                elif saturating and t - last_clip >= saturation_hold_s:
+                    saturating = False
+                    emit(
+                        Event(t, k, "saturation_end", f"torques within range again after {last_clip - sat_since:.3f} s")
                     )
-                    emit(Event(t, k, "abort", reason))
-                    break
-            elif lost_since is not None:
-                emit(Event(t, k, "contact_regained", f"after {t - lost_since:.3f} s"))
-                lost_since = None
-            wn = twn
-            if not wheel_lifted and min(wn[0], wn[1]) <= 0.0:
-                # a driven wheel off the floor (the passive casters may unload; their forces are in the rows)
-                wheel_lifted = True
-                off = [n for n, f in zip(("wheel_R", "wheel_L"), wn[:2], strict=True) if f <= 0.0]
-                emit(Event(t, k, "wheel_lift", f"no floor contact on {', '.join(off)}"))
-            plant.step()
-            if not (_all_finite(qacc) and bad_qacc.number == 0):
+                if flags & F_NO_CONTACT:
+                    if lost_since is None:
+                        lost_since = t
+                        emit(Event(t, k, "contact_lost", "the tip left the surface"))
+                    elif t - lost_since > lost_contact_timeout_s:
+                        status, reason = (
+                            "aborted",
+                            f"contact lost for {t - lost_since:.3f} s (since t = {lost_since:.3f} s)",
+                        )
+                        emit(Event(t, k, "abort", reason))
+                        break
+                elif lost_since is not None:
+                    emit(Event(t, k, "contact_regained", f"after {t - lost_since:.3f} s"))
+                    lost_since = None
+                if not wheel_lifted and flags & F_WHEEL_OFF:
+                    # a driven wheel off the floor (the passive casters may unload; their forces are in the rows)
+                    wheel_lifted = True
+                    wn = true_m.wheel_normal
+                    off = [n for n, f in zip(("wheel_R", "wheel_L"), wn[:2], strict=True) if f <= 0.0]
+                    emit(Event(t, k, "wheel_lift", f"no floor contact on {', '.join(off)}"))
+            mj_step(m, d)
+            if not _stepped_ok(qacc, warnings, bad_qacc):
                 status, reason = (
                     "aborted",
                     f"the simulation diverged at t = {t:.4f} s (non-finite or unstable acceleration)",

@@ -42,6 +42,18 @@ def _evaluate(t, off, rate, a, b, w, zd, zd1, zd2):
         zd2[i] = -w[i] * w[i] * (a[i] * s + b[i] * c)
 
 
+#: the flat parameters of ``Reference.flat`` (FLAT_SIZE floats): offset, rate, sin_amp, cos_amp, omega (3 each),
+#: then lambda_hd_n, lambda_step_n, lambda_step_time_s
+FLAT_SIZE = 18
+
+
+@numba.njit(cache=True, inline="always")
+def evaluate_flat(t, p, zd, zd1, zd2):
+    """``Reference.evaluate`` on its flat parameters ``p`` (``Reference.flat``): the same numbers."""
+    _evaluate(t, p[0:3], p[3:6], p[6:9], p[9:12], p[12:15], zd, zd1, zd2)
+    return p[15] + (p[16] if t >= p[17] else 0.0)
+
+
 @dataclass(frozen=True)
 class Reference:
     """zeta_d(t) and lambda_hd(t); fields are per coordinate (y, theta, theta1).
@@ -69,6 +81,9 @@ class Reference:
             )
         arrays = tuple(np.array(getattr(self, n)) for n in ("offset", "rate", "sin_amp", "cos_amp", "omega"))
         object.__setattr__(self, "_arrays", arrays)
+        flat = np.array([*np.concatenate(arrays), self.lambda_hd_n, self.lambda_step_n, self.lambda_step_time_s])
+        flat.setflags(write=False)
+        object.__setattr__(self, "flat", flat)
 
     def evaluate(self, t: float, zd: np.ndarray, zd1: np.ndarray, zd2: np.ndarray) -> float:
         """Fill zeta_d (3,), zeta_d' (3,), zeta_d'' (3,) at time ``t`` (s); return lambda_hd (N)."""

@@ -5,6 +5,8 @@ These runs are full length (20 s simulated, a few seconds each) and marked slow.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -145,3 +147,40 @@ def test_singularity_guard_aborts_with_theta_named():
     assert tr.events[-1].kind == "abort"
     for key in ("zeta", "tau", "lambda_h"):
         assert np.isfinite(tr.arrays[key][: tr.steps]).all()
+
+
+class _PlainReference(type(SEED)):
+    """A Reference the loop does not recognise as plain: it calls evaluate instead of its compiled copy."""
+
+
+class _PlainDisturbance(type(SEED_DISTURBANCE)):
+    """A Disturbance the loop does not recognise as plain: it calls force instead of its compiled copy."""
+
+
+@pytest.mark.parametrize("name", ["paper", "noisy"])
+def test_compiled_reference_and_disturbance_give_the_same_bits_as_their_methods(name):
+    """The loop evaluates a plain Reference and Disturbance inside its compiled step; subclasses go through their
+    Python methods. Both must give the same trajectory bit for bit (the chattering seed law amplifies any
+    last-bit difference), also with sensor noise and delay (noisy) and with decimation."""
+    from mobman_mj import scenario as scn
+    from mobman_mj.runner import build
+
+    def fields(obj) -> dict:
+        return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+
+    sc = scn.resolve(name)
+    ref = sc.reference.build()
+    dist = sc.disturbance.build()
+    ref2, dist2 = _PlainReference(**fields(ref)), _PlainDisturbance(**fields(dist))
+    out = []
+    for r, d, dec in ((ref, dist, 1), (ref2, dist2, 1), (ref, dist, 2), (ref2, dist2, 2)):
+        setup = build(sc)
+        tr = run(plant=setup.plant, reduction=setup.reduction, controller=scn.make_controller(sc, "adaptive_robust"),
+                 reference=r, q0=setup.q0, duration_s=0.3, disturbance=d, sensors=sc.sensors.build(), seed=sc.seed,
+                 decimation=dec)  # fmt: skip
+        assert tr.status == "completed", tr.reason
+        out.append(tr.arrays)
+    for a, b in ((out[0], out[1]), (out[2], out[3])):
+        for key in a:
+            assert a[key].tobytes() == b[key].tobytes(), key
+    assert out[0]["tau"].tobytes() != out[2]["tau"].tobytes()  # decimation changed the run
