@@ -5,13 +5,15 @@ the same run:
 
 * the pieces, each timed alone in batches of ``--steps`` calls at one settled state (the paper
   scenario after ``SETTLE_S`` of the adaptive robust law: tip on the surface, robot moving): the raw
-  ``mj_step`` (each batch restarts from that state), ``Plant.measure``, ``Reduction.evaluate`` and
+  ``mj_step`` (each batch restarts from that state), ``Plant.measure``, ``Plant.measure_flat`` (what the loop
+  runs, compiled into its step), ``Reduction.evaluate`` and
   each controller's ``compute`` (``controllers.CONTROLLERS``);
 * the whole closed loop of each controller, ``runner.run_scenario`` over ``--steps`` steps from the
   scenario's start with recording off and ``keep_rows=False`` (its ``timing.wall_s`` per step, which
   covers the loop only), with its real-time factor and the part left after the timed pieces (the
-  reference, the sensors, the row, the guards, the disturbance, the clip); its ratio to mj_step is also
-  given paired: each loop run over a raw ``mj_step`` batch timed just before it (the target uses that);
+  reference, the sensors, the row, the guards, the disturbance, the clip; taken against the paired raw
+  ``mj_step``); its ratio to mj_step is also given paired: each loop run over a raw ``mj_step`` batch timed
+  just before it (the target uses that);
 * recording: the same loop (adaptive robust) with the Rerun recorder on against off, the ratio of
   their ``wall_s``;
 * memory: the peak resident set size (``resource.getrusage(RUSAGE_SELF).ru_maxrss``, the whole
@@ -80,7 +82,7 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
     from controllers.base import ControlInput
     from mobman_mj import scenario as scn
     from mobman_mj.loop import run
-    from mobman_mj.plant import Measurement
+    from mobman_mj.plant import MEASUREMENT_SIZE, Measurement
     from mobman_mj.runner import build
 
     sc = scn.resolve(SCENARIO)
@@ -98,6 +100,7 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
     mujoco.mj_getState(m, d, state, spec)
     meas = Measurement()
     plant.measure(meas)
+    mb = np.zeros(MEASUREMENT_SIZE)
     q, zd = meas.q.copy(), meas.qd[[1, 2, 5]].copy()
     inp = ControlInput()
     inp.t = d.time
@@ -123,23 +126,30 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
     mujoco.mj_forward(m, d)
     mujoco.mj_step(m, d)
     _time_calls(lambda: plant.measure(meas), 200)
+    _time_calls(lambda: plant.measure_flat(mb), 200)
     _time_calls(lambda: red.evaluate(q, zd), 200)
     for c in ctrls.values():
         _time_calls(lambda c=c: c.compute(inp, dt), 200)
 
-    raw: dict[str, list[float]] = {"mj_step": [], "measure": [], "evaluate": [], **{n: [] for n in ctrls}}
+    raw: dict[str, list[float]] = {
+        "mj_step": [], "measure": [], "measure_flat": [], "evaluate": [], **{n: [] for n in ctrls}
+    }  # fmt: skip
     for _ in range(repeat):
         restore()
         raw["mj_step"].append(_time_calls(mj_step, steps))
         restore()
         mujoco.mj_forward(m, d)
         raw["measure"].append(_time_calls(lambda: plant.measure(meas), steps))
+        raw["measure_flat"].append(_time_calls(lambda: plant.measure_flat(mb), steps))
         raw["evaluate"].append(_time_calls(lambda: red.evaluate(q, zd), steps))
         for n, c in ctrls.items():
             c.reset()
             raw[n].append(_time_calls(lambda c=c: c.compute(inp, dt), steps))
     rows = []
-    labels = {"mj_step": "raw mj_step", "measure": "Plant.measure", "evaluate": "Reduction.evaluate"}
+    labels = {
+        "mj_step": "raw mj_step", "measure": "Plant.measure", "measure_flat": "Plant.measure_flat (loop's)",
+        "evaluate": "Reduction.evaluate",
+    }  # fmt: skip
     for key, b in raw.items():
         us, per = _median_us(b, steps)
         rows.append(Row(labels.get(key, f"{key}.compute"), us, batches=per))
@@ -156,10 +166,11 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
 
 def loops(
     steps: int, repeat: int, names: list[str], raw_step_us: Callable[[int], float]
-) -> dict[str, tuple[float, float, str, float]]:
-    """Per controller: (us per step, real-time factor, status, ratio to mj_step) of the closed loop with recording
-    off; the ratio is the median over batches of each loop run over a raw mj_step batch timed just before it (so
-    that a change in the machine's load between the pieces and the loops does not skew it)."""
+) -> dict[str, tuple[float, float, str, float, float]]:
+    """Per controller: (us per step, real-time factor, status, ratio to mj_step, paired raw mj_step us) of the
+    closed loop with recording off; the ratio is the median over batches of each loop run over a raw mj_step batch
+    timed just before it (so that a change in the machine's load between the pieces and the loops does not skew
+    it), the paired raw mj_step the median of those batches."""
     from mobman_mj import scenario as scn
     from mobman_mj.runner import run_scenario
 
@@ -171,19 +182,25 @@ def loops(
     status: dict[str, str] = {}
     rtf: dict[str, list[float]] = {n: [] for n in names}
     ratio: dict[str, list[float]] = {n: [] for n in names}
+    raws: dict[str, list[float]] = {n: [] for n in names}
     for _ in range(repeat):
         for n in names:
             raw = raw_step_us(steps)
             r = run_scenario(sc, n, duration_s=dur, record=False, figures=False, keep_rows=False)
             per[n].append(r.metrics["timing"]["us_per_step"])
             ratio[n].append(per[n][-1] / raw)
+            raws[n].append(raw)
             rtf[n].append(r.metrics["timing"]["real_time_factor"])
             status[n] = r.metrics["status"]
             if status[n] != "completed":
                 status[n] += f" at {r.metrics['run']['simulated_s']:.2f} s"
     return {
-        n: (float(np.median(per[n])), float(np.median(rtf[n])), status[n], float(np.median(ratio[n]))) for n in names
-    }
+        n: (
+            float(np.median(per[n])), float(np.median(rtf[n])), status[n], float(np.median(ratio[n])),
+            float(np.median(raws[n])),
+        )
+        for n in names
+    }  # fmt: skip
 
 
 def recording(steps: int, repeat: int) -> tuple[float, float] | str:
@@ -263,14 +280,15 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {r.name:<40} {r.us:9.2f} {_ratio(r.us, step_us)}")
     loop = loops(steps, repeat, names, info["raw_step_us"])
     by = {r.name: r.us for r in rows}
-    base = by["raw mj_step"] + by["Plant.measure"] + by["Reduction.evaluate"]
+    base = by["Plant.measure_flat (loop's)"] + by["Reduction.evaluate"]
     print(f"closed loop, recording off, keep_rows=False, {steps} steps from the start ({steps * info['dt']:g} s):")
     print(f"  {'controller':<22} {'us/step':>9} {'x mj_step':>9} {'paired':>8} {'RTF':>7} {'rest us':>8}  status")
-    for n, (us, rtf, st, paired) in loop.items():
-        rest = us - base - by[f"{n}.compute"]
+    for n, (us, rtf, st, paired, raw) in loop.items():
+        rest = us - raw - base - by[f"{n}.compute"]
         print(f"  {n:<22} {us:9.2f} {_ratio(us, step_us)} {paired:7.2f}x {rtf:7.2f} {rest:8.2f}  {st}")
     print("  (x mj_step: against the raw mj_step above; paired: median of each run over a raw mj_step batch timed")
-    print("  just before it; rest: loop - mj_step - measure - evaluate - compute: reference, row, guards, apply)")
+    print("  just before it; rest: loop - paired mj_step - measure_flat - evaluate - compute: reference, row,")
+    print("  guards, apply, the Python between)")
     rec = recording(steps, repeat)
     if isinstance(rec, str):
         print(f"recording: not measured ({rec})")
