@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import controllers
+from mobman_mj import argtypes
 from mobman_mj import scenario as scn
 from mobman_mj.errors import InvalidParameterError
 
@@ -258,7 +259,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--dir", type=Path, default=DEFAULT_DIR, help=f"baseline folder (default: {DEFAULT_DIR})")
     p.add_argument("--update", action="store_true", help="regenerate the baselines and print the diff")
     p.add_argument("--controllers", metavar="A,B,...", help="controllers (default: every controller)")
-    p.add_argument("--duration", type=float, metavar="S", help="with --update: a shorter horizon (s)")
+    p.add_argument("--duration", type=argtypes.seconds, metavar="S", help="with --update: a shorter horizon (s)")
     p.set_defaults(func=_main)
 
 

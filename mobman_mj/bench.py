@@ -43,6 +43,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from mobman_mj import argtypes
+
 TARGET_LOOP = 3.0  # closed loop (adaptive robust, recording off) / raw mj_step
 TARGET_RECORDING = 1.25  # recording on / off
 TARGET_MEMORY = 1.2  # peak memory, long run / short run
@@ -203,8 +205,9 @@ def loops(
     }  # fmt: skip
 
 
-def recording(steps: int, repeat: int) -> tuple[float, float] | str:
-    """(wall s recording off, on) of the adaptive robust loop over ``steps`` steps, medians; or why not."""
+def recording(steps: int, repeat: int) -> tuple[float, float, float, float] | str:
+    """(wall s recording off, on, CPU s of all threads off, on) of the adaptive robust loop over ``steps`` steps,
+    medians; or why not. The loop's timing includes the recorder's final send and close."""
     from mobman_mj import scenario as scn
     from mobman_mj.runner import run_scenario
 
@@ -219,11 +222,12 @@ def recording(steps: int, repeat: int) -> tuple[float, float] | str:
                                  figures=False, keep_rows=False)  # fmt: skip
                 b = run_scenario(sc, LOOP_CONTROLLER, duration_s=dur, out_dir=Path(tmp) / f"on{i}", record=True,
                                  figures=False, keep_rows=False)  # fmt: skip
-                off.append(a.metrics["timing"]["wall_s"])
-                on.append(b.metrics["timing"]["wall_s"])
+                off.append((a.metrics["timing"]["wall_s"], a.metrics["timing"]["cpu_s"]))
+                on.append((b.metrics["timing"]["wall_s"], b.metrics["timing"]["cpu_s"]))
     except Exception as exc:  # the recorder is optional here: say why it could not be measured
         return f"{type(exc).__name__}: {exc}"
-    return float(np.median(off)), float(np.median(on))
+    (w_off, c_off), (w_on, c_on) = np.median(off, axis=0), np.median(on, axis=0)
+    return float(w_off), float(w_on), float(c_off), float(c_on)
 
 
 _MEMORY_CHILD = """
@@ -294,10 +298,11 @@ def main(args: argparse.Namespace) -> int:
         print(f"recording: not measured ({rec})")
         rec_ratio = None
     else:
-        off, on = rec
+        off, on, c_off, c_on = rec
         rec_ratio = on / off
-        print(f"recording ({LOOP_CONTROLLER}, {steps} steps): off {off * 1e6 / steps:.2f} us/step, "
-              f"on {on * 1e6 / steps:.2f} us/step, on/off {rec_ratio:.2f}")  # fmt: skip
+        print(f"recording ({LOOP_CONTROLLER}, {steps} steps, final send and close included): wall off "
+              f"{off * 1e6 / steps:.2f} us/step, on {on * 1e6 / steps:.2f} us/step, on/off {rec_ratio:.2f}; "
+              f"CPU of all threads on/off {c_on / c_off:.2f}")  # fmt: skip
     mem = {}
     for dur in (short_s, long_s):
         mem[dur] = memory(dur)
@@ -323,31 +328,11 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 s, got {text!r}")
-    return v
-
-
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--steps", type=_positive_int, default=3000,
+    p.add_argument("--steps", type=argtypes.whole(1), default=3000,
                    help="calls per batch of each piece, and steps of each closed-loop run (default 3000)")  # fmt: skip
-    p.add_argument("--repeat", type=_positive_int, default=5, help="batches; the median is printed (default 5)")
-    p.add_argument("--long-s", type=_positive_float, default=600.0, dest="long_s",
+    p.add_argument("--repeat", type=argtypes.whole(1), default=5, help="batches; the median is printed (default 5)")
+    p.add_argument("--long-s", type=argtypes.seconds, default=600.0, dest="long_s",
                    help=f"simulated seconds of the long memory run, against {SHORT_S:g} s (default 600)")  # fmt: skip
     p.add_argument("--quick", action="store_true",
                    help="a short smoke run: 300 steps, one batch, memory of 2 s against 0.5 s")  # fmt: skip

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 import controllers
+from mobman_mj import argtypes
 from mobman_mj import scenario as scn
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.reduction import ZETA
@@ -24,36 +25,16 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 s, got {text!r}")
-    return v
-
-
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return v
-
-
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", metavar="NAME|FILE", help="a shipped scenario name (see `mobman list`) or a .toml file")
     p.add_argument(
         "--duration",
-        type=_positive,
+        type=argtypes.seconds,
         metavar="S",
         help="simulated seconds (default: the scenario's; a tail window starting later falls back to the last half)",
     )
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: out/<scenario>)")
-    p.add_argument("--seed", type=_seed, metavar="N", help="sensor-noise seed (default: the scenario's)")
+    p.add_argument("--seed", type=argtypes.whole(0), metavar="N", help="sensor-noise seed (default: the scenario's)")
     p.add_argument("--no-record", action="store_true", help="do not write the Rerun recording (faster)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 

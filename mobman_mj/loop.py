@@ -272,6 +272,7 @@ class Trajectory:
     reason: str = ""
     events: list[Event] = field(default_factory=list)
     wall_s: float = 0.0
+    cpu_s: float = 0.0
 
     SHAPES: ClassVar[dict[str, tuple[int, ...]]] = COLUMNS
 
@@ -444,6 +445,7 @@ def run(
     for s in all_sinks:
         s.begin(dt=dt, total_steps=n)
     t0 = time.perf_counter()
+    c0 = time.process_time()  # CPU of every thread of the process (a recorder's writer threads too)
     try:
         for k in range(n):
             t = d.time
@@ -539,10 +541,12 @@ def run(
         status, reason = "aborted", f"{type(exc).__name__}: {exc}"
         raise
     finally:
-        traj.wall_s = time.perf_counter() - t0
         try:
             flush()
         finally:
             for s in all_sinks:
                 s.end(status=status, reason=reason)
+            # the sinks' last writes and ends (a recorder's final send) are part of the run's cost
+            traj.wall_s = time.perf_counter() - t0
+            traj.cpu_s = time.process_time() - c0
     return traj

@@ -18,7 +18,8 @@ default the last half; dt is the plant's timestep):
 - chattering.tau_total_variation_per_s: per actuator, sum |tau[k+1] - tau[k]| over the simulated
   time (N m/s).
 - adaptation: final c_hat (null for laws without estimates) and delta.
-- timing: wall_s of the loop, real_time_factor = simulated s / wall s.
+- timing: wall_s of the loop (its sinks included), cpu_s (every thread of the process), real_time_factor =
+  simulated s / wall s.
 """
 
 from __future__ import annotations
@@ -102,7 +103,7 @@ SCHEMA: dict[str, Any] = {
             "chattering": _obj({"tau_total_variation_per_s": _per(ACTUATORS)}),
             "adaptation": _obj({"c_hat": {"type": ["array", "null"], "items": _NUM}, "delta": _NUM_OR_NULL}),
             "events": {"type": "object", "additionalProperties": {"type": "integer"}},
-            "timing": _obj({"wall_s": _NUM, "real_time_factor": _NUM, "us_per_step": _NUM}),
+            "timing": _obj({"wall_s": _NUM, "cpu_s": _NUM, "real_time_factor": _NUM, "us_per_step": _NUM}),
         },
         required=[
             "schema_version",

@@ -202,6 +202,7 @@ def run_scenario(
         **sink.result(),
         "timing": {
             "wall_s": traj.wall_s,
+            "cpu_s": traj.cpu_s,
             "real_time_factor": simulated / traj.wall_s if traj.wall_s > 0 else 0.0,
             "us_per_step": traj.wall_s / max(traj.steps, 1) * 1e6,
         },
