@@ -27,13 +27,12 @@ What the file holds (entity paths in :data:`ENTITY_PATHS`; ``{body}``, ``{geom}`
   contact point and the measured normal force the surface exerts on the tip, an arrow from
   the contact point along the surface normal, ``FORCE_SCALE_M_PER_N`` metres per newton;
   both empty on steps without contact; at the pose rate, like the bodies.
-* ``plots/...``: one ``Scalars`` entity per series (see :data:`SERIES`): ``plots/zeta/{c}`` and
-  ``plots/zeta/{c}_d`` (c in y m, theta rad, theta1 rad), ``plots/e_zeta/{c}`` = zeta - zeta_d,
-  ``plots/force/lambda_h``, ``plots/force/lambda_hd``, ``plots/force/e_lambda`` (N),
-  ``plots/torque/{wheel_R, wheel_L, theta1, theta2}`` (applied, N m),
-  ``plots/adapt/c{1..5}`` (the estimates c_hat), ``plots/adapt/delta``, ``plots/slip/lateral``
-  (m/s). A series whose values are all NaN in a chunk (c_hat and delta of laws without
-  them) is not sent for that chunk.
+* ``plots/...``: ``Scalars`` entities, each holding a group of series (see :data:`PLOTS`):
+  ``plots/zeta/{c}`` = [c, c_d] (c in y m, theta rad, theta1 rad), ``plots/e_zeta`` = zeta - zeta_d
+  (3 series), ``plots/force`` = [lambda_h, lambda_hd, e_lambda] (N), ``plots/torque`` = the applied
+  [wheel_R, wheel_L, theta1, theta2] (N m), ``plots/adapt/c_hat`` (5 estimates), ``plots/adapt/delta``,
+  ``plots/slip`` (lateral, m/s). The adaptation entities are not sent for chunks where they are all
+  NaN (laws without estimates).
 * ``events``: a ``TextLog`` line per loop event (``kind: message``, level WARN for
   contact_lost, saturation_start, wheel_lift; ERROR for abort; INFO otherwise) and one at
   the end (``end: status (reason)``); ``run/summary``: a static ``TextDocument`` (title,
@@ -80,32 +79,45 @@ ENTITY_PATHS: dict[str, str] = {
     "contact_point": "world/contact/point",
     "contact_force": "world/contact/force",
     **{f"zeta_{c}": f"plots/zeta/{c}" for c in ZETA_NAMES},
-    **{f"zeta_d_{c}": f"plots/zeta/{c}_d" for c in ZETA_NAMES},
-    **{f"e_zeta_{c}": f"plots/e_zeta/{c}" for c in ZETA_NAMES},
-    "lambda_h": "plots/force/lambda_h",
-    "lambda_hd": "plots/force/lambda_hd",
-    "e_lambda": "plots/force/e_lambda",
-    **{f"tau_{n}": f"plots/torque/{n}" for n in TORQUE_NAMES},
-    **{f"c_hat_{c}": f"plots/adapt/{c}" for c in C_NAMES},
+    "e_zeta": "plots/e_zeta",
+    "force": "plots/force",
+    "torque": "plots/torque",
+    "c_hat": "plots/adapt/c_hat",
     "delta": "plots/adapt/delta",
-    "slip": "plots/slip/lateral",
+    "slip": "plots/slip",
     "events": "events",
     "summary": "run/summary",
 }
 
-#: Each plotted series: entity path -> (row column, index within the row or None for a scalar column).
+# series styling
+_BLUE, _ORANGE, _GREEN, _RED, _PURPLE, _GREY = (
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (150, 150, 150),
+)  # fmt: skip
+_PALETTE = (_BLUE, _ORANGE, _GREEN, _RED, _PURPLE)
+
+#: The plotted series, grouped by entity (one ``Scalars`` entity holds several series, one per entry, so
+#: that the time columns are sent once per group: a third of the cost of one entity per series).
+#: Each entry: (row column, index within the row or None for a scalar column, legend name, colour, width).
 #: ``e_zeta`` is computed here as zeta - zeta_d.
-SERIES: dict[str, tuple[str, int | None]] = {
-    **{f"plots/zeta/{c}": ("zeta", i) for i, c in enumerate(ZETA_NAMES)},
-    **{f"plots/zeta/{c}_d": ("zeta_d", i) for i, c in enumerate(ZETA_NAMES)},
-    **{f"plots/e_zeta/{c}": ("e_zeta", i) for i, c in enumerate(ZETA_NAMES)},
-    "plots/force/lambda_h": ("lambda_h", None),
-    "plots/force/lambda_hd": ("lambda_hd", None),
-    "plots/force/e_lambda": ("e_lambda", None),
-    **{f"plots/torque/{n}": ("tau", i) for i, n in enumerate(TORQUE_NAMES)},
-    **{f"plots/adapt/{c}": ("c_hat", i) for i, c in enumerate(C_NAMES)},
-    "plots/adapt/delta": ("delta", None),
-    "plots/slip/lateral": ("slip", None),
+PLOTS: dict[str, tuple[tuple[str, int | None, str, tuple[int, int, int], float], ...]] = {
+    **{
+        f"plots/zeta/{c}": (("zeta", i, c, _BLUE, 1.5), ("zeta_d", i, f"{c}_d", _GREY, 1.5))
+        for i, c in enumerate(ZETA_NAMES)
+    },
+    "plots/e_zeta": tuple(("e_zeta", i, f"e_{c}", _PALETTE[i], 1.5) for i, c in enumerate(ZETA_NAMES)),
+    "plots/force": (
+        ("lambda_h", None, "lambda_h", _RED, 1.5),
+        ("lambda_hd", None, "lambda_hd", _GREY, 1.5),
+        ("e_lambda", None, "e_lambda", _ORANGE, 1.0),
+    ),
+    "plots/torque": tuple(("tau", i, n, _PALETTE[i], 1.0) for i, n in enumerate(TORQUE_NAMES)),
+    "plots/adapt/c_hat": tuple(("c_hat", i, c, _PALETTE[i], 1.5) for i, c in enumerate(C_NAMES)),
+    "plots/adapt/delta": (("delta", None, "delta", _GREY, 1.5),),
+    "plots/slip": (("slip", None, "lateral slip", _PURPLE, 1.0),),
+}
+#: Every series, flat: (entity path, index of the series in that entity) -> (row column, index or None)
+SERIES: dict[tuple[str, int], tuple[str, int | None]] = {
+    (path, k): (e[0], e[1]) for path, entries in PLOTS.items() for k, e in enumerate(entries)
 }
 
 TIMELINES = ("sim_time", "step")
@@ -117,24 +129,6 @@ FLOOR_HALF_SIZE_M = 5.0
 PLANE_THICKNESS_M = 0.002
 PLANE_GRID_M = 0.5
 EVENT_LEVELS = {"contact_lost": "WARN", "saturation_start": "WARN", "wheel_lift": "WARN", "abort": "ERROR"}
-
-# series styling: (colour, width, legend name)
-_BLUE, _ORANGE, _GREEN, _RED, _PURPLE, _GREY = (
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (150, 150, 150),
-)  # fmt: skip
-_PALETTE = (_BLUE, _ORANGE, _GREEN, _RED, _PURPLE)
-_STYLE: dict[str, tuple[tuple[int, int, int], float, str]] = {
-    **{f"plots/zeta/{c}": (_BLUE, 1.5, c) for c in ZETA_NAMES},
-    **{f"plots/zeta/{c}_d": (_GREY, 1.5, f"{c}_d") for c in ZETA_NAMES},
-    **{f"plots/e_zeta/{c}": (col, 1.5, f"e_{c}") for c, col in zip(ZETA_NAMES, _PALETTE, strict=False)},
-    "plots/force/lambda_h": (_RED, 1.5, "lambda_h"),
-    "plots/force/lambda_hd": (_GREY, 1.5, "lambda_hd"),
-    "plots/force/e_lambda": (_ORANGE, 1.0, "e_lambda"),
-    **{f"plots/torque/{n}": (col, 1.0, n) for n, col in zip(TORQUE_NAMES, _PALETTE, strict=False)},
-    **{f"plots/adapt/{c}": (col, 1.5, c) for c, col in zip(C_NAMES, _PALETTE, strict=True)},
-    "plots/adapt/delta": (_GREY, 1.5, "delta"),
-    "plots/slip/lateral": (_PURPLE, 1.0, "lateral slip"),
-}
 
 
 def _ns(t: np.ndarray) -> np.ndarray:
@@ -263,6 +257,7 @@ class Recorder:
         self._body_paths = [ENTITY_PATHS["body"].format(body=_name(m, m.body(b), "body", b)) for b in bodies]
         self._tip_normal = self._surface_normal(m)
         self._series_src = list(SERIES.values())
+        self._groups = [(path, len(e)) for path, e in PLOTS.items()]
 
     @staticmethod
     def _surface_normal(m: mujoco.MjModel) -> np.ndarray:
@@ -306,7 +301,7 @@ class Recorder:
         self._cpos = np.zeros((pcap, 3))
         self._inc = np.zeros(pcap, dtype=bool)
         self._lam = np.zeros(pcap)
-        self._series = np.zeros((len(SERIES), cap))
+        self._series = np.zeros((cap, len(SERIES)))  # row-major: each group's block is (n, k)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         rec = rr.RecordingStream(self.app_id, recording_id=self.recording_id)
         rec.save(self.path, default_blueprint=self.blueprint())
@@ -315,8 +310,11 @@ class Recorder:
             rec.send_recording_name(self.title)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._log_geometry()
-        for path, (color, width, name) in _STYLE.items():
-            rec.log(path, rr.SeriesLines(colors=[color], widths=[width], names=[name]), static=True)
+        for path, entries in PLOTS.items():
+            style = rr.SeriesLines(
+                colors=[e[3] for e in entries], widths=[e[4] for e in entries], names=[e[2] for e in entries]
+            )
+            rec.log(path, style, static=True)
         rec.log(ENTITY_PATHS["contact_force"], rr.Arrows3D.from_fields(colors=[_RED], radii=[0.02]), static=True)
         rec.log(ENTITY_PATHS["contact_point"], rr.Points3D.from_fields(colors=[_RED], radii=[0.04]), static=True)
         self._log_summary("running", "")
@@ -370,12 +368,12 @@ class Recorder:
         S = self._series
         for i, (col, c) in enumerate(self._series_src):
             if col == "e_zeta":
-                S[i, j0:j1] = rows["zeta"][src, c]
-                S[i, j0:j1] -= rows["zeta_d"][src, c]
+                S[j0:j1, i] = rows["zeta"][src, c]
+                S[j0:j1, i] -= rows["zeta_d"][src, c]
             elif c is None:
-                S[i, j0:j1] = rows[col][src]
+                S[j0:j1, i] = rows[col][src]
             else:
-                S[i, j0:j1] = rows[col][src, c]
+                S[j0:j1, i] = rows[col][src, c]
         self._n = j1
 
     def _send(self) -> None:
@@ -406,11 +404,13 @@ class Recorder:
             send(ENTITY_PATHS["contact_point"], pindex, rr.Points3D.columns(positions=pts).partition(lengths))
             arrows = rr.Arrows3D.columns(origins=pts, vectors=vec).partition(lengths)
             send(ENTITY_PATHS["contact_force"], pindex, arrows)
-        for i, path in enumerate(SERIES):
-            v = self._series[i, :n]
-            if self._series_src[i][0] in ("c_hat", "delta") and np.isnan(v).all():
+        col = 0
+        for path, k in self._groups:
+            v = self._series[:n, col : col + k]
+            col += k
+            if path.startswith("plots/adapt/") and np.isnan(v).all():  # a law without estimates
                 continue
-            send(path, index, rr.Scalars.columns(scalars=v.copy()))
+            send(path, index, rr.Scalars.columns(scalars=np.ascontiguousarray(v if k > 1 else v[:, 0])))
         self.rows_sent = self._buf_start + n
 
     def event(self, event: Any) -> None:
@@ -495,14 +495,11 @@ class Recorder:
                 plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True),
             )
 
-        tracking = [ts(f"{c} vs {c}_d", [f"plots/zeta/{c}", f"plots/zeta/{c}_d"]) for c in ZETA_NAMES]
-        tracking.append(ts("e_zeta", [f"plots/e_zeta/{c}" for c in ZETA_NAMES]))
-        force = [
-            ts("lambda_h vs lambda_hd (N)", ["plots/force/lambda_h", "plots/force/lambda_hd"]),
-            ts("slip (m/s)", ["plots/slip/lateral"]),
-        ]
-        torques = [ts("torques (N m)", [f"plots/torque/{n}" for n in TORQUE_NAMES])]
-        adapt = [ts("c_hat, delta", [f"plots/adapt/{c}" for c in C_NAMES] + ["plots/adapt/delta"])]
+        tracking = [ts(f"{c} vs {c}_d", [f"plots/zeta/{c}"]) for c in ZETA_NAMES]
+        tracking.append(ts("e_zeta", ["plots/e_zeta"]))
+        force = [ts("lambda_h vs lambda_hd (N)", ["plots/force"]), ts("slip (m/s)", ["plots/slip"])]
+        torques = [ts("torques (N m)", ["plots/torque"])]
+        adapt = [ts("c_hat, delta", ["plots/adapt/c_hat", "plots/adapt/delta"])]
         plots = rrb.Grid(*tracking, *force, *torques, *adapt, grid_columns=2, name="plots")
         scene = rrb.Spatial3DView(
             name="scene",

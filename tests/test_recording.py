@@ -14,7 +14,7 @@ from rerun.chunk import RrdReader  # noqa: E402
 from mobman_mj.loop import Event  # noqa: E402
 from mobman_mj.paper import SURFACE_SCENE, run_paper  # noqa: E402
 from mobman_mj.plant import Plant  # noqa: E402
-from mobman_mj.recording import ENTITY_PATHS, POSE_EVERY, SERIES, Recorder  # noqa: E402
+from mobman_mj.recording import ENTITY_PATHS, PLOTS, POSE_EVERY, SERIES, Recorder  # noqa: E402
 
 CHUNK = 500
 
@@ -85,7 +85,7 @@ def recording(run2s, tmp_path_factory):
 def test_entity_paths(recording):
     ents, _, _, _ = recording
     expected = {ENTITY_PATHS[k] for k in ("contact_point", "contact_force", "events", "summary")}
-    expected |= set(SERIES)
+    expected |= set(PLOTS)
     for b in ("platform", "wheel_R", "wheel_L", "link1", "link2"):
         expected.add(ENTITY_PATHS["body"].format(body=b))
     expected |= {"world/robot/link2/tip", "world/robot/link1/link1", "world/robot/platform/chassis"}
@@ -96,19 +96,20 @@ def test_entity_paths(recording):
 
 def test_one_row_per_step_and_values(recording):
     ents, rows, n, _ = recording
-    for path, (col, i) in SERIES.items():
+    for (path, k), (col, i) in SERIES.items():
         step, t, vals = temporal(ents[path], "Scalars:scalars")
         assert np.array_equal(step, np.arange(n)), path
         assert np.array_equal(t, np.round(rows["t"] * 1e9).astype(np.int64)), path
-        v = np.array([x[0] for x in vals])
+        assert all(len(x) == len(PLOTS[path]) for x in vals), path
+        v = np.array([x[k] for x in vals])
         if col == "e_zeta":
             ref = rows["zeta"][:, i] - rows["zeta_d"][:, i]
         else:
             ref = rows[col] if i is None else rows[col][:, i]
-        np.testing.assert_array_equal(v, ref, err_msg=path)
+        np.testing.assert_array_equal(v, ref, err_msg=f"{path}[{k}]")
     # one picked step, by hand
     step, _, vals = temporal(ents["plots/zeta/y"], "Scalars:scalars")
-    assert vals[1234][0] == rows["zeta"][1234, 0]
+    assert vals[1234][0] == rows["zeta"][1234, 0] and vals[1234][1] == rows["zeta_d"][1234, 0]
 
 
 def test_both_timelines(recording):
@@ -199,9 +200,9 @@ def test_context_manager_and_straddling_chunks(run2s, tmp_path):
         feed(rec, rows, 0, 1300, chunk=300)  # chunks straddle the buffer's 400-row sends
         raise ValueError("bad")
     ents = read(path)
-    step, _, vals = temporal(ents["plots/torque/wheel_R"], "Scalars:scalars")
+    step, _, vals = temporal(ents["plots/torque"], "Scalars:scalars")
     assert np.array_equal(step, np.arange(1300))
-    np.testing.assert_array_equal([v[0] for v in vals], rows["tau"][:1300, 0])
+    np.testing.assert_array_equal(np.array(vals), rows["tau"][:1300])
     _, _, text = temporal(ents["events"], "TextLog:text")
     assert text[-1][0] == "end: error (ValueError: bad)"
 
