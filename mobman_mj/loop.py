@@ -329,6 +329,7 @@ def run(
     reference: Reference,
     q0: np.ndarray,
     duration_s: float,
+    qd0: np.ndarray | None = None,
     disturbance: Disturbance | None = None,
     sensors: SensorModel | None = None,
     seed: int = 0,
@@ -341,7 +342,9 @@ def run(
     chunk_rows: int = 1000,
     saturation_hold_s: float = 0.1,
 ) -> Trajectory:
-    """Run the closed loop from nominal state ``q0`` (7,) at rest for ``duration_s`` (s).
+    """Run the closed loop from nominal state ``q0`` (7,) for ``duration_s`` (s).
+
+    qd0: the nominal rates (7,) at t = 0 (for instance ``reduction.manifold_rates``); None: at rest.
 
     decimation: control every this many plant steps (the torque is held between).
     lost_contact_timeout_s: a tip contact lost for longer than this aborts the run (s).
@@ -366,6 +369,9 @@ def run(
     q0 = np.asarray(q0, dtype=float)
     if q0.shape != (7,) or not np.isfinite(q0).all():
         raise InvalidParameterError("q0", q0, "must be 7 finite nominal coordinates")
+    qd0 = np.zeros(7) if qd0 is None else np.asarray(qd0, dtype=float)
+    if qd0.shape != (7,) or not np.isfinite(qd0).all():
+        raise InvalidParameterError("qd0", qd0, "must be 7 finite nominal rates")
     dt = plant.timestep
     n = round(duration_s / dt)
     traj = Trajectory(capacity=n, nq=plant.model.nq, dt=dt, keep_rows=keep_rows)
@@ -375,7 +381,7 @@ def run(
     o_last, shape_last = layout["qpos"]
     F = np.zeros((C, o_last + shape_last[0]))  # the chunk, one flat row per step (see _layout)
     # the platform 1 um into the floor, so that every wheel and caster touches at t = 0
-    plant.set_state(q0, np.zeros(7), height_m=plant.rest_height - 1e-6)
+    plant.set_state(q0, qd0, height_m=plant.rest_height - 1e-6)
     controller.reset()
     sens = Sensors(sensors or SensorModel(), seed)
     ideal = sens.model.is_ideal

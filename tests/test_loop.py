@@ -17,7 +17,7 @@ from mobman_mj.loop import SEED_DISTURBANCE, initial_state, run
 from mobman_mj.nominal import NominalModel
 from mobman_mj.paper import SURFACE_SCENE, run_paper
 from mobman_mj.plant import Plant
-from mobman_mj.reduction import Reduction, force_bias
+from mobman_mj.reduction import Reduction, force_bias, manifold_rates
 from mobman_mj.reference import SEED
 
 pytestmark = pytest.mark.slow
@@ -106,26 +106,22 @@ def test_adaptive_robust_force_error_is_the_e5_bias(paper_runs):
 
 @pytest.fixture(scope="module")
 def sanity_run():
-    """Exact nominal model, no disturbance, K_p = 10, K_zeta = 2, started on the reference."""
+    """Exact nominal model, no disturbance, K_p = 10, K_zeta = 2, started on the reference: zeta(0) = zeta_d(0) and
+    zeta'(0) = zeta_d'(0) (from rest, the 1.5 m/s start-up error in y is still ~5e-3 m at t = 10 s: r_y decays as
+    K_p / M_L[0, 0], with M_L[0, 0] between 12 and 44 kg along the path)."""
     gains = controllers.MotionGains(K_zeta=(2.0, 2.0, 2.0), K_p=(10.0, 10.0, 10.0))
     red = _exact_reduction()
     plant = Plant.from_mjcf(SURFACE_SCENE)
     zd, z1, z2 = np.zeros(3), np.zeros(3), np.zeros(3)
     SEED.evaluate(0.0, zd, z1, z2)
     q0 = initial_state(red, x=0.0, y=zd[0], theta=zd[1], theta1=zd[2])
+    qd0 = manifold_rates(red, q0, z1)
     tr = run(plant=plant, reduction=red, controller=controllers.make("model_based", motion=gains), reference=SEED,
-             q0=q0, duration_s=20.0)  # fmt: skip
+             q0=q0, qd0=qd0, duration_s=20.0)  # fmt: skip
     assert tr.status == "completed", tr.reason
     return tr
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="tail RMS of y 1.24e-3 m (target 1e-3; theta, theta1 pass); cause not found. Measured: it scales as 1/K_p "
-    "(6.3e-4 m at K_p = 20); it does not follow the wheels' lateral creep (wheel contacts at 2 ms cut slip RMS "
-    "2.5 -> 1.0 mm/s, y stays 1.25e-3), the casters' tilt, the force error (bias compensated: unchanged), and "
-    "shrinks little with dt (1.10e-3 at 0.5 ms, 1.05e-3 at 0.25 ms) while theta and theta1 scale with dt",
-)
 def test_chain_sanity_tracking(sanity_run):
     """With the exact model the chain should track within 1e-3 on every coordinate."""
     assert (tail_rms(sanity_run) <= 1e-3).all(), tail_rms(sanity_run)
