@@ -62,6 +62,20 @@ def _expected_bias(tr, K_f: float) -> float:
     return float(np.mean(vals)) / (1.0 + K_f)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured: tail RMS y 0.0406 m against 0.02 (theta 0.0084, theta1 0.0044 pass), and a wheel lift at "
+    "2.91 s with 5 tip-contact losses around it; the seed's K_p = 1 and Gamma = 2.5 against M_L[0,0] = 12-44 kg "
+    "(the ballast) make the start-up error decay slowly (10 s windows: 0.041, 0.019, 0.011 m), and the bound falls "
+    "short of mu near |theta| = 1 (next test); adaptive_robust_plus meets these targets",
+)
+def test_adaptive_robust_with_the_seed_gains_meets_the_issue_targets(paper_runs):
+    """Issue 4's targets for the seed's law: tail RMS <= 0.02 on each coordinate, no lost contact, no wheel lift."""
+    tr = paper_runs["adaptive_robust"]
+    kinds = {e.kind for e in tr.events}
+    assert (tail_rms(tr) <= 0.02).all() and not kinds & {"contact_lost", "wheel_lift"}, (tail_rms(tr), kinds)
+
+
 def test_adaptive_robust_bound_falls_short_of_mu_where_theta_nears_1(paper_runs):
     """The cause of the seed law's e_y peaks (issue 4): its bound c^T Psi_r stays below ||mu|| of the true model
     where |theta| > 0.95 rad (M_L[0, 0] ~ sec^2 theta), and holds it easily where |theta| < 0.5 rad."""
