@@ -1,6 +1,6 @@
 """The closed loop's cost per piece against a raw mj_step, recording on/off, and memory (same as `mobman bench`).
 
-    python scripts/bench.py [--steps 3000] [--repeat 5] [--long-s 600] [--quick]
+python scripts/bench.py [--steps 3000] [--repeat 5] [--long-s 600] [--quick]
 """
 
 from __future__ import annotations
