@@ -31,8 +31,12 @@ from numba import types
 _COL_MAJOR, _ROW_MAJOR, _TRANS = 102, 101, 112
 
 
+_CONFIG = "not found"  # the library's own description: version, build and the CPU kernel it chose
+
+
 def _find_openblas() -> tuple[int, int] | None:
     """Addresses of NumPy's bundled scipy-openblas64 ``cblas_dgemv`` and ``cblas_ddot``, or None."""
+    global _CONFIG
     base = os.path.dirname(os.path.abspath(np.__file__))
     candidates = []
     for d in (os.path.join(base, os.pardir, "numpy.libs"), os.path.join(base, ".dylibs")):
@@ -43,12 +47,25 @@ def _find_openblas() -> tuple[int, int] | None:
             gemv, ddot = lib.scipy_cblas_dgemv64_, lib.scipy_cblas_ddot64_
         except (OSError, AttributeError):
             continue
+        try:
+            cfg, core = lib.scipy_openblas_get_config64_, lib.scipy_openblas_get_corename64_
+            cfg.restype = core.restype = ctypes.c_char_p
+            _CONFIG = f"{cfg().decode().split()[1]}, kernel {core().decode()}"
+        except (AttributeError, IndexError, UnicodeDecodeError):
+            _CONFIG = "found (version unknown)"
         return ctypes.cast(gemv, ctypes.c_void_p).value, ctypes.cast(ddot, ctypes.c_void_p).value
     return None
 
 
 _ADDR = _find_openblas()
 EXACT = _ADDR is not None
+
+
+def describe() -> str:
+    """What the laws' products depend on, for the metrics' determinism record: OpenBLAS's version and the
+    CPU kernel it dispatched to (its results can differ by kernel in the last bit), or the fallback."""
+    return f"OpenBLAS {_CONFIG}" if EXACT else "plain loops (NumPy's OpenBLAS not found)"
+
 
 if EXACT:
     import llvmlite.binding as ll

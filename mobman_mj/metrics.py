@@ -65,9 +65,7 @@ SCHEMA: dict[str, Any] = {
             "controller": {"type": "string"},
             "seed": {"type": "integer", "minimum": 0},
             "versions": _obj({k: {"type": "string"} for k in ("mobman_mj", "mujoco", "pin", "numpy", "python")}),
-            "determinism": _obj(
-                {"mujoco": {"type": "string"}, "machine": {"type": "string"}, "cpu_flags": {"type": "string"}}
-            ),
+            "determinism": _obj({k: {"type": "string"} for k in ("mujoco", "machine", "cpu_flags", "blas")}),
             "run": _obj(
                 {
                     "duration_s": _NUM,

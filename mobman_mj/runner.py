@@ -86,7 +86,8 @@ def versions() -> dict[str, str]:
 
 
 def determinism_info() -> dict[str, str]:
-    """What bit-for-bit reproducibility depends on: MuJoCo's build, the CPU architecture and its SIMD flags."""
+    """What bit-for-bit reproducibility depends on: MuJoCo's build, the CPU architecture and its SIMD flags, and
+    the BLAS kernel the control laws' products run on."""
     flags = ""
     try:
         with open("/proc/cpuinfo") as f:
@@ -97,7 +98,9 @@ def determinism_info() -> dict[str, str]:
                     break
     except OSError:
         pass
-    return {"mujoco": mujoco.__version__, "machine": platform.machine(), "cpu_flags": flags}
+    from controllers._blas import describe
+
+    return {"mujoco": mujoco.__version__, "machine": platform.machine(), "cpu_flags": flags, "blas": describe()}
 
 
 @dataclass
