@@ -11,11 +11,13 @@ also reported, so that baselines stay true (update them on purpose with
 "lower is better". Regenerating without a change to the code gives identical
 files (no timing is stored, floats are written exactly).
 
-Tolerance of a metric: ``|new - old| <= max(rel * |old|, abs)`` with
-(rel, abs) from ``TOLERANCES`` by the metric's section. The runs are
-bit-for-bit deterministic on one machine and software stack, so on the
-machine that wrote the baseline any difference comes from the code; the
-tolerances leave room for other CPUs and library builds.
+Tolerance of a metric: ``|new - old| <= max(rel * |old|, abs, 3 * spread)`` with
+(rel, abs) from ``TOLERANCES`` by the metric's section, and ``spread`` how far
+the metric moved when ``--update`` reran the case from an initial state 1 nm
+away (stored per run). The runs are bit-for-bit deterministic on one machine
+and software stack, so there any difference comes from the code; the
+tolerances leave room for other CPUs and library builds, and the spread for
+the runs that chatter, where a last-bit difference grows like that nudge.
 """
 
 from __future__ import annotations
@@ -98,9 +100,22 @@ class Finding:
         )
 
 
-def tolerance(metric: str, old: float) -> float:
+#: the perturbed rerun behind each run's measured spread: the initial y moved by this much (m)
+PERTURBATION_M = 1e-9
+#: a metric's tolerance is at least this many times its spread under that perturbation
+SPREAD_FACTOR = 3.0
+
+
+def tolerance(metric: str, old: float, spread: float = 0.0) -> float:
+    """max(rel |old|, abs, SPREAD_FACTOR spread): the section's tolerance, widened where the run is chaotic.
+
+    ``spread`` is how much the metric moved when the run was repeated from an initial state PERTURBATION_M
+    away (stored in the baseline). For a smooth run it is about 1e-9 and changes nothing; where a law
+    chatters, a last-bit difference (another CPU's kernels) grows like that perturbation, and the spread
+    says how far such a metric can move without any change to the code.
+    """
     rel, ab = TOLERANCES[metric.split(".")[0]]
-    return max(rel * abs(old), ab)
+    return max(rel * abs(old), ab, SPREAD_FACTOR * spread)
 
 
 def compare_run(scenario: str, controller: str, old: Mapping[str, Any], new: Mapping[str, Any]) -> list[Finding]:
@@ -114,7 +129,7 @@ def compare_run(scenario: str, controller: str, old: Mapping[str, Any], new: Map
             if (o is None) != (n is None):
                 found.append(Finding(scenario, controller, metric, o, n, "worse" if n is None else "better"))
             continue
-        if abs(n - o) > tolerance(metric, o):
+        if abs(n - o) > tolerance(metric, o, old.get("spread", {}).get(metric) or 0.0):
             found.append(Finding(scenario, controller, metric, o, n, "worse" if n > o else "better"))
     return found
 
@@ -127,14 +142,30 @@ def _settings(sc: scn.Scenario, duration_s: float | None) -> dict[str, Any]:
     return {"scenario_file": rel, "duration_s": duration_s or sc.duration_s, "seed": sc.seed}
 
 
-def measure(sc: scn.Scenario, names: Sequence[str] | None = None, *, duration_s: float | None = None) -> dict[str, Any]:
-    """Run every controller (default: all of ``controllers.CONTROLLERS``) on ``sc``; the baseline document."""
+def measure(
+    sc: scn.Scenario, names: Sequence[str] | None = None, *, duration_s: float | None = None, spread: bool = True
+) -> dict[str, Any]:
+    """Run every controller (default: all of ``controllers.CONTROLLERS``) on ``sc``; the baseline document.
+
+    spread: also rerun each from an initial state PERTURBATION_M away and store how far each metric moved.
+    """
     from mobman_mj.runner import determinism_info, run_scenario, versions
 
+    data = scn.to_dict(sc)
+    data["initial"]["y"] += PERTURBATION_M
+    nudged = scn.from_dict(data, source=sc.source)
     runs = {}
     for name in names or controllers.CONTROLLERS:
         res = run_scenario(sc, name, duration_s=duration_s, record=False, figures=False, keep_rows=False)
         runs[name] = {"status": res.metrics["status"], "metrics": extract(res.metrics)}
+        if spread:
+            other = run_scenario(nudged, name, duration_s=duration_s, record=False, figures=False, keep_rows=False)
+            alt = extract(other.metrics)
+            runs[name]["perturbed_status"] = other.metrics["status"]
+            runs[name]["spread"] = {
+                k: (abs(v - alt[k]) if v is not None and alt[k] is not None else None)
+                for k, v in runs[name]["metrics"].items()
+            }
     v = versions()
     return {
         "scenario": sc.name,
@@ -142,6 +173,7 @@ def measure(sc: scn.Scenario, names: Sequence[str] | None = None, *, duration_s:
         "versions": {k: v[k] for k in ("mujoco", "pin", "numpy")},
         "determinism": determinism_info(),
         "tolerances": {k: list(t) for k, t in TOLERANCES.items()},
+        "spread": {"perturbation_m": PERTURBATION_M, "factor": SPREAD_FACTOR},
         "runs": runs,
     }
 
@@ -193,7 +225,7 @@ def check(
         if doc is None:
             findings.append(Finding(sc.name, "*", "", None, None, "missing"))
             continue
-        new = measure(sc, names or list(doc["runs"]), duration_s=doc["settings"]["duration_s"])
+        new = measure(sc, names or list(doc["runs"]), duration_s=doc["settings"]["duration_s"], spread=False)
         for ctrl, old in doc["runs"].items():
             findings += compare_run(sc.name, ctrl, old, new["runs"][ctrl])
         notes.append(f"{sc.name}: {platform_note(doc)}")
@@ -239,11 +271,14 @@ def update(
     for sc in scenarios:
         old = load(directory, sc.name)
         new = measure(sc, names, duration_s=duration_s)
-        lines += diff(old, new)
+        changes = diff(old, new)
         text = dumps(new)
         p = path_for(directory, sc.name)
         if not p.is_file() or p.read_text() != text:
             p.write_text(text)
+            if not changes:
+                changes = [f"{sc.name}: the measured spreads (or the file's layout) changed, the metrics did not"]
+        lines += changes
     return lines
 
 

@@ -76,3 +76,12 @@ def test_a_corrupt_baseline_file_is_a_clear_error(tmp_path, bad, words):
     (tmp_path / "paper.json").write_text(bad)
     with pytest.raises(InvalidParameterError, match=words):
         baseline.load(tmp_path, "paper")
+
+
+def test_spread_widens_the_tolerance_only_where_measured():
+    old = {**_run(), "spread": {"tracking.tail_rms.y": 0.004}}
+    # 0.012 is 20 % off, beyond 2 %, but within 3 x the measured spread of 0.004
+    assert baseline.compare_run("paper", "pd", old, _run(**{"tracking.tail_rms.y": 0.012})) == []
+    assert baseline.compare_run("paper", "pd", old, _run(**{"tracking.tail_rms.y": 0.023}))[0].kind == "worse"
+    assert baseline.tolerance("tracking.tail_rms.y", 0.01) == pytest.approx(2e-4)
+    assert baseline.tolerance("tracking.tail_rms.y", 0.01, spread=0.004) == pytest.approx(0.012)
