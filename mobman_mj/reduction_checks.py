@@ -207,8 +207,12 @@ def mujoco_prediction_errors(plant: Plant, red: Reduction, q0: np.ndarray) -> tu
     return lam_err, zdd_err, lost
 
 
-def reduction_checks(scene_path: str | Path) -> list[Row]:
-    """Run the reduction's checks on the scene ``scene_path``; rows ``(name, value, limit, ok)``."""
+def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None) -> list[Row]:
+    """Run the reduction's checks on the scene ``scene_path``; rows ``(name, value, limit, ok)``.
+
+    nominal: the nominal model to check (default: the scene's own, exact); with a wrong one the
+    identities still hold and the predictions against MuJoCo fail.
+    """
     names = {
         "skew": "skew residual of M_L' - 2 C_L (relative)",
         "LtJt": "max |L^T J^1T| (relative to |J^1|)",
@@ -218,7 +222,7 @@ def reduction_checks(scene_path: str | Path) -> list[Row]:
         "lost": "MuJoCo samples without tip contact",
     }
     plant = Plant.from_mjcf(scene_path)
-    nominal = NominalModel.from_mjcf(scene_path)
+    nominal = nominal or NominalModel.from_mjcf(scene_path)
     red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
     try:
         q0 = contact_state(red)
@@ -264,7 +268,8 @@ def _register() -> None:
         """The reduced dynamics' identities and its predictions against MuJoCo (our robot's scenes only)."""
         if ctx.mode != "nominal":
             return []
-        return [Check(f"reduction: {name}", value, limit, ok) for name, value, limit, ok in reduction_checks(ctx.path)]
+        rows = reduction_checks(ctx.path, nominal=getattr(ctx.pair, "nominal", None))
+        return [Check(f"reduction: {name}", value, limit, ok) for name, value, limit, ok in rows]
 
 
 _register()

@@ -217,7 +217,18 @@ def test_check_fails_on_a_wrong_nominal_model(tmp_path, capsys, scene):
     # kinematics and Pinocchio's own identities are untouched by a mass error
     for name in ("tip position (m)", "tip Jacobian (rel)", "C v = b - G identity (rel)"):
         assert lines[name][-1] == "ok"
-    assert re.search(r"^3 of \d+ checks FAILED$", out, re.M)
+    if scene == "chain":
+        assert re.search(r"^3 of \d+ checks FAILED$", out, re.M)
+        return
+    # our scene adds the reduction's rows, checked on the same wrong model: its identities hold for any
+    # inertia, its predictions against MuJoCo do not
+    reduction = {ln.split("reduction: ")[1]: ln.split()[-1] for ln in out.splitlines() if "reduction: " in ln}
+    for name, verdict in (
+        ("max |L^T J^1T|", "ok"), ("max |Z J^1T - 1|", "ok"), ("skew residual of M_L' - 2 C_L", "ok"),
+        ("lambda_h prediction error", "FAIL"), ("zeta'' prediction error", "FAIL"),
+    ):  # fmt: skip
+        assert [v for k, v in reduction.items() if k.startswith(name)] == [verdict], (name, reduction)
+    assert re.search(r"^5 of \d+ checks FAILED$", out, re.M)
 
 
 def test_check_fails_on_a_discrepancy_in_mujocos_model(capsys):
