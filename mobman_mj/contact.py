@@ -101,7 +101,8 @@ STIFF = ContactParams(timeconst_s=0.005, damping_ratio=1.0, impedance=0.99)
 #: tip sliding on a curved path (its centripetal acceleration points away from the surface) settles where
 #: R lambda balances J'v; with impedance 0.99 (R small) that is at a positive distance on the wall, and the
 #: contact drops for a step and slams back (about 80 losses in a 20 s wall run). Impedance 0.9 makes R
-#: ten times larger: about 50 um of penetration at 10 N and no losses (measured on the wall scenario).
+#: ten times larger: about 8 um of penetration at 10 N (tests/test_contact.py) and no losses on the wall
+#: scenario (`mobman compare wall`).
 TIP = ContactParams(timeconst_s=0.005, damping_ratio=1.0, impedance=0.9)
 #: The softer caster-floor contacts, so that the driven wheels carry most of the weight.
 CASTER = ContactParams(timeconst_s=0.02, damping_ratio=1.0, impedance=0.99)

@@ -180,3 +180,19 @@ def test_static_force_on_the_wall():
     assert m.contact_pos[0] == pytest.approx(-0.444, abs=1e-5)
     assert spread < 0.01 * lam
     assert lam == pytest.approx(predicted, rel=0.02)
+
+
+def test_tip_penetration_is_the_helpers_static_stiffness():
+    """The tip's contact (contact.TIP, softer than the wheels' so that its drift J'v is absorbed) sinks by
+    lambda / K with K = TIP.static_stiffness(1 / A), A MuJoCo's inverse effective mass of the contact: about
+    8 um under the 10.7 N of the static test."""
+    th2, tau2 = -math.radians(30), -3.0
+    q0 = np.zeros(7)
+    q0[6] = th2
+    lam, _, _, plant = _settle_pressing(SURFACE, q0, tau2, hold_wheels=False)
+    d = plant.data
+    (i,) = [i for i in range(d.ncon) if plant.tip_geom in d.contact.geom[i]]
+    A = d.efc_diagA[d.contact.efc_address[i]]
+    predicted = lam / TIP.static_stiffness(1.0 / A)
+    assert -d.contact.dist[i] == pytest.approx(predicted, rel=1e-4)
+    assert 5e-6 < predicted < 1e-5
