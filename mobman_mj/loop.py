@@ -45,6 +45,7 @@ from mobman_mj.plant import (
 from mobman_mj.reduction import Reduction
 from mobman_mj.reference import Reference, evaluate_flat
 from mobman_mj.sensors import SensorModel, Sensors
+from mobman_mj.validation import finite_tuple
 
 
 @dataclass(frozen=True)
@@ -58,14 +59,7 @@ class Disturbance:
 
     def __post_init__(self) -> None:
         for name in ("sin_amp", "cos_amp"):
-            v = getattr(self, name)
-            try:
-                t = tuple(float(x) for x in v)
-            except TypeError as exc:
-                raise InvalidParameterError(name, v, "must be two numbers (x, y) in N") from exc
-            if len(t) != 2 or not all(math.isfinite(x) for x in t):
-                raise InvalidParameterError(name, v, "must be two finite numbers (x, y) in N")
-            object.__setattr__(self, name, t)
+            object.__setattr__(self, name, finite_tuple(name, getattr(self, name), 2, "x, y in N"))
         if not math.isfinite(self.omega):
             raise InvalidParameterError("omega", self.omega, "must be a finite angular frequency in rad/s")
 

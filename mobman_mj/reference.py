@@ -18,16 +18,7 @@ import numba
 import numpy as np
 
 from mobman_mj.errors import InvalidParameterError
-
-
-def _triple(name: str, value) -> tuple[float, float, float]:
-    try:
-        t = tuple(float(x) for x in value)
-    except TypeError as exc:
-        raise InvalidParameterError(name, value, "must be three numbers (y, theta, theta1)") from exc
-    if len(t) != 3 or not all(math.isfinite(x) for x in t):
-        raise InvalidParameterError(name, value, "must be three finite numbers (y, theta, theta1)")
-    return t
+from mobman_mj.validation import finite_tuple
 
 
 @numba.njit(cache=True)
@@ -74,7 +65,7 @@ class Reference:
 
     def __post_init__(self) -> None:
         for name in ("offset", "rate", "sin_amp", "cos_amp", "omega"):
-            object.__setattr__(self, name, _triple(name, getattr(self, name)))
+            object.__setattr__(self, name, finite_tuple(name, getattr(self, name), 3, "y, theta, theta1"))
         if not (math.isfinite(self.lambda_hd_n) and self.lambda_hd_n > 0):
             raise InvalidParameterError(
                 "lambda_hd_n", self.lambda_hd_n, "must be a positive force in N (the surface can only push)"
