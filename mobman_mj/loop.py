@@ -19,7 +19,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar, Protocol
+from typing import Protocol
 
 import mujoco
 import numba
@@ -267,8 +267,6 @@ class Trajectory:
     events: list[Event] = field(default_factory=list)
     wall_s: float = 0.0
     cpu_s: float = 0.0
-
-    SHAPES: ClassVar[dict[str, tuple[int, ...]]] = COLUMNS
 
     def __post_init__(self) -> None:
         if self.keep_rows:
