@@ -8,11 +8,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from controllers.adaptive_robust import AdaptiveParams, AdaptiveRobust
-from controllers.base import Controller, ForceGains, MotionGains, Vanishing
-from controllers.model_based import ModelBased
-from controllers.pd import PD, PDGains
-from controllers.robust import Robust, RobustParams
+from mobman_mj.controllers.adaptive_robust import AdaptiveParams, AdaptiveRobust
+from mobman_mj.controllers.base import Controller, ForceGains, MotionGains, Vanishing
+from mobman_mj.controllers.model_based import ModelBased
+from mobman_mj.controllers.pd import PD, PDGains
+from mobman_mj.controllers.robust import Robust, RobustParams
 from mobman_mj.errors import UnknownNameError
 
 PLUS_MOTION = MotionGains(K_zeta=(2.0, 2.0, 2.0), K_p=(20.0, 20.0, 20.0), K_i=(0.0, 0.0, 0.0))

@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from controllers._blas import dot
-from controllers.base import (
+from mobman_mj.blas import dot
+from mobman_mj.controllers.base import (
     D_C,
     D_DELTA,
     D_LTUA,
@@ -58,7 +58,7 @@ from controllers.base import (
     k_psi_r,
     k_signals,
 )
-from controllers.robust import force_feedforward, psi_r
+from mobman_mj.controllers.robust import force_feedforward, psi_r
 from mobman_mj.errors import InvalidParameterError
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from controllers._blas import dot, matvec, vecmat
+from mobman_mj.blas import dot, matvec, vecmat
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.reduction import _O_CL, _O_GL, _O_J1, _O_ML, _O_Z, Reduced, _O_B1inv, _O_h1, _O_Lpt
 

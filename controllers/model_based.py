@@ -12,8 +12,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from controllers._blas import dot, matvec
-from controllers.base import (
+from mobman_mj.blas import dot, matvec
+from mobman_mj.controllers.base import (
     D_LTUA,
     P_COMP,
     S_PHI,

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from controllers.base import (
+from mobman_mj.controllers.base import (
     D_LTUA,
     P_LAW,
     S_E,

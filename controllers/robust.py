@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from controllers._blas import dot
-from controllers.base import (
+from mobman_mj.blas import dot
+from mobman_mj.controllers.base import (
     D_C,
     D_DELTA,
     D_LTUA,

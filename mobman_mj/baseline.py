@@ -29,13 +29,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import controllers
-from mobman_mj import argtypes
+from mobman_mj import argtypes, controllers, resources
 from mobman_mj import scenario as scn
 from mobman_mj.errors import InvalidParameterError
 
-ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_DIR = ROOT / "tests" / "baselines"
+#: the project's baselines, in a source checkout (relative to the current folder: run from the checkout's top)
+DEFAULT_DIR = Path("tests") / "baselines"
 
 #: the metrics stored in a baseline, as paths into metrics.json (a trailing ".*" takes every entry of a map)
 KEYS = (
@@ -135,10 +134,9 @@ def compare_run(scenario: str, controller: str, old: Mapping[str, Any], new: Map
 
 
 def _settings(sc: scn.Scenario, duration_s: float | None) -> dict[str, Any]:
-    try:
-        rel = str(Path(sc.source).resolve().relative_to(ROOT))
-    except ValueError:
-        rel = Path(sc.source).name
+    src = Path(sc.source).resolve()
+    # a shipped scenario by its place in the repository, whatever folder the package is installed in
+    rel = f"scenarios/{src.name}" if src.parent == resources.scenarios_dir().resolve() else src.name
     return {"scenario_file": rel, "duration_s": duration_s or sc.duration_s, "seed": sc.seed}
 
 

@@ -80,9 +80,9 @@ def _time_calls(f: Callable[[], object], n: int) -> float:
 
 def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
     """Time the raw mj_step, Plant.measure, Reduction.evaluate and each controller's compute at one settled state."""
-    import controllers
-    from controllers.base import ControlInput
+    from mobman_mj import controllers
     from mobman_mj import scenario as scn
+    from mobman_mj.controllers.base import ControlInput
     from mobman_mj.loop import run
     from mobman_mj.plant import MEASUREMENT_SIZE, Measurement
     from mobman_mj.runner import build
@@ -265,7 +265,7 @@ def _verdict(value: float, target: float) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    import controllers
+    from mobman_mj import controllers
 
     steps, repeat, long_s, short_s = args.steps, args.repeat, args.long_s, SHORT_S
     if args.quick:

@@ -58,6 +58,7 @@ import numpy as np
 import pinocchio as pin
 
 from mobman_mj import nominal as nom
+from mobman_mj import resources
 from mobman_mj.coordinates import JOINTS, ROOT_JOINT, coords_to_pin, pin_to_coords, pin_velocity_map
 from mobman_mj.errors import InvalidParameterError, ModelFileError, UnknownNameError
 from mobman_mj.mjcf import compile_spec, flattened_xml, load_spec
@@ -65,8 +66,7 @@ from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import SURFACE_GEOM, TIP_GEOM, Plant
 from mobman_mj.variation import InertialVariation
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_MODEL = REPO_ROOT / "models" / "scene_surface.xml"
+DEFAULT_MODEL = resources.scene_file("scene_surface.xml")
 TIP = "tip"
 
 #: Limits of the built-in checks (relative values are relative to the largest |entry| over the sample).

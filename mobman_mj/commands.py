@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import controllers
-from mobman_mj import argtypes
+from mobman_mj import argtypes, controllers
 from mobman_mj import scenario as scn
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.reduction import ZETA

@@ -25,7 +25,7 @@ import mujoco
 import numba
 import numpy as np
 
-from controllers.base import ControlInput, Controller
+from mobman_mj.controllers.base import ControlInput, Controller
 from mobman_mj.errors import InvalidParameterError, MobmanError
 from mobman_mj.plant import (
     MEASUREMENT_SIZE,

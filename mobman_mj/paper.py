@@ -8,7 +8,7 @@ MuJoCo's dt = 1 ms; the horizontal surface; the nominal model at 30 % error
 
 from __future__ import annotations
 
-import controllers
+from mobman_mj import controllers
 from mobman_mj import scenario as scn
 from mobman_mj.loop import Disturbance, Trajectory, initial_state, run
 from mobman_mj.reduction import Reduction

@@ -515,5 +515,5 @@ class Recorder:
             rrb.Horizontal(left, plots, column_shares=[2, 3]),
             rrb.BlueprintPanel(state="collapsed"),
             rrb.SelectionPanel(state="collapsed"),
-            rrb.TimePanel(state="collapsed", timeline="sim_time", play_state="following"),
+            rrb.TimePanel(state="collapsed", timeline="sim_time"),
         )

@@ -37,6 +37,7 @@ import numba
 import numpy as np
 import pinocchio as pin
 
+from mobman_mj.blas import EXACT, dot
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import ConstraintViolationError, InvalidParameterError, SingularConfigurationError
 from mobman_mj.nominal import NominalModel
@@ -162,7 +163,7 @@ def _phase1(theta, l, r, n, c, tip, Jtip, w):
     """S, J_h = n^T J_tip, J^1 = J_h S, L (eq. (14)), and v = S L zeta' on both manifolds.
 
     Returns (h, J^1_4): the constraint h = n . tip - c (m) at the tip position ``tip`` (3,), as NumPy's
-    ``n @ tip - c`` (BLAS dot, ``controllers._blas``), and the lever dh/dtheta_2 (m/rad)."""
+    ``n @ tip - c`` (BLAS dot, ``mobman_mj.blas``), and the lever dh/dtheta_2 (m/rad)."""
     S = w[_O_S : _O_S + NV * NXI].reshape(NV, NXI)
     Jh = w[_O_Jh : _O_Jh + NV]
     J1 = w[_O_J1 : _O_J1 + NXI]
@@ -574,7 +575,3 @@ def manifold_rates(reduction: Reduction, q: np.ndarray, zetad: np.ndarray) -> np
     qd[3], qd[4] = o.v[3], o.v[4]
     return qd
 
-
-# NumPy's dot through its own BLAS, for h in _phase1 (bound when the kernel first compiles). Imported last:
-# the controllers package imports this module's offsets, so importing it at the top would be circular.
-from controllers._blas import EXACT, dot  # noqa: E402

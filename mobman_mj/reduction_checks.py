@@ -27,6 +27,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from mobman_mj import resources
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import MobmanError
 from mobman_mj.nominal import NominalModel
@@ -253,7 +254,7 @@ def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None
 if __name__ == "__main__":  # python -m mobman_mj.reduction_checks [scene.xml ...]
     import sys
 
-    paths = sys.argv[1:] or [str(Path(__file__).resolve().parent.parent / "models" / "scene_surface.xml")]
+    paths = sys.argv[1:] or [str(resources.scene_file("scene_surface.xml"))]
     for p in paths:
         print(p)
         for name, value, limit, ok in reduction_checks(p):

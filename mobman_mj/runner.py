@@ -22,8 +22,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-import controllers
-from mobman_mj import __version__
+from mobman_mj import __version__, controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
 from mobman_mj.loop import Trajectory, initial_state, run
@@ -98,7 +97,7 @@ def determinism_info() -> dict[str, str]:
                     break
     except OSError:
         pass
-    from controllers._blas import describe
+    from mobman_mj.blas import describe
 
     return {"mujoco": mujoco.__version__, "machine": platform.machine(), "cpu_flags": flags, "blas": describe()}
 

@@ -40,8 +40,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import controllers
-from controllers.base import Vanishing
+from mobman_mj import controllers, resources
+from mobman_mj.controllers.base import Vanishing
 from mobman_mj.errors import MobmanError, UnknownNameError
 from mobman_mj.loop import Disturbance
 from mobman_mj.reference import Reference
@@ -53,9 +53,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-ROOT = Path(__file__).resolve().parent.parent
-MODELS = ROOT / "models"
-SCENARIO_DIR = ROOT / "scenarios"
+MODELS = resources.models_dir()
+SCENARIO_DIR = resources.scenarios_dir()
 SCENES = {"surface": MODELS / "scene_surface.xml", "wall": MODELS / "scene_wall.xml"}
 
 

@@ -12,7 +12,7 @@ import time
 import mujoco
 import numpy as np
 
-import controllers
+from mobman_mj import controllers
 from mobman_mj.paper import SURFACE_SCENE, run_paper
 from mobman_mj.reduction import ZETA
 

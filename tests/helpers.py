@@ -7,11 +7,14 @@ from pathlib import Path
 
 import numpy as np
 
+from mobman_mj import resources
+
 REPO = Path(__file__).resolve().parent.parent
-MODELS = REPO / "models"
+MODELS = resources.models_dir()
 SURFACE = MODELS / "scene_surface.xml"
 WALL = MODELS / "scene_wall.xml"
 SCENES = {"surface": SURFACE, "wall": WALL}
+BASELINES = REPO / "tests" / "baselines"  # the project's regression baselines
 
 
 def random_robot_states(seed: int, n: int) -> list[tuple[np.ndarray, np.ndarray]]:

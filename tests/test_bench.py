@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import controllers
+from mobman_mj import controllers
 from mobman_mj.cli import main
 
 

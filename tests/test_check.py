@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from helpers import REPO, SCENES
+from helpers import SCENES
 
-from mobman_mj import check
+from mobman_mj import check, resources
 from mobman_mj.cli import build_parser, main
 
 CHAIN = """
@@ -202,7 +203,7 @@ def test_check_defaults_to_the_surface_scene(capsys, monkeypatch, tmp_path):
     rc, out, _ = run_cli(["check", "--states", "3"], capsys)
     assert rc == 0
     assert str(check.DEFAULT_MODEL) in out and "3 random states" in out
-    assert check.DEFAULT_MODEL == REPO / "models" / "scene_surface.xml"
+    assert check.DEFAULT_MODEL == resources.models_dir() / "scene_surface.xml"
 
 
 @pytest.mark.parametrize("scene", ["surface", "chain"])
@@ -312,11 +313,11 @@ def test_parser_has_subcommands():
 
 def test_console_entry_point_runs(tmp_path):
     """The module runs as a program (what the console script ``mobman`` calls), from any directory."""
-    env_path = str(REPO)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     proc = subprocess.run(
         [sys.executable, "-m", "mobman_mj.cli", "check", "--states", "2"],
         cwd=tmp_path,
-        env={"PYTHONPATH": env_path, "PATH": "/usr/bin:/bin"},
+        env=env,
         capture_output=True,
         text=True,
         timeout=120,

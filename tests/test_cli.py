@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-import controllers
+from mobman_mj import controllers
 from mobman_mj import scenario as scn
 from mobman_mj.cli import main
 from mobman_mj.figures import FIGURE_NAMES

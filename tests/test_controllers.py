@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-import controllers
-from controllers.base import ControlInput, Vanishing
+from mobman_mj import controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.controllers.base import ControlInput, Vanishing
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
 from mobman_mj.nominal import NominalModel
 from mobman_mj.paper import SURFACE_SCENE
@@ -172,7 +172,7 @@ def test_compiled_law_matches_the_numpy_form_bit_for_bit(name, kwargs, reduction
     """``compute`` runs each law's numba kernel; ``compute_reference`` the plain NumPy form (signals, law, (21)).
     Over a sequence of steps (integrators and estimates evolving) the torques, the diagnostics, the signals and
     the estimates must be identical, not merely close: the closed loop amplifies last-bit differences."""
-    from controllers import _blas
+    from mobman_mj import blas as _blas
 
     fast, ref = controllers.make(name, **kwargs), controllers.make(name, **kwargs)
     assert fast._has_kernel

@@ -10,9 +10,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-import controllers
-from controllers.robust import psi_r
+from mobman_mj import controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.controllers.robust import psi_r
 from mobman_mj.loop import SEED_DISTURBANCE, initial_state, run
 from mobman_mj.nominal import NominalModel
 from mobman_mj.paper import SURFACE_SCENE, run_paper

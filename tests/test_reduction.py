@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from mobman_mj import resources
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import ConstraintViolationError, SingularConfigurationError
 from mobman_mj.nominal import NominalModel
@@ -49,7 +50,7 @@ from mobman_mj.reduction import (
     torque,
 )
 
-MODELS = Path(__file__).resolve().parent.parent / "models"
+MODELS = resources.models_dir()
 SCENE_FILES = {"surface": MODELS / "scene_surface.xml", "wall": MODELS / "scene_wall.xml"}
 N_RANDOM = 24  # random states per scene (the brief asks for 20 or more)
 

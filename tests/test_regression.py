@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from helpers import BASELINES
 
 from mobman_mj import baseline
 from mobman_mj import scenario as scn
@@ -17,12 +18,12 @@ from mobman_mj.runner import run_scenario
 
 pytestmark = pytest.mark.slow
 
-DOCS = {p.stem: json.loads(p.read_text()) for p in sorted(baseline.DEFAULT_DIR.glob("*.json"))}
+DOCS = {p.stem: json.loads(p.read_text()) for p in sorted(BASELINES.glob("*.json"))}
 CASES = [(s, c) for s, doc in DOCS.items() for c in doc["runs"]]
 
 
 def test_every_shipped_scenario_and_controller_has_a_baseline():
-    import controllers
+    from mobman_mj import controllers
 
     assert set(DOCS) == set(scn.shipped()), "scenarios without baselines: run `mobman baseline --update`"
     for name, doc in DOCS.items():

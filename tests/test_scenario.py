@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-import controllers
+from mobman_mj import controllers
 from mobman_mj import scenario as scn
 from mobman_mj.cli import main
 from mobman_mj.errors import UnknownNameError

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-import controllers
+from mobman_mj import controllers
 from mobman_mj import scenario as scn
 from mobman_mj.metrics import validate
 from mobman_mj.runner import run_scenario
