@@ -1,19 +1,26 @@
 # Two commands on a fresh machine:
 #   make paper   - runs the main job: the paper scenario's comparison (out/paper/)
 #   make test    - runs the test suite
-# Each creates .venv and installs the project into it first.
+# Each creates .venv from the lock (requirements.lock: exact versions with hashes) and installs the project
+# into it first.
 
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+LOCK := requirements.lock
+# a throwaway venv with the newest releases the ranges in pyproject.toml allow (make test-latest)
+LATEST ?= $(shell mktemp -d -u /tmp/mobman-latest.XXXXXX)
+TOOLS := .venv-tools
 
-.PHONY: paper test test-fast lint check bench baseline readme clean
+.PHONY: paper test test-fast test-latest lock lint check bench baseline readme clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
+	rm -rf $(VENV)
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet --require-hashes -r $(LOCK)
+	$(BIN)/pip install --quiet --no-deps -e .
 	touch $(STAMP)
 
 paper: $(STAMP)
@@ -30,10 +37,21 @@ bench: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	$(BIN)/pytest -q
 
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -m 'not slow'
+	$(BIN)/pytest -q -m 'not slow'
+
+# The wheel, installed with the newest allowed releases into a fresh venv: the fast suite against that install,
+# then the commands a user runs, from a folder outside the checkout (scripts/check_install.sh).
+test-latest:
+	bash scripts/check_install.sh latest $(LATEST)
+
+# Refresh the lock after a change of pyproject.toml's ranges (or to take new releases on purpose).
+lock:
+	test -x $(TOOLS)/bin/uv || ($(PY) -m venv $(TOOLS) && $(TOOLS)/bin/pip install --quiet uv)
+	$(TOOLS)/bin/uv pip compile pyproject.toml --extra dev --extra robots --universal --generate-hashes \
+		--quiet -o $(LOCK)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -43,4 +61,5 @@ check: $(STAMP)
 	$(BIN)/mobman check
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) $(TOOLS) out build dist *.egg-info .pytest_cache .ruff_cache
+	find . -path ./.git -prune -o \( -name __pycache__ -o -name '*.nbi' -o -name '*.nbc' \) -print0 | xargs -0 rm -rf

@@ -248,7 +248,8 @@ print(json.dumps({"before_kib": before, "peak_kib": after, "status": r.metrics["
 def memory(duration_s: float) -> dict:
     """Peak RSS of a fresh process running MEMORY_CONTROLLER's loop for ``duration_s`` (recording off, no rows)."""
     out = subprocess.run(
-        [sys.executable, "-c", _MEMORY_CHILD, SCENARIO, MEMORY_CONTROLLER, repr(duration_s)],
+        # -P: the installed package, never a source folder that happens to be the current one
+        [sys.executable, "-P", "-c", _MEMORY_CHILD, SCENARIO, MEMORY_CONTROLLER, repr(duration_s)],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     if out.returncode != 0:

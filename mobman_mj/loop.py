@@ -27,6 +27,7 @@ import numpy as np
 
 from mobman_mj.controllers.base import ControlInput, Controller
 from mobman_mj.errors import InvalidParameterError, MobmanError
+from mobman_mj.mjwarnings import Capture
 from mobman_mj.plant import (
     MEASUREMENT_SIZE,
     MF_CP,
@@ -86,6 +87,7 @@ class Event:
 
 EVENT_KINDS = (
     "contact_lost", "contact_regained", "saturation_start", "saturation_end", "wheel_lift", "payload_change", "abort",
+    "mujoco_warning",
 )  # fmt: skip
 
 #: The columns of a row and their per-row shapes. Units: t s; q, qd nominal coordinates
@@ -444,6 +446,8 @@ def run(
         s.begin(dt=dt, total_steps=n)
     t0 = time.perf_counter()
     c0 = time.process_time()  # CPU of every thread of the process (a recorder's writer threads too)
+    mj_warnings = Capture().__enter__()  # MuJoCo's warnings become events (mjwarnings), not MUJOCO_LOG.TXT
+    mj_messages = mj_warnings.messages
     try:
         for k in range(n):
             t = d.time
@@ -524,6 +528,10 @@ def run(
                     off = [n for n, f in zip(("wheel_R", "wheel_L"), wn[:2], strict=True) if f <= 0.0]
                     emit(Event(t, k, "wheel_lift", f"no floor contact on {', '.join(off)}"))
             mj_step(m, d)
+            if mj_messages:
+                for msg in mj_warnings.drain():
+                    emit(Event(t, k, "mujoco_warning", msg))
+                mj_messages = mj_warnings.messages
             if not _stepped_ok(qacc, warnings, bad_qacc):
                 status, reason = (
                     "aborted",
@@ -539,6 +547,7 @@ def run(
         status, reason = "aborted", f"{type(exc).__name__}: {exc}"
         raise
     finally:
+        mj_warnings.__exit__(None, None, None)
         try:
             flush()
         finally:

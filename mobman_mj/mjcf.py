@@ -7,6 +7,7 @@ from pathlib import Path
 
 import mujoco
 
+from mobman_mj import mjwarnings  # noqa: F401 (installs the handler: MuJoCo warnings to the log, not a file)
 from mobman_mj.errors import ModelFileError
 
 

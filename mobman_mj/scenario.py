@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
+import tomllib
 import types
 import typing
 from collections.abc import Mapping
@@ -47,11 +47,6 @@ from mobman_mj.loop import Disturbance
 from mobman_mj.reference import Reference
 from mobman_mj.sensors import SensorModel
 from mobman_mj.variation import InertialVariation, Payload
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 MODELS = resources.models_dir()
 SCENARIO_DIR = resources.scenarios_dir()

@@ -194,3 +194,14 @@ def test_compiled_law_matches_the_numpy_form_bit_for_bit(name, kwargs, reduction
                 np.testing.assert_array_equal(fast.c_hat, ref.c_hat)
         else:  # a NumPy without its bundled OpenBLAS: the kernels' plain loops agree to rounding
             np.testing.assert_allclose(tf, tr, rtol=1e-12, atol=1e-12)
+
+
+def test_kernels_compile_into_this_sessions_cache():
+    """numba's cache for this test session is a fresh folder (tests/conftest.py), not the package's __pycache__,
+    so a kernel that inlines a changed helper is recompiled rather than loaded stale."""
+    import os
+
+    from numba.core import config
+
+    assert config.CACHE_DIR == os.environ["NUMBA_CACHE_DIR"]
+    assert "mobman-numba-cache-" in config.CACHE_DIR

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from mobman_mj import controllers
+from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.controllers.robust import psi_r
 from mobman_mj.loop import SEED_DISTURBANCE, initial_state, run
@@ -62,18 +63,21 @@ def _expected_bias(tr, K_f: float) -> float:
     return float(np.mean(vals)) / (1.0 + K_f)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: tail RMS y 0.0406 m against 0.02 (theta 0.0084, theta1 0.0044 pass), and a wheel lift at "
-    "2.91 s with 5 tip-contact losses around it; the seed's K_p = 1 and Gamma = 2.5 against M_L[0,0] = 12-44 kg "
-    "(the ballast) make the start-up error decay slowly (10 s windows: 0.041, 0.019, 0.011 m), and the bound falls "
-    "short of mu near |theta| = 1 (next test); adaptive_robust_plus meets these targets",
-)
-def test_adaptive_robust_with_the_seed_gains_meets_the_issue_targets(paper_runs):
-    """Issue 4's targets for the seed's law: tail RMS <= 0.02 on each coordinate, no lost contact, no wheel lift."""
+def test_adaptive_robust_with_the_seed_gains_misses_the_y_target_and_lifts_a_wheel(paper_runs):
+    """Issue 4's targets for the seed's law are tail RMS <= 0.02 on each coordinate, no lost contact, no wheel lift.
+    Measured instead: y misses (0.0406 m), theta and theta1 meet them (0.0084, 0.0044 rad), a wheel lifts at
+    2.91 s with tip-contact losses around it. The seed's K_p = 1 and Gamma = 2.5 against M_L[0,0] = 12-44 kg
+    (the ballast) make the start-up error decay slowly (10 s windows: 0.041, 0.019, 0.011 m), and the bound falls
+    short of mu near |theta| = 1 (next test); adaptive_robust_plus meets the targets. A change that makes the
+    seed's law meet them fails this test, which then has to be rewritten as the target itself."""
     tr = paper_runs["adaptive_robust"]
+    rms = tail_rms(tr)
     kinds = {e.kind for e in tr.events}
-    assert (tail_rms(tr) <= 0.02).all() and not kinds & {"contact_lost", "wheel_lift"}, (tail_rms(tr), kinds)
+    assert 0.03 < rms[0] < 0.05, rms
+    assert (rms[1:] <= 0.02).all(), rms
+    assert {"contact_lost", "wheel_lift"} <= kinds, kinds
+    lift = next(e.t for e in tr.events if e.kind == "wheel_lift")
+    assert 2.5 < lift < 3.5, lift
 
 
 def test_adaptive_robust_bound_falls_short_of_mu_where_theta_nears_1(paper_runs):
@@ -194,3 +198,28 @@ def test_compiled_reference_and_disturbance_give_the_same_bits_as_their_methods(
         for key in a:
             assert a[key].tobytes() == b[key].tobytes(), key
     assert out[0]["tau"].tobytes() != out[2]["tau"].tobytes()  # decimation changed the run
+
+
+def test_mujoco_warnings_become_events_and_leave_no_log_file(tmp_path, monkeypatch):
+    """A run that makes MuJoCo warn (here a velocity blown up mid-run) gets a ``mujoco_warning`` event with
+    MuJoCo's text, and no MUJOCO_LOG.TXT appears in the current folder."""
+    from mobman_mj.runner import build
+
+    monkeypatch.chdir(tmp_path)
+    setup = build(scn.resolve("paper"))
+
+    def blow_up(t: float) -> str | None:
+        if 0.0095 < t < 0.0105:
+            setup.plant.data.qvel[0] = 1e300
+        return None
+
+    tr = run(
+        plant=setup.plant, reduction=setup.reduction, controller=controllers.make("model_based"),
+        reference=scn.resolve("paper").reference.build(), q0=setup.q0, duration_s=0.05, events_at=blow_up,
+    )  # fmt: skip
+    warned = [e for e in tr.events if e.kind == "mujoco_warning"]
+    assert warned and "QVEL" in warned[0].message, tr.events
+    assert abs(warned[0].t - 0.01) < 2e-3
+    assert tr.status == "aborted"
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert list(tmp_path.iterdir()) == []

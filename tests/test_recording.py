@@ -7,14 +7,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
 
-rr = pytest.importorskip("rerun")
-from rerun.chunk import RrdReader  # noqa: E402
-
-from mobman_mj.loop import Event  # noqa: E402
-from mobman_mj.paper import SURFACE_SCENE, run_paper  # noqa: E402
-from mobman_mj.plant import Plant  # noqa: E402
-from mobman_mj.recording import ENTITY_PATHS, PLOTS, POSE_EVERY, SERIES, Recorder  # noqa: E402
+from mobman_mj.loop import Event
+from mobman_mj.paper import SURFACE_SCENE, run_paper
+from mobman_mj.plant import Plant
+from mobman_mj.recording import ENTITY_PATHS, PLOTS, POSE_EVERY, SERIES, Recorder
 
 CHUNK = 500
 
