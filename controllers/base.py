@@ -1,87 +1,70 @@
-"""The interface every control law implements, and the pieces the seed's laws share.
+"""The public interface of a control law, and the compiled machinery the built-in laws share.
 
-A controller sees, at each control step, the time, the measured zeta (3,),
-zeta' (3,) and lambda_h (N), the reference, and the nominal model's reduced
-dynamics (``mobman_mj.reduction.Reduced``) at the measured state. It returns
-the motion part ``L^T u_a`` (3,) and the force part ``u_b`` (N) of the seed's
-input split (21), ``u = u_a - J^1T u_b``; ``torque`` turns them into joint
-torques with ``u_a = L^{+T} (L^T u_a)`` and ``tau = (B^1)^-1 u``.
+A law sees, at each control step, a ``ControlInput``: the time ``t`` and the step ``dt`` (s) to the next
+control step; the measured ``zeta`` (3,) = [y (m), theta (rad), theta1 (rad)], ``zeta_dot`` (3,) (m/s, rad/s)
+and ``lambda_h`` (N); the reference ``zeta_ref``, ``zeta_ref_dot``, ``zeta_ref_ddot`` (3,) and ``lambda_ref``
+(N); and ``red``, the nominal model's reduced dynamics at the measured state (``mobman_mj.reduction.Reduced``:
+``ML``, ``CL`` (3, 3), ``GL`` (3,), ``L`` (4, 3), ``Lpt`` = L^{+T} (4, 3), ``J1`` (4,), ``Z`` (4,), ``h1`` =
+C^1 zeta' + G^1 (4,), ``B1inv`` (4, 4), ...).
 
-Common signals (seed Section III): ``e = zeta - zeta_d``,
-``zeta_r' = zeta_d' - K_zeta e``, ``zeta_r'' = zeta_d'' - K_zeta e'``,
-``r = e' + K_zeta e = zeta' - zeta_r'``, ``e_lambda = lambda_h - lambda_hd``.
+It returns the two parts of the seed's input split (21), ``u = u_a - J^1T u_b``: the motion part
+``L^T u_a`` (3,) (N, N m, N m) and the force part ``u_b`` (N). ``Controller.compute`` turns them into the
+joint torques ``tau = (B^1)^-1 u`` (4,) (N m) [wheel_R, wheel_L, theta1, theta2], with
+``u_a = L^{+T} (L^T u_a)``. Since ``L^T J^1T = 0`` and ``Z J^1T = 1``, the motion (22) and force (23) loops
+decouple.
+
+Common signals (seed Section III), computed by ``compute`` before ``law`` is called and kept as attributes:
+``e = zeta - zeta_ref``, ``e_dot``, ``zeta_r_dot = zeta_ref_dot - K_zeta e``,
+``zeta_r_ddot = zeta_ref_ddot - K_zeta e_dot``, ``r = zeta_dot - zeta_r_dot``; ``int_r``, ``int_e_lambda``
+(explicit Euler at the control step, after ``law``). What a law reports for the recording is ``diag``
+(``Diagnostics``: r, e, e_lambda, L^T u_a, u_b, the bound estimates c_hat and the boundary layer delta).
+
+Writing a law (a user's law need not be compiled)::
+
+    @dataclass(frozen=True)
+    class MyGains(MotionForceGains):
+        K_d: tuple[float, float, float] = gain(5.0, length=3, unit="1/s", minimum=0.0, doc="damping")
+
+    class MyLaw(Controller):
+        name = "my_law"
+        summary = "one line for `mobman list`"
+        Gains = MyGains
+
+        def law(self, inp):
+            LTua = inp.red.GL - np.array(self.gains.K_p) * self.r
+            return LTua, self.force_feedback(inp, LTua)
+
+The built-in laws compile their arithmetic with numba (``CompiledLaw``): ``compute`` runs the kernel on one
+flat state; the plain NumPy references they must match bit for bit live in ``tests/reference_laws.py``.
 Controllers know nothing of MuJoCo.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numba
 import numpy as np
 
 from mobman_mj.blas import dot, matvec, vecmat
+from mobman_mj.controllers.gains import Gains, MotionForceGains
 from mobman_mj.errors import InvalidParameterError
-from mobman_mj.reduction import _O_CL, _O_GL, _O_J1, _O_ML, _O_Z, Reduced, _O_B1inv, _O_h1, _O_Lpt
+from mobman_mj.reduction import NZ, Reduced, offsets
+from mobman_mj.reduction import O_CL as O_CL
+from mobman_mj.reduction import O_GL as O_GL
+from mobman_mj.reduction import O_J1 as O_J1
+from mobman_mj.reduction import O_ML as O_ML
+from mobman_mj.reduction import O_Z as O_Z
+from mobman_mj.reduction import O_B1inv as O_B1inv
+from mobman_mj.reduction import O_h1 as O_h1
+from mobman_mj.reduction import O_Lpt as O_Lpt
 
 N_ESTIMATES = 5  # c_1 .. c_5 of Assumption 3.2
-
-
-def _vec(name: str, value, n: int, *, minimum: float = 0.0, strict: bool = False) -> tuple[float, ...]:
-    try:
-        t = tuple(float(x) for x in value) if not isinstance(value, (int, float)) else (float(value),) * n
-    except TypeError as exc:
-        raise InvalidParameterError(name, value, f"must be a number or {n} numbers") from exc
-    if len(t) != n:
-        raise InvalidParameterError(name, value, f"must have {n} entries")
-    for x in t:
-        if not math.isfinite(x) or x < minimum or (strict and x == minimum):
-            cmp = ">" if strict else ">="
-            raise InvalidParameterError(name, value, f"every entry must be finite and {cmp} {minimum}")
-    return t
-
-
-@dataclass(frozen=True)
-class MotionGains:
-    """Gains of the motion loop, per coordinate (y, theta, theta1).
-
-    K_zeta: (1/s), > 0; K_p: on r (N s/m for y, N m s/rad for theta, theta1), > 0;
-    K_i: on the integral of r (N/m, N m/rad), >= 0. Seed: all ones, K_i = 0.
-    """
-
-    K_zeta: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    K_p: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    K_i: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "K_zeta", _vec("K_zeta", self.K_zeta, 3, strict=True))
-        object.__setattr__(self, "K_p", _vec("K_p", self.K_p, 3, strict=True))
-        object.__setattr__(self, "K_i", _vec("K_i", self.K_i, 3))
-
-
-@dataclass(frozen=True)
-class ForceGains:
-    """Gains of the force loop.
-
-    K_f: on e_lambda (1: N of u_b per N of error), >= 0; seed 0.5.
-    K_fi: on the integral of e_lambda (1/s), >= 0; 0 in the seed's laws (note E5 variant).
-    compensate_bias: add the nominal model's prediction -Z (C^1 zeta' + G^1 - u_a) to u_b in
-        place of the printed feed-forward (note E5 variant); off in the seed's laws.
-    """
-
-    K_f: float = 0.5
-    K_fi: float = 0.0
-    compensate_bias: bool = False
-
-    def __post_init__(self) -> None:
-        for name in ("K_f", "K_fi"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise InvalidParameterError(name, v, "must be a finite number >= 0")
-        if not isinstance(self.compensate_bias, bool):
-            raise InvalidParameterError("compensate_bias", self.compensate_bias, "must be true or false")
+N_TAU = 4  # actuated joints: wheel_R, wheel_L, theta1, theta2
 
 
 @dataclass(frozen=True)
@@ -106,77 +89,217 @@ class Vanishing:
 
 @dataclass
 class ControlInput:
-    """What a controller sees at one control step (arrays are reused between steps)."""
+    """What a law sees at one control step (the arrays are reused between steps: copy what you keep).
+
+    t, dt (s); zeta, zeta_dot (3,) measured; lambda_h (N) measured; zeta_ref, zeta_ref_dot, zeta_ref_ddot (3,)
+    and lambda_ref (N) desired; red: the nominal reduced dynamics at the measured state.
+    """
 
     t: float = 0.0
-    zeta: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    zetad: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    dt: float = 0.0
+    zeta: np.ndarray = field(default_factory=lambda: np.zeros(NZ))
+    zeta_dot: np.ndarray = field(default_factory=lambda: np.zeros(NZ))
     lambda_h: float = 0.0
-    zeta_d: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    zeta_d1: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    zeta_d2: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    lambda_hd: float = 0.0
+    zeta_ref: np.ndarray = field(default_factory=lambda: np.zeros(NZ))
+    zeta_ref_dot: np.ndarray = field(default_factory=lambda: np.zeros(NZ))
+    zeta_ref_ddot: np.ndarray = field(default_factory=lambda: np.zeros(NZ))
+    lambda_ref: float = 0.0
     red: Reduced | None = None
 
 
-# --- the flat state every law keeps (the compiled kernels take one array) --------------------
+# --- the flat state of a law: one field table, every offset derived from it -------------------------------
+STATE_FIELDS: tuple[tuple[str, int], ...] = (
+    # the report block first (Diagnostics views it; the loop copies it into the row)
+    ("rep_r", NZ), ("rep_e", NZ), ("rep_LTua", NZ), ("rep_c_hat", N_ESTIMATES), ("rep_e_lambda", 1),
+    ("rep_u_b", 1), ("rep_delta", 1),
+    # the signals of Section III, the integrators, the input split, scratch
+    ("e", NZ), ("e_dot", NZ), ("zeta_r_dot", NZ), ("zeta_r_ddot", NZ), ("r", NZ), ("int_r", NZ),
+    ("int_e_lambda", 1), ("u", N_TAU), ("tau", N_TAU), ("psi", N_ESTIMATES), ("w", N_ESTIMATES),
+    ("c", N_ESTIMATES), ("phi", NZ), ("tmp", 8),
+)  # fmt: skip
+_S, STATE_SIZE = offsets(STATE_FIELDS)
+REPORT_SIZE = _S["e"]  # the report block's length
+S_REP_R, S_REP_E, S_REP_LTUA, S_REP_C, S_REP_EL, S_REP_UB, S_REP_DELTA = (
+    _S[n] for n in ("rep_r", "rep_e", "rep_LTua", "rep_c_hat", "rep_e_lambda", "rep_u_b", "rep_delta")
+)
+S_E, S_ED, S_ZR1, S_ZR2, S_R, S_INT_R, S_INT_EL = (
+    _S[n] for n in ("e", "e_dot", "zeta_r_dot", "zeta_r_ddot", "r", "int_r", "int_e_lambda")
+)
+S_U, S_TAU, S_PSI, S_W, S_CHAT, S_PHI, S_TMP = (_S[n] for n in ("u", "tau", "psi", "w", "c", "phi", "tmp"))
 
-#: offsets into ``Controller._s``: the diagnostics block first (``Diagnostics`` views it), then the signals
-D_R, D_E, D_LTUA, D_C, D_EL, D_UB, D_DELTA = 0, 3, 6, 9, 14, 15, 16
-S_E, S_ED, S_ZR1, S_ZR2, S_R, S_INT_R, S_INT_EL, S_U, S_TAU = 17, 20, 23, 26, 29, 32, 35, 36, 40
-S_PSI, S_W, S_CHAT, S_PHI, S_TMP = 44, 49, 54, 59, 62  # S_TMP: 8 entries of scratch
-STATE_SIZE = 70
-#: offsets into ``Controller._p``: the common gains, then each law's own from P_LAW
-P_KZ, P_KP, P_KI, P_KF, P_KFI, P_COMP, P_LAW = 0, 3, 6, 9, 10, 11, 12
+#: the gains every compiled law packs first into its parameter vector (a law appends its own: ``param_fields``)
+COMMON_PARAMS: tuple[tuple[str, int], ...] = (
+    ("K_zeta", NZ), ("K_p", NZ), ("K_i", NZ), ("K_f", 1), ("K_fi", 1), ("compensate_bias", 1),
+)  # fmt: skip
+_P, _ = offsets(COMMON_PARAMS)
+P_KZ, P_KP, P_KI, P_KF, P_KFI, P_COMP = (_P[n] for n, _ in COMMON_PARAMS)
 
 
 class Diagnostics:
-    """What a controller reports at each step (filled in place; views into the controller's state).
-
-    r (3,); e (3,); e_lambda (N); LTua (3,) (N, N m, N m); u_b (N); c_hat (5,) (the
-    adaptive estimates, or the fixed bounds); delta (the boundary layer delta_1 now).
-    """
+    """What a law reports at each step (views into one flat array ``w``, the layout of ``STATE_FIELDS``'s
+    report block): r (3,); e (3,); LTua (3,) (N, N m, N m); c_hat (5,) the bound estimates (or the fixed
+    bounds; NaN for laws without); e_lambda (N); u_b (N); delta the boundary layer (NaN without)."""
 
     def __init__(self, w: np.ndarray | None = None):
         if w is None:
-            w = np.zeros(D_DELTA + 1)
-            w[D_C : D_C + N_ESTIMATES] = np.nan
-            w[D_DELTA] = np.nan
+            w = np.zeros(REPORT_SIZE)
         self.w = w
-        self.r = w[D_R : D_R + 3]
-        self.e = w[D_E : D_E + 3]
-        self.LTua = w[D_LTUA : D_LTUA + 3]
-        self.c_hat = w[D_C : D_C + N_ESTIMATES]
+        self.r = w[S_REP_R : S_REP_R + NZ]
+        self.e = w[S_REP_E : S_REP_E + NZ]
+        self.LTua = w[S_REP_LTUA : S_REP_LTUA + NZ]
+        self.c_hat = w[S_REP_C : S_REP_C + N_ESTIMATES]
+        self.c_hat[:] = np.nan
+        w[S_REP_DELTA] = np.nan
+
+    e_lambda = property(lambda self: float(self.w[S_REP_EL]), lambda self, v: self.w.__setitem__(S_REP_EL, v))
+    u_b = property(lambda self: float(self.w[S_REP_UB]), lambda self, v: self.w.__setitem__(S_REP_UB, v))
+    delta = property(lambda self: float(self.w[S_REP_DELTA]), lambda self, v: self.w.__setitem__(S_REP_DELTA, v))
+
+
+class Controller(ABC):
+    """A motion/force control law (see the module docstring). Subclasses set ``name``, ``summary`` and
+    ``Gains`` (a ``Gains`` dataclass) and implement ``law``; a law may override ``reset`` (call super)."""
+
+    #: the law's name: registry key, ``[gains.<name>]`` table, output folder
+    name: ClassVar[str] = ""
+    #: one line for ``mobman list``
+    summary: ClassVar[str] = ""
+    #: the law's gains, declared once
+    Gains: ClassVar[type[Gains]] = MotionForceGains
+
+    def __init__(self, gains: Gains | None = None, **overrides):
+        """``gains``: an instance of ``Gains`` (default: its defaults); ``overrides``: gains by key on top."""
+        g = self.Gains() if gains is None else gains
+        if not isinstance(g, self.Gains):
+            raise InvalidParameterError("gains", g, f"must be a {self.Gains.__name__}")
+        if overrides:
+            unknown = sorted(set(overrides) - set(self.Gains.keys()))
+            if unknown:
+                raise InvalidParameterError(unknown[0], overrides[unknown[0]], f"unknown gain of {self.name}")
+            g = dataclasses.replace(g, **overrides)
+        self.gains = g
+        self._s = np.zeros(STATE_SIZE)
+        s = self._s
+        self.diag = Diagnostics(s[:REPORT_SIZE])
+        # the signals of Section III (views into the flat state)
+        self.e = s[S_E : S_E + NZ]
+        self.e_dot = s[S_ED : S_ED + NZ]
+        self.zeta_r_dot = s[S_ZR1 : S_ZR1 + NZ]
+        self.zeta_r_ddot = s[S_ZR2 : S_ZR2 + NZ]
+        self.r = s[S_R : S_R + NZ]
+        self.int_r = s[S_INT_R : S_INT_R + NZ]
+        self.u = s[S_U : S_U + N_TAU]
+        self.tau = s[S_TAU : S_TAU + N_TAU]
+        self._Kz = np.array(g.K_zeta) if hasattr(g, "K_zeta") else np.ones(NZ)
 
     @property
-    def e_lambda(self) -> float:
-        return float(self.w[D_EL])
+    def int_e_lambda(self) -> float:
+        return float(self._s[S_INT_EL])
 
-    @e_lambda.setter
-    def e_lambda(self, v: float) -> None:
-        self.w[D_EL] = v
+    @int_e_lambda.setter
+    def int_e_lambda(self, v: float) -> None:
+        self._s[S_INT_EL] = v
 
-    @property
-    def u_b(self) -> float:
-        return float(self.w[D_UB])
+    def reset(self) -> None:
+        """Forget the integrators and estimates (called at the start of a run)."""
+        self.int_r[:] = 0.0
+        self.int_e_lambda = 0.0
 
-    @u_b.setter
-    def u_b(self, v: float) -> None:
-        self.w[D_UB] = v
+    def signals(self, inp: ControlInput) -> None:
+        """e, e', zeta_r', zeta_r'', r of Section III into the attributes."""
+        np.subtract(inp.zeta, inp.zeta_ref, out=self.e)
+        np.subtract(inp.zeta_dot, inp.zeta_ref_dot, out=self.e_dot)
+        np.subtract(inp.zeta_ref_dot, self._Kz * self.e, out=self.zeta_r_dot)
+        np.subtract(inp.zeta_ref_ddot, self._Kz * self.e_dot, out=self.zeta_r_ddot)
+        np.subtract(inp.zeta_dot, self.zeta_r_dot, out=self.r)
 
-    @property
-    def delta(self) -> float:
-        return float(self.w[D_DELTA])
+    def feedback(self) -> np.ndarray:
+        """-K_p r - K_i int(r) (3,), the common part of (24), (33), (38)."""
+        g = self.gains
+        return -np.array(g.K_p) * self.r - np.array(g.K_i) * self.int_r
 
-    @delta.setter
-    def delta(self, v: float) -> None:
-        self.w[D_DELTA] = v
+    def force_feedback(self, inp: ControlInput, LTua: np.ndarray) -> float:
+        """lambda_ref - K_f e_lambda - K_fi int(e_lambda) [- Z (C^1 zeta' + G^1 - u_a) if compensating] (N)."""
+        g = self.gains
+        e_l = inp.lambda_h - inp.lambda_ref
+        ub = inp.lambda_ref - g.K_f * e_l - g.K_fi * self.int_e_lambda
+        if g.compensate_bias:
+            red = inp.red
+            ua = red.Lpt @ LTua
+            ub -= float(red.Z @ (red.h1 - ua))
+        return ub
+
+    @abstractmethod
+    def law(self, inp: ControlInput) -> tuple[np.ndarray, float]:
+        """Return ``(L^T u_a (3,), u_b)`` for this step; may update estimates (advance them by ``inp.dt``).
+        The signals (``self.e``, ``self.r``, ...) are already computed."""
+
+    def compute(self, inp: ControlInput) -> np.ndarray:
+        """Joint torques tau (4,) (N m) for this step: the signals, ``law``, eq. (21), the report, the integrators."""
+        self.signals(inp)
+        LTua, ub = self.law(inp)
+        red = inp.red
+        # u = u_a - J^1T u_b with u_a = L^{+T} (L^T u_a)   (eq. (21))
+        np.subtract(red.Lpt @ LTua, red.J1 * ub, out=self.u)
+        np.dot(red.B1inv, self.u, out=self.tau)
+        d = self.diag
+        d.r[:] = self.r
+        d.e[:] = self.e
+        d.e_lambda = inp.lambda_h - inp.lambda_ref
+        d.LTua[:] = LTua
+        d.u_b = ub
+        # integrators (explicit Euler at the control step)
+        self.int_r += inp.dt * self.r
+        self.int_e_lambda += inp.dt * d.e_lambda
+        return self.tau
 
 
+class CompiledLaw(Controller):
+    """A built-in law whose step is one numba kernel on the flat state ``_s`` and parameters ``_p``.
+
+    ``param_fields``: the law's own parameters after ``COMMON_PARAMS`` (name, length), packed from the gains of
+    the same name (``pack_params`` for derived ones). ``kernel_step(inp)`` runs the kernel. Each compiled law has
+    a plain NumPy reference in ``tests/reference_laws.py`` that it must match bit for bit."""
+
+    param_fields: ClassVar[tuple[tuple[str, int], ...]] = ()
+
+    def __init__(self, gains: Gains | None = None, **overrides):
+        super().__init__(gains, **overrides)
+        layout, size = offsets(COMMON_PARAMS + self.param_fields)
+        self._p = np.zeros(size)
+        for name, o in layout.items():
+            value = self.pack_params(name)
+            n = dict(COMMON_PARAMS + self.param_fields)[name]
+            self._p[o : o + n] = value
+        self.diag.c_hat[:] = np.nan
+
+    @classmethod
+    def param_offsets(cls) -> dict[str, int]:
+        """Offsets of the parameter vector: COMMON_PARAMS, then ``param_fields`` (for the kernels' constants)."""
+        return offsets(COMMON_PARAMS + cls.param_fields)[0]
+
+    def pack_params(self, name: str) -> float | tuple[float, ...]:
+        """The value of parameter ``name`` from the gains (a bool as 1.0/0.0); override for derived ones."""
+        v = getattr(self.gains, name)
+        return (1.0 if v else 0.0) if isinstance(v, bool) else v
+
+    def law(self, inp: ControlInput) -> tuple[np.ndarray, float]:  # pragma: no cover - compute runs the kernel
+        raise NotImplementedError(f"{self.name} is compiled: compute runs its kernel")
+
+    @abstractmethod
+    def kernel_step(self, inp: ControlInput) -> None:
+        """Run the compiled step: fill ``_s`` (tau, the report, the estimates, the integrators)."""
+
+    def compute(self, inp: ControlInput) -> np.ndarray:
+        self.kernel_step(inp)
+        return self.tau
+
+
+# --- compiled pieces the built-in laws share (each mirrors a method above) -----------------------------------
 @numba.njit(cache=True, inline="always")
 def k_signals(zeta, zetad, zd, zd1, zd2, p, s):
     """e, e', zeta_r', zeta_r'', r of Section III into the state ``s`` (as ``Controller.signals``)."""
-    for i in range(3):
+    for i in range(NZ):
         e = zeta[i] - zd[i]
         ed = zetad[i] - zd1[i]
         zr1 = zd1[i] - p[P_KZ + i] * e
@@ -199,25 +322,25 @@ def k_force_feedback(lam, lamd, redw, p, s, LTua, tmp4):
     e_l = lam - lamd
     ub = lamd - p[P_KF] * e_l - p[P_KFI] * s[S_INT_EL]
     if p[P_COMP] != 0.0:
-        Lpt = redw[_O_Lpt : _O_Lpt + 12].reshape(4, 3)
+        Lpt = redw[O_Lpt : O_Lpt + 12].reshape(4, 3)
         matvec(Lpt, LTua, tmp4)
         for i in range(4):
-            tmp4[i] = redw[_O_h1 + i] - tmp4[i]
-        ub -= dot(redw[_O_Z : _O_Z + 4], tmp4)
+            tmp4[i] = redw[O_h1 + i] - tmp4[i]
+        ub -= dot(redw[O_Z : O_Z + 4], tmp4)
     return ub
 
 
 @numba.njit(cache=True, inline="always")
 def k_force_feedforward(redw, zd2, c1, delta, tmp3):
-    """As ``controllers.robust.force_feedforward`` (E4) (tmp3 (3,) scratch)."""
-    vecmat(redw[_O_Z : _O_Z + 4], redw[_O_Lpt : _O_Lpt + 12].reshape(4, 3), tmp3)
+    """E4: c_1 chi / (chi + delta) Z L^{+T} zeta_ref'' with chi = c_1 ||Z L^{+T}|| (N) (tmp3 (3,) scratch)."""
+    vecmat(redw[O_Z : O_Z + 4], redw[O_Lpt : O_Lpt + 12].reshape(4, 3), tmp3)
     chi = c1 * math.sqrt(dot(tmp3, tmp3))
     return c1 * chi / (chi + delta) * dot(tmp3, zd2)
 
 
 @numba.njit(cache=True, inline="always")
 def k_psi_r(s, zetad):
-    """Psi_r (5,) of note E2 into the state (as ``controllers.robust.psi_r``)."""
+    """Psi_r (5,) of note E2 into the state."""
     zr1 = s[S_ZR1 : S_ZR1 + 3]
     zr2 = s[S_ZR2 : S_ZR2 + 3]
     n1 = math.sqrt(dot(zr1, zr1))
@@ -230,140 +353,30 @@ def k_psi_r(s, zetad):
 
 @numba.njit(cache=True, inline="always")
 def k_phi_m(redw, s, out):
-    """Phi_m = M_L zeta_r'' + C_L zeta_r' + G_L (3,) of (26) into ``out`` (as the model-based law)."""
+    """Phi_m = M_L zeta_r'' + C_L zeta_r' + G_L (3,) of (26) into ``out``."""
     a = s[S_TMP : S_TMP + 3]
     b = s[S_TMP + 3 : S_TMP + 6]
-    matvec(redw[_O_ML : _O_ML + 9].reshape(3, 3), s[S_ZR2 : S_ZR2 + 3], a)
-    matvec(redw[_O_CL : _O_CL + 9].reshape(3, 3), s[S_ZR1 : S_ZR1 + 3], b)
+    matvec(redw[O_ML : O_ML + 9].reshape(3, 3), s[S_ZR2 : S_ZR2 + 3], a)
+    matvec(redw[O_CL : O_CL + 9].reshape(3, 3), s[S_ZR1 : S_ZR1 + 3], b)
     for i in range(3):
-        out[i] = a[i] + b[i] + redw[_O_GL + i]
+        out[i] = a[i] + b[i] + redw[O_GL + i]
 
 
 @numba.njit(cache=True, inline="always")
 def k_finish(dt, lam, lamd, redw, s, ub):
-    """The common tail of ``Controller.compute``: u, tau, the diagnostics, the integrators."""
-    LTua = s[D_LTUA : D_LTUA + 3]
+    """The common tail of ``Controller.compute``: u, tau, the report, the integrators."""
+    LTua = s[S_REP_LTUA : S_REP_LTUA + 3]
     u = s[S_U : S_U + 4]
-    matvec(redw[_O_Lpt : _O_Lpt + 12].reshape(4, 3), LTua, u)
+    matvec(redw[O_Lpt : O_Lpt + 12].reshape(4, 3), LTua, u)
     for i in range(4):
-        u[i] = u[i] - redw[_O_J1 + i] * ub
-    matvec(redw[_O_B1inv : _O_B1inv + 16].reshape(4, 4), u, s[S_TAU : S_TAU + 4])
+        u[i] = u[i] - redw[O_J1 + i] * ub
+    matvec(redw[O_B1inv : O_B1inv + 16].reshape(4, 4), u, s[S_TAU : S_TAU + 4])
     el = lam - lamd
     for i in range(3):
-        s[D_R + i] = s[S_R + i]
-        s[D_E + i] = s[S_E + i]
-    s[D_EL] = el
-    s[D_UB] = ub
+        s[S_REP_R + i] = s[S_R + i]
+        s[S_REP_E + i] = s[S_E + i]
+    s[S_REP_EL] = el
+    s[S_REP_UB] = ub
     for i in range(3):
         s[S_INT_R + i] += dt * s[S_R + i]
     s[S_INT_EL] += dt * el
-
-
-class Controller(ABC):
-    """A motion/force control law. Subclasses implement ``law``; ``compute`` wraps the common signals.
-
-    The shipped laws also compile their arithmetic (``_kernel``, numba, on the flat state ``_s``
-    and gains ``_p``); ``compute`` runs that, and ``compute_reference`` the plain NumPy form
-    (``signals``, ``law``, the torque) that it must match bit for bit (tests/test_controllers.py).
-    A subclass without a kernel runs the NumPy form.
-    """
-
-    name: str = ""
-
-    def __init__(self, motion: MotionGains, force: ForceGains):
-        self.motion = motion
-        self.force = force
-        self._s = np.zeros(STATE_SIZE)
-        self._p = np.zeros(P_LAW + 16)
-        self._p[P_KZ : P_KZ + 3] = motion.K_zeta
-        self._p[P_KP : P_KP + 3] = motion.K_p
-        self._p[P_KI : P_KI + 3] = motion.K_i
-        self._p[P_KF], self._p[P_KFI] = force.K_f, force.K_fi
-        self._p[P_COMP] = 1.0 if force.compensate_bias else 0.0
-        self._Kz = np.array(motion.K_zeta)
-        self._Kp = np.array(motion.K_p)
-        self._Ki = np.array(motion.K_i)
-        s = self._s
-        s[D_C : D_C + N_ESTIMATES] = np.nan
-        s[D_DELTA] = np.nan
-        self.diag = Diagnostics(s[: D_DELTA + 1])
-        # signals, reused (views into the flat state)
-        self.e = s[S_E : S_E + 3]
-        self.ed = s[S_ED : S_ED + 3]
-        self.zr1 = s[S_ZR1 : S_ZR1 + 3]
-        self.zr2 = s[S_ZR2 : S_ZR2 + 3]
-        self.r = s[S_R : S_R + 3]
-        self.int_r = s[S_INT_R : S_INT_R + 3]
-        self.u = s[S_U : S_U + 4]
-        self.tau = s[S_TAU : S_TAU + 4]
-
-    @property
-    def int_e_lambda(self) -> float:
-        return float(self._s[S_INT_EL])
-
-    @int_e_lambda.setter
-    def int_e_lambda(self, v: float) -> None:
-        self._s[S_INT_EL] = v
-
-    def reset(self) -> None:
-        """Forget the integrators and estimates (called at the start of a run)."""
-        self.int_r[:] = 0.0
-        self.int_e_lambda = 0.0
-
-    def signals(self, inp: ControlInput) -> None:
-        """e, e', zeta_r', zeta_r'', r of Section III."""
-        np.subtract(inp.zeta, inp.zeta_d, out=self.e)
-        np.subtract(inp.zetad, inp.zeta_d1, out=self.ed)
-        np.subtract(inp.zeta_d1, self._Kz * self.e, out=self.zr1)
-        np.subtract(inp.zeta_d2, self._Kz * self.ed, out=self.zr2)
-        np.subtract(inp.zetad, self.zr1, out=self.r)
-
-    def feedback(self) -> np.ndarray:
-        """-K_p r - K_i int(r), the common part of (24), (33), (38)."""
-        return -self._Kp * self.r - self._Ki * self.int_r
-
-    def force_feedback(self, inp: ControlInput, LTua: np.ndarray) -> float:
-        """lambda_hd - K_f e_lambda - K_fi int(e_lambda) [- Z (C^1 zeta' + G^1 - u_a) if compensating] (N)."""
-        e_l = inp.lambda_h - inp.lambda_hd
-        ub = inp.lambda_hd - self.force.K_f * e_l - self.force.K_fi * self.int_e_lambda
-        if self.force.compensate_bias:
-            red = inp.red
-            ua = red.Lpt @ LTua
-            ub -= float(red.Z @ (red.h1 - ua))
-        return ub
-
-    @abstractmethod
-    def law(self, inp: ControlInput, dt: float) -> tuple[np.ndarray, float]:
-        """Return ``(L^T u_a (3,), u_b)``; may update estimates (advance them by ``dt``)."""
-
-    def _kernel(self, inp: ControlInput, dt: float) -> None:
-        """The compiled law: fill ``self._s`` (tau, diagnostics, estimates) for this step; None: no kernel."""
-        raise NotImplementedError
-
-    _has_kernel = False
-
-    def compute(self, inp: ControlInput, dt: float) -> np.ndarray:
-        """Joint torques tau (4,) (N m) for this step; ``dt`` (s) is the time to the next control step."""
-        if self._has_kernel:
-            self._kernel(inp, dt)
-            return self.tau
-        return self.compute_reference(inp, dt)
-
-    def compute_reference(self, inp: ControlInput, dt: float) -> np.ndarray:
-        """``compute`` in plain NumPy (``signals``, ``law``, eq. (21)); the kernels must match it."""
-        self.signals(inp)
-        LTua, ub = self.law(inp, dt)
-        red = inp.red
-        # u = u_a - J^1T u_b with u_a = L^{+T} (L^T u_a)   (eq. (21))
-        np.subtract(red.Lpt @ LTua, red.J1 * ub, out=self.u)
-        np.dot(red.B1inv, self.u, out=self.tau)
-        d = self.diag
-        d.r[:] = self.r
-        d.e[:] = self.e
-        d.e_lambda = inp.lambda_h - inp.lambda_hd
-        d.LTua[:] = LTua
-        d.u_b = ub
-        # integrators (explicit Euler at the control step)
-        self.int_r += dt * self.r
-        self.int_e_lambda += dt * d.e_lambda
-        return self.tau

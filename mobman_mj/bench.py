@@ -107,11 +107,12 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
     inp = ControlInput()
     inp.t = d.time
     inp.zeta[:] = q[[1, 2, 5]]
-    inp.zetad[:] = zd
+    inp.zeta_dot[:] = zd
     inp.lambda_h = meas.lambda_h
-    inp.lambda_hd = ref.evaluate(d.time, inp.zeta_d, inp.zeta_d1, inp.zeta_d2)
+    inp.lambda_ref = ref.evaluate(d.time, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot)
     inp.red = red.evaluate(q, zd)
     dt = plant.timestep
+    inp.dt = dt
     ctrls = {n: scn.make_controller(sc, n) for n in names}
     assert set(ctrls) <= set(controllers.CONTROLLERS)
 
@@ -131,7 +132,7 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
     _time_calls(lambda: plant.measure_flat(mb), 200)
     _time_calls(lambda: red.evaluate(q, zd), 200)
     for c in ctrls.values():
-        _time_calls(lambda c=c: c.compute(inp, dt), 200)
+        _time_calls(lambda c=c: c.compute(inp), 200)
 
     raw: dict[str, list[float]] = {
         "mj_step": [], "measure": [], "measure_flat": [], "evaluate": [], **{n: [] for n in ctrls}
@@ -146,7 +147,7 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
         raw["evaluate"].append(_time_calls(lambda: red.evaluate(q, zd), steps))
         for n, c in ctrls.items():
             c.reset()
-            raw[n].append(_time_calls(lambda c=c: c.compute(inp, dt), steps))
+            raw[n].append(_time_calls(lambda c=c: c.compute(inp), steps))
     rows = []
     labels = {
         "mj_step": "raw mj_step", "measure": "Plant.measure", "measure_flat": "Plant.measure_flat (loop's)",

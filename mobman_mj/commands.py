@@ -18,9 +18,16 @@ def _list(args: argparse.Namespace) -> int:
     for name, path in scn.shipped().items():
         sc = scn.load(path)
         print(f"  {name:<22} {sc.description}  [{', '.join(sc.controllers)}]")
-    print("controllers (--controller NAME):")
-    for name, (_, line) in controllers.CONTROLLERS.items():
-        print(f"  {name:<22} {line}")
+    print("controllers (--controller NAME, or module:Name, or path/to/file.py:Name):")
+    external = controllers.registry.entry_point_laws()
+    for name, law in controllers.registered().items():
+        origin = f"  (entry point: {law.__module__}.{law.__qualname__})" if name in external else ""
+        print(f"  {name:<22} {law.summary}{origin}")
+        if args.gains:
+            print(f"    [gains.{name}]")
+            print(controllers.format_gains(law.Gains, indent="      "))
+    if not args.gains:
+        print("(mobman list --gains shows each law's gains: key = default [unit, range] meaning)")
     return 0
 
 
@@ -114,6 +121,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 def add_parsers(sub) -> None:
     p = sub.add_parser("list", help="list the shipped scenarios and the controllers", description=_list.__doc__)
+    p.add_argument("--gains", action="store_true", help="also list each law's gains with defaults, units, ranges")
     p.set_defaults(func=_list)
 
     p = sub.add_parser(

@@ -49,3 +49,11 @@ class ConstraintViolationError(MobmanError, ArithmeticError):
         super().__init__(
             f"{quantity} = {value:.6g} exceeds the tolerance {tolerance:.6g}: the state is off the constraint"
         )
+
+
+class ControllerLoadError(MobmanError):
+    """A controller named by a module or file path cannot be loaded, or is not a law."""
+
+    def __init__(self, spec: str, why: str):
+        self.spec = spec
+        super().__init__(f"controller {spec}: {why}")

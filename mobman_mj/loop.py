@@ -387,10 +387,10 @@ def run(
     seen = true_m if ideal else Measurement()  # ideal sensors: the controller reads the measurement itself
     x = np.zeros(X_SIZE)  # the controller's input, flat (X_*)
     inp = ControlInput(
-        zeta=x[X_ZETA : X_ZETA + 3], zetad=x[X_ZETAD : X_ZETAD + 3], zeta_d=x[X_ZD : X_ZD + 3],
-        zeta_d1=x[X_ZD1 : X_ZD1 + 3], zeta_d2=x[X_ZD2 : X_ZD2 + 3],
+        zeta=x[X_ZETA : X_ZETA + 3], zeta_dot=x[X_ZETAD : X_ZETAD + 3], zeta_ref=x[X_ZD : X_ZD + 3],
+        zeta_ref_dot=x[X_ZD1 : X_ZD1 + 3], zeta_ref_ddot=x[X_ZD2 : X_ZD2 + 3],
     )  # fmt: skip
-    zeta_in, zetad_in, zd_in, zd1_in, zd2_in = inp.zeta, inp.zetad, inp.zeta_d, inp.zeta_d1, inp.zeta_d2
+    zeta_in, zetad_in, zd_in, zd1_in, zd2_in = inp.zeta, inp.zeta_dot, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot
     # the reference compiled into _pre when it is a plain Reference (else its evaluate, here)
     fused_ref = type(reference) is Reference
     refp = reference.flat if fused_ref else np.zeros(0)
@@ -404,7 +404,7 @@ def run(
         dp = np.array([D_GIVEN, 0, 0, 0, 0, 0], dtype=float)
     given_force = dp[0] == D_GIVEN
     tau = np.zeros(4)
-    dctrl = decimation * dt
+    inp.dt = decimation * dt  # the time to the next control step
     lost_since = None
     saturating = False
     sat_since = last_clip = 0.0
@@ -476,10 +476,10 @@ def run(
             if control:
                 inp.t = t
                 inp.lambda_h = float(x[X_LAM])
-                inp.lambda_hd = float(x[X_LAMD])
+                inp.lambda_ref = float(x[X_LAMD])
                 try:
                     inp.red = evaluate(sq, zetad_in)
-                    tau = compute(inp, dctrl)
+                    tau = compute(inp)
                 except MobmanError as exc:
                     status, reason = "aborted", str(exc)
                     emit(Event(t, k, "abort", reason))

@@ -29,7 +29,7 @@ def run_paper(
 
     model_scale: the nominal model's inertial scale (default: the file's 0.7); disturbance: a Disturbance,
     None for none, or "scenario" for the file's (E11); duration_s: default the file's 20 s; start: the
-    initial x, y, theta, theta1 (default E7); controller_kwargs: gains for ``controllers.make``.
+    initial x, y, theta, theta1 (default E7); controller_kwargs: gains by key for ``controllers.make``.
     """
     from mobman_mj.runner import build
 

@@ -57,38 +57,44 @@ _FIELDS = (
     ("C1", (NXI, NZ)), ("G1", (NXI,)), ("h1", (NXI,)), ("ML", (NZ, NZ)), ("CL", (NZ, NZ)), ("GL", (NZ,)),
     ("B1", (NXI, NXI)), ("B1inv", (NXI, NXI)), ("Z", (NXI,)), ("zetad", (NZ,)),
 )  # fmt: skip
-_OFFSET = {}
-_size = 0
-for _name, _shape in _FIELDS:
-    _OFFSET[_name] = _size
-    _size += int(np.prod(_shape))
-WORKSPACE_SIZE = _size
-_O_S = _OFFSET["S"]
-_O_Sd = _OFFSET["Sd"]
-_O_Jh = _OFFSET["Jh"]
-_O_dJh = _OFFSET["dJh"]
-_O_J1 = _OFFSET["J1"]
-_O_J1d = _OFFSET["J1d"]
-_O_L = _OFFSET["L"]
-_O_Ld = _OFFSET["Ld"]
-_O_Lpt = _OFFSET["Lpt"]
-_O_W = _OFFSET["W"]
-_O_Wd = _OFFSET["Wd"]
-_O_v = _OFFSET["v"]
-_O_xid = _OFFSET["xid"]
-_O_M = _OFFSET["M"]
-_O_M1 = _OFFSET["M1"]
-_O_M1inv = _OFFSET["M1inv"]
-_O_C1 = _OFFSET["C1"]
-_O_G1 = _OFFSET["G1"]
-_O_h1 = _OFFSET["h1"]
-_O_ML = _OFFSET["ML"]
-_O_CL = _OFFSET["CL"]
-_O_GL = _OFFSET["GL"]
-_O_B1 = _OFFSET["B1"]
-_O_B1inv = _OFFSET["B1inv"]
-_O_Z = _OFFSET["Z"]
-_O_zetad = _OFFSET["zetad"]
+
+
+def offsets(fields) -> tuple[dict[str, int], int]:
+    """Offsets of a flat layout from its field table ``((name, shape or length), ...)``, and its total size."""
+    out, size = {}, 0
+    for name, shape in fields:
+        out[name] = size
+        size += int(np.prod(shape, dtype=int))
+    return out, size
+
+
+_OFFSET, WORKSPACE_SIZE = offsets(_FIELDS)
+O_S = _OFFSET["S"]
+O_Sd = _OFFSET["Sd"]
+O_Jh = _OFFSET["Jh"]
+O_dJh = _OFFSET["dJh"]
+O_J1 = _OFFSET["J1"]
+O_J1d = _OFFSET["J1d"]
+O_L = _OFFSET["L"]
+O_Ld = _OFFSET["Ld"]
+O_Lpt = _OFFSET["Lpt"]
+O_W = _OFFSET["W"]
+O_Wd = _OFFSET["Wd"]
+O_v = _OFFSET["v"]
+O_xid = _OFFSET["xid"]
+O_M = _OFFSET["M"]
+O_M1 = _OFFSET["M1"]
+O_M1inv = _OFFSET["M1inv"]
+O_C1 = _OFFSET["C1"]
+O_G1 = _OFFSET["G1"]
+O_h1 = _OFFSET["h1"]
+O_ML = _OFFSET["ML"]
+O_CL = _OFFSET["CL"]
+O_GL = _OFFSET["GL"]
+O_B1 = _OFFSET["B1"]
+O_B1inv = _OFFSET["B1inv"]
+O_Z = _OFFSET["Z"]
+O_zetad = _OFFSET["zetad"]
 
 
 # --- kernels -----------------------------------------------------------------------------
@@ -155,7 +161,7 @@ def _prepare(q, zetad, qp, w):
     for i in range(4):
         qp[4 + i] = q[3 + i]
     for i in range(NZ):
-        w[_O_zetad + i] = zetad[i]
+        w[O_zetad + i] = zetad[i]
 
 
 @numba.njit(cache=True)
@@ -164,13 +170,13 @@ def _phase1(theta, l, r, n, c, tip, Jtip, w):
 
     Returns (h, J^1_4): the constraint h = n . tip - c (m) at the tip position ``tip`` (3,), as NumPy's
     ``n @ tip - c`` (BLAS dot, ``mobman_mj.blas``), and the lever dh/dtheta_2 (m/rad)."""
-    S = w[_O_S : _O_S + NV * NXI].reshape(NV, NXI)
-    Jh = w[_O_Jh : _O_Jh + NV]
-    J1 = w[_O_J1 : _O_J1 + NXI]
-    L = w[_O_L : _O_L + NXI * NZ].reshape(NXI, NZ)
-    xid = w[_O_xid : _O_xid + NXI]
-    v = w[_O_v : _O_v + NV]
-    zetad = w[_O_zetad : _O_zetad + NZ]
+    S = w[O_S : O_S + NV * NXI].reshape(NV, NXI)
+    Jh = w[O_Jh : O_Jh + NV]
+    J1 = w[O_J1 : O_J1 + NXI]
+    L = w[O_L : O_L + NXI * NZ].reshape(NXI, NZ)
+    xid = w[O_xid : O_xid + NXI]
+    v = w[O_v : O_v + NV]
+    zetad = w[O_zetad : O_zetad + NZ]
     _selection(theta, l, r, S)
     for j in range(NV):
         Jh[j] = n[0] * Jtip[0, j] + n[1] * Jtip[1, j] + n[2] * Jtip[2, j]
@@ -199,31 +205,31 @@ def _phase1(theta, l, r, n, c, tip, Jtip, w):
 @numba.njit(cache=True)
 def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w):
     """Everything of eqs. (16)-(18) given Pinocchio's M (upper triangle), C, G and J_tip'."""
-    S = w[_O_S : _O_S + NV * NXI].reshape(NV, NXI)
-    Sd = w[_O_Sd : _O_Sd + NV * NXI].reshape(NV, NXI)
-    Jh = w[_O_Jh : _O_Jh + NV]
-    dJh = w[_O_dJh : _O_dJh + NV]
-    J1 = w[_O_J1 : _O_J1 + NXI]
-    J1d = w[_O_J1d : _O_J1d + NXI]
-    L = w[_O_L : _O_L + NXI * NZ].reshape(NXI, NZ)
-    Ld = w[_O_Ld : _O_Ld + NXI * NZ].reshape(NXI, NZ)
-    Lpt = w[_O_Lpt : _O_Lpt + NXI * NZ].reshape(NXI, NZ)
-    W = w[_O_W : _O_W + NV * NZ].reshape(NV, NZ)
-    Wd = w[_O_Wd : _O_Wd + NV * NZ].reshape(NV, NZ)
-    xid = w[_O_xid : _O_xid + NXI]
-    M = w[_O_M : _O_M + NV * NV].reshape(NV, NV)
-    M1 = w[_O_M1 : _O_M1 + NXI * NXI].reshape(NXI, NXI)
-    M1inv = w[_O_M1inv : _O_M1inv + NXI * NXI].reshape(NXI, NXI)
-    C1 = w[_O_C1 : _O_C1 + NXI * NZ].reshape(NXI, NZ)
-    G1 = w[_O_G1 : _O_G1 + NXI]
-    h1 = w[_O_h1 : _O_h1 + NXI]
-    ML = w[_O_ML : _O_ML + NZ * NZ].reshape(NZ, NZ)
-    CL = w[_O_CL : _O_CL + NZ * NZ].reshape(NZ, NZ)
-    GL = w[_O_GL : _O_GL + NZ]
-    B1 = w[_O_B1 : _O_B1 + NXI * NXI].reshape(NXI, NXI)
-    B1inv = w[_O_B1inv : _O_B1inv + NXI * NXI].reshape(NXI, NXI)
-    Z = w[_O_Z : _O_Z + NXI]
-    zetad = w[_O_zetad : _O_zetad + NZ]
+    S = w[O_S : O_S + NV * NXI].reshape(NV, NXI)
+    Sd = w[O_Sd : O_Sd + NV * NXI].reshape(NV, NXI)
+    Jh = w[O_Jh : O_Jh + NV]
+    dJh = w[O_dJh : O_dJh + NV]
+    J1 = w[O_J1 : O_J1 + NXI]
+    J1d = w[O_J1d : O_J1d + NXI]
+    L = w[O_L : O_L + NXI * NZ].reshape(NXI, NZ)
+    Ld = w[O_Ld : O_Ld + NXI * NZ].reshape(NXI, NZ)
+    Lpt = w[O_Lpt : O_Lpt + NXI * NZ].reshape(NXI, NZ)
+    W = w[O_W : O_W + NV * NZ].reshape(NV, NZ)
+    Wd = w[O_Wd : O_Wd + NV * NZ].reshape(NV, NZ)
+    xid = w[O_xid : O_xid + NXI]
+    M = w[O_M : O_M + NV * NV].reshape(NV, NV)
+    M1 = w[O_M1 : O_M1 + NXI * NXI].reshape(NXI, NXI)
+    M1inv = w[O_M1inv : O_M1inv + NXI * NXI].reshape(NXI, NXI)
+    C1 = w[O_C1 : O_C1 + NXI * NZ].reshape(NXI, NZ)
+    G1 = w[O_G1 : O_G1 + NXI]
+    h1 = w[O_h1 : O_h1 + NXI]
+    ML = w[O_ML : O_ML + NZ * NZ].reshape(NZ, NZ)
+    CL = w[O_CL : O_CL + NZ * NZ].reshape(NZ, NZ)
+    GL = w[O_GL : O_GL + NZ]
+    B1 = w[O_B1 : O_B1 + NXI * NXI].reshape(NXI, NXI)
+    B1inv = w[O_B1inv : O_B1inv + NXI * NXI].reshape(NXI, NXI)
+    Z = w[O_Z : O_Z + NXI]
+    zetad = w[O_zetad : O_zetad + NZ]
     thetad = xid[1]
     # symmetric M from Pinocchio's upper triangle
     for i in range(NV):
@@ -574,4 +580,3 @@ def manifold_rates(reduction: Reduction, q: np.ndarray, zetad: np.ndarray) -> np
     qd[0] = -math.tan(q[2]) * qd[1]
     qd[3], qd[4] = o.v[3], o.v[4]
     return qd
-

@@ -22,15 +22,15 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mobman_mj import __version__, controllers
+from mobman_mj import __version__
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.errors import InvalidParameterError, UnknownNameError
+from mobman_mj.errors import InvalidParameterError
 from mobman_mj.loop import Trajectory, initial_state, run
 from mobman_mj.metrics import MetricsSink, validate
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Plant
 from mobman_mj.reduction import ZETA, Reduction
-from mobman_mj.scenario import Scenario, make_controller
+from mobman_mj.scenario import Scenario, law_of, make_controller
 
 
 @dataclass
@@ -150,8 +150,7 @@ def run_scenario(
     seed, duration_s: override the scenario's. keep_rows: keep every row in the returned Trajectory
     (needed for figures). record: write the Rerun recording (needs ``out_dir``).
     """
-    if controller not in controllers.CONTROLLERS:
-        raise UnknownNameError("controller", controller, controllers.CONTROLLERS)
+    law = law_of(scenario, controller)  # a registered name, module:Name or file.py:Name
     if seed is not None and not (isinstance(seed, int) and seed >= 0):
         raise InvalidParameterError("seed", seed, "must be a whole number >= 0")
     if duration_s is not None:
@@ -161,6 +160,7 @@ def run_scenario(
     seed = scenario.seed if seed is None else seed
     setup = build(scenario)
     ctrl = make_controller(scenario, controller)
+    controller = law.name
     sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
     sinks: list = [sink]
     files: dict[str, Path] = {}
@@ -235,15 +235,13 @@ def compare(
     """Run each controller (default: the scenario's), write each run's outputs under ``out_dir/<controller>``,
     the overlay figures under ``out_dir/figures`` and the table ``out_dir/comparison.md``."""
     names = list(names or scenario.controllers)
-    for n in names:
-        if n not in controllers.CONTROLLERS:
-            raise UnknownNameError("controller", n, controllers.CONTROLLERS)
+    laws = [law_of(scenario, n).name for n in names]  # each resolves (a bad name fails before anything runs)
     out_dir = Path(out_dir)
     results = [
         run_scenario(
-            scenario, n, out_dir=out_dir / n, record=record, seed=seed, duration_s=duration_s, progress=progress
+            scenario, n, out_dir=out_dir / law, record=record, seed=seed, duration_s=duration_s, progress=progress
         )
-        for n in names
+        for n, law in zip(names, laws, strict=True)
     ]
     from mobman_mj.figures import write_figures
 

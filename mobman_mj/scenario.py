@@ -11,7 +11,7 @@ it must be::
     duration_s = 20.0                 # s, > 0
     timestep_s = 0.001                # s, MuJoCo's dt (default: the scene's)
     seed = 0                          # sensor-noise seed
-    controllers = ["adaptive_robust", "model_based"]   # required; names from `mobman list`
+    controllers = ["adaptive_robust", "laws.py:MyLaw"]   # required; names from `mobman list`, module:Name, file.py:Name
     decimation = 1                    # control every N plant steps
     lost_contact_timeout_s = 0.05     # s
     tail_start_s = 10.0               # s; default: half the duration
@@ -25,7 +25,7 @@ it must be::
                    [[plant.payload_steps]] time_s, mass_kg            (the true robot)
     [disturbance]  sin_amp, cos_amp (N, x and y), omega (rad/s)      -> loop.Disturbance
     [sensors]      force_noise_std_n, position_noise_std, velocity_noise_std, delay_steps
-    [gains.<controller>]  that controller's gains, flat (see ``GAIN_KEYS``); the rest stay its defaults
+    [gains.<law>]  that law's gains by key (its ``Gains`` dataclass: `mobman list --gains`); the rest stay defaults
 """
 
 from __future__ import annotations
@@ -41,7 +41,6 @@ from pathlib import Path
 from typing import Any
 
 from mobman_mj import controllers, resources
-from mobman_mj.controllers.base import Vanishing
 from mobman_mj.errors import MobmanError, UnknownNameError
 from mobman_mj.loop import Disturbance
 from mobman_mj.reference import Reference
@@ -200,77 +199,29 @@ class Scenario:
         return from_dict(data, source=self.source)
 
 
-#: flat keys of a [gains.<controller>] table, by the constructor argument they build
-GAIN_KEYS: dict[str, tuple[str, ...]] = {
-    "motion": ("K_zeta", "K_p", "K_i"),
-    "force": ("K_f", "K_fi", "compensate_bias"),
-    "params": ("c0", "gamma", "bounds", "delta_scale", "delta_floor", "omega_scale", "omega_floor", "feedforward"),
-    "pd": ("K_pd", "K_dd"),
-}
-_KEYS_OF = {
-    "model_based": ("motion", "force"),
-    "robust": ("motion", "force", "params"),
-    "adaptive_robust": ("motion", "force", "params"),
-    "adaptive_robust_plus": ("motion", "force", "params"),
-    "pd": ("motion", "force", "pd"),
-}
-_PARAM_KEYS = {
-    "robust": ("bounds", "delta_scale", "delta_floor"),
-    "adaptive_robust": ("c0", "gamma", "delta_scale", "delta_floor", "omega_scale", "omega_floor", "feedforward"),
-}
-_PARAM_KEYS["adaptive_robust_plus"] = _PARAM_KEYS["adaptive_robust"]
+def law_of(scenario: Scenario, spec: str) -> type[controllers.Controller]:
+    """The law class ``spec`` names (a registered name, ``module:Name`` or ``file.py:Name``; a relative file is
+    resolved against the scenario file's folder)."""
+    base = Path(scenario.source).parent if scenario.source else None
+    return controllers.resolve(spec, base_dir=base)
 
 
-def gain_keys(controller: str) -> tuple[str, ...]:
-    """The keys a [gains.<controller>] table accepts."""
-    keys: list[str] = []
-    for group in _KEYS_OF.get(controller, ("motion", "force")):
-        keys.extend(_PARAM_KEYS[controller] if group == "params" else GAIN_KEYS[group])
-    return tuple(keys)
-
-
-def _defaults(controller: str) -> dict[str, Any]:
-    """The constructor's default gain objects of ``controller``."""
-    c = controllers.make(controller)
-    out: dict[str, Any] = {"motion": c.motion, "force": c.force}
-    if hasattr(c, "params"):
-        out["params"] = c.params
-    if hasattr(c, "pd"):
-        out["pd"] = c.pd
-    return out
-
-
-def make_controller(scenario: Scenario, name: str) -> controllers.Controller:
-    """Build controller ``name`` with the scenario's [gains.<name>] applied over its defaults."""
-    if name not in controllers.CONTROLLERS:
-        raise UnknownNameError("controller", name, controllers.CONTROLLERS)
-    table = dict(scenario.gains.get(name, {}))
-    base = _defaults(name)
-    where = f"gains.{name}"
+def make_controller(scenario: Scenario, spec: str) -> controllers.Controller:
+    """Build the law ``spec`` names with the scenario's ``[gains.<law name>]`` applied over its defaults."""
+    law = law_of(scenario, spec)
+    table = dict(scenario.gains.get(law.name, {}))
+    where = f"gains.{law.name}"
+    valid = law.Gains.keys()
+    for k in table:
+        if k not in valid:
+            raise ScenarioError(
+                f"{where}.{k}", f"unknown gain; valid for {law.name}: {', '.join(valid)}", scenario.source
+            )
     try:
-        motion = dataclasses.replace(base["motion"], **{k: table.pop(k) for k in GAIN_KEYS["motion"] if k in table})
-        force = dataclasses.replace(base["force"], **{k: table.pop(k) for k in GAIN_KEYS["force"] if k in table})
-        kwargs: dict[str, Any] = {"motion": motion, "force": force}
-        if "params" in base:
-            p = base["params"]
-            changes = {k: table.pop(k) for k in ("c0", "gamma", "bounds", "feedforward") if k in table}
-            for v in ("delta", "omega"):
-                if hasattr(p, v):
-                    old: Vanishing = getattr(p, v)
-                    sc, fl = table.pop(f"{v}_scale", old.scale), table.pop(f"{v}_floor", old.floor)
-                    changes[v] = Vanishing(scale=float(sc), floor=float(fl))
-            kwargs["params"] = dataclasses.replace(p, **changes)
-        if "pd" in base:
-            kwargs["pd"] = dataclasses.replace(base["pd"], **{k: table.pop(k) for k in GAIN_KEYS["pd"] if k in table})
+        return law(**table)
     except MobmanError as exc:
         bad = getattr(exc, "name", "")
         raise ScenarioError(f"{where}.{bad}" if bad else where, str(exc), scenario.source) from None
-    except TypeError as exc:
-        raise ScenarioError(where, str(exc), scenario.source) from None
-    if table:  # unreachable after validation; kept as a guard for programmatic scenarios
-        raise ScenarioError(f"{where}.{next(iter(table))}", f"unknown key; valid: {', '.join(gain_keys(name))}")
-    ctrl = controllers.make(name, **kwargs)
-    return ctrl
 
 
 # --- loading and validation ------------------------------------------------------------------------
@@ -368,20 +319,17 @@ def _check(sc: Scenario) -> None:
     word = sc.name.replace("_", "").replace("-", "")
     need(word.isalnum(), "name", f"must be a word (letters, digits, _ -): {sc.name!r}")
     need(len(sc.controllers) > 0, "controllers", "must name at least one controller")
+    names = set(controllers.registered())
     for i, c in enumerate(sc.controllers):
-        if c not in controllers.CONTROLLERS:
-            raise ScenarioError(
-                f"controllers[{i}]", f"unknown controller {c!r}; valid: {', '.join(controllers.CONTROLLERS)}", src
-            )
+        try:
+            names.add(law_of(sc, c).name)
+        except MobmanError as exc:
+            raise ScenarioError(f"controllers[{i}]", str(exc), src) from None
     for c, table in sc.gains.items():
-        if c not in controllers.CONTROLLERS:
-            raise ScenarioError(f"gains.{c}", f"unknown controller; valid: {', '.join(controllers.CONTROLLERS)}", src)
+        if c not in names:
+            raise ScenarioError(f"gains.{c}", f"unknown controller; valid: {', '.join(sorted(names))}", src)
         if not isinstance(table, Mapping):
             raise ScenarioError(f"gains.{c}", "must be a table of gains", src)
-        valid = gain_keys(c)
-        for k in table:
-            if k not in valid:
-                raise ScenarioError(f"gains.{c}.{k}", f"unknown gain; valid for {c}: {', '.join(valid)}", src)
     need(sc.scene in SCENES or sc.scene_path.is_file(), "scene",
          f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {sc.scene!r}")  # fmt: skip
     need(math.isfinite(sc.duration_s) and sc.duration_s > 0, "duration_s", f"must be > 0 s, got {sc.duration_s}")

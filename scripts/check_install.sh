@@ -18,6 +18,7 @@ trap 'rm -rf "$venv" "$work"' EXIT
 "$py" -m venv "$venv"
 "$venv/bin/pip" install --quiet --upgrade pip
 "$venv/bin/pip" wheel --quiet --no-deps -w "$work/dist" "$repo"
+rm -rf "$repo/build"  # setuptools' in-tree build folder
 wheel=$(ls "$work"/dist/*.whl)
 case "$mode" in
   latest) "$venv/bin/pip" install --quiet --upgrade "$wheel[dev]" ;;

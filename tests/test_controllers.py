@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from reference_laws import REFERENCES
 
 from mobman_mj import controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.controllers.base import ControlInput, Vanishing
-from mobman_mj.errors import InvalidParameterError, UnknownNameError
+from mobman_mj.errors import ControllerLoadError, InvalidParameterError, UnknownNameError
 from mobman_mj.nominal import NominalModel
 from mobman_mj.paper import SURFACE_SCENE
 from mobman_mj.plant import Plant
@@ -31,21 +32,22 @@ def _input(reduction: Reduction, rng: np.random.Generator, t: float = 0.7) -> Co
     inp = ControlInput()
     inp.t = t
     inp.zeta[:] = q[[1, 2, 5]]
-    inp.zetad[:] = rng.uniform(-1, 1, 3)
+    inp.dt = 1e-3
+    inp.zeta_dot[:] = rng.uniform(-1, 1, 3)
     inp.lambda_h = 9.0 + rng.uniform(-1, 1)
-    inp.lambda_hd = SEED.evaluate(t, inp.zeta_d, inp.zeta_d1, inp.zeta_d2)
-    inp.red = reduction.evaluate(q, inp.zetad)
+    inp.lambda_ref = SEED.evaluate(t, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot)
+    inp.red = reduction.evaluate(q, inp.zeta_dot)
     return inp
 
 
-@pytest.mark.parametrize("name", sorted(controllers.CONTROLLERS))
+@pytest.mark.parametrize("name", sorted(controllers.registered()))
 def test_input_split_decouples_motion_and_force(name, reduction):
     """u = u_a - J^1T u_b: L^T u = L^T u_a (15), and the predicted lambda_h is Z (h1 - u_a) + u_b (23)."""
     rng = np.random.default_rng(1)
     for _ in range(5):
         inp = _input(reduction, rng)
         ctrl = controllers.make(name)
-        tau = ctrl.compute(inp, 1e-3)
+        tau = ctrl.compute(inp)
         red = inp.red
         u = red.B1 @ tau
         np.testing.assert_allclose(red.L.T @ u, ctrl.diag.LTua, rtol=1e-12, atol=1e-12)
@@ -57,18 +59,18 @@ def test_input_split_decouples_motion_and_force(name, reduction):
 def test_model_based_closed_loop_is_eq_27(reduction):
     """With the exact model, (24) turns (22) into M_L r' + C_L r = -K_p r - K_i int(r) (eq. (27)-(28), E1)."""
     rng = np.random.default_rng(2)
-    gains = controllers.MotionGains(K_zeta=(2.0, 1.5, 1.0), K_p=(3.0, 4.0, 5.0), K_i=(0.5, 0.5, 0.5))
+    gains = {"K_zeta": (2.0, 1.5, 1.0), "K_p": (3.0, 4.0, 5.0), "K_i": (0.5, 0.5, 0.5)}
     for _ in range(5):
         inp = _input(reduction, rng)
-        ctrl = controllers.make("model_based", motion=gains)
+        ctrl = controllers.make("model_based", **gains)
         ctrl.int_r[:] = rng.uniform(-1, 1, 3)
         int_r = ctrl.int_r.copy()
-        tau = ctrl.compute(inp, 1e-3)
+        tau = ctrl.compute(inp)
         red = inp.red
         zdd = predicted_zeta_ddot(red, red.B1 @ tau)
-        r_dot = zdd - ctrl.zr2
+        r_dot = zdd - ctrl.zeta_r_ddot
         lhs = red.ML @ r_dot + red.CL @ ctrl.r
-        rhs = -np.array(gains.K_p) * ctrl.r - np.array(gains.K_i) * int_r
+        rhs = -np.array(gains["K_p"]) * ctrl.r - np.array(gains["K_i"]) * int_r
         np.testing.assert_allclose(lhs, rhs, rtol=1e-9, atol=1e-10)
 
 
@@ -77,15 +79,15 @@ def test_model_based_force_law_removes_the_acceleration_term(reduction):
     rng = np.random.default_rng(3)
     inp = _input(reduction, rng)
     ctrl = controllers.make("model_based")
-    tau = ctrl.compute(inp, 1e-3)
+    tau = ctrl.compute(inp)
     red = inp.red
     lam = predicted_lambda(red, red.B1 @ tau)
     zdd = predicted_zeta_ddot(red, red.B1 @ tau)
     # (32) with the E5 term written out: (1 + K_f) e = -Z L^+T M_L zeta'' + chi_m zeta_d'' + bias
     bias = float(red.J1 @ red.h1) / float(red.J1 @ red.J1)
     chi_m = red.Z @ red.Lpt @ red.ML
-    lhs = lam - inp.lambda_hd + ctrl.force.K_f * (inp.lambda_h - inp.lambda_hd)
-    rhs = float(-chi_m @ zdd + chi_m @ inp.zeta_d2) + bias
+    lhs = lam - inp.lambda_ref + ctrl.gains.K_f * (inp.lambda_h - inp.lambda_ref)
+    rhs = float(-chi_m @ zdd + chi_m @ inp.zeta_ref_ddot) + bias
     assert lhs == pytest.approx(rhs, rel=1e-9, abs=1e-9)
 
 
@@ -96,11 +98,12 @@ def test_adaptive_update_matches_eq_40(reduction):
     ctrl = controllers.make("adaptive_robust")
     c0 = ctrl.c_hat.copy()
     dt = 1e-3
-    ctrl.compute(inp, dt)
+    inp.dt = dt
+    ctrl.compute(inp)
     r = ctrl.r
     nr = np.linalg.norm(r)
-    psi = np.array([np.linalg.norm(ctrl.zr2), np.linalg.norm(ctrl.zr1),
-                    np.linalg.norm(inp.zetad) * np.linalg.norm(ctrl.zr1), 1.0, 1.0])  # fmt: skip
+    psi = np.array([np.linalg.norm(ctrl.zeta_r_ddot), np.linalg.norm(ctrl.zeta_r_dot),
+                    np.linalg.norm(inp.zeta_dot) * np.linalg.norm(ctrl.zeta_r_dot), 1.0, 1.0])  # fmt: skip
     delta = omega = 1.0 / (1.0 + 2.0) ** 2
     drive = 2.5 * psi**2 * nr**2 / (nr * psi + delta)
     expected = (c0 + dt * drive) / (1.0 + dt * omega)
@@ -113,19 +116,17 @@ def test_adaptive_feedforward_adds_the_nominal_phi_m(reduction):
     """With feedforward and zero estimates, L^T u_a is the model-based law's Phi_m - K_p r - K_i int(r) (24);
     with estimates it is the seed's (38) plus that Phi_m."""
     rng = np.random.default_rng(5)
-    gains = controllers.MotionGains(K_zeta=(2.0, 1.5, 1.0), K_p=(3.0, 4.0, 5.0), K_i=(0.5, 0.5, 0.5))
+    gains = {"K_zeta": (2.0, 1.5, 1.0), "K_p": (3.0, 4.0, 5.0), "K_i": (0.5, 0.5, 0.5)}
     for _ in range(3):
         inp = _input(reduction, rng, t=1.5)
         int_r = rng.uniform(-1, 1, 3)
-        mb = controllers.make("model_based", motion=gains)
-        ff0 = controllers.make(
-            "adaptive_robust", motion=gains, params=controllers.AdaptiveParams(c0=(0.0,) * 5, feedforward=True)
-        )
-        ff = controllers.make("adaptive_robust", motion=gains, params=controllers.AdaptiveParams(feedforward=True))
-        seed = controllers.make("adaptive_robust", motion=gains)
+        mb = controllers.make("model_based", **gains)
+        ff0 = controllers.make("adaptive_robust", **gains, c0=(0.0,) * 5, feedforward=True)
+        ff = controllers.make("adaptive_robust", **gains, feedforward=True)
+        seed = controllers.make("adaptive_robust", **gains)
         for c in (mb, ff0, ff, seed):
             c.int_r[:] = int_r
-            c.compute(inp, 1e-3)
+            c.compute(inp)
         np.testing.assert_allclose(ff0.diag.LTua, mb.diag.LTua, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(ff.diag.LTua - seed.diag.LTua, mb.Phi_m, rtol=1e-12, atol=1e-12)
         assert np.linalg.norm(mb.Phi_m) > 1.0  # the term is not negligible at these states
@@ -133,9 +134,9 @@ def test_adaptive_feedforward_adds_the_nominal_phi_m(reduction):
 
 def test_plus_law_uses_the_feedforward():
     c = controllers.make("adaptive_robust_plus")
-    assert c.params.feedforward and not controllers.make("adaptive_robust").params.feedforward
+    assert c.gains.feedforward and not controllers.make("adaptive_robust").gains.feedforward
     with pytest.raises(InvalidParameterError, match="feedforward"):
-        controllers.AdaptiveParams(feedforward=1)
+        controllers.make("adaptive_robust", feedforward=1)
 
 
 def test_vanishing_schedule_and_floor():
@@ -148,52 +149,118 @@ def test_vanishing_schedule_and_floor():
 
 def test_bad_gains_and_names_are_named():
     with pytest.raises(InvalidParameterError, match="K_p"):
-        controllers.MotionGains(K_p=(1.0, -1.0, 1.0))
+        controllers.make("model_based", K_p=(1.0, -1.0, 1.0))
     with pytest.raises(InvalidParameterError, match="K_zeta"):
-        controllers.MotionGains(K_zeta=(1.0, 1.0))
+        controllers.make("model_based", K_zeta=(1.0, 1.0))
     with pytest.raises(InvalidParameterError, match="K_f"):
-        controllers.ForceGains(K_f=math.nan)
+        controllers.make("model_based", K_f=math.nan)
+    with pytest.raises(InvalidParameterError, match=r"K_f.*not a string"):
+        controllers.make("model_based", K_f="2.0")
+    with pytest.raises(InvalidParameterError, match=r"gamma.*not a string or a boolean"):
+        controllers.make("adaptive_robust", gamma=True)
+    with pytest.raises(InvalidParameterError, match=r"compensate_bias.*true or false"):
+        controllers.make("model_based", compensate_bias=1)
+    with pytest.raises(InvalidParameterError, match="unknown gain"):
+        controllers.make("model_based", K_x=1.0)
     with pytest.raises(UnknownNameError, match="adaptive_robust") as err:
         controllers.make("adaptive")
     assert "model_based" in str(err.value)
 
 
+COMPILED = sorted(n for n, law in controllers.registered().items() if issubclass(law, controllers.CompiledLaw))
 VARIANTS = [
-    *((name, {}) for name in sorted(controllers.CONTROLLERS)),
-    ("model_based", {"force": controllers.ForceGains(K_fi=3.0, compensate_bias=True)}),
-    ("robust", {"force": controllers.ForceGains(K_fi=3.0, compensate_bias=True)}),
-    ("adaptive_robust", {"force": controllers.ForceGains(K_fi=3.0, compensate_bias=True)}),
-    ("pd", {"force": controllers.ForceGains(K_f=0.2, K_fi=1.0)}),
+    *((name, {}) for name in COMPILED),
+    *((name, {"K_fi": 3.0, "compensate_bias": True}) for name in ("model_based", "robust", "adaptive_robust")),
+    ("pd", {"K_f": 0.2, "K_fi": 1.0}),
+    ("adaptive_robust", {"feedforward": True, "delta_floor": 0.05}),
 ]
 
 
-@pytest.mark.parametrize(("name", "kwargs"), VARIANTS, ids=[f"{n}-{i}" for i, (n, _) in enumerate(VARIANTS)])
-def test_compiled_law_matches_the_numpy_form_bit_for_bit(name, kwargs, reduction):
-    """``compute`` runs each law's numba kernel; ``compute_reference`` the plain NumPy form (signals, law, (21)).
-    Over a sequence of steps (integrators and estimates evolving) the torques, the diagnostics, the signals and
-    the estimates must be identical, not merely close: the closed loop amplifies last-bit differences."""
+def test_every_compiled_law_has_a_plain_reference():
+    assert set(COMPILED) <= set(REFERENCES), "add the law's NumPy reference to tests/reference_laws.py"
+
+
+@pytest.mark.parametrize(("name", "gains"), VARIANTS, ids=[f"{n}-{i}" for i, (n, _) in enumerate(VARIANTS)])
+def test_compiled_law_matches_its_plain_reference_bit_for_bit(name, gains, reduction):
+    """``compute`` runs each built-in law's numba kernel; ``tests/reference_laws.py`` has the plain NumPy form
+    (signals, law, (21)) through the public interface. Over a sequence of steps (integrators and estimates
+    evolving) the torques, the report, the signals and the estimates must be identical, not merely close: the
+    closed loop amplifies last-bit differences."""
     from mobman_mj import blas as _blas
 
-    fast, ref = controllers.make(name, **kwargs), controllers.make(name, **kwargs)
-    assert fast._has_kernel
+    fast, ref = controllers.make(name, **gains), REFERENCES[name](**gains)
+    assert isinstance(fast, controllers.CompiledLaw) and not isinstance(ref, controllers.CompiledLaw)
     rng = np.random.default_rng(6)
     for k in range(30):
         inp = _input(reduction, rng, t=0.05 * k)
-        tf = fast.compute(inp, 1e-3).copy()
-        tr = ref.compute_reference(inp, 1e-3).copy()
+        tf = fast.compute(inp).copy()
+        tr = ref.compute(inp).copy()
         if _blas.EXACT:
             np.testing.assert_array_equal(tf, tr)
-            for attr in ("e", "ed", "zr1", "zr2", "r", "int_r", "u"):
+            for attr in ("e", "e_dot", "zeta_r_dot", "zeta_r_ddot", "r", "int_r", "u"):
                 np.testing.assert_array_equal(getattr(fast, attr), getattr(ref, attr), err_msg=attr)
-            for attr in ("r", "e", "LTua", "c_hat"):
-                np.testing.assert_array_equal(getattr(fast.diag, attr), getattr(ref.diag, attr), err_msg=attr)
-            for attr in ("e_lambda", "u_b", "delta"):
-                assert np.array_equal(getattr(fast.diag, attr), getattr(ref.diag, attr), equal_nan=True), attr
+            np.testing.assert_array_equal(fast.diag.w, ref.diag.w)  # r, e, LTua, c_hat, e_lambda, u_b, delta
             assert fast.int_e_lambda == ref.int_e_lambda
             if hasattr(fast, "c_hat"):
                 np.testing.assert_array_equal(fast.c_hat, ref.c_hat)
         else:  # a NumPy without its bundled OpenBLAS: the kernels' plain loops agree to rounding
             np.testing.assert_allclose(tf, tr, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(controllers.registered()))
+def test_gains_are_declared_once(name):
+    """Every registered law's gains: the keys are the dataclass fields, each with a unit and a doc; the defaults
+    validate; each key can be set alone through ``make``."""
+    law = controllers.registered()[name]
+    described = law.Gains.describe()
+    assert [d["key"] for d in described] == list(law.Gains.keys()) and described
+    assert all(d["doc"] for d in described)
+    g = law.Gains()
+    for key in law.Gains.keys():
+        assert getattr(law(**{key: getattr(g, key)}).gains, key) == getattr(g, key)
+
+
+def test_a_law_from_a_file_and_from_a_module(tmp_path):
+    (tmp_path / "mylaw.py").write_text(
+        "import numpy as np\nfrom mobman_mj import Controller\n\n"
+        "class Hold(Controller):\n    name = 'hold'\n    summary = 'gravity only'\n\n"
+        "    def law(self, inp):\n        return inp.red.GL.copy(), inp.lambda_ref\n"
+    )
+    law = controllers.resolve("mylaw.py:Hold", base_dir=tmp_path)
+    assert law.name == "hold" and issubclass(law, controllers.Controller)
+    assert controllers.resolve(str(tmp_path / "mylaw.py") + ":Hold") is law  # absolute path, loaded once
+    assert controllers.resolve("mobman_mj.controllers.pd:PD") is controllers.PD
+    with pytest.raises(ControllerLoadError, match="no such file"):
+        controllers.resolve("nothere.py:Hold", base_dir=tmp_path)
+    with pytest.raises(ControllerLoadError, match="has no 'Nope'"):
+        controllers.resolve("mylaw.py:Nope", base_dir=tmp_path)
+    with pytest.raises(ControllerLoadError, match="not a subclass"):
+        controllers.resolve("mobman_mj.controllers.pd:PDGains")
+    with pytest.raises(ControllerLoadError, match="cannot import module"):
+        controllers.resolve("no_such_package_xyz.laws:Law")
+
+
+def test_an_entry_point_law_is_registered(tmp_path, monkeypatch):
+    """An installed package adds a law through the ``mobman_mj.controllers`` entry-point group (a fake
+    distribution on sys.path, as pip would install it)."""
+    pkg = tmp_path / "extlaws"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text(
+        "from mobman_mj import Controller\n\n"
+        "class Ext(Controller):\n    name = 'ext_law'\n    summary = 'from an entry point'\n\n"
+        "    def law(self, inp):\n        return inp.red.GL.copy(), inp.lambda_ref\n"
+    )
+    dist = tmp_path / "extlaws-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: extlaws\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text("[mobman_mj.controllers]\next_law = extlaws:Ext\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    controllers.registry.entry_point_laws.cache_clear()
+    try:
+        assert controllers.registered()["ext_law"].summary == "from an entry point"
+        assert controllers.resolve("ext_law").name == "ext_law"
+    finally:
+        controllers.registry.entry_point_laws.cache_clear()
 
 
 def test_kernels_compile_into_this_sessions_cache():

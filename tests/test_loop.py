@@ -9,11 +9,11 @@ import dataclasses
 
 import numpy as np
 import pytest
+from reference_laws import psi_r
 
 from mobman_mj import controllers
 from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.controllers.robust import psi_r
 from mobman_mj.loop import SEED_DISTURBANCE, initial_state, run
 from mobman_mj.nominal import NominalModel
 from mobman_mj.paper import SURFACE_SCENE, run_paper
@@ -127,14 +127,14 @@ def sanity_run():
     """Exact nominal model, no disturbance, K_p = 10, K_zeta = 2, started on the reference: zeta(0) = zeta_d(0) and
     zeta'(0) = zeta_d'(0) (from rest, the 1.5 m/s start-up error in y is still ~5e-3 m at t = 10 s: r_y decays as
     K_p / M_L[0, 0], with M_L[0, 0] between 12 and 44 kg along the path)."""
-    gains = controllers.MotionGains(K_zeta=(2.0, 2.0, 2.0), K_p=(10.0, 10.0, 10.0))
+    gains = {"K_zeta": (2.0, 2.0, 2.0), "K_p": (10.0, 10.0, 10.0)}
     red = _exact_reduction()
     plant = Plant.from_mjcf(SURFACE_SCENE)
     zd, z1, z2 = np.zeros(3), np.zeros(3), np.zeros(3)
     SEED.evaluate(0.0, zd, z1, z2)
     q0 = initial_state(red, x=0.0, y=zd[0], theta=zd[1], theta1=zd[2])
     qd0 = manifold_rates(red, q0, z1)
-    tr = run(plant=plant, reduction=red, controller=controllers.make("model_based", motion=gains), reference=SEED,
+    tr = run(plant=plant, reduction=red, controller=controllers.make("model_based", **gains), reference=SEED,
              q0=q0, qd0=qd0, duration_s=20.0)  # fmt: skip
     assert tr.status == "completed", tr.reason
     return tr

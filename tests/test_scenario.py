@@ -119,11 +119,11 @@ def test_unknown_controller_on_the_command_line(capsys):
 def test_gains_table_overrides_only_what_it_names():
     sc = scn.from_dict({**paper_data(), "gains": {"adaptive_robust": {"K_p": [3.0, 4.0, 5.0], "omega_floor": 0.1}}})
     c = scn.make_controller(sc, "adaptive_robust")
-    assert c.motion.K_p == (3.0, 4.0, 5.0)
-    assert c.motion.K_zeta == (1.0, 1.0, 1.0)  # the seed's default kept
-    assert c.params.omega.floor == 0.1 and c.params.delta.floor == 0.0
+    assert c.gains.K_p == (3.0, 4.0, 5.0)
+    assert c.gains.K_zeta == (1.0, 1.0, 1.0)  # the seed's default kept
+    assert c.omega.floor == 0.1 and c.delta.floor == 0.0
     plus = scn.make_controller(sc, "adaptive_robust_plus")  # no table: the plus defaults
-    assert plus.motion == controllers.PLUS_MOTION
+    assert plus.gains == controllers.AdaptiveRobustPlusGains()
 
 
 def _write(tmp_path: Path, data: dict) -> Path:

@@ -1,0 +1,128 @@
+"""Where laws come from: the built-in registry, installed packages' entry points, and a module or file path.
+
+A law is named in a scenario's ``controllers`` list or by ``--controller`` as one of:
+
+- a registered name: a built-in (``BUILTIN``) or one an installed package adds through the entry-point group
+  ``mobman_mj.controllers`` (in its pyproject.toml: ``[project.entry-points."mobman_mj.controllers"]
+  my_law = "my_package.laws:MyLaw"``);
+- ``package.module:Name``: a class in an importable module;
+- ``path/to/file.py:Name``: a class in a Python file; a relative path is resolved against ``base_dir`` (the
+  scenario file's folder), or the current folder.
+
+Each resolves to a subclass of ``Controller``; its ``name`` is the key of its ``[gains.<name>]`` table.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import sys
+from functools import cache
+from importlib import metadata
+from pathlib import Path
+
+from mobman_mj.controllers.adaptive_robust import AdaptiveRobust
+from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlus
+from mobman_mj.controllers.base import Controller
+from mobman_mj.controllers.model_based import ModelBased
+from mobman_mj.controllers.pd import PD
+from mobman_mj.controllers.robust import Robust
+from mobman_mj.errors import ControllerLoadError, UnknownNameError
+
+#: the built-in laws, in the order `mobman list` shows them (a new built-in law: its file, and one entry here)
+BUILTIN: tuple[type[Controller], ...] = (ModelBased, Robust, AdaptiveRobust, AdaptiveRobustPlus, PD)
+ENTRY_POINT_GROUP = "mobman_mj.controllers"
+
+
+def _check_law(obj: object, where: str) -> type[Controller]:
+    if not (isinstance(obj, type) and issubclass(obj, Controller)):
+        raise ControllerLoadError(where, f"is {obj!r}, not a subclass of mobman_mj.Controller")
+    if getattr(obj, "__abstractmethods__", None):
+        missing = ", ".join(sorted(obj.__abstractmethods__))
+        raise ControllerLoadError(where, f"does not implement {missing}")
+    if not (isinstance(obj.name, str) and obj.name and obj.name.replace("_", "").isalnum()):
+        raise ControllerLoadError(
+            where, f"needs a class attribute `name`, a word (letters, digits, _); got {obj.name!r}"
+        )
+    return obj
+
+
+@cache
+def entry_point_laws() -> dict[str, type[Controller]]:
+    """The laws installed packages add through the ``mobman_mj.controllers`` entry-point group, by name."""
+    out: dict[str, type[Controller]] = {}
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        where = f"entry point {ep.name} = {ep.value!r}"
+        try:
+            law = _check_law(ep.load(), where)
+        except ControllerLoadError:
+            raise
+        except Exception as exc:
+            raise ControllerLoadError(where, f"failed to load: {type(exc).__name__}: {exc}") from None
+        if law.name != ep.name:
+            raise ControllerLoadError(where, f"names its law {law.name!r}; the entry point's name must match")
+        out[ep.name] = law
+    return out
+
+
+def registered() -> dict[str, type[Controller]]:
+    """Every law known by name: the built-ins, then the entry points' (a built-in name cannot be taken)."""
+    out = {c.name: c for c in BUILTIN}
+    for name, law in entry_point_laws().items():
+        if name in out:
+            raise ControllerLoadError(f"entry point {name}", "takes the name of a built-in law")
+        out[name] = law
+    return out
+
+
+def _load_file(path: Path, where: str):
+    if not path.is_file():
+        raise ControllerLoadError(where, f"no such file {str(path)!r}")
+    key = hashlib.sha1(str(path.resolve()).encode()).hexdigest()[:12]
+    mod_name = f"mobman_mj_user_law_{path.stem}_{key}"
+    if mod_name in sys.modules:
+        return sys.modules[mod_name]
+    spec = importlib.util.spec_from_file_location(mod_name, path)
+    if spec is None or spec.loader is None:
+        raise ControllerLoadError(where, f"cannot be loaded as Python from {str(path)!r}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module  # before exec: dataclasses and pickling look the module up
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:
+        del sys.modules[mod_name]
+        raise ControllerLoadError(where, f"failed to import: {type(exc).__name__}: {exc}") from None
+    return module
+
+
+def resolve(spec: str, *, base_dir: str | Path | None = None) -> type[Controller]:
+    """The law class that ``spec`` names (see the module docstring)."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ControllerLoadError(repr(spec), "a controller must be a registered name, module:Name or file.py:Name")
+    laws = registered()
+    if spec in laws:
+        return laws[spec]
+    if ":" not in spec:
+        raise UnknownNameError("controller", spec, laws)
+    target, _, attr = spec.rpartition(":")
+    if not attr.isidentifier():
+        raise ControllerLoadError(spec, f"{attr!r} after ':' must be a class name")
+    if target.endswith(".py"):
+        path = Path(target)
+        if not path.is_absolute():
+            path = Path(base_dir or ".") / path
+        module = _load_file(path, spec)
+    else:
+        try:
+            module = importlib.import_module(target)
+        except ImportError as exc:
+            raise ControllerLoadError(spec, f"cannot import module {target!r}: {exc}") from None
+    if not hasattr(module, attr):
+        raise ControllerLoadError(spec, f"module {target!r} has no {attr!r}")
+    return _check_law(getattr(module, attr), spec)
+
+
+def make(spec: str, *, base_dir: str | Path | None = None, **overrides) -> Controller:
+    """Build the law ``spec`` names, with its default gains and ``overrides`` (gains by key) on top."""
+    return resolve(spec, base_dir=base_dir)(**overrides)
