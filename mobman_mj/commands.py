@@ -45,6 +45,15 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
+def _cli_law(spec: str) -> str:
+    """A law named on the command line: a relative ``file.py:Name`` is relative to the current folder (a
+    scenario file's own entries are relative to its folder)."""
+    target, sep, attr = spec.rpartition(":")
+    if sep and target.endswith(".py") and not Path(target).is_absolute():
+        return f"{Path(target).resolve()}:{attr}"
+    return spec
+
+
 def _summary(res) -> str:
     m = res.metrics
     tr = m["tracking"]["tail_rms"]
@@ -57,7 +66,7 @@ def _run(args: argparse.Namespace) -> int:
     from mobman_mj.runner import run_scenario
 
     sc = scn.resolve(args.scenario)
-    name = args.controller or sc.controllers[0]
+    name = _cli_law(args.controller) if args.controller else sc.controllers[0]
     out = args.out or DEFAULT_OUT / sc.name / name
     if args.view:
         return _view(sc, name, args)
@@ -103,7 +112,7 @@ def _compare(args: argparse.Namespace) -> int:
     sc = scn.resolve(args.scenario)
     names = None
     if args.controllers:
-        names = [n.strip() for n in args.controllers.split(",") if n.strip()]
+        names = [_cli_law(n.strip()) for n in args.controllers.split(",") if n.strip()]
         if not names:
             raise InvalidParameterError("--controllers", args.controllers, "must name at least one controller")
     out = args.out or DEFAULT_OUT / sc.name
@@ -131,7 +140,11 @@ def add_parsers(sub) -> None:
         "recording.rrd (open with `rerun FILE`) and figures/*.png. Exit status 1 if the run aborted.",
     )
     _common(p)
-    p.add_argument("--controller", metavar="NAME", help="controller (default: the scenario's first; see `mobman list`)")
+    p.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="controller: a name (see `mobman list`), module:Name, or file.py:Name (default: the scenario's first)",
+    )
     p.add_argument("--view", action="store_true", help="watch the run in MuJoCo's passive viewer (needs a display)")
     p.set_defaults(func=_run)
 

@@ -1,0 +1,86 @@
+"""A user's law, written only against mobman-mj's public interface: computed torque on the reduced dynamics
+with Chen's nonlinear disturbance observer (NDOB), and the seed's force law.
+
+Reduced dynamics (seed (16)-(17)) with an unknown lumped disturbance ``d`` (model error, base force, payload):
+
+    M_L zeta'' + C_L zeta' + G_L + d = L^T u
+
+Computed torque (the nominal M_L, C_L, G_L; ``d_hat`` from the observer):
+
+    L^T u_a = M_L (zeta_ref'' - K_vel e' - K_pos e) + C_L zeta' + G_L + d_hat
+
+NDOB (W.-H. Chen, D. J. Ballance, P. J. Gawthrop, J. O'Reilly, "A nonlinear disturbance observer for robotic
+manipulators", IEEE Trans. Ind. Electron. 47(4), 2000), written for ``d`` on the left-hand side: with
+``p(zeta') = c zeta'`` and ``Lo = c M_L^-1`` (c in N s/m, N m s/rad; Lo in 1/s),
+
+    z' = -Lo z + Lo (C_L zeta' + G_L - L^T u - p(zeta')),     -d_hat = z + p(zeta')
+
+so that ``d_hat' = Lo (d - d_hat)`` whatever ``d``'s cause. Defaults (measured on the paper scenario, from
+E7's state with its 1.5 m/s start-up error): K_pos = 4, K_vel = 4 (critically damped at 2 rad/s), c = 100.
+Stiffer (K_pos = 9, K_vel = 6) or a faster observer (c = 200) drives the tip more than 1 cm into the surface
+in the first 0.25 s and the run aborts; c = 20 or 50 completes with a larger tail error. ``L^T u`` is the
+motion part applied over the last control step; z is integrated at the control step (explicit Euler).
+
+Force: the seed's model-based law (25), ``u_b = Z L^{+T} M_L zeta_ref'' + lambda_ref - K_f e_lambda``.
+
+Run it (the scenario file beside this one names it as ``ndob_law.py:NDOBComputedTorque``)::
+
+    mobman compare ndob.toml --no-record
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mobman_mj import Controller, Gains, gain
+
+
+@dataclass(frozen=True)
+class NDOBGains(Gains):
+    K_pos: tuple[float, float, float] = gain(
+        4.0, length=3, unit="1/s^2", minimum=0.0, strict=True, doc="stiffness: e'' + K_vel e' + K_pos e = 0"
+    )
+    K_vel: tuple[float, float, float] = gain(4.0, length=3, unit="1/s", minimum=0.0, doc="damping of the error")
+    observer: tuple[float, float, float] = gain(
+        100.0, length=3, unit="N s/m, N m s/rad", minimum=0.0, strict=True, doc="c of p(zeta') = c zeta' (rate c/M_L)"
+    )
+    K_f: float = gain(0.5, unit="1", minimum=0.0, doc="u_b per N of force error (the seed's)")
+    K_fi: float = gain(0.0, unit="1/s", minimum=0.0, doc="on the integral of the force error")
+    compensate_bias: bool = gain(False, unit="", doc="the nominal force-bias compensation instead of (25)'s")
+
+
+class NDOBComputedTorque(Controller):
+    name = "ndob_computed_torque"
+    summary = "computed torque on the reduced dynamics + Chen's nonlinear disturbance observer, seed force law"
+    Gains = NDOBGains
+
+    def __init__(self, gains: NDOBGains | None = None, **overrides):
+        super().__init__(gains, **overrides)
+        g = self.gains
+        self._Kpos, self._Kvel, self._c = np.array(g.K_pos), np.array(g.K_vel), np.array(g.observer)
+        self.z = np.zeros(3)  # the observer's state (N, N m)
+        self.d_hat = np.zeros(3)  # the disturbance estimate (N, N m)
+        self._LTua_applied = np.zeros(3)
+
+    def reset(self) -> None:
+        super().reset()
+        self.z[:] = 0.0
+        self.d_hat[:] = 0.0
+        self._LTua_applied[:] = 0.0
+
+    def law(self, inp):
+        red = inp.red
+        p = self._c * inp.zeta_dot
+        Lo = self._c[:, None] * np.linalg.inv(red.ML)  # c M_L^-1 (3, 3), 1/s
+        h = red.CL @ inp.zeta_dot + red.GL
+        self.z += inp.dt * (Lo @ (h - self._LTua_applied - p - self.z))
+        self.d_hat[:] = -(self.z + p)
+        v = inp.zeta_ref_ddot - self._Kvel * self.e_dot - self._Kpos * self.e
+        LTua = red.ML @ v + h + self.d_hat
+        self._LTua_applied[:] = LTua
+        ub = self.force_feedback(inp, LTua)
+        if not self.gains.compensate_bias:
+            ub += float(red.Z @ (red.Lpt @ (red.ML @ inp.zeta_ref_ddot)))  # (25)
+        return LTua, ub
