@@ -146,7 +146,7 @@ def _measure_flat(qpos, qvel, addr, roles, geom, efc_address, efc_force, cpos, m
     return measure_flat_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, cpos, mb)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _apply_kernel(tau, lo, hi, act, ctrl, force, xfrc):
     """``Plant.apply``'s work: ctrl[act] = clip(tau, lo, hi) (as ``np.clip``), xfrc[:3] = force if given
     (force.size == 3); returns whether any torque was clipped (NaN counts as clipped, as ``clipped != tau``)."""
@@ -165,6 +165,27 @@ def _apply_kernel(tau, lo, hi, act, ctrl, force, xfrc):
         for i in range(3):
             xfrc[i] = force[i]
     return clipped
+
+
+@numba.njit(cache=True)
+def _actuate(tau, lo, hi, act, ctrl, force, xfrc, applied):
+    """``_apply_kernel``, and the applied (clipped) torques into ``applied``."""
+    clipped = _apply_kernel(tau, lo, hi, act, ctrl, force, xfrc)
+    for i in range(tau.shape[0]):
+        applied[i] = ctrl[act[i]]
+    return clipped
+
+
+_BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+@numba.njit(cache=True)
+def _stepped_ok(qacc, warnings, bad):
+    """After mj_step: every acceleration finite and no ``bad`` (mjWARN_BADQACC) warning counted."""
+    for i in range(qacc.shape[0]):
+        if not math.isfinite(qacc[i]):
+            return False
+    return warnings[bad] == 0
 
 
 def _geom_id(m: mujoco.MjModel, name: str) -> int:
@@ -269,6 +290,9 @@ class Plant:
         self._ctrl = self.data.ctrl
         self._xfrc_platform = self.data.xfrc_applied[self.platform_body]
         self._no_force = np.zeros(0)
+        self._tau_applied = np.zeros(len(JOINTS))
+        self._qacc = self.data.qacc
+        self._warnings = self.data.warning.number
         self.rest_height = float(m.body_pos[self.platform_body][2])
 
     @classmethod
@@ -412,6 +436,39 @@ class Plant:
     def step(self) -> None:
         """Advance one timestep (``mj_step``)."""
         mujoco.mj_step(self.model, self.data)
+
+    # --- the loop's interface (plant_interface.PlantInterface) --------------------------
+
+    def reset(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """The run's initial state: nominal ``q`` (7,), ``qd`` (7,), the platform 1 um into the floor so that
+        every wheel and caster touches at t = 0."""
+        self.set_state(q, qd, height_m=self.rest_height - 1e-6)
+
+    @property
+    def nq(self) -> int:
+        """Width of ``qpos``, the MuJoCo configuration the rows keep for the 3D scene."""
+        return int(self.model.nq)
+
+    @property
+    def qpos(self) -> np.ndarray:
+        """MuJoCo's configuration (nq,), a view (the recording poses the bodies from it)."""
+        return self.data.qpos
+
+    @property
+    def tau_applied(self) -> np.ndarray:
+        """The torques applied over the current step (4,) (N m, nominal joint order), after clipping."""
+        return self._tau_applied
+
+    def actuate(self, tau: np.ndarray, force_world: np.ndarray) -> bool:
+        """``apply`` without its argument checks, for the loop: ``tau`` (4,) float64, ``force_world`` (3,) or (0,)."""
+        return _actuate(tau, self.tau_min, self.tau_max, self.actuators, self._ctrl, force_world,
+                        self._xfrc_platform, self._tau_applied)  # fmt: skip
+
+    def advance(self) -> bool:
+        """``mj_step``; False if the simulation became unstable (a non-finite acceleration, or MuJoCo's
+        bad-acceleration warning)."""
+        mujoco.mj_step(self.model, self.data)
+        return _stepped_ok(self._qacc, self._warnings, _BAD_QACC)
 
     @property
     def timestep(self) -> float:

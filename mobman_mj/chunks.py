@@ -1,0 +1,127 @@
+"""The rows of a run: their columns (one field table), the flat chunk the loop writes, and the sinks it feeds.
+
+Every step writes one row into a preallocated chunk of ``rows`` rows (``ChunkBuffer.F``, one flat float row per
+step, offsets from ``layout``); a full chunk, and the last partial one, goes to each sink as one array per
+column (``Sink.write``). With streaming sinks memory does not grow with the run's length.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Protocol
+
+import numpy as np
+
+from mobman_mj.guards import Event
+from mobman_mj.reduction import offsets
+
+#: The columns of a row and their per-row shapes. Units: t s; q, qd nominal coordinates
+#: [x, y, theta, phi_R, phi_L, theta1, theta2] (m, rad) and rates; zeta, zetad, zeta_d, zeta_d1
+#: [y, theta, theta1] (m, rad) and rates (measured; desired); lambda_h, lambda_hd, e_lambda N (measured,
+#: desired, error); tau, tau_cmd N m [wheel_R, wheel_L, theta1, theta2] (applied after clipping, and as
+#: commanded); saturated bool; c_hat (5,) estimates (NaN without); delta (NaN without); r (3,); slip m/s;
+#: tilt rad; wheel_normal (6,) N (plant.FLOOR_CONTACTS); in_contact bool; contact_pos (3,) m (NaN without
+#: contact); qpos (nq,) the plant's configuration, added per plant.
+COLUMNS: dict[str, tuple[int, ...]] = {
+    "t": (), "q": (7,), "qd": (7,), "zeta": (3,), "zetad": (3,), "zeta_d": (3,), "zeta_d1": (3,),
+    "lambda_h": (), "lambda_hd": (), "e_lambda": (), "tau": (4,), "tau_cmd": (4,), "saturated": (),
+    "c_hat": (5,), "delta": (), "r": (3,), "slip": (), "tilt": (), "wheel_normal": (6,),
+    "in_contact": (), "contact_pos": (3,),
+}  # fmt: skip
+BOOL_COLUMNS = ("saturated", "in_contact")
+
+
+def layout(nq: int) -> dict[str, tuple[int, tuple[int, ...]]]:
+    """Column offsets and per-row shapes of the flat chunk (COLUMNS, then qpos (nq,))."""
+    fields = (*COLUMNS.items(), ("qpos", (nq,)))
+    off, _ = offsets(fields)
+    return {name: (off[name], shape) for name, shape in fields}
+
+
+def row_size(nq: int) -> int:
+    """Floats in one flat row."""
+    return offsets((*COLUMNS.items(), ("qpos", (nq,))))[1]
+
+
+def allocate(rows: int, nq: int) -> dict[str, np.ndarray]:
+    """Arrays for ``rows`` rows of every column (COLUMNS plus qpos (nq,))."""
+    out = {
+        name: np.zeros((rows, *shape), dtype=bool if name in BOOL_COLUMNS else float) for name, shape in COLUMNS.items()
+    }
+    out["qpos"] = np.zeros((rows, nq))
+    return out
+
+
+class Sink(Protocol):
+    """Receives a run's rows in chunks. ``rows[name]`` has shape (m, *COLUMNS[name]) for steps
+    ``start .. start + m - 1``; the arrays are views valid only during the call."""
+
+    def begin(self, *, dt: float, total_steps: int) -> None: ...
+    def write(self, rows: Mapping[str, np.ndarray], start: int) -> None: ...
+    def event(self, event: Event) -> None: ...
+    def end(self, *, status: str, reason: str) -> None: ...
+
+
+class ChunkBuffer:
+    """The flat chunk ``F`` (rows, row_size(nq)) and the sinks it feeds.
+
+    The loop writes row ``j`` of ``F`` and calls ``advance``; a full chunk is flushed to every sink (and
+    ``progress(steps, total)`` is called). ``begin``/``end`` open and close every sink; ``end`` flushes first
+    and always ends every sink, even when a sink raises."""
+
+    def __init__(
+        self, *, nq: int, rows: int, sinks: Sequence[Sink], total_steps: int, progress: Callable | None = None
+    ):
+        self.layout = layout(nq)
+        self.F = np.zeros((rows, row_size(nq)))
+        self.rows = rows
+        self.sinks = tuple(sinks)
+        self.total = total_steps
+        self.progress = progress
+        self.start = 0  # step of the chunk's first row
+        self.j = 0  # rows in the chunk
+
+    def begin(self, dt: float) -> None:
+        for s in self.sinks:
+            s.begin(dt=dt, total_steps=self.total)
+
+    def emit(self, event: Event) -> None:
+        for s in self.sinks:
+            s.event(event)
+
+    def advance(self) -> None:
+        """Row ``j`` is written: count it, and flush a full chunk."""
+        self.j += 1
+        if self.j == self.rows:
+            self.flush()
+
+    def flush(self) -> None:
+        j = self.j
+        if j:
+            F = self.F
+            view = {}
+            for name, (o, shape) in self.layout.items():
+                w = int(np.prod(shape, dtype=int))
+                col = F[:j, o : o + w].reshape(j, *shape)
+                view[name] = col.astype(bool) if name in BOOL_COLUMNS else np.ascontiguousarray(col)
+            for s in self.sinks:
+                s.write(view, self.start)
+            self.start += j
+            self.j = 0
+        if self.progress is not None:
+            self.progress(self.start, self.total)
+
+    def end(self, status: str, reason: str) -> None:
+        """Flush, then end every sink; the first exception (of the flush or a sink) is raised after all ended."""
+        error: BaseException | None = None
+        try:
+            self.flush()
+        except BaseException as exc:
+            error = exc
+        for s in self.sinks:
+            try:
+                s.end(status=status, reason=reason)
+            except BaseException as exc:
+                error = error or exc
+        if error is not None:
+            raise error
