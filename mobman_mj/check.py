@@ -64,6 +64,7 @@ from mobman_mj.errors import InvalidParameterError, ModelFileError, UnknownNameE
 from mobman_mj.mjcf import compile_spec, flattened_xml, load_spec
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import SURFACE_GEOM, TIP_GEOM, Plant
+from mobman_mj.reduction_checks import reduction_checks
 from mobman_mj.variation import InertialVariation
 
 DEFAULT_MODEL = resources.scene_file("scene_surface.xml")
@@ -418,7 +419,7 @@ class CheckContext:
 
 
 CheckFn = Callable[[CheckContext], Iterable[Check]]
-_REGISTRY: dict[str, CheckFn] = {}
+_REGISTRY: dict[str, CheckFn] = {}  # the built-in checks (BUILTIN_CHECKS, below), then any registered
 
 
 def register(name: str) -> Callable[[CheckFn], CheckFn]:
@@ -466,7 +467,6 @@ class _RelMax:
         return self.diff / self.scale if self.scale > 0 else self.diff
 
 
-@register("cross-engine")
 def cross_engine_checks(ctx: CheckContext) -> list[Check]:
     """M, bias, gravity, tip position and tip Jacobian: Pinocchio against MuJoCo."""
     p = ctx.pair
@@ -502,7 +502,6 @@ def cross_engine_checks(ctx: CheckContext) -> list[Check]:
     return out
 
 
-@register("coriolis")
 def coriolis_checks(ctx: CheckContext) -> list[Check]:
     """Pinocchio's C: ``M' - 2C`` skew-symmetric, ``C v = b - G``, and the tip's drift ``J' v``."""
     p = ctx.pair
@@ -635,5 +634,18 @@ def main(args: argparse.Namespace, file: TextIO | None = None) -> int:
     return 0 if print_checks(checks, file) else 1
 
 
-# checks registered by other modules (imported last: they import this module)
-from mobman_mj import reduction_checks as _reduction_checks  # noqa: E402, F401
+def reduction_check(ctx: CheckContext) -> list[Check]:
+    """The reduced dynamics' identities and its predictions against MuJoCo (our robot's scenes only)."""
+    if ctx.mode != "nominal":
+        return []
+    rows = reduction_checks(ctx.path, nominal=getattr(ctx.pair, "nominal", None))
+    return [Check(f"reduction: {name}", value, limit, ok) for name, value, limit, ok in rows]
+
+
+#: the built-in checks, in the order they run; ``register`` adds others after them
+BUILTIN_CHECKS: dict[str, CheckFn] = {
+    "cross-engine": cross_engine_checks,
+    "coriolis": coriolis_checks,
+    "reduction": reduction_check,
+}
+_REGISTRY.update(BUILTIN_CHECKS)

@@ -259,18 +259,3 @@ if __name__ == "__main__":  # python -m mobman_mj.reduction_checks [scene.xml ..
         print(p)
         for name, value, limit, ok in reduction_checks(p):
             print(f"  {'ok  ' if ok else 'FAIL'} {name}: {value:.3g} (limit {limit:.3g})")
-
-
-def _register() -> None:
-    from mobman_mj.check import Check, register
-
-    @register("reduction")
-    def _reduction(ctx) -> list[Check]:
-        """The reduced dynamics' identities and its predictions against MuJoCo (our robot's scenes only)."""
-        if ctx.mode != "nominal":
-            return []
-        rows = reduction_checks(ctx.path, nominal=getattr(ctx.pair, "nominal", None))
-        return [Check(f"reduction: {name}", value, limit, ok) for name, value, limit, ok in rows]
-
-
-_register()

@@ -15,7 +15,7 @@ from mobman_mj.figures import FIGURE_NAMES
 def test_list_names_every_scenario_and_controller(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    for name in [*scn.shipped(), *controllers.CONTROLLERS]:
+    for name in [*scn.shipped(), *controllers.registered()]:
         assert f"  {name} " in out, name
 
 

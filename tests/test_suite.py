@@ -14,7 +14,7 @@ from mobman_mj.metrics import validate
 from mobman_mj.runner import run_scenario
 
 HORIZON_S = 0.4
-CASES = [(s, c) for s in scn.shipped() for c in controllers.CONTROLLERS]
+CASES = [(s, c) for s in scn.shipped() for c in controllers.registered()]  # every law, no list to edit
 # columns that are NaN by definition somewhere: estimates of laws without them, the contact point off contact
 MAY_BE_NAN = {"c_hat", "delta", "contact_pos"}
 
