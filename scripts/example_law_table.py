@@ -29,9 +29,9 @@ def main() -> None:
             rms = m["tracking"]["tail_rms"]
             cells = [f"{rms[z]:.4f}" if rms[z] is not None else "-" for z in ZETA]
             f = m["force"]["tail_rms_error"]
+            force = f"{f:.3f}" if f is not None else "-"
             tau = ", ".join(f"{v:.1f}" for v in m["effort"]["max_abs_tau"].values())
-            print(f"| {name} | {m['controller']} | {status} | {' | '.join(cells)} | "
-                  f"{f:.3f} | {tau} |" if f is not None else f"| {name} | {m['controller']} | {status} | - |")  # fmt: skip
+            print(f"| {name} | {m['controller']} | {status} | {' | '.join(cells)} | {force} | {tau} |")
 
 
 if __name__ == "__main__":
