@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from mobman_mj.plant_interface import ENGINES
 from mobman_mj.reduction import ZETA
 
 ACTUATORS = ("wheel_R", "wheel_L", "theta1", "theta2")
@@ -63,6 +64,7 @@ SCHEMA: dict[str, Any] = {
             "scenario": {"type": "string"},
             "scenario_file": {"type": "string"},
             "controller": {"type": "string"},
+            "plant": {"enum": list(ENGINES)},
             "seed": {"type": "integer", "minimum": 0},
             "versions": _obj({k: {"type": "string"} for k in ("mobman_mj", "mujoco", "pin", "numpy", "python")}),
             "determinism": _obj({k: {"type": "string"} for k in ("mujoco", "machine", "cpu_flags", "blas")}),
@@ -109,6 +111,7 @@ SCHEMA: dict[str, Any] = {
             "reason",
             "scenario",
             "controller",
+            "plant",
             "seed",
             "versions",
             "determinism",

@@ -20,6 +20,10 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+#: the engines a scenario's ``[plant] engine`` may choose: MuJoCo's physics (plant.Plant) and the seed's ideal
+#: world (ideal.IdealPlant)
+ENGINES = ("mujoco", "ideal")
+
 
 @runtime_checkable
 class PlantInterface(Protocol):

@@ -512,6 +512,11 @@ class Reduction:
         _phase2(theta, self._l, self._r, self._n, self._M, C, G, dJtip, w)
         return o
 
+    @property
+    def tip_position(self) -> np.ndarray:
+        """The tip frame's world position (3,) (m) at the last ``evaluate``, a copy."""
+        return np.array(self._tip_pos)
+
     # --- position level ------------------------------------------------------------
 
     def constraint(self, q: np.ndarray) -> tuple[float, float]:

@@ -24,33 +24,44 @@ import numpy as np
 
 from mobman_mj import __version__
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.errors import InvalidParameterError
+from mobman_mj.errors import InvalidParameterError, UnknownNameError
+from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import Trajectory, initial_state, run
 from mobman_mj.metrics import MetricsSink, validate
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Plant
+from mobman_mj.plant_interface import ENGINES, PlantInterface
 from mobman_mj.reduction import ZETA, Reduction
-from mobman_mj.scenario import Scenario, law_of, make_controller
+from mobman_mj.scenario import Scenario, law_of, make_controller, to_dict
 
 
 @dataclass
 class Setup:
     """Everything a run of a scenario needs but the controller."""
 
-    plant: Plant
+    plant: PlantInterface
     reduction: Reduction
     q0: np.ndarray
     events_at: Callable[[float], str | None] | None
 
 
-def build(scenario: Scenario) -> Setup:
-    """The plant (true robot), the nominal reduction (with the model error) and the initial state."""
+def build(scenario: Scenario, *, engine: str | None = None) -> Setup:
+    """The plant (true robot) in ``engine`` (default: the scenario's ``[plant] engine``), the nominal reduction
+    (with the model error) and the initial state."""
+    engine = scenario.plant.engine if engine is None else engine
+    if engine not in ENGINES:
+        raise UnknownNameError("plant", engine, ENGINES)
     path = scenario.scene_path
-    plant = Plant.from_mjcf(path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction)
+    scene = Plant.from_mjcf(path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction)
     if scenario.timestep_s:
-        plant.model.opt.timestep = scenario.timestep_s
+        scene.model.opt.timestep = scenario.timestep_s
+    geometry, surface = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
+    plant: PlantInterface = scene
+    if engine == "ideal":
+        true_model = NominalModel.from_mjcf(path, variation=scenario.plant.build())
+        plant = IdealPlant(scene, true_model, geometry=geometry, surface=surface)
     nominal = NominalModel.from_mjcf(path, variation=scenario.nominal.build())
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+    red = Reduction(nominal, geometry, surface)
     ini = scenario.initial
     q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
     steps = sorted(scenario.plant.payload_steps, key=lambda s: s.time_s)
@@ -66,6 +77,11 @@ def build(scenario: Scenario) -> Setup:
             return None
 
     return Setup(plant, red, q0, events_at)
+
+
+def with_engine(scenario: Scenario, engine: str) -> Scenario:
+    """The scenario with its ``[plant] engine`` set to ``engine`` (validated)."""
+    return scenario.with_overrides(plant={**to_dict(scenario)["plant"], "engine": engine})
 
 
 def versions() -> dict[str, str]:
@@ -144,13 +160,16 @@ def run_scenario(
     seed: int | None = None,
     duration_s: float | None = None,
     progress: bool = False,
+    plant: str | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures.
 
-    seed, duration_s: override the scenario's. keep_rows: keep every row in the returned Trajectory
-    (needed for figures). record: write the Rerun recording (needs ``out_dir``).
+    seed, duration_s, plant (the engine: "mujoco" or "ideal"): override the scenario's. keep_rows: keep every row
+    in the returned Trajectory (needed for figures). record: write the Rerun recording (needs ``out_dir``).
     """
     law = law_of(scenario, controller)  # a registered name, module:Name or file.py:Name
+    if plant is not None and plant != scenario.plant.engine:
+        scenario = with_engine(scenario, plant)
     if seed is not None and not (isinstance(seed, int) and seed >= 0):
         raise InvalidParameterError("seed", seed, "must be a whole number >= 0")
     if duration_s is not None:
@@ -191,6 +210,7 @@ def run_scenario(
         "scenario": scenario.name,
         "scenario_file": scenario.source,
         "controller": controller,
+        "plant": scenario.plant.engine,
         "seed": seed,
         "versions": versions(),
         "determinism": determinism_info(),

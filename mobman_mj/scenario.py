@@ -21,7 +21,7 @@ it must be::
     [reference]    offset, rate, sin_amp, cos_amp, omega: three numbers each (y, theta, theta1);
                    lambda_hd_n (N); lambda_step_n (N), lambda_step_time_s (s)   -> reference.Reference
     [nominal]      scale, body_scales = {link2 = 0.9}, payload_kg   (the controller's model error)
-    [plant]        scale, body_scales, payload_kg, tip_friction, and
+    [plant]        engine ("mujoco" or "ideal"), scale, body_scales, payload_kg, tip_friction, and
                    [[plant.payload_steps]] time_s, mass_kg            (the true robot)
     [disturbance]  sin_amp, cos_amp (N, x and y), omega (rad/s)      -> loop.Disturbance
     [sensors]      force_noise_std_n, position_noise_std, velocity_noise_std, delay_steps
@@ -43,6 +43,7 @@ from typing import Any
 from mobman_mj import controllers, resources
 from mobman_mj.errors import MobmanError, UnknownNameError
 from mobman_mj.loop import Disturbance
+from mobman_mj.plant_interface import ENGINES
 from mobman_mj.reference import Reference
 from mobman_mj.sensors import SensorModel
 from mobman_mj.variation import InertialVariation, Payload
@@ -115,8 +116,10 @@ class PayloadStep:
 
 @dataclass(frozen=True)
 class PlantSpec:
-    """The true robot: inertial scale, per-body scales, payload on link 2 (kg), its steps, tip friction (1)."""
+    """The true robot: inertial scale, per-body scales, payload on link 2 (kg), its steps, tip friction (1),
+    and the engine that simulates it: "mujoco" (physics) or "ideal" (the seed's ideal world, ``ideal.py``)."""
 
+    engine: str = "mujoco"
     scale: float = 1.0
     body_scales: dict[str, float] = field(default_factory=dict)
     payload_kg: float = 0.0
@@ -332,6 +335,7 @@ def _check(sc: Scenario) -> None:
             raise ScenarioError(f"gains.{c}", "must be a table of gains", src)
     need(sc.scene in SCENES or sc.scene_path.is_file(), "scene",
          f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {sc.scene!r}")  # fmt: skip
+    need(sc.plant.engine in ENGINES, "plant.engine", f"must be one of {', '.join(ENGINES)}; got {sc.plant.engine!r}")
     need(math.isfinite(sc.duration_s) and sc.duration_s > 0, "duration_s", f"must be > 0 s, got {sc.duration_s}")
     dt_ok = sc.timestep_s == 0 or (0 < sc.timestep_s <= 0.01)
     need(dt_ok, "timestep_s", f"must be in (0, 0.01] s, got {sc.timestep_s}")
