@@ -67,12 +67,12 @@ def _run(args: argparse.Namespace) -> int:
 
     sc = scn.resolve(args.scenario)
     name = _cli_law(args.controller) if args.controller else sc.controllers[0]
-    out = args.out or DEFAULT_OUT / sc.name / name
+    out = args.out or DEFAULT_OUT / sc.name / scn.law_of(sc, name).name
     if args.view:
         return _view(sc, name, args)
     res = run_scenario(
         sc, name, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
-        progress=not args.quiet,
+        progress=not args.quiet, plant=args.plant,
     )  # fmt: skip
     if not args.quiet:
         print(_summary(res))
@@ -116,10 +116,22 @@ def _compare(args: argparse.Namespace) -> int:
         if not names:
             raise InvalidParameterError("--controllers", args.controllers, "must name at least one controller")
     out = args.out or DEFAULT_OUT / sc.name
-    results = compare(
-        sc, names, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
-        progress=not args.quiet,
-    )  # fmt: skip
+    common = {"record": not args.no_record, "seed": args.seed, "duration_s": args.duration, "progress": not args.quiet}
+    if args.plants:
+        from mobman_mj.runner import compare_plants
+
+        plants = [p.strip() for p in args.plants.split(",") if p.strip()]
+        if not plants or len(set(plants)) != len(plants):
+            raise InvalidParameterError("--plants", args.plants, "must name each plant once (mujoco, ideal)")
+        by_plant = compare_plants(sc, names, plants=plants, out_dir=out, **common)
+        if not args.quiet:
+            for p, results in by_plant.items():
+                for r in results:
+                    print(f"[{p}] {_summary(r)}")
+            print(f"tables: {out / 'comparison.md'} (every plant, and physics minus ideal)")
+            print(f"per plant: {out}/<plant>/comparison.md, {out}/<plant>/figures/, {out}/<plant>/<controller>/")
+        return 0
+    results = compare(sc, names, out_dir=out, **common)
     if not args.quiet:
         for r in results:
             print(_summary(r))
@@ -145,6 +157,7 @@ def add_parsers(sub) -> None:
         metavar="NAME",
         help="controller: a name (see `mobman list`), module:Name, or file.py:Name (default: the scenario's first)",
     )
+    p.add_argument("--plant", metavar="NAME", help="the engine: mujoco (physics) or ideal (default: the scenario's)")
     p.add_argument("--view", action="store_true", help="watch the run in MuJoCo's passive viewer (needs a display)")
     p.set_defaults(func=_run)
 
@@ -156,4 +169,7 @@ def add_parsers(sub) -> None:
     )
     _common(p)
     p.add_argument("--controllers", metavar="A,B,...", help="comma-separated controllers (default: the scenario's)")
+    p.add_argument(
+        "--plants", metavar="P,Q", help="run in each engine (mujoco, ideal): DIR/<plant>/..., and physics minus ideal"
+    )
     p.set_defaults(func=_compare)

@@ -218,6 +218,12 @@ class IdealPlant:
         return float(pin.computeKineticEnergy(tm.model, tm.data, qp, vp) + pin.computePotentialEnergy(
             tm.model, tm.data, qp))  # fmt: skip
 
+    def kinetic_energy(self) -> float:
+        """Kinetic energy of the true model at the current state (J)."""
+        tm = self.true_model
+        qp, vp = coords_to_pin(self._q, self._qd)
+        return float(pin.computeKineticEnergy(tm.model, tm.data, qp, vp))
+
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Copies of (q (7,), zeta' (3,))."""
         return self._q.copy(), self._zd.copy()

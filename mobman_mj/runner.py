@@ -311,3 +311,52 @@ def comparison_table(results: Sequence[RunResult]) -> str:
         lines.append("")
         lines += [f"- `{r.controller}` aborted: {r.metrics['reason']}" for r in aborted]
     return "\n".join(lines) + "\n"
+
+
+def compare_plants(
+    scenario: Scenario,
+    names: Sequence[str] | None = None,
+    *,
+    plants: Sequence[str],
+    out_dir: Path,
+    **kwargs,
+) -> dict[str, list[RunResult]]:
+    """``compare`` in each engine of ``plants``, under ``out_dir/<plant>/`` (its runs, overlays and table), and
+    ``out_dir/comparison.md``: every plant's table, and physics minus ideal where both ran."""
+    for p in plants:
+        if p not in ENGINES:
+            raise UnknownNameError("plant", p, ENGINES)
+    out_dir = Path(out_dir)
+    by_plant = {p: compare(with_engine(scenario, p), names, out_dir=out_dir / p, **kwargs) for p in plants}
+    parts = [f"## plant: {p}\n\n{comparison_table(rs)}" for p, rs in by_plant.items()]
+    if "mujoco" in by_plant and "ideal" in by_plant:
+        parts.append(difference_table(by_plant["mujoco"], by_plant["ideal"]))
+    (out_dir / "comparison.md").write_text("\n".join(parts))
+    return by_plant
+
+
+def difference_table(physics: Sequence[RunResult], ideal: Sequence[RunResult]) -> str:
+    """A Markdown table of physics (MuJoCo) minus the ideal world, per controller: the tail RMS per coordinate,
+    the force error's tail mean and RMS, and both statuses."""
+    head = ["controller", "status (mujoco / ideal)", *(f"d tail RMS {z}" for z in ZETA)]
+    head += ["d force tail mean err (N)", "d force tail RMS err (N)"]
+    lines = [
+        "## physics minus ideal (mujoco - ideal)", "",
+        "| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+    ]  # fmt: skip
+
+    def diff(a, b, spec):
+        return "-" if a is None or b is None else format(a - b, spec)
+
+    ideal_by = {r.controller: r for r in ideal}
+    for r in physics:
+        o = ideal_by.get(r.controller)
+        if o is None:
+            continue
+        a, b = r.metrics, o.metrics
+        cells = [r.controller, f"{a['status']} / {b['status']}"]
+        cells += [diff(a["tracking"]["tail_rms"][z], b["tracking"]["tail_rms"][z], "+.4f") for z in ZETA]
+        cells += [diff(a["force"]["tail_mean_error"], b["force"]["tail_mean_error"], "+.3f")]
+        cells += [diff(a["force"]["tail_rms_error"], b["force"]["tail_rms_error"], "+.3f")]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,16 @@
+"""Scenario `wall_friction`: vertical wall x = -0.444 m: drive alongside, tip pressing 10 N and sliding.
+
+Runs every controller the scenario file lists, headless, and writes each run's
+metrics.json, recording.rrd and figures, the overlay figures and comparison.md
+(default folder: out/wall). Options are those of `mobman compare`:
+
+    python scenarios/wall.py [--out DIR] [--duration S] [--seed N] [--no-record] [--controllers a,b]
+"""
+
+import sys
+from pathlib import Path
+
+from mobman_mj.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main(["compare", str(Path(__file__).with_suffix(".toml")), *sys.argv[1:]]))
