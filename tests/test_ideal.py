@@ -47,7 +47,7 @@ def test_energy_is_conserved_without_torque():
     for _ in range(10_000):
         plant.actuate(zero, none)
         assert plant.advance()
-    q, zd = plant.state()
+    _, zd = plant.state()
     assert not np.allclose(zd, [0.5, 0.05, 0.3], rtol=0.05), "the coupling moved energy between the coordinates"
     mb = plant.measure_flat(np.zeros(MEASUREMENT_SIZE))
     assert abs(red.constraint(mb[MF_Q : MF_Q + 7])[0]) < 1e-12  # still on the surface
