@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numba
 import numpy as np
 import pinocchio as pin
 
@@ -36,11 +37,67 @@ from mobman_mj.errors import InvalidParameterError
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN, Plant
 from mobman_mj.plant_interface import ENGINES
-from mobman_mj.reduction import Guards, Reduction, predicted_lambda
+from mobman_mj.reduction import O_B1, O_CL, O_GL, O_L, O_ML, O_Z, Guards, O_h1, O_v, O_xid, Reduction
 from mobman_mj.variation import InertialVariation
 
 #: the ideal plant's own domain: wider than a controller's (reduction.Guards), so that a law's guard trips first
 PLANT_GUARDS = Guards(theta_max_rad=1.55, min_lever_m=1e-3, manifold_tol_m=1.0)
+
+
+@numba.njit(cache=True)
+def _rates_kernel(w, theta, tau, d1, zd, qd, zdd):
+    """The rates of one RK4 stage from the reduction's workspace ``w`` (reduction.O_*): with u = B^1 tau,
+    zeta'' = M_L^-1 (L^T (u - d^1) - C_L zeta' - G_L) into ``zdd`` (17); q' (7,) on both manifolds into ``qd``
+    (x' = -tan(theta) y', wheel rates from v, theta_2' from xi' = L zeta'); returns lambda_h of (18),
+    Z (C^1 zeta' + G^1 + d^1 - u)."""
+    B1 = w[O_B1 : O_B1 + 16].reshape(4, 4)
+    L = w[O_L : O_L + 12].reshape(4, 3)
+    ML = w[O_ML : O_ML + 9].reshape(3, 3)
+    CL = w[O_CL : O_CL + 9].reshape(3, 3)
+    u = np.empty(4)
+    lam = 0.0
+    for i in range(4):
+        acc = 0.0
+        for j in range(4):
+            acc += B1[i, j] * tau[j]
+        u[i] = acc
+        lam += w[O_Z + i] * (w[O_h1 + i] + d1[i] - acc)
+    rhs = np.empty(3)
+    for i in range(3):
+        acc = -w[O_GL + i]
+        for j in range(4):
+            acc += L[j, i] * (u[j] - d1[j])
+        for j in range(3):
+            acc -= CL[i, j] * zd[j]
+        rhs[i] = acc
+    # M_L is symmetric positive definite (Property 2.1): Cholesky
+    c = np.zeros((3, 3))
+    for j in range(3):
+        dsum = ML[j, j]
+        for k in range(j):
+            dsum -= c[j, k] * c[j, k]
+        c[j, j] = math.sqrt(dsum)
+        for i in range(j + 1, 3):
+            acc = ML[i, j]
+            for k in range(j):
+                acc -= c[i, k] * c[j, k]
+            c[i, j] = acc / c[j, j]
+    y = np.empty(3)
+    for i in range(3):
+        acc = rhs[i]
+        for k in range(i):
+            acc -= c[i, k] * y[k]
+        y[i] = acc / c[i, i]
+    for i in range(2, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, 3):
+            acc -= c[k, i] * zdd[k]
+        zdd[i] = acc / c[i, i]
+    xid = w[O_xid : O_xid + 4]
+    qd[1], qd[2], qd[5], qd[6] = xid[0], xid[1], xid[2], xid[3]
+    qd[0] = -math.tan(theta) * xid[0]
+    qd[3], qd[4] = w[O_v + 3], w[O_v + 4]
+    return lam
 
 
 class IdealPlant:
@@ -73,6 +130,7 @@ class IdealPlant:
         self._tip = np.zeros(3)
 
     def _set_true_model(self, true_model: NominalModel) -> None:
+        self._fresh = False  # a new model: the next step evaluates anew
         self.true_model = true_model
         # the controller's reduction trips its guards (|theta| 1.3 rad, ...) before the plant's looser ones
         self.reduction = Reduction(true_model, self._geometry, self._surface, guards=PLANT_GUARDS)
@@ -138,12 +196,13 @@ class IdealPlant:
         dt = self.timestep
         q0, z0 = self._q.copy(), self._zd.copy()
         try:
-            k1q, k1z, lam = self._rates(q0, z0, want_lambda=True)
+            k1q, k1z, lam = self._rates(q0, z0, evaluated=self._fresh)
             k2q, k2z, _ = self._rates(q0 + 0.5 * dt * k1q, z0 + 0.5 * dt * k1z)
             k3q, k3z, _ = self._rates(q0 + 0.5 * dt * k2q, z0 + 0.5 * dt * k2z)
             k4q, k4z, _ = self._rates(q0 + dt * k3q, z0 + dt * k3z)
         except ArithmeticError:
             return False
+        self._fresh = False
         self._q[:] = q0 + dt / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
         self._zd[:] = z0 + dt / 6.0 * (k1z + 2.0 * k2z + 2.0 * k3z + k4z)
         self._lam = lam
@@ -184,24 +243,19 @@ class IdealPlant:
             d[2] = -(rx * F[1] - ry * F[0])
         return S.T @ d
 
-    def _rates(self, q: np.ndarray, zd: np.ndarray, *, want_lambda: bool = False):
+    def _rates(self, q: np.ndarray, zd: np.ndarray, *, evaluated: bool = False):
         """(q' (7,), zeta'' (3,), lambda_h) at (q, zeta') with the held torque and force (eqs. (6), (14), (17),
-        (18) on the true model)."""
-        red = self.reduction.evaluate(q, zd, check_manifold=False)
-        u = red.B1 @ self._tau_applied
+        (18) on the true model); ``evaluated``: the reduction's workspace already holds (q, zeta')."""
+        red = self._red_out if evaluated else self.reduction.evaluate(q, zd, check_manifold=False)
         d1 = self.disturbance_d1(float(q[2]), red.S)
-        f = u - d1
-        zdd = np.linalg.solve(red.ML, red.L.T @ f - red.CL @ zd - red.GL)
-        qd = np.empty(7)
-        qd[1], qd[2], qd[5], qd[6] = red.xid
-        qd[0] = -math.tan(q[2]) * qd[1]
-        qd[3], qd[4] = red.v[3], red.v[4]
-        lam = predicted_lambda(red, u, d1) if want_lambda else 0.0
+        qd, zdd = np.empty(7), np.empty(3)
+        lam = _rates_kernel(red.w, float(q[2]), self._tau_applied, d1, zd, qd, zdd)
         return qd, zdd, lam
 
     def _update_outputs(self) -> None:
         """q' at the current state (for the measurement), the tip position, and MuJoCo's qpos for the scene."""
         red = self.reduction.evaluate(self._q, self._zd, check_manifold=False)
+        self._red_out, self._fresh = red, True  # the next step's first RK4 stage is at this state
         qd = self._qd
         qd[1], qd[2], qd[5], qd[6] = red.xid
         qd[0] = -math.tan(self._q[2]) * qd[1]
