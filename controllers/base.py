@@ -53,15 +53,7 @@ import numpy as np
 from mobman_mj.blas import dot, matvec, vecmat
 from mobman_mj.controllers.gains import Gains, MotionForceGains
 from mobman_mj.errors import InvalidParameterError
-from mobman_mj.reduction import NZ, Reduced, offsets
-from mobman_mj.reduction import O_CL as O_CL
-from mobman_mj.reduction import O_GL as O_GL
-from mobman_mj.reduction import O_J1 as O_J1
-from mobman_mj.reduction import O_ML as O_ML
-from mobman_mj.reduction import O_Z as O_Z
-from mobman_mj.reduction import O_B1inv as O_B1inv
-from mobman_mj.reduction import O_h1 as O_h1
-from mobman_mj.reduction import O_Lpt as O_Lpt
+from mobman_mj.reduction import NZ, O_CL, O_GL, O_J1, O_ML, O_Z, O_B1inv, O_h1, O_Lpt, Reduced, offsets
 
 N_ESTIMATES = 5  # c_1 .. c_5 of Assumption 3.2
 N_TAU = 4  # actuated joints: wheel_R, wheel_L, theta1, theta2
@@ -166,6 +158,10 @@ class Controller(ABC):
     summary: ClassVar[str] = ""
     #: the law's gains, declared once
     Gains: ClassVar[type[Gains]] = MotionForceGains
+    #: internal signals the law reports each step for the recording and the rows, by name and length (e.g.
+    #: ``{"d_hat": 3}``); the law writes them into ``self.report(name)`` (they land in the rows' ``reports``
+    #: column and the recording's ``plots/reports/<name>``)
+    reports: ClassVar[dict[str, int]] = {}
 
     def __init__(self, gains: Gains | None = None, **overrides):
         """``gains``: an instance of ``Gains`` (default: its defaults); ``overrides``: gains by key on top."""
@@ -191,6 +187,13 @@ class Controller(ABC):
         self.u = s[S_U : S_U + N_TAU]
         self.tau = s[S_TAU : S_TAU + N_TAU]
         self._Kz = np.array(g.K_zeta) if hasattr(g, "K_zeta") else np.ones(NZ)
+        self._report_at, n = offsets(tuple(self.reports.items()))
+        self.report_values = np.full(n, np.nan)  # the declared reports, flat (NaN until written)
+
+    def report(self, name: str) -> np.ndarray:
+        """The view of the declared report ``name`` (its length from ``reports``) to write this step's values in."""
+        o = self._report_at[name]
+        return self.report_values[o : o + self.reports[name]]
 
     @property
     def int_e_lambda(self) -> float:

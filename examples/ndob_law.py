@@ -31,6 +31,7 @@ Run it (the scenario file beside this one names it as ``ndob_law.py:NDOBComputed
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -55,6 +56,7 @@ class NDOBComputedTorque(Controller):
     name = "ndob_computed_torque"
     summary = "computed torque on the reduced dynamics + Chen's nonlinear disturbance observer, seed force law"
     Gains = NDOBGains
+    reports: ClassVar[dict[str, int]] = {"d_hat": 3}  # the disturbance estimate (N, N m, N m), rows and recording
 
     def __init__(self, gains: NDOBGains | None = None, **overrides):
         super().__init__(gains, **overrides)
@@ -77,6 +79,7 @@ class NDOBComputedTorque(Controller):
         h = red.CL @ inp.zeta_dot + red.GL
         self.z += inp.dt * (Lo @ (h - self._LTua_applied - p - self.z))
         self.d_hat[:] = -(self.z + p)
+        self.report("d_hat")[:] = self.d_hat
         v = inp.zeta_ref_ddot - self._Kvel * self.e_dot - self._Kpos * self.e
         LTua = red.ML @ v + h + self.d_hat
         self._LTua_applied[:] = LTua

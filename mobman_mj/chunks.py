@@ -21,7 +21,7 @@ from mobman_mj.reduction import offsets
 #: desired, error); tau, tau_cmd N m [wheel_R, wheel_L, theta1, theta2] (applied after clipping, and as
 #: commanded); saturated bool; c_hat (5,) estimates (NaN without); delta (NaN without); r (3,); slip m/s;
 #: tilt rad; wheel_normal (6,) N (plant.FLOOR_CONTACTS); in_contact bool; contact_pos (3,) m (NaN without
-#: contact); qpos (nq,) the plant's configuration, added per plant.
+#: contact); then per run: qpos (nq,) the plant's configuration, reports (n,) the law's declared reports.
 COLUMNS: dict[str, tuple[int, ...]] = {
     "t": (), "q": (7,), "qd": (7,), "zeta": (3,), "zetad": (3,), "zeta_d": (3,), "zeta_d1": (3,),
     "lambda_h": (), "lambda_hd": (), "e_lambda": (), "tau": (4,), "tau_cmd": (4,), "saturated": (),
@@ -31,25 +31,29 @@ COLUMNS: dict[str, tuple[int, ...]] = {
 BOOL_COLUMNS = ("saturated", "in_contact")
 
 
-def layout(nq: int) -> dict[str, tuple[int, tuple[int, ...]]]:
-    """Column offsets and per-row shapes of the flat chunk (COLUMNS, then qpos (nq,))."""
-    fields = (*COLUMNS.items(), ("qpos", (nq,)))
+def _fields(nq: int, n_reports: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """COLUMNS, then the run's own: qpos (nq,) of the plant, reports (n_reports,) of the law."""
+    return (*COLUMNS.items(), ("qpos", (nq,)), ("reports", (n_reports,)))
+
+
+def layout(nq: int, n_reports: int = 0) -> dict[str, tuple[int, tuple[int, ...]]]:
+    """Column offsets and per-row shapes of the flat chunk."""
+    fields = _fields(nq, n_reports)
     off, _ = offsets(fields)
     return {name: (off[name], shape) for name, shape in fields}
 
 
-def row_size(nq: int) -> int:
+def row_size(nq: int, n_reports: int = 0) -> int:
     """Floats in one flat row."""
-    return offsets((*COLUMNS.items(), ("qpos", (nq,))))[1]
+    return offsets(_fields(nq, n_reports))[1]
 
 
-def allocate(rows: int, nq: int) -> dict[str, np.ndarray]:
-    """Arrays for ``rows`` rows of every column (COLUMNS plus qpos (nq,))."""
-    out = {
-        name: np.zeros((rows, *shape), dtype=bool if name in BOOL_COLUMNS else float) for name, shape in COLUMNS.items()
+def allocate(rows: int, nq: int, n_reports: int = 0) -> dict[str, np.ndarray]:
+    """Arrays for ``rows`` rows of every column."""
+    return {
+        name: np.zeros((rows, *shape), dtype=bool if name in BOOL_COLUMNS else float)
+        for name, shape in _fields(nq, n_reports)
     }
-    out["qpos"] = np.zeros((rows, nq))
-    return out
 
 
 class Sink(Protocol):
@@ -70,10 +74,17 @@ class ChunkBuffer:
     and always ends every sink, even when a sink raises."""
 
     def __init__(
-        self, *, nq: int, rows: int, sinks: Sequence[Sink], total_steps: int, progress: Callable | None = None
+        self,
+        *,
+        nq: int,
+        rows: int,
+        sinks: Sequence[Sink],
+        total_steps: int,
+        progress: Callable | None = None,
+        n_reports: int = 0,
     ):
-        self.layout = layout(nq)
-        self.F = np.zeros((rows, row_size(nq)))
+        self.layout = layout(nq, n_reports)
+        self.F = np.zeros((rows, row_size(nq, n_reports)))
         self.rows = rows
         self.sinks = tuple(sinks)
         self.total = total_steps

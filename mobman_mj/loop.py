@@ -86,7 +86,7 @@ _R_T, _R_Q, _R_QD, _R_ZETA, _R_ZETAD = (_L[n][0] for n in ("t", "q", "qd", "zeta
 _R_ZD, _R_ZD1, _R_LAM, _R_LAMD, _R_EL = (_L[n][0] for n in ("zeta_d", "zeta_d1", "lambda_h", "lambda_hd", "e_lambda"))
 _R_TAU, _R_TAUC, _R_SAT, _R_C, _R_DELTA = (_L[n][0] for n in ("tau", "tau_cmd", "saturated", "c_hat", "delta"))
 _R_R, _R_SLIP, _R_TILT, _R_WN, _R_INC = (_L[n][0] for n in ("r", "slip", "tilt", "wheel_normal", "in_contact"))
-_R_CP, _R_QPOS = _L["contact_pos"][0], _L["qpos"][0]
+_R_CP, _R_QPOS = _L["contact_pos"][0], _L["qpos"][0]  # then the law's reports, after qpos
 
 #: how the disturbance is computed (its parameter vector's first entry): none, from a ``Disturbance``'s
 #: parameters (compiled), or given by the object's ``force`` method (a subclass)
@@ -122,11 +122,11 @@ def _command(tau, dp, fdist, t):
 
 
 @numba.njit(cache=True)
-def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos):
+def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports):
     """Row j of the flat chunk F (``chunks.layout``) from the measurement ``mb`` (plant.MF_*), the controller input
-    ``x`` (X_*: the reference), the commanded and applied torques and the controller's report block ``rep``
-    (``controllers.base.STATE_FIELDS``); returns the guards' flags F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF (a driven
-    wheel's floor force <= 0, as ``min(wn[0], wn[1]) <= 0``)."""
+    ``x`` (X_*: the reference), the commanded and applied torques, the controller's report block ``rep``
+    (``controllers.base.STATE_FIELDS``), the plant's qpos and the law's declared reports; returns the guards'
+    flags F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF (a driven wheel's floor force <= 0, as ``min(wn[0], wn[1]) <= 0``)."""
     row = F[j]
     row[_R_T] = t
     for i in range(7):
@@ -156,8 +156,11 @@ def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos):
     for i in range(6):
         row[_R_WN + i] = mb[MF_WN + i]
     row[_R_INC] = mb[MF_INC]
-    for i in range(qpos.shape[0]):
+    nq = qpos.shape[0]
+    for i in range(nq):
         row[_R_QPOS + i] = qpos[i]
+    for i in range(reports.shape[0]):
+        row[_R_QPOS + nq + i] = reports[i]
     flags = F_CLIPPED if clipped else 0
     if mb[MF_INC] == 0.0:
         flags |= F_NO_CONTACT
@@ -180,6 +183,7 @@ class Trajectory:
     nq: int
     dt: float
     keep_rows: bool = True
+    n_reports: int = 0
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     steps: int = 0
     status: str = "running"
@@ -190,13 +194,13 @@ class Trajectory:
 
     def __post_init__(self) -> None:
         if self.keep_rows:
-            self.arrays = allocate(self.capacity, self.nq)
+            self.arrays = allocate(self.capacity, self.nq, self.n_reports)
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
         if name in arrays:
             return arrays[name][: self.__dict__["steps"]]
-        if name in COLUMNS or name == "qpos":
+        if name in COLUMNS or name in ("qpos", "reports"):
             raise AttributeError(f"{name}: this run did not keep its rows (keep_rows=False)")
         raise AttributeError(name)
 
@@ -299,8 +303,12 @@ def run(
     q0, qd0 = _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0)
     dt = plant.timestep
     n = round(duration_s / dt)
-    traj = Trajectory(capacity=n, nq=plant.nq, dt=dt, keep_rows=keep_rows)
-    chunks = ChunkBuffer(nq=plant.nq, rows=min(chunk_rows, n), sinks=(traj, *sinks), total_steps=n, progress=progress)
+    n_reports = controller.report_values.shape[0]
+    traj = Trajectory(capacity=n, nq=plant.nq, dt=dt, keep_rows=keep_rows, n_reports=n_reports)
+    chunks = ChunkBuffer(
+        nq=plant.nq, rows=min(chunk_rows, n), sinks=(traj, *sinks), total_steps=n, progress=progress,
+        n_reports=n_reports,
+    )  # fmt: skip
     guards = Guards(lost_contact_timeout_s=lost_contact_timeout_s, saturation_hold_s=saturation_hold_s)
     plant.reset(q0, qd0)
     controller.reset()
@@ -325,7 +333,7 @@ def run(
     f_dist = np.zeros(3)
     force = f_dist if dp[0] != DIST_NONE else f_dist[:0]
     tau = np.zeros(4)
-    rep = controller.diag.w
+    rep, reports = controller.diag.w, controller.report_values
     F, tau_applied, qpos = chunks.F, plant.tau_applied, plant.qpos
     evaluate, compute, emit = reduction.evaluate, controller.compute, chunks.emit
     status, reason = "running", ""
@@ -375,7 +383,7 @@ def run(
                     abort(t, k, f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s")
                     break
                 clipped = plant.actuate(tau, force)
-                flags = _write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos)
+                flags = _write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports)
                 # events and guards (nothing to do while all is quiet: nothing clipped, in contact, wheels down)
                 if flags or not guards.quiet:
                     events, why = guards.update(t, k, flags, true_m.wheel_normal)

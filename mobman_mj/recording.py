@@ -226,6 +226,7 @@ class Recorder:
         title: str = "",
         send_rows: int = 10_000,
         pose_every: int = POSE_EVERY,
+        reports: Mapping[str, int] | None = None,
     ) -> None:
         if not (isinstance(send_rows, int) and send_rows >= 1):
             raise ValueError(f"send_rows must be a whole number >= 1, got {send_rows!r}")
@@ -256,8 +257,16 @@ class Recorder:
         self._bodies = bodies
         self._body_paths = [ENTITY_PATHS["body"].format(body=_name(m, m.body(b), "body", b)) for b in bodies]
         self._tip_normal = self._surface_normal(m)
-        self._series_src = list(SERIES.values())
-        self._groups = [(path, len(e)) for path, e in PLOTS.items()]
+        # the fixed plots, then the law's declared reports (``Controller.reports``: name -> length)
+        self._plots = dict(PLOTS)
+        o = 0
+        for name, n in (reports or {}).items():
+            self._plots[f"plots/reports/{name}"] = tuple(
+                ("reports", o + i, f"{name}[{i}]", _PALETTE[i % len(_PALETTE)], 1.5) for i in range(n)
+            )
+            o += n
+        self._series_src = [(e[0], e[1]) for entries in self._plots.values() for e in entries]
+        self._groups = [(path, len(e)) for path, e in self._plots.items()]
 
     @staticmethod
     def _surface_normal(m: mujoco.MjModel) -> np.ndarray:
@@ -301,7 +310,7 @@ class Recorder:
         self._cpos = np.zeros((pcap, 3))
         self._inc = np.zeros(pcap, dtype=bool)
         self._lam = np.zeros(pcap)
-        self._series = np.zeros((cap, len(SERIES)))  # row-major: each group's block is (n, k)
+        self._series = np.zeros((cap, len(self._series_src)))  # row-major: each group's block is (n, k)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         rec = rr.RecordingStream(self.app_id, recording_id=self.recording_id)
         rec.save(self.path, default_blueprint=self.blueprint())
@@ -310,7 +319,7 @@ class Recorder:
             rec.send_recording_name(self.title)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._log_geometry()
-        for path, entries in PLOTS.items():
+        for path, entries in self._plots.items():
             style = rr.SeriesLines(
                 colors=[e[3] for e in entries], widths=[e[4] for e in entries], names=[e[2] for e in entries]
             )
@@ -500,7 +509,8 @@ class Recorder:
         force = [ts("lambda_h vs lambda_hd (N)", ["plots/force"]), ts("slip (m/s)", ["plots/slip"])]
         torques = [ts("torques (N m)", ["plots/torque"])]
         adapt = [ts("c_hat, delta", ["plots/adapt/c_hat", "plots/adapt/delta"])]
-        plots = rrb.Grid(*tracking, *force, *torques, *adapt, grid_columns=2, name="plots")
+        own = [ts(p.removeprefix("plots/reports/"), [p]) for p in self._plots if p.startswith("plots/reports/")]
+        plots = rrb.Grid(*tracking, *force, *torques, *adapt, *own, grid_columns=2, name="plots")
         scene = rrb.Spatial3DView(
             name="scene",
             origin="world",

@@ -190,7 +190,11 @@ def run_scenario(
             from mobman_mj.recording import Recorder
 
             files["recording"] = out_dir / "recording.rrd"
-            sinks.append(Recorder(files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}"))
+            sinks.append(
+                Recorder(
+                    files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}", reports=ctrl.reports
+                )
+            )
     bar = _Progress(f"{scenario.name}/{controller}", progress)
     try:
         traj = run(

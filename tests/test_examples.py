@@ -6,6 +6,7 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 from helpers import REPO
 
@@ -63,3 +64,20 @@ def test_the_example_law_uses_only_the_public_interface():
     src = (EXAMPLES / "ndob_law.py").read_text()
     imports = [line for line in src.splitlines() if line.startswith(("import ", "from "))]
     assert [i for i in imports if "mobman_mj" in i] == ["from mobman_mj import Controller, Gains, gain"]
+
+
+def test_the_example_laws_reports_reach_the_rows_and_the_recording(user_folder, monkeypatch):
+    """A law's declared reports (here d_hat (3,)) land in the rows' ``reports`` column and in the recording."""
+    from rerun.chunk import RrdReader
+
+    from mobman_mj import scenario as scn
+    from mobman_mj.runner import run_scenario
+
+    monkeypatch.chdir(user_folder)
+    sc = scn.load(user_folder / "ndob.toml")
+    res = run_scenario(sc, "ndob_law.py:NDOBComputedTorque", out_dir=user_folder / "rec", duration_s=0.2,
+                       figures=False)  # fmt: skip
+    reports = res.traj.reports
+    assert reports.shape == (200, 3) and np.isfinite(reports).all() and np.abs(reports).max() > 0
+    store = RrdReader(res.files["recording"]).stream().collect()
+    assert "/plots/reports/d_hat" in {str(p) for p in store.schema().entity_paths()}

@@ -94,7 +94,7 @@ def test_chunks_hand_every_row_to_every_sink_once(rows):
         sat = np.concatenate([r["saturated"] for r in s.rows])
         assert sat.dtype == bool and sat.tolist() == [bool(k % 2) for k in range(10)]
         np.testing.assert_array_equal(np.concatenate([r["qpos"] for r in s.rows])[:, 1], -np.arange(10.0))
-        assert set(s.rows[0]) == {*COLUMNS, "qpos"} and s.ended == "completed"
+        assert set(s.rows[0]) == {*COLUMNS, "qpos", "reports"} and s.ended == "completed"
     assert buf.F.shape[1] == row_size(nq)
 
 
