@@ -57,3 +57,14 @@ class ControllerLoadError(MobmanError):
     def __init__(self, spec: str, why: str):
         self.spec = spec
         super().__init__(f"controller {spec}: {why}")
+
+
+class RobotDataMissingError(MobmanError):
+    """A robot's model comes from a package that is not installed (``pip install 'mobman-mj[robots]'``)."""
+
+    def __init__(self, robot: str, package: str, why: str):
+        self.robot, self.package = robot, package
+        super().__init__(
+            f"robot {robot!r} is built from the {package!r} package, which {why}; "
+            f"install it with: pip install 'mobman-mj[robots]'"
+        )

@@ -1,0 +1,113 @@
+"""A real robot described once: where its URDF comes from, and which of its parts play which role.
+
+Both engines are built from this record (``mujoco_model.py``, ``pinocchio_model.py``); nothing about
+the robot is typed anywhere else. Units: m, rad, kg, N.
+
+The seed's structure (its eq. (1)-(8)): a differential-drive platform (``platform_body``, two driven
+wheels of radius ``wheel_radius_m`` a track ``wheel_track_m`` apart, passive casters), an arm of
+``len(arm_joints)`` joints, and a tip that stays on one plane (the ``surface``). Joints of the URDF
+that are neither wheels nor arm joints are ``held_joints``: welded at the value given, in both
+engines (MuJoCo: the joint is removed and its child body placed at that value; Pinocchio:
+``buildReducedModel``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mobman_mj.errors import InvalidParameterError
+
+#: the primitive shapes a link's unreadable collision mesh may become
+PRIMITIVES = ("box", "cylinder", "capsule", "ellipsoid")
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A horizontal table top that only the tip touches.
+
+    height_m: world z of the top (m). centre_xy_m: the table's centre in the world with the robot
+    at its start pose (m). half_size_xy_m: half its length and depth (m). thickness_m: of the
+    table's slab (m).
+    """
+
+    height_m: float
+    centre_xy_m: tuple[float, float]
+    half_size_xy_m: tuple[float, float]
+    thickness_m: float = 0.04
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """One robot: its source URDF and the role of each of its parts.
+
+    name: the registry key (``mobman check --robot NAME``).
+    package, urdf_file: the installed distribution holding the URDF, and the file's name in it.
+    platform_body: the URDF's root link; it carries MuJoCo's free joint and Pinocchio's planar joint.
+    forward_axis: the platform's axis along which positive wheel rates drive it ("x" or "y").
+    wheel_joints: (right, left) driven wheel joints.
+    wheel_radius_m, wheel_track_m: wheel radius, and distance between the two wheels' contact points.
+    caster_bodies: the links that carry the casters' balls (the URDF's caster collision spheres).
+    arm_joints: the arm's joints, base to tip, in the order of the generalised coordinates.
+    held_joints: (joint, value) pairs welded at that value (rad or m).
+    sensor_body: the link at whose origin the wrist force/torque sensor measures (its subtree is
+        "beyond the sensor").
+    tool_body: the link that carries the tip.
+    tip_offset_m: the tip sphere's centre in ``tool_body``'s frame (m); the tip frame is there.
+    tip_radius_m: the tip sphere's radius (m).
+    surface: the table.
+    press_configuration: arm joint values (rad) at which the tip sphere touches the table top with
+        the robot at its start pose (the pose all ``surface`` numbers refer to).
+    collision_primitives: (link, "box" | "cylinder" | "capsule" | "ellipsoid") for each link whose
+        collision meshes MuJoCo cannot read: one primitive replaces them, fitted to the link's visual mesh.
+    """
+
+    name: str
+    package: str
+    urdf_file: str
+    platform_body: str
+    forward_axis: str
+    wheel_joints: tuple[str, str]
+    wheel_radius_m: float
+    wheel_track_m: float
+    caster_bodies: tuple[str, ...]
+    arm_joints: tuple[str, ...]
+    held_joints: tuple[tuple[str, float], ...]
+    sensor_body: str
+    tool_body: str
+    tip_offset_m: tuple[float, float, float]
+    tip_radius_m: float
+    surface: Surface
+    press_configuration: tuple[float, ...]
+    collision_primitives: tuple[tuple[str, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.forward_axis not in ("x", "y"):
+            raise InvalidParameterError(f"{self.name}.forward_axis", self.forward_axis, "must be 'x' or 'y'")
+        for field_name in ("wheel_radius_m", "wheel_track_m", "tip_radius_m"):
+            value = getattr(self, field_name)
+            if not value > 0:
+                raise InvalidParameterError(f"{self.name}.{field_name}", value, "must be positive")
+        if len(self.press_configuration) != len(self.arm_joints):
+            raise InvalidParameterError(
+                f"{self.name}.press_configuration",
+                self.press_configuration,
+                f"needs one value per arm joint ({len(self.arm_joints)})",
+            )
+        for link, kind in self.collision_primitives:
+            if kind not in PRIMITIVES:
+                raise InvalidParameterError(
+                    f"{self.name}.collision_primitives[{link}]", kind, f"must be one of {PRIMITIVES}"
+                )
+        names = [*self.wheel_joints, *self.arm_joints, *(j for j, _ in self.held_joints)]
+        if len(set(names)) != len(names):
+            raise InvalidParameterError(f"{self.name} joints", names, "a joint has two roles")
+
+    @property
+    def actuated_joints(self) -> tuple[str, ...]:
+        """The joints with a motor: the wheels (right, left), then the arm's joints."""
+        return (*self.wheel_joints, *self.arm_joints)
+
+    @property
+    def held(self) -> dict[str, float]:
+        """The held joints and their values."""
+        return dict(self.held_joints)
