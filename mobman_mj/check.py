@@ -602,7 +602,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
             "1: a check failed; 2: bad input."
         ),
     )
-    p.add_argument("--model", type=Path, default=DEFAULT_MODEL, help=f"MJCF file (default {DEFAULT_MODEL})")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--model", type=Path, default=DEFAULT_MODEL, help=f"MJCF file (default {DEFAULT_MODEL})")
+    source.add_argument(
+        "--robot",
+        default=None,
+        help="a real robot of mobman_mj.robots (e.g. tiago), built from its installed URDF (the 'robots' extra)",
+    )
     p.add_argument("--states", type=int, default=20, help="number of random states (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument(
@@ -626,6 +632,14 @@ def main(args: argparse.Namespace, file: TextIO | None = None) -> int:
     file = file or sys.stdout
     if args.states < 1:
         raise InvalidParameterError("--states", args.states, "must be a positive integer")
+    if getattr(args, "robot", None) is not None:
+        from mobman_mj.robots.engines import robot_pair  # the robots extra's models, only when asked for
+
+        pair = robot_pair(args.robot, nominal_scale=args.nominal_scale)
+        ctx, checks = run_checks(pair.source, n_states=args.states, seed=args.seed, pair=pair)
+        print(f"mobman check: robot {args.robot}", file=file)
+        print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
+        return 0 if print_checks(checks, file) else 1
     ctx, checks = run_checks(
         args.model, n_states=args.states, seed=args.seed, generic=args.generic, nominal_scale=args.nominal_scale
     )
