@@ -6,7 +6,7 @@
 # Builds the wheel, installs it into the fresh venv VENV (removed afterwards) with either the newest releases that
 # pyproject.toml's ranges allow (latest) or the locked versions (lock), checks that nothing generic landed in
 # site-packages, runs `mobman list`, `mobman check` and a short `mobman run paper` from a folder outside the
-# checkout, and runs the fast test suite against that install.
+# checkout, and runs the fast test suite against that install. Both modes install the robots extra (TIAGo).
 set -euo pipefail
 mode=${1:?usage: check_install.sh latest|lock VENV}
 venv=${2:?usage: check_install.sh latest|lock VENV}
@@ -21,7 +21,7 @@ trap 'rm -rf "$venv" "$work"' EXIT
 rm -rf "$repo/build"  # setuptools' in-tree build folder
 wheel=$(ls "$work"/dist/*.whl)
 case "$mode" in
-  latest) "$venv/bin/pip" install --quiet --upgrade "$wheel[dev]" ;;
+  latest) "$venv/bin/pip" install --quiet --upgrade "$wheel[dev,robots]" ;;
   lock)
     "$venv/bin/pip" install --quiet --require-hashes -r "$repo/requirements.lock"
     "$venv/bin/pip" install --quiet --no-deps "$wheel" ;;
@@ -41,6 +41,7 @@ done
 mkdir "$work/user" && cd "$work/user"
 "$venv/bin/mobman" list
 "$venv/bin/mobman" check --states 3
+"$venv/bin/mobman" check --robot tiago --states 3
 "$venv/bin/mobman" run paper --duration 0.2 --out run
 test -s run/metrics.json && test -s run/recording.rrd
 if [ -e MUJOCO_LOG.TXT ]; then echo "check_install.sh: MUJOCO_LOG.TXT left in the user's folder" >&2; exit 1; fi
