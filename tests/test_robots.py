@@ -254,3 +254,17 @@ def test_urdf_repairs_are_reported():
     for link in ("arm_tool_link", "wrist_ft_link", "wrist_ft_tool_link"):
         assert f"{link}: 0.1 kg without inertia" in text
     assert math.isclose(0.1 * (3 * 0.0225**2 + 0.0157**2) / 12, 1.4710333333333336e-05, rel_tol=1e-12)
+
+
+def test_link_primitives_clear_the_floor_and_the_table_at_the_press_configuration(robot):
+    """With the links allowed to touch the floor and the table, none does there: only wheels and casters touch."""
+    desc = robot[0]
+    m = build_model(desc, link_contacts=True)
+    d = mujoco.MjData(m)
+    for name, value in zip(desc.arm_joints, desc.press_configuration, strict=True):
+        d.qpos[m.jnt_qposadr[m.joint(name).id]] = value
+    mujoco.mj_forward(m, d)
+    floor_contacts = {m.geom(wheel_geom(m.body(m.jnt_bodyid[m.joint(j).id]).name)).id for j in desc.wheel_joints}
+    floor_contacts |= {m.geom(wheel_geom(b)).id for b in desc.caster_bodies}
+    touching = {int(g) for c in d.contact[: d.ncon] for g in c.geom} - {m.geom(FLOOR_GEOM).id}
+    assert touching == floor_contacts

@@ -137,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  {c.robot:<10} {c.robot_us:8.2f} us   (nv {nv_r}, {ncon_r} contacts, {nb_r} bodies)")
     print(f"  {'2-link':<10} {c.two_link_us:8.2f} us   (nv {nv_t}, {ncon_t} contacts, {nb_t} bodies)")
     lo, hi = min(c.ratio_per_batch), max(c.ratio_per_batch)
-    print(f"  ratio {c.robot} / 2-link = {c.ratio:.2f}   (per pair of batches {lo:.2f} .. {hi:.2f})")
+    paired = float(np.median(c.ratio_per_batch))
+    print(f"  ratio {c.robot} / 2-link = {c.ratio:.2f}   (pairs of batches: median {paired:.2f}, {lo:.2f}..{hi:.2f})")
     return 0
 
 
