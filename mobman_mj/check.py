@@ -19,6 +19,8 @@ Two modes:
   left out of both engines, and a file with two moving trees is refused.
   Known Pinocchio limitation the check reports: its Coriolis matrix is wrong
   for composite joints (stack-of-tasks/pinocchio#2053).
+* ``robot`` (``--robot NAME``): a real robot of ``mobman_mj.robots``, built
+  from its installed URDF (``mobman_mj.robots.engines.RobotPair``).
 
 Velocity maps (MuJoCo's ``qvel = T v_pin``):
 

@@ -38,7 +38,7 @@ class RobotPair(EnginePair):
         if not (math.isfinite(nominal_scale) and nominal_scale > 0):
             raise InvalidParameterError("nominal_scale", nominal_scale, "must be a positive finite number")
         urdf = load_urdf(desc)
-        self.description_of = desc
+        self.robot = desc
         self.source = urdf.path
         self.nominal = build_nominal(desc, urdf=urdf)
         self.mj_model = build_model(desc, urdf=urdf)

@@ -20,7 +20,6 @@ The text both engines parse is the installed file with these changes, made in me
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from importlib import metadata
@@ -171,13 +170,3 @@ def _repair_inertias(root: ET.Element) -> list[str]:
             ev = np.linalg.eigvalsh(matrix)
             notes.append(f"{name}: inertia not positive definite (eigenvalues {ev.tolist()}) -> its diagonal")
     return notes
-
-
-def parse_vec(text: str | None, n: int = 3) -> np.ndarray:
-    """A URDF vector attribute (``xyz``, ``rpy``) as an array; missing means zeros."""
-    if text is None:
-        return np.zeros(n)
-    values = np.array([float(v) for v in text.split()])
-    if values.shape != (n,) or not all(math.isfinite(v) for v in values):
-        raise ModelFileError(f"bad URDF vector {text!r}")
-    return values
