@@ -17,6 +17,8 @@ HORIZON_S = 0.4
 CASES = [(s, c) for s in scn.shipped() for c in controllers.registered()]  # every law, no list to edit
 # columns that are NaN by definition somewhere: estimates of laws without them, the contact point off contact
 MAY_BE_NAN = {"c_hat", "delta", "contact_pos"}
+# ... and per engine: the ideal world has no floor contact (its wheel forces are not modelled)
+MAY_BE_NAN_IN = {"mujoco": set(), "ideal": {"wheel_normal"}}
 
 TIMING = ("timing",)
 
@@ -33,11 +35,12 @@ def test_scenario_runs_finite_valid_and_deterministic(tmp_path, scenario, contro
     tr = a.traj
     assert tr.steps == round(HORIZON_S / tr.dt)
     for name, arr in tr.arrays.items():
-        if name in MAY_BE_NAN:
+        if name in MAY_BE_NAN | MAY_BE_NAN_IN[sc.plant.engine]:
             continue
         assert np.isfinite(arr[: tr.steps]).all(), name
     # estimates: finite for the laws that have them, all NaN for the others
     has = controller in ("robust", "adaptive_robust", "adaptive_robust_plus")
+    assert a.metrics["plant"] == sc.plant.engine
     assert np.isfinite(tr.c_hat).all() if has else np.isnan(tr.c_hat).all()
     validate(json.loads((tmp_path / "metrics.json").read_text()))
     # bit-for-bit: the same seed gives the same rows and the same metrics (timing aside)
