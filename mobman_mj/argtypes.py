@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 
 def seconds(text: str) -> float:
@@ -18,17 +19,50 @@ def seconds(text: str) -> float:
     return v
 
 
-def whole(minimum: int) -> Callable[[str], int]:
-    """A whole number >= ``minimum``."""
+def whole(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
+    """A whole number >= ``minimum`` (and <= ``maximum``, if given)."""
+    span = f">= {minimum}" if maximum is None else f"from {minimum} to {maximum}"
 
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"must be a whole number >= {minimum}, got {text!r}") from None
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be a whole number {span}, got {text!r}") from None
+        if v < minimum or (maximum is not None and v > maximum):
+            raise argparse.ArgumentTypeError(f"must be {span}, got {text!r}")
         return v
 
-    parse.__name__ = f"whole number >= {minimum}"
+    parse.__name__ = f"whole number {span}"
     return parse
+
+
+def name(text: str) -> str:
+    """A non-empty name (a controller's, a scenario's)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must be a name, got an empty string")
+    return text.strip()
+
+
+def names(kind: str) -> Callable[[str], list[str]]:
+    """Comma-separated names of ``kind``s, at least one, none empty, none twice (``a,b,c``)."""
+
+    def parse(text: str) -> list[str]:
+        out = [n.strip() for n in text.split(",")]
+        if not any(out):
+            raise argparse.ArgumentTypeError(f"must name at least one {kind}, got {text!r}")
+        if not all(out):
+            raise argparse.ArgumentTypeError(f"has an empty {kind} name: {text!r}")
+        twice = sorted({n for n in out if out.count(n) > 1})
+        if twice:
+            raise argparse.ArgumentTypeError(f"names the {kind} {', '.join(twice)} twice: {text!r}")
+        return out
+
+    parse.__name__ = f"comma-separated {kind} names"
+    return parse
+
+
+def folder(text: str) -> Path:
+    """A folder path; the empty string (which would mean the current folder) is refused."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must be a folder path, got an empty string")
+    return Path(text)

@@ -289,16 +289,24 @@ def add_parser(subparsers) -> None:
         "(worse or better). With --update, rewrite the baselines and print what changed.",
     )
     p.add_argument("scenarios", nargs="*", metavar="NAME|FILE", help="scenarios (default: every shipped one)")
-    p.add_argument("--dir", type=Path, default=DEFAULT_DIR, help=f"baseline folder (default: {DEFAULT_DIR})")
+    p.add_argument("--dir", type=argtypes.folder, default=DEFAULT_DIR, help=f"baseline folder (default: {DEFAULT_DIR})")
     p.add_argument("--update", action="store_true", help="regenerate the baselines and print the diff")
-    p.add_argument("--controllers", metavar="A,B,...", help="controllers (default: every controller)")
+    p.add_argument(
+        "--controllers", type=argtypes.names("controller"), metavar="A,B,...",
+        help="controllers (default: every controller)",
+    )  # fmt: skip
     p.add_argument("--duration", type=argtypes.seconds, metavar="S", help="with --update: a shorter horizon (s)")
     p.set_defaults(func=_main)
 
 
 def _main(args) -> int:
+    folder = Path(args.dir)
+    if folder.exists() and not folder.is_dir():
+        raise InvalidParameterError("--dir", str(folder), "is a file, not a folder of baselines")
+    if not args.update and not folder.is_dir():
+        raise InvalidParameterError("--dir", str(folder), "no such folder (write baselines there with --update)")
     scs = [scn.resolve(s) for s in args.scenarios] or [scn.load(p) for p in scn.shipped().values()]
-    names = [n.strip() for n in args.controllers.split(",")] if args.controllers else None
+    names = args.controllers
     if args.update:
         lines = update(scs, args.dir, names=names, duration_s=args.duration)
         print("\n".join(lines) if lines else "baselines unchanged")

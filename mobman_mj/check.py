@@ -57,10 +57,11 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from mobman_mj import argtypes, resources
 from mobman_mj import nominal as nom
-from mobman_mj import resources
 from mobman_mj.coordinates import JOINTS, ROOT_JOINT, coords_to_pin, pin_to_coords, pin_velocity_map
 from mobman_mj.errors import InvalidParameterError, ModelFileError, UnknownNameError
+from mobman_mj.limits import MAX_CHECK_STATES
 from mobman_mj.mjcf import compile_spec, flattened_xml, load_spec
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import SURFACE_GEOM, TIP_GEOM, Plant
@@ -81,6 +82,7 @@ LIMITS = {
     "cv_identity": 1e-10,
 }
 FD_STEP = 1e-5  # s, central differences along q(t) = integrate(q, t v)
+PROGRESS_STATES = 10_000  # from this many states, `mobman check` prints a line before each check on a terminal
 
 
 @dataclass(frozen=True)
@@ -542,6 +544,31 @@ def coriolis_checks(ctx: CheckContext) -> list[Check]:
 # --- running and printing ------------------------------------------------------------
 
 
+def uncompared_features(m: mujoco.MjModel) -> list[str]:
+    """What the MJCF model has that these checks do not compare (the rigid-body dynamics M, bias, gravity and the
+    tip's kinematics are compared; constraints and passive forces are not), one phrase each; empty if none."""
+
+    def n(x) -> int:
+        return int(np.count_nonzero(x))
+
+    found = [
+        (m.neq, "equality constraints"),
+        (m.ntendon, "tendons"),
+        (getattr(m, "nflex", 0), "flexes (deformable bodies)"),
+        (n(m.jnt_limited), "joints with limits"),
+        (n(m.dof_damping), "degrees of freedom with joint damping"),
+        (n(m.dof_frictionloss), "degrees of freedom with friction loss"),
+        (n(m.jnt_stiffness), "joints with springs (stiffness)"),
+        (n(m.body_gravcomp), "bodies with gravity compensation"),
+        (m.nmocap, "mocap bodies"),
+        (getattr(m, "nplugin", 0), "plugins"),
+    ]
+    out = [f"{k} {what}" for k, what in found if k]
+    if m.opt.density > 0 or m.opt.viscosity > 0:
+        out.append("fluid forces (density or viscosity > 0)")
+    return out
+
+
 def build_pair(path: str | Path, *, generic: bool = False, nominal_scale: float = 1.0) -> EnginePair:
     """Both engines of ``path``: the nominal pair for the testbed's robot, else the generic one."""
     path = Path(path)
@@ -560,16 +587,22 @@ def run_checks(
     generic: bool = False,
     nominal_scale: float = 1.0,
     pair: EnginePair | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> tuple[CheckContext, list[Check]]:
-    """Build both engines of ``path`` (or use ``pair``), sample ``n_states`` states, run every registered check."""
-    if not (isinstance(n_states, int) and n_states >= 1):
-        raise InvalidParameterError("n_states", n_states, "must be a positive integer")
+    """Build both engines of ``path`` (or use ``pair``), sample ``n_states`` states (1 to ``MAX_CHECK_STATES``),
+    run every registered check; ``progress`` is called with a line before each check function."""
+    if isinstance(n_states, bool) or not (isinstance(n_states, int) and 1 <= n_states <= MAX_CHECK_STATES):
+        raise InvalidParameterError("n_states", n_states, f"must be a whole number from 1 to {MAX_CHECK_STATES}")
+    if isinstance(seed, bool) or not (isinstance(seed, int) and seed >= 0):
+        raise InvalidParameterError("seed", seed, "must be a whole number >= 0")
     pair = pair or build_pair(path, generic=generic, nominal_scale=nominal_scale)
     rng = np.random.default_rng(seed)
     states = [pair.random_state(rng) for _ in range(n_states)]
     ctx = CheckContext(Path(path), pair, states, seed)
     checks: list[Check] = []
-    for fn in _REGISTRY.values():
+    for i, (name, fn) in enumerate(_REGISTRY.items()):
+        if progress is not None:
+            progress(f"check {i + 1} of {len(_REGISTRY)}: {name} on {n_states} states")
         checks.extend(fn(ctx))
     return ctx, checks
 
@@ -604,8 +637,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         ),
     )
     p.add_argument("--model", type=Path, default=DEFAULT_MODEL, help=f"MJCF file (default {DEFAULT_MODEL})")
-    p.add_argument("--states", type=int, default=20, help="number of random states (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--states", type=argtypes.whole(1, MAX_CHECK_STATES), default=20,
+        help=f"number of random states, 1 to {MAX_CHECK_STATES} (default 20; about 0.3 ms each)",
+    )  # fmt: skip
+    p.add_argument("--seed", type=argtypes.whole(0), default=0, help="random seed, >= 0 (default 0)")
     p.add_argument(
         "--generic",
         action="store_true",
@@ -625,11 +661,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def main(args: argparse.Namespace, file: TextIO | None = None) -> int:
     """Run ``mobman check``; return the exit status."""
     file = file or sys.stdout
-    if args.states < 1:
-        raise InvalidParameterError("--states", args.states, "must be a positive integer")
+    pair = build_pair(args.model, generic=args.generic, nominal_scale=args.nominal_scale)
+    for what in uncompared_features(pair.mj_model):
+        print(f"mobman check: warning: {args.model} has {what}, which these checks do not compare", file=sys.stderr)
+    # a line per check function on the terminal for large samples (all of them take about 0.3 ms per state)
+    long = args.states >= PROGRESS_STATES and sys.stderr.isatty()
     ctx, checks = run_checks(
-        args.model, n_states=args.states, seed=args.seed, generic=args.generic, nominal_scale=args.nominal_scale
-    )
+        args.model, n_states=args.states, seed=args.seed, pair=pair,
+        progress=(lambda line: print(f"mobman check: {line}", file=sys.stderr)) if long else None,
+    )  # fmt: skip
     print(f"mobman check: {args.model}", file=file)
     print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
     return 0 if print_checks(checks, file) else 1

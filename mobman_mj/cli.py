@@ -3,40 +3,100 @@
 Each entry of ``SUBCOMMANDS`` is a function ``add(subparsers)`` that creates
 subparsers and sets ``func`` on each (called with the parsed arguments,
 returning the exit status). Add a new one there.
+
+Exit status, the same for every subcommand (``EXIT``):
+
+- 0: completed;
+- 1: a run aborted on a guard (``mobman check``, ``mobman baseline``: a check failed, a metric moved);
+- 2: bad input of any kind: the command line, a scenario, a model, an output folder (a message naming it);
+- 130, 143: interrupted by SIGINT (Ctrl-C) or SIGTERM; the run going on ends at its next step and writes
+  its outputs (status "interrupted");
+- 3: an internal error (a bug: please report it with the traceback that ``--debug`` prints).
+
+Nothing a user can cause prints a traceback; ``--debug`` (before or after the subcommand) shows it.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+import traceback
 from collections.abc import Sequence
 
 from mobman_mj import __version__, baseline, bench, check, commands
 from mobman_mj.errors import MobmanError
+from mobman_mj.stop import StopRequest, stop_on_signals
 
 SUBCOMMANDS = (check.add_parser, commands.add_parsers, baseline.add_parser, bench.add_parser)
+
+#: exit statuses by meaning (130 and 143 are 128 + SIGINT, SIGTERM: ``stop.StopRequest.exit_status``)
+EXIT = {"completed": 0, "aborted": 1, "bad_input": 2, "internal_error": 3, "sigint": 130, "sigterm": 143}
+
+_DEBUG_HELP = "show the traceback of an error"
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="mobman", description="MuJoCo/Pinocchio testbed for motion/force control of wheeled mobile manipulators"
+        prog="mobman",
+        description="MuJoCo/Pinocchio testbed for motion/force control of wheeled mobile manipulators. "
+        "Exit status: 0 completed, 1 a run aborted (or a check failed), 2 bad input, 130/143 interrupted.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--debug", action="store_true", help=_DEBUG_HELP)
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in SUBCOMMANDS:
         add(subparsers)
+    for sub in subparsers.choices.values():  # also after the subcommand; SUPPRESS keeps the top level's value
+        sub.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=_DEBUG_HELP)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``mobman`` console script; returns the exit status (2 on bad input)."""
+    """Entry point of the ``mobman`` console script; returns the exit status (see ``EXIT``)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        return int(args.func(args))
-    except MobmanError as exc:
-        print(f"mobman {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a bad command line (2, after argparse's usage message), --help, --version (0)
+        return exc.code if isinstance(exc.code, int) else EXIT["bad_input"]
+    stop = StopRequest()
+    args.stop = stop
+    prog = f"mobman {args.command}"
+    # a command that passes ``args.stop`` to its runs sets ``stoppable``: SIGINT and SIGTERM end its run at the next
+    # step; elsewhere Ctrl-C raises KeyboardInterrupt at once (and SIGTERM keeps its default action)
+    handlers = stop_on_signals(stop) if getattr(args, "stoppable", False) else contextlib.nullcontext()
+    try:
+        with handlers:
+            code = int(args.func(args))
+    except KeyboardInterrupt:  # a second signal, or one where no handler is installed
+        if args.debug:
+            traceback.print_exc()
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return stop.exit_status
+    except (MobmanError, OSError) as exc:  # bad input; OSError: a file or folder that cannot be read or written
+        if args.debug:
+            traceback.print_exc()
+        print(f"{prog}: error: {_describe(exc)}", file=sys.stderr)
+        return EXIT["bad_input"]
+    except Exception as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(
+            f"{prog}: internal error: {type(exc).__name__}: {exc}\n"
+            "(a bug: please report it with the traceback that `--debug` prints)",
+            file=sys.stderr,
+        )
+        return EXIT["internal_error"]
+    if stop.requested:
+        print(f"{prog}: {stop.reason}; the outputs of what ran are written", file=sys.stderr)
+        return stop.exit_status
+    return code
+
+
+def _describe(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and not isinstance(exc, MobmanError) and exc.filename is not None:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    return str(exc)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,6 @@ from pathlib import Path
 
 from mobman_mj import argtypes, controllers
 from mobman_mj import scenario as scn
-from mobman_mj.errors import InvalidParameterError
 from mobman_mj.reduction import ZETA
 
 DEFAULT_OUT = Path("out")
@@ -32,7 +31,11 @@ def _common(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="simulated seconds (default: the scenario's; a tail window starting later falls back to the last half)",
     )
-    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: out/<scenario>)")
+    p.add_argument(
+        "--out", type=argtypes.folder, metavar="DIR",
+        help="output folder (default: out/<scenario>); an earlier run's outputs there are replaced, and a folder "
+        "another run is writing is refused",
+    )  # fmt: skip
     p.add_argument("--seed", type=argtypes.whole(0), metavar="N", help="sensor-noise seed (default: the scenario's)")
     p.add_argument("--no-record", action="store_true", help="do not write the Rerun recording (faster)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -42,7 +45,9 @@ def _summary(res) -> str:
     m = res.metrics
     tr = m["tracking"]["tail_rms"]
     cells = ", ".join(f"{z} {tr[z]:.4f}" if tr[z] is not None else f"{z} -" for z in ZETA)
-    status = m["status"] if m["status"] == "completed" else f"ABORTED at {m['run']['simulated_s']:.3f} s: {m['reason']}"
+    status = m["status"]
+    if status != "completed":
+        status = f"{status.upper()} at {m['run']['simulated_s']:.3f} s: {m['reason']}"
     return f"{res.controller}: {status}; tail RMS {cells}; real-time factor {m['timing']['real_time_factor']:.2f}"
 
 
@@ -50,13 +55,13 @@ def _run(args: argparse.Namespace) -> int:
     from mobman_mj.runner import run_scenario
 
     sc = scn.resolve(args.scenario)
-    name = args.controller or sc.controllers[0]
+    name = args.controller if args.controller is not None else sc.controllers[0]
     out = args.out or DEFAULT_OUT / sc.name / name
     if args.view:
         return _view(sc, name, args)
     res = run_scenario(
         sc, name, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
-        progress=not args.quiet,
+        progress=not args.quiet, stop=getattr(args, "stop", None),
     )  # fmt: skip
     if not args.quiet:
         print(_summary(res))
@@ -94,15 +99,10 @@ def _compare(args: argparse.Namespace) -> int:
     from mobman_mj.runner import compare
 
     sc = scn.resolve(args.scenario)
-    names = None
-    if args.controllers:
-        names = [n.strip() for n in args.controllers.split(",") if n.strip()]
-        if not names:
-            raise InvalidParameterError("--controllers", args.controllers, "must name at least one controller")
     out = args.out or DEFAULT_OUT / sc.name
     results = compare(
-        sc, names, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
-        progress=not args.quiet,
+        sc, args.controllers, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
+        progress=not args.quiet, stop=getattr(args, "stop", None),
     )  # fmt: skip
     if not args.quiet:
         for r in results:
@@ -120,12 +120,16 @@ def add_parsers(sub) -> None:
         "run",
         help="run one controller on a scenario; write metrics.json, recording.rrd and figures",
         description="Run one controller on a scenario headless and write its outputs: metrics.json, "
-        "recording.rrd (open with `rerun FILE`) and figures/*.png. Exit status 1 if the run aborted.",
+        "recording.rrd (open with `rerun FILE`) and figures/*.png. Exit status 0: completed; 1: the run aborted; "
+        "2: bad input; 130/143: interrupted (SIGINT/SIGTERM; the outputs of what ran are written).",
     )
     _common(p)
-    p.add_argument("--controller", metavar="NAME", help="controller (default: the scenario's first; see `mobman list`)")
+    p.add_argument(
+        "--controller", type=argtypes.name, metavar="NAME",
+        help="controller (default: the scenario's first; see `mobman list`)",
+    )  # fmt: skip
     p.add_argument("--view", action="store_true", help="watch the run in MuJoCo's passive viewer (needs a display)")
-    p.set_defaults(func=_run)
+    p.set_defaults(func=_run, stoppable=True)
 
     p = sub.add_parser(
         "compare",
@@ -134,5 +138,8 @@ def add_parsers(sub) -> None:
         "overlay figures in DIR/figures/ and the table DIR/comparison.md.",
     )
     _common(p)
-    p.add_argument("--controllers", metavar="A,B,...", help="comma-separated controllers (default: the scenario's)")
-    p.set_defaults(func=_compare)
+    p.add_argument(
+        "--controllers", type=argtypes.names("controller"), metavar="A,B,...",
+        help="comma-separated controllers, each once (default: the scenario's)",
+    )  # fmt: skip
+    p.set_defaults(func=_compare, stoppable=True)

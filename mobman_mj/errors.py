@@ -49,3 +49,14 @@ class ConstraintViolationError(MobmanError, ArithmeticError):
         super().__init__(
             f"{quantity} = {value:.6g} exceeds the tolerance {tolerance:.6g}: the state is off the constraint"
         )
+
+
+class OutputFolderError(MobmanError, OSError):
+    """An output folder cannot be used: not a folder, not writable, or in use by another run."""
+
+    def __init__(self, path: object, why: str):
+        self.path, self.why = str(path), why
+        super().__init__(f"output folder {self.path!r}: {why}")
+
+    def __str__(self) -> str:  # OSError would print its own (errno, strerror) form
+        return self.args[0]

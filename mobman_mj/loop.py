@@ -27,6 +27,7 @@ import numpy as np
 
 from mobman_mj.controllers.base import ControlInput, Controller
 from mobman_mj.errors import InvalidParameterError, MobmanError
+from mobman_mj.limits import MAX_KEPT_EVENTS, MAX_STEPS
 from mobman_mj.mjwarnings import Capture
 from mobman_mj.plant import (
     MEASUREMENT_SIZE,
@@ -46,6 +47,7 @@ from mobman_mj.plant import (
 from mobman_mj.reduction import Reduction
 from mobman_mj.reference import Reference, evaluate_flat
 from mobman_mj.sensors import SensorModel, Sensors
+from mobman_mj.stop import StopRequest
 from mobman_mj.validation import finite_tuple
 
 
@@ -87,7 +89,7 @@ class Event:
 
 EVENT_KINDS = (
     "contact_lost", "contact_regained", "saturation_start", "saturation_end", "wheel_lift", "payload_change", "abort",
-    "mujoco_warning",
+    "mujoco_warning", "interrupt",
 )  # fmt: skip
 
 #: The columns of a row and their per-row shapes. Units: t s; q, qd nominal coordinates
@@ -255,7 +257,9 @@ class Trajectory:
 
     ``traj.<column>`` is the array of that column trimmed to the rows written (see COLUMNS for shapes
     and units); row k is the state at t[k] and the command applied over [t[k], t[k] + dt).
-    The Trajectory is a sink: the loop copies each chunk into its arrays.
+    The Trajectory is a sink: the loop copies each chunk into its arrays, which grow (doubling, up to
+    ``capacity``) as rows arrive, so memory follows the rows written, not the duration asked for. It keeps
+    the first ``limits.MAX_KEPT_EVENTS`` events (``events_dropped`` counts the rest).
     """
 
     capacity: int
@@ -269,10 +273,11 @@ class Trajectory:
     events: list[Event] = field(default_factory=list)
     wall_s: float = 0.0
     cpu_s: float = 0.0
+    events_dropped: int = 0
 
     def __post_init__(self) -> None:
         if self.keep_rows:
-            self.arrays = allocate(self.capacity, self.nq)
+            self.arrays = allocate(min(self.capacity, 1 << 16), self.nq)
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
@@ -289,12 +294,20 @@ class Trajectory:
     def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
         m = len(rows["t"])
         if self.keep_rows:
+            if start + m > len(self.arrays["t"]):
+                grown = allocate(min(max(start + m, 2 * len(self.arrays["t"])), self.capacity), self.nq)
+                for name, arr in self.arrays.items():
+                    grown[name][:start] = arr[:start]
+                self.arrays = grown
             for name, arr in self.arrays.items():
                 arr[start : start + m] = rows[name]
         self.steps = start + m
 
     def event(self, event: Event) -> None:
-        self.events.append(event)
+        if len(self.events) < MAX_KEPT_EVENTS:
+            self.events.append(event)
+        else:
+            self.events_dropped += 1
 
     def end(self, *, status: str, reason: str) -> None:
         self.status, self.reason = status, reason
@@ -335,6 +348,7 @@ def run(
     keep_rows: bool = True,
     chunk_rows: int = 1000,
     saturation_hold_s: float = 0.1,
+    stop: StopRequest | None = None,
 ) -> Trajectory:
     """Run the closed loop from nominal state ``q0`` (7,) for ``duration_s`` (s).
 
@@ -351,6 +365,8 @@ def run(
     chunk_rows: rows per chunk handed to the sinks.
     saturation_hold_s: a saturation period ends (event "saturation_end") once no torque has been
         clipped for this long (s); the row column ``saturated`` is exact at every step.
+    stop: once ``stop.requested`` is true, the run ends before the next step with status "interrupted"
+        (``stop.StopRequest``; read once per step).
     """
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise InvalidParameterError("duration_s", duration_s, "must be a positive number of seconds")
@@ -368,6 +384,9 @@ def run(
         raise InvalidParameterError("qd0", qd0, "must be 7 finite nominal rates")
     dt = plant.timestep
     n = round(duration_s / dt)
+    if not 1 <= n <= MAX_STEPS:
+        raise InvalidParameterError("duration_s", duration_s, f"must be 1 to {MAX_STEPS:.0e} steps of {dt:g} s")
+    stop = stop if stop is not None else StopRequest()
     traj = Trajectory(capacity=n, nq=plant.model.nq, dt=dt, keep_rows=keep_rows)
     all_sinks: tuple[Sink, ...] = (traj, *sinks)
     C = min(chunk_rows, n)
@@ -451,6 +470,10 @@ def run(
     try:
         for k in range(n):
             t = d.time
+            if stop.requested:
+                status, reason = "interrupted", stop.reason
+                emit(Event(t, k, "interrupt", reason))
+                break
             if events_at is not None:
                 msg = events_at(t)
                 if msg:
@@ -480,8 +503,8 @@ def run(
                 try:
                     inp.red = evaluate(sq, zetad_in)
                     tau = compute(inp, dctrl)
-                except MobmanError as exc:
-                    status, reason = "aborted", str(exc)
+                except (MobmanError, ArithmeticError) as exc:  # a guard, or arithmetic failing on a wild state
+                    status, reason = "aborted", str(exc) if isinstance(exc, MobmanError) else f"{exc!r} at t = {t:g} s"
                     emit(Event(t, k, "abort", reason))
                     break
             if given_force:
@@ -544,7 +567,8 @@ def run(
         else:
             status = "completed"
     except BaseException as exc:
-        status, reason = "aborted", f"{type(exc).__name__}: {exc}"
+        status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "aborted"
+        reason = f"{type(exc).__name__}: {exc}"
         raise
     finally:
         mj_warnings.__exit__(None, None, None)

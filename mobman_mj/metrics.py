@@ -20,6 +20,11 @@ default the last half; dt is the plant's timestep):
 - adaptation: final c_hat (null for laws without estimates) and delta.
 - timing: wall_s of the loop (its sinks included), cpu_s (every thread of the process), real_time_factor =
   simulated s / wall s.
+
+status is "completed", "aborted" (a guard tripped, or the run raised) or "interrupted" (SIGINT, SIGTERM);
+reason says which. Every number in the file is finite: a metric that came out infinite or NaN (a huge
+set-point or payload can overflow a sum) is written as null, and ``nonfinite`` maps its dotted path to
+the reason ("+inf", "-inf", "nan"); ``finalize`` does that, so writing never fails on a number.
 """
 
 from __future__ import annotations
@@ -34,8 +39,13 @@ from mobman_mj.reduction import ZETA
 
 ACTUATORS = ("wheel_R", "wheel_L", "theta1", "theta2")
 
-_NUM = {"type": "number"}
-_NUM_OR_NULL = {"type": ["number", "null"]}
+#: a run's outcome in metrics.json
+STATUSES = ("completed", "aborted", "interrupted")
+
+#: a metric: a number, or null where it is undefined (see the module docstring) or non-finite (``nonfinite``)
+_NUM = {"type": ["number", "null"]}
+_NUM_OR_NULL = _NUM
+_REQ = {"type": "number"}  # the run's settings and timing, always numbers
 
 
 def _per(names, value=_NUM) -> dict:
@@ -58,7 +68,7 @@ SCHEMA: dict[str, Any] = {
     **_obj(
         {
             "schema_version": {"const": 1},
-            "status": {"enum": ["completed", "aborted"]},
+            "status": {"enum": list(STATUSES)},
             "reason": {"type": "string"},
             "scenario": {"type": "string"},
             "scenario_file": {"type": "string"},
@@ -68,11 +78,11 @@ SCHEMA: dict[str, Any] = {
             "determinism": _obj({k: {"type": "string"} for k in ("mujoco", "machine", "cpu_flags", "blas")}),
             "run": _obj(
                 {
-                    "duration_s": _NUM,
-                    "simulated_s": _NUM,
-                    "timestep_s": _NUM,
+                    "duration_s": _REQ,
+                    "simulated_s": _REQ,
+                    "timestep_s": _REQ,
                     "steps": {"type": "integer"},
-                    "tail_start_s": _NUM,
+                    "tail_start_s": _REQ,
                 }
             ),
             "tracking": _obj(
@@ -101,7 +111,8 @@ SCHEMA: dict[str, Any] = {
             "chattering": _obj({"tau_total_variation_per_s": _per(ACTUATORS)}),
             "adaptation": _obj({"c_hat": {"type": ["array", "null"], "items": _NUM}, "delta": _NUM_OR_NULL}),
             "events": {"type": "object", "additionalProperties": {"type": "integer"}},
-            "timing": _obj({"wall_s": _NUM, "cpu_s": _NUM, "real_time_factor": _NUM, "us_per_step": _NUM}),
+            "timing": _obj({"wall_s": _REQ, "cpu_s": _REQ, "real_time_factor": _REQ, "us_per_step": _REQ}),
+            "nonfinite": {"type": "object", "additionalProperties": {"enum": ["+inf", "-inf", "nan"]}},
         },
         required=[
             "schema_version",
@@ -162,6 +173,7 @@ class MetricsSink:
         self.c_hat = np.full(5, np.nan)
         self.delta = math.nan
         self.events: dict[str, int] = {}
+        self.status, self.reason = "running", ""  # as the loop ended the run
 
     def begin(self, *, dt: float, total_steps: int) -> None:
         self.dt = dt
@@ -214,7 +226,7 @@ class MetricsSink:
             self.losses += 1
 
     def end(self, *, status: str, reason: str) -> None:
-        pass
+        self.status, self.reason = status, reason
 
     def result(self) -> dict[str, Any]:
         """The sections tracking, force, slip, contact, effort, chattering, adaptation, events."""
@@ -329,11 +341,48 @@ def from_trajectory(traj, *, tail_start_s: float, settle_band) -> dict[str, Any]
     }
 
 
+def finalize(metrics: dict[str, Any]) -> dict[str, Any]:
+    """``metrics`` with every non-finite number (a float, or a NumPy scalar) replaced by null, its dotted path and
+    why in ``metrics["nonfinite"]`` (set only when there is one); NumPy scalars become Python numbers."""
+    reasons: dict[str, str] = {}
+
+    def clean(x: Any, path: str) -> Any:
+        if isinstance(x, Mapping):
+            return {k: clean(v, f"{path}.{k}" if path else str(k)) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v, f"{path}[{i}]") for i, v in enumerate(x)]
+        if isinstance(x, (bool, np.bool_)):
+            return bool(x)
+        if isinstance(x, (int, np.integer)):
+            return int(x)
+        if isinstance(x, (float, np.floating)):
+            if math.isfinite(x):
+                return float(x)
+            reasons[path] = "nan" if math.isnan(x) else ("+inf" if x > 0 else "-inf")
+            return None
+        return x
+
+    out = clean({k: v for k, v in metrics.items() if k != "nonfinite"}, "")
+    if reasons:
+        out["nonfinite"] = dict(sorted({**metrics.get("nonfinite", {}), **reasons}.items()))
+    return out
+
+
 def validate(metrics: Mapping[str, Any]) -> None:
-    """Raise ``jsonschema.ValidationError`` if ``metrics`` does not follow SCHEMA (numbers must be finite)."""
+    """Raise ``jsonschema.ValidationError`` if ``metrics`` does not follow SCHEMA (numbers must be finite, and each
+    path in ``nonfinite`` must hold null)."""
     import jsonschema
 
     jsonschema.validate(metrics, SCHEMA)
+    for path in metrics.get("nonfinite", {}):
+        node: Any = metrics
+        try:
+            for part in path.replace("[", ".[").split("."):
+                node = node[int(part[1:-1])] if part.startswith("[") else node[part]
+        except (KeyError, IndexError, TypeError, ValueError):
+            raise jsonschema.ValidationError(f"nonfinite names {path!r}, which is not in the metrics") from None
+        if node is not None:
+            raise jsonschema.ValidationError(f"nonfinite names {path!r}, which holds {node!r}, not null")
 
     def finite(x, path="") -> None:
         if isinstance(x, float) and not math.isfinite(x):

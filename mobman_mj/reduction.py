@@ -574,4 +574,3 @@ def manifold_rates(reduction: Reduction, q: np.ndarray, zetad: np.ndarray) -> np
     qd[0] = -math.tan(q[2]) * qd[1]
     qd[3], qd[4] = o.v[3], o.v[4]
     return qd
-

@@ -51,7 +51,8 @@ class Reference:
 
     offset: (m, rad, rad); rate: (m/s, rad/s, rad/s); sin_amp, cos_amp: (m, rad, rad);
     omega: angular frequency (rad/s); lambda_hd_n: desired normal force (N), > 0;
-    lambda_step_n, lambda_step_time_s: a step added to lambda_hd at that time (N, s).
+    lambda_step_n, lambda_step_time_s: a step added to lambda_hd at that time (N, s; the stepped set-point
+    stays > 0; time inf: no step).
     """
 
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -70,6 +71,14 @@ class Reference:
             raise InvalidParameterError(
                 "lambda_hd_n", self.lambda_hd_n, "must be a positive force in N (the surface can only push)"
             )
+        if not (math.isfinite(self.lambda_step_n) and self.lambda_hd_n + self.lambda_step_n > 0):
+            raise InvalidParameterError(
+                "lambda_step_n", self.lambda_step_n,
+                f"must be finite and leave the set-point lambda_hd_n + lambda_step_n > 0 N (lambda_hd_n = "
+                f"{self.lambda_hd_n:g}): the surface can only push",
+            )  # fmt: skip
+        if not self.lambda_step_time_s >= 0:  # inf: no step
+            raise InvalidParameterError("lambda_step_time_s", self.lambda_step_time_s, "must be >= 0 s (or inf)")
         arrays = tuple(np.array(getattr(self, n)) for n in ("offset", "rate", "sin_amp", "cos_amp", "omega"))
         object.__setattr__(self, "_arrays", arrays)
         flat = np.array([*np.concatenate(arrays), self.lambda_hd_n, self.lambda_step_n, self.lambda_step_time_s])

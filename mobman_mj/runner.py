@@ -3,17 +3,22 @@
 One run's output folder holds ``metrics.json`` (schema in ``metrics.py``),
 ``recording.rrd`` (unless recording is off) and ``figures/*.png``. A comparison
 (``compare``) writes one such folder per controller, overlay figures in
-``figures/`` and ``comparison.md``. Outputs are written even when a run aborts;
-the recording is closed in every case, so what was sent stays readable.
+``figures/`` and ``comparison.md``. Every run that started writes its
+``metrics.json``, with status completed, aborted or interrupted (a ``stop``
+request, see ``stop.py``), even when the loop raised; the recording is closed in
+every case, so what was sent stays readable. An output folder is held by one run
+at a time and cleared of an earlier run's outputs first (``outputs.OutputFolder``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import platform
 import sys
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -24,13 +29,39 @@ import numpy as np
 
 from mobman_mj import __version__, controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.errors import InvalidParameterError, UnknownNameError
+from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
 from mobman_mj.loop import Trajectory, initial_state, run
-from mobman_mj.metrics import MetricsSink, validate
+from mobman_mj.metrics import MetricsSink, finalize, validate
 from mobman_mj.nominal import NominalModel
+from mobman_mj.outputs import OutputFolder
 from mobman_mj.plant import Plant
 from mobman_mj.reduction import ZETA, Reduction
-from mobman_mj.scenario import Scenario, make_controller
+from mobman_mj.scenario import Scenario, ScenarioError, make_controller
+from mobman_mj.stop import StopRequest
+
+#: what a run writes in its folder (an earlier run's copies are deleted first); the figures are added from
+#: ``figures.FIGURE_NAMES`` (``run_outputs``)
+RUN_FILES = ("metrics.json", "recording.rrd")
+COMPARE_FILES = ("comparison.md",)
+
+
+def run_outputs() -> tuple[str, ...]:
+    """The relative paths a run writes in its output folder."""
+    from mobman_mj.figures import FIGURE_NAMES
+
+    return (*RUN_FILES, *(f"figures/{n}" for n in FIGURE_NAMES))
+
+
+@contextlib.contextmanager
+def _naming(fld: str, source: str) -> Iterator[None]:
+    """Errors from building part ``fld`` of a scenario become a ScenarioError naming it (and its file)."""
+    try:
+        yield
+    except ScenarioError:
+        raise
+    except (MobmanError, RuntimeError, ValueError, ArithmeticError) as exc:  # RuntimeError: Pinocchio's
+        name = getattr(exc, "name", "") if isinstance(exc, InvalidParameterError) else ""
+        raise ScenarioError(f"{fld}.{name}" if name else fld, str(exc), source) from None
 
 
 @dataclass
@@ -45,14 +76,18 @@ class Setup:
 
 def build(scenario: Scenario) -> Setup:
     """The plant (true robot), the nominal reduction (with the model error) and the initial state."""
-    path = scenario.scene_path
-    plant = Plant.from_mjcf(path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction)
+    path, src = scenario.scene_path, scenario.source
+    with _naming("plant", src):
+        plant = Plant.from_mjcf(path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction)
     if scenario.timestep_s:
         plant.model.opt.timestep = scenario.timestep_s
-    nominal = NominalModel.from_mjcf(path, variation=scenario.nominal.build())
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+    with _naming("nominal", src):
+        nominal = NominalModel.from_mjcf(path, variation=scenario.nominal.build())
+    with _naming("scene", src):
+        red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
     ini = scenario.initial
-    q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
+    with _naming("initial", src):
+        q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
     steps = sorted(scenario.plant.payload_steps, key=lambda s: s.time_s)
     events_at = None
     if steps:
@@ -144,15 +179,17 @@ def run_scenario(
     seed: int | None = None,
     duration_s: float | None = None,
     progress: bool = False,
+    stop: StopRequest | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures.
 
     seed, duration_s: override the scenario's. keep_rows: keep every row in the returned Trajectory
-    (needed for figures). record: write the Rerun recording (needs ``out_dir``).
+    (needed for figures). record: write the Rerun recording (needs ``out_dir``). stop: the run ends
+    with status "interrupted" at the next step once ``stop.requested`` (``stop.stop_on_signals``).
     """
     if controller not in controllers.CONTROLLERS:
         raise UnknownNameError("controller", controller, controllers.CONTROLLERS)
-    if seed is not None and not (isinstance(seed, int) and seed >= 0):
+    if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
         raise InvalidParameterError("seed", seed, "must be a whole number >= 0")
     if duration_s is not None:
         # a tail window that would start after the shortened end falls back to the last half
@@ -161,33 +198,69 @@ def run_scenario(
     seed = scenario.seed if seed is None else seed
     setup = build(scenario)
     ctrl = make_controller(scenario, controller)
-    sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
-    sinks: list = [sink]
-    files: dict[str, Path] = {}
-    if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        if record:
-            from mobman_mj.recording import Recorder
+    folder = OutputFolder(out_dir, run_outputs()) if out_dir is not None else contextlib.nullcontext()
+    with folder:  # held (and cleared of an earlier run's outputs) until every output is written
+        sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
+        sinks: list = [sink]
+        files: dict[str, Path] = {}
+        if out_dir is not None:
+            out_dir = Path(out_dir)
+            if record:
+                from mobman_mj.recording import Recorder
 
-            files["recording"] = out_dir / "recording.rrd"
-            sinks.append(Recorder(files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}"))
-    bar = _Progress(f"{scenario.name}/{controller}", progress)
-    try:
-        traj = run(
-            plant=setup.plant, reduction=setup.reduction, controller=ctrl, reference=scenario.reference.build(),
-            q0=setup.q0, duration_s=scenario.duration_s, disturbance=scenario.disturbance.build(),
-            sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
-            lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
-            progress=bar, sinks=sinks, keep_rows=keep_rows or (figures and out_dir is not None),
-        )  # fmt: skip
-    finally:
-        bar.close()
-    simulated = traj.steps * traj.dt
-    metrics: dict[str, Any] = {
+                files["recording"] = out_dir / "recording.rrd"
+                sinks.append(Recorder(files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}"))
+        bar = _Progress(f"{scenario.name}/{controller}", progress)
+        t0, c0 = time.perf_counter(), time.process_time()
+        try:
+            traj = run(
+                plant=setup.plant, reduction=setup.reduction, controller=ctrl, reference=scenario.reference.build(),
+                q0=setup.q0, duration_s=scenario.duration_s, disturbance=scenario.disturbance.build(),
+                sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
+                lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
+                progress=bar, sinks=sinks, keep_rows=keep_rows or (figures and out_dir is not None), stop=stop,
+            )  # fmt: skip
+        except BaseException:
+            # the run started if the sinks saw its end: its metrics.json is written (status aborted or interrupted)
+            if out_dir is not None and sink.status != "running":
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+                with contextlib.suppress(Exception):  # the exception on its way out is the one to report
+                    dt = sink.dt or setup.plant.timestep
+                    _write_json(
+                        out_dir / "metrics.json", _metrics(scenario, controller, seed, sink, sink.n, dt, wall, cpu)
+                    )
+            raise
+        finally:
+            bar.close()
+        metrics = _metrics(scenario, controller, seed, sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s)
+        res = RunResult(scenario, controller, traj, metrics, out_dir, files)
+        if out_dir is not None:
+            files["metrics"] = out_dir / "metrics.json"
+            _write_json(files["metrics"], metrics)
+            if figures and traj.steps > 1:
+                from mobman_mj.figures import write_figures
+
+                for p in write_figures([(controller, traj)], out_dir=out_dir / "figures"):
+                    files[p.stem] = p
+        return res
+
+
+def _metrics(
+    scenario: Scenario,
+    controller: str,
+    seed: int,
+    sink: MetricsSink,
+    steps: int,
+    dt: float,
+    wall_s: float,
+    cpu_s: float,
+) -> dict[str, Any]:
+    """metrics.json of a run that ended as ``sink`` saw it (non-finite numbers as null, ``metrics.finalize``)."""
+    simulated = steps * dt
+    metrics = finalize({
         "schema_version": 1,
-        "status": traj.status,
-        "reason": traj.reason,
+        "status": sink.status,
+        "reason": sink.reason,
         "scenario": scenario.name,
         "scenario_file": scenario.source,
         "controller": controller,
@@ -197,29 +270,27 @@ def run_scenario(
         "run": {
             "duration_s": scenario.duration_s,
             "simulated_s": simulated,
-            "timestep_s": traj.dt,
-            "steps": traj.steps,
+            "timestep_s": dt,
+            "steps": steps,
             "tail_start_s": scenario.tail_start,
         },
         **sink.result(),
         "timing": {
-            "wall_s": traj.wall_s,
-            "cpu_s": traj.cpu_s,
-            "real_time_factor": simulated / traj.wall_s if traj.wall_s > 0 else 0.0,
-            "us_per_step": traj.wall_s / max(traj.steps, 1) * 1e6,
+            "wall_s": wall_s,
+            "cpu_s": cpu_s,
+            "real_time_factor": simulated / wall_s if wall_s > 0 else 0.0,
+            "us_per_step": wall_s / max(steps, 1) * 1e6,
         },
-    }
+    })  # fmt: skip
     validate(metrics)
-    res = RunResult(scenario, controller, traj, metrics, out_dir, files)
-    if out_dir is not None:
-        files["metrics"] = out_dir / "metrics.json"
-        files["metrics"].write_text(json.dumps(metrics, indent=2) + "\n")
-        if figures and traj.steps > 1:
-            from mobman_mj.figures import write_figures
+    return metrics
 
-            for p in write_figures([(controller, traj)], out_dir=out_dir / "figures"):
-                files[p.stem] = p
-    return res
+
+def _write_json(path: Path, doc: dict[str, Any]) -> None:
+    """Write ``doc`` whole or not at all: into a temporary file beside ``path``, then renamed over it."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    tmp.replace(path)
 
 
 def compare(
@@ -231,24 +302,36 @@ def compare(
     seed: int | None = None,
     duration_s: float | None = None,
     progress: bool = False,
+    stop: StopRequest | None = None,
 ) -> list[RunResult]:
     """Run each controller (default: the scenario's), write each run's outputs under ``out_dir/<controller>``,
-    the overlay figures under ``out_dir/figures`` and the table ``out_dir/comparison.md``."""
+    the overlay figures under ``out_dir/figures`` and the table ``out_dir/comparison.md``.
+
+    An earlier comparison's outputs there are removed first, runs of other controllers included. Once
+    ``stop.requested``, the run going on ends as interrupted, the others do not start, and the figures and the
+    table cover the runs that happened."""
     names = list(names or scenario.controllers)
-    for n in names:
+    for i, n in enumerate(names):
         if n not in controllers.CONTROLLERS:
             raise UnknownNameError("controller", n, controllers.CONTROLLERS)
-    out_dir = Path(out_dir)
-    results = [
-        run_scenario(
-            scenario, n, out_dir=out_dir / n, record=record, seed=seed, duration_s=duration_s, progress=progress
-        )
-        for n in names
-    ]
-    from mobman_mj.figures import write_figures
+        if n in names[:i]:
+            raise InvalidParameterError("controllers", ",".join(names), f"names {n!r} twice")
+    from mobman_mj.figures import FIGURE_NAMES, write_figures
 
-    write_figures([(r.controller, r.traj) for r in results if r.traj.steps > 1], out_dir=out_dir / "figures")
-    (out_dir / "comparison.md").write_text(comparison_table(results))
+    out_dir = Path(out_dir)
+    with OutputFolder(out_dir, (*COMPARE_FILES, *(f"figures/{n}" for n in FIGURE_NAMES))):
+        for other in controllers.CONTROLLERS:
+            if other not in names and (out_dir / other).is_dir():
+                with OutputFolder(out_dir / other, run_outputs()):
+                    pass  # an earlier comparison's run of a controller not in this one: cleared
+        results = []
+        for n in names:
+            if stop is not None and stop.requested:
+                break
+            kw = {"record": record, "seed": seed, "duration_s": duration_s, "progress": progress, "stop": stop}
+            results.append(run_scenario(scenario, n, out_dir=out_dir / n, **kw))
+        write_figures([(r.controller, r.traj) for r in results if r.traj.steps > 1], out_dir=out_dir / "figures")
+        (out_dir / "comparison.md").write_text(comparison_table(results))
     return results
 
 
@@ -279,7 +362,7 @@ def comparison_table(results: Sequence[RunResult]) -> str:
     for r in results:
         m = r.metrics
         tr, f, e = m["tracking"], m["force"], m["effort"]
-        status = m["status"] if m["status"] == "completed" else f"aborted at {m['run']['simulated_s']:.2f} s"
+        status = m["status"] if m["status"] == "completed" else f"{m['status']} at {m['run']['simulated_s']:.2f} s"
         cells = [r.controller, status]
         cells += [_fmt(tr["tail_rms"][z]) for z in ZETA] + [_fmt(tr["tail_max"][z]) for z in ZETA]
         cells += [_fmt(f["tail_mean_error"], ".3f"), _fmt(f["tail_rms_error"], ".3f")]
@@ -291,5 +374,5 @@ def comparison_table(results: Sequence[RunResult]) -> str:
     aborted = [r for r in results if r.metrics["status"] != "completed"]
     if aborted:
         lines.append("")
-        lines += [f"- `{r.controller}` aborted: {r.metrics['reason']}" for r in aborted]
+        lines += [f"- `{r.controller}` {r.metrics['status']}: {r.metrics['reason']}" for r in aborted]
     return "\n".join(lines) + "\n"

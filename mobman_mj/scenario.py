@@ -26,12 +26,22 @@ it must be::
     [disturbance]  sin_amp, cos_amp (N, x and y), omega (rad/s)      -> loop.Disturbance
     [sensors]      force_noise_std_n, position_noise_std, velocity_noise_std, delay_steps
     [gains.<controller>]  that controller's gains, flat (see ``GAIN_KEYS``); the rest stay its defaults
+
+Every number must be finite (``inf`` is allowed only where it means "never": ``lost_contact_timeout_s``,
+``reference.lambda_step_time_s``), and no boolean or string stands where a number belongs, gains
+included. Sizes are bounded (``mobman_mj.limits``): a run has 1 to ``MAX_STEPS`` steps of
+``timestep_s`` in [``MIN_TIMESTEP_S``, ``MAX_TIMESTEP_S``]; ``delay_steps`` <= ``MAX_DELAY_STEPS``; the name
+is ASCII letters, digits, ``_`` and ``-``, at most ``MAX_NAME_CHARS``; inertial scales in
+[``MIN_INERTIAL_SCALE``, ``MAX_INERTIAL_SCALE``]; payloads at most ``MAX_PAYLOAD_KG``; bodies in
+``body_scales`` must exist in the scene; the file is UTF-8 and at most ``MAX_SCENARIO_BYTES``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import re
 import tomllib
 import types
 import typing
@@ -40,9 +50,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mobman_mj import controllers, resources
+from mobman_mj import controllers, limits, resources
 from mobman_mj.controllers.base import Vanishing
-from mobman_mj.errors import MobmanError, UnknownNameError
+from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
 from mobman_mj.loop import Disturbance
 from mobman_mj.reference import Reference
 from mobman_mj.sensors import SensorModel
@@ -258,7 +268,10 @@ def make_controller(scenario: Scenario, name: str) -> controllers.Controller:
                 if hasattr(p, v):
                     old: Vanishing = getattr(p, v)
                     sc, fl = table.pop(f"{v}_scale", old.scale), table.pop(f"{v}_floor", old.floor)
-                    changes[v] = Vanishing(scale=float(sc), floor=float(fl))
+                    try:
+                        changes[v] = Vanishing(scale=float(sc), floor=float(fl))
+                    except InvalidParameterError as exc:  # name the flat key (delta_floor), not the field (floor)
+                        raise InvalidParameterError(f"{v}_{exc.name}", exc.value, exc.requirement) from None
             kwargs["params"] = dataclasses.replace(p, **changes)
         if "pd" in base:
             kwargs["pd"] = dataclasses.replace(base["pd"], **{k: table.pop(k) for k in GAIN_KEYS["pd"] if k in table})
@@ -296,6 +309,10 @@ def _type_name(tp: Any) -> str:
     return str(tp)
 
 
+#: the fields where inf means "never" (every other number must be finite)
+_MAY_BE_INFINITE = frozenset({"lost_contact_timeout_s", "reference.lambda_step_time_s"})
+
+
 def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
     """Check ``value`` (from TOML) against annotation ``tp`` and convert it; ``path`` names it."""
     origin = typing.get_origin(tp)
@@ -313,7 +330,13 @@ def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
             raise bad
         if math.isnan(value):
             raise ScenarioError(path, "must be a number, not nan", source)
-        return float(value)
+        try:
+            f = float(value)
+        except OverflowError:
+            raise ScenarioError(path, f"must be a finite number, got {value}", source) from None
+        if math.isinf(f) and not (f > 0 and path in _MAY_BE_INFINITE):
+            raise ScenarioError(path, f"must be a finite number, got {value}", source)
+        return f
     if tp is str:
         if not isinstance(value, str):
             raise bad
@@ -357,22 +380,90 @@ def _build(cls: type, table: Mapping[str, Any], path: str, source: str) -> Any:
     return cls(**kwargs)
 
 
+_NAME = re.compile(rf"[A-Za-z0-9][A-Za-z0-9_-]{{0,{limits.MAX_NAME_CHARS - 1}}}")
+
+
+def check_gain_types(controller: str, table: Mapping[str, Any], source: str = "") -> None:
+    """Strict types of a raw ``[gains.<controller>]`` table, before any gain object is built: each value is a
+    finite number or a non-empty list of finite numbers, or true/false for a gain whose default is a boolean.
+    Strings (even ``'2.0'``), booleans where a number belongs, tables, nested lists, inf and nan are a
+    ``ScenarioError`` naming ``gains.<controller>.<key>``. (Ranges and lengths are the gain objects' own checks.)"""
+    flags = _flag_gains(controller)
+
+    def number(x: Any) -> bool:
+        return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+    for key, v in table.items():
+        where = f"gains.{controller}.{key}"
+        if key in flags:
+            if not isinstance(v, bool):
+                raise ScenarioError(where, f"must be true or false, got {v!r}", source)
+        elif isinstance(v, (list, tuple)):
+            bad = [x for x in v if not number(x)]
+            if not v or bad:
+                raise ScenarioError(where, f"must be a list of finite numbers, got {v!r}", source)
+        elif not number(v):
+            raise ScenarioError(where, f"must be a finite number or a list of them, got {v!r}", source)
+
+
+@functools.cache
+def _flag_gains(controller: str) -> frozenset[str]:
+    """Names of the gains of ``controller`` that are booleans: the boolean fields of the gain dataclasses its
+    default instance holds (however they are grouped)."""
+    found: set[str] = set()
+
+    def walk(obj: Any, depth: int) -> None:
+        if depth > 3 or not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+            return
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if isinstance(v, bool):
+                found.add(f.name)
+            walk(v, depth + 1)
+
+    for v in vars(controllers.make(controller)).values():
+        walk(v, 0)
+    return frozenset(found)
+
+
+@functools.lru_cache(maxsize=64)
+def _scene_facts(path: str, mtime_ns: int, size: int) -> tuple[float, tuple[str, ...]]:
+    """(MuJoCo's timestep in s, the names of the bodies but the world) of a scene file, compiled as written."""
+    from mobman_mj.mjcf import compile_spec, load_spec
+
+    m = compile_spec(load_spec(path), path)
+    return float(m.opt.timestep), tuple(m.body(b).name for b in range(1, m.nbody))
+
+
+def scene_facts(sc: Scenario) -> tuple[float, tuple[str, ...]]:
+    """The scene's timestep (s) and body names; a scene that does not compile is a ScenarioError on ``scene``."""
+    p = sc.scene_path
+    try:
+        st = p.stat()
+        return _scene_facts(str(p), st.st_mtime_ns, st.st_size)
+    except (MobmanError, OSError) as exc:
+        raise ScenarioError("scene", str(exc), sc.source) from None
+
+
 def _check(sc: Scenario) -> None:
     """Range checks and cross-field checks that the types alone do not catch."""
     src = sc.source
+    L = limits
 
     def need(ok: bool, fld: str, msg: str) -> None:
         if not ok:
             raise ScenarioError(fld, msg, src)
 
-    word = sc.name.replace("_", "").replace("-", "")
-    need(word.isalnum(), "name", f"must be a word (letters, digits, _ -): {sc.name!r}")
+    need(_NAME.fullmatch(sc.name) is not None, "name",
+         f"must be a word of ASCII letters, digits, _ and - (not starting with _ or -), at most "
+         f"{L.MAX_NAME_CHARS} characters: {sc.name!r}")  # fmt: skip
     need(len(sc.controllers) > 0, "controllers", "must name at least one controller")
     for i, c in enumerate(sc.controllers):
         if c not in controllers.CONTROLLERS:
             raise ScenarioError(
                 f"controllers[{i}]", f"unknown controller {c!r}; valid: {', '.join(controllers.CONTROLLERS)}", src
             )
+        need(c not in sc.controllers[:i], f"controllers[{i}]", f"{c!r} is listed twice")
     for c, table in sc.gains.items():
         if c not in controllers.CONTROLLERS:
             raise ScenarioError(f"gains.{c}", f"unknown controller; valid: {', '.join(controllers.CONTROLLERS)}", src)
@@ -382,20 +473,43 @@ def _check(sc: Scenario) -> None:
         for k in table:
             if k not in valid:
                 raise ScenarioError(f"gains.{c}.{k}", f"unknown gain; valid for {c}: {', '.join(valid)}", src)
+        check_gain_types(c, table, src)
     need(sc.scene in SCENES or sc.scene_path.is_file(), "scene",
          f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {sc.scene!r}")  # fmt: skip
-    need(math.isfinite(sc.duration_s) and sc.duration_s > 0, "duration_s", f"must be > 0 s, got {sc.duration_s}")
-    dt_ok = sc.timestep_s == 0 or (0 < sc.timestep_s <= 0.01)
-    need(dt_ok, "timestep_s", f"must be in (0, 0.01] s, got {sc.timestep_s}")
+    scene_dt, bodies = scene_facts(sc)
+    need(sc.duration_s > 0, "duration_s", f"must be > 0 s, got {sc.duration_s}")
+    dt_ok = sc.timestep_s == 0 or L.MIN_TIMESTEP_S <= sc.timestep_s <= L.MAX_TIMESTEP_S
+    dt_range = f"[{L.MIN_TIMESTEP_S:g}, {L.MAX_TIMESTEP_S:g}] s"
+    need(dt_ok, "timestep_s", f"must be 0 (the scene's own) or in {dt_range}, got {sc.timestep_s}")
+    dt = sc.timestep_s or scene_dt
+    steps = round(sc.duration_s / dt) if dt > 0 else 0
+    need(1 <= steps <= L.MAX_STEPS, "duration_s",
+         f"{sc.duration_s:g} s is {steps:.3g} steps of {dt:g} s; a run has 1 to {L.MAX_STEPS:.0e} steps")  # fmt: skip
     need(sc.seed >= 0, "seed", f"must be >= 0, got {sc.seed}")
-    need(sc.decimation >= 1, "decimation", f"must be >= 1, got {sc.decimation}")
-    need(sc.lost_contact_timeout_s >= 0, "lost_contact_timeout_s", "must be >= 0 s")
+    need(1 <= sc.decimation <= L.MAX_STEPS, "decimation", f"must be 1 to {L.MAX_STEPS:.0e}, got {sc.decimation}")
+    need(sc.lost_contact_timeout_s >= 0, "lost_contact_timeout_s", "must be >= 0 s (or inf: never abort)")
     need(sc.tail_start < sc.duration_s, "tail_start_s", f"must be before the end ({sc.duration_s} s)")
     need(all(b > 0 for b in sc.settle_band), "settle_band", "every entry must be > 0")
-    for step in sc.plant.payload_steps:
+    scale_ok = f"must be in [{L.MIN_INERTIAL_SCALE:g}, {L.MAX_INERTIAL_SCALE:g}]"
+    for part, spec in (("nominal", sc.nominal), ("plant", sc.plant)):
+        need(
+            L.MIN_INERTIAL_SCALE <= spec.scale <= L.MAX_INERTIAL_SCALE, f"{part}.scale", f"{scale_ok}, got {spec.scale}"
+        )
+        for body, f in spec.body_scales.items():
+            need(body in bodies, f"{part}.body_scales.{body}",
+                 f"no body {body!r} in the scene; bodies: {', '.join(bodies)}")  # fmt: skip
+            need(
+                L.MIN_INERTIAL_SCALE <= f <= L.MAX_INERTIAL_SCALE, f"{part}.body_scales.{body}", f"{scale_ok}, got {f}"
+            )
+        need(0 <= spec.payload_kg <= L.MAX_PAYLOAD_KG, f"{part}.payload_kg",
+             f"must be in [0, {L.MAX_PAYLOAD_KG:g}] kg, got {spec.payload_kg}")  # fmt: skip
+    need(sc.plant.tip_friction >= 0, "plant.tip_friction", f"must be >= 0, got {sc.plant.tip_friction}")
+    for i, step in enumerate(sc.plant.payload_steps):
         # (a step after the end of a shortened run simply does not happen)
-        need(0 <= step.time_s, "plant.payload_steps.time_s", f"must be >= 0 s, got {step.time_s}")
-        need(step.mass_kg >= 0, "plant.payload_steps.mass_kg", f"must be >= 0 kg, got {step.mass_kg}")
+        at = f"plant.payload_steps[{i}]"
+        need(0 <= step.time_s, f"{at}.time_s", f"must be >= 0 s, got {step.time_s}")
+        need(0 <= step.mass_kg <= L.MAX_PAYLOAD_KG, f"{at}.mass_kg",
+             f"must be in [0, {L.MAX_PAYLOAD_KG:g}] kg, got {step.mass_kg}")  # fmt: skip
     # the objects' own validators (ranges of the reference, the sensors, the variations, the gains)
     for fld, build in (
         ("reference", sc.reference.build), ("sensors", sc.sensors.build), ("nominal", sc.nominal.build),
@@ -430,14 +544,31 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
 
 
 def load(path: str | Path) -> Scenario:
-    """Load and validate a scenario file."""
+    """Load and validate a scenario file (UTF-8 TOML, at most ``limits.MAX_SCENARIO_BYTES``)."""
     p = Path(path)
     if not p.is_file():
         raise ScenarioError("(file)", f"no scenario file {str(p)!r}")
     try:
-        data = tomllib.loads(p.read_text())
+        size = p.stat().st_size
+        if size > limits.MAX_SCENARIO_BYTES:
+            raise ScenarioError(
+                "(file)", f"{size} bytes; a scenario file has at most {limits.MAX_SCENARIO_BYTES}", str(p)
+            )
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ScenarioError("(file)", f"cannot read: {exc.strerror or exc}", str(p)) from None
+    try:
+        text = raw.decode("utf-8-sig")  # TOML is UTF-8; a leading byte-order mark is dropped
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            "(file)", f"not UTF-8 text (byte {raw[exc.start]:#04x} at offset {exc.start})", str(p)
+        ) from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError("(syntax)", f"not valid TOML: {exc}", str(p)) from None
+    except RecursionError:
+        raise ScenarioError("(syntax)", "arrays or tables nested too deeply", str(p)) from None
     return from_dict(data, source=str(p))
 
 

@@ -3,7 +3,8 @@
 Noise is Gaussian, from one seeded generator (``numpy.random.PCG64``), drawn
 every step in a fixed order, so a run is reproducible bit for bit and a
 different seed changes only the noise. The delay holds the last
-``delay_steps`` measurements in a ring buffer (preallocated).
+``delay_steps`` measurements in a ring buffer (preallocated; at most ``limits.MAX_DELAY_STEPS``, so its
+size never depends on the run's duration).
 """
 
 from __future__ import annotations
@@ -14,13 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from mobman_mj.errors import InvalidParameterError
+from mobman_mj.limits import MAX_DELAY_STEPS
 from mobman_mj.plant import Measurement
 
 
 @dataclass(frozen=True)
 class SensorModel:
     """force_noise_std_n: std of additive noise on lambda_h (N); position_noise_std: on q (m or rad);
-    velocity_noise_std: on q' (m/s or rad/s); delay_steps: whole plant steps of delay (>= 0)."""
+    velocity_noise_std: on q' (m/s or rad/s); delay_steps: whole plant steps of delay, 0 to MAX_DELAY_STEPS."""
 
     force_noise_std_n: float = 0.0
     position_noise_std: float = 0.0
@@ -30,10 +32,11 @@ class SensorModel:
     def __post_init__(self) -> None:
         for name in ("force_noise_std_n", "position_noise_std", "velocity_noise_std"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise InvalidParameterError(name, v, "must be a finite number >= 0")
-        if not (isinstance(self.delay_steps, int) and self.delay_steps >= 0):
-            raise InvalidParameterError("delay_steps", self.delay_steps, "must be a whole number >= 0")
+        d = self.delay_steps
+        if isinstance(d, bool) or not (isinstance(d, int) and 0 <= d <= MAX_DELAY_STEPS):
+            raise InvalidParameterError("delay_steps", d, f"must be a whole number from 0 to {MAX_DELAY_STEPS}")
 
     @property
     def is_ideal(self) -> bool:

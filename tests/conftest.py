@@ -38,5 +38,3 @@ def pytest_unconfigure(config) -> None:
 def scene(request) -> Path:
     """Each scene file in turn."""
     return SCENES[request.param]
-
-

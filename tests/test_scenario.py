@@ -72,7 +72,7 @@ def test_round_trip_through_a_dict_gives_the_same_scenario():
         (lambda d: d["reference"].update(lambda_hd_n=-5.0), "reference.lambda_hd_n", "positive"),
         (lambda d: d.update(sensors={"delay_steps": 1.5}), "sensors.delay_steps", "whole number"),
         (lambda d: d.update(sensors={"force_noise_std_n": -0.1}), "sensors.force_noise_std_n", ">= 0"),
-        (lambda d: d["nominal"].update(scale=0.0), "nominal.scale", "positive"),
+        (lambda d: d["nominal"].update(scale=0.0), "nominal.scale", "must be in [0.001, 1000]"),
         (lambda d: d.update(plant={"payload_steps": [{"time_s": -1.0, "mass_kg": 1.0}]}), "plant.payload_steps", ">="),
         (lambda d: d.update(plant={"payload_steps": [{"mass_kg": 1.0}]}), "plant.payload_steps[0].time_s", "missing"),
         (lambda d: d.update(tail_start_s=25.0), "tail_start_s", "before the end"),
