@@ -6,6 +6,15 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 
+def short_repr(value: object, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters: a value read from a file can be a megabyte long."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer with more digits than Python prints
+        text = f"<an integer of about {value.bit_length() * 0.30103:.0f} digits>"  # type: ignore[attr-defined]
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 class MobmanError(Exception):
     """Base class of every error this package raises on purpose."""
 
@@ -30,7 +39,7 @@ class InvalidParameterError(MobmanError, ValueError):
 
     def __init__(self, name: str, value: object, requirement: str):
         self.name, self.value, self.requirement = name, value, requirement
-        super().__init__(f"{name} = {value!r}: {requirement}")
+        super().__init__(f"{name} = {short_repr(value)}: {requirement}")
 
 
 class SingularConfigurationError(MobmanError, ArithmeticError):

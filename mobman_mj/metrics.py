@@ -179,6 +179,10 @@ class MetricsSink:
         self.dt = dt
 
     def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is a metric of inf (finalize: null)
+            self._fold(rows)
+
+    def _fold(self, rows: Mapping[str, np.ndarray]) -> None:
         t = rows["t"]
         m = t.shape[0]
         if m == 0:

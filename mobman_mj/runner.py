@@ -324,6 +324,8 @@ def compare(
             if other not in names and (out_dir / other).is_dir():
                 with OutputFolder(out_dir / other, run_outputs()):
                     pass  # an earlier comparison's run of a controller not in this one: cleared
+                with contextlib.suppress(OSError):
+                    (out_dir / other).rmdir()  # if nothing else is in it
         results = []
         for n in names:
             if stop is not None and stop.requested:

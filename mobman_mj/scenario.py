@@ -52,7 +52,7 @@ from typing import Any
 
 from mobman_mj import controllers, limits, resources
 from mobman_mj.controllers.base import Vanishing
-from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
+from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError, short_repr
 from mobman_mj.loop import Disturbance
 from mobman_mj.reference import Reference
 from mobman_mj.sensors import SensorModel
@@ -316,7 +316,7 @@ _MAY_BE_INFINITE = frozenset({"lost_contact_timeout_s", "reference.lambda_step_t
 def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
     """Check ``value`` (from TOML) against annotation ``tp`` and convert it; ``path`` names it."""
     origin = typing.get_origin(tp)
-    bad = ScenarioError(path, f"must be {_type_name(tp)}, got {value!r}", source)
+    bad = ScenarioError(path, f"must be {_type_name(tp)}, got {short_repr(value)}", source)
     if tp is bool:
         if not isinstance(value, bool):
             raise bad
@@ -328,14 +328,14 @@ def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad
-        if math.isnan(value):
-            raise ScenarioError(path, "must be a number, not nan", source)
         try:
             f = float(value)
         except OverflowError:
-            raise ScenarioError(path, f"must be a finite number, got {value}", source) from None
+            raise ScenarioError(path, f"must be a finite number, got {short_repr(value)}", source) from None
+        if math.isnan(f):
+            raise ScenarioError(path, "must be a number, not nan", source)
         if math.isinf(f) and not (f > 0 and path in _MAY_BE_INFINITE):
-            raise ScenarioError(path, f"must be a finite number, got {value}", source)
+            raise ScenarioError(path, f"must be a finite number, got {f}", source)
         return f
     if tp is str:
         if not isinstance(value, str):
@@ -348,7 +348,7 @@ def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(v, args[0], f"{path}[{i}]", source) for i, v in enumerate(value))
         if len(value) != len(args):
-            raise ScenarioError(path, f"must be {_type_name(tp)}, got {len(value)}: {value!r}", source)
+            raise ScenarioError(path, f"must be {_type_name(tp)}, got {len(value)}: {short_repr(value)}", source)
         return tuple(_convert(v, a, f"{path}[{i}]", source) for i, (v, a) in enumerate(zip(value, args, strict=True)))
     if origin is dict:
         _, vt = typing.get_args(tp)
@@ -397,13 +397,13 @@ def check_gain_types(controller: str, table: Mapping[str, Any], source: str = ""
         where = f"gains.{controller}.{key}"
         if key in flags:
             if not isinstance(v, bool):
-                raise ScenarioError(where, f"must be true or false, got {v!r}", source)
+                raise ScenarioError(where, f"must be true or false, got {short_repr(v)}", source)
         elif isinstance(v, (list, tuple)):
             bad = [x for x in v if not number(x)]
             if not v or bad:
-                raise ScenarioError(where, f"must be a list of finite numbers, got {v!r}", source)
+                raise ScenarioError(where, f"must be a list of finite numbers, got {short_repr(v)}", source)
         elif not number(v):
-            raise ScenarioError(where, f"must be a finite number or a list of them, got {v!r}", source)
+            raise ScenarioError(where, f"must be a finite number or a list of them, got {short_repr(v)}", source)
 
 
 @functools.cache
@@ -456,14 +456,16 @@ def _check(sc: Scenario) -> None:
 
     need(_NAME.fullmatch(sc.name) is not None, "name",
          f"must be a word of ASCII letters, digits, _ and - (not starting with _ or -), at most "
-         f"{L.MAX_NAME_CHARS} characters: {sc.name!r}")  # fmt: skip
+         f"{L.MAX_NAME_CHARS} characters: {short_repr(sc.name)}")  # fmt: skip
     need(len(sc.controllers) > 0, "controllers", "must name at least one controller")
     for i, c in enumerate(sc.controllers):
         if c not in controllers.CONTROLLERS:
             raise ScenarioError(
-                f"controllers[{i}]", f"unknown controller {c!r}; valid: {', '.join(controllers.CONTROLLERS)}", src
+                f"controllers[{i}]",
+                f"unknown controller {short_repr(c)}; valid: {', '.join(controllers.CONTROLLERS)}",
+                src,
             )
-        need(c not in sc.controllers[:i], f"controllers[{i}]", f"{c!r} is listed twice")
+        need(c not in sc.controllers[:i], f"controllers[{i}]", f"{short_repr(c)} is listed twice")
     for c, table in sc.gains.items():
         if c not in controllers.CONTROLLERS:
             raise ScenarioError(f"gains.{c}", f"unknown controller; valid: {', '.join(controllers.CONTROLLERS)}", src)
@@ -475,7 +477,7 @@ def _check(sc: Scenario) -> None:
                 raise ScenarioError(f"gains.{c}.{k}", f"unknown gain; valid for {c}: {', '.join(valid)}", src)
         check_gain_types(c, table, src)
     need(sc.scene in SCENES or sc.scene_path.is_file(), "scene",
-         f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {sc.scene!r}")  # fmt: skip
+         f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {short_repr(sc.scene)}")  # fmt: skip
     scene_dt, bodies = scene_facts(sc)
     need(sc.duration_s > 0, "duration_s", f"must be > 0 s, got {sc.duration_s}")
     dt_ok = sc.timestep_s == 0 or L.MIN_TIMESTEP_S <= sc.timestep_s <= L.MAX_TIMESTEP_S
@@ -497,7 +499,7 @@ def _check(sc: Scenario) -> None:
         )
         for body, f in spec.body_scales.items():
             need(body in bodies, f"{part}.body_scales.{body}",
-                 f"no body {body!r} in the scene; bodies: {', '.join(bodies)}")  # fmt: skip
+                 f"no body {short_repr(body)} in the scene; bodies: {', '.join(bodies)}")  # fmt: skip
             need(
                 L.MIN_INERTIAL_SCALE <= f <= L.MAX_INERTIAL_SCALE, f"{part}.body_scales.{body}", f"{scale_ok}, got {f}"
             )
@@ -569,6 +571,8 @@ def load(path: str | Path) -> Scenario:
         raise ScenarioError("(syntax)", f"not valid TOML: {exc}", str(p)) from None
     except RecursionError:
         raise ScenarioError("(syntax)", "arrays or tables nested too deeply", str(p)) from None
+    except ValueError as exc:  # tomllib lets int()'s refusal of an integer with over 4300 digits through
+        raise ScenarioError("(syntax)", f"not valid TOML: {exc}", str(p)) from None
     return from_dict(data, source=str(p))
 
 

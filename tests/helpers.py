@@ -38,3 +38,30 @@ def rel_err(a: np.ndarray, b: np.ndarray) -> float:
     scale = float(np.max(np.abs(b)))
     assert scale > 0.0, "reference is zero: a relative error is meaningless"
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b)))) / scale
+
+
+def toml_value(v) -> str:
+    """``v`` as a TOML value (inline tables and arrays at any depth; inf and nan as TOML writes them)."""
+    import datetime
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v == math.inf else "-inf" if v == -math.inf else repr(v))
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")  # a TOML basic string
+    if isinstance(v, (datetime.date, datetime.time)):
+        return v.isoformat()
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{toml_value(str(k))} = {toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(f"no TOML form for {type(v).__name__}")
+
+
+def toml_text(data: dict) -> str:
+    """A TOML document holding ``data`` (each top-level key on its own line, tables inline)."""
+    return "".join(f"{toml_value(str(k))} = {toml_value(v)}\n" for k, v in data.items())
