@@ -257,9 +257,10 @@ class Trajectory:
 
     ``traj.<column>`` is the array of that column trimmed to the rows written (see COLUMNS for shapes
     and units); row k is the state at t[k] and the command applied over [t[k], t[k] + dt).
-    The Trajectory is a sink: the loop copies each chunk into its arrays, which grow (doubling, up to
-    ``capacity``) as rows arrive, so memory follows the rows written, not the duration asked for. It keeps
-    the first ``limits.MAX_KEPT_EVENTS`` events (``events_dropped`` counts the rest).
+    The Trajectory is a sink: the loop copies each chunk into its arrays. With ``grow`` (the loop's) they
+    grow (doubling, up to ``capacity``) as rows arrive, so memory follows the rows written, not the duration
+    asked for; without, all ``capacity`` rows are allocated at once. It keeps the first
+    ``limits.MAX_KEPT_EVENTS`` events (``events_dropped`` counts the rest).
     """
 
     capacity: int
@@ -274,10 +275,11 @@ class Trajectory:
     wall_s: float = 0.0
     cpu_s: float = 0.0
     events_dropped: int = 0
+    grow: bool = False
 
     def __post_init__(self) -> None:
         if self.keep_rows:
-            self.arrays = allocate(min(self.capacity, 1 << 16), self.nq)
+            self.arrays = allocate(min(self.capacity, 1 << 16) if self.grow else self.capacity, self.nq)
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
@@ -387,7 +389,7 @@ def run(
     if not 1 <= n <= MAX_STEPS:
         raise InvalidParameterError("duration_s", duration_s, f"must be 1 to {MAX_STEPS:.0e} steps of {dt:g} s")
     stop = stop if stop is not None else StopRequest()
-    traj = Trajectory(capacity=n, nq=plant.model.nq, dt=dt, keep_rows=keep_rows)
+    traj = Trajectory(capacity=n, nq=plant.model.nq, dt=dt, keep_rows=keep_rows, grow=True)
     all_sinks: tuple[Sink, ...] = (traj, *sinks)
     C = min(chunk_rows, n)
     layout = _layout(plant.model.nq)

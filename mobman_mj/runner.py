@@ -198,6 +198,8 @@ def run_scenario(
     seed = scenario.seed if seed is None else seed
     setup = build(scenario)
     ctrl = make_controller(scenario, controller)
+    if stop is not None and stop.requested:  # asked while building: the run does not start
+        raise KeyboardInterrupt(stop.reason)
     folder = OutputFolder(out_dir, run_outputs()) if out_dir is not None else contextlib.nullcontext()
     with folder:  # held (and cleared of an earlier run's outputs) until every output is written
         sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
@@ -332,7 +334,9 @@ def compare(
                 break
             kw = {"record": record, "seed": seed, "duration_s": duration_s, "progress": progress, "stop": stop}
             results.append(run_scenario(scenario, n, out_dir=out_dir / n, **kw))
-        write_figures([(r.controller, r.traj) for r in results if r.traj.steps > 1], out_dir=out_dir / "figures")
+        plotted = [(r.controller, r.traj) for r in results if r.traj.steps > 1]
+        if plotted:  # (none when every run is a single step, or none ran)
+            write_figures(plotted, out_dir=out_dir / "figures")
         (out_dir / "comparison.md").write_text(comparison_table(results))
     return results
 

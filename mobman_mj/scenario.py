@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import math
 import re
 import tomllib
@@ -309,6 +310,15 @@ def _type_name(tp: Any) -> str:
     return str(tp)
 
 
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def key(k: object) -> str:
+    """A key as it appears in a dotted field name: bare if TOML allows it bare, else quoted (``"my key"``, ``""``)."""
+    k = str(k)
+    return k if _BARE_KEY.fullmatch(k) else json.dumps(k)
+
+
 #: the fields where inf means "never" (every other number must be finite)
 _MAY_BE_INFINITE = frozenset({"lost_contact_timeout_s", "reference.lambda_step_time_s"})
 
@@ -354,7 +364,7 @@ def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
         _, vt = typing.get_args(tp)
         if not isinstance(value, Mapping):
             raise bad
-        return {str(k): (_convert(v, vt, f"{path}.{k}", source) if vt is not Any else v) for k, v in value.items()}
+        return {str(k): (_convert(v, vt, f"{path}.{key(k)}", source) if vt is not Any else v) for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
             raise bad
@@ -368,9 +378,9 @@ def _build(cls: type, table: Mapping[str, Any], path: str, source: str) -> Any:
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "source"}
     prefix = f"{path}." if path else ""
-    for key in table:
-        if key not in fields:
-            raise ScenarioError(f"{prefix}{key}", f"unknown key; valid keys: {', '.join(fields)}", source)
+    for k in table:
+        if k not in fields:
+            raise ScenarioError(f"{prefix}{key(k)}", f"unknown key; valid keys: {', '.join(fields)}", source)
     kwargs = {}
     for name, f in fields.items():
         if name in table:
@@ -393,9 +403,9 @@ def check_gain_types(controller: str, table: Mapping[str, Any], source: str = ""
     def number(x: Any) -> bool:
         return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
-    for key, v in table.items():
-        where = f"gains.{controller}.{key}"
-        if key in flags:
+    for k, v in table.items():
+        where = f"gains.{key(controller)}.{key(k)}"
+        if k in flags:
             if not isinstance(v, bool):
                 raise ScenarioError(where, f"must be true or false, got {short_repr(v)}", source)
         elif isinstance(v, (list, tuple)):
@@ -468,13 +478,15 @@ def _check(sc: Scenario) -> None:
         need(c not in sc.controllers[:i], f"controllers[{i}]", f"{short_repr(c)} is listed twice")
     for c, table in sc.gains.items():
         if c not in controllers.CONTROLLERS:
-            raise ScenarioError(f"gains.{c}", f"unknown controller; valid: {', '.join(controllers.CONTROLLERS)}", src)
+            raise ScenarioError(
+                f"gains.{key(c)}", f"unknown controller; valid: {', '.join(controllers.CONTROLLERS)}", src
+            )
         if not isinstance(table, Mapping):
             raise ScenarioError(f"gains.{c}", "must be a table of gains", src)
         valid = gain_keys(c)
         for k in table:
             if k not in valid:
-                raise ScenarioError(f"gains.{c}.{k}", f"unknown gain; valid for {c}: {', '.join(valid)}", src)
+                raise ScenarioError(f"gains.{c}.{key(k)}", f"unknown gain; valid for {c}: {', '.join(valid)}", src)
         check_gain_types(c, table, src)
     need(sc.scene in SCENES or sc.scene_path.is_file(), "scene",
          f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {short_repr(sc.scene)}")  # fmt: skip
@@ -498,10 +510,12 @@ def _check(sc: Scenario) -> None:
             L.MIN_INERTIAL_SCALE <= spec.scale <= L.MAX_INERTIAL_SCALE, f"{part}.scale", f"{scale_ok}, got {spec.scale}"
         )
         for body, f in spec.body_scales.items():
-            need(body in bodies, f"{part}.body_scales.{body}",
+            need(body in bodies, f"{part}.body_scales.{key(body)}",
                  f"no body {short_repr(body)} in the scene; bodies: {', '.join(bodies)}")  # fmt: skip
             need(
-                L.MIN_INERTIAL_SCALE <= f <= L.MAX_INERTIAL_SCALE, f"{part}.body_scales.{body}", f"{scale_ok}, got {f}"
+                L.MIN_INERTIAL_SCALE <= f <= L.MAX_INERTIAL_SCALE,
+                f"{part}.body_scales.{key(body)}",
+                f"{scale_ok}, got {f}",
             )
         need(0 <= spec.payload_kg <= L.MAX_PAYLOAD_KG, f"{part}.payload_kg",
              f"must be in [0, {L.MAX_PAYLOAD_KG:g}] kg, got {spec.payload_kg}")  # fmt: skip

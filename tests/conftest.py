@@ -30,6 +30,16 @@ def pytest_sessionstart(session) -> None:
         assert config.CACHE_DIR == _NUMBA_CACHE, f"numba's cache is {config.CACHE_DIR!r}, not this session's"
 
 
+def pytest_collection_modifyitems(config, items) -> None:
+    """Tests marked ``fuzz`` (minutes long) run only when selected by name in ``-m``."""
+    if "fuzz" in (config.getoption("markexpr") or ""):
+        return
+    skip = pytest.mark.skip(reason="a long fuzz run: select it with -m fuzz")
+    for item in items:
+        if "fuzz" in item.keywords:
+            item.add_marker(skip)
+
+
 def pytest_unconfigure(config) -> None:
     shutil.rmtree(_NUMBA_CACHE, ignore_errors=True)
 

@@ -346,7 +346,7 @@ def test_a_run_that_raises_still_writes_its_metrics(tmp_path, capsys, monkeypatc
 
 # --- sizes: nothing allocated in proportion to the duration ----------------------------------------------
 def test_a_trajectory_allocates_as_rows_arrive():
-    tr = Trajectory(capacity=limits.MAX_STEPS, nq=13, dt=1e-3)
+    tr = Trajectory(capacity=limits.MAX_STEPS, nq=13, dt=1e-3, grow=True)  # as the loop makes it
     assert len(tr.arrays["t"]) == 1 << 16  # not 1e8 rows (57 GB)
     rows = {k: np.repeat(np.arange(70_000.0).reshape(-1, *([1] * (v.ndim - 1))), 1, axis=0) * np.ones(v.shape[1:])
             for k, v in tr.arrays.items()}  # fmt: skip
@@ -382,6 +382,7 @@ def test_the_loop_refuses_more_than_max_steps():
         run(**kw, duration_s=limits.MAX_STEPS * 1e-3 + 1.0)
     with pytest.raises(InvalidParameterError, match="must be 1 to"):
         run(**kw, duration_s=1e-9)
+    assert run(**kw, duration_s=0.002).grow  # the loop's trajectory allocates as its rows arrive
 
 
 # --- mobman check: what it does not compare ----------------------------------------------------------------
@@ -409,3 +410,19 @@ def test_check_warns_about_features_it_does_not_compare(tmp_path, capsys):
         assert f"has {what}, which these checks do not compare" in err, err
     rc, _, err = cli(["check", "--states", "2"], capsys)
     assert rc == 0 and "warning" not in err  # the testbed's own scene has none of them
+
+
+def test_an_initial_state_that_cannot_reach_the_surface_names_initial(tmp_path, capsys):
+    """Checked when the run is built (the constraint is solved on the nominal model), still naming the field."""
+    data = tomllib.loads((scn.SCENARIO_DIR / "wall.toml").read_text())
+    data["initial"]["x"] = 50.0  # 50 m from the wall
+    path = write(tmp_path, data)
+    rc, _, err = cli(["run", str(path), *SHORT, "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and f"{path}: initial: " in err and "cannot be solved for theta2" in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_comparison_of_single_steps_has_a_table_and_no_figures(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    rc, _, _ = cli(["compare", "paper", "--duration", "0.001", "--no-record", "--quiet", "--out", str(out)], capsys)
+    assert rc == 0 and (out / "comparison.md").is_file() and not (out / "figures").exists()
