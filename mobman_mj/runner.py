@@ -41,7 +41,7 @@ from mobman_mj.stop import StopRequest
 
 #: what a run writes in its folder (an earlier run's copies are deleted first); the figures are added from
 #: ``figures.FIGURE_NAMES`` (``run_outputs``)
-RUN_FILES = ("metrics.json", "recording.rrd")
+RUN_FILES = ("metrics.json", "recording.rrd", ".metrics.json.tmp")
 COMPARE_FILES = ("comparison.md",)
 
 
