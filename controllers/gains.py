@@ -44,13 +44,12 @@ def _is_number(x: Any) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
-def _check_number(name: str, value: Any, x: Any, meta: dict[str, Any]) -> float:
-    if not _is_number(x):
-        raise InvalidParameterError(name, value, "must be a number (not a string or a boolean)")
+def _check_number(name: str, value: Any, x: Any, meta: dict[str, Any], what: str) -> float:
+    """``x`` (an entry of ``value``) as a float within the gain's range; ``what`` names the expected form."""
+    if not _is_number(x) or not math.isfinite(x):
+        raise InvalidParameterError(name, value, f"must be {what} (not a string, a boolean, inf or nan)")
     x = float(x)
     lo, hi, strict = meta["minimum"], meta["maximum"], meta["strict"]
-    if not math.isfinite(x):
-        raise InvalidParameterError(name, value, "every entry must be finite")
     if lo is not None and (x < lo or (strict and x == lo)):
         raise InvalidParameterError(name, value, f"every entry must be finite and {'>' if strict else '>='} {lo:g}")
     if hi is not None and x > hi:
@@ -66,16 +65,15 @@ def _convert(name: str, value: Any, f: dataclasses.Field) -> Any:
         return value
     n = meta["length"]
     if n is None:
-        return _check_number(name, value, value, meta)
+        return _check_number(name, value, value, meta, "a finite number")
+    what = f"a finite number or a list of {n} finite numbers"
     if _is_number(value):
-        value = (value,) * n
+        return (_check_number(name, value, value, meta, what),) * n
     if not isinstance(value, (list, tuple)):
-        raise InvalidParameterError(
-            name, value, f"must be a number or a list of {n} numbers (not a string or a boolean)"
-        )
+        raise InvalidParameterError(name, value, f"must be {what} (not a string, a boolean, inf or nan)")
     if len(value) != n:
         raise InvalidParameterError(name, value, f"must have {n} entries")
-    return tuple(_check_number(name, value, x, meta) for x in value)
+    return tuple(_check_number(name, value, x, meta, what) for x in value)
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,15 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 
+def short_repr(value: object, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters: a value read from a file can be a megabyte long."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer with more digits than Python prints
+        text = f"<an integer of about {value.bit_length() * 0.30103:.0f} digits>"  # type: ignore[attr-defined]
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 class MobmanError(Exception):
     """Base class of every error this package raises on purpose."""
 
@@ -30,7 +39,7 @@ class InvalidParameterError(MobmanError, ValueError):
 
     def __init__(self, name: str, value: object, requirement: str):
         self.name, self.value, self.requirement = name, value, requirement
-        super().__init__(f"{name} = {value!r}: {requirement}")
+        super().__init__(f"{name} = {short_repr(value)}: {requirement}")
 
 
 class SingularConfigurationError(MobmanError, ArithmeticError):
@@ -68,3 +77,14 @@ class RobotDataMissingError(MobmanError):
             f"robot {robot!r} is built from the {package!r} package, which {why}; "
             f"install it with: pip install 'mobman-mj[robots]'"
         )
+
+
+class OutputFolderError(MobmanError, OSError):
+    """An output folder cannot be used: not a folder, not writable, or in use by another run."""
+
+    def __init__(self, path: object, why: str):
+        self.path, self.why = str(path), why
+        super().__init__(f"output folder {self.path!r}: {why}")
+
+    def __str__(self) -> str:  # OSError would print its own (errno, strerror) form
+        return self.args[0]

@@ -31,12 +31,14 @@ from mobman_mj.chunks import BOOL_COLUMNS, COLUMNS, ChunkBuffer, Sink, allocate,
 from mobman_mj.controllers.base import S_REP_C, S_REP_DELTA, S_REP_R, ControlInput, Controller
 from mobman_mj.errors import InvalidParameterError, MobmanError
 from mobman_mj.guards import EVENT_KINDS, F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Event, Guards
+from mobman_mj.limits import MAX_KEPT_EVENTS, MAX_STEPS
 from mobman_mj.mjwarnings import Capture
 from mobman_mj.plant import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN, Measurement
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import NZ, Reduction, offsets
 from mobman_mj.reference import Reference, evaluate_flat
 from mobman_mj.sensors import SensorModel, Sensors
+from mobman_mj.stop import StopRequest
 from mobman_mj.validation import finite_tuple
 
 __all__ = [
@@ -176,7 +178,10 @@ class Trajectory:
 
     ``traj.<column>`` is the array of that column trimmed to the rows written (see ``chunks.COLUMNS`` for shapes
     and units); row k is the state at t[k] and the command applied over [t[k], t[k] + dt).
-    The Trajectory is a sink: the loop copies each chunk into its arrays.
+    The Trajectory is a sink: the loop copies each chunk into its arrays. With ``grow`` (the loop's) they
+    grow (doubling, up to ``capacity``) as rows arrive, so memory follows the rows written, not the duration
+    asked for; without, all ``capacity`` rows are allocated at once. It keeps the first
+    ``limits.MAX_KEPT_EVENTS`` events (``events_dropped`` counts the rest).
     """
 
     capacity: int
@@ -191,10 +196,13 @@ class Trajectory:
     events: list[Event] = field(default_factory=list)
     wall_s: float = 0.0
     cpu_s: float = 0.0
+    events_dropped: int = 0
+    grow: bool = False
 
     def __post_init__(self) -> None:
         if self.keep_rows:
-            self.arrays = allocate(self.capacity, self.nq, self.n_reports)
+            rows = min(self.capacity, 1 << 16) if self.grow else self.capacity
+            self.arrays = allocate(rows, self.nq, self.n_reports)
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
@@ -211,12 +219,21 @@ class Trajectory:
     def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
         m = len(rows["t"])
         if self.keep_rows:
+            if start + m > len(self.arrays["t"]):
+                size = min(max(start + m, 2 * len(self.arrays["t"])), self.capacity)
+                grown = allocate(size, self.nq, self.n_reports)
+                for name, arr in self.arrays.items():
+                    grown[name][:start] = arr[:start]
+                self.arrays = grown
             for name, arr in self.arrays.items():
                 arr[start : start + m] = rows[name]
         self.steps = start + m
 
     def event(self, event: Event) -> None:
-        self.events.append(event)
+        if len(self.events) < MAX_KEPT_EVENTS:
+            self.events.append(event)
+        else:
+            self.events_dropped += 1
 
     def end(self, *, status: str, reason: str) -> None:
         self.status, self.reason = status, reason
@@ -285,6 +302,7 @@ def run(
     keep_rows: bool = True,
     chunk_rows: int = 1000,
     saturation_hold_s: float = 0.1,
+    stop: StopRequest | None = None,
 ) -> Trajectory:
     """Run the closed loop from nominal state ``q0`` (7,) for ``duration_s`` (s).
 
@@ -299,12 +317,17 @@ def run(
     chunk_rows: rows per chunk handed to the sinks.
     saturation_hold_s: a saturation period ends (event "saturation_end") once no torque has been
         clipped for this long (s); the row column ``saturated`` is exact at every step.
+    stop: once ``stop.requested`` is true, the run ends before the next step with status "interrupted"
+        (``stop.StopRequest``; read once per step).
     """
     q0, qd0 = _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0)
     dt = plant.timestep
     n = round(duration_s / dt)
+    if not 1 <= n <= MAX_STEPS:
+        raise InvalidParameterError("duration_s", duration_s, f"must be 1 to {MAX_STEPS:.0e} steps of {dt:g} s")
+    stop = stop if stop is not None else StopRequest()
     n_reports = controller.report_values.shape[0]
-    traj = Trajectory(capacity=n, nq=plant.nq, dt=dt, keep_rows=keep_rows, n_reports=n_reports)
+    traj = Trajectory(capacity=n, nq=plant.nq, dt=dt, keep_rows=keep_rows, n_reports=n_reports, grow=True)
     chunks = ChunkBuffer(
         nq=plant.nq, rows=min(chunk_rows, n), sinks=(traj, *sinks), total_steps=n, progress=progress,
         n_reports=n_reports,
@@ -350,6 +373,10 @@ def run(
         with mj_warnings:
             for k in range(n):
                 t = plant.time
+                if stop.requested:
+                    status, reason = "interrupted", stop.reason
+                    emit(Event(t, k, "interrupt", reason))
+                    break
                 if events_at is not None and (msg := events_at(t)):
                     emit(Event(t, k, "payload_change", msg))
                 control = k % decimation == 0
@@ -373,8 +400,8 @@ def run(
                     try:
                         inp.red = evaluate(seen.q, inp.zeta_dot)
                         tau = compute(inp)
-                    except MobmanError as exc:
-                        abort(t, k, str(exc))
+                    except (MobmanError, ArithmeticError) as exc:  # a guard, or arithmetic failing on a wild state
+                        abort(t, k, str(exc) if isinstance(exc, MobmanError) else f"{exc!r} at t = {t:g} s")
                         break
                 # the disturbance and the actuators; the row
                 if dp[0] == DIST_GIVEN:
@@ -405,7 +432,8 @@ def run(
             else:
                 status = "completed"
     except BaseException as exc:
-        status, reason = "aborted", f"{type(exc).__name__}: {exc}"
+        status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "aborted"
+        reason = f"{type(exc).__name__}: {exc}"
         raise
     finally:
         chunks.end(status, reason)

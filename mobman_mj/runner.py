@@ -3,17 +3,22 @@
 One run's output folder holds ``metrics.json`` (schema in ``metrics.py``),
 ``recording.rrd`` (unless recording is off) and ``figures/*.png``. A comparison
 (``compare``) writes one such folder per controller, overlay figures in
-``figures/`` and ``comparison.md``. Outputs are written even when a run aborts;
-the recording is closed in every case, so what was sent stays readable.
+``figures/`` and ``comparison.md``. Every run that started writes its
+``metrics.json``, with status completed, aborted or interrupted (a ``stop``
+request, see ``stop.py``), even when the loop raised; the recording is closed in
+every case, so what was sent stays readable. An output folder is held by one run
+at a time and cleared of an earlier run's outputs first (``outputs.OutputFolder``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import platform
 import sys
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -22,17 +27,43 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mobman_mj import __version__
+from mobman_mj import __version__, controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.errors import InvalidParameterError, UnknownNameError
+from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import Trajectory, initial_state, run
-from mobman_mj.metrics import MetricsSink, validate
+from mobman_mj.metrics import MetricsSink, finalize, validate
 from mobman_mj.nominal import NominalModel
+from mobman_mj.outputs import OutputFolder
 from mobman_mj.plant import Plant
 from mobman_mj.plant_interface import ENGINES, PlantInterface
 from mobman_mj.reduction import ZETA, Reduction
-from mobman_mj.scenario import Scenario, law_of, make_controller, to_dict
+from mobman_mj.scenario import Scenario, ScenarioError, law_of, make_controller, to_dict
+from mobman_mj.stop import StopRequest
+
+#: what a run writes in its folder (an earlier run's copies are deleted first); the figures are added from
+#: ``figures.FIGURE_NAMES`` (``run_outputs``)
+RUN_FILES = ("metrics.json", "recording.rrd", ".metrics.json.tmp")
+COMPARE_FILES = ("comparison.md",)
+
+
+def run_outputs() -> tuple[str, ...]:
+    """The relative paths a run writes in its output folder."""
+    from mobman_mj.figures import FIGURE_NAMES
+
+    return (*RUN_FILES, *(f"figures/{n}" for n in FIGURE_NAMES))
+
+
+@contextlib.contextmanager
+def _naming(fld: str, source: str) -> Iterator[None]:
+    """Errors from building part ``fld`` of a scenario become a ScenarioError naming it (and its file)."""
+    try:
+        yield
+    except ScenarioError:
+        raise
+    except (MobmanError, RuntimeError, ValueError, ArithmeticError) as exc:  # RuntimeError: Pinocchio's
+        name = getattr(exc, "name", "") if isinstance(exc, InvalidParameterError) else ""
+        raise ScenarioError(f"{fld}.{name}" if name else fld, str(exc), source) from None
 
 
 @dataclass
@@ -51,19 +82,25 @@ def build(scenario: Scenario, *, engine: str | None = None) -> Setup:
     engine = scenario.plant.engine if engine is None else engine
     if engine not in ENGINES:
         raise UnknownNameError("plant", engine, ENGINES)
-    path = scenario.scene_path
-    scene = Plant.from_mjcf(path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction)
+    path, src = scenario.scene_path, scenario.source
+    with _naming("plant", src):
+        scene = Plant.from_mjcf(path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction)
     if scenario.timestep_s:
         scene.model.opt.timestep = scenario.timestep_s
-    geometry, surface = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
+    with _naming("scene", src):
+        geometry, surface = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
     plant: PlantInterface = scene
     if engine == "ideal":
-        true_model = NominalModel.from_mjcf(path, variation=scenario.plant.build())
-        plant = IdealPlant(scene, true_model, geometry=geometry, surface=surface)
-    nominal = NominalModel.from_mjcf(path, variation=scenario.nominal.build())
-    red = Reduction(nominal, geometry, surface)
+        with _naming("plant", src):
+            true_model = NominalModel.from_mjcf(path, variation=scenario.plant.build())
+            plant = IdealPlant(scene, true_model, geometry=geometry, surface=surface)
+    with _naming("nominal", src):
+        nominal = NominalModel.from_mjcf(path, variation=scenario.nominal.build())
+    with _naming("scene", src):
+        red = Reduction(nominal, geometry, surface)
     ini = scenario.initial
-    q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
+    with _naming("initial", src):
+        q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
     steps = sorted(scenario.plant.payload_steps, key=lambda s: s.time_s)
     events_at = None
     if steps:
@@ -161,16 +198,18 @@ def run_scenario(
     duration_s: float | None = None,
     progress: bool = False,
     plant: str | None = None,
+    stop: StopRequest | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures.
 
     seed, duration_s, plant (the engine: "mujoco" or "ideal"): override the scenario's. keep_rows: keep every row
-    in the returned Trajectory (needed for figures). record: write the Rerun recording (needs ``out_dir``).
+    in the returned Trajectory (needed for figures). record: write the Rerun recording (needs ``out_dir``). stop:
+    the run ends with status "interrupted" at the next step once ``stop.requested`` (``stop.stop_on_signals``).
     """
     law = law_of(scenario, controller)  # a registered name, module:Name or file.py:Name
     if plant is not None and plant != scenario.plant.engine:
         scenario = with_engine(scenario, plant)
-    if seed is not None and not (isinstance(seed, int) and seed >= 0):
+    if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
         raise InvalidParameterError("seed", seed, "must be a whole number >= 0")
     if duration_s is not None:
         # a tail window that would start after the shortened end falls back to the last half
@@ -180,37 +219,72 @@ def run_scenario(
     setup = build(scenario)
     ctrl = make_controller(scenario, controller)
     controller = law.name
-    sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
-    sinks: list = [sink]
-    files: dict[str, Path] = {}
-    if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        if record:
-            from mobman_mj.recording import Recorder
+    if stop is not None and stop.requested:  # asked while building: the run does not start
+        raise KeyboardInterrupt(stop.reason)
+    folder = OutputFolder(out_dir, run_outputs()) if out_dir is not None else contextlib.nullcontext()
+    with folder:  # held (and cleared of an earlier run's outputs) until every output is written
+        sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
+        sinks: list = [sink]
+        files: dict[str, Path] = {}
+        if out_dir is not None:
+            out_dir = Path(out_dir)
+            if record:
+                from mobman_mj.recording import Recorder
 
-            files["recording"] = out_dir / "recording.rrd"
-            sinks.append(
-                Recorder(
-                    files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}", reports=ctrl.reports
-                )
-            )
-    bar = _Progress(f"{scenario.name}/{controller}", progress)
-    try:
-        traj = run(
-            plant=setup.plant, reduction=setup.reduction, controller=ctrl, reference=scenario.reference.build(),
-            q0=setup.q0, duration_s=scenario.duration_s, disturbance=scenario.disturbance.build(),
-            sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
-            lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
-            progress=bar, sinks=sinks, keep_rows=keep_rows or (figures and out_dir is not None),
-        )  # fmt: skip
-    finally:
-        bar.close()
-    simulated = traj.steps * traj.dt
-    metrics: dict[str, Any] = {
+                files["recording"] = out_dir / "recording.rrd"
+                title = f"{scenario.name}: {controller}"
+                sinks.append(Recorder(files["recording"], plant=setup.plant, title=title, reports=ctrl.reports))
+        bar = _Progress(f"{scenario.name}/{controller}", progress)
+        t0, c0 = time.perf_counter(), time.process_time()
+        try:
+            traj = run(
+                plant=setup.plant, reduction=setup.reduction, controller=ctrl, reference=scenario.reference.build(),
+                q0=setup.q0, duration_s=scenario.duration_s, disturbance=scenario.disturbance.build(),
+                sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
+                lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
+                progress=bar, sinks=sinks, keep_rows=keep_rows or (figures and out_dir is not None), stop=stop,
+            )  # fmt: skip
+        except BaseException:
+            # the run started if the sinks saw its end: its metrics.json is written (status aborted or interrupted)
+            if out_dir is not None and sink.status != "running":
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+                with contextlib.suppress(Exception):  # the exception on its way out is the one to report
+                    dt = sink.dt or setup.plant.timestep
+                    _write_json(
+                        out_dir / "metrics.json", _metrics(scenario, controller, seed, sink, sink.n, dt, wall, cpu)
+                    )
+            raise
+        finally:
+            bar.close()
+        metrics = _metrics(scenario, controller, seed, sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s)
+        res = RunResult(scenario, controller, traj, metrics, out_dir, files)
+        if out_dir is not None:
+            files["metrics"] = out_dir / "metrics.json"
+            _write_json(files["metrics"], metrics)
+            if figures and traj.steps > 1:
+                from mobman_mj.figures import write_figures
+
+                for p in write_figures([(controller, traj)], out_dir=out_dir / "figures"):
+                    files[p.stem] = p
+        return res
+
+
+def _metrics(
+    scenario: Scenario,
+    controller: str,
+    seed: int,
+    sink: MetricsSink,
+    steps: int,
+    dt: float,
+    wall_s: float,
+    cpu_s: float,
+) -> dict[str, Any]:
+    """metrics.json of a run that ended as ``sink`` saw it (non-finite numbers as null, ``metrics.finalize``)."""
+    simulated = steps * dt
+    metrics = finalize({
         "schema_version": 1,
-        "status": traj.status,
-        "reason": traj.reason,
+        "status": sink.status,
+        "reason": sink.reason,
         "scenario": scenario.name,
         "scenario_file": scenario.source,
         "controller": controller,
@@ -221,29 +295,27 @@ def run_scenario(
         "run": {
             "duration_s": scenario.duration_s,
             "simulated_s": simulated,
-            "timestep_s": traj.dt,
-            "steps": traj.steps,
+            "timestep_s": dt,
+            "steps": steps,
             "tail_start_s": scenario.tail_start,
         },
         **sink.result(),
         "timing": {
-            "wall_s": traj.wall_s,
-            "cpu_s": traj.cpu_s,
-            "real_time_factor": simulated / traj.wall_s if traj.wall_s > 0 else 0.0,
-            "us_per_step": traj.wall_s / max(traj.steps, 1) * 1e6,
+            "wall_s": wall_s,
+            "cpu_s": cpu_s,
+            "real_time_factor": simulated / wall_s if wall_s > 0 else 0.0,
+            "us_per_step": wall_s / max(steps, 1) * 1e6,
         },
-    }
+    })  # fmt: skip
     validate(metrics)
-    res = RunResult(scenario, controller, traj, metrics, out_dir, files)
-    if out_dir is not None:
-        files["metrics"] = out_dir / "metrics.json"
-        files["metrics"].write_text(json.dumps(metrics, indent=2) + "\n")
-        if figures and traj.steps > 1:
-            from mobman_mj.figures import write_figures
+    return metrics
 
-            for p in write_figures([(controller, traj)], out_dir=out_dir / "figures"):
-                files[p.stem] = p
-    return res
+
+def _write_json(path: Path, doc: dict[str, Any]) -> None:
+    """Write ``doc`` whole or not at all: into a temporary file beside ``path``, then renamed over it."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    tmp.replace(path)
 
 
 def compare(
@@ -255,22 +327,39 @@ def compare(
     seed: int | None = None,
     duration_s: float | None = None,
     progress: bool = False,
+    stop: StopRequest | None = None,
 ) -> list[RunResult]:
     """Run each controller (default: the scenario's), write each run's outputs under ``out_dir/<controller>``,
-    the overlay figures under ``out_dir/figures`` and the table ``out_dir/comparison.md``."""
+    the overlay figures under ``out_dir/figures`` and the table ``out_dir/comparison.md``.
+
+    An earlier comparison's outputs there are removed first, runs of other controllers included. Once
+    ``stop.requested``, the run going on ends as interrupted, the others do not start, and the figures and the
+    table cover the runs that happened."""
     names = list(names or scenario.controllers)
     laws = [law_of(scenario, n).name for n in names]  # each resolves (a bad name fails before anything runs)
-    out_dir = Path(out_dir)
-    results = [
-        run_scenario(
-            scenario, n, out_dir=out_dir / law, record=record, seed=seed, duration_s=duration_s, progress=progress
-        )
-        for n, law in zip(names, laws, strict=True)
-    ]
-    from mobman_mj.figures import write_figures
+    for i, law in enumerate(laws):
+        if law in laws[:i]:
+            raise InvalidParameterError("controllers", ",".join(names), f"names {law!r} twice")
+    from mobman_mj.figures import FIGURE_NAMES, write_figures
 
-    write_figures([(r.controller, r.traj) for r in results if r.traj.steps > 1], out_dir=out_dir / "figures")
-    (out_dir / "comparison.md").write_text(comparison_table(results))
+    out_dir = Path(out_dir)
+    with OutputFolder(out_dir, (*COMPARE_FILES, *(f"figures/{n}" for n in FIGURE_NAMES))):
+        for other in controllers.registered():
+            if other not in laws and (out_dir / other).is_dir():
+                with OutputFolder(out_dir / other, run_outputs()):
+                    pass  # an earlier comparison's run of a controller not in this one: cleared
+                with contextlib.suppress(OSError):
+                    (out_dir / other).rmdir()  # if nothing else is in it
+        results = []
+        for n, law in zip(names, laws, strict=True):
+            if stop is not None and stop.requested:
+                break
+            kw = {"record": record, "seed": seed, "duration_s": duration_s, "progress": progress, "stop": stop}
+            results.append(run_scenario(scenario, n, out_dir=out_dir / law, **kw))
+        plotted = [(r.controller, r.traj) for r in results if r.traj.steps > 1]
+        if plotted:  # (none when every run is a single step, or none ran)
+            write_figures(plotted, out_dir=out_dir / "figures")
+        (out_dir / "comparison.md").write_text(comparison_table(results))
     return results
 
 
@@ -301,7 +390,7 @@ def comparison_table(results: Sequence[RunResult]) -> str:
     for r in results:
         m = r.metrics
         tr, f, e = m["tracking"], m["force"], m["effort"]
-        status = m["status"] if m["status"] == "completed" else f"aborted at {m['run']['simulated_s']:.2f} s"
+        status = m["status"] if m["status"] == "completed" else f"{m['status']} at {m['run']['simulated_s']:.2f} s"
         cells = [r.controller, status]
         cells += [_fmt(tr["tail_rms"][z]) for z in ZETA] + [_fmt(tr["tail_max"][z]) for z in ZETA]
         cells += [_fmt(f["tail_mean_error"], ".3f"), _fmt(f["tail_rms_error"], ".3f")]
@@ -313,7 +402,7 @@ def comparison_table(results: Sequence[RunResult]) -> str:
     aborted = [r for r in results if r.metrics["status"] != "completed"]
     if aborted:
         lines.append("")
-        lines += [f"- `{r.controller}` aborted: {r.metrics['reason']}" for r in aborted]
+        lines += [f"- `{r.controller}` {r.metrics['status']}: {r.metrics['reason']}" for r in aborted]
     return "\n".join(lines) + "\n"
 
 

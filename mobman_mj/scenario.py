@@ -26,12 +26,23 @@ it must be::
     [disturbance]  sin_amp, cos_amp (N, x and y), omega (rad/s)      -> loop.Disturbance
     [sensors]      force_noise_std_n, position_noise_std, velocity_noise_std, delay_steps
     [gains.<law>]  that law's gains by key (its ``Gains`` dataclass: `mobman list --gains`); the rest stay defaults
+
+Every number must be finite (``inf`` is allowed only where it means "never": ``lost_contact_timeout_s``,
+``reference.lambda_step_time_s``), and no boolean or string stands where a number belongs, gains
+included. Sizes are bounded (``mobman_mj.limits``): a run has 1 to ``MAX_STEPS`` steps of
+``timestep_s`` in [``MIN_TIMESTEP_S``, ``MAX_TIMESTEP_S``]; ``delay_steps`` <= ``MAX_DELAY_STEPS``; the name
+is ASCII letters, digits, ``_`` and ``-``, at most ``MAX_NAME_CHARS``; inertial scales in
+[``MIN_INERTIAL_SCALE``, ``MAX_INERTIAL_SCALE``]; payloads at most ``MAX_PAYLOAD_KG``; bodies in
+``body_scales`` must exist in the scene; the file is UTF-8 and at most ``MAX_SCENARIO_BYTES``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
 import math
+import re
 import tomllib
 import types
 import typing
@@ -40,8 +51,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mobman_mj import controllers, resources
-from mobman_mj.errors import MobmanError, UnknownNameError
+from mobman_mj import controllers, limits, resources
+from mobman_mj.errors import MobmanError, UnknownNameError, short_repr
 from mobman_mj.loop import Disturbance
 from mobman_mj.plant_interface import ENGINES
 from mobman_mj.reference import Reference
@@ -250,10 +261,23 @@ def _type_name(tp: Any) -> str:
     return str(tp)
 
 
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def key(k: object) -> str:
+    """A key as it appears in a dotted field name: bare if TOML allows it bare, else quoted (``"my key"``, ``""``)."""
+    k = str(k)
+    return k if _BARE_KEY.fullmatch(k) else json.dumps(k)
+
+
+#: the fields where inf means "never" (every other number must be finite)
+_MAY_BE_INFINITE = frozenset({"lost_contact_timeout_s", "reference.lambda_step_time_s"})
+
+
 def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
     """Check ``value`` (from TOML) against annotation ``tp`` and convert it; ``path`` names it."""
     origin = typing.get_origin(tp)
-    bad = ScenarioError(path, f"must be {_type_name(tp)}, got {value!r}", source)
+    bad = ScenarioError(path, f"must be {_type_name(tp)}, got {short_repr(value)}", source)
     if tp is bool:
         if not isinstance(value, bool):
             raise bad
@@ -265,9 +289,15 @@ def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad
-        if math.isnan(value):
+        try:
+            f = float(value)
+        except OverflowError:
+            raise ScenarioError(path, f"must be a finite number, got {short_repr(value)}", source) from None
+        if math.isnan(f):
             raise ScenarioError(path, "must be a number, not nan", source)
-        return float(value)
+        if math.isinf(f) and not (f > 0 and path in _MAY_BE_INFINITE):
+            raise ScenarioError(path, f"must be a finite number, got {f}", source)
+        return f
     if tp is str:
         if not isinstance(value, str):
             raise bad
@@ -279,13 +309,13 @@ def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(v, args[0], f"{path}[{i}]", source) for i, v in enumerate(value))
         if len(value) != len(args):
-            raise ScenarioError(path, f"must be {_type_name(tp)}, got {len(value)}: {value!r}", source)
+            raise ScenarioError(path, f"must be {_type_name(tp)}, got {len(value)}: {short_repr(value)}", source)
         return tuple(_convert(v, a, f"{path}[{i}]", source) for i, (v, a) in enumerate(zip(value, args, strict=True)))
     if origin is dict:
         _, vt = typing.get_args(tp)
         if not isinstance(value, Mapping):
             raise bad
-        return {str(k): (_convert(v, vt, f"{path}.{k}", source) if vt is not Any else v) for k, v in value.items()}
+        return {str(k): (_convert(v, vt, f"{path}.{key(k)}", source) if vt is not Any else v) for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
             raise bad
@@ -299,9 +329,9 @@ def _build(cls: type, table: Mapping[str, Any], path: str, source: str) -> Any:
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "source"}
     prefix = f"{path}." if path else ""
-    for key in table:
-        if key not in fields:
-            raise ScenarioError(f"{prefix}{key}", f"unknown key; valid keys: {', '.join(fields)}", source)
+    for k in table:
+        if k not in fields:
+            raise ScenarioError(f"{prefix}{key(k)}", f"unknown key; valid keys: {', '.join(fields)}", source)
     kwargs = {}
     for name, f in fields.items():
         if name in table:
@@ -311,16 +341,40 @@ def _build(cls: type, table: Mapping[str, Any], path: str, source: str) -> Any:
     return cls(**kwargs)
 
 
+_NAME = re.compile(rf"[A-Za-z0-9][A-Za-z0-9_-]{{0,{limits.MAX_NAME_CHARS - 1}}}")
+
+
+@functools.lru_cache(maxsize=64)
+def _scene_facts(path: str, mtime_ns: int, size: int) -> tuple[float, tuple[str, ...]]:
+    """(MuJoCo's timestep in s, the names of the bodies but the world) of a scene file, compiled as written."""
+    from mobman_mj.mjcf import compile_spec, load_spec
+
+    m = compile_spec(load_spec(path), path)
+    return float(m.opt.timestep), tuple(m.body(b).name for b in range(1, m.nbody))
+
+
+def scene_facts(sc: Scenario) -> tuple[float, tuple[str, ...]]:
+    """The scene's timestep (s) and body names; a scene that does not compile is a ScenarioError on ``scene``."""
+    p = sc.scene_path
+    try:
+        st = p.stat()
+        return _scene_facts(str(p), st.st_mtime_ns, st.st_size)
+    except (MobmanError, OSError) as exc:
+        raise ScenarioError("scene", str(exc), sc.source) from None
+
+
 def _check(sc: Scenario) -> None:
     """Range checks and cross-field checks that the types alone do not catch."""
     src = sc.source
+    L = limits
 
     def need(ok: bool, fld: str, msg: str) -> None:
         if not ok:
             raise ScenarioError(fld, msg, src)
 
-    word = sc.name.replace("_", "").replace("-", "")
-    need(word.isalnum(), "name", f"must be a word (letters, digits, _ -): {sc.name!r}")
+    need(_NAME.fullmatch(sc.name) is not None, "name",
+         f"must be a word of ASCII letters, digits, _ and - (not starting with _ or -), at most "
+         f"{L.MAX_NAME_CHARS} characters: {short_repr(sc.name)}")  # fmt: skip
     need(len(sc.controllers) > 0, "controllers", "must name at least one controller")
     names = set(controllers.registered())
     for i, c in enumerate(sc.controllers):
@@ -328,26 +382,52 @@ def _check(sc: Scenario) -> None:
             names.add(law_of(sc, c).name)
         except MobmanError as exc:
             raise ScenarioError(f"controllers[{i}]", str(exc), src) from None
+        need(c not in sc.controllers[:i], f"controllers[{i}]", f"{short_repr(c)} is listed twice")
     for c, table in sc.gains.items():
         if c not in names:
-            raise ScenarioError(f"gains.{c}", f"unknown controller; valid: {', '.join(sorted(names))}", src)
+            raise ScenarioError(f"gains.{key(c)}", f"unknown controller; valid: {', '.join(sorted(names))}", src)
         if not isinstance(table, Mapping):
             raise ScenarioError(f"gains.{c}", "must be a table of gains", src)
     need(sc.scene in SCENES or sc.scene_path.is_file(), "scene",
-         f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {sc.scene!r}")  # fmt: skip
-    need(sc.plant.engine in ENGINES, "plant.engine", f"must be one of {', '.join(ENGINES)}; got {sc.plant.engine!r}")
-    need(math.isfinite(sc.duration_s) and sc.duration_s > 0, "duration_s", f"must be > 0 s, got {sc.duration_s}")
-    dt_ok = sc.timestep_s == 0 or (0 < sc.timestep_s <= 0.01)
-    need(dt_ok, "timestep_s", f"must be in (0, 0.01] s, got {sc.timestep_s}")
+         f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {short_repr(sc.scene)}")  # fmt: skip
+    need(sc.plant.engine in ENGINES, "plant.engine",
+         f"must be one of {', '.join(ENGINES)}; got {short_repr(sc.plant.engine)}")  # fmt: skip
+    scene_dt, bodies = scene_facts(sc)
+    need(sc.duration_s > 0, "duration_s", f"must be > 0 s, got {sc.duration_s}")
+    dt_ok = sc.timestep_s == 0 or L.MIN_TIMESTEP_S <= sc.timestep_s <= L.MAX_TIMESTEP_S
+    dt_range = f"[{L.MIN_TIMESTEP_S:g}, {L.MAX_TIMESTEP_S:g}] s"
+    need(dt_ok, "timestep_s", f"must be 0 (the scene's own) or in {dt_range}, got {sc.timestep_s}")
+    dt = sc.timestep_s or scene_dt
+    steps = round(sc.duration_s / dt) if dt > 0 else 0
+    need(1 <= steps <= L.MAX_STEPS, "duration_s",
+         f"{sc.duration_s:g} s is {steps:.3g} steps of {dt:g} s; a run has 1 to {L.MAX_STEPS:.0e} steps")  # fmt: skip
     need(sc.seed >= 0, "seed", f"must be >= 0, got {sc.seed}")
-    need(sc.decimation >= 1, "decimation", f"must be >= 1, got {sc.decimation}")
-    need(sc.lost_contact_timeout_s >= 0, "lost_contact_timeout_s", "must be >= 0 s")
+    need(1 <= sc.decimation <= L.MAX_STEPS, "decimation", f"must be 1 to {L.MAX_STEPS:.0e}, got {sc.decimation}")
+    need(sc.lost_contact_timeout_s >= 0, "lost_contact_timeout_s", "must be >= 0 s (or inf: never abort)")
     need(sc.tail_start < sc.duration_s, "tail_start_s", f"must be before the end ({sc.duration_s} s)")
     need(all(b > 0 for b in sc.settle_band), "settle_band", "every entry must be > 0")
-    for step in sc.plant.payload_steps:
+    scale_ok = f"must be in [{L.MIN_INERTIAL_SCALE:g}, {L.MAX_INERTIAL_SCALE:g}]"
+    for part, spec in (("nominal", sc.nominal), ("plant", sc.plant)):
+        need(
+            L.MIN_INERTIAL_SCALE <= spec.scale <= L.MAX_INERTIAL_SCALE, f"{part}.scale", f"{scale_ok}, got {spec.scale}"
+        )
+        for body, f in spec.body_scales.items():
+            need(body in bodies, f"{part}.body_scales.{key(body)}",
+                 f"no body {short_repr(body)} in the scene; bodies: {', '.join(bodies)}")  # fmt: skip
+            need(
+                L.MIN_INERTIAL_SCALE <= f <= L.MAX_INERTIAL_SCALE,
+                f"{part}.body_scales.{key(body)}",
+                f"{scale_ok}, got {f}",
+            )
+        need(0 <= spec.payload_kg <= L.MAX_PAYLOAD_KG, f"{part}.payload_kg",
+             f"must be in [0, {L.MAX_PAYLOAD_KG:g}] kg, got {spec.payload_kg}")  # fmt: skip
+    need(sc.plant.tip_friction >= 0, "plant.tip_friction", f"must be >= 0, got {sc.plant.tip_friction}")
+    for i, step in enumerate(sc.plant.payload_steps):
         # (a step after the end of a shortened run simply does not happen)
-        need(0 <= step.time_s, "plant.payload_steps.time_s", f"must be >= 0 s, got {step.time_s}")
-        need(step.mass_kg >= 0, "plant.payload_steps.mass_kg", f"must be >= 0 kg, got {step.mass_kg}")
+        at = f"plant.payload_steps[{i}]"
+        need(0 <= step.time_s, f"{at}.time_s", f"must be >= 0 s, got {step.time_s}")
+        need(0 <= step.mass_kg <= L.MAX_PAYLOAD_KG, f"{at}.mass_kg",
+             f"must be in [0, {L.MAX_PAYLOAD_KG:g}] kg, got {step.mass_kg}")  # fmt: skip
     # the objects' own validators (ranges of the reference, the sensors, the variations, the gains)
     for fld, build in (
         ("reference", sc.reference.build), ("sensors", sc.sensors.build), ("nominal", sc.nominal.build),
@@ -382,13 +462,32 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
 
 
 def load(path: str | Path) -> Scenario:
-    """Load and validate a scenario file."""
+    """Load and validate a scenario file (UTF-8 TOML, at most ``limits.MAX_SCENARIO_BYTES``)."""
     p = Path(path)
     if not p.is_file():
         raise ScenarioError("(file)", f"no scenario file {str(p)!r}")
     try:
-        data = tomllib.loads(p.read_text())
+        size = p.stat().st_size
+        if size > limits.MAX_SCENARIO_BYTES:
+            raise ScenarioError(
+                "(file)", f"{size} bytes; a scenario file has at most {limits.MAX_SCENARIO_BYTES}", str(p)
+            )
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ScenarioError("(file)", f"cannot read: {exc.strerror or exc}", str(p)) from None
+    try:
+        text = raw.decode("utf-8-sig")  # TOML is UTF-8; a leading byte-order mark is dropped
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            "(file)", f"not UTF-8 text (byte {raw[exc.start]:#04x} at offset {exc.start})", str(p)
+        ) from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError("(syntax)", f"not valid TOML: {exc}", str(p)) from None
+    except RecursionError:
+        raise ScenarioError("(syntax)", "arrays or tables nested too deeply", str(p)) from None
+    except ValueError as exc:  # tomllib lets int()'s refusal of an integer with over 4300 digits through
         raise ScenarioError("(syntax)", f"not valid TOML: {exc}", str(p)) from None
     return from_dict(data, source=str(p))
 

@@ -156,7 +156,7 @@ def test_bad_gains_and_names_are_named():
         controllers.make("model_based", K_f=math.nan)
     with pytest.raises(InvalidParameterError, match=r"K_f.*not a string"):
         controllers.make("model_based", K_f="2.0")
-    with pytest.raises(InvalidParameterError, match=r"gamma.*not a string or a boolean"):
+    with pytest.raises(InvalidParameterError, match=r"gamma.*not a string, a boolean"):
         controllers.make("adaptive_robust", gamma=True)
     with pytest.raises(InvalidParameterError, match=r"compensate_bias.*true or false"):
         controllers.make("model_based", compensate_bias=1)
