@@ -20,6 +20,7 @@ field, other) and write them as JSON where ``MOBMAN_FUZZ_COUNTS`` names a file.
 from __future__ import annotations
 
 import contextlib
+import copy
 import dataclasses
 import datetime
 import json
@@ -69,6 +70,7 @@ def _schema_paths(cls: type = scn.Scenario, prefix: tuple = ()) -> list[tuple]:
 
 SCHEMA_PATHS = _schema_paths()
 
+# (a drawn value is deep-copied before it goes into a case: these lists and tables are shared)
 SPECIAL = [
     0, -1, 1, 3, 2**63 - 1, -(2**63), 10**9, 10**30, 0.0, -0.0, 5e-324, 1e-300, 1e-9, 1e-6, 0.5, 1e9, -1e9, 1e300,
     math.inf, -math.inf, math.nan, True, False, "", "2.0", "big", "surface", "wall", "paper", "adaptive_robust",
@@ -143,17 +145,17 @@ def mutated_file(draw) -> tuple[str, bytes, list[str]]:
         nodes = _nodes(data)
         if kind == "set" and nodes:
             path = draw(st.sampled_from(nodes))
-            _set(data, path, value := draw(WILD))
+            _set(data, path, value := copy.deepcopy(draw(WILD)))
         elif kind == "set_schema":
             path = draw(st.sampled_from(SCHEMA_PATHS))
-            _set(data, path, value := draw(WILD))
+            _set(data, path, value := copy.deepcopy(draw(WILD)))
         elif kind == "delete" and nodes:
             path, value = draw(st.sampled_from(nodes)), "(deleted)"
             _delete(data, path)
         elif kind == "extra":
             tables = [()] + [p for p in nodes if isinstance(_get(data, p), dict)]
             path = (*draw(st.sampled_from(tables)), draw(KEYS))
-            _set(data, path, value := draw(WILD))
+            _set(data, path, value := copy.deepcopy(draw(WILD)))
         else:
             numeric = [p for p in nodes if type(_get(data, p)) in (int, float)]
             if not numeric:
