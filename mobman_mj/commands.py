@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mobman_mj import argtypes, controllers
+from mobman_mj import argtypes, controllers, overrides
 from mobman_mj import scenario as scn
 from mobman_mj.reduction import ZETA
 
@@ -46,6 +46,16 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=argtypes.whole(0), metavar="N", help="sensor-noise seed (default: the scenario's)")
     p.add_argument("--no-record", action="store_true", help="do not write the Rerun recording (faster)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument(
+        "--set", action="append", type=overrides.assignment, default=[], dest="overrides", metavar="KEY=VALUE",
+        help="override a scenario entry by its dotted key (repeatable): --set nominal.scale=0.8 "
+        "--set gains.adaptive_robust.gamma=10 --set 'disturbance.sin_amp=[0.5, 0]'; validated as in a file",
+    )  # fmt: skip
+
+
+def _scenario(args: argparse.Namespace) -> scn.Scenario:
+    """The scenario named on the command line with its --set overrides applied (and validated)."""
+    return overrides.apply_to(scn.resolve(args.scenario), dict(args.overrides))
 
 
 def _cli_law(spec: str) -> str:
@@ -70,7 +80,7 @@ def _summary(res) -> str:
 def _run(args: argparse.Namespace) -> int:
     from mobman_mj.runner import run_scenario
 
-    sc = scn.resolve(args.scenario)
+    sc = _scenario(args)
     name = _cli_law(args.controller) if args.controller is not None else sc.controllers[0]
     out = args.out or DEFAULT_OUT / sc.name / scn.law_of(sc, name).name
     if args.view:
@@ -114,7 +124,7 @@ def _view(sc, name: str, args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from mobman_mj.runner import compare
 
-    sc = scn.resolve(args.scenario)
+    sc = _scenario(args)
     names = [_cli_law(n) for n in args.controllers] if args.controllers else None
     out = args.out or DEFAULT_OUT / sc.name
     common = {
