@@ -269,6 +269,11 @@ def _verdict(value: float, target: float) -> str:
 def main(args: argparse.Namespace) -> int:
     from mobman_mj import controllers
 
+    if args.sweep:  # issue 14: Dask's speed-up and overhead per run (mobman_mj/sweep/bench.py)
+        from mobman_mj.sweep import bench as sweep_bench
+
+        return sweep_bench.main(quick=args.quick)
+
     steps, repeat, long_s, short_s = args.steps, args.repeat, args.long_s, SHORT_S
     if args.quick:
         steps, repeat = min(steps, 300), 1
@@ -336,6 +341,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeat", type=argtypes.whole(1), default=5, help="batches; the median is printed (default 5)")
     p.add_argument("--long-s", type=argtypes.seconds, default=600.0, dest="long_s",
                    help=f"simulated seconds of the long memory run, against {SHORT_S:g} s (default 600)")  # fmt: skip
+    p.add_argument("--sweep", action="store_true",
+                   help="instead: a sweep on a local Dask cluster, the speed-up of 2 workers over 1 and the overhead "
+                        "per run (mobman_mj/sweep/bench.py)")  # fmt: skip
     p.add_argument("--quick", action="store_true",
                    help="a short smoke run: 300 steps, one batch, memory of 2 s against 0.5 s")  # fmt: skip
 

@@ -27,8 +27,11 @@ from collections.abc import Sequence
 from mobman_mj import __version__, baseline, bench, check, commands
 from mobman_mj.errors import MobmanError
 from mobman_mj.stop import StopRequest, stop_on_signals
+from mobman_mj.sweep import command as sweep_command
 
-SUBCOMMANDS = (check.add_parser, commands.add_parsers, baseline.add_parser, bench.add_parser)
+SUBCOMMANDS = (
+    check.add_parser, commands.add_parsers, baseline.add_parser, bench.add_parser, sweep_command.add_parser,
+)  # fmt: skip
 
 #: exit statuses by meaning (130 and 143 are 128 + SIGINT, SIGTERM: ``stop.StopRequest.exit_status``)
 EXIT = {"completed": 0, "aborted": 1, "bad_input": 2, "internal_error": 3, "sigint": 130, "sigterm": 143}

@@ -1,0 +1,83 @@
+"""``mobman sweep FILE``: run a sweep file on Dask and write results.parquet, summary.md and figures."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from mobman_mj import argtypes, overrides
+from mobman_mj.sweep import spec
+
+DEFAULT_OUT = Path("out") / "sweeps"
+
+
+def main(args: argparse.Namespace) -> int:
+    """Exit status: 0 when every run of the sweep has a row and none raised or was lost with its workers; 1 if
+    some did (their rows say why) or runs are still missing (``--limit``); 130 when interrupted."""
+    from mobman_mj.sweep.execute import run_sweep
+
+    sweep = spec.resolve(args.sweep, extra=dict(args.overrides))
+    out = args.out or DEFAULT_OUT / sweep.name
+    if not args.quiet:
+        where = args.scheduler or ("this process" if args.workers == 0 else
+                                   f"a local cluster of {args.workers or 'one worker per core'}")  # fmt: skip
+        print(f"sweep {sweep.name}: {len(sweep.runs)} runs ({len(sweep.controllers)} controllers, "
+              f"{len(sweep.seeds)} seeds, {len(sweep.plants)} plants) on {where}; results in {out}/")  # fmt: skip
+    outcome = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                        limit=args.limit, progress=not args.quiet)  # fmt: skip
+    for w in outcome.warnings:
+        print(f"mobman sweep: warning: {w}", file=sys.stderr)
+    counts = outcome.counts
+    missing = len(sweep.runs) - len(outcome.rows)
+    if outcome.interrupted:
+        print(f"interrupted: {len(outcome.rows)} of {len(sweep.runs)} runs are in {outcome.table}; "
+              "rerun with --resume to run the rest", file=sys.stderr)  # fmt: skip
+        return 130
+    if not args.quiet:
+        print(f"ran {outcome.ran} runs, {outcome.skipped} already in the table; "
+              + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
+              + (f"; {missing} still missing (--resume runs them)" if missing else ""))  # fmt: skip
+        print(f"table: {outcome.table}")
+        if "summary" in outcome.files:
+            print(f"summary: {outcome.files['summary']}; figures: {outcome.files['summary'].parent / 'figures'}/")
+    return 1 if missing or counts.get("error") or counts.get("failed") else 0
+
+
+def add_parser(sub) -> None:
+    names = ", ".join(spec.shipped())
+    p = sub.add_parser(
+        "sweep",
+        help="run a sweep (grid, random samples, seeds) on Dask; write results.parquet, summary.md, figures",
+        description="Run every point of a sweep file (TOML: the base scenario, [set], [grid], [random], "
+        "controllers, seeds, plants; schema in mobman_mj/sweep/spec.py) on Dask distributed, writing one row per "
+        "run to DIR/results.parquet as runs finish, then DIR/summary.md and DIR/figures/*.png. "
+        f"Shipped sweeps: {names}.",
+    )
+    p.add_argument("sweep", metavar="NAME|FILE", help="a shipped sweep name or a sweep .toml file")
+    p.add_argument("--workers", type=argtypes.whole(0), metavar="N",
+                   help="worker processes of the local cluster, one thread each (default: one per core; 0: run "
+                        "in this process without Dask)")  # fmt: skip
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786 (see `dask scheduler`)",
+    )
+    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: out/sweeps/<name>)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="run only the runs not already in DIR/results.parquet; finished rows stay as they are",
+    )
+    p.add_argument(
+        "--limit",
+        type=argtypes.whole(1),
+        metavar="N",
+        help="run at most N of the missing runs, then stop (--resume later runs the rest)",
+    )
+    p.add_argument("--set", action="append", type=overrides.assignment, default=[], dest="overrides",
+                   metavar="KEY=VALUE",
+                   help="override the base scenario by dotted key after the file's [set] (repeatable), e.g. "
+                        "--set duration_s=5")  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=main)

@@ -1,0 +1,154 @@
+"""A sweep's table, ``<out>/results.parquet``: one row per run, written as runs finish.
+
+Columns, in order:
+
+* ``run_id``, ``controller``, ``seed``, ``plant``;
+* one per swept key, named by its dotted path (``nominal.scale``, ``disturbance.sin_amp[0]``), holding the
+  resolved value (a list for a vector entry swept whole);
+* ``status`` (``completed`` or ``aborted`` as in metrics.json; ``error``: the run raised, the reason is the
+  exception; ``failed``: the workers running it died, on the retry too) and ``reason``;
+* every entry of metrics.json flattened under its dotted name (``tracking.tail_rms.y``, ``force.tail_rms_error``,
+  ``effort.max_abs_tau.wheel_R``, ``adaptation.c_hat[0]``, ``events.contact_lost``, ``versions.mujoco``,
+  ``determinism.cpu_flags``), except what the columns above already hold and the file-local
+  ``schema_version`` and ``scenario_file``; an event kind a run did not have counts 0; null where a run has no
+  value (a law without estimates, an error row);
+* ``timing.*`` last: metrics.json's loop timing and ``timing.task_s``, the whole task on the worker (scenario,
+  build, loop, metrics).
+
+Nothing is lost: the table is rewritten whole, atomically (a temporary file, then a rename), after runs finish:
+a reader, or a crash, sees either the previous table or the new one. To keep the rewrites (whose cost grows with
+the table) to a small share of the client's time, a write waits until ``DUTY`` times its last duration has
+passed since the last one; whatever is pending is written at the end, on Ctrl-C and on any error. A hard kill
+(SIGKILL, power loss) can lose the rows that finished within that wait (about 20 times one write: 0.1 s for a
+few hundred rows) besides the runs in flight; ``--resume`` runs them again.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+FILE_NAME = "results.parquet"
+LEAD = ("run_id", "controller", "seed", "plant")
+STATUS = ("status", "reason")
+#: metrics.json entries that are columns of their own, or local to one file
+NOT_FLATTENED = ("status", "reason", "controller", "seed", "schema_version", "scenario_file")
+STATUSES = ("completed", "aborted", "error", "failed")
+#: the rewrite waits this many times its last duration (a duty of at most 1 / DUTY of the client's time)
+DUTY = 20.0
+
+
+def _is_list(schema: Mapping[str, Any] | None) -> bool:
+    kinds = (schema or {}).get("type", ())
+    return "array" in ([kinds] if isinstance(kinds, str) else kinds)
+
+
+def flatten(metrics: Mapping[str, Any], prefix: str = "", schema: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """metrics.json -> {dotted name: value}; lists become ``name[i]`` entries (a list entry that is null, as
+    ``adaptation.c_hat`` of a law without estimates, gives no entry: its ``name[i]`` columns are null)."""
+    if schema is None and not prefix:
+        from mobman_mj.metrics import SCHEMA
+
+        schema = SCHEMA
+    props = (schema or {}).get("properties", {})
+    out: dict[str, Any] = {}
+    for k, v in metrics.items():
+        if not prefix and k in NOT_FLATTENED:
+            continue
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(flatten(v, f"{key}.", props.get(k, {})))
+        elif v is None and _is_list(props.get(k)):
+            continue
+        elif isinstance(v, (list, tuple)):
+            for i, x in enumerate(v):
+                out[f"{key}[{i}]"] = x
+        else:
+            out[key] = v
+    return out
+
+
+def _order(columns: Iterable[str], swept: Sequence[str]) -> list[str]:
+    """Lead, swept keys, status, metrics in first-seen order, timing last."""
+    seen = dict.fromkeys(columns)
+    head = [*LEAD, *swept, *STATUS]
+    rest = [c for c in seen if c not in head]
+    return [*head, *(c for c in rest if not c.startswith("timing.")), *(c for c in rest if c.startswith("timing."))]
+
+
+def _column(values: list[Any]) -> pa.Array:
+    try:
+        return pa.array(values)
+    except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types (a `choice` of a number and a text): as text
+        return pa.array([None if v is None else repr(v) for v in values], type=pa.string())
+
+
+def to_table(rows: Sequence[Mapping[str, Any]], swept: Sequence[str] = ()) -> pa.Table:
+    """The rows (dicts) as an Arrow table in column order; missing event counts of finished runs are 0."""
+    cols = _order((k for r in rows for k in r), swept)
+    data = {}
+    for c in cols:
+        vals = [r.get(c) for r in rows]
+        if c.startswith("events."):
+            vals = [0 if v is None and r.get("status") in ("completed", "aborted") else v
+                    for v, r in zip(vals, rows, strict=True)]  # fmt: skip
+        data[c] = _column(vals)
+    return pa.table(data) if data else pa.table({c: pa.array([], pa.null()) for c in (*LEAD, *STATUS)})
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of a results table (empty if there is none)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    return pq.read_table(path).to_pylist()
+
+
+class ResultsTable:
+    """The table of one output folder: the rows already there (``--resume``) and those added, rewritten atomically.
+
+    ``add`` appends a row and writes if the last write is long enough ago (see the module docstring); ``flush``
+    writes whatever is pending. ``swept``: the swept keys (their columns come right after the lead).
+    """
+
+    def __init__(self, path: Path, rows: Sequence[Mapping[str, Any]] = (), swept: Sequence[str] = ()):
+        self.path = Path(path)
+        self.rows: list[dict[str, Any]] = [dict(r) for r in rows]
+        self.swept = list(swept)
+        self.pending = 0
+        self.writes = 0
+        self.write_s = 0.0
+        self._last_end = -math.inf
+        self._last_cost = 0.0
+
+    @property
+    def run_ids(self) -> set[str]:
+        return {r["run_id"] for r in self.rows}
+
+    def add(self, row: Mapping[str, Any]) -> None:
+        self.rows.append(dict(row))
+        self.pending += 1
+        if time.perf_counter() - self._last_end >= DUTY * self._last_cost:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the table now if anything is pending (or if it was never written)."""
+        if self.pending == 0 and self.path.is_file():
+            return
+        t0 = time.perf_counter()
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        pq.write_table(to_table(self.rows, self.swept), tmp)
+        os.replace(tmp, self.path)
+        t1 = time.perf_counter()
+        self._last_end, self._last_cost = t1, t1 - t0
+        self.pending = 0
+        self.writes += 1
+        self.write_s += t1 - t0

@@ -1,0 +1,390 @@
+"""A sweep file: its schema, validation, the points it spans and the fully resolved runs.
+
+A sweep file is TOML (``scenarios/sweeps/*.toml`` are shipped)::
+
+    name = "robustness"                 # required; a word
+    description = "..."
+    scenario = "paper"                  # required: a shipped scenario name, or a path relative to this file
+    controllers = ["adaptive_robust"]   # default: the scenario's
+    seeds = [0, 1]                      # a list, or a count n meaning 0..n-1 (default: the scenario's seed)
+    plants = ["mujoco"]                 # default ["mujoco"]; valid names: PLANTS
+    [set]                               # fixed overrides of the scenario, by dotted key (mobman_mj.overrides)
+    duration_s = 20.0
+    [grid]                              # every combination of these (the first key varies slowest)
+    "nominal.scale" = [0.4, 0.7, 1.0]
+    "disturbance.sin_amp[0]" = [0.0, 2.0]
+    [random]                            # optional: `samples` points drawn with numpy's default_rng(seed)
+    samples = 50
+    seed = 1
+    "plant.payload_kg" = { uniform = [0.0, 1.0] }          # [low, high)
+    "gains.adaptive_robust.gamma" = { loguniform = [1.0, 100.0] }   # [low, high), 0 < low
+    "sensors.delay_steps" = { choice = [0, 1, 3] }           # equally likely
+    "initial.theta" = { normal = [0.785, 0.05] }             # [mean, standard deviation]
+
+Keys may be quoted dotted keys (``"nominal.scale"``) or TOML's own nested tables (``nominal.scale = ...``
+unquoted); both mean the same entry. With both [grid] and [random], every grid point is run with every random
+sample (the same samples at each grid point). Each key is drawn in file order from one generator, so a sweep
+file gives the same points on every machine.
+
+Every point's scenario is built and validated (``scenario.from_dict``) when the file is loaded, before
+anything runs; a bad key or value is a ``ScenarioError`` naming the dotted field and the point.
+
+A run is one (point, controller, plant, seed): its fully resolved specification is plain data (the scenario as
+``scenario.to_dict`` gives it, with ``controllers = [controller]`` and ``seed`` set to the run's seed, an MJCF
+scene as an absolute path), and ``run_id`` is the first 16 hex digits of the SHA-256 of its canonical JSON
+(sorted keys, shortest round-trip floats): the same run has the same id on every machine and in every sweep
+file that reaches it, which is what ``--resume`` matches on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mobman_mj import controllers as ctrl_registry
+from mobman_mj import overrides, resources
+from mobman_mj import scenario as scn
+from mobman_mj.errors import UnknownNameError
+from mobman_mj.scenario import Scenario, ScenarioError
+
+#: The plants a run can close the loop on, by name (the one list: the sweep's validation and the workers read it).
+PLANTS: dict[str, str] = {"mujoco": "MuJoCo, the true plant (the scenario's scene)"}
+DEFAULT_PLANT = "mujoco"
+DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
+#: scenario keys a sweep decides itself, so that they cannot be set or swept
+RESERVED = {"controllers": "the sweep's `controllers`", "seed": "the sweep's `seeds`", "name": "the sweep's `name`"}
+_TOP_KEYS = ("name", "description", "scenario", "controllers", "seeds", "plants", "set", "grid", "random")
+
+
+def sweeps_dir() -> Path:
+    """The folder of the shipped sweep files."""
+    return resources.scenarios_dir() / "sweeps"
+
+
+def shipped() -> dict[str, Path]:
+    """The shipped sweep files (``scenarios/sweeps/*.toml``), by name."""
+    return {p.stem: p for p in sorted(sweeps_dir().glob("*.toml"))}
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """One [random] entry: ``kind`` in DISTRIBUTIONS and its arguments."""
+
+    kind: str
+    args: tuple[Any, ...]
+
+    def draw(self, rng: np.random.Generator, n: int) -> list[Any]:
+        """``n`` values (plain Python numbers, or the choice's own values)."""
+        if self.kind == "uniform":
+            return [float(x) for x in rng.uniform(self.args[0], self.args[1], n)]
+        if self.kind == "normal":
+            return [float(x) for x in rng.normal(self.args[0], self.args[1], n)]
+        if self.kind == "loguniform":
+            lo, hi = math.log(self.args[0]), math.log(self.args[1])
+            return [float(math.exp(x)) for x in rng.uniform(lo, hi, n)]
+        return [self.args[int(i)] for i in rng.integers(0, len(self.args), n)]
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a sweep: the point's swept values and the fully resolved specification (plain data)."""
+
+    run_id: str
+    controller: str
+    plant: str
+    seed: int
+    swept: dict[str, Any]
+    scenario: dict[str, Any]
+
+    def task(self) -> dict[str, Any]:
+        """What a worker receives: plain data only (no arrays, no objects)."""
+        return {"run_id": self.run_id, "controller": self.controller, "plant": self.plant, "seed": self.seed,
+                "scenario": self.scenario}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep file. ``runs`` are in point order, then controller, plant, seed."""
+
+    name: str
+    description: str
+    source: str
+    scenario: Scenario  # the base, with [set] applied
+    controllers: tuple[str, ...]
+    seeds: tuple[int, ...]
+    plants: tuple[str, ...]
+    fixed: dict[str, Any]
+    grid: dict[str, tuple[Any, ...]]
+    random: dict[str, Distribution]
+    samples: int
+    random_seed: int
+    runs: tuple[Run, ...] = field(repr=False)
+
+    @property
+    def swept_keys(self) -> tuple[str, ...]:
+        """The columns of the swept keys: the grid's, then the random ones, in file order."""
+        return (*self.grid, *self.random)
+
+    def values(self, key: str) -> tuple[Any, ...]:
+        """The distinct resolved values of swept ``key`` over the runs, in run order (a grid axis's ticks)."""
+        seen: dict[str, Any] = {}
+        for r in self.runs:
+            seen.setdefault(canonical_json(r.swept[key]), r.swept[key])
+        return tuple(seen.values())
+
+    @property
+    def axes(self) -> tuple[str, ...]:
+        """The grid keys with more than one value (the axes of heatmaps and survival maps)."""
+        return tuple(k for k, v in self.grid.items() if len(v) > 1)
+
+
+def canonical_json(data: Any) -> str:
+    """Sorted keys, no spaces, tuples as lists, floats in shortest round-trip form (``inf`` as ``Infinity``)."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
+def run_id(scenario: Mapping[str, Any], controller: str, plant: str, seed: int) -> str:
+    """Stable id of a fully resolved run: 16 hex digits of the SHA-256 of its canonical JSON."""
+    blob = canonical_json({"scenario": scenario, "controller": controller, "plant": plant, "seed": seed})
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _flat(table: Mapping[str, Any], prefix: str, leaf) -> dict[str, Any]:
+    """TOML's nested tables (unquoted dotted keys) -> {dotted key: value}; ``leaf(value)`` stops the descent."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping) and not leaf(v):
+            out.update(_flat(v, f"{key}.", leaf))
+        else:
+            out[key] = v
+    return out
+
+
+def _is_distribution(v: Mapping) -> bool:
+    return len(v) == 1 and next(iter(v)) in DISTRIBUTIONS
+
+
+def _whole(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _distribution(key: str, v: Any, src: str) -> Distribution:
+    fld = f"random.{key}"
+    if not (isinstance(v, Mapping) and _is_distribution(v)):
+        raise ScenarioError(fld, f"must be a table with one of {', '.join(DISTRIBUTIONS)}, e.g. "
+                                 f"{{ uniform = [0.0, 1.0] }}; got {v!r}", src)  # fmt: skip
+    kind, args = next(iter(v.items()))
+    fld = f"{fld}.{kind}"
+    if not isinstance(args, list) or not args:
+        raise ScenarioError(fld, f"must be a non-empty list, got {args!r}", src)
+    if kind == "choice":
+        return Distribution(kind, tuple(args))
+    if len(args) != 2 or not all(_number(a) for a in args):
+        raise ScenarioError(fld, f"must be two finite numbers, got {args!r}", src)
+    a, b = float(args[0]), float(args[1])
+    if kind == "normal" and not b > 0:
+        raise ScenarioError(fld, f"[mean, std]: the standard deviation must be > 0, got {b}", src)
+    if kind in ("uniform", "loguniform") and not a < b:
+        raise ScenarioError(fld, f"[low, high]: low must be below high, got {args!r}", src)
+    if kind == "loguniform" and not a > 0:
+        raise ScenarioError(fld, f"[low, high]: low must be > 0, got {a}", src)
+    return Distribution(kind, (a, b))
+
+
+def _check_key(table: str, key: str, src: str) -> None:
+    try:
+        overrides.parse_key(key)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{table}.{key}", str(exc).split(": ", 1)[-1], src) from None
+    root = key.split(".", 1)[0].split("[", 1)[0]
+    if root in RESERVED:
+        raise ScenarioError(f"{table}.{key}", f"cannot be set here: use {RESERVED[root]}", src)
+
+
+def _names(value: Any, fld: str, valid: Mapping[str, Any], kind: str, src: str) -> tuple[str, ...]:
+    if not isinstance(value, list) or not value:
+        raise ScenarioError(fld, f"must be a non-empty list of {kind} names", src)
+    for i, n in enumerate(value):
+        if n not in valid:
+            raise ScenarioError(f"{fld}[{i}]", f"unknown {kind} {n!r}; valid: {', '.join(valid)}", src)
+    if len(set(value)) != len(value):
+        raise ScenarioError(fld, f"names a {kind} twice: {value!r}", src)
+    return tuple(value)
+
+
+def _base(value: Any, src: str) -> Scenario:
+    if not isinstance(value, str) or not value:
+        raise ScenarioError("scenario", "required: a shipped scenario name or a path to a scenario file", src)
+    files = scn.shipped()
+    if value in files:
+        return scn.load(files[value])
+    p = Path(value)
+    if not p.is_absolute() and src:
+        p = Path(src).parent / p
+    if p.is_file():
+        return scn.load(p)
+    raise ScenarioError("scenario", f"no shipped scenario {value!r} (valid: {', '.join(files)}) and no file {str(p)!r}",
+                        src)  # fmt: skip
+
+
+def _resolved(sc: Scenario) -> dict[str, Any]:
+    """The scenario as plain data with an MJCF scene as an absolute path (what a worker elsewhere can open)."""
+    d = scn.to_dict(sc)
+    if sc.scene not in scn.SCENES:
+        d["scene"] = str(sc.scene_path.resolve())
+    return d
+
+
+def _point_text(point: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k} = {v!r}" for k, v in point.items()) or "(the base scenario)"
+
+
+def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, Any] | None = None) -> Sweep:
+    """Validate a sweep table (as parsed from TOML) and resolve every run. ``extra``: overrides applied after the
+    file's [set] (``mobman sweep --set``)."""
+    src = source
+    if not isinstance(data, Mapping):
+        raise ScenarioError("(top level)", "must be a table", src)
+    for k in data:
+        if k not in _TOP_KEYS:
+            raise ScenarioError(k, f"unknown key; valid keys: {', '.join(_TOP_KEYS)}", src)
+    name = data.get("name")
+    if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
+        raise ScenarioError("name", f"required: a word (letters, digits, _ -), got {name!r}", src)
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError("description", "must be a string", src)
+    base = _base(data.get("scenario"), src)
+    controllers = _names(data.get("controllers", list(base.controllers)), "controllers", ctrl_registry.CONTROLLERS,
+                         "controller", src)  # fmt: skip
+    plants = _names(data.get("plants", [DEFAULT_PLANT]), "plants", PLANTS, "plant", src)
+    seeds_in = data.get("seeds", [base.seed])
+    if _whole(seeds_in):
+        if seeds_in < 1:
+            raise ScenarioError("seeds", f"a count must be >= 1, got {seeds_in}", src)
+        seeds = tuple(range(seeds_in))
+    elif isinstance(seeds_in, list) and seeds_in and all(_whole(s) and s >= 0 for s in seeds_in):
+        if len(set(seeds_in)) != len(seeds_in):
+            raise ScenarioError("seeds", f"names a seed twice: {seeds_in!r}", src)
+        seeds = tuple(seeds_in)
+    else:
+        raise ScenarioError("seeds", f"must be a count n >= 1 or a non-empty list of whole numbers >= 0, got "
+                                     f"{seeds_in!r}", src)  # fmt: skip
+
+    tables = {}
+    for t in ("set", "grid", "random"):
+        v = data.get(t, {})
+        if not isinstance(v, Mapping):
+            raise ScenarioError(t, "must be a table", src)
+        tables[t] = v
+    fixed = _flat(tables["set"], "", lambda v: False)
+    fixed.update(extra or {})
+    grid_in = _flat(tables["grid"], "", lambda v: False)
+    rnd = dict(tables["random"])
+    samples, rseed = rnd.pop("samples", None), rnd.pop("seed", 0)
+    # in [random] every entry is a table (a distribution), so a table holding no table is a leaf
+    random_in = _flat(rnd, "", lambda v: not any(isinstance(x, Mapping) for x in v.values()))
+    for t, keys in (("set", fixed), ("grid", grid_in), ("random", random_in)):
+        for k in keys:
+            _check_key(t, k, src)
+    grid: dict[str, tuple[Any, ...]] = {}
+    for k, values in grid_in.items():
+        if not isinstance(values, list) or not values:
+            raise ScenarioError(f"grid.{k}", f"must be a non-empty list of values, got {values!r}", src)
+        if len({canonical_json(v) for v in values}) != len(values):
+            raise ScenarioError(f"grid.{k}", f"lists a value twice: {values!r}", src)
+        grid[k] = tuple(values)
+    random = {k: _distribution(k, v, src) for k, v in random_in.items()}
+    if random:
+        if not (_whole(samples) and samples >= 1):
+            raise ScenarioError("random.samples", f"required with random keys: a whole number >= 1, got {samples!r}",
+                                src)  # fmt: skip
+        if not (_whole(rseed) and rseed >= 0):
+            raise ScenarioError("random.seed", f"must be a whole number >= 0, got {rseed!r}", src)
+    elif samples is not None:
+        raise ScenarioError("random.samples", "given without any key to draw", src)
+    for a, b in (("set", "grid"), ("set", "random"), ("grid", "random")):
+        both = set({"set": fixed, "grid": grid, "random": random}[a]) & set({"set": fixed, "grid": grid,
+                                                                          "random": random}[b])  # fmt: skip
+        if both:
+            k = sorted(both)[0]
+            raise ScenarioError(f"{b}.{k}", f"also in [{a}]: a key may appear in one table only", src)
+
+    try:
+        based = overrides.apply(scn.to_dict(base), {**fixed, "controllers": list(controllers)}, source=base.source)
+    except ScenarioError as exc:
+        raise ScenarioError(f"set.{exc.field}", str(exc).split(f"{exc.field}: ", 1)[-1], src) from None
+    base_data = scn.to_dict(based)
+
+    points = _points(grid, random, samples or 0, rseed)
+    runs: list[Run] = []
+    seen: set[str] = set()
+    for point in points:
+        try:
+            sc = overrides.apply(base_data, point, source=base.source)
+        except ScenarioError as exc:
+            msg = str(exc).split(f"{exc.field}: ", 1)[-1]
+            raise ScenarioError(exc.field, f"{msg} (at the point {_point_text(point)})", src) from None
+        resolved = _resolved(sc)
+        swept = {k: overrides.get(resolved, k) for k in point}
+        swept = {k: list(v) if isinstance(v, tuple) else v for k, v in swept.items()}
+        for c in controllers:
+            for p in plants:
+                for s in seeds:
+                    spec = {**resolved, "controllers": [c], "seed": s}
+                    spec = json.loads(canonical_json(spec))  # plain JSON data: lists, not tuples
+                    rid = run_id(spec, c, p, s)
+                    if rid in seen:  # two random draws (or a draw and a grid point) that coincide
+                        continue
+                    seen.add(rid)
+                    runs.append(Run(rid, c, p, s, swept, spec))
+    return Sweep(name, description, src, based, controllers, seeds, plants, fixed, grid, random, samples or 0, rseed,
+                 tuple(runs))  # fmt: skip
+
+
+def _points(grid: Mapping[str, tuple], random: Mapping[str, Distribution], samples: int, seed: int) -> list[dict]:
+    """Every grid combination (first key slowest), each with every random sample."""
+    combos = [dict(zip(grid, vals, strict=True)) for vals in itertools.product(*grid.values())] if grid else [{}]
+    if not random:
+        return combos
+    rng = np.random.default_rng(seed)
+    drawn = {k: d.draw(rng, samples) for k, d in random.items()}
+    draws = [{k: drawn[k][i] for k in random} for i in range(samples)]
+    return [{**c, **d} for c in combos for d in draws]
+
+
+def load(path: str | Path, *, extra: Mapping[str, Any] | None = None) -> Sweep:
+    """Load and validate a sweep file (``extra``: overrides after its [set])."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError("(file)", f"no sweep file {str(p)!r}")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError("(syntax)", f"not valid TOML: {exc}", str(p)) from None
+    return from_dict(data, source=str(p), extra=extra)
+
+
+def resolve(name_or_path: str | Path, *, extra: Mapping[str, Any] | None = None) -> Sweep:
+    """A shipped sweep by name, or a sweep file by path."""
+    s = str(name_or_path)
+    files = shipped()
+    if s in files:
+        return load(files[s], extra=extra)
+    if s.endswith(".toml") or Path(s).exists():
+        return load(s, extra=extra)
+    raise UnknownNameError("sweep", s, files)
