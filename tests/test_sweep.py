@@ -24,6 +24,8 @@ from mobman_mj.scenario import ScenarioError
 from mobman_mj.sweep import execute, report, results, spec
 from mobman_mj.sweep.execute import connect, run_sweep
 
+REPO = Path(__file__).resolve().parent.parent
+
 # 2 laws x 2 model errors x 2 initial headings, 0.3 s each; at theta(0) = 1.29 rad both laws abort (model_based at
 # the tan(theta) guard at 0.18 s, adaptive_robust_plus on a lost contact at 0.24 s)
 TINY = """
@@ -148,7 +150,12 @@ seed = 4
         ('scenario = "paper"', 'scenario = "paper"\nwheels = 4', "wheels", "unknown key"),
         ('scenario = "paper"', 'scenario = "nowhere"', "scenario", "no shipped scenario 'nowhere'"),
         ('"model_based"]', '"mpc"]', "controllers[1]", "unknown controller 'mpc'"),
-        ('scenario = "paper"', 'scenario = "paper"\nplants = ["gazebo"]', "plants[0]", "unknown plant 'gazebo'"),
+        (
+            'scenario = "paper"',
+            'scenario = "paper"\nplants = ["gazebo"]',
+            "plants[0]",
+            "'gazebo'; valid: mujoco, ideal",
+        ),
         ('scenario = "paper"', 'scenario = "paper"\nseeds = 0', "seeds", ">= 1"),
         ('scenario = "paper"', 'scenario = "paper"\nseeds = [1, -1]', "seeds", "whole numbers >= 0"),
         ("duration_s = 0.3", 'duration_s = "short"', "set.duration_s", "must be a number"),
@@ -157,6 +164,7 @@ seed = 4
         ('"nominal.scale" = [0.7, 1.0]', '"nominal.scale" = [0.7, 0.7]', "grid.nominal.scale", "twice"),
         ('"nominal.scale" = [0.7, 1.0]', '"nominal.scale" = [0.7, -1.0]', "nominal.scale", "at the point"),
         ('"nominal.scale" = [0.7, 1.0]', '"seed" = [1, 2]', "grid.seed", "use the sweep's `seeds`"),
+        ("duration_s = 0.3", 'duration_s = 0.3\n"plant.engine" = "ideal"', "set.plant.engine", "`plants`"),
         ('"nominal.scale" = [0.7, 1.0]', '"duration_s" = [1.0]', "grid.duration_s", "also in [set]"),
         ('"nominal.scale" = [0.7, 1.0]', '"nominal.scal" = [0.7, 1.0]', "nominal.scal", "unknown key"),
         ('"nominal.scale" = [0.7, 1.0]', '"nominal..scale" = [0.7, 1.0]', "grid.nominal..scale", "not a dotted key"),
@@ -217,6 +225,22 @@ def test_a_row_is_the_flattened_metrics_of_mobman_run_with_the_same_overrides(tm
     got = {k: row[k] for k in want}
     assert got == want
     assert (row["status"], row["reason"]) == (metrics["status"], metrics["reason"])
+
+
+def test_plants_and_a_law_from_a_file_beside_the_sweep(tmp_path):
+    """`plants` runs each point in each engine (the row's plant is the engine that ran); a `file.py:Name` law is
+    found beside the sweep file, by absolute path in the task (what a worker elsewhere opens)."""
+    shutil.copy(REPO / "examples" / "ndob_law.py", tmp_path / "law.py")
+    text = TINY.replace('"model_based"]', '"law.py:NDOBComputedTorque"]\nplants = ["mujoco", "ideal"]').replace(
+        '"initial.theta" = [0.785, 1.29]', "")  # fmt: skip
+    sweep = spec.load(_write(tmp_path, text))
+    assert sweep.controllers == ("adaptive_robust_plus", "ndob_computed_torque")
+    assert {r.law for r in sweep.runs} == {"adaptive_robust_plus", f"{tmp_path / 'law.py'}:NDOBComputedTorque"}
+    rows = run_sweep(sweep, tmp_path / "out", workers=0, progress=False, report=False).rows
+    assert len(rows) == 2 * 2 * 2 and {(r["controller"], r["plant"]) for r in rows} == {
+        (c, p) for c in sweep.controllers for p in ("mujoco", "ideal")}  # fmt: skip
+    mujoco_, ideal = ([r["tracking.rms.y"] for r in rows if r["plant"] == p] for p in ("mujoco", "ideal"))
+    assert all(a != b for a, b in zip(mujoco_, ideal, strict=True))
 
 
 def test_aborted_runs_are_rows_with_their_reason_and_metrics(serial):
@@ -363,7 +387,11 @@ def test_a_run_that_raises_is_an_error_row_and_the_sweep_goes_on(tmp_path):
     assert len(bad) == 4 and all(r["scene"] == str(broken) for r in bad)
     assert all(r["reason"].startswith("ModelFileError") and r["tracking.rms.y"] is None for r in bad)
     assert sum(r["status"] == "completed" for r in out.rows) == 4
-    assert f"- nominal.scale = 0.7, scene = {broken}: error: ModelFileError" in report.summary(sweep, out.rows)
+    text = report.summary(sweep, out.rows)
+    assert (
+        text.count("- 2 error: ModelFileError") == 2
+        and f"at (nominal.scale, scene) = (0.7, {broken}), (1, {broken})" in text
+    )
 
 
 # --- outputs ----------------------------------------------------------------------------------------------
@@ -383,8 +411,9 @@ def test_the_summary_gives_fractions_quantiles_and_abort_points(tiny):
     assert plus.split(" | ")[7:9] == ["3.6", "4"] and "| - | - | - |" in plus
     mb = next(line for line in text.splitlines() if line.startswith("| model_based |"))
     assert mb.split(" | ")[1:3] == ["4", "100%"]
-    assert "- nominal.scale = 0.7, initial.theta = 1.29: aborted at 0.12 s: theta = 1.31 beyond" in text
-    assert "- nominal.scale = 1, initial.theta = 1.29: aborted at 0.12 s" in text
+    assert "`adaptive_robust_plus`: 2 of 4 runs did not complete\n\n- 2 aborted at t = 0.12 s: theta = 1.31 beyond\n" \
+        "  at (nominal.scale, initial.theta) = (0.7, 1.29), (1, 1.29)\n" in text  # fmt: skip
+    assert "`model_based`" not in text.split("## Where")[1]
 
 
 def test_the_report_writes_the_summary_heatmaps_and_survival_map(tiny, serial, tmp_path):

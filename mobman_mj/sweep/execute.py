@@ -19,9 +19,12 @@ scheduler applies its own setting (Dask's default is 3 retries: start it with
 
 What a worker keeps between runs: only what the process has loaded: the imported modules and numba's compiled
 kernels (loading them from the on-disk cache is most of a worker's first run, 0.3-0.9 s per law). Every run
-builds its scenario, plant (MjSpec compile, about 2 ms), nominal model (Pinocchio, about 3 ms) and controller
-afresh through ``runner.run_scenario``, as ``mobman run`` does, so a run's bits do not depend on what ran before
-it on that worker (the tests compare a run done after others in a worker with the same run done alone).
+builds its scenario (about 1.5 ms), plant and nominal model (MjSpec compile and Pinocchio, 6-10 ms together) and
+controller afresh through ``runner.run_scenario``, as ``mobman run`` does, so a run's bits do not depend on what
+ran before it on that worker (a test compares a row with the same run done alone in a fresh process). Reusing a
+built plant would save those 6-10 ms (under 1 % of a 20 s run's loop) but needs ``runner`` to accept one and to
+reset it (MuJoCo's data, a payload a step changed); the larger cost outside the loop is the metrics' schema
+check (``metrics.validate``, about 35 ms a run).
 """
 
 from __future__ import annotations
@@ -63,7 +66,9 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
         sc = scn.from_dict(task["scenario"])
         m = run_scenario(sc, task["controller"], out_dir=None, record=False, figures=False, keep_rows=False,
-                         seed=task["seed"]).metrics  # fmt: skip
+                         seed=task["seed"], plant=task["plant"]).metrics  # fmt: skip
+        if (m["plant"], m["seed"]) != (task["plant"], task["seed"]):  # the row's columns say what ran
+            raise RuntimeError(f"ran plant {m['plant']} seed {m['seed']}, not {task['plant']} {task['seed']}")
         out.update(status=m["status"], reason=m["reason"], metrics=res.flatten(m))
     except Exception as exc:  # the sweep goes on: the row says what went wrong
         out.update(status="error", reason=f"{type(exc).__name__}: {exc}", metrics={})

@@ -19,6 +19,7 @@ Figures (PNG, matplotlib's Agg canvas on ``Figure`` objects, as ``mobman_mj.figu
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,8 @@ KEY_METRICS: tuple[tuple[str, str], ...] = (
     *((f"tracking.tail_rms.{z}", f"tail RMS {z} ({'m' if z == 'y' else 'rad'})") for z in ZETA),
     ("force.tail_rms_error", "force tail RMS error (N)"),
 )
-MAX_ABORT_LINES = 40
+MAX_POINTS = 60
+_NUMBER = re.compile(r"[-+]?\d+(?:\.\d*)?(?:e[-+]?\d+)?")
 
 
 def _finite(values: Sequence[Any]) -> np.ndarray:
@@ -77,11 +79,16 @@ def _value(v: Any) -> str:
     return str(v)
 
 
-def _point(r: Mapping[str, Any], sweep: Sweep) -> str:
-    parts = [f"{k} = {_value(r.get(k))}" for k in sweep.swept_keys]
-    if len(sweep.seeds) > 1:
-        parts.append(f"seed {r['seed']}")
-    return ", ".join(parts) or "(the base scenario)"
+def _points(rows: Sequence[Mapping[str, Any]], sweep: Sweep) -> str:
+    """Where the rows are: their swept values (and seeds) as tuples, at most MAX_POINTS of them."""
+    keys = list(sweep.swept_keys) + (["seed"] if len(sweep.seeds) > 1 else [])
+    if not keys:
+        return "at the base scenario"
+    pts = [", ".join(_value(r.get(k)) for k in keys) for r in rows]
+    pts = [f"({p})" if len(keys) > 1 else p for p in pts]
+    more = f", ... and {len(pts) - MAX_POINTS} more (see results.parquet)" if len(pts) > MAX_POINTS else ""
+    head = f"({', '.join(keys)})" if len(keys) > 1 else keys[0]
+    return f"at {head} = {', '.join(pts[:MAX_POINTS])}{more}"
 
 
 def summary(sweep: Sweep, rows: Sequence[Mapping[str, Any]]) -> str:
@@ -128,16 +135,19 @@ def summary(sweep: Sweep, rows: Sequence[Mapping[str, Any]]) -> str:
         if not bad:
             continue
         any_bad = True
-        lines.append(f"`{_label(c, p, sweep)}`: {len(bad)} of {len(rs)} runs")
+        lines.append(f"`{_label(c, p, sweep)}`: {len(bad)} of {len(rs)} runs did not complete")
         lines.append("")
-        for r in bad[:MAX_ABORT_LINES]:
-            at = r.get("run.simulated_s")
-            when = f" at {at:.2f} s" if isinstance(at, (int, float)) and r["status"] == "aborted" else ""
-            reason = str(r["reason"]).splitlines()[0] if r["reason"] else ""
-            reason = reason if len(reason) <= 160 else reason[:157] + "..."
-            lines.append(f"- {_point(r, sweep)}: {r['status']}{when}: {reason}")
-        if len(bad) > MAX_ABORT_LINES:
-            lines.append(f"- ... and {len(bad) - MAX_ABORT_LINES} more (see results.parquet)")
+        kinds: dict[tuple[str, str], list] = {}
+        for r in bad:  # by status and reason, numbers aside (the same guard at different values)
+            kinds.setdefault((r["status"], _NUMBER.sub("#", str(r["reason"]))), []).append(r)
+        for (status, _), group in kinds.items():
+            times = _finite([r.get("run.simulated_s") for r in group]) if status == "aborted" else np.array([])
+            lo, hi = (f"{times.min():.2f}", f"{times.max():.2f}") if times.size else ("", "")
+            when = "" if not lo else f" at t = {lo} s" if lo == hi else f" at t = {lo}-{hi} s"
+            reason = str(group[0]["reason"]).splitlines()[0] if group[0]["reason"] else ""
+            reason = reason if len(reason) <= 200 else reason[:197] + "..."
+            lines.append(f"- {len(group)} {status}{when}: {reason}")
+            lines.append("  at every point" if len(group) == len(rs) else f"  {_points(group, sweep)}")
         lines.append("")
     if not any_bad:
         lines += ["Every run completed.", ""]
@@ -211,11 +221,12 @@ def _grid_figure(sweep: Sweep, rows, col: str | None, title: str) -> Figure:
             ax.scatter(gone[:, 0], gone[:, 1], marker="x", color="0.3", s=60)
         for i in range(z.shape[0]):
             for j in range(z.shape[1]):
-                if np.isfinite(z[i, j]) and len(vals0) * len(vals1) <= 80:
+                if np.isfinite(z[i, j]) and len(vals0) <= 12 and len(vals1) <= 12:
                     r, g, b, _ = im.cmap(norm(z[i, j]))
                     ink = "k" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "w"  # readable on the cell's colour
-                    ax.text(i, j, f"{z[i, j]:.2g}" if col else f"{z[i, j]:.0%}", ha="center", va="center",
-                            fontsize=6, color=ink)  # fmt: skip
+                    text = f"{z[i, j]:.2g}" if col else f"{z[i, j]:.0%}"
+                    text = text[1:] if text.startswith("0.") else text  # .0049: narrower cells
+                    ax.text(i, j, text, ha="center", va="center", fontsize=6 if len(vals0) <= 8 else 5, color=ink)
         ax.set_xticks(range(len(vals0)), [_key(v) for v in vals0], rotation=45, fontsize=7)
         ax.set_yticks(range(len(vals1)), [_key(v) for v in vals1], fontsize=7)
         ax.set_xlabel(ax0)
@@ -281,20 +292,24 @@ def _survival(sweep: Sweep, rows) -> Figure:
 
 
 def _box(sweep: Sweep, rows, col: str, title: str) -> Figure:
+    """One panel per controller and plant, each on its own linear scale (the laws' errors differ by decades; the
+    spread within one law is what the plot is for), the runs as dots over the box."""
     by = groups(rows, sweep)
     data = [_finite([r.get(col) for r in rs if r["status"] == "completed"]) for rs in by.values()]
-    names = [f"{_label(c, p, sweep)}\n({d.size} runs)" for (c, p), d in zip(by, data, strict=True)]
-    fig = Figure(figsize=(max(5.0, 1.6 * len(names) + 1.5), 4.2), layout="tight")
-    ax = fig.subplots()
-    ax.boxplot([d if d.size else [np.nan] for d in data], tick_labels=names)
-    if all(d.size == 0 or d.min() > 0 for d in data) and any(d.size for d in data):
-        ax.set_yscale("log")
-    ax.set_ylabel(title)
+    fig = Figure(figsize=(max(5.0, 2.4 * len(data) + 0.8), 4.0), layout="tight")
+    axes = fig.subplots(1, len(data), squeeze=False)[0]
+    rng = np.random.default_rng(0)  # the dots' horizontal jitter only
+    for ax, ((c, p), d) in zip(axes, zip(by, data, strict=True), strict=True):
+        if d.size:
+            ax.boxplot([d], widths=0.5, showfliers=False)
+            ax.plot(1 + rng.uniform(-0.12, 0.12, d.size), d, ".", color="tab:blue", alpha=0.6)
+        ax.set_xticks([1], [f"{_label(c, p, sweep)}\n({d.size} runs)"], fontsize=8)
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3), useOffset=False)
+    axes[0].set_ylabel(title)
     over = " and ".join(w for w, on in (("seeds", len(sweep.seeds) > 1), ("random samples", bool(sweep.random))) if on)
     if sweep.axes:
         over += " and grid points"
-    ax.set_title(f"sweep {sweep.name}: {title} across {over} (completed runs)", fontsize=10)
-    ax.tick_params(axis="x", labelsize=8)
+    fig.suptitle(f"sweep {sweep.name}: {title} across {over} (completed runs)", fontsize=10)
     return fig
 
 

@@ -39,7 +39,7 @@ FILE_NAME = "results.parquet"
 LEAD = ("run_id", "controller", "seed", "plant")
 STATUS = ("status", "reason")
 #: metrics.json entries that are columns of their own, or local to one file
-NOT_FLATTENED = ("status", "reason", "controller", "seed", "schema_version", "scenario_file")
+NOT_FLATTENED = ("status", "reason", "controller", "plant", "seed", "schema_version", "scenario_file")
 STATUSES = ("completed", "aborted", "error", "failed")
 #: the rewrite waits this many times its last duration (a duty of at most 1 / DUTY of the client's time)
 DUTY = 20.0

@@ -5,9 +5,10 @@ A sweep file is TOML (``scenarios/sweeps/*.toml`` are shipped)::
     name = "robustness"                 # required; a word
     description = "..."
     scenario = "paper"                  # required: a shipped scenario name, or a path relative to this file
-    controllers = ["adaptive_robust"]   # default: the scenario's
+    controllers = ["adaptive_robust", "my_law.py:MyLaw"]   # names, module:Name or file.py:Name (relative to
+                                        # this file); default: the scenario's
     seeds = [0, 1]                      # a list, or a count n meaning 0..n-1 (default: the scenario's seed)
-    plants = ["mujoco"]                 # default ["mujoco"]; valid names: PLANTS
+    plants = ["mujoco", "ideal"]        # the engines (PLANTS); default: the scenario's [plant] engine
     [set]                               # fixed overrides of the scenario, by dotted key (mobman_mj.overrides)
     duration_s = 20.0
     [grid]                              # every combination of these (the first key varies slowest)
@@ -30,10 +31,10 @@ Every point's scenario is built and validated (``scenario.from_dict``) when the 
 anything runs; a bad key or value is a ``ScenarioError`` naming the dotted field and the point.
 
 A run is one (point, controller, plant, seed): its fully resolved specification is plain data (the scenario as
-``scenario.to_dict`` gives it, with ``controllers = [controller]`` and ``seed`` set to the run's seed, an MJCF
-scene as an absolute path), and ``run_id`` is the first 16 hex digits of the SHA-256 of its canonical JSON
-(sorted keys, shortest round-trip floats): the same run has the same id on every machine and in every sweep
-file that reaches it, which is what ``--resume`` matches on.
+``scenario.to_dict`` gives it, with ``controllers = [controller]``, ``plant.engine`` and ``seed`` set to the run's,
+an MJCF scene and a law's file as absolute paths), and ``run_id`` is the first 16 hex digits of the SHA-256 of
+its canonical JSON (sorted keys, shortest round-trip floats): the same run has the same id on every machine and in
+every sweep file that reaches it, which is what ``--resume`` matches on.
 """
 
 from __future__ import annotations
@@ -43,25 +44,29 @@ import itertools
 import json
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mobman_mj import controllers as ctrl_registry
 from mobman_mj import overrides, resources
 from mobman_mj import scenario as scn
-from mobman_mj.errors import UnknownNameError
+from mobman_mj.errors import MobmanError, UnknownNameError
+from mobman_mj.plant_interface import ENGINES
 from mobman_mj.scenario import Scenario, ScenarioError
 
-#: The plants a run can close the loop on, by name (the one list: the sweep's validation and the workers read it).
-PLANTS: dict[str, str] = {"mujoco": "MuJoCo, the true plant (the scenario's scene)"}
-DEFAULT_PLANT = "mujoco"
+#: The plants (engines) a run can close the loop on: the scenario schema's own list (``[plant] engine``).
+PLANTS: tuple[str, ...] = ENGINES
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 #: scenario keys a sweep decides itself, so that they cannot be set or swept
-RESERVED = {"controllers": "the sweep's `controllers`", "seed": "the sweep's `seeds`", "name": "the sweep's `name`"}
+RESERVED = {
+    "controllers": "the sweep's `controllers`",
+    "seed": "the sweep's `seeds`",
+    "name": "the sweep's `name`",
+    "plant.engine": "the sweep's `plants`",
+}
 _TOP_KEYS = ("name", "description", "scenario", "controllers", "seeds", "plants", "set", "grid", "random")
 
 
@@ -99,7 +104,8 @@ class Run:
     """One run of a sweep: the point's swept values and the fully resolved specification (plain data)."""
 
     run_id: str
-    controller: str
+    controller: str  # the law's name
+    law: str  # the spec that names it (a registered name, module:Name, /abs/path/file.py:Name)
     plant: str
     seed: int
     swept: dict[str, Any]
@@ -107,7 +113,7 @@ class Run:
 
     def task(self) -> dict[str, Any]:
         """What a worker receives: plain data only (no arrays, no objects)."""
-        return {"run_id": self.run_id, "controller": self.controller, "plant": self.plant, "seed": self.seed,
+        return {"run_id": self.run_id, "controller": self.law, "plant": self.plant, "seed": self.seed,
                 "scenario": self.scenario}  # fmt: skip
 
 
@@ -119,7 +125,7 @@ class Sweep:
     description: str
     source: str
     scenario: Scenario  # the base, with [set] applied
-    controllers: tuple[str, ...]
+    controllers: tuple[str, ...]  # the laws' names (their specs: Run.law)
     seeds: tuple[int, ...]
     plants: tuple[str, ...]
     fixed: dict[str, Any]
@@ -210,12 +216,12 @@ def _check_key(table: str, key: str, src: str) -> None:
         overrides.parse_key(key)
     except ScenarioError as exc:
         raise ScenarioError(f"{table}.{key}", str(exc).split(": ", 1)[-1], src) from None
-    root = key.split(".", 1)[0].split("[", 1)[0]
-    if root in RESERVED:
-        raise ScenarioError(f"{table}.{key}", f"cannot be set here: use {RESERVED[root]}", src)
+    for r, use in RESERVED.items():
+        if key == r or key.startswith((f"{r}.", f"{r}[")):
+            raise ScenarioError(f"{table}.{key}", f"cannot be set here: use {use}", src)
 
 
-def _names(value: Any, fld: str, valid: Mapping[str, Any], kind: str, src: str) -> tuple[str, ...]:
+def _names(value: Any, fld: str, valid: Collection[str], kind: str, src: str) -> tuple[str, ...]:
     if not isinstance(value, list) or not value:
         raise ScenarioError(fld, f"must be a non-empty list of {kind} names", src)
     for i, n in enumerate(value):
@@ -224,6 +230,31 @@ def _names(value: Any, fld: str, valid: Mapping[str, Any], kind: str, src: str) 
     if len(set(value)) != len(value):
         raise ScenarioError(fld, f"names a {kind} twice: {value!r}", src)
     return tuple(value)
+
+
+def _laws(data: Mapping[str, Any], base: Scenario, src: str) -> dict[str, str]:
+    """{law name: its spec} of the sweep's controllers (default: the scenario's), a relative ``file.py:Name``
+    made absolute against the file that names it (so that a worker elsewhere finds it)."""
+    given = "controllers" in data
+    specs = data["controllers"] if given else list(base.controllers)
+    where = src if given else base.source
+    folder = Path(where).parent if where else Path.cwd()
+    if not isinstance(specs, list) or not specs or not all(isinstance(c, str) for c in specs):
+        raise ScenarioError("controllers", "must be a non-empty list of controllers (names, module:Name or "
+                            "file.py:Name)", src)  # fmt: skip
+    out: dict[str, str] = {}
+    for i, spec in enumerate(specs):
+        target, sep, attr = spec.rpartition(":")
+        if sep and target.endswith(".py") and not Path(target).is_absolute():
+            spec = f"{(folder / target).resolve()}:{attr}"
+        try:
+            name = scn.law_of(base, spec).name
+        except MobmanError as exc:
+            raise ScenarioError(f"controllers[{i}]", str(exc), src) from None
+        if name in out:
+            raise ScenarioError(f"controllers[{i}]", f"names the law {name!r} twice", src)
+        out[name] = spec
+    return out
 
 
 def _base(value: Any, src: str) -> Scenario:
@@ -269,9 +300,9 @@ def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, 
     if not isinstance(description, str):
         raise ScenarioError("description", "must be a string", src)
     base = _base(data.get("scenario"), src)
-    controllers = _names(data.get("controllers", list(base.controllers)), "controllers", ctrl_registry.CONTROLLERS,
-                         "controller", src)  # fmt: skip
-    plants = _names(data.get("plants", [DEFAULT_PLANT]), "plants", PLANTS, "plant", src)
+    laws = _laws(data, base, src)
+    controllers = tuple(laws)
+    plants = _names(data.get("plants", [base.plant.engine]), "plants", PLANTS, "plant", src)
     seeds_in = data.get("seeds", [base.seed])
     if _whole(seeds_in):
         if seeds_in < 1:
@@ -325,7 +356,7 @@ def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, 
             raise ScenarioError(f"{b}.{k}", f"also in [{a}]: a key may appear in one table only", src)
 
     try:
-        based = overrides.apply(scn.to_dict(base), {**fixed, "controllers": list(controllers)}, source=base.source)
+        based = overrides.apply(scn.to_dict(base), {**fixed, "controllers": list(laws.values())}, source=base.source)
     except ScenarioError as exc:
         raise ScenarioError(f"set.{exc.field}", str(exc).split(f"{exc.field}: ", 1)[-1], src) from None
     base_data = scn.to_dict(based)
@@ -342,16 +373,16 @@ def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, 
         resolved = _resolved(sc)
         swept = {k: overrides.get(resolved, k) for k in point}
         swept = {k: list(v) if isinstance(v, tuple) else v for k, v in swept.items()}
-        for c in controllers:
+        for c, law in laws.items():
             for p in plants:
                 for s in seeds:
-                    spec = {**resolved, "controllers": [c], "seed": s}
+                    spec = {**resolved, "controllers": [law], "seed": s, "plant": {**resolved["plant"], "engine": p}}
                     spec = json.loads(canonical_json(spec))  # plain JSON data: lists, not tuples
-                    rid = run_id(spec, c, p, s)
+                    rid = run_id(spec, law, p, s)
                     if rid in seen:  # two random draws (or a draw and a grid point) that coincide
                         continue
                     seen.add(rid)
-                    runs.append(Run(rid, c, p, s, swept, spec))
+                    runs.append(Run(rid, c, law, p, s, swept, spec))
     return Sweep(name, description, src, based, controllers, seeds, plants, fixed, grid, random, samples or 0, rseed,
                  tuple(runs))  # fmt: skip
 
