@@ -32,6 +32,14 @@ TARGET_SPEEDUP = 1.8
 TARGET_OVERHEAD = 0.05
 
 
+def _load() -> str:
+    """The 1-minute load average (processes wanting a core), or '?' where the system does not say."""
+    try:
+        return f"{os.getloadavg()[0]:.1f}"
+    except OSError:  # pragma: no cover - not Unix
+        return "?"
+
+
 def _warm(controller: str) -> float:
     """Run the law briefly in this worker (loads its kernels); returns the seconds it took."""
     from mobman_mj import scenario as scn
@@ -60,7 +68,7 @@ def main(quick: bool = False) -> int:
 
     run_s, runs = (1.0, 4) if quick else (RUN_S, RUNS)
     print(f"mobman bench --sweep: {runs} runs of paper/{CONTROLLER}, {run_s:g} s each, on a local cluster of 2 "
-          f"workers ({os.cpu_count()} CPUs)")  # fmt: skip
+          f"workers ({os.cpu_count()} CPUs; load average {_load()} before)")  # fmt: skip
     sc = scn.resolve("paper")
     _warm(CONTROLLER)
     base = run_scenario(sc, CONTROLLER, duration_s=run_s, record=False, figures=False, keep_rows=False)
@@ -91,6 +99,8 @@ def main(quick: bool = False) -> int:
           f"2 workers: {t2:.2f} s")  # fmt: skip
     print(f"  per run outside the task (scheduling, transfer, writing the row): {outside * 1e3:.1f} ms; inside the "
           f"task outside the loop (scenario, plant and nominal model, metrics): {inside * 1e3:.1f} ms")  # fmt: skip
+    print(f"  load average after: {_load()} (other processes on the machine share its cores: a speed-up over 1 "
+          "worker needs a second core free)")  # fmt: skip
     print("targets (issue 14; not assertions):")
     ok = "ok" if speedup >= TARGET_SPEEDUP else f"MISSED ({speedup / TARGET_SPEEDUP:.2f} of it)"
     print(f"  speed-up of 2 workers over 1 = {speedup:.2f}  (target >= {TARGET_SPEEDUP:g}): {ok}")

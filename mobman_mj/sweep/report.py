@@ -56,9 +56,10 @@ def stats(values: Sequence[Any]) -> tuple[float, float, float] | None:
 
 
 def groups(rows: Sequence[Mapping[str, Any]], sweep: Sweep) -> dict[tuple[str, str], list[Mapping[str, Any]]]:
-    """Rows by (controller, plant), in the sweep's order."""
+    """Rows by (controller, plant), each group in the sweep's run order (the table's is the order runs finished)."""
+    order = {r.run_id: i for i, r in enumerate(sweep.runs)}
     out: dict[tuple[str, str], list] = {(c, p): [] for c in sweep.controllers for p in sweep.plants}
-    for r in rows:
+    for r in sorted(rows, key=lambda r: order.get(r["run_id"], len(order))):
         out.setdefault((r["controller"], r["plant"]), []).append(r)
     return out
 
