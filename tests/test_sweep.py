@@ -39,6 +39,25 @@ duration_s = 0.3
 "initial.theta" = [0.785, 1.29]
 """
 
+# the issue's example sweep file, shortened (0.3 s runs, 2 x 2 grid points, 1 random sample: 12 runs)
+ISSUE = """
+name = "robustness"
+scenario = "paper"
+controllers = ["adaptive_robust", "adaptive_robust_plus", "model_based"]
+seeds = [0]
+plants = ["mujoco"]
+[set]
+duration_s = 0.3
+[grid]
+"nominal.scale" = [0.4, 1.4]
+"disturbance.sin_amp" = [[0.0, 0.0], [2.0, 0.0]]
+[random]
+samples = 1
+seed = 1
+"plant.payload_kg" = { uniform = [0.0, 1.0] }
+"gains.adaptive_robust.gamma" = { loguniform = [1.0, 100.0] }
+"""
+
 
 def _write(folder: Path, text: str, name: str = "sweep.toml") -> Path:
     folder.mkdir(parents=True, exist_ok=True)
@@ -65,6 +84,14 @@ def serial(tiny, tmp_path_factory) -> list[dict]:
     """The tiny sweep run in this process (no Dask)."""
     out = run_sweep(tiny, tmp_path_factory.mktemp("serial"), workers=0, progress=False, report=False)
     return out.rows
+
+
+@pytest.fixture(scope="module")
+def issue(tmp_path_factory) -> tuple[spec.Sweep, list[dict]]:
+    """The issue's sweep file, shortened, and its rows run in this process."""
+    folder = tmp_path_factory.mktemp("issue")
+    sweep = spec.load(_write(folder, ISSUE))
+    return sweep, run_sweep(sweep, folder / "serial", workers=0, progress=False, report=False).rows
 
 
 @pytest.fixture(scope="module")
@@ -275,8 +302,10 @@ def test_missing_event_counts_are_zero_and_errors_have_no_metrics():
     assert list(t[0])[-1] == "timing.wall_s"
 
 
-def test_the_local_cluster_gives_the_serial_rows(client, tiny, serial, tmp_path):
-    rows = run_sweep(tiny, tmp_path, client=client, progress=False, report=False).rows
+def test_the_local_cluster_gives_the_serial_rows(client, issue, tmp_path):
+    sweep, serial = issue
+    assert len(serial) == 12 and {r["status"] for r in serial} == {"completed"}
+    rows = run_sweep(sweep, tmp_path, client=client, progress=False, report=False).rows
     assert _by_id(rows) == _by_id(serial)
 
 
@@ -296,7 +325,7 @@ def _stop(p: subprocess.Popen) -> None:
             p.wait(timeout=15)
 
 
-def test_a_loopback_scheduler_and_worker_give_the_serial_rows(tiny, serial, tmp_path):
+def test_a_loopback_scheduler_and_worker_give_the_serial_rows(issue, tmp_path):
     """`dask scheduler` and `dask worker` started on 127.0.0.1 (as the README shows), torn down after."""
     sched_file = tmp_path / "scheduler.json"
     procs = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
@@ -310,11 +339,11 @@ def test_a_loopback_scheduler_and_worker_give_the_serial_rows(tiny, serial, tmp_
         assert address.startswith("tcp://127.0.0.1:")
         procs.append(_dask("worker", address, "--nthreads", "1", "--no-nanny", "--host", "127.0.0.1",
                            "--no-dashboard", "--death-timeout", "60", log=tmp_path / "worker.log"))  # fmt: skip
-        rows = run_sweep(tiny, tmp_path / "out", scheduler=address, progress=False, report=False).rows
+        rows = run_sweep(issue[0], tmp_path / "out", scheduler=address, progress=False, report=False).rows
     finally:
         for p in reversed(procs):
             _stop(p)
-    assert _by_id(rows) == _by_id(serial)
+    assert _by_id(rows) == _by_id(issue[1])
 
 
 def test_resume_runs_only_the_missing_runs_and_keeps_finished_rows(client, tiny, serial, tmp_path):
