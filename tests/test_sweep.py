@@ -478,6 +478,15 @@ def test_mobman_sweep_writes_the_table_and_refuses_to_overwrite_it(tmp_path, cap
     assert (out / "summary.md").is_file() and pq.read_metadata(out / results.FILE_NAME).num_rows == 4
 
 
+def test_resuming_from_a_table_that_is_not_one_is_exit_2(tmp_path, capsys):
+    path = _write(tmp_path, TINY)
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / results.FILE_NAME).write_text("not parquet")
+    assert main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "out"), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "is not a readable Parquet table" in err and "Traceback" not in err
+
+
 def test_a_bad_point_is_exit_2_before_anything_runs(tmp_path, capsys):
     path = _write(tmp_path, TINY.replace("[0.785, 1.29]", "[0.785, 1.29, 1.35]").replace(
         '"nominal.scale" = [0.7, 1.0]', '"nominal.scale" = [0.7, 1.0, 0.0]'))  # fmt: skip

@@ -102,6 +102,21 @@ LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 1, "distributed.schedu
 
 
 @contextlib.contextmanager
+def _workers_ignore_sigint() -> Iterator[None]:
+    """Start worker processes with SIGINT ignored (they inherit it): a Ctrl-C in a terminal reaches the whole
+    process group, and only this process should act on it (write the pending rows, shut the cluster down)."""
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: nothing to change
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextlib.contextmanager
 def connect(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
     """A Dask client: of an existing cluster at ``scheduler``, else of a new LocalCluster of ``workers`` processes
     (default: ``default_workers()``) with one thread each; closed (and the local cluster shut down) on exit."""
@@ -119,7 +134,7 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
             client.close()
         return
     n = default_workers() if workers is None else workers
-    with dask.config.set(LOCAL_CONFIG):
+    with dask.config.set(LOCAL_CONFIG), _workers_ignore_sigint():
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=logging.ERROR)  # fmt: skip
     try:

@@ -35,6 +35,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from mobman_mj.errors import MobmanError
+
 FILE_NAME = "results.parquet"
 LEAD = ("run_id", "controller", "seed", "plant")
 STATUS = ("status", "reason")
@@ -103,12 +105,22 @@ def to_table(rows: Sequence[Mapping[str, Any]], swept: Sequence[str] = ()) -> pa
     return pa.table(data) if data else pa.table({c: pa.array([], pa.null()) for c in (*LEAD, *STATUS)})
 
 
+class ResultsError(MobmanError):
+    """A results table that cannot be read back (``--resume``)."""
+
+
 def read_rows(path: Path) -> list[dict[str, Any]]:
     """The rows of a results table (empty if there is none)."""
     path = Path(path)
     if not path.is_file():
         return []
-    return pq.read_table(path).to_pylist()
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise ResultsError(f"{path} is not a readable Parquet table ({exc}); move it away to start afresh") from None
+    if "run_id" not in table.column_names:
+        raise ResultsError(f"{path} has no run_id column: not a sweep's table")
+    return table.to_pylist()
 
 
 class ResultsTable:
