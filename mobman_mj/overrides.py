@@ -121,10 +121,14 @@ def apply(data: Mapping[str, Any], overrides: Mapping[str, Any], *, source: str 
     except ScenarioError as exc:
         if exc.field in overrides or not overrides:
             raise
-        prefix = f"{exc.source}: {exc.field}: " if exc.source else f"{exc.field}: "
-        message = str(exc).removeprefix(prefix)
         given = ", ".join(f"{k} = {v!r}" for k, v in overrides.items())
-        raise ScenarioError(exc.field, f"{message} (with {given})", exc.source) from None
+        raise ScenarioError(exc.field, f"{reason(exc)} (with {given})", exc.source) from None
+
+
+def reason(exc: ScenarioError) -> str:
+    """The message of a ScenarioError without its ``source: field:`` prefix (to wrap it with more context)."""
+    prefix = f"{exc.source}: {exc.field}: " if exc.source else f"{exc.field}: "
+    return str(exc).removeprefix(prefix)
 
 
 def apply_to(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario:

@@ -284,46 +284,29 @@ def _point_text(point: Mapping[str, Any]) -> str:
     return ", ".join(f"{k} = {v!r}" for k, v in point.items()) or "(the base scenario)"
 
 
-def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, Any] | None = None) -> Sweep:
-    """Validate a sweep table (as parsed from TOML) and resolve every run. ``extra``: overrides applied after the
-    file's [set] (``mobman sweep --set``)."""
-    src = source
-    if not isinstance(data, Mapping):
-        raise ScenarioError("(top level)", "must be a table", src)
-    for k in data:
-        if k not in _TOP_KEYS:
-            raise ScenarioError(k, f"unknown key; valid keys: {', '.join(_TOP_KEYS)}", src)
-    name = data.get("name")
-    if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
-        raise ScenarioError("name", f"required: a word (letters, digits, _ -), got {name!r}", src)
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise ScenarioError("description", "must be a string", src)
-    base = _base(data.get("scenario"), src)
-    laws = _laws(data, base, src)
-    controllers = tuple(laws)
-    plants = _names(data.get("plants", [base.plant.engine]), "plants", PLANTS, "plant", src)
-    seeds_in = data.get("seeds", [base.seed])
-    if _whole(seeds_in):
-        if seeds_in < 1:
-            raise ScenarioError("seeds", f"a count must be >= 1, got {seeds_in}", src)
-        seeds = tuple(range(seeds_in))
-    elif isinstance(seeds_in, list) and seeds_in and all(_whole(s) and s >= 0 for s in seeds_in):
-        if len(set(seeds_in)) != len(seeds_in):
-            raise ScenarioError("seeds", f"names a seed twice: {seeds_in!r}", src)
-        seeds = tuple(seeds_in)
-    else:
-        raise ScenarioError("seeds", f"must be a count n >= 1 or a non-empty list of whole numbers >= 0, got "
-                                     f"{seeds_in!r}", src)  # fmt: skip
+def _seeds(value: Any, src: str) -> tuple[int, ...]:
+    if _whole(value):
+        if value < 1:
+            raise ScenarioError("seeds", f"a count must be >= 1, got {value}", src)
+        return tuple(range(value))
+    if isinstance(value, list) and value and all(_whole(s) and s >= 0 for s in value):
+        if len(set(value)) != len(value):
+            raise ScenarioError("seeds", f"names a seed twice: {value!r}", src)
+        return tuple(value)
+    raise ScenarioError("seeds", f"must be a count n >= 1 or a non-empty list of whole numbers >= 0, got {value!r}",
+                        src)  # fmt: skip
 
+
+def _tables(data: Mapping[str, Any], extra: Mapping[str, Any], src: str):
+    """[set], [grid] and [random] as {dotted key: value}, {dotted key: values}, {dotted key: Distribution}, with
+    the random table's samples and seed; each key checked, and in one table only."""
     tables = {}
     for t in ("set", "grid", "random"):
         v = data.get(t, {})
         if not isinstance(v, Mapping):
             raise ScenarioError(t, "must be a table", src)
         tables[t] = v
-    fixed = _flat(tables["set"], "", lambda v: False)
-    fixed.update(extra or {})
+    fixed = {**_flat(tables["set"], "", lambda v: False), **extra}
     grid_in = _flat(tables["grid"], "", lambda v: False)
     rnd = dict(tables["random"])
     samples, rseed = rnd.pop("samples", None), rnd.pop("seed", 0)
@@ -348,28 +331,25 @@ def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, 
             raise ScenarioError("random.seed", f"must be a whole number >= 0, got {rseed!r}", src)
     elif samples is not None:
         raise ScenarioError("random.samples", "given without any key to draw", src)
+    named = {"set": fixed, "grid": grid, "random": random}
     for a, b in (("set", "grid"), ("set", "random"), ("grid", "random")):
-        both = set({"set": fixed, "grid": grid, "random": random}[a]) & set({"set": fixed, "grid": grid,
-                                                                          "random": random}[b])  # fmt: skip
+        both = sorted(set(named[a]) & set(named[b]))
         if both:
-            k = sorted(both)[0]
-            raise ScenarioError(f"{b}.{k}", f"also in [{a}]: a key may appear in one table only", src)
+            raise ScenarioError(f"{b}.{both[0]}", f"also in [{a}]: a key may appear in one table only", src)
+    return fixed, grid, random, samples or 0, rseed
 
-    try:
-        based = overrides.apply(scn.to_dict(base), {**fixed, "controllers": list(laws.values())}, source=base.source)
-    except ScenarioError as exc:
-        raise ScenarioError(f"set.{exc.field}", str(exc).split(f"{exc.field}: ", 1)[-1], src) from None
-    base_data = scn.to_dict(based)
 
-    points = _points(grid, random, samples or 0, rseed)
+def _runs(base: Mapping[str, Any], points, laws: Mapping[str, str], plants, seeds, source: str, src: str) -> list[Run]:
+    """Every (point, law, plant, seed) fully resolved; each point's scenario validated first (a ScenarioError
+    naming the field and the point)."""
     runs: list[Run] = []
     seen: set[str] = set()
     for point in points:
         try:
-            sc = overrides.apply(base_data, point, source=base.source)
+            sc = overrides.apply(base, point, source=source)
         except ScenarioError as exc:
-            msg = str(exc).split(f"{exc.field}: ", 1)[-1]
-            raise ScenarioError(exc.field, f"{msg} (at the point {_point_text(point)})", src) from None
+            where = f"(at the point {_point_text(point)})"
+            raise ScenarioError(exc.field, f"{overrides.reason(exc)} {where}", src) from None
         resolved = _resolved(sc)
         swept = {k: overrides.get(resolved, k) for k in point}
         swept = {k: list(v) if isinstance(v, tuple) else v for k, v in swept.items()}
@@ -383,7 +363,36 @@ def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, 
                         continue
                     seen.add(rid)
                     runs.append(Run(rid, c, law, p, s, swept, spec))
-    return Sweep(name, description, src, based, controllers, seeds, plants, fixed, grid, random, samples or 0, rseed,
+    return runs
+
+
+def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, Any] | None = None) -> Sweep:
+    """Validate a sweep table (as parsed from TOML) and resolve every run. ``extra``: overrides applied after the
+    file's [set] (``mobman sweep --set``)."""
+    src = source
+    if not isinstance(data, Mapping):
+        raise ScenarioError("(top level)", "must be a table", src)
+    for k in data:
+        if k not in _TOP_KEYS:
+            raise ScenarioError(k, f"unknown key; valid keys: {', '.join(_TOP_KEYS)}", src)
+    name = data.get("name")
+    if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
+        raise ScenarioError("name", f"required: a word (letters, digits, _ -), got {name!r}", src)
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError("description", "must be a string", src)
+    base = _base(data.get("scenario"), src)
+    laws = _laws(data, base, src)
+    plants = _names(data.get("plants", [base.plant.engine]), "plants", PLANTS, "plant", src)
+    seeds = _seeds(data.get("seeds", [base.seed]), src)
+    fixed, grid, random, samples, rseed = _tables(data, extra or {}, src)
+    try:
+        based = overrides.apply(scn.to_dict(base), {**fixed, "controllers": list(laws.values())}, source=base.source)
+    except ScenarioError as exc:
+        raise ScenarioError(f"set.{exc.field}", overrides.reason(exc), src) from None
+    points = _points(grid, random, samples, rseed)
+    runs = _runs(scn.to_dict(based), points, laws, plants, seeds, base.source, src)
+    return Sweep(name, description, src, based, tuple(laws), seeds, plants, fixed, grid, random, samples, rseed,
                  tuple(runs))  # fmt: skip
 
 
