@@ -305,8 +305,8 @@ def test_missing_event_counts_are_zero_and_errors_have_no_metrics():
 def test_the_local_cluster_gives_the_serial_rows(client, issue, tmp_path):
     sweep, serial = issue
     assert len(serial) == 12 and {r["status"] for r in serial} == {"completed"}
-    rows = run_sweep(sweep, tmp_path, client=client, progress=False, report=False).rows
-    assert _by_id(rows) == _by_id(serial)
+    out = run_sweep(sweep, tmp_path, client=client, progress=False, report=False)
+    assert _by_id(out.rows) == _by_id(serial) and out.warnings == []  # (the workers run this process's versions)
 
 
 def _dask(*args: str, log: Path) -> subprocess.Popen:

@@ -6,7 +6,10 @@ with one thread each (as ``mobman sweep`` starts it), warmed up first (each work
 its compiled kernels). Each timed sweep goes from submitting the tasks to the last row written to a
 ``results.parquet`` (the same writer as ``mobman sweep``).
 
-* speed-up: the sweep on 1 worker (its tasks restricted to one of the two) over the same sweep on both;
+* speed-up: the sweep on 1 worker (its tasks restricted to one of the two) over the same sweep on both; beside
+  it, the share of a core each worker had (the loops' CPU time over their wall time, ``timing.cpu_s`` over
+  ``timing.wall_s``) and the loops' summed wall time: on a machine whose other work takes cores, the same loops
+  take longer with 2 workers, and that, not the scheduling, is what a missed speed-up then measures;
 * overhead per run, on the 1-worker sweep: (elapsed - the sum of the tasks' own time) / runs, which is the
   scheduling, the transfers and the writing of the result (the worker waits for its next task meanwhile), as a
   fraction of the loop time (``timing.wall_s``) of one ``RUN_S`` run of the law measured in this process; and,
@@ -99,6 +102,11 @@ def main(quick: bool = False) -> int:
           f"2 workers: {t2:.2f} s")  # fmt: skip
     print(f"  per run outside the task (scheduling, transfer, writing the row): {outside * 1e3:.1f} ms; inside the "
           f"task outside the loop (scenario, plant and nominal model, metrics): {inside * 1e3:.1f} ms")  # fmt: skip
+    loops2 = float(np.sum([r["timing.wall_s"] for r in rows2]))
+    share1 = float(np.sum([r["timing.cpu_s"] for r in rows1])) / loops
+    share2 = float(np.sum([r["timing.cpu_s"] for r in rows2])) / loops2
+    print(f"  the loops' CPU time over their wall time (the share of a core each worker had): 1 worker {share1:.2f}, "
+          f"2 workers {share2:.2f}; the loops' summed wall time: 1 worker {loops:.2f} s, 2 workers {loops2:.2f} s")  # fmt: skip
     print(f"  load average after: {_load()} (other processes on the machine share its cores: a speed-up over 1 "
           "worker needs a second core free)")  # fmt: skip
     print("targets (issue 14; not assertions):")

@@ -25,9 +25,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"sweep {sweep.name}: {len(sweep.runs)} runs ({len(sweep.controllers)} controllers, "
               f"{len(sweep.seeds)} seeds, {len(sweep.plants)} plants) on {where}; results in {out}/")  # fmt: skip
     outcome = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                        limit=args.limit, progress=not args.quiet)  # fmt: skip
-    for w in outcome.warnings:
-        print(f"mobman sweep: warning: {w}", file=sys.stderr)
+                        limit=args.limit, progress=not args.quiet,
+                        warn=lambda w: print(f"mobman sweep: warning: {w}", file=sys.stderr))  # fmt: skip
     counts = outcome.counts
     missing = len(sweep.runs) - len(outcome.rows)
     if outcome.interrupted:

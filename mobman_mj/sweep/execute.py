@@ -315,12 +315,14 @@ def run_sweep(
     report: bool = True,
     client: Any | None = None,
     task: TaskFn = run_task,
+    warn: Callable[[str], None] | None = None,
 ) -> Outcome:
     """Run the runs of ``sweep`` not yet in ``out_dir/results.parquet`` (all of them unless ``resume``), writing
     rows as they finish, then ``summary.md`` and the figures (``report``). ``limit``: run at most that many of the
     missing runs. ``client``: an open Dask client to use (else ``workers``/``scheduler`` as in ``connect``;
     ``workers=0``: in this process). Ctrl-C or SIGTERM stops it with every finished row written
-    (``Outcome.interrupted``)."""
+    (``Outcome.interrupted``). ``warn``: called at once with each warning (workers whose versions differ), which
+    ``Outcome.warnings`` also lists."""
     out_dir = Path(out_dir)
     path = out_dir / res.FILE_NAME
     if path.exists() and not resume:
@@ -338,6 +340,12 @@ def run_sweep(
     warnings: list[str] = []
     interrupted = False
 
+    def check(c: Any) -> None:
+        for w in check_workers(c):
+            warnings.append(w)
+            if warn is not None:
+                warn(w)
+
     def on_result(run: Run, result: dict[str, Any]) -> None:
         table.add(make_row(run, result))
         bar.update(result["status"])
@@ -348,13 +356,13 @@ def run_sweep(
                 if not todo:
                     pass
                 elif client is not None:
-                    warnings += check_workers(client)
+                    check(client)
                     execute(todo, on_result, client=client, task=task)
                 elif workers == 0 and not scheduler:
                     execute(todo, on_result, task=task)
                 else:
                     with connect(workers, scheduler) as c:
-                        warnings += check_workers(c)
+                        check(c)
                         execute(todo, on_result, client=c, task=task)
             except KeyboardInterrupt:
                 interrupted = True
