@@ -106,7 +106,8 @@ def main(quick: bool = False) -> int:
     share1 = float(np.sum([r["timing.cpu_s"] for r in rows1])) / loops
     share2 = float(np.sum([r["timing.cpu_s"] for r in rows2])) / loops2
     print(f"  the loops' CPU time over their wall time (the share of a core each worker had): 1 worker {share1:.2f}, "
-          f"2 workers {share2:.2f}; the loops' summed wall time: 1 worker {loops:.2f} s, 2 workers {loops2:.2f} s")  # fmt: skip
+          f"2 workers {share2:.2f}; the loops' summed wall time: 1 worker {loops:.2f} s, "
+          f"2 workers {loops2:.2f} s")  # fmt: skip
     print(f"  load average after: {_load()} (other processes on the machine share its cores: a speed-up over 1 "
           "worker needs a second core free)")  # fmt: skip
     print("targets (issue 14; not assertions):")
