@@ -85,7 +85,7 @@ def test_shortening_the_run_moves_a_later_tail_to_the_last_half():
     ("key", "value", "field", "words"),
     [
         ("nominal.scal", 1.0, "nominal.scal", "unknown key; valid keys: scale"),
-        ("nominal.scale", -1.0, "nominal.scale", "positive"),
+        ("nominal.scale", -1.0, "nominal.scale", "got -1.0"),
         ("nominal.scale", "big", "nominal.scale", "must be a number"),
         ("gains.adaptive_robust.gama", 1.0, "gains.adaptive_robust.gama", "unknown gain"),
         ("gains.adaptive_robust.gamma", -1.0, "gains.adaptive_robust.gamma", "> 0"),
@@ -95,7 +95,7 @@ def test_shortening_the_run_moves_a_later_tail_to_the_last_half():
         ("duration_s[0]", 1.0, "duration_s[0]", "not a list"),
         ("wheels", 2, "wheels", "unknown key"),
         ("nominal..scale", 1.0, "nominal..scale", "not a dotted key"),
-        ("nominal.payload_kg", -1.0, "nominal.payload.mass_kg", "(with nominal.payload_kg = -1.0)"),
+        ("reference", {"sin_amp": [1.0, 2.0]}, "reference.sin_amp", "(with reference = {'sin_amp': [1.0, 2.0]})"),
     ],
 )
 def test_a_bad_key_or_value_is_a_scenario_error_naming_it(key, value, field, words):

@@ -18,6 +18,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mobman_mj import resources
 from mobman_mj import scenario as scn
 from mobman_mj.cli import main
 from mobman_mj.scenario import ScenarioError
@@ -406,21 +407,46 @@ def test_a_task_whose_worker_dies_is_retried_once_then_recorded_as_failed(client
     assert [by[k]["status"] for k in sorted(by) if k != ("model_based", 1)] == ["completed"] * 3
 
 
+def test_sigterm_ends_a_sweep_with_143_and_its_rows_written(tmp_path):
+    """As a batch system stops a job: the finished rows are in the table, the exit status is 128 + SIGTERM."""
+    path = _write(tmp_path, TINY.replace("[set]", "seeds = 3\n[set]"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "mobman_mj.cli", "sweep", str(path), "--workers", "0", "--out",
+                             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    table = out / results.FILE_NAME
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and proc.poll() is None:
+            if table.exists() and pq.read_metadata(table).num_rows >= 1:
+                break
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    rows = pq.read_metadata(table).num_rows
+    assert proc.returncode == 143, err
+    assert f"interrupted: {rows} of 24 runs are in {table}" in err and 1 <= rows < 24
+
+
 def test_a_run_that_raises_is_an_error_row_and_the_sweep_goes_on(tmp_path):
-    broken = tmp_path / "broken.xml"
-    broken.write_text("<mujoco><worldbody><body></mujoco>")
-    text = TINY.replace('"initial.theta" = [0.785, 1.29]', f'scene = ["surface", "{broken}"]')
+    """A scene file that a worker cannot open (here: removed after the sweep was validated, as on a worker without
+    the shared file system) makes those runs raise; they become `error` rows with the exception as the reason."""
+    for name in ("scene_surface.xml", "robot.xml"):
+        shutil.copy(resources.models_dir() / name, tmp_path / name)
+    scene = tmp_path / "scene_surface.xml"
+    text = TINY.replace('"initial.theta" = [0.785, 1.29]', f'scene = ["surface", "{scene}"]')
     sweep = spec.load(_write(tmp_path, text))
+    scene.unlink()
     out = run_sweep(sweep, tmp_path / "out", workers=0, progress=False, report=False)
     bad = [r for r in out.rows if r["status"] == "error"]
-    assert len(bad) == 4 and all(r["scene"] == str(broken) for r in bad)
-    assert all(r["reason"].startswith("ModelFileError") and r["tracking.rms.y"] is None for r in bad)
+    assert len(bad) == 4 and all(r["scene"] == str(scene) for r in bad)
+    assert all(r["reason"].startswith("ScenarioError: scene: must be") and r["tracking.rms.y"] is None for r in bad)
     assert sum(r["status"] == "completed" for r in out.rows) == 4
     text = report.summary(sweep, out.rows)
-    assert (
-        text.count("- 2 error: ModelFileError") == 2
-        and f"at (nominal.scale, scene) = (0.7, {broken}), (1, {broken})" in text
-    )
+    assert text.count("- 2 error: ScenarioError: scene") == 2
+    assert f"at (nominal.scale, scene) = (0.7, {scene}), (1, {scene})" in text
 
 
 # --- outputs ----------------------------------------------------------------------------------------------

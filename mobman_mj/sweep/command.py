@@ -13,8 +13,10 @@ DEFAULT_OUT = Path("out") / "sweeps"
 
 
 def main(args: argparse.Namespace) -> int:
-    """Exit status: 0 when every run of the sweep has a row and none raised or was lost with its workers; 1 if
-    some did (their rows say why) or runs are still missing (``--limit``); 130 when interrupted."""
+    """Exit status (``cli.EXIT``): 0 when every run of the sweep has its row and none raised or was lost with its
+    workers (an aborted run is a result like any other); 1 if some did (their rows say why) or runs are still
+    missing (``--limit``); 2 bad input; 130 or 143 when interrupted by SIGINT or SIGTERM (every finished row
+    written)."""
     from mobman_mj.sweep.execute import run_sweep
 
     sweep = spec.resolve(args.sweep, extra=dict(args.overrides))
@@ -32,7 +34,7 @@ def main(args: argparse.Namespace) -> int:
     if outcome.interrupted:
         print(f"interrupted: {len(outcome.rows)} of {len(sweep.runs)} runs are in {outcome.table}; "
               "rerun with --resume to run the rest", file=sys.stderr)  # fmt: skip
-        return 130
+        return 128 + outcome.interrupted
     if not args.quiet:
         print(f"ran {outcome.ran} runs, {outcome.skipped} already in the table; "
               + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))

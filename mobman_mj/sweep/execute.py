@@ -271,7 +271,7 @@ class Outcome:
     rows: list[dict[str, Any]]
     ran: int
     skipped: int
-    interrupted: bool = False
+    interrupted: int = 0  # the signal that ended it (SIGINT, SIGTERM), else 0
     warnings: list[str] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
     table_writes: int = 0
@@ -285,12 +285,16 @@ class Outcome:
         return out
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the sweep waits, to end it as Ctrl-C does."""
+
+
 @contextlib.contextmanager
 def _sigterm_as_interrupt() -> Iterator[None]:
     """SIGTERM (a batch system's kill, `timeout`) ends the sweep like Ctrl-C: the pending rows are written."""
 
     def handler(signum, frame):
-        raise KeyboardInterrupt
+        raise Terminated
 
     try:
         old = signal.signal(signal.SIGTERM, handler)
@@ -338,7 +342,7 @@ def run_sweep(
     table.flush()
     bar = Progress(sweep.name, len(todo), enabled=progress)
     warnings: list[str] = []
-    interrupted = False
+    interrupted = 0  # the signal that ended it
 
     def check(c: Any) -> None:
         for w in check_workers(c):
@@ -364,14 +368,14 @@ def run_sweep(
                     with connect(workers, scheduler) as c:
                         check(c)
                         execute(todo, on_result, client=c, task=task)
-            except KeyboardInterrupt:
-                interrupted = True
+            except KeyboardInterrupt as exc:
+                interrupted = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
     finally:
         table.flush()
         bar.close()
     ids = {r.run_id for r in sweep.runs}
     rows = [r for r in res.read_rows(path) if r["run_id"] in ids]  # as the table holds them
-    outcome = Outcome(out_dir, path, rows, len(table.rows) - len(existing), skipped, interrupted, warnings,
+    outcome = Outcome(out_dir, path, rows, len(table.rows) - len(existing), skipped, int(interrupted), warnings,
                       table_writes=table.writes, table_write_s=table.write_s)  # fmt: skip
     outcome.files["results"] = path
     if report and not interrupted and rows:
