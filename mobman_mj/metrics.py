@@ -29,6 +29,7 @@ the reason ("+inf", "-inf", "nan"); ``finalize`` does that, so writing never fai
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -375,12 +376,25 @@ def finalize(metrics: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+@functools.cache
+def _validator() -> Any:
+    """SCHEMA's validator, built (and the schema checked) once: ``jsonschema.validate`` re-checks the schema on
+    every call, about 35 ms, more than a short run's loop."""
+    import jsonschema
+
+    cls = jsonschema.validators.validator_for(SCHEMA)
+    cls.check_schema(SCHEMA)
+    return cls(SCHEMA)
+
+
 def validate(metrics: Mapping[str, Any]) -> None:
     """Raise ``jsonschema.ValidationError`` if ``metrics`` does not follow SCHEMA (numbers must be finite, and each
     path in ``nonfinite`` must hold null)."""
     import jsonschema
 
-    jsonschema.validate(metrics, SCHEMA)
+    error = jsonschema.exceptions.best_match(_validator().iter_errors(metrics))
+    if error is not None:
+        raise error
     for path in metrics.get("nonfinite", {}):
         node: Any = metrics
         try:
