@@ -8,6 +8,7 @@ from pathlib import Path
 from mobman_mj import argtypes, controllers
 from mobman_mj import scenario as scn
 from mobman_mj.errors import InvalidParameterError
+from mobman_mj.recording import POSE_EVERY
 from mobman_mj.reduction import ZETA
 
 DEFAULT_OUT = Path("out")
@@ -35,6 +36,13 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: out/<scenario>)")
     p.add_argument("--seed", type=argtypes.whole(0), metavar="N", help="sensor-noise seed (default: the scenario's)")
     p.add_argument("--no-record", action="store_true", help="do not write the Rerun recording (faster)")
+    p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures (faster start)")
+    p.add_argument(
+        "--scene-every",
+        type=argtypes.whole(1),
+        metavar="N",
+        help=f"the recording's 3D scene every N steps (default {POSE_EVERY}; more for long runs: a smaller recording)",
+    )
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
@@ -56,7 +64,7 @@ def _run(args: argparse.Namespace) -> int:
         return _view(sc, name, args)
     res = run_scenario(
         sc, name, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
-        progress=not args.quiet,
+        progress=not args.quiet, figures=not args.no_figures, keep_rows=False, scene_every=args.scene_every,
     )  # fmt: skip
     if not args.quiet:
         print(_summary(res))
@@ -102,12 +110,12 @@ def _compare(args: argparse.Namespace) -> int:
     out = args.out or DEFAULT_OUT / sc.name
     results = compare(
         sc, names, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
-        progress=not args.quiet,
+        progress=not args.quiet, figures=not args.no_figures, scene_every=args.scene_every,
     )  # fmt: skip
     if not args.quiet:
         for r in results:
             print(_summary(r))
-        print(f"table: {out / 'comparison.md'}; overlay figures: {out / 'figures'}/")
+        print(f"table: {out / 'comparison.md'}" + ("" if args.no_figures else f"; overlay figures: {out / 'figures'}/"))
         print(f"per-run outputs (metrics.json, recording.rrd, figures/): {out}/<controller>/")
     return 0
 

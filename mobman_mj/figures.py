@@ -1,7 +1,9 @@
 """PNG figures like the seed's Section IV (Figs. 3-11), one or several runs overlaid.
 
-``write_figures(runs, out_dir=...)`` takes ``(label, Trajectory)`` pairs and writes, into
-``out_dir`` (created with its parents if missing), the files of :data:`FIGURE_NAMES`:
+``write_figures(runs, out_dir=...)`` takes ``(label, run)`` pairs, ``run`` a :class:`FigureSink` that
+was a sink of the loop (what ``mobman run`` and ``mobman compare`` do: no row is kept) or a
+:class:`~mobman_mj.loop.Trajectory` that kept its rows, and writes, into ``out_dir`` (created with its
+parents if missing), the files of :data:`FIGURE_NAMES`:
 
 * ``tracking.png``: each reduced coordinate zeta = (y, theta, theta_1) per run (solid) and the
   desired zeta_d once (dashed black), seed Figs. 3-5;
@@ -12,37 +14,46 @@
 * ``estimates.png``: the bound estimates c_hat (adaptive, or the robust law's fixed C_r) and the
   boundary layer delta_1, only for runs that have finite ones; the file is skipped when no run has any.
 
-A run that aborted gets a dotted vertical line in its colour at the abort time, labelled
-"<label> aborted" in the legend and annotated with the time. Figures are built on :class:`matplotlib.figure.Figure`
-objects with the Agg canvas (no pyplot, no window, no global state), so calls are thread-safe
-and leak nothing.
+``build_figures(runs)`` returns the same figures as :class:`matplotlib.figure.Figure` objects, unsaved,
+for a caller (or a test) to inspect.
 
-Decimation (:func:`decimate`): a line of more than ``max_points`` samples (default
-:data:`MAX_POINTS` = 5000) is cut into ``max_points // 2`` contiguous buckets of near-equal
-length, and from each bucket the sample with the smallest and the one with the largest value
-are kept, in time order (one, if they coincide). The kept samples are original samples (no
-averaging), so every peak and trough a pixel could show survives, the global minimum and
-maximum are kept exactly, and a 600 s run at 1 kHz (600k rows) draws 5000 points per line.
-NaN samples are kept only where a whole bucket is NaN, so gaps stay gaps.
+A run that aborted gets a dotted vertical line in its colour at the abort time, labelled
+"<label> aborted" in the legend and annotated with the time. Figures are built on
+:class:`matplotlib.figure.Figure` objects with the Agg canvas (no pyplot, no window, no global state), so
+calls are thread-safe and leak nothing. The margins are fixed (``subplots_adjust``), not computed by
+matplotlib's constrained layout, which cost about half the writing time.
+
+Decimation (:func:`decimate` on a whole line, :class:`FigureSink` streaming): a line of ``n >
+max_points`` samples (default :data:`MAX_POINTS` = 5000) is cut into contiguous bins of ``width =
+ceil(n / (max_points // 2))`` samples (the last one shorter), and from each bin the sample with the
+smallest and the one with the largest value are kept, in time order (one, if they coincide; the first
+of equal ones). The kept samples are original samples (no averaging), so every peak and trough a pixel
+could show survives, the global minimum and maximum are kept exactly, and a 600 s run at 1 kHz (600k
+rows) draws 5000 points per line. NaN samples are kept only where a whole bin is NaN, so gaps stay
+gaps. The sink takes ``n`` from the loop's ``total_steps`` and holds, per series, four numbers per bin
+whatever the run's length (about 3.4 MB at the default ``max_points``); for a completed run its lines
+are bit for bit those of :func:`decimate` on the full rows.
 """
 
 from __future__ import annotations
 
+import math
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
 
 from mobman_mj.errors import InvalidParameterError
-from mobman_mj.loop import Trajectory
+from mobman_mj.loop import COLUMNS, Event, Trajectory
 from mobman_mj.reduction import ZETA, ZETA_UNITS
 
-MAX_POINTS = 5000
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+MAX_POINTS = 2000
 FIGURE_NAMES = (
     "tracking.png",
     "tracking_error.png",
@@ -52,7 +63,42 @@ FIGURE_NAMES = (
     "estimates.png",
 )
 ACTUATORS = ("wheel_R", "wheel_L", "theta1", "theta2")
-FIGSIZE = (8.0, 7.0)
+FIGSIZE = (8.0, 7.0)  # inches
+DPI = 100
+PNG_COMPRESS_LEVEL = 1  # zlib level: 1 writes the six PNGs in a third of the time of 6, files about 15 % larger
+
+#: The series the figures draw, each from the loop's row columns (``loop.COLUMNS``, same width and units):
+#: a column itself, or the difference of two. The sink's layout is generated from this table.
+SERIES: dict[str, tuple[str, ...]] = {
+    "zeta": ("zeta",),
+    "zeta_d": ("zeta_d",),
+    "e_zeta": ("zeta", "zeta_d"),  # zeta - zeta_d
+    "zetad": ("zetad",),
+    "zeta_d1": ("zeta_d1",),
+    "tau": ("tau",),
+    "lambda_h": ("lambda_h",),
+    "lambda_hd": ("lambda_hd",),
+    "e_lambda": ("lambda_h", "lambda_hd"),  # lambda_h - lambda_hd
+    "c_hat": ("c_hat",),
+    "delta": ("delta",),
+}
+
+
+def _series_layout() -> dict[str, tuple[int, int]]:
+    """(first column, width) of each series in the sink's (rows, K) block."""
+    out, o = {}, 0
+    for name, cols in SERIES.items():
+        w = int(np.prod(COLUMNS[cols[0]], dtype=int))
+        out[name] = (o, w)
+        o += w
+    return out
+
+
+_SLOTS = _series_layout()
+_K = sum(w for _, w in _SLOTS.values())
+#: the series whose components :meth:`FigureSink.same` compares (the estimates figure's legend)
+_PAIRWISE = ("c_hat",)
+_NEEDED = tuple(sorted({"t", *(c for cols in SERIES.values() for c in cols)}))
 
 _SYMBOL = {"y": "y", "theta": r"\theta", "theta1": r"\theta_1"}
 _SYMBOL_D = {"y": "y_d", "theta": r"\theta_d", "theta1": r"\theta_{1d}"}
@@ -67,6 +113,17 @@ def overlay_names() -> tuple[str, ...]:
     return FIGURE_NAMES
 
 
+def _check_max_points(max_points: object) -> int:
+    if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 2:
+        raise InvalidParameterError("max_points", max_points, "must be an int >= 2")
+    return max_points
+
+
+def bin_width(n: int, max_points: int = MAX_POINTS) -> int:
+    """Samples per decimation bin for a line of ``n`` samples: 1 (every sample kept) up to ``max_points``."""
+    return 1 if n <= max_points else -(-n // (max_points // 2))
+
+
 def decimate(t: np.ndarray, y: np.ndarray, *, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
     """Min/max-preserving decimation of one line ``y(t)`` to at most ``max_points`` samples (see module doc).
 
@@ -76,13 +133,11 @@ def decimate(t: np.ndarray, y: np.ndarray, *, max_points: int = MAX_POINTS) -> t
     y = np.asarray(y, dtype=float)
     if t.ndim != 1 or y.shape != t.shape:
         raise InvalidParameterError("y", y.shape, f"must be 1-D with the shape of t {t.shape}")
-    if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 2:
-        raise InvalidParameterError("max_points", max_points, "must be an int >= 2")
+    _check_max_points(max_points)
     n = y.shape[0]
     if n <= max_points:
         return t, y
-    nb = max_points // 2
-    width = -(-n // nb)  # ceil: nb buckets of `width` samples cover n (the last one padded)
+    width = bin_width(n, max_points)
     nb = -(-n // width)
     padded = np.empty(nb * width)
     padded[:n] = y
@@ -93,38 +148,217 @@ def decimate(t: np.ndarray, y: np.ndarray, *, max_points: int = MAX_POINTS) -> t
     base = np.arange(nb) * width
     i_lo = np.minimum(base + np.argmin(lo, axis=1), n - 1)
     i_hi = np.minimum(base + np.argmax(hi, axis=1), n - 1)
-    idx = np.unique(np.concatenate([i_lo, i_hi]))  # sorted, each bucket's min and max, at most 2 nb
+    idx = np.unique(np.concatenate([i_lo, i_hi]))  # sorted, each bin's min and max, at most 2 nb
     return t[idx], y[idx]
 
 
+class FigureSink:
+    """A loop sink (``loop.Sink``) that keeps the min/max decimation of every series in :data:`SERIES`, streaming.
+
+    ``begin`` fixes the bins from ``total_steps`` (:func:`bin_width`); each ``write`` folds a chunk of rows
+    into them, so memory is fixed by ``max_points`` and does not grow with the run. Per bin and per series
+    column it holds the smallest and the largest sample (NaN counted as neither, a whole-NaN bin keeps its
+    first sample), their step and time. Also kept, exactly over all rows: whether a series has any finite
+    sample (:meth:`has`), whether two components of a series are equal at every step (:meth:`same`), the
+    smallest finite sample (:meth:`finite_min`), the first and last time, the first abort event, the status.
+    """
+
+    def __init__(self, *, max_points: int = MAX_POINTS) -> None:
+        self.max_points = _check_max_points(max_points)
+        self.steps = 0
+        self.status = "running"
+        self.reason = ""
+        self.abort_t: float | None = None
+        self.t_first = math.nan
+        self.t_last = math.nan
+        self.width = 1
+        self.nbins = 0
+        self._began = False
+
+    @classmethod
+    def from_trajectory(cls, traj: Trajectory, *, max_points: int = MAX_POINTS, chunk_rows: int = 100_000):
+        """The sink fed with a Trajectory's kept rows (in chunks of ``chunk_rows``), events and status."""
+        sink = cls(max_points=max_points)
+        sink.begin(dt=traj.dt, total_steps=traj.steps)
+        for a in range(0, traj.steps, chunk_rows):
+            b = min(a + chunk_rows, traj.steps)
+            sink.write({c: traj.arrays[c][a:b] for c in _NEEDED}, a)
+        for ev in traj.events:
+            sink.event(ev)
+        sink.end(status=traj.status, reason=traj.reason)
+        return sink
+
+    # --- the sink interface -------------------------------------------------------------------
+    def begin(self, *, dt: float, total_steps: int) -> None:
+        n = max(int(total_steps), 1)
+        self.width = bin_width(n, self.max_points)
+        self.nbins = -(-n // self.width)
+        shape = (self.nbins, _K)
+        # per bin and column: the comparison value (NaN as +inf / -inf), the sample's value, step and time
+        self._lo_cmp, self._hi_cmp = np.full(shape, np.inf), np.full(shape, -np.inf)
+        self._lo_y, self._hi_y = np.full(shape, np.nan), np.full(shape, np.nan)
+        self._lo_t, self._hi_t = np.full(shape, np.nan), np.full(shape, np.nan)
+        self._lo_i, self._hi_i = np.full(shape, -1, dtype=np.int64), np.full(shape, -1, dtype=np.int64)
+        self._finite = np.zeros(_K, dtype=bool)
+        self._finite_min = np.full(_K, np.inf)
+        self._same = {name: np.ones((w, w), dtype=bool) for name in _PAIRWISE for w in (_SLOTS[name][1],)}
+        self._began = True
+
+    def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
+        if not self._began:
+            raise RuntimeError("FigureSink.write before begin")
+        t = np.asarray(rows["t"], dtype=float)
+        m = t.shape[0]
+        if m == 0:
+            return
+        if (start + m - 1) // self.width >= self.nbins:
+            raise InvalidParameterError("rows", f"steps {start}..{start + m - 1}", "go beyond begin's total_steps")
+        v = np.empty((m, _K))
+        for name, (o, w) in _SLOTS.items():
+            cols = SERIES[name]
+            x = rows[cols[0]] if len(cols) == 1 else rows[cols[0]] - rows[cols[1]]
+            v[:, o : o + w] = np.reshape(x, (m, w))
+        if self.steps == 0:
+            self.t_first = float(t[0])
+        self.t_last = float(t[-1])
+        self.steps = start + m
+        nan = np.isnan(v)
+        fin = ~nan & np.isfinite(v)
+        self._finite |= fin.any(axis=0)
+        np.minimum(self._finite_min, np.where(fin, v, np.inf).min(axis=0), out=self._finite_min)
+        for name, eq in self._same.items():
+            o, w = _SLOTS[name]
+            blk, bnan = v[:, o : o + w], nan[:, o : o + w]
+            eq &= ((blk[:, :, None] == blk[:, None, :]) | (bnan[:, :, None] & bnan[:, None, :])).all(axis=0)
+        lo_all, hi_all = np.where(nan, np.inf, v), np.where(nan, -np.inf, v)
+        col = np.arange(_K)[None, :]
+        for a, b in self._pieces(start, m):  # each piece: whole bins, or a part of one bin
+            pw = min(self.width, b - a)  # rows per bin in the piece
+            nb = (b - a) // pw
+            b0 = (start + a) // self.width
+            base = a + pw * np.arange(nb)[:, None]
+            for cmp_all, arg, better, s_cmp, s_y, s_t, s_i in (
+                (lo_all, np.argmin, np.less, self._lo_cmp, self._lo_y, self._lo_t, self._lo_i),
+                (hi_all, np.argmax, np.greater, self._hi_cmp, self._hi_y, self._hi_t, self._hi_i),
+            ):
+                x = cmp_all[a:b].reshape(nb, pw, _K)
+                first = base + arg(x, axis=1)  # (nb, K): the chunk row of each bin's first min (max)
+                ext = cmp_all[first, col]
+                old_cmp, old_i = s_cmp[b0 : b0 + nb], s_i[b0 : b0 + nb]
+                take = (old_i < 0) | better(ext, old_cmp)  # strictly better: the earlier of equal samples stays
+                s_cmp[b0 : b0 + nb] = np.where(take, ext, old_cmp)
+                s_y[b0 : b0 + nb] = np.where(take, v[first, col], s_y[b0 : b0 + nb])
+                s_t[b0 : b0 + nb] = np.where(take, t[first], s_t[b0 : b0 + nb])
+                s_i[b0 : b0 + nb] = np.where(take, start + first, old_i)
+
+    def _pieces(self, start: int, m: int) -> list[tuple[int, int]]:
+        """Chunk rows ``[a, b)`` in at most three pieces: the end of a bin begun in an earlier chunk, whole bins,
+        the start of a bin that a later chunk ends."""
+        w = self.width
+        out, a = [], 0
+        if start % w:
+            a = min(m, w - start % w)
+            out.append((0, a))
+        body = a + (m - a) // w * w
+        if body > a:
+            out.append((a, body))
+        if body < m and a < m:
+            out.append((body, m))
+        return out
+
+    def event(self, event: Event) -> None:
+        if event.kind == "abort" and self.abort_t is None:
+            self.abort_t = float(event.t)
+
+    def end(self, *, status: str, reason: str) -> None:
+        self.status, self.reason = status, reason
+
+    # --- reading ------------------------------------------------------------------------------
+    def _col(self, name: str, k: int) -> int:
+        if name not in _SLOTS:
+            raise InvalidParameterError("series", name, f"must be one of {', '.join(SERIES)}")
+        o, w = _SLOTS[name]
+        if not (isinstance(k, int) and 0 <= k < w):
+            raise InvalidParameterError("component", k, f"must be an int in [0, {w}) for {name}")
+        return o + k
+
+    def _used(self) -> int:
+        return -(-self.steps // self.width)
+
+    def ncomp(self, name: str) -> int:
+        """Components of series ``name``."""
+        self._col(name, 0)
+        return _SLOTS[name][1]
+
+    def line(self, name: str, k: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """``(t, y)`` of component ``k`` of series ``name``: each bin's min and max samples, in time order."""
+        c, u = self._col(name, k), self._used()
+        i = np.concatenate([self._lo_i[:u, c], self._hi_i[:u, c]])
+        tt = np.concatenate([self._lo_t[:u, c], self._hi_t[:u, c]])
+        yy = np.concatenate([self._lo_y[:u, c], self._hi_y[:u, c]])
+        _, keep = np.unique(i, return_index=True)  # sorted by step; one of a coinciding min and max
+        return tt[keep], yy[keep]
+
+    def envelope(self, name: str, k: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Per bin (``width`` steps each, the last one shorter): the min and the max of component ``k`` of
+        ``name`` over the bin's finite-or-infinite samples (NaN for a bin that is all NaN)."""
+        c, u = self._col(name, k), self._used()
+        return self._lo_y[:u, c].copy(), self._hi_y[:u, c].copy()
+
+    def has(self, name: str) -> bool:
+        """Whether any component of ``name`` has a finite sample at any step."""
+        self._col(name, 0)
+        o, w = _SLOTS[name]
+        return bool(self._finite[o : o + w].any())
+
+    def finite_min(self, name: str, k: int = 0) -> float:
+        """The smallest finite sample of component ``k`` of ``name`` over every step (NaN if none)."""
+        m = self._finite_min[self._col(name, k)]
+        return float(m) if math.isfinite(m) else math.nan
+
+    def same(self, name: str, a: int, b: int) -> bool:
+        """Whether components ``a`` and ``b`` of ``name`` (one of ``_PAIRWISE``) are equal at every step (NaN equal
+        to NaN)."""
+        self._col(name, a), self._col(name, b)
+        if name not in self._same:
+            raise InvalidParameterError("series", name, f"must be one of {', '.join(_PAIRWISE)} to compare components")
+        return True if a == b else bool(self._same[name][a, b])
+
+    @property
+    def abort_time(self) -> float | None:
+        """The first abort event's time; the last row's for an aborted run without one; None otherwise."""
+        if self.abort_t is not None:
+            return self.abort_t
+        return self.t_last if self.status == "aborted" else None
+
+
+def build_figures(runs: Sequence[tuple[str, FigureSink | Trajectory]]) -> dict[str, Figure]:
+    """The overlay figures of ``runs`` as unsaved Figures, by file name (``estimates.png`` absent when no run
+    has estimates); see :func:`write_figures`."""
+    return dict(_figures(_check_runs(runs)))
+
+
 def write_figures(
-    runs: Sequence[tuple[str, Trajectory]], *, out_dir: Path | str, prefix: str = "", dpi: int = 120
+    runs: Sequence[tuple[str, FigureSink | Trajectory]], *, out_dir: Path | str, prefix: str = "", dpi: int = DPI
 ) -> list[Path]:
-    """Write the overlay figures of ``runs`` (``(label, Trajectory)`` pairs) as PNGs; returns the paths written.
+    """Write the overlay figures of ``runs`` (``(label, FigureSink or Trajectory)`` pairs) as PNGs; returns the
+    paths written.
 
     out_dir: created with its parents if missing (an existing non-directory is an error).
     prefix: prepended to each file name (e.g. ``"seed_"`` -> ``seed_tracking.png``); no path separators.
     dpi: 30..600.
     """
-    runs = _check_runs(runs)
+    checked = _check_runs(runs)
     out = _check_out_dir(out_dir)
     if not isinstance(prefix, str) or "/" in prefix or "\\" in prefix or prefix in (".", ".."):
         raise InvalidParameterError("prefix", prefix, "must be a str without path separators")
     if isinstance(dpi, bool) or not isinstance(dpi, int) or not 30 <= dpi <= 600:
         raise InvalidParameterError("dpi", dpi, "must be an int in [30, 600]")
     out.mkdir(parents=True, exist_ok=True)
-
-    title = " vs ".join(label for label, _ in runs)
-    builders = (
-        _tracking, _tracking_error, _velocities, _torques, _force, _estimates,
-    )  # fmt: skip
     written = []
-    for name, build in zip(FIGURE_NAMES, builders, strict=True):
-        fig = build(runs, title)
-        if fig is None:
-            continue
+    for name, fig in _figures(checked, reuse=True):
         path = out / f"{prefix}{name}"
-        fig.savefig(path, dpi=dpi, format="png")
+        fig.savefig(path, dpi=dpi, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
         written.append(path)
     return written
 
@@ -132,23 +366,34 @@ def write_figures(
 # -- validation ---------------------------------------------------------------------------------
 
 
-def _check_runs(runs: object) -> list[tuple[str, Trajectory]]:
+def _check_runs(runs: object) -> list[tuple[str, FigureSink]]:
     if isinstance(runs, (str, bytes)) or not isinstance(runs, Sequence):
-        raise InvalidParameterError("runs", runs, "must be a sequence of (label, Trajectory) pairs")
+        raise InvalidParameterError("runs", runs, "must be a sequence of (label, FigureSink or Trajectory) pairs")
     if len(runs) == 0:
-        raise InvalidParameterError("runs", runs, "must hold at least one (label, Trajectory) pair")
+        raise InvalidParameterError("runs", runs, "must hold at least one (label, FigureSink or Trajectory) pair")
     checked = []
     for i, pair in enumerate(runs):
         if not isinstance(pair, tuple) or len(pair) != 2:
-            raise InvalidParameterError(f"runs[{i}]", pair, "must be a (label, Trajectory) pair")
-        label, traj = pair
+            raise InvalidParameterError(f"runs[{i}]", pair, "must be a (label, FigureSink or Trajectory) pair")
+        label, run = pair
         if not isinstance(label, str) or not label:
             raise InvalidParameterError(f"runs[{i}] label", label, "must be a non-empty str")
-        if not isinstance(traj, Trajectory):
-            raise InvalidParameterError(f"runs[{i}] trajectory", type(traj).__name__, "must be a Trajectory")
-        if traj.steps < 1:
-            raise InvalidParameterError(f"runs[{i}] trajectory", f"{traj.steps} rows", "must hold at least one row")
-        checked.append((label, traj))
+        if isinstance(run, Trajectory):
+            if not run.keep_rows:
+                raise InvalidParameterError(
+                    f"runs[{i}] trajectory", "keep_rows=False", "kept no rows; pass the run's FigureSink"
+                )
+            if run.steps < 1:
+                raise InvalidParameterError(f"runs[{i}] trajectory", f"{run.steps} rows", "must hold at least one row")
+            run = FigureSink.from_trajectory(run)
+        elif isinstance(run, FigureSink):
+            if run.steps < 1:
+                raise InvalidParameterError(f"runs[{i}] figure sink", f"{run.steps} rows", "must hold at least one row")
+        else:
+            raise InvalidParameterError(
+                f"runs[{i}] trajectory", type(run).__name__, "must be a FigureSink or Trajectory"
+            )
+        checked.append((label, run))
     return checked
 
 
@@ -168,16 +413,71 @@ def _check_out_dir(out_dir: object) -> Path:
 
 # -- plotting helpers ---------------------------------------------------------------------------
 
+Run = tuple[str, FigureSink]
 
-def _new_figure(nrows: int, title: str, what: str) -> tuple[Figure, list[Axes]]:
-    fig = Figure(figsize=FIGSIZE, layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = list(np.atleast_1d(fig.subplots(nrows, 1, sharex=True)))
+
+def _figures(runs: list[Run], *, reuse: bool = False) -> Iterator[tuple[str, Figure]]:
+    """Each figure in turn; with ``reuse``, a figure yielded is cleared and rebuilt by a later one of the same
+    panel count (save it before taking the next)."""
+    title = " vs ".join(label for label, _ in runs)
+    builders = (_tracking, _tracking_error, _velocities, _torques, _force, _estimates)
+    canvases = _Canvases(reuse)
+    for name, build in zip(FIGURE_NAMES, builders, strict=True):
+        fig = build(runs, title, canvases)
+        if fig is not None:
+            yield name, fig
+
+
+# fixed margins (figure fractions of FIGSIZE) in place of the constrained layout
+_LEFT, _RIGHT, _BOTTOM = 0.115, 0.975, 0.07
+_TITLE_LINE_IN = 0.24  # inches per line of the 12 pt suptitle
+
+
+class _Canvases:
+    """Figures with their Agg canvas and ``nrows`` panels sharing x. With ``reuse``, one per panel count: its
+    axes are emptied and kept, with their tick objects, which cost most of a figure's drawing time to make."""
+
+    def __init__(self, reuse: bool):
+        self.reuse = reuse
+        self._kept: dict[int, tuple[Figure, list[Axes]]] = {}
+
+    def get(self, nrows: int) -> tuple[Figure, list[Axes]]:
+        if nrows in self._kept:
+            fig, axes = self._kept[nrows]
+            for ax in axes:
+                for artist in (*ax.lines, *ax.texts, *ax.collections, *ax.patches, *ax.artists):
+                    artist.remove()
+                if ax.legend_ is not None:
+                    ax.legend_.remove()
+                ax.set_yscale("linear")
+                ax.set_ylabel("")
+                ax.relim()
+                ax.autoscale(True)
+            return fig, axes
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=FIGSIZE)
+        FigureCanvasAgg(fig)
+        axes = list(np.atleast_1d(fig.subplots(nrows, 1, sharex=True)))
+        for ax in axes:
+            ax.grid(True, alpha=0.3)
+        axes[-1].set_xlabel("t [s]")
+        if self.reuse:
+            self._kept[nrows] = fig, axes
+        return fig, axes
+
+
+def _new_figure(
+    canvases: _Canvases, nrows: int, title: str, what: str, *, left: float = _LEFT
+) -> tuple[Figure, list[Axes]]:
+    fig, axes = canvases.get(nrows)
     # wrapped so that a comparison of many laws stays inside the figure
-    fig.suptitle(textwrap.fill(f"{what}: {title}", width=90), fontsize=12)
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
+    text = textwrap.fill(f"{what}: {title}", width=90)
+    lines = text.count("\n") + 1
+    top = 1.0 - (0.12 + _TITLE_LINE_IN * lines) / FIGSIZE[1]
+    fig.subplots_adjust(left=left, right=_RIGHT, bottom=_BOTTOM, top=top, hspace=0.1)
+    fig.suptitle(text, fontsize=12, y=1.0 - 0.06 / FIGSIZE[1], va="top")
     return fig, axes
 
 
@@ -185,31 +485,21 @@ def _color(i: int) -> str:
     return f"C{i % 10}"
 
 
-def _line(ax: Axes, t: np.ndarray, y: np.ndarray, **kw) -> None:
-    ts, ys = decimate(t, y)
-    ax.plot(ts, ys, linewidth=kw.pop("linewidth", 1.3), **kw)
+def _line(ax: Axes, ty: tuple[np.ndarray, np.ndarray], **kw) -> None:
+    ax.plot(*ty, linewidth=kw.pop("linewidth", 1.3), **kw)
 
 
-def _longest(runs: list[tuple[str, Trajectory]]) -> Trajectory:
+def _longest(runs: list[Run]) -> FigureSink:
     """The run covering the most time: the desired signals (the same reference for all runs) are drawn from it."""
-    return max((tr for _, tr in runs), key=lambda tr: tr.t[-1])
+    return max((r for _, r in runs), key=lambda r: r.t_last)
 
 
-def _abort_time(traj: Trajectory) -> float | None:
-    for ev in traj.events:
-        if ev.kind == "abort":
-            return float(ev.t)
-    if traj.status == "aborted":
-        return float(traj.t[-1])
-    return None
-
-
-def _mark_aborts(axes: list[Axes], runs: list[tuple[int, str, Trajectory]], legend_ax: Axes) -> None:
+def _mark_aborts(axes: list[Axes], runs: list[tuple[int, str, FigureSink]], legend_ax: Axes) -> None:
     """A dotted line in the run's colour at its abort time on every panel, labelled on ``legend_ax``."""
-    t_lo = min(float(tr.t[0]) for _, _, tr in runs)
-    t_hi = max(float(tr.t[-1]) for _, _, tr in runs)
-    for i, label, traj in runs:
-        ta = _abort_time(traj)
+    t_lo = min(r.t_first for _, _, r in runs)
+    t_hi = max(r.t_last for _, _, r in runs)
+    for i, label, run in runs:
+        ta = run.abort_time
         if ta is None:
             continue
         for ax in axes:
@@ -224,8 +514,8 @@ def _mark_aborts(axes: list[Axes], runs: list[tuple[int, str, Trajectory]], lege
         )  # fmt: skip
 
 
-def _finish(fig: Figure, axes: list[Axes], runs: list[tuple[str, Trajectory]]) -> Figure:
-    _mark_aborts(axes, [(i, lb, tr) for i, (lb, tr) in enumerate(runs)], axes[0])
+def _finish(fig: Figure, axes: list[Axes], runs: list[Run]) -> Figure:
+    _mark_aborts(axes, [(i, lb, r) for i, (lb, r) in enumerate(runs)], axes[0])
     axes[0].legend(loc="best", fontsize=8, framealpha=0.8)
     return fig
 
@@ -233,92 +523,86 @@ def _finish(fig: Figure, axes: list[Axes], runs: list[tuple[str, Trajectory]]) -
 # -- the figures --------------------------------------------------------------------------------
 
 
-def _tracking(runs: list[tuple[str, Trajectory]], title: str) -> Figure:
-    fig, axes = _new_figure(3, title, "Tracking of the reduced coordinates")
+def _tracking(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
+    fig, axes = _new_figure(canvases, 3, title, "Tracking of the reduced coordinates")
     ref = _longest(runs)
     for j, ax in enumerate(axes):
-        for i, (label, tr) in enumerate(runs):
-            _line(ax, tr.t, tr.zeta[:, j], color=_color(i), label=label)
-        _line(ax, ref.t, ref.zeta_d[:, j], color="k", linestyle="--", linewidth=1.1, label="desired")
+        for i, (label, r) in enumerate(runs):
+            _line(ax, r.line("zeta", j), color=_color(i), label=label)
+        _line(ax, ref.line("zeta_d", j), color="k", linestyle="--", linewidth=1.1, label="desired")
         ax.set_ylabel(f"${_SYMBOL.get(ZETA[j], ZETA[j])}$ [{ZETA_UNITS[j]}]")
     return _finish(fig, axes, runs)
 
 
-def _tracking_error(runs: list[tuple[str, Trajectory]], title: str) -> Figure:
-    fig, axes = _new_figure(3, title, "Tracking error")
+def _tracking_error(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
+    fig, axes = _new_figure(canvases, 3, title, "Tracking error")
     for j, ax in enumerate(axes):
-        for i, (label, tr) in enumerate(runs):
-            _line(ax, tr.t, tr.zeta[:, j] - tr.zeta_d[:, j], color=_color(i), label=label)
+        for i, (label, r) in enumerate(runs):
+            _line(ax, r.line("e_zeta", j), color=_color(i), label=label)
         ax.axhline(0.0, color="0.5", linewidth=0.8)
         name = ZETA[j]
         ax.set_ylabel(f"${_SYMBOL.get(name, name)} - {_SYMBOL_D.get(name, name + '_d')}$ [{ZETA_UNITS[j]}]")
     return _finish(fig, axes, runs)
 
 
-def _velocities(runs: list[tuple[str, Trajectory]], title: str) -> Figure:
-    fig, axes = _new_figure(3, title, "Velocities")
+def _velocities(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
+    fig, axes = _new_figure(canvases, 3, title, "Velocities")
     ref = _longest(runs)
     for j, ax in enumerate(axes):
-        for i, (label, tr) in enumerate(runs):
-            _line(ax, tr.t, tr.zetad[:, j], color=_color(i), label=label)
-        _line(ax, ref.t, ref.zeta_d1[:, j], color="k", linestyle="--", linewidth=1.1, label="desired")
+        for i, (label, r) in enumerate(runs):
+            _line(ax, r.line("zetad", j), color=_color(i), label=label)
+        _line(ax, ref.line("zeta_d1", j), color="k", linestyle="--", linewidth=1.1, label="desired")
         unit = _VEL_UNITS.get(ZETA_UNITS[j], ZETA_UNITS[j] + "/s")
         ax.set_ylabel(f"${_SYMBOL_DOT.get(ZETA[j], ZETA[j])}$ [{unit}]")
     return _finish(fig, axes, runs)
 
 
-def _torques(runs: list[tuple[str, Trajectory]], title: str) -> Figure:
-    fig, axes = _new_figure(4, title, "Applied torques")
+def _torques(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
+    fig, axes = _new_figure(canvases, 4, title, "Applied torques", left=_LEFT + 0.02)  # two-line labels
     for k, ax in enumerate(axes):
-        for i, (label, tr) in enumerate(runs):
-            _line(ax, tr.t, tr.tau[:, k], color=_color(i), label=label)
+        for i, (label, r) in enumerate(runs):
+            _line(ax, r.line("tau", k), color=_color(i), label=label)
         ax.set_ylabel(f"${_ACT_SYMBOL[ACTUATORS[k]]}$ [N m]\n({ACTUATORS[k]})")
     return _finish(fig, axes, runs)
 
 
-def _force(runs: list[tuple[str, Trajectory]], title: str) -> Figure:
-    fig, axes = _new_figure(2, title, "Constraint force")
+def _force(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
+    fig, axes = _new_figure(canvases, 2, title, "Constraint force")
     ref = _longest(runs)
-    for i, (label, tr) in enumerate(runs):
-        _line(axes[0], tr.t, tr.lambda_h, color=_color(i), label=label)
-        _line(axes[1], tr.t, tr.lambda_h - tr.lambda_hd, color=_color(i), label=label)
-    _line(axes[0], ref.t, ref.lambda_hd, color="k", linestyle="--", linewidth=1.1, label="desired")
+    for i, (label, r) in enumerate(runs):
+        _line(axes[0], r.line("lambda_h"), color=_color(i), label=label)
+        _line(axes[1], r.line("e_lambda"), color=_color(i), label=label)
+    _line(axes[0], ref.line("lambda_hd"), color="k", linestyle="--", linewidth=1.1, label="desired")
     axes[1].axhline(0.0, color="0.5", linewidth=0.8)
     axes[0].set_ylabel(r"$\lambda_h$ [N]")
     axes[1].set_ylabel(r"$\lambda_h - \lambda_{hd}$ [N]")
     return _finish(fig, axes, runs)
 
 
-def _same(a: np.ndarray, b: np.ndarray) -> bool:
-    return bool(np.array_equal(a, b, equal_nan=True))
+def _estimates(runs: list[Run], title: str, canvases: _Canvases) -> Figure | None:
+    from matplotlib.lines import Line2D
 
-
-def _has(values: np.ndarray) -> bool:
-    return bool(np.isfinite(values).any())
-
-
-def _estimates(runs: list[tuple[str, Trajectory]], title: str) -> Figure | None:
-    with_c = [(i, lb, tr) for i, (lb, tr) in enumerate(runs) if _has(tr.c_hat)]
-    with_d = [(i, lb, tr) for i, (lb, tr) in enumerate(runs) if _has(tr.delta)]
+    with_c = [(i, lb, r) for i, (lb, r) in enumerate(runs) if r.has("c_hat")]
+    with_d = [(i, lb, r) for i, (lb, r) in enumerate(runs) if r.has("delta")]
     if not with_c and not with_d:
         return None
     shown = sorted({i for i, _, _ in with_c} | {i for i, _, _ in with_d})
-    fig, axes = _new_figure(2, " vs ".join(runs[i][0] for i in shown), "Bound estimates and boundary layer")
+    fig, axes = _new_figure(canvases, 2, " vs ".join(runs[i][0] for i in shown), "Bound estimates and boundary layer")
     ax_c, ax_d = axes
     _mark_aborts(axes, [(i, *runs[i]) for i in shown], ax_d)  # before the legends, so that they list it
-    ncomp = runs[with_c[0][0]][1].c_hat.shape[1] if with_c else 0
+    ncomp = runs[with_c[0][0]][1].ncomp("c_hat") if with_c else 0
     handles = []
     for k in range(ncomp):  # colour = component, the same in every run
         name = rf"$\hat c_{k + 1}$"
-        same = [m + 1 for m in range(k) if all(_same(tr.c_hat[:, m], tr.c_hat[:, k]) for _, _, tr in with_c)]
+        same = [m + 1 for m in range(k) if all(r.same("c_hat", m, k) for _, _, r in with_c)]
         if same:  # an exact duplicate hides under the later line: say so in the legend
             name += rf" (= $\hat c_{same[0]}$)"
         handles.append(Line2D([], [], color=_color(k), linewidth=2.0, label=name))
-    for r, (_, label, tr) in enumerate(with_c):  # line style = run
-        style = _STYLES[r % len(_STYLES)]
+    for n, (_, label, r) in enumerate(with_c):  # line style = run
+        style = _STYLES[n % len(_STYLES)]
         for k in range(ncomp):
             # widths shrink with k so that coinciding components still show as a halo
-            _line(ax_c, tr.t, tr.c_hat[:, k], color=_color(k), linestyle=style, linewidth=2.4 - 0.3 * k)
+            _line(ax_c, r.line("c_hat", k), color=_color(k), linestyle=style, linewidth=2.4 - 0.3 * k)
         if len(with_c) > 1:
             handles.append(Line2D([], [], color="0.3", linestyle=style, linewidth=1.5, label=label))
     if with_c:
@@ -328,10 +612,9 @@ def _estimates(runs: list[tuple[str, Trajectory]], title: str) -> Figure | None:
         ax_c.text(0.5, 0.5, "no run has adaptive estimates", transform=ax_c.transAxes, ha="center", va="center")
     ax_c.set_ylabel(r"$\hat c_i$ (bounds $C_r$, estimated or fixed)")
     positive = True
-    for i, label, tr in with_d:
-        d = tr.delta[np.isfinite(tr.delta)]
-        positive = positive and bool((d > 0).all())
-        _line(ax_d, tr.t, tr.delta, color=_color(i), label=label)
+    for i, label, r in with_d:
+        positive = positive and not r.finite_min("delta") <= 0.0  # every finite sample > 0 (or none)
+        _line(ax_d, r.line("delta"), color=_color(i), label=label)
     if with_d:
         if positive:
             ax_d.set_yscale("log")

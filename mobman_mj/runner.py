@@ -13,11 +13,12 @@ import json
 import math
 import platform
 import sys
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -31,6 +32,9 @@ from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Plant
 from mobman_mj.reduction import ZETA, Reduction
 from mobman_mj.scenario import Scenario, make_controller
+
+if TYPE_CHECKING:
+    from mobman_mj.figures import FigureSink
 
 
 @dataclass
@@ -110,6 +114,35 @@ class RunResult:
     metrics: dict[str, Any]
     out_dir: Path | None = None
     files: dict[str, Path] = field(default_factory=dict)
+    #: the figures' decimated series (``figures.FigureSink``) when the run wrote figures
+    figure_data: FigureSink | None = None
+
+
+class _TimedSink:
+    """A loop sink passed through, adding the wall time spent in its calls to ``timings[key]`` (s)."""
+
+    def __init__(self, sink: Any, timings: dict[str, float], key: str):
+        self.sink, self.timings, self.key = sink, timings, key
+        timings.setdefault(key, 0.0)
+
+    def _timed(self, f: Callable[..., None], *args: Any, **kw: Any) -> None:
+        t0 = time.perf_counter()
+        try:
+            f(*args, **kw)
+        finally:
+            self.timings[self.key] += time.perf_counter() - t0
+
+    def begin(self, **kw: Any) -> None:
+        self._timed(self.sink.begin, **kw)
+
+    def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
+        self._timed(self.sink.write, rows, start)
+
+    def event(self, event: Any) -> None:
+        self._timed(self.sink.event, event)
+
+    def end(self, **kw: Any) -> None:
+        self._timed(self.sink.end, **kw)
 
 
 class _Progress:
@@ -144,11 +177,20 @@ def run_scenario(
     seed: int | None = None,
     duration_s: float | None = None,
     progress: bool = False,
+    scene_every: int | None = None,
+    timings: dict[str, float] | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures.
 
-    seed, duration_s: override the scenario's. keep_rows: keep every row in the returned Trajectory
-    (needed for figures). record: write the Rerun recording (needs ``out_dir``).
+    seed, duration_s: override the scenario's. keep_rows: keep every row in the returned Trajectory (memory
+    grows with the run; the figures do not need it: they come from a streaming ``figures.FigureSink``,
+    kept in ``RunResult.figure_data``). record: write the Rerun recording (needs ``out_dir``).
+    figures: write figures/*.png (needs ``out_dir``). scene_every: the recording's 3D scene every this many
+    steps (default ``recording.POSE_EVERY``; more for long runs: a smaller file).
+    timings: if given, filled with wall seconds per part: ``build`` (plant, nominal model, reduction,
+    controller), ``loop`` (the closed loop without the sinks below; on a process's first run it includes
+    loading or compiling the compiled kernels), ``metrics`` (its sink, the result, the schema check, the
+    file), ``recording`` (the recorder's construction and calls), ``figures`` (the sink and the PNGs).
     """
     if controller not in controllers.CONTROLLERS:
         raise UnknownNameError("controller", controller, controllers.CONTROLLERS)
@@ -159,30 +201,51 @@ def run_scenario(
         tail = {} if scenario.tail_start_s < duration_s else {"tail_start_s": -1.0}
         scenario = scenario.with_overrides(duration_s=float(duration_s), **tail)
     seed = scenario.seed if seed is None else seed
+    tm: dict[str, float] = {} if timings is None else timings
+    clock = time.perf_counter()
     setup = build(scenario)
     ctrl = make_controller(scenario, controller)
+    tm["build"] = time.perf_counter() - clock
     sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
-    sinks: list = [sink]
+    sinks: list = [(sink, "metrics")]
     files: dict[str, Path] = {}
+    fig_sink = None
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         if record:
-            from mobman_mj.recording import Recorder
+            from mobman_mj.recording import POSE_EVERY, Recorder
 
+            clock = time.perf_counter()
             files["recording"] = out_dir / "recording.rrd"
-            sinks.append(Recorder(files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}"))
+            rec = Recorder(
+                files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}",
+                pose_every=POSE_EVERY if scene_every is None else scene_every,
+            )  # fmt: skip
+            tm["recording"] = time.perf_counter() - clock
+            sinks.append((rec, "recording"))
+        if figures:
+            from mobman_mj.figures import FigureSink
+
+            fig_sink = FigureSink()
+            sinks.append((fig_sink, "figures"))
+    sinks = [s if timings is None else _TimedSink(s, tm, key) for s, key in sinks]
     bar = _Progress(f"{scenario.name}/{controller}", progress)
+    before = {k: tm.get(k, 0.0) for k in ("metrics", "recording", "figures")}
+    clock = time.perf_counter()
     try:
         traj = run(
             plant=setup.plant, reduction=setup.reduction, controller=ctrl, reference=scenario.reference.build(),
             q0=setup.q0, duration_s=scenario.duration_s, disturbance=scenario.disturbance.build(),
             sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
             lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
-            progress=bar, sinks=sinks, keep_rows=keep_rows or (figures and out_dir is not None),
+            progress=bar, sinks=sinks, keep_rows=keep_rows,
         )  # fmt: skip
     finally:
         bar.close()
+    in_sinks = sum(tm.get(k, 0.0) - before[k] for k in before)
+    tm["loop"] = time.perf_counter() - clock - in_sinks
+    clock = time.perf_counter()
     simulated = traj.steps * traj.dt
     metrics: dict[str, Any] = {
         "schema_version": 1,
@@ -210,15 +273,18 @@ def run_scenario(
         },
     }
     validate(metrics)
-    res = RunResult(scenario, controller, traj, metrics, out_dir, files)
+    res = RunResult(scenario, controller, traj, metrics, out_dir, files, fig_sink)
     if out_dir is not None:
         files["metrics"] = out_dir / "metrics.json"
         files["metrics"].write_text(json.dumps(metrics, indent=2) + "\n")
-        if figures and traj.steps > 1:
-            from mobman_mj.figures import write_figures
+    tm["metrics"] = tm.get("metrics", 0.0) + time.perf_counter() - clock
+    if fig_sink is not None and fig_sink.steps > 1:
+        from mobman_mj.figures import write_figures
 
-            for p in write_figures([(controller, traj)], out_dir=out_dir / "figures"):
-                files[p.stem] = p
+        clock = time.perf_counter()
+        for p in write_figures([(controller, fig_sink)], out_dir=out_dir / "figures"):
+            files[p.stem] = p
+        tm["figures"] = tm.get("figures", 0.0) + time.perf_counter() - clock
     return res
 
 
@@ -231,23 +297,26 @@ def compare(
     seed: int | None = None,
     duration_s: float | None = None,
     progress: bool = False,
+    figures: bool = True,
+    keep_rows: bool = False,
+    scene_every: int | None = None,
 ) -> list[RunResult]:
     """Run each controller (default: the scenario's), write each run's outputs under ``out_dir/<controller>``,
-    the overlay figures under ``out_dir/figures`` and the table ``out_dir/comparison.md``."""
+    the overlay figures under ``out_dir/figures`` (from each run's ``figure_data``; none with ``figures=False``)
+    and the table ``out_dir/comparison.md``. keep_rows, scene_every: as in :func:`run_scenario`."""
     names = list(names or scenario.controllers)
     for n in names:
         if n not in controllers.CONTROLLERS:
             raise UnknownNameError("controller", n, controllers.CONTROLLERS)
     out_dir = Path(out_dir)
-    results = [
-        run_scenario(
-            scenario, n, out_dir=out_dir / n, record=record, seed=seed, duration_s=duration_s, progress=progress
-        )
-        for n in names
-    ]
-    from mobman_mj.figures import write_figures
+    kw = {"record": record, "seed": seed, "duration_s": duration_s, "progress": progress, "figures": figures}
+    kw.update(keep_rows=keep_rows, scene_every=scene_every)
+    results = [run_scenario(scenario, n, out_dir=out_dir / n, **kw) for n in names]
+    overlays = [(r.controller, r.figure_data) for r in results if r.figure_data is not None and r.figure_data.steps > 1]
+    if overlays:
+        from mobman_mj.figures import write_figures
 
-    write_figures([(r.controller, r.traj) for r in results if r.traj.steps > 1], out_dir=out_dir / "figures")
+        write_figures(overlays, out_dir=out_dir / "figures")
     (out_dir / "comparison.md").write_text(comparison_table(results))
     return results
 

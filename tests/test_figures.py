@@ -1,21 +1,37 @@
-"""The overlay figures: files written, validation, and the min/max-preserving decimation."""
+"""The overlay figures: files written, what they draw, validation, and the min/max-preserving decimation (whole
+lines, and streamed by the figure sink)."""
 
 from __future__ import annotations
 
+import functools
 import time
 
 import numpy as np
 import pytest
 
 from mobman_mj.errors import InvalidParameterError
-from mobman_mj.figures import FIGURE_NAMES, MAX_POINTS, decimate, overlay_names, write_figures
+from mobman_mj.figures import (
+    FIGURE_NAMES,
+    MAX_POINTS,
+    PNG_COMPRESS_LEVEL,
+    SERIES,
+    FigureSink,
+    bin_width,
+    build_figures,
+    decimate,
+    overlay_names,
+    write_figures,
+)
 from mobman_mj.loop import Event, Trajectory
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def synthetic(n: int = 400, *, estimates: bool, aborted: bool = False, dt: float = 1e-3) -> Trajectory:
-    """A Trajectory filled by hand (no simulation): smooth signals, NaN estimates unless ``estimates``."""
+def synthetic(
+    n: int = 400, *, estimates: bool, aborted: bool = False, dt: float = 1e-3, abort_step: int | None = None
+) -> Trajectory:
+    """A Trajectory filled by hand (no simulation): smooth signals, NaN estimates unless ``estimates``; an aborted
+    one has an abort event at ``abort_step`` (default the last row)."""
     tr = Trajectory(capacity=n, nq=9, dt=dt)
     t = np.arange(n) * dt
     a = tr.arrays
@@ -31,8 +47,9 @@ def synthetic(n: int = 400, *, estimates: bool, aborted: bool = False, dt: float
     a["delta"][:] = 1.0 / (1.0 + t) ** 2 if estimates else np.nan
     tr.steps = n
     if aborted:
+        k = n - 1 if abort_step is None else abort_step
         tr.status, tr.reason = "aborted", "test abort"
-        tr.events.append(Event(t=float(t[-1]), step=n - 1, kind="abort", message="test abort"))
+        tr.events.append(Event(t=float(t[k]), step=k, kind="abort", message="test abort"))
     else:
         tr.status = "completed"
     return tr
@@ -71,10 +88,76 @@ def test_no_estimates_no_file(tmp_path):
     assert not (tmp_path / "x_estimates.png").exists()
 
 
-def test_estimates_only_for_runs_that_have_them_and_abort_marker(tmp_path):
-    runs = [("a", synthetic(estimates=True, aborted=True)), ("b", synthetic(600, estimates=False))]
-    paths = write_figures(runs, out_dir=tmp_path, dpi=50)
-    assert_pngs(paths, FIGURE_NAMES)
+def _legend_labels(ax) -> list[str]:
+    leg = ax.get_legend()
+    return [] if leg is None else [t.get_text() for t in leg.get_texts()]
+
+
+def _vlines_at(ax, x: float) -> list:
+    """The vertical lines of ``ax`` at ``x`` (data coordinates)."""
+    return [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 2 and np.all(np.asarray(ln.get_xdata()) == x)]
+
+
+def test_estimates_only_for_runs_that_have_them_and_abort_marker():
+    a = synthetic(estimates=True, aborted=True, abort_step=250)
+    b = synthetic(600, estimates=False)
+    ta = float(a.t[250])
+    figs = build_figures([("a", a), ("b", b)])
+    assert list(figs) == list(FIGURE_NAMES)
+    # the estimates figure: run a only (b has NaN estimates), its five components, its boundary layer
+    ax_c, ax_d = figs["estimates.png"].axes
+    assert figs["estimates.png"]._suptitle.get_text().endswith(": a")
+    assert _legend_labels(ax_c) == [rf"$\hat c_{k}$" for k in range(1, 6)]
+    assert ax_c.get_legend().get_title().get_text() == "a"
+    marks = _vlines_at(ax_c, ta)
+    drawn = [ln for ln in ax_c.get_lines() if ln not in marks]
+    sink = FigureSink.from_trajectory(a)
+    assert len(drawn) == 5
+    for k, ln in enumerate(drawn):
+        np.testing.assert_array_equal(ln.get_ydata(), sink.line("c_hat", k)[1])
+    assert _legend_labels(ax_d) == ["a aborted", "a"]
+    assert ax_d.get_yscale() == "log"  # every finite delta > 0
+    # the abort marker: a dotted line in a's colour at its abort time on every panel of every figure, labelled
+    # once per figure, with the time annotated; nothing for b, which completed
+    for name, fig in figs.items():
+        legend_ax = ax_d if name == "estimates.png" else fig.axes[0]
+        for ax in fig.axes:
+            marks = _vlines_at(ax, ta)
+            assert len(marks) == 1, (name, ax.get_ylabel())
+            assert marks[0].get_linestyle() == ":" and marks[0].get_color() == "C0"
+        labels = [lb for ax in fig.axes for lb in _legend_labels(ax)]
+        assert labels.count("a aborted") == 1 and "a aborted" in _legend_labels(legend_ax), name
+        assert not any("b aborted" in lb for lb in labels), name
+        notes = [t.get_text() for t in legend_ax.texts]
+        assert f"a aborted\nt = {ta:.3g} s" in notes, name
+        assert not any(t.startswith("b aborted") for ax in fig.axes for t in (x.get_text() for x in ax.texts)), name
+    # and b is drawn where it belongs: in the tracking figure, as a second run
+    assert _legend_labels(figs["tracking.png"].axes[0])[:2] == ["a", "b"]
+
+
+def test_estimates_legend_marks_exact_duplicates_only():
+    """c_hat_5 equal to c_hat_4 at every step is marked; equal except at one step that no bin keeps is not."""
+    tr = synthetic(20_000, estimates=True)
+    tr.arrays["c_hat"][:, 4] = tr.arrays["c_hat"][:, 3]
+    assert _legend_labels(build_figures([("x", tr)])["estimates.png"].axes[0])[4] == r"$\hat c_5$ (= $\hat c_4$)"
+    k = 10_001  # inside a bin, neither its min nor its max (the estimates grow linearly)
+    tr.arrays["c_hat"][k, 4] = 0.5 * (tr.arrays["c_hat"][k - 1, 3] + tr.arrays["c_hat"][k, 3])
+    sink = FigureSink.from_trajectory(tr)
+    np.testing.assert_array_equal(sink.line("c_hat", 3)[1], sink.line("c_hat", 4)[1])  # decimated: alike
+    assert not sink.same("c_hat", 3, 4)
+    assert _legend_labels(build_figures([("x", tr)])["estimates.png"].axes[0])[4] == r"$\hat c_5$"
+
+
+def test_written_figures_are_the_built_ones(tmp_path):
+    """write_figures reuses one figure per panel count; each PNG is byte for byte the fresh figure's."""
+    runs = [("a", synthetic(3000, estimates=True, aborted=True, abort_step=2000)), ("b", synthetic(estimates=False))]
+    paths = write_figures(runs, out_dir=tmp_path / "reused", dpi=50)
+    fresh = build_figures(runs)
+    for p in paths:
+        fresh[p.name].savefig(
+            tmp_path / p.name, dpi=50, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL}
+        )
+        assert p.read_bytes() == (tmp_path / p.name).read_bytes(), p.name
 
 
 def test_missing_parent_dirs_are_created(tmp_path):
@@ -159,3 +242,134 @@ def test_long_run_is_fast(tmp_path):
     paths = write_figures([("long", tr)], out_dir=tmp_path, dpi=50)
     assert len(paths) == len(FIGURE_NAMES)
     assert time.perf_counter() - t0 < 20.0
+
+
+# -- the streaming decimation (FigureSink) against the full rows -----------------------------------
+
+
+@functools.lru_cache(maxsize=8)
+def rough_cached(n: int) -> Trajectory:
+    """rough(n), built once per size (the tests only read it)."""
+    return rough(n)
+
+
+def rough(n: int, seed: int = 0) -> Trajectory:
+    """A Trajectory with every column random-walk noise, spikes, repeated values and NaN gaps: the hard cases."""
+    rng = np.random.default_rng(seed)
+    tr = Trajectory(capacity=n, nq=9, dt=1e-3)
+    tr.arrays["t"][:] = np.cumsum(np.full(n, 1e-3)) - 1e-3  # MuJoCo's accumulated time, not k dt
+    for name, a in tr.arrays.items():
+        if name == "t":
+            continue
+        a[:] = np.cumsum(rng.normal(size=a.shape), axis=0) if a.dtype == float else rng.random(a.shape) < 0.5
+    for name in ("tau", "c_hat", "lambda_h"):
+        a = tr.arrays[name].reshape(n, -1)
+        a[rng.integers(0, n, 5)] = 1e6  # lone spikes
+        a[rng.integers(0, n, 5)] = -1e6
+        a[n // 3 : n // 3 + 50] = 7.0  # a plateau: equal values, the first one kept
+    tr.arrays["delta"][n // 2 : n // 2 + 3 * bin_width(n)] = np.nan  # whole bins of NaN
+    tr.arrays["delta"][: n // 4 : 3] = np.nan  # NaN inside bins
+    tr.steps = n
+    tr.status = "completed"
+    return tr
+
+
+def _full(tr: Trajectory, name: str) -> np.ndarray:
+    """Series ``name`` (figures.SERIES) from the full rows, (n, width)."""
+    cols = SERIES[name]
+    x = getattr(tr, cols[0]) if len(cols) == 1 else getattr(tr, cols[0]) - getattr(tr, cols[1])
+    return x.reshape(tr.steps, -1)
+
+
+def _streamed(tr: Trajectory, chunks: list[int], total_steps: int | None = None) -> FigureSink:
+    sink = FigureSink()
+    sink.begin(dt=tr.dt, total_steps=tr.steps if total_steps is None else total_steps)
+    start = 0
+    for m in chunks:
+        sink.write({c: tr.arrays[c][start : start + m] for c in tr.arrays}, start)
+        start += m
+    assert start == tr.steps
+    sink.end(status=tr.status, reason="")
+    return sink
+
+
+def _chunking(n: int, kind: str) -> list[int]:
+    if kind == "loop":  # what the loop sends: chunk_rows = 1000, the last one partial
+        return [1000] * (n // 1000) + ([n % 1000] if n % 1000 else [])
+    if kind == "random":
+        rng = np.random.default_rng(n)
+        sizes = []
+        while sum(sizes) < n:
+            sizes.append(int(min(rng.integers(1, 3 * bin_width(n) + 2), n - sum(sizes))))
+        return sizes
+    return [n]  # one chunk
+
+
+@pytest.mark.parametrize("n", [1, 1999, 2000, 2001, 20_000, 300_007])
+@pytest.mark.parametrize("chunks", ["loop", "random", "one"])
+@pytest.mark.parametrize("series", list(SERIES))
+def test_streamed_envelope_is_the_full_rows_min_max_per_bin(n, chunks, series):
+    """Per bin of ``width`` steps: the sink's min and max equal the plain min/max of the full rows (NaN ignored,
+    NaN for a whole-NaN bin); its line equals decimate() of the full rows, bit for bit."""
+    tr = rough_cached(n)
+    sink = _streamed(tr, _chunking(n, chunks))
+    full = _full(tr, series)
+    w = sink.width
+    assert w == bin_width(n) and sink.nbins == -(-n // w) <= max(n, MAX_POINTS // 2)
+    for k in range(full.shape[1]):
+        lo, hi = sink.envelope(series, k)
+        ref_lo, ref_hi = [], []
+        for b in range(0, n, w):  # the plain reference
+            seg = full[b : b + w, k]
+            seg = seg[~np.isnan(seg)]
+            ref_lo.append(seg.min() if seg.size else np.nan)
+            ref_hi.append(seg.max() if seg.size else np.nan)
+        np.testing.assert_array_equal(lo, ref_lo)
+        np.testing.assert_array_equal(hi, ref_hi)
+        ts, ys = sink.line(series, k)
+        t_ref, y_ref = decimate(tr.t, full[:, k])
+        np.testing.assert_array_equal(ts, t_ref)
+        np.testing.assert_array_equal(ys, y_ref)
+        assert len(ys) <= max(MAX_POINTS, 1)
+    assert sink.has(series) == bool(np.isfinite(full).any())
+
+
+def test_sink_state_does_not_grow_with_the_run():
+    sizes = {}
+    for n in (20_000, 600_000):
+        sink = FigureSink()
+        sink.begin(dt=1e-3, total_steps=n)
+        sizes[n] = sum(v.nbytes for v in vars(sink).values() if isinstance(v, np.ndarray))
+    assert sizes[600_000] == sizes[20_000] < 4e6
+
+
+def test_aborted_run_keeps_the_bins_of_its_plan():
+    """A run that stops early fills only the first bins of the width planned from total_steps; the envelope is
+    still each bin's min and max, and the abort time is the abort event's."""
+    tr = rough(20_000)
+    tr.status = "aborted"
+    tr.events.append(Event(t=float(tr.t[-1]), step=19_999, kind="abort", message="x"))
+    sink = _streamed(tr, _chunking(20_000, "loop"), total_steps=600_000)
+    sink.event(tr.events[0])
+    w = bin_width(600_000)
+    assert sink.width == w
+    lo, hi = sink.envelope("tau", 2)
+    full = tr.tau[:, 2]
+    assert len(lo) == -(-20_000 // w)
+    np.testing.assert_array_equal(lo, [full[b : b + w].min() for b in range(0, 20_000, w)])
+    np.testing.assert_array_equal(hi, [full[b : b + w].max() for b in range(0, 20_000, w)])
+    assert sink.abort_time == float(tr.t[-1])
+
+
+def test_sink_rejects_rows_beyond_its_plan_and_unknown_series():
+    sink = FigureSink()
+    sink.begin(dt=1e-3, total_steps=10)
+    tr = rough(20)
+    with pytest.raises(InvalidParameterError):
+        sink.write({c: tr.arrays[c] for c in tr.arrays}, 0)
+    with pytest.raises(InvalidParameterError):
+        sink.line("q")
+    with pytest.raises(InvalidParameterError):
+        sink.line("zeta", 3)
+    with pytest.raises(InvalidParameterError):
+        FigureSink(max_points=1)
