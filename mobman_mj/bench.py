@@ -19,11 +19,20 @@ the same run:
 * memory: the peak resident set size (``resource.getrusage(RUSAGE_SELF).ru_maxrss``, the whole
   process: interpreter, MuJoCo, Pinocchio, numba) of a ``--long-s`` run against a ``SHORT_S`` run,
   each in a fresh subprocess with recording off and ``keep_rows=False`` (MEMORY_CONTROLLER), and how much each run
-  raised the peak over what the process held before it started.
+  raised the peak over what the process held before it started;
+* start-up (issue 10): the wall and CPU time of ``mobman run paper --duration 0.1 --no-record --quiet`` with
+  and without ``--no-figures``, each in a fresh process, warm (numba's cache filled) and cold (an empty
+  ``NUMBA_CACHE_DIR``: every kernel compiled, as on a fresh install's first run); and the parts of that run
+  path with recording and figures on (:func:`startup_parts`): interpreter start and exit, imports (numba's
+  among them), the scenario file, building plant, nominal model, reduction and law, loading or compiling the
+  kernels, the loop, metrics, recording, figures;
+* memory on the user's path (issue 12): the peak RSS of a fresh process running ``mobman run`` with
+  recording and figures on for ``--user-long-s`` against ``USER_SHORT_S``, what a recording costs per
+  simulated second, and the recording with ``--scene-every SPARSE_SCENE_EVERY``.
 
 Each figure is the median over ``--repeat`` batches (batches of the different pieces alternate, so
 that a change in the machine's load hits them alike). The targets (issue 6) are printed next to the
-figures; they are not assertions.
+figures; they are not assertions. ``mobman warmup`` (:func:`warmup`) compiles every kernel into numba's cache.
 """
 
 from __future__ import annotations
@@ -32,6 +41,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -44,6 +54,7 @@ import mujoco
 import numpy as np
 
 from mobman_mj import argtypes
+from mobman_mj.recording import POSE_EVERY
 
 TARGET_LOOP = 3.0  # closed loop (adaptive robust, recording off) / raw mj_step
 TARGET_RECORDING = 1.25  # recording on / off
@@ -257,6 +268,141 @@ def memory(duration_s: float) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+# -- start-up: a short run's cost outside the simulation, in fresh processes -------------------------------------
+
+#: the command whose start-up the targets are about (a warm start without figures at most TARGET_START_S)
+START_ARGS = ("run", SCENARIO, "--duration", "0.1", "--no-record", "--quiet")
+TARGET_START_S = 1.0
+TARGET_FIGURES_S = 1.0
+STARTUP_CONTROLLER = "adaptive_robust"  # the paper scenario's first law: what `mobman run paper` runs
+PARTS = ("build", "kernels", "loop", "metrics", "recording", "figures")
+
+_STARTUP_CHILD = """
+import time
+t0 = time.perf_counter()
+import gc, json, sys, tempfile
+from pathlib import Path
+import numpy
+t1 = time.perf_counter()
+import numba
+t_numba = time.perf_counter() - t1
+import mobman_mj.cli  # what the mobman command imports first
+from mobman_mj import scenario as scn
+from mobman_mj.runner import run_scenario
+gc.freeze()  # as `mobman run` does once it has imported (commands._imported)
+t_imports = time.perf_counter() - t0
+sc = scn.resolve(sys.argv[1])
+t_scenario = time.perf_counter() - t0 - t_imports
+out = Path(tempfile.mkdtemp(prefix="mobman-bench-start-"))
+runs = []
+for i in range(2):  # the second run in the same process: kernels loaded, modules imported
+    timings = {}
+    t1 = time.perf_counter()
+    run_scenario(sc, sys.argv[2], duration_s=float(sys.argv[3]), out_dir=out / str(i), record=True, figures=True,
+                 keep_rows=False, timings=timings)
+    timings["wall"] = time.perf_counter() - t1
+    runs.append(timings)
+print(json.dumps({"imports": t_imports, "numba_import": t_numba, "scenario": t_scenario, "runs": runs,
+                  "in_process": time.perf_counter() - t0}))
+"""
+
+
+def _fresh_env(cold: bool, tmp: str) -> dict[str, str]:
+    env = dict(os.environ)
+    if cold:  # an empty numba cache: every kernel is compiled, as on a fresh install's first run
+        env["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="numba-cold-", dir=tmp)
+    return env
+
+
+def startup_parts(cold: bool, duration_s: float = 0.1) -> dict:
+    """One fresh process running the ``mobman run`` path twice (recording and figures on), the parts of a start
+    with one run in seconds, which add up to ``total``.
+
+    imports: ``mobman_mj.cli`` and the runner (``numba import``: numba's share, not added); scenario: reading the
+    scenario file; then the first run's parts from ``run_scenario(timings=...)``: kernels is its loop minus the
+    second run's (numba loading, or with ``cold`` compiling, the kernels, and first-call costs), loop the second
+    run's; rest: the first run's wall time not in its parts. python: the process's wall time minus what it
+    measured itself (interpreter start and exit). total: the process's wall time less the second run's.
+    """
+    with tempfile.TemporaryDirectory(prefix="mobman-bench-") as tmp:
+        t0 = time.perf_counter()
+        out = subprocess.run(
+            [sys.executable, "-P", "-c", _STARTUP_CHILD, SCENARIO, STARTUP_CONTROLLER, repr(duration_s)],
+            capture_output=True, text=True, check=False, env=_fresh_env(cold, tmp),
+        )  # fmt: skip
+        wall = time.perf_counter() - t0
+    if out.returncode != 0:
+        raise RuntimeError(f"start-up run failed: {out.stderr.strip()[-2000:]}")
+    doc = json.loads(out.stdout.strip().splitlines()[-1])
+    first, second = doc["runs"]
+    parts = {"python": wall - doc["in_process"], "imports": doc["imports"], "numba import": doc["numba_import"]}
+    parts["scenario"] = doc["scenario"]
+    parts.update(build=first["build"], kernels=first["loop"] - second["loop"], loop=second["loop"])
+    parts.update({k: first[k] for k in ("metrics", "recording", "figures")})
+    parts["rest"] = first["wall"] - sum(first[k] for k in ("build", "loop", "metrics", "recording", "figures"))
+    parts["total"] = wall - second["wall"]
+    parts["second run"] = second["wall"]
+    parts["figures again"] = second["figures"]
+    return parts
+
+
+def _mobman() -> list[str]:
+    """The installed ``mobman`` command beside this interpreter, else the module."""
+    script = Path(sys.executable).with_name("mobman")
+    return [str(script)] if script.exists() else [sys.executable, "-P", "-m", "mobman_mj.cli"]
+
+
+def _child_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def start_command(extra: tuple[str, ...], cold: bool) -> tuple[float, float]:
+    """(wall s, CPU s of all its threads) of ``mobman`` + START_ARGS + ``extra`` in a fresh process (exit 0)."""
+    with tempfile.TemporaryDirectory(prefix="mobman-bench-") as tmp:
+        argv = [*_mobman(), *START_ARGS, "--out", str(Path(tmp) / "out"), *extra]
+        c0, t0 = _child_cpu_s(), time.perf_counter()
+        out = subprocess.run(argv, capture_output=True, text=True, check=False, env=_fresh_env(cold, tmp))
+        wall, cpu = time.perf_counter() - t0, _child_cpu_s() - c0
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(argv)} exited {out.returncode}: {out.stderr.strip()[-2000:]}")
+    return wall, cpu
+
+
+# -- memory on the user's path: `mobman run` with recording and figures -------------------------------------------
+
+USER_SHORT_S = 20.0
+SPARSE_SCENE_EVERY = 100
+_USER_MEMORY_CHILD = """
+import json, resource, sys, tempfile
+from pathlib import Path
+from mobman_mj.cli import main
+out = Path(tempfile.mkdtemp(prefix="mobman-bench-mem-"))
+argv = ["run", sys.argv[1], "--controller", sys.argv[2], "--duration", sys.argv[3], "--out", str(out), "--quiet"]
+if sys.argv[4] != "0":
+    argv += ["--scene-every", sys.argv[4]]
+rc = main(argv)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+rrd = out / "recording.rrd"
+m = json.loads((out / "metrics.json").read_text())
+print(json.dumps({"rc": rc, "peak_kib": peak, "rrd_bytes": rrd.stat().st_size, "status": m["status"],
+                  "simulated_s": m["run"]["simulated_s"], "figures": len(list((out / "figures").glob("*.png")))}))
+"""
+
+
+def user_memory(duration_s: float, scene_every: int = 0) -> dict:
+    """Peak RSS of a fresh process running ``mobman run`` (MEMORY_CONTROLLER, recording and figures on) for
+    ``duration_s``, and the recording's size; ``scene_every`` > 0 passes ``--scene-every``."""
+    out = subprocess.run(
+        [sys.executable, "-P", "-c", _USER_MEMORY_CHILD, SCENARIO, MEMORY_CONTROLLER, repr(duration_s),
+         str(scene_every)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    if out.returncode != 0:
+        raise RuntimeError(f"user-path memory run of {duration_s:g} s failed: {out.stderr.strip()[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def _ratio(x: float, ref: float) -> str:
     return f"{x / ref:7.2f}x"
 
@@ -269,10 +415,12 @@ def main(args: argparse.Namespace) -> int:
     from mobman_mj import controllers
 
     steps, repeat, long_s, short_s = args.steps, args.repeat, args.long_s, SHORT_S
+    start_repeat, user_long_s, user_short_s = args.start_repeat, args.user_long_s, USER_SHORT_S
     if args.quick:
         steps, repeat = min(steps, 300), 1
         long_s = min(long_s, 2.0)
         short_s = 0.5
+        start_repeat, user_long_s, user_short_s = 1, min(user_long_s, 2.0), 0.5
     names = list(controllers.CONTROLLERS)
     print(f"mobman bench: scenario {SCENARIO}, {repeat} batch(es) of {steps} steps, median per step")
     print(f"machine: {platform.machine()} {platform.processor() or ''} ({os.cpu_count()} CPUs), "
@@ -315,6 +463,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {dur:g} s: peak {m['peak_kib'] / 1024:.1f} MiB, raised by the run {rise:.1f} MiB, "
               f"{m['status']} ({m['simulated_s']:g} s simulated in {m['wall_s']:.1f} s)")  # fmt: skip
     print(f"  {long_s:g} s / {short_s:g} s = {mem_ratio:.3f}")
+    start = startup(start_repeat)
+    user = user_path_memory(user_short_s, user_long_s)
     ar = loop[LOOP_CONTROLLER][3]
     print("targets (issue 6; not assertions):")
     print(f"  closed loop {LOOP_CONTROLLER} / mj_step (paired) = {ar:.2f}  (target <= {TARGET_LOOP:g}): "
@@ -326,7 +476,92 @@ def main(args: argparse.Namespace) -> int:
               f"{_verdict(rec_ratio, TARGET_RECORDING)}")  # fmt: skip
     print(f"  memory {long_s:g} s / {short_s:g} s = {mem_ratio:.3f}  (target <= {TARGET_MEMORY:g}): "
           f"{_verdict(mem_ratio, TARGET_MEMORY)}")  # fmt: skip
+    print("targets (issues 10 and 12; not assertions):")
+    print(f"  warm start without figures ({start['no_figures_cmd']}) = {start['no_figures_warm']:.2f} s  "
+          f"(target <= {TARGET_START_S:g} s): {_verdict(start['no_figures_warm'], TARGET_START_S)}")  # fmt: skip
+    fw = start["warm"]["figures"]
+    print(f"  the six figures, first in a process (matplotlib's import included) = {fw:.2f} s  "
+          f"(target <= {TARGET_FIGURES_S:g} s): {_verdict(fw, TARGET_FIGURES_S)}")  # fmt: skip
+    print(f"  memory on the user's path {user_long_s:g} s / {user_short_s:g} s = {user['ratio']:.3f}  "
+          f"(target <= {TARGET_MEMORY:g}): {_verdict(user['ratio'], TARGET_MEMORY)}")  # fmt: skip
     return 0
+
+
+_PART_LABELS = {
+    "python": "python start and exit",
+    "imports": "imports (mobman_mj.cli, runner)",
+    "numba import": "  of which numba's",
+    "scenario": "scenario file",
+    "build": "build: plant, nominal, reduction, law",
+    "kernels": "kernels: numba load (warm) / compile (cold)",
+    "loop": "the loop",
+    "metrics": "metrics: sink, schema check, file",
+    "recording": "recording: rerun import, file",
+    "figures": "figures: matplotlib import, six PNGs",
+    "rest": "rest of run_scenario",
+    "total": "total (the process less its second run)",
+}
+
+
+def startup(repeat: int) -> dict:
+    """Print the start-up section: the target command warm and cold, and the parts of the run path; returns the
+    figures the targets use."""
+    nofig = ("--no-figures",)
+    cmd = "mobman " + " ".join((*START_ARGS, *nofig))
+    print(f"start-up, each in a fresh process (warm: numba's cache filled; cold: an empty NUMBA_CACHE_DIR, every "
+          f"kernel compiled; warm figures are medians of {repeat}, cold of 1):")  # fmt: skip
+    start_command((), cold=False)  # fills the cache (a no-op when it is full)
+    rows = {}
+    for label, extra in ((cmd, nofig), ("mobman " + " ".join(START_ARGS), ())):
+        warm = np.median([start_command(extra, cold=False) for _ in range(repeat)], axis=0)
+        rows[label] = (*warm, *start_command(extra, cold=True))
+    print(f"  {'command':<66} {'warm':>6} {'(CPU)':>7} {'cold':>6} {'(CPU)':>7}")
+    for label, (warm, warm_cpu, cold, cold_cpu) in rows.items():
+        print(f"  {label:<66} {warm:6.2f} {warm_cpu:7.2f} {cold:6.2f} {cold_cpu:7.2f}  s")
+    print("  (CPU: user + system of all the process's threads; on a shared machine wall times carry its load)")
+    warm_parts = [startup_parts(cold=False) for _ in range(repeat)]
+    warm = {k: float(np.median([p[k] for p in warm_parts])) for k in warm_parts[0]}
+    cold = startup_parts(cold=True)
+    print(f"  parts of `mobman run` with recording and figures ({STARTUP_CONTROLLER}, 0.1 s = 100 steps), s:")
+    print(f"    {'part':<46} {'warm':>7} {'cold':>7}")
+    for k, label in _PART_LABELS.items():
+        print(f"    {label:<46} {warm[k]:7.3f} {cold[k]:7.3f}")
+    again, fig_again = warm["second run"], warm["figures again"]
+    print(f"    (a second run in the same process: {again:.3f} s, its figures {fig_again:.3f} s; "
+          f"kernels = the first run's loop minus the second's)")  # fmt: skip
+    compile_s = cold["kernels"] - warm["kernels"]
+    print(f"  a cold start costs {cold['total'] - warm['total']:.1f} s more than a warm one, {compile_s:.1f} s of it "
+          f"compiling this law's kernels and the loop's into numba's cache, once per install (`mobman warmup` "
+          f"compiles every law's); numba's part of a warm start: its import {warm['numba import']:.2f} s and "
+          f"loading the kernels {warm['kernels']:.2f} s (numba {_numba_version()})")  # fmt: skip
+    return {"no_figures_cmd": cmd, "no_figures_warm": rows[cmd][0], "warm": warm, "cold": cold}
+
+
+def _numba_version() -> str:
+    import numba
+
+    return numba.__version__
+
+
+def user_path_memory(short_s: float, long_s: float) -> dict:
+    """Print the user's-path memory section (``mobman run``, recording and figures on); returns the ratio."""
+    a, b = user_memory(short_s), user_memory(long_s)
+    ratio = b["peak_kib"] / a["peak_kib"]
+    print(f"memory on the user's path (`mobman run {SCENARIO} --controller {MEMORY_CONTROLLER}`, recording and figures "
+          f"on; peak RSS of a fresh process):")  # fmt: skip
+    for dur, m in ((short_s, a), (long_s, b)):
+        print(f"  {dur:g} s: peak {m['peak_kib'] / 1024:.1f} MiB, recording {m['rrd_bytes'] / 1e6:.1f} MB, "
+              f"{m['figures']} figures, {m['status']} ({m['simulated_s']:g} s simulated)")  # fmt: skip
+    span = long_s - short_s
+    per_s = (b["peak_kib"] - a["peak_kib"]) / 1024 / span
+    rec_s = (b["rrd_bytes"] - a["rrd_bytes"]) / 1e6 / span
+    print(f"  {long_s:g} s / {short_s:g} s = {ratio:.3f}; peak memory {per_s:+.3f} MiB per simulated s; the recording "
+          f"{rec_s:.3f} MB per simulated s")  # fmt: skip
+    sparse = user_memory(short_s, scene_every=SPARSE_SCENE_EVERY)
+    print(f"  with --scene-every {SPARSE_SCENE_EVERY} (the 3D scene every {SPARSE_SCENE_EVERY} steps, not every "
+          f"{POSE_EVERY}): the {short_s:g} s recording {sparse['rrd_bytes'] / 1e6:.1f} MB against "
+          f"{a['rrd_bytes'] / 1e6:.1f} MB, peak {sparse['peak_kib'] / 1024:.1f} MiB")  # fmt: skip
+    return {"ratio": ratio}
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -335,15 +570,57 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeat", type=argtypes.whole(1), default=5, help="batches; the median is printed (default 5)")
     p.add_argument("--long-s", type=argtypes.seconds, default=600.0, dest="long_s",
                    help=f"simulated seconds of the long memory run, against {SHORT_S:g} s (default 600)")  # fmt: skip
+    p.add_argument("--start-repeat", type=argtypes.whole(1), default=5, dest="start_repeat",
+                   help="fresh processes per warm start-up figure; the median is printed (default 5)")  # fmt: skip
+    p.add_argument("--user-long-s", type=argtypes.seconds, default=300.0, dest="user_long_s",
+                   help=f"simulated seconds of the long `mobman run` memory run, against {USER_SHORT_S:g} s "
+                   "(default 300)")  # fmt: skip
     p.add_argument("--quick", action="store_true",
-                   help="a short smoke run: 300 steps, one batch, memory of 2 s against 0.5 s")  # fmt: skip
+                   help="a short smoke run: 300 steps, one batch, memory of 2 s against 0.5 s, "
+                   "one start-up each")  # fmt: skip
+
+
+WARMUP_STEPS = 10
+
+
+def warmup(args: argparse.Namespace) -> int:
+    """Compile every kernel a run uses into numba's cache: each shipped scenario with each law for WARMUP_STEPS
+    steps, no outputs. A fresh install's first run otherwise compiles its kernels itself (`mobman bench`: cold
+    start); afterwards each start only loads them."""
+    from numba.core import config
+
+    from mobman_mj import controllers
+    from mobman_mj import scenario as scn
+    from mobman_mj.runner import run_scenario
+
+    t0 = time.perf_counter()
+    n = 0
+    for name, path in scn.shipped().items():
+        sc = scn.load(path)
+        for law in controllers.CONTROLLERS:
+            run_scenario(sc, law, duration_s=WARMUP_STEPS * (sc.timestep_s or 1e-3), record=False, figures=False,
+                         keep_rows=False)  # fmt: skip
+            n += 1
+            if not args.quiet:
+                print(f"  {name} / {law}: {time.perf_counter() - t0:.1f} s", flush=True)
+    where = config.CACHE_DIR or "beside the installed modules (__pycache__), else numba's user cache folder"
+    if not args.quiet:
+        print(f"kernels of {n} runs compiled or loaded in {time.perf_counter() - t0:.1f} s; numba's cache: {where}")
+    return 0
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "bench",
-        help="cost per step of each piece of the closed loop against a raw mj_step; recording; memory",
+        help="cost per step of each piece of the closed loop against a raw mj_step; recording; memory; start-up",
         description=__doc__.split("\n\n")[0],
     )
     configure(p)
     p.set_defaults(func=main)
+    p = sub.add_parser(
+        "warmup",
+        help="compile every kernel into numba's cache now (else a fresh install's first run does, once)",
+        description=warmup.__doc__,
+    )
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=warmup)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 from pathlib import Path
 
 from mobman_mj import argtypes, controllers
@@ -54,8 +55,18 @@ def _summary(res) -> str:
     return f"{res.controller}: {status}; tail RMS {cells}; real-time factor {m['timing']['real_time_factor']:.2f}"
 
 
+def _imported() -> None:
+    """Called once the command has imported what it runs: the objects made so far (the modules, numba's among them)
+    live to the process's end, so the garbage collector is told to stop walking them (gc.freeze). Measured on a
+    warm `mobman run paper --duration 0.1 --no-record --no-figures`: about 0.2 s less CPU of about 1 s, most of
+    it in the interpreter's exit, one full collection fewer during the run."""
+    gc.freeze()
+
+
 def _run(args: argparse.Namespace) -> int:
     from mobman_mj.runner import run_scenario
+
+    _imported()
 
     sc = scn.resolve(args.scenario)
     name = args.controller or sc.controllers[0]
@@ -100,6 +111,8 @@ def _view(sc, name: str, args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     from mobman_mj.runner import compare
+
+    _imported()
 
     sc = scn.resolve(args.scenario)
     names = None

@@ -65,7 +65,7 @@ FIGURE_NAMES = (
 ACTUATORS = ("wheel_R", "wheel_L", "theta1", "theta2")
 FIGSIZE = (8.0, 7.0)  # inches
 DPI = 100
-PNG_COMPRESS_LEVEL = 1  # zlib level: 1 writes the six PNGs in a third of the time of 6, files about 15 % larger
+PNG_COMPRESS_LEVEL = 1  # zlib level: encodes the six PNGs about a third faster than the default 6; files about 12 % larger
 
 #: The series the figures draw, each from the loop's row columns (``loop.COLUMNS``, same width and units):
 #: a column itself, or the difference of two. The sink's layout is generated from this table.

@@ -1,14 +1,31 @@
-"""``mobman bench --quick`` runs and prints every row the benchmark promises (no timed assertions)."""
+"""``mobman bench --quick`` runs and prints every row the benchmark promises (no timed assertions); ``mobman warmup``
+fills numba's cache."""
 
 from __future__ import annotations
 
+import re
+
+import pytest
+
 from mobman_mj import controllers
+from mobman_mj import scenario as scn
+from mobman_mj.bench import _PART_LABELS, startup_parts, user_memory
 from mobman_mj.cli import main
 
 
-def test_bench_quick_prints_every_row(capsys):
-    assert main(["bench", "--quick"]) == 0
-    out = capsys.readouterr().out
+@pytest.fixture(scope="module")
+def quick_out():
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["bench", "--quick"]) == 0
+    return buf.getvalue()
+
+
+def test_bench_quick_prints_every_row(quick_out):
+    out = quick_out
     for row in ("raw mj_step", "Plant.measure", "Reduction.evaluate", "recording", "memory (peak RSS"):
         assert row in out, row
     for name in controllers.CONTROLLERS:
@@ -16,3 +33,43 @@ def test_bench_quick_prints_every_row(capsys):
         assert any(line.split()[:1] == [name] and "x" in line for line in out.splitlines()), name
     for target in ("target <= 3", "target <= 1.25", "target <= 1.2)"):
         assert target in out, target
+
+
+def test_bench_quick_prints_start_up_and_user_memory(quick_out):
+    out = quick_out
+    number = r"\s+(\d+\.\d+)"
+    for cmd in ("run paper --duration 0.1 --no-record --quiet --no-figures ", "run paper --duration 0.1 --no-record"):
+        assert re.search(re.escape(cmd) + r".*" + number * 4 + r"\s+s$", out, re.M), cmd
+    for label in _PART_LABELS.values():  # every part, warm and cold
+        assert re.search(re.escape(label) + number * 2, out), label
+    assert "memory on the user's path" in out and "MB per simulated s" in out and "--scene-every 100" in out
+    for target in ("warm start without figures", "the six figures", "memory on the user's path 2 s / 0.5 s"):
+        assert re.search(re.escape(target) + r".*\(target <= 1(\.2)?( s)?\): (ok|MISSED)", out), target
+
+
+def test_startup_parts_add_up_to_the_process():
+    """The parts, each measured on its own, add up to the start's wall time (only the gaps between them missing)."""
+    p = startup_parts(cold=False, duration_s=0.02)
+    parts = [k for k in _PART_LABELS if k not in ("total", "numba import")]
+    assert sum(p[k] for k in parts) == pytest.approx(p["total"], rel=0.02)
+    assert all(p[k] >= 0 for k in parts if k != "kernels")  # kernels is a difference of two loops
+
+
+def test_user_memory_run_writes_the_outputs():
+    m = user_memory(0.05)
+    assert m["rc"] == 0 and m["status"] == "completed" and m["figures"] == 6 and m["rrd_bytes"] > 0
+
+
+def test_warmup_runs_every_scenario_and_law(capsys):
+    assert main(["warmup"]) == 0
+    out = capsys.readouterr().out
+    for name in scn.shipped():
+        for law in controllers.CONTROLLERS:
+            assert f"  {name} / {law}: " in out
+    assert f"kernels of {len(scn.shipped()) * len(controllers.CONTROLLERS)} runs" in out
+
+
+def test_scene_every_makes_a_smaller_recording():
+    """--scene-every N (the option for long runs) thins the 3D scene: a smaller file for the same run."""
+    dense, sparse = user_memory(0.5), user_memory(0.5, scene_every=100)
+    assert sparse["rc"] == dense["rc"] == 0 and sparse["rrd_bytes"] < dense["rrd_bytes"]

@@ -373,3 +373,67 @@ def test_sink_rejects_rows_beyond_its_plan_and_unknown_series():
         sink.line("zeta", 3)
     with pytest.raises(InvalidParameterError):
         FigureSink(max_points=1)
+
+
+# -- the user's path: figures from the loop's sink, no rows kept ---------------------------------------------------
+
+
+def test_loop_sink_equals_the_kept_rows_and_writes_their_figures(tmp_path):
+    """The sink the loop fed (run_scenario, figures on) holds what the same run's kept rows give, and the PNGs it
+    wrote are byte for byte those of the rows."""
+    from mobman_mj import scenario as scn
+    from mobman_mj.runner import run_scenario
+
+    res = run_scenario(scn.resolve("paper"), "adaptive_robust", duration_s=0.5, out_dir=tmp_path / "run",
+                       record=False, keep_rows=True)  # fmt: skip
+    sink, ref = res.figure_data, FigureSink.from_trajectory(res.traj)
+    assert sink is not None and sink.steps == ref.steps == res.traj.steps
+    for name in SERIES:
+        for k in range(sink.ncomp(name)):
+            for a, b in zip(sink.line(name, k), ref.line(name, k), strict=True):
+                np.testing.assert_array_equal(a, b)
+    rows = write_figures([("adaptive_robust", res.traj)], out_dir=tmp_path / "rows")
+    assert [p.name for p in rows] == list(FIGURE_NAMES)
+    for p in rows:
+        assert (tmp_path / "run" / "figures" / p.name).read_bytes() == p.read_bytes(), p.name
+
+
+def test_mobman_run_keeps_no_rows_and_no_figures_flag(tmp_path, monkeypatch):
+    from mobman_mj import runner
+    from mobman_mj.cli import main
+
+    seen = []
+    real = runner.run_scenario
+
+    def spy(*a, **kw):
+        res = real(*a, **kw)
+        seen.append(res)
+        return res
+
+    monkeypatch.setattr(runner, "run_scenario", spy)
+    base = ["run", "paper", "--duration", "0.2", "--no-record", "--quiet"]
+    assert main([*base, "--out", str(tmp_path / "a")]) == 0
+    assert not seen[-1].traj.keep_rows and seen[-1].figure_data.steps == 200
+    assert sorted(p.name for p in (tmp_path / "a" / "figures").iterdir()) == sorted(FIGURE_NAMES)
+    assert main([*base, "--out", str(tmp_path / "b"), "--no-figures"]) == 0
+    assert seen[-1].figure_data is None and not (tmp_path / "b" / "figures").exists()
+    assert (tmp_path / "b" / "metrics.json").is_file()
+
+
+def test_compare_overlays_come_from_the_runs_sinks(tmp_path, monkeypatch):
+    from mobman_mj import figures
+    from mobman_mj import scenario as scn
+    from mobman_mj.runner import compare
+
+    got = []
+    real = figures.write_figures
+    monkeypatch.setattr(figures, "write_figures", lambda runs, **kw: got.append(runs) or real(runs, **kw))
+    results = compare(scn.resolve("paper"), ["adaptive_robust", "model_based"], out_dir=tmp_path, record=False,
+                      duration_s=0.2)  # fmt: skip
+    overlay = got[-1]
+    assert [lb for lb, _ in overlay] == ["adaptive_robust", "model_based"]
+    assert [r for _, r in overlay] == [res.figure_data for res in results]
+    assert all(not res.traj.keep_rows for res in results)
+    assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == sorted(FIGURE_NAMES)
+    compare(scn.resolve("paper"), ["pd"], out_dir=tmp_path / "nofig", record=False, duration_s=0.1, figures=False)
+    assert not (tmp_path / "nofig" / "figures").exists() and not (tmp_path / "nofig" / "pd" / "figures").exists()
