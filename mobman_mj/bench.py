@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import resource
@@ -463,7 +464,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {dur:g} s: peak {m['peak_kib'] / 1024:.1f} MiB, raised by the run {rise:.1f} MiB, "
               f"{m['status']} ({m['simulated_s']:g} s simulated in {m['wall_s']:.1f} s)")  # fmt: skip
     print(f"  {long_s:g} s / {short_s:g} s = {mem_ratio:.3f}")
-    start = startup(start_repeat)
+    start = startup(start_repeat, cold_commands=not args.quick)
     user = user_path_memory(user_short_s, user_long_s)
     ar = loop[LOOP_CONTROLLER][3]
     print("targets (issue 6; not assertions):")
@@ -503,9 +504,9 @@ _PART_LABELS = {
 }
 
 
-def startup(repeat: int) -> dict:
-    """Print the start-up section: the target command warm and cold, and the parts of the run path; returns the
-    figures the targets use."""
+def startup(repeat: int, cold_commands: bool = True) -> dict:
+    """Print the start-up section: the target command warm and cold (cold only with ``cold_commands``), and the
+    parts of the run path warm and cold; returns the figures the targets use."""
     nofig = ("--no-figures",)
     cmd = "mobman " + " ".join((*START_ARGS, *nofig))
     print(f"start-up, each in a fresh process (warm: numba's cache filled; cold: an empty NUMBA_CACHE_DIR, every "
@@ -514,10 +515,12 @@ def startup(repeat: int) -> dict:
     rows = {}
     for label, extra in ((cmd, nofig), ("mobman " + " ".join(START_ARGS), ())):
         warm = np.median([start_command(extra, cold=False) for _ in range(repeat)], axis=0)
-        rows[label] = (*warm, *start_command(extra, cold=True))
+        rows[label] = (*warm, *(start_command(extra, cold=True) if cold_commands else (math.nan, math.nan)))
     print(f"  {'command':<66} {'warm':>6} {'(CPU)':>7} {'cold':>6} {'(CPU)':>7}")
     for label, (warm, warm_cpu, cold, cold_cpu) in rows.items():
         print(f"  {label:<66} {warm:6.2f} {warm_cpu:7.2f} {cold:6.2f} {cold_cpu:7.2f}  s")
+    if not cold_commands:
+        print("  (--quick: the commands not measured cold; the parts below are)")
     print("  (CPU: user + system of all the process's threads; on a shared machine wall times carry its load)")
     warm_parts = [startup_parts(cold=False) for _ in range(repeat)]
     warm = {k: float(np.median([p[k] for p in warm_parts])) for k in warm_parts[0]}

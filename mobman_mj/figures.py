@@ -21,18 +21,21 @@ A run that aborted gets a dotted vertical line in its colour at the abort time, 
 "<label> aborted" in the legend and annotated with the time. Figures are built on
 :class:`matplotlib.figure.Figure` objects with the Agg canvas (no pyplot, no window, no global state), so
 calls are thread-safe and leak nothing. The margins are fixed (``subplots_adjust``), not computed by
-matplotlib's constrained layout, which cost about half the writing time.
+matplotlib's constrained layout, which cost about half the writing time; ``write_figures`` reuses one figure
+per panel count (emptied, its axes and tick objects kept), which gives the same PNG bytes as fresh figures.
 
 Decimation (:func:`decimate` on a whole line, :class:`FigureSink` streaming): a line of ``n >
-max_points`` samples (default :data:`MAX_POINTS` = 5000) is cut into contiguous bins of ``width =
+max_points`` samples (default :data:`MAX_POINTS` = 2000) is cut into contiguous bins of ``width =
 ceil(n / (max_points // 2))`` samples (the last one shorter), and from each bin the sample with the
 smallest and the one with the largest value are kept, in time order (one, if they coincide; the first
 of equal ones). The kept samples are original samples (no averaging), so every peak and trough a pixel
 could show survives, the global minimum and maximum are kept exactly, and a 600 s run at 1 kHz (600k
-rows) draws 5000 points per line. NaN samples are kept only where a whole bin is NaN, so gaps stay
-gaps. The sink takes ``n`` from the loop's ``total_steps`` and holds, per series, four numbers per bin
-whatever the run's length (about 3.4 MB at the default ``max_points``); for a completed run its lines
-are bit for bit those of :func:`decimate` on the full rows.
+rows) draws 2000 points per line: 1000 bins, more than the 690 pixel columns of a panel at the
+default 100 dpi (up to 145 dpi every pixel column shows its own min and max). NaN samples are kept only
+where a whole bin is NaN, so gaps stay gaps. The sink takes ``n`` from the loop's ``total_steps`` and
+holds, per series and bin, its min and max samples (value, step, time) whatever the run's length (about
+1.8 MB at the default ``max_points``); for a completed run its lines are bit for bit those of
+:func:`decimate` on the full rows.
 """
 
 from __future__ import annotations
@@ -64,8 +67,9 @@ FIGURE_NAMES = (
 )
 ACTUATORS = ("wheel_R", "wheel_L", "theta1", "theta2")
 FIGSIZE = (8.0, 7.0)  # inches
-DPI = 100
-PNG_COMPRESS_LEVEL = 1  # zlib level: encodes the six PNGs about a third faster than the default 6; files about 12 % larger
+DPI = 100  # 800 x 700 pixels
+#: zlib level of the PNGs: 1 encodes the six about a third faster than the default 6, files about 12 % larger
+PNG_COMPRESS_LEVEL = 1
 
 #: The series the figures draw, each from the loop's row columns (``loop.COLUMNS``, same width and units):
 #: a column itself, or the difference of two. The sink's layout is generated from this table.
@@ -201,7 +205,7 @@ class FigureSink:
         self._lo_i, self._hi_i = np.full(shape, -1, dtype=np.int64), np.full(shape, -1, dtype=np.int64)
         self._finite = np.zeros(_K, dtype=bool)
         self._finite_min = np.full(_K, np.inf)
-        self._same = {name: np.ones((w, w), dtype=bool) for name in _PAIRWISE for w in (_SLOTS[name][1],)}
+        self._same = {name: np.ones((_SLOTS[name][1],) * 2, dtype=bool) for name in _PAIRWISE}
         self._began = True
 
     def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
@@ -223,7 +227,7 @@ class FigureSink:
         self.t_last = float(t[-1])
         self.steps = start + m
         nan = np.isnan(v)
-        fin = ~nan & np.isfinite(v)
+        fin = np.isfinite(v)
         self._finite |= fin.any(axis=0)
         np.minimum(self._finite_min, np.where(fin, v, np.inf).min(axis=0), out=self._finite_min)
         for name, eq in self._same.items():

@@ -39,7 +39,8 @@ def test_bench_quick_prints_start_up_and_user_memory(quick_out):
     out = quick_out
     number = r"\s+(\d+\.\d+)"
     for cmd in ("run paper --duration 0.1 --no-record --quiet --no-figures ", "run paper --duration 0.1 --no-record"):
-        assert re.search(re.escape(cmd) + r".*" + number * 4 + r"\s+s$", out, re.M), cmd
+        # warm wall and CPU; --quick leaves the cold columns out (nan)
+        assert re.search(re.escape(cmd) + r".*" + number * 2 + r"\s+nan\s+nan\s+s$", out, re.M), cmd
     for label in _PART_LABELS.values():  # every part, warm and cold
         assert re.search(re.escape(label) + number * 2, out), label
     assert "memory on the user's path" in out and "MB per simulated s" in out and "--scene-every 100" in out
