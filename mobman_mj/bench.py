@@ -292,6 +292,16 @@ from mobman_mj import scenario as scn
 from mobman_mj.runner import run_scenario
 gc.freeze()  # as `mobman run` does once it has imported (commands._imported)
 t_imports = time.perf_counter() - t0
+from mobman_mj import figures
+fig_cpu = []
+_write = figures.write_figures
+def write_figures(*a, **kw):  # the PNGs' CPU time too (matplotlib's import happens in the first call)
+    c = time.process_time()
+    try:
+        return _write(*a, **kw)
+    finally:
+        fig_cpu.append(time.process_time() - c)
+figures.write_figures = write_figures
 sc = scn.resolve(sys.argv[1])
 t_scenario = time.perf_counter() - t0 - t_imports
 out = Path(tempfile.mkdtemp(prefix="mobman-bench-start-"))
@@ -304,7 +314,7 @@ for i in range(2):  # the second run in the same process: kernels loaded, module
     timings["wall"] = time.perf_counter() - t1
     runs.append(timings)
 print(json.dumps({"imports": t_imports, "numba_import": t_numba, "scenario": t_scenario, "runs": runs,
-                  "in_process": time.perf_counter() - t0}))
+                  "in_process": time.perf_counter() - t0, "figures_cpu": fig_cpu}))
 """
 
 
@@ -344,6 +354,7 @@ def startup_parts(cold: bool, duration_s: float = 0.1) -> dict:
     parts["total"] = wall - second["wall"]
     parts["second run"] = second["wall"]
     parts["figures again"] = second["figures"]
+    parts["figures cpu"], parts["figures again cpu"] = doc["figures_cpu"]
     return parts
 
 
@@ -412,9 +423,18 @@ def _verdict(value: float, target: float) -> str:
     return "ok" if value <= target else f"MISSED by {value / target:.2f}x"
 
 
-def main(args: argparse.Namespace) -> int:
-    from mobman_mj import controllers
+SECTIONS = ("loop", "start-up", "user-memory")
 
+
+def _sections(text: str) -> tuple[str, ...]:
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    bad = [x for x in names if x not in SECTIONS]
+    if not names or bad:
+        raise argparse.ArgumentTypeError(f"must be sections from {', '.join(SECTIONS)}, got {text!r}")
+    return names
+
+
+def main(args: argparse.Namespace) -> int:
     steps, repeat, long_s, short_s = args.steps, args.repeat, args.long_s, SHORT_S
     start_repeat, user_long_s, user_short_s = args.start_repeat, args.user_long_s, USER_SHORT_S
     if args.quick:
@@ -422,10 +442,46 @@ def main(args: argparse.Namespace) -> int:
         long_s = min(long_s, 2.0)
         short_s = 0.5
         start_repeat, user_long_s, user_short_s = 1, min(user_long_s, 2.0), 0.5
-    names = list(controllers.CONTROLLERS)
     print(f"mobman bench: scenario {SCENARIO}, {repeat} batch(es) of {steps} steps, median per step")
     print(f"machine: {platform.machine()} {platform.processor() or ''} ({os.cpu_count()} CPUs), "
-          f"python {platform.python_version()}, mujoco {mujoco.__version__}")  # fmt: skip
+          f"python {platform.python_version()}, mujoco {mujoco.__version__}; {_load()}")  # fmt: skip
+    targets = []
+    if "loop" in args.only:
+        targets += ["targets (issue 6; not assertions):", *_loop_sections(steps, repeat, short_s, long_s)]
+    late = []
+    if "start-up" in args.only:
+        start = startup(start_repeat, cold_commands=not args.quick)
+        ws = start["no_figures_warm"]
+        late.append(f"  warm start without figures ({start['no_figures_cmd']}) = {ws:.2f} s, CPU "
+                    f"{start['no_figures_warm_cpu']:.2f} s  "
+                    f"(target <= {TARGET_START_S:g} s): {_verdict(ws, TARGET_START_S)}")  # fmt: skip
+        fw, fc = start["warm"]["figures"], start["warm"]["figures cpu"]
+        late.append(f"  the six figures, first in a process (matplotlib's import included) = {fw:.2f} s, CPU "
+                    f"{fc:.2f} s  (target <= {TARGET_FIGURES_S:g} s): {_verdict(fw, TARGET_FIGURES_S)}")  # fmt: skip
+    if "user-memory" in args.only:
+        user = user_path_memory(user_short_s, user_long_s)
+        late.append(f"  memory on the user's path {user_long_s:g} s / {user_short_s:g} s = {user['ratio']:.3f}  "
+                    f"(target <= {TARGET_MEMORY:g}): {_verdict(user['ratio'], TARGET_MEMORY)}")  # fmt: skip
+    if late:
+        targets += ["targets (issues 10 and 12; not assertions):", *late]
+    print("\n".join(targets))
+    print(f"({_load()}: wall times carry the machine's other work; compare ratios and CPU times within one run)")
+    return 0
+
+
+def _load() -> str:
+    try:
+        one, five, _ = os.getloadavg()
+    except OSError:
+        return "load average unknown"
+    return f"load average {one:.2f} (1 min), {five:.2f} (5 min) on {os.cpu_count()} CPUs"
+
+
+def _loop_sections(steps: int, repeat: int, short_s: float, long_s: float) -> list[str]:
+    """Print the pieces, the closed loops, the recording and the loop's memory; returns the target lines."""
+    from mobman_mj import controllers
+
+    names = list(controllers.CONTROLLERS)
     rows, info = pieces(steps, repeat, names)
     step_us = rows[0].us
     print(f"pieces at one state (t = {info['t']:.2f} s, {info['ncon']} contacts, lambda_h {info['lambda_h']:.2f} N):")
@@ -464,28 +520,17 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {dur:g} s: peak {m['peak_kib'] / 1024:.1f} MiB, raised by the run {rise:.1f} MiB, "
               f"{m['status']} ({m['simulated_s']:g} s simulated in {m['wall_s']:.1f} s)")  # fmt: skip
     print(f"  {long_s:g} s / {short_s:g} s = {mem_ratio:.3f}")
-    start = startup(start_repeat, cold_commands=not args.quick)
-    user = user_path_memory(user_short_s, user_long_s)
     ar = loop[LOOP_CONTROLLER][3]
-    print("targets (issue 6; not assertions):")
-    print(f"  closed loop {LOOP_CONTROLLER} / mj_step (paired) = {ar:.2f}  (target <= {TARGET_LOOP:g}): "
-          f"{_verdict(ar, TARGET_LOOP)}")  # fmt: skip
+    out = [f"  closed loop {LOOP_CONTROLLER} / mj_step (paired) = {ar:.2f}  (target <= {TARGET_LOOP:g}): "
+           f"{_verdict(ar, TARGET_LOOP)}"]  # fmt: skip
     if rec_ratio is None:
-        print(f"  recording on / off: not measured  (target <= {TARGET_RECORDING:g})")
+        out.append(f"  recording on / off: not measured  (target <= {TARGET_RECORDING:g})")
     else:
-        print(f"  recording on / off = {rec_ratio:.2f}  (target <= {TARGET_RECORDING:g}): "
-              f"{_verdict(rec_ratio, TARGET_RECORDING)}")  # fmt: skip
-    print(f"  memory {long_s:g} s / {short_s:g} s = {mem_ratio:.3f}  (target <= {TARGET_MEMORY:g}): "
-          f"{_verdict(mem_ratio, TARGET_MEMORY)}")  # fmt: skip
-    print("targets (issues 10 and 12; not assertions):")
-    print(f"  warm start without figures ({start['no_figures_cmd']}) = {start['no_figures_warm']:.2f} s  "
-          f"(target <= {TARGET_START_S:g} s): {_verdict(start['no_figures_warm'], TARGET_START_S)}")  # fmt: skip
-    fw = start["warm"]["figures"]
-    print(f"  the six figures, first in a process (matplotlib's import included) = {fw:.2f} s  "
-          f"(target <= {TARGET_FIGURES_S:g} s): {_verdict(fw, TARGET_FIGURES_S)}")  # fmt: skip
-    print(f"  memory on the user's path {user_long_s:g} s / {user_short_s:g} s = {user['ratio']:.3f}  "
-          f"(target <= {TARGET_MEMORY:g}): {_verdict(user['ratio'], TARGET_MEMORY)}")  # fmt: skip
-    return 0
+        out.append(f"  recording on / off = {rec_ratio:.2f}  (target <= {TARGET_RECORDING:g}): "
+                   f"{_verdict(rec_ratio, TARGET_RECORDING)}")  # fmt: skip
+    out.append(f"  memory {long_s:g} s / {short_s:g} s = {mem_ratio:.3f}  (target <= {TARGET_MEMORY:g}): "
+               f"{_verdict(mem_ratio, TARGET_MEMORY)}")  # fmt: skip
+    return out
 
 
 _PART_LABELS = {
@@ -532,12 +577,15 @@ def startup(repeat: int, cold_commands: bool = True) -> dict:
     again, fig_again = warm["second run"], warm["figures again"]
     print(f"    (a second run in the same process: {again:.3f} s, its figures {fig_again:.3f} s; "
           f"kernels = the first run's loop minus the second's)")  # fmt: skip
+    print(f"    the six PNGs' CPU time (write_figures): {warm['figures cpu']:.3f} s first in the process, "
+          f"{warm['figures again cpu']:.3f} s in the second run")  # fmt: skip
     compile_s = cold["kernels"] - warm["kernels"]
     print(f"  a cold start costs {cold['total'] - warm['total']:.1f} s more than a warm one, {compile_s:.1f} s of it "
           f"compiling this law's kernels and the loop's into numba's cache, once per install (`mobman warmup` "
           f"compiles every law's); numba's part of a warm start: its import {warm['numba import']:.2f} s and "
           f"loading the kernels {warm['kernels']:.2f} s (numba {_numba_version()})")  # fmt: skip
-    return {"no_figures_cmd": cmd, "no_figures_warm": rows[cmd][0], "warm": warm, "cold": cold}
+    return {"no_figures_cmd": cmd, "no_figures_warm": rows[cmd][0], "no_figures_warm_cpu": rows[cmd][1], "warm": warm,
+            "cold": cold}  # fmt: skip
 
 
 def _numba_version() -> str:
@@ -578,6 +626,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--user-long-s", type=argtypes.seconds, default=300.0, dest="user_long_s",
                    help=f"simulated seconds of the long `mobman run` memory run, against {USER_SHORT_S:g} s "
                    "(default 300)")  # fmt: skip
+    p.add_argument("--only", type=_sections, default=SECTIONS, metavar="A,B",
+                   help=f"the sections to run, of {', '.join(SECTIONS)} (default all): loop = the pieces, the closed "
+                   "loops, the recording and the loop's memory")  # fmt: skip
     p.add_argument("--quick", action="store_true",
                    help="a short smoke run: 300 steps, one batch, memory of 2 s against 0.5 s, "
                    "one start-up each")  # fmt: skip

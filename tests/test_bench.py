@@ -74,3 +74,9 @@ def test_scene_every_makes_a_smaller_recording():
     """--scene-every N (the option for long runs) thins the 3D scene: a smaller file for the same run."""
     dense, sparse = user_memory(0.5), user_memory(0.5, scene_every=100)
     assert sparse["rc"] == dense["rc"] == 0 and sparse["rrd_bytes"] < dense["rrd_bytes"]
+
+
+def test_only_runs_the_sections_asked(capsys):
+    assert main(["bench", "--quick", "--only", "user-memory"]) == 0
+    out = capsys.readouterr().out
+    assert "memory on the user's path" in out and "raw mj_step" not in out and "start-up" not in out
