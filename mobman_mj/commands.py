@@ -42,7 +42,8 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--scene-every",
         type=argtypes.whole(1),
         metavar="N",
-        help=f"the recording's 3D scene every N steps (default {POSE_EVERY}; more for long runs: a smaller recording)",
+        help=f"the recording's 3D scene every N steps (default {POSE_EVERY}); at the default the scene is about a "
+        "tenth of the file (about 0.36 MB per simulated second), the plots, at every step, the rest",
     )
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 

@@ -4,7 +4,9 @@ One run's output folder holds ``metrics.json`` (schema in ``metrics.py``),
 ``recording.rrd`` (unless recording is off) and ``figures/*.png``. A comparison
 (``compare``) writes one such folder per controller, overlay figures in
 ``figures/`` and ``comparison.md``. Outputs are written even when a run aborts;
-the recording is closed in every case, so what was sent stays readable.
+the recording is closed in every case, so what was sent stays readable. The figures come from a streaming
+min/max decimation sink (``figures.FigureSink``), so a run keeps no rows unless asked (``keep_rows``) and its
+memory does not grow with its length.
 """
 
 from __future__ import annotations
