@@ -353,6 +353,7 @@ def startup_parts(cold: bool, duration_s: float = 0.1) -> dict:
     parts["rest"] = first["wall"] - sum(first[k] for k in ("build", "loop", "metrics", "recording", "figures"))
     parts["total"] = wall - second["wall"]
     parts["second run"] = second["wall"]
+    parts["second run bare"] = second["wall"] - second["recording"] - second["figures"]
     parts["figures again"] = second["figures"]
     parts["figures cpu"], parts["figures again cpu"] = doc["figures_cpu"]
     return parts
@@ -575,8 +576,9 @@ def startup(repeat: int, cold_commands: bool = True) -> dict:
     for k, label in _PART_LABELS.items():
         print(f"    {label:<46} {warm[k]:7.3f} {cold[k]:7.3f}")
     again, fig_again = warm["second run"], warm["figures again"]
-    print(f"    (a second run in the same process: {again:.3f} s, its figures {fig_again:.3f} s; "
-          f"kernels = the first run's loop minus the second's)")  # fmt: skip
+    print(f"    (a second run in the same process: {again:.3f} s, its figures {fig_again:.3f} s, without its "
+          f"recording and figures {warm['second run bare']:.3f} s; kernels = the first run's loop minus the "
+          f"second's)")  # fmt: skip
     print(f"    the six PNGs' CPU time (write_figures): {warm['figures cpu']:.3f} s first in the process, "
           f"{warm['figures again cpu']:.3f} s in the second run")  # fmt: skip
     compile_s = cold["kernels"] - warm["kernels"]

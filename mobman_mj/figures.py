@@ -40,6 +40,7 @@ holds, per series and bin, its min and max samples (value, step, time) whatever 
 
 from __future__ import annotations
 
+import gc
 import math
 import textwrap
 from collections.abc import Iterator, Mapping, Sequence
@@ -360,10 +361,19 @@ def write_figures(
         raise InvalidParameterError("dpi", dpi, "must be an int in [30, 600]")
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, fig in _figures(checked, reuse=True):
-        path = out / f"{prefix}{name}"
-        fig.savefig(path, dpi=dpi, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
-        written.append(path)
+    # the cyclic collector paused while matplotlib is imported and draws: its objects would start full
+    # collections, each walking the whole heap (after a run, over a million objects of numba's), about 0.05 s of
+    # the six figures; refcounting frees nearly all of theirs anyway, and the collector resumes after
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        for name, fig in _figures(checked, reuse=True):
+            path = out / f"{prefix}{name}"
+            fig.savefig(path, dpi=dpi, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+            written.append(path)
+    finally:
+        if collecting:
+            gc.enable()
     return written
 
 

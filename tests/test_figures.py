@@ -437,3 +437,16 @@ def test_compare_overlays_come_from_the_runs_sinks(tmp_path, monkeypatch):
     assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == sorted(FIGURE_NAMES)
     compare(scn.resolve("paper"), ["pd"], out_dir=tmp_path / "nofig", record=False, duration_s=0.1, figures=False)
     assert not (tmp_path / "nofig" / "figures").exists() and not (tmp_path / "nofig" / "pd" / "figures").exists()
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_write_figures_leaves_the_garbage_collector_as_it_was(tmp_path, enabled):
+    import gc
+
+    was = gc.isenabled()
+    try:
+        gc.enable() if enabled else gc.disable()
+        write_figures([("pd", synthetic(estimates=False))], out_dir=tmp_path, dpi=50)
+        assert gc.isenabled() is enabled
+    finally:
+        gc.enable() if was else gc.disable()
