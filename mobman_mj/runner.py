@@ -8,6 +8,9 @@ One run's output folder holds ``metrics.json`` (schema in ``metrics.py``),
 request, see ``stop.py``), even when the loop raised; the recording is closed in
 every case, so what was sent stays readable. An output folder is held by one run
 at a time and cleared of an earlier run's outputs first (``outputs.OutputFolder``).
+The figures come from a streaming min/max decimation sink (``figures.FigureSink``),
+so a run keeps no rows unless asked (``keep_rows``) and its memory does not grow
+with its length.
 """
 
 from __future__ import annotations
@@ -18,11 +21,11 @@ import math
 import platform
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -64,6 +67,10 @@ def _naming(fld: str, source: str) -> Iterator[None]:
     except (MobmanError, RuntimeError, ValueError, ArithmeticError) as exc:  # RuntimeError: Pinocchio's
         name = getattr(exc, "name", "") if isinstance(exc, InvalidParameterError) else ""
         raise ScenarioError(f"{fld}.{name}" if name else fld, str(exc), source) from None
+
+
+if TYPE_CHECKING:
+    from mobman_mj.figures import FigureSink
 
 
 @dataclass
@@ -163,6 +170,35 @@ class RunResult:
     metrics: dict[str, Any]
     out_dir: Path | None = None
     files: dict[str, Path] = field(default_factory=dict)
+    #: the figures' decimated series (``figures.FigureSink``) when the run wrote figures
+    figure_data: FigureSink | None = None
+
+
+class _TimedSink:
+    """A loop sink passed through, adding the wall time spent in its calls to ``timings[key]`` (s)."""
+
+    def __init__(self, sink: Any, timings: dict[str, float], key: str):
+        self.sink, self.timings, self.key = sink, timings, key
+        timings.setdefault(key, 0.0)
+
+    def _timed(self, f: Callable[..., None], *args: Any, **kw: Any) -> None:
+        t0 = time.perf_counter()
+        try:
+            f(*args, **kw)
+        finally:
+            self.timings[self.key] += time.perf_counter() - t0
+
+    def begin(self, **kw: Any) -> None:
+        self._timed(self.sink.begin, **kw)
+
+    def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
+        self._timed(self.sink.write, rows, start)
+
+    def event(self, event: Any) -> None:
+        self._timed(self.sink.event, event)
+
+    def end(self, **kw: Any) -> None:
+        self._timed(self.sink.end, **kw)
 
 
 class _Progress:
@@ -199,12 +235,21 @@ def run_scenario(
     progress: bool = False,
     plant: str | None = None,
     stop: StopRequest | None = None,
+    scene_every: int | None = None,
+    timings: dict[str, float] | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures.
 
     seed, duration_s, plant (the engine: "mujoco" or "ideal"): override the scenario's. keep_rows: keep every row
-    in the returned Trajectory (needed for figures). record: write the Rerun recording (needs ``out_dir``). stop:
-    the run ends with status "interrupted" at the next step once ``stop.requested`` (``stop.stop_on_signals``).
+    in the returned Trajectory (memory grows with the run; the figures do not need it: they come from a streaming
+    ``figures.FigureSink``, kept in ``RunResult.figure_data``). record: write the Rerun recording (needs
+    ``out_dir``). figures: write figures/*.png (needs ``out_dir``). scene_every: the recording's 3D scene every
+    this many steps (default ``recording.POSE_EVERY``; more for long runs: a smaller file). stop: the run ends
+    with status "interrupted" at the next step once ``stop.requested`` (``stop.stop_on_signals``).
+    timings: if given, filled with wall seconds per part: ``build`` (plant, nominal model, reduction,
+    controller), ``loop`` (the closed loop without the sinks below; on a process's first run it includes
+    loading or compiling the compiled kernels), ``metrics`` (its sink, the result, the schema check, the
+    file), ``recording`` (the recorder's construction and calls), ``figures`` (the sink and the PNGs).
     """
     law = law_of(scenario, controller)  # a registered name, module:Name or file.py:Name
     if plant is not None and plant != scenario.plant.engine:
@@ -216,25 +261,42 @@ def run_scenario(
         tail = {} if scenario.tail_start_s < duration_s else {"tail_start_s": -1.0}
         scenario = scenario.with_overrides(duration_s=float(duration_s), **tail)
     seed = scenario.seed if seed is None else seed
+    tm: dict[str, float] = {} if timings is None else timings
+    clock = time.perf_counter()
     setup = build(scenario)
     ctrl = make_controller(scenario, controller)
     controller = law.name
+    tm["build"] = time.perf_counter() - clock
     if stop is not None and stop.requested:  # asked while building: the run does not start
         raise KeyboardInterrupt(stop.reason)
     folder = OutputFolder(out_dir, run_outputs()) if out_dir is not None else contextlib.nullcontext()
     with folder:  # held (and cleared of an earlier run's outputs) until every output is written
         sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
-        sinks: list = [sink]
+        sinks: list = [(sink, "metrics")]
         files: dict[str, Path] = {}
+        fig_sink = None
         if out_dir is not None:
             out_dir = Path(out_dir)
             if record:
-                from mobman_mj.recording import Recorder
+                from mobman_mj.recording import POSE_EVERY, Recorder
 
+                clock = time.perf_counter()
                 files["recording"] = out_dir / "recording.rrd"
-                title = f"{scenario.name}: {controller}"
-                sinks.append(Recorder(files["recording"], plant=setup.plant, title=title, reports=ctrl.reports))
+                rec = Recorder(
+                    files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}",
+                    pose_every=POSE_EVERY if scene_every is None else scene_every, reports=ctrl.reports,
+                )  # fmt: skip
+                tm["recording"] = time.perf_counter() - clock
+                sinks.append((rec, "recording"))
+            if figures:
+                from mobman_mj.figures import FigureSink
+
+                fig_sink = FigureSink()
+                sinks.append((fig_sink, "figures"))
+        sinks = [s if timings is None else _TimedSink(s, tm, key) for s, key in sinks]
         bar = _Progress(f"{scenario.name}/{controller}", progress)
+        before = {k: tm.get(k, 0.0) for k in ("metrics", "recording", "figures")}
+        clock = time.perf_counter()
         t0, c0 = time.perf_counter(), time.process_time()
         try:
             traj = run(
@@ -242,7 +304,7 @@ def run_scenario(
                 q0=setup.q0, duration_s=scenario.duration_s, disturbance=scenario.disturbance.build(),
                 sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
                 lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
-                progress=bar, sinks=sinks, keep_rows=keep_rows or (figures and out_dir is not None), stop=stop,
+                progress=bar, sinks=sinks, keep_rows=keep_rows, stop=stop,
             )  # fmt: skip
         except BaseException:
             # the run started if the sinks saw its end: its metrics.json is written (status aborted or interrupted)
@@ -256,16 +318,22 @@ def run_scenario(
             raise
         finally:
             bar.close()
+        in_sinks = sum(tm.get(k, 0.0) - before[k] for k in before)
+        tm["loop"] = time.perf_counter() - clock - in_sinks
+        clock = time.perf_counter()
         metrics = _metrics(scenario, controller, seed, sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s)
-        res = RunResult(scenario, controller, traj, metrics, out_dir, files)
+        res = RunResult(scenario, controller, traj, metrics, out_dir, files, fig_sink)
         if out_dir is not None:
             files["metrics"] = out_dir / "metrics.json"
             _write_json(files["metrics"], metrics)
-            if figures and traj.steps > 1:
-                from mobman_mj.figures import write_figures
+        tm["metrics"] = tm.get("metrics", 0.0) + time.perf_counter() - clock
+        if fig_sink is not None and fig_sink.steps > 1:
+            from mobman_mj.figures import write_figures
 
-                for p in write_figures([(controller, traj)], out_dir=out_dir / "figures"):
-                    files[p.stem] = p
+            clock = time.perf_counter()
+            for p in write_figures([(controller, fig_sink)], out_dir=out_dir / "figures"):
+                files[p.stem] = p
+            tm["figures"] = tm.get("figures", 0.0) + time.perf_counter() - clock
         return res
 
 
@@ -328,9 +396,13 @@ def compare(
     duration_s: float | None = None,
     progress: bool = False,
     stop: StopRequest | None = None,
+    figures: bool = True,
+    keep_rows: bool = False,
+    scene_every: int | None = None,
 ) -> list[RunResult]:
     """Run each controller (default: the scenario's), write each run's outputs under ``out_dir/<controller>``,
-    the overlay figures under ``out_dir/figures`` and the table ``out_dir/comparison.md``.
+    the overlay figures under ``out_dir/figures`` (from each run's ``figure_data``; none with ``figures=False``)
+    and the table ``out_dir/comparison.md``. keep_rows, scene_every: as in :func:`run_scenario`.
 
     An earlier comparison's outputs there are removed first, runs of other controllers included. Once
     ``stop.requested``, the run going on ends as interrupted, the others do not start, and the figures and the
@@ -355,10 +427,12 @@ def compare(
             if stop is not None and stop.requested:
                 break
             kw = {"record": record, "seed": seed, "duration_s": duration_s, "progress": progress, "stop": stop}
+            kw.update(figures=figures, keep_rows=keep_rows, scene_every=scene_every)
             results.append(run_scenario(scenario, n, out_dir=out_dir / law, **kw))
-        plotted = [(r.controller, r.traj) for r in results if r.traj.steps > 1]
-        if plotted:  # (none when every run is a single step, or none ran)
-            write_figures(plotted, out_dir=out_dir / "figures")
+        overlays = [(r.controller, r.figure_data) for r in results if r.figure_data is not None]
+        overlays = [(c, d) for c, d in overlays if d.steps > 1]
+        if overlays:  # (none when every run is a single step, or none ran)
+            write_figures(overlays, out_dir=out_dir / "figures")
         (out_dir / "comparison.md").write_text(comparison_table(results))
     return results
 
