@@ -218,6 +218,26 @@ def loops(
     }  # fmt: skip
 
 
+def ideal_step(steps: int, repeat: int) -> float:
+    """One step of the ideal plant (actuate + advance) on the paper scenario's robot, median us over batches."""
+    from mobman_mj import scenario as scn
+    from mobman_mj.runner import build
+
+    setup = build(scn.resolve(SCENARIO), engine="ideal")
+    plant = setup.plant
+    zero, none = np.zeros(4), np.zeros(0)
+    batches = []
+    for _ in range(repeat):
+        plant.reset(setup.q0, np.zeros(7))
+
+        def one() -> None:
+            plant.actuate(zero, none)
+            plant.advance()
+
+        batches.append(_time_calls(one, steps))
+    return _median_us(batches, steps)[0]
+
+
 def recording(steps: int, repeat: int) -> tuple[float, float, float, float] | str:
     """(wall s recording off, on, CPU s of all threads off, on) of the adaptive robust loop over ``steps`` steps,
     medians; or why not. The loop's timing includes the recorder's final send and close."""
@@ -505,6 +525,9 @@ def _loop_sections(steps: int, repeat: int, short_s: float, long_s: float) -> li
     print("  (x mj_step: against the raw mj_step above; paired: median of each run over a raw mj_step batch timed")
     print("  just before it; rest: loop - paired mj_step - measure_flat - evaluate - compute: reference, row,")
     print("  guards, apply, the Python between)")
+    ideal_us = ideal_step(steps, repeat)
+    print(f"ideal plant (mobman_mj/ideal.py, RK4 of the reduced dynamics, zero torque): {ideal_us:.2f} us/step "
+          f"= {_ratio(ideal_us, step_us).strip()} mj_step")  # fmt: skip
     rec = recording(steps, repeat)
     if isinstance(rec, str):
         print(f"recording: not measured ({rec})")
