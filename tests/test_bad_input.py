@@ -246,7 +246,7 @@ def test_an_internal_error_is_exit_3_without_a_traceback(monkeypatch, capsys):
 def test_a_folder_in_use_is_refused_naming_the_other_run(tmp_path, capsys):
     out = tmp_path / "o"
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time\nfrom mobman_mj.outputs import OutputFolder\n"
+        [sys.executable, "-P", "-c", "import sys, time\nfrom mobman_mj.outputs import OutputFolder\n"
          "OutputFolder(sys.argv[1]).__enter__()\nprint('held', flush=True)\ntime.sleep(60)\n", str(out)],
         stdout=subprocess.PIPE, text=True,
     )  # fmt: skip

@@ -315,7 +315,7 @@ def test_console_entry_point_runs(tmp_path):
     """The module runs as a program (what the console script ``mobman`` calls), from any directory."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     proc = subprocess.run(
-        [sys.executable, "-m", "mobman_mj.cli", "check", "--states", "2"],
+        [sys.executable, "-P", "-m", "mobman_mj.cli", "check", "--states", "2"],
         cwd=tmp_path,
         env=env,
         capture_output=True,

@@ -29,7 +29,7 @@ def test_a_signal_mid_run_ends_it_with_every_output(tmp_path, sig, status):
     out = tmp_path / "run"
     rrd = out / "recording.rrd"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "mobman_mj.cli", "run", "paper", "--duration", "120", "--out", str(out)],
+        [sys.executable, "-P", "-m", "mobman_mj.cli", "run", "paper", "--duration", "120", "--out", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:

@@ -244,7 +244,7 @@ def test_a_row_is_the_flattened_metrics_of_mobman_run_with_the_same_overrides(tm
     run = tiny.runs[2]  # adaptive_robust_plus at nominal.scale 0.7, theta(0) 1.29: not the first run
     sets = [f"--set={k}={v}" for k, v in {**tiny.fixed, **run.swept}.items()]
     out = tmp_path / "one"
-    cmd = [sys.executable, "-m", "mobman_mj.cli", "run", "paper", "--controller", run.controller, "--no-record",
+    cmd = [sys.executable, "-P", "-m", "mobman_mj.cli", "run", "paper", "--controller", run.controller, "--no-record",
            "--quiet", "--out", str(out), *sets]  # fmt: skip
     subprocess.run(cmd, check=False, timeout=120)
     metrics = json.loads((out / "metrics.json").read_text())
@@ -366,7 +366,7 @@ def test_a_killed_sweep_resumes_with_nothing_lost(client, tmp_path):
     sweep = spec.load(path)
     whole = run_sweep(sweep, tmp_path / "whole", client=client, progress=False, report=False).rows
     out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_mj.cli", "sweep", str(path), "--workers", "0", "--out",
+    proc = subprocess.Popen([sys.executable, "-P", "-m", "mobman_mj.cli", "sweep", str(path), "--workers", "0", "--out",
                              str(out), "--quiet"], start_new_session=True)  # fmt: skip
     table = out / results.FILE_NAME
     try:
@@ -411,7 +411,7 @@ def test_sigterm_ends_a_sweep_with_143_and_its_rows_written(tmp_path):
     """As a batch system stops a job: the finished rows are in the table, the exit status is 128 + SIGTERM."""
     path = _write(tmp_path, TINY.replace("[set]", "seeds = 3\n[set]"))
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_mj.cli", "sweep", str(path), "--workers", "0", "--out",
+    proc = subprocess.Popen([sys.executable, "-P", "-m", "mobman_mj.cli", "sweep", str(path), "--workers", "0", "--out",
                              str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     table = out / results.FILE_NAME
     try:
