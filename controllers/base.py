@@ -166,6 +166,8 @@ class Controller(ABC):
     summary: ClassVar[str] = ""
     #: the law's gains, declared once
     Gains: ClassVar[type[Gains]] = MotionForceGains
+    #: whether the law copes with a non-finite measurement (a sensor fault's NaN); if not, such a run aborts
+    handles_nonfinite: ClassVar[bool] = False
 
     def __init__(self, gains: Gains | None = None, **overrides):
         """``gains``: an instance of ``Gains`` (default: its defaults); ``overrides``: gains by key on top."""

@@ -244,8 +244,28 @@ def _tracking(runs: list[tuple[str, Trajectory]], title: str) -> Figure:
     return _finish(fig, axes, runs)
 
 
+def _shade_faults(axes: list[Axes], runs: list[tuple[str, Trajectory]]) -> None:
+    """Shade each fault's window (its fault_start to its fault_end event, or to the end of the run) on every
+    panel, from the run that lasted longest (the runs of one scenario share its faults)."""
+    tr = _longest(runs)
+    starts: dict[str, float] = {}
+    spans = []
+    for ev in tr.events:
+        who = ev.message.split(" ", 1)[0]  # "faults[i]"
+        if ev.kind == "fault_start":
+            starts[who] = float(ev.t)
+        elif ev.kind == "fault_end" and who in starts:
+            spans.append((starts.pop(who), float(ev.t)))
+    spans += [(t0, float(tr.t[-1])) for t0 in starts.values()]
+    for k, (t0, t1) in enumerate(spans):
+        for ax in axes:
+            label = "fault" if ax is axes[0] and k == 0 else None
+            ax.axvspan(t0, max(t1, t0 + tr.dt), color="tab:red", alpha=0.12, linewidth=0, label=label)
+
+
 def _tracking_error(runs: list[tuple[str, Trajectory]], title: str) -> Figure:
     fig, axes = _new_figure(3, title, "Tracking error")
+    _shade_faults(axes, runs)
     for j, ax in enumerate(axes):
         for i, (label, tr) in enumerate(runs):
             _line(ax, tr.t, tr.zeta[:, j] - tr.zeta_d[:, j], color=_color(i), label=label)

@@ -2,10 +2,12 @@
 
 One step (see README)::
 
+    faults.world              fault starts and ends (events); the plant faults change the world
     plant.measure_flat        the true measurement (plant_interface.PlantInterface)
-    sensors                   what the controller sees (noise, delay); the reference at t
+    sensors, faults.sense     what the controller sees (noise, delay, sensor faults); the reference at t
     reduction.evaluate        the nominal reduced dynamics at the sensed state
     controller.compute        tau (4,) N m
+    faults.actuate            what the plant receives (actuator faults)
     disturbance, actuate      the base force; tau clipped to the actuators' ranges
     row                       one row into the chunk (chunks.ChunkBuffer), flags for the guards
     guards.update             events and timeouts (guards.Guards)
@@ -30,6 +32,8 @@ import numpy as np
 from mobman_mj.chunks import BOOL_COLUMNS, COLUMNS, ChunkBuffer, Sink, allocate, layout
 from mobman_mj.controllers.base import S_REP_C, S_REP_DELTA, S_REP_R, ControlInput, Controller
 from mobman_mj.errors import InvalidParameterError, MobmanError
+from mobman_mj.faults.base import Fault
+from mobman_mj.faults.schedule import FaultSchedule
 from mobman_mj.guards import EVENT_KINDS, F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Event, Guards
 from mobman_mj.mjwarnings import Capture
 from mobman_mj.plant import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN, Measurement
@@ -281,6 +285,7 @@ def run(
     keep_rows: bool = True,
     chunk_rows: int = 1000,
     saturation_hold_s: float = 0.1,
+    faults: Sequence[Fault] | None = None,
 ) -> Trajectory:
     """Run the closed loop from nominal state ``q0`` (7,) for ``duration_s`` (s).
 
@@ -295,6 +300,8 @@ def run(
     chunk_rows: rows per chunk handed to the sinks.
     saturation_hold_s: a saturation period ends (event "saturation_end") once no torque has been
         clipped for this long (s); the row column ``saturated`` is exact at every step.
+    faults: ``faults.Fault`` objects acting in their windows (``faults.schedule`` says where each hooks in);
+        None: the loop as without faults, bit for bit.
     """
     q0, qd0 = _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0)
     dt = plant.timestep
@@ -312,7 +319,8 @@ def run(
         contact_pos=mb[MF_CP : MF_CP + 3],
     )  # fmt: skip
     sens = Sensors(sensors or SensorModel(), seed)
-    ideal = sens.model.is_ideal
+    fx = FaultSchedule(faults, plant=plant, dt=dt, seed=seed, law=controller) if faults else None
+    ideal = sens.model.is_ideal and not (fx is not None and fx.senses)
     seen = true_m if ideal else Measurement()  # ideal sensors: the controller reads the measurement itself
     x = np.zeros(INPUT_SIZE)
     inp = ControlInput(
@@ -344,6 +352,9 @@ def run(
                 t = plant.time
                 if events_at is not None and (msg := events_at(t)):
                     emit(Event(t, k, "payload_change", msg))
+                if fx is not None:
+                    for ev in fx.world(t, k):
+                        emit(ev)
                 control = k % decimation == 0
                 # measure; what the controller sees; the reference
                 plant.measure_flat(mb)
@@ -354,6 +365,9 @@ def run(
                     true_m.lambda_h, true_m.in_contact = float(mb[MF_LAM]), bool(mb[MF_INC])
                     true_m.tilt, true_m.slip = float(mb[MF_TILT]), float(mb[MF_SLIP])
                     sens.sense(true_m, seen)
+                    if fx is not None and (why := fx.sense(t, seen)):
+                        abort(t, k, why)
+                        break
                     if control:
                         sq, sqd = seen.q, seen.qd
                         inp.zeta[0], inp.zeta[1], inp.zeta[2] = sq[1], sq[2], sq[5]
@@ -374,7 +388,8 @@ def run(
                 if not _command(tau, dp, f_dist, t):
                     abort(t, k, f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s")
                     break
-                clipped = plant.actuate(tau, force)
+                tau_plant = tau if fx is None else fx.actuate(t, tau)  # the actuator faults
+                clipped = plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
                 flags = _write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos)
                 # events and guards (nothing to do while all is quiet: nothing clipped, in contact, wheels down)
                 if flags or not guards.quiet:
@@ -400,6 +415,8 @@ def run(
         status, reason = "aborted", f"{type(exc).__name__}: {exc}"
         raise
     finally:
+        if fx is not None:
+            fx.close()
         chunks.end(status, reason)
         # the sinks' last writes and ends (a recorder's final send) are part of the run's cost
         traj.wall_s = time.perf_counter() - t0

@@ -18,6 +18,8 @@ default the last half; dt is the plant's timestep):
 - chattering.tau_total_variation_per_s: per actuator, sum |tau[k+1] - tau[k]| over the simulated
   time (N m/s).
 - adaptation: final c_hat (null for laws without estimates) and delta.
+- faults: one entry per fault of the scenario (kind, window, peak error, recovery time, survival), computed by
+  its own sink, ``faults.FaultMetrics`` (definitions in ``faults/metrics.py``); empty without faults.
 - timing: wall_s of the loop (its sinks included), cpu_s (every thread of the process), real_time_factor =
   simulated s / wall s.
 """
@@ -101,6 +103,22 @@ SCHEMA: dict[str, Any] = {
             "chattering": _obj({"tau_total_variation_per_s": _per(ACTUATORS)}),
             "adaptation": _obj({"c_hat": {"type": ["array", "null"], "items": _NUM}, "delta": _NUM_OR_NULL}),
             "events": {"type": "object", "additionalProperties": {"type": "integer"}},
+            "faults": {  # one entry per [[faults]] entry of the scenario (faults/metrics.py defines each field)
+                "type": "array",
+                "items": _obj(
+                    {
+                        "index": {"type": "integer", "minimum": 0},
+                        "kind": {"type": "string"},
+                        "start_s": _NUM,
+                        "end_s": _NUM_OR_NULL,
+                        "started": {"type": "boolean"},
+                        "peak_error": _per(ZETA, _NUM_OR_NULL),
+                        "peak_force_error_n": _NUM_OR_NULL,
+                        "recovery_time_s": _NUM_OR_NULL,
+                        "survived": {"type": "boolean"},
+                    }
+                ),
+            },
             "timing": _obj({"wall_s": _NUM, "cpu_s": _NUM, "real_time_factor": _NUM, "us_per_step": _NUM}),
         },
         required=[
@@ -121,6 +139,7 @@ SCHEMA: dict[str, Any] = {
             "chattering",
             "adaptation",
             "events",
+            "faults",
             "timing",
         ],
     ),

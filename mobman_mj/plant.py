@@ -10,6 +10,7 @@ current velocity), as a force sensor sampled at the step would read them.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +30,9 @@ CASTER_GEOMS = ("caster_R", "caster_L", "caster_BR", "caster_BL")
 FLOOR_CONTACTS = (*WHEEL_GEOMS, *CASTER_GEOMS)
 TIP_GEOM = "tip"
 SURFACE_GEOM = "surface"
+#: geoms named with this prefix are parts of the surface (their tip contacts are the surface's): the tiles a
+#: surface fault builds (faults/geometry.py), swapped in for the plane by ``Plant.use_surface``
+SURFACE_PART_PREFIX = "surface_part_"
 PAYLOAD_BODY = "payload"
 
 # contact roles in the lookup table
@@ -207,11 +211,13 @@ def build_spec(
     *,
     variation: InertialVariation | None = None,
     tip_friction: float = 0.0,
+    spec_edits: Sequence[Callable[[mujoco.MjSpec], None]] = (),
 ) -> mujoco.MjSpec:
     """The scene's ``MjSpec`` with a payload body (possibly massless) and the tip's friction set.
 
     A payload body always exists on ``variation.payload.body`` so that its mass can
-    change during a run (``Plant.set_payload_mass``).
+    change during a run (``Plant.set_payload_mass``). ``spec_edits``: called on the spec last, in order (the
+    geometry a plant fault adds; none: the scene's bits are the file's).
     """
     variation = variation or InertialVariation()
     if not (math.isfinite(tip_friction) and tip_friction >= 0):
@@ -232,6 +238,8 @@ def build_spec(
     if tip_friction > 0:
         tip.condim = 3
         tip.friction = [tip_friction, 0.0, 0.0]
+    for edit in spec_edits:
+        edit(spec)
     return spec
 
 
@@ -256,6 +264,16 @@ class Plant:
         roles = np.zeros(m.ngeom, dtype=np.int64)
         roles[self.tip_geom] = _TIP
         roles[self.surface_geom] = _SURFACE
+        # the surface's parts (tiles of a surface fault), by tag; each collides only while it is in use
+        self.surface_parts: dict[str, list[int]] = {}
+        for g in range(m.ngeom):
+            name = m.geom(g).name
+            if name.startswith(SURFACE_PART_PREFIX):
+                roles[g] = _SURFACE
+                self.surface_parts.setdefault(name[len(SURFACE_PART_PREFIX) :].rsplit("_", 1)[0], []).append(g)
+        self._surface_affinity = int(m.geom_conaffinity[self.surface_geom])
+        if self.surface_parts:
+            self.use_surface(None)  # the plane until a fault swaps its parts in
         for role, name in zip((_WHEEL_R, _WHEEL_L), WHEEL_GEOMS, strict=True):
             roles[_geom_id(m, name)] = role
         for role, name in zip((_CASTER_R, _CASTER_L, _CASTER_BR, _CASTER_BL), CASTER_GEOMS, strict=True):
@@ -286,6 +304,9 @@ class Plant:
             if m.actuator_gear[a, 0] != 1.0:
                 raise InvalidParameterError(f"actuator {m.actuator(a).name} gear", m.actuator_gear[a, 0], "must be 1")
         self.tau_min, self.tau_max = lo, hi
+        # the wheels: their contact geoms (whose friction wins over the floor's) and bodies
+        self.wheel_geoms = np.array([_geom_id(m, name) for name in WHEEL_GEOMS])
+        self._wheel_bodies = m.geom_bodyid[self.wheel_geoms].copy()
         # views into MjData (its buffers do not move) for apply()
         self._ctrl = self.data.ctrl
         self._xfrc_platform = self.data.xfrc_applied[self.platform_body]
@@ -305,14 +326,16 @@ class Plant:
         caster_contact: ContactParams | None = CASTER,
         tip_contact: ContactParams | None = TIP,
         tip_friction: float = 0.0,
+        spec_edits: Sequence[Callable[[mujoco.MjSpec], None]] = (),
     ) -> Plant:
         """Compile the scene ``path`` with a plant ``variation`` and the contact parameters.
 
         ``contact``: parameters set on the wheel contact geoms; ``caster_contact``: on the caster
         geoms; ``tip_contact``: on the tip (contact.TIP says why it is softer); None keeps the file's values.
+        ``spec_edits``: changes to the scene's spec before compiling (``build_spec``), e.g. a fault's geometry.
         """
         variation = variation or InertialVariation()
-        spec = build_spec(path, variation=variation, tip_friction=tip_friction)
+        spec = build_spec(path, variation=variation, tip_friction=tip_friction, spec_edits=spec_edits)
         m = compile_spec(spec, path)
         for names, params in ((WHEEL_GEOMS, contact), (CASTER_GEOMS, caster_contact), ((TIP_GEOM,), tip_contact)):
             for name in names:
@@ -365,6 +388,55 @@ class Plant:
         m.body_inertia[b] = 0.4 * mass_kg * r * r
         # mj_setConst works in (and overwrites the state of) the MjData it is given: a scratch one
         mujoco.mj_setConst(m, mujoco.MjData(m))
+
+    # --- what plant faults change (faults/world.py) ---------------------------------------
+
+    def push_platform(self, force_world: np.ndarray | None) -> None:
+        """A world-frame force (3,) (N) on the platform's centre of mass from now on, on top of the disturbance
+        (``actuate``'s force); None removes it. It goes through ``qfrc_applied`` (MuJoCo's ``mj_applyFT`` at the
+        centre of mass of the last step's kinematics), which nothing else uses: call it every step a push lasts."""
+        d = self.data
+        d.qfrc_applied[:] = 0.0
+        if force_world is not None:
+            f = np.asarray(force_world, dtype=float)
+            if f.shape != (3,) or not np.isfinite(f).all():
+                raise InvalidParameterError("force_world", force_world, "must be 3 finite numbers (N)")
+            b = self.platform_body
+            mujoco.mj_applyFT(self.model, d, f, np.zeros(3), d.xipos[b], b, d.qfrc_applied)
+
+    def wheel_positions(self) -> np.ndarray:
+        """World positions (2, 3) (m) of the wheels' centres [wheel_R, wheel_L] (of the last step's kinematics);
+        on flat ground each wheel touches the floor below its centre."""
+        return self.data.xpos[self._wheel_bodies]
+
+    @property
+    def wheel_friction(self) -> np.ndarray:
+        """The wheels' sliding friction coefficients (2,) [wheel_R, wheel_L] now."""
+        return self.model.geom_friction[self.wheel_geoms, 0].copy()
+
+    def set_wheel_friction(self, wheel: int, friction: float) -> None:
+        """Set wheel ``wheel``'s (0: wheel_R, 1: wheel_L) sliding friction (>= 0); its contact uses it (the wheel
+        geoms have priority over the floor)."""
+        if wheel not in (0, 1):
+            raise InvalidParameterError("wheel", wheel, "must be 0 (wheel_R) or 1 (wheel_L)")
+        if not (math.isfinite(friction) and friction >= 0):
+            raise InvalidParameterError("friction", friction, "must be a finite number >= 0")
+        self.model.geom_friction[self.wheel_geoms[wheel], 0] = friction
+
+    def use_surface(self, tag: str | None) -> None:
+        """Let the surface parts of ``tag`` (``surface_parts``) collide with the tip instead of the plane; None:
+        the plane again. The nominal model keeps the plane either way."""
+        if tag is not None and tag not in self.surface_parts:
+            raise UnknownNameError("surface part tag", tag, self.surface_parts)
+        aff = self.model.geom_conaffinity
+        for t, geoms in self.surface_parts.items():
+            aff[geoms] = self._surface_affinity if t == tag else 0
+        aff[self.surface_geom] = self._surface_affinity if tag is None else 0
+
+    @property
+    def payload_mass(self) -> float:
+        """The payload's mass now (kg)."""
+        return float(self.model.body_mass[self.payload_body])
 
     # --- measure, apply, step ------------------------------------------------------
 

@@ -34,7 +34,7 @@ What the file holds (entity paths in :data:`ENTITY_PATHS`; ``{body}``, ``{geom}`
   ``plots/slip`` (lateral, m/s). The adaptation entities are not sent for chunks where they are all
   NaN (laws without estimates).
 * ``events``: a ``TextLog`` line per loop event (``kind: message``, level WARN for
-  contact_lost, saturation_start, wheel_lift; ERROR for abort; INFO otherwise) and one at
+  contact_lost, saturation_start, wheel_lift, fault_start; ERROR for abort; INFO otherwise) and one at
   the end (``end: status (reason)``); ``run/summary``: a static ``TextDocument`` (title,
   status, reason, steps written), "running" until ``end``.
 
@@ -128,7 +128,9 @@ FORCE_SCALE_M_PER_N = 0.05
 FLOOR_HALF_SIZE_M = 5.0
 PLANE_THICKNESS_M = 0.002
 PLANE_GRID_M = 0.5
-EVENT_LEVELS = {"contact_lost": "WARN", "saturation_start": "WARN", "wheel_lift": "WARN", "abort": "ERROR"}
+EVENT_LEVELS = {
+    "contact_lost": "WARN", "saturation_start": "WARN", "wheel_lift": "WARN", "fault_start": "WARN", "abort": "ERROR",
+}  # fmt: skip
 
 
 def _ns(t: np.ndarray) -> np.ndarray:

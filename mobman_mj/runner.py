@@ -22,7 +22,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mobman_mj import __version__
+from mobman_mj import __version__, faults
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.loop import Trajectory, initial_state, run
@@ -46,7 +46,10 @@ class Setup:
 def build(scenario: Scenario) -> Setup:
     """The plant (true robot), the nominal reduction (with the model error) and the initial state."""
     path = scenario.scene_path
-    plant = Plant.from_mjcf(path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction)
+    plant = Plant.from_mjcf(
+        path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction,
+        spec_edits=faults.scene_edits(scenario.faults),
+    )  # fmt: skip
     if scenario.timestep_s:
         plant.model.opt.timestep = scenario.timestep_s
     nominal = NominalModel.from_mjcf(path, variation=scenario.nominal.build())
@@ -162,7 +165,8 @@ def run_scenario(
     ctrl = make_controller(scenario, controller)
     controller = law.name
     sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
-    sinks: list = [sink]
+    fault_sink = faults.FaultMetrics(scenario.faults, settle_band=scenario.settle_band)
+    sinks: list = [sink, fault_sink]
     files: dict[str, Path] = {}
     if out_dir is not None:
         out_dir = Path(out_dir)
@@ -180,6 +184,7 @@ def run_scenario(
             sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
             lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
             progress=bar, sinks=sinks, keep_rows=keep_rows or (figures and out_dir is not None),
+            faults=scenario.faults or None,
         )  # fmt: skip
     finally:
         bar.close()
@@ -202,6 +207,7 @@ def run_scenario(
             "tail_start_s": scenario.tail_start,
         },
         **sink.result(),
+        "faults": fault_sink.result(),
         "timing": {
             "wall_s": traj.wall_s,
             "cpu_s": traj.cpu_s,

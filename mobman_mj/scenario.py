@@ -26,6 +26,8 @@ it must be::
     [disturbance]  sin_amp, cos_amp (N, x and y), omega (rad/s)      -> loop.Disturbance
     [sensors]      force_noise_std_n, position_noise_std, velocity_noise_std, delay_steps
     [gains.<law>]  that law's gains by key (its ``Gains`` dataclass: `mobman list --gains`); the rest stay defaults
+    [[faults]]     kind, start_s (s), end_s (s, optional), the kind's parameters (`mobman list --faults`;
+                   mobman_mj.faults): an actuator, sensor or plant fault in its window
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from mobman_mj import controllers, resources
+from mobman_mj import faults as fault_kinds
 from mobman_mj.errors import MobmanError, UnknownNameError
 from mobman_mj.loop import Disturbance
 from mobman_mj.reference import Reference
@@ -176,6 +179,7 @@ class Scenario:
     disturbance: DisturbanceSpec = field(default_factory=DisturbanceSpec)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     gains: dict[str, dict[str, Any]] = field(default_factory=dict)
+    faults: tuple[fault_kinds.Fault, ...] = ()
     source: str = ""
 
     @property
@@ -356,6 +360,27 @@ def _check(sc: Scenario) -> None:
             raise ScenarioError(f"{fld}.{name}" if name else fld, str(exc), src) from None
     for c in sc.controllers:
         make_controller(sc, c)
+    for i, f in enumerate(sc.faults):
+        bad = f.check_scenario(sc)
+        if bad is not None:
+            raise ScenarioError(f"faults[{i}].{bad[0]}", bad[1], src)
+    surface = [i for i, f in enumerate(sc.faults) if f.replaces_surface]
+    need(len(surface) <= 1, f"faults[{surface[-1]}].kind" if surface else "faults",
+         "at most one fault that replaces the surface (surface_step, surface_gap) per scenario")  # fmt: skip
+
+
+def _faults(tables: Any, source: str) -> tuple[fault_kinds.Fault, ...]:
+    """The ``[[faults]]`` entries as Fault objects; an error names ``faults[i].<key>``."""
+    if not isinstance(tables, (list, tuple)):
+        raise ScenarioError("faults", "must be a list of tables ([[faults]] entries)", source)
+    out = []
+    for i, table in enumerate(tables):
+        try:
+            out.append(fault_kinds.make(table))
+        except MobmanError as exc:
+            name = getattr(exc, "name", "")
+            raise ScenarioError(f"faults[{i}].{name}" if name else f"faults[{i}]", str(exc), source) from None
+    return tuple(out)
 
 
 def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
@@ -363,8 +388,9 @@ def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
     if not isinstance(data, Mapping):
         raise ScenarioError("(top level)", "must be a table", source)
     data = {k: v for k, v in data.items() if k != "source"}
+    faults = _faults(data.pop("faults", ()), source)
     sc = _build(Scenario, data, "", source)
-    sc = dataclasses.replace(sc, source=source)
+    sc = dataclasses.replace(sc, source=source, faults=faults)
     _check(sc)
     return sc
 
@@ -374,6 +400,7 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
     d = dataclasses.asdict(sc)
     d.pop("source")
     d["plant"]["payload_steps"] = [dict(s) for s in d["plant"]["payload_steps"]]
+    d["faults"] = [f.to_table() for f in sc.faults]
     return d
 
 
