@@ -116,7 +116,7 @@ def test_numbers_must_be_finite_and_required_keys_present(kind):
 
 
 def test_windows_end_after_they_start_and_instantaneous_kinds_refuse_end_s():
-    with pytest.raises(InvalidParameterError, match="> 0.15") as exc:
+    with pytest.raises(InvalidParameterError, match=r"> 0\.15") as exc:
         faults.make(table("torque_bias", end_s=0.1))
     assert exc.value.name == "end_s"
     for kind in ("impulse", "payload_drop"):
@@ -189,7 +189,8 @@ def test_a_fault_acts_from_its_start_with_events_and_streamed_metrics(kind, nomi
         np.testing.assert_array_equal(arr[:first], nominal.traj.arrays[name][:first], err_msg=name)
     # from it, the fault changes something
     after = slice(first, tr.steps)
-    assert any(not np.array_equal(a[after], nominal.traj.arrays[n][after], equal_nan=True) for n, a in tr.arrays.items())
+    ref = nominal.traj.arrays
+    assert any(not np.array_equal(a[after], ref[n][after], equal_nan=True) for n, a in tr.arrays.items())
     # its start and end are events at the window's steps
     evs = [(e.kind, e.step) for e in tr.events if e.kind.startswith("fault")]
     expected = [("fault_start", first)] + ([("fault_end", stop)] if stop is not None and stop < tr.steps else [])

@@ -1,0 +1,16 @@
+"""Scenario `fault_arm_stuck`: the first arm joint's motor holds its torque for 1 s.
+
+Runs every controller the scenario file lists, headless, and writes each run's
+metrics.json (with its faults list), recording.rrd and figures, the overlay figures and comparison.md
+(default folder: out/fault_arm_stuck). Options are those of `mobman compare`:
+
+    python scenarios/fault_arm_stuck.py [--out DIR] [--duration S] [--seed N] [--no-record] [--controllers a,b]
+"""
+
+import sys
+from pathlib import Path
+
+from mobman_mj.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main(["compare", str(Path(__file__).with_suffix(".toml")), *sys.argv[1:]]))

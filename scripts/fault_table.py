@@ -1,0 +1,113 @@
+"""The recovery table: every shipped fault scenario (scenarios/fault_*.toml) against the laws, from each run's
+``faults`` list in metrics.json. Prints two Markdown tables: recovery time and survival per scenario and law, and
+the details of each run (peak error per coordinate and of the force from the fault's start until 2 s after its
+end, recovery time, why a run aborted).
+
+    python scripts/fault_table.py                 # print both tables
+    python scripts/fault_table.py --readme        # also put them into README.md between the fault-table markers
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+from pathlib import Path
+
+from mobman_mj import scenario as scn
+from mobman_mj.runner import run_scenario
+
+LAWS = ("adaptive_robust", "adaptive_robust_plus", "model_based")
+README = Path(__file__).resolve().parent.parent / "README.md"
+BEGIN, END = "<!-- fault-table:begin -->", "<!-- fault-table:end -->"
+
+
+def _f(x: float | None, spec: str) -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def _cell(m: dict) -> str:
+    f = m["faults"][0]
+    if not f["survived"]:
+        return f"aborted at {m['run']['simulated_s']:.2f} s"
+    if f["recovery_time_s"] is None:
+        return "survived, not recovered"
+    return f"{f['recovery_time_s']:.2f} s"
+
+
+def _reason(m: dict) -> str:
+    r = m["reason"]
+    if not r:
+        return ""
+    for key, short in (("contact lost", "contact lost"), ("h(q)", "tip 1 cm off the nominal surface"),
+                       ("tan(theta)", "tan(theta) guard"), ("non-finite", "non-finite")):  # fmt: skip
+        if key in r:
+            return short
+    return r.split(":")[0]
+
+
+def tables(laws=LAWS) -> str:
+    names = [n for n in scn.shipped() if n.startswith("fault_")]
+    runs = {}
+    for name in names:
+        sc = scn.resolve(name)
+        for law in laws:
+            runs[name, law] = run_scenario(sc, law, record=False, figures=False, keep_rows=False).metrics
+    band = scn.resolve(names[0]).settle_band
+    out = [
+        f"Recovery time (from the fault's start until |e| stays within settle_band = {list(band)} m, rad, rad to "
+        "the end of the 20 s run; 0.00 s: it never left the band), or why not:",
+        "",
+        "| scenario | fault | " + " | ".join(laws) + " |",
+        "|---|---|" + "---|" * len(laws),
+    ]
+    for name in names:
+        sc = scn.resolve(name)
+        f = sc.faults[0]
+        start, end = f.window_s()
+        if end == start or f.duration_param:
+            window = f"at {start:g} s"
+        else:
+            window = f"from {start:g} s" if math.isinf(end) else f"{start:g}-{end:g} s"
+        kind = f"{f.kind} ({f.category}), {window}"
+        out.append(f"| {name} | {kind} | " + " | ".join(_cell(runs[name, law]) for law in laws) + " |")
+    out += [
+        "",
+        "Details: peak |e| per coordinate and peak |lambda_h - lambda_hd| from the fault's start until 2 s after "
+        "its end (m, rad, rad; N).",
+        "",
+        "| scenario | law | status | peak e_y | peak e_theta | peak e_theta1 | peak force err (N) | recovery (s) "
+        "| survived |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name in names:
+        for law in laws:
+            m = runs[name, law]
+            f = m["faults"][0]
+            pk = f["peak_error"]
+            status = m["status"] if m["status"] == "completed" else f"aborted at {m['run']['simulated_s']:.2f} s"
+            if m["status"] != "completed":
+                status += f" ({_reason(m)})"
+            cells = [_f(pk[z], ".4f") for z in ("y", "theta", "theta1")]
+            cells += [_f(f["peak_force_error_n"], ".1f"), _f(f["recovery_time_s"], ".2f"), str(f["survived"]).lower()]
+            out.append(f"| {name} | {law} | {status} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--readme", action="store_true", help="also write the tables into README.md")
+    args = p.parse_args()
+    text = tables()
+    print(text, end="")
+    if args.readme:
+        readme = README.read_text()
+        block = f"{BEGIN}\n{text}{END}"
+        new, n = re.subn(re.escape(BEGIN) + r".*?" + re.escape(END), lambda _: block, readme, flags=re.S)
+        if n != 1:
+            raise SystemExit(f"README.md needs one {BEGIN} ... {END} block")
+        README.write_text(new)
+
+
+if __name__ == "__main__":
+    main()
