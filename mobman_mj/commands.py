@@ -28,6 +28,16 @@ def _list(args: argparse.Namespace) -> int:
             print(controllers.format_gains(law.Gains, indent="      "))
     if not args.gains:
         print("(mobman list --gains shows each law's gains: key = default [unit, range] meaning)")
+    from mobman_mj import faults
+
+    print("fault kinds ([[faults]] kind = NAME in a scenario file):")
+    for kind, cls in faults.KINDS.items():
+        print(f"  {kind:<22} {cls.category}: {cls.summary}")
+        if args.faults:
+            for line in cls.describe():
+                print(f"      {line}")
+    if not args.faults:
+        print("(mobman list --faults shows each kind's keys: key [unit, range, default] meaning)")
     return 0
 
 
@@ -100,7 +110,7 @@ def _view(sc, name: str, args: argparse.Namespace) -> int:
             plant=setup.plant, reduction=setup.reduction, controller=make_controller(sc, name),
             reference=sc.reference.build(), q0=setup.q0, duration_s=args.duration or sc.duration_s,
             disturbance=sc.disturbance.build(), sensors=sc.sensors.build(), events_at=setup.events_at,
-            progress=sync, chunk_rows=20, keep_rows=False,
+            progress=sync, chunk_rows=20, keep_rows=False, faults=sc.faults or None,
         )  # fmt: skip
     print(f"{name}: {tr.status} {tr.reason}")
     return 0
@@ -131,6 +141,7 @@ def _compare(args: argparse.Namespace) -> int:
 def add_parsers(sub) -> None:
     p = sub.add_parser("list", help="list the shipped scenarios and the controllers", description=_list.__doc__)
     p.add_argument("--gains", action="store_true", help="also list each law's gains with defaults, units, ranges")
+    p.add_argument("--faults", action="store_true", help="also list each fault kind's keys with units, ranges")
     p.set_defaults(func=_list)
 
     p = sub.add_parser(

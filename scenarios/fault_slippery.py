@@ -1,4 +1,4 @@
-"""Scenario `fault_slippery`: a floor patch (0.2 friction) in the wheels' path from t = 12 s to 16 s.
+"""Scenario `fault_slippery`: a floor patch (0.15 friction) in the wheels' path from t = 12 s to 16 s.
 
 Runs every controller the scenario file lists, headless, and writes each run's
 metrics.json (with its faults list), recording.rrd and figures, the overlay figures and comparison.md
