@@ -106,7 +106,7 @@ def test_bad_toml_syntax_and_missing_file(tmp_path: Path):
         scn.load(p)
     with pytest.raises(scn.ScenarioError, match="no scenario file"):
         scn.load(tmp_path / "nope.toml")
-    with pytest.raises(UnknownNameError, match="valid scenario names: .*noisy, paper"):
+    with pytest.raises(UnknownNameError, match=r"valid scenario names: .*noisy, paper"):
         scn.resolve("papr")
 
 
