@@ -35,12 +35,14 @@ from mobman_mj.errors import InvalidParameterError, MobmanError
 from mobman_mj.faults.base import Fault
 from mobman_mj.faults.schedule import FaultSchedule
 from mobman_mj.guards import EVENT_KINDS, F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Event, Guards
+from mobman_mj.limits import MAX_KEPT_EVENTS, MAX_STEPS
 from mobman_mj.mjwarnings import Capture
 from mobman_mj.plant import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN, Measurement
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import NZ, Reduction, offsets
 from mobman_mj.reference import Reference, evaluate_flat
 from mobman_mj.sensors import SensorModel, Sensors
+from mobman_mj.stop import StopRequest
 from mobman_mj.validation import finite_tuple
 
 __all__ = [
@@ -90,7 +92,7 @@ _R_T, _R_Q, _R_QD, _R_ZETA, _R_ZETAD = (_L[n][0] for n in ("t", "q", "qd", "zeta
 _R_ZD, _R_ZD1, _R_LAM, _R_LAMD, _R_EL = (_L[n][0] for n in ("zeta_d", "zeta_d1", "lambda_h", "lambda_hd", "e_lambda"))
 _R_TAU, _R_TAUC, _R_SAT, _R_C, _R_DELTA = (_L[n][0] for n in ("tau", "tau_cmd", "saturated", "c_hat", "delta"))
 _R_R, _R_SLIP, _R_TILT, _R_WN, _R_INC = (_L[n][0] for n in ("r", "slip", "tilt", "wheel_normal", "in_contact"))
-_R_CP, _R_QPOS = _L["contact_pos"][0], _L["qpos"][0]
+_R_CP, _R_QPOS = _L["contact_pos"][0], _L["qpos"][0]  # then the law's reports, after qpos
 
 #: how the disturbance is computed (its parameter vector's first entry): none, from a ``Disturbance``'s
 #: parameters (compiled), or given by the object's ``force`` method (a subclass)
@@ -126,11 +128,11 @@ def _command(tau, dp, fdist, t):
 
 
 @numba.njit(cache=True)
-def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos):
+def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports):
     """Row j of the flat chunk F (``chunks.layout``) from the measurement ``mb`` (plant.MF_*), the controller input
-    ``x`` (X_*: the reference), the commanded and applied torques and the controller's report block ``rep``
-    (``controllers.base.STATE_FIELDS``); returns the guards' flags F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF (a driven
-    wheel's floor force <= 0, as ``min(wn[0], wn[1]) <= 0``)."""
+    ``x`` (X_*: the reference), the commanded and applied torques, the controller's report block ``rep``
+    (``controllers.base.STATE_FIELDS``), the plant's qpos and the law's declared reports; returns the guards'
+    flags F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF (a driven wheel's floor force <= 0, as ``min(wn[0], wn[1]) <= 0``)."""
     row = F[j]
     row[_R_T] = t
     for i in range(7):
@@ -160,8 +162,11 @@ def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos):
     for i in range(6):
         row[_R_WN + i] = mb[MF_WN + i]
     row[_R_INC] = mb[MF_INC]
-    for i in range(qpos.shape[0]):
+    nq = qpos.shape[0]
+    for i in range(nq):
         row[_R_QPOS + i] = qpos[i]
+    for i in range(reports.shape[0]):
+        row[_R_QPOS + nq + i] = reports[i]
     flags = F_CLIPPED if clipped else 0
     if mb[MF_INC] == 0.0:
         flags |= F_NO_CONTACT
@@ -177,13 +182,17 @@ class Trajectory:
 
     ``traj.<column>`` is the array of that column trimmed to the rows written (see ``chunks.COLUMNS`` for shapes
     and units); row k is the state at t[k] and the command applied over [t[k], t[k] + dt).
-    The Trajectory is a sink: the loop copies each chunk into its arrays.
+    The Trajectory is a sink: the loop copies each chunk into its arrays. With ``grow`` (the loop's) they
+    grow (doubling, up to ``capacity``) as rows arrive, so memory follows the rows written, not the duration
+    asked for; without, all ``capacity`` rows are allocated at once. It keeps the first
+    ``limits.MAX_KEPT_EVENTS`` events (``events_dropped`` counts the rest).
     """
 
     capacity: int
     nq: int
     dt: float
     keep_rows: bool = True
+    n_reports: int = 0
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     steps: int = 0
     status: str = "running"
@@ -191,16 +200,19 @@ class Trajectory:
     events: list[Event] = field(default_factory=list)
     wall_s: float = 0.0
     cpu_s: float = 0.0
+    events_dropped: int = 0
+    grow: bool = False
 
     def __post_init__(self) -> None:
         if self.keep_rows:
-            self.arrays = allocate(self.capacity, self.nq)
+            rows = min(self.capacity, 1 << 16) if self.grow else self.capacity
+            self.arrays = allocate(rows, self.nq, self.n_reports)
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
         if name in arrays:
             return arrays[name][: self.__dict__["steps"]]
-        if name in COLUMNS or name == "qpos":
+        if name in COLUMNS or name in ("qpos", "reports"):
             raise AttributeError(f"{name}: this run did not keep its rows (keep_rows=False)")
         raise AttributeError(name)
 
@@ -211,12 +223,21 @@ class Trajectory:
     def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
         m = len(rows["t"])
         if self.keep_rows:
+            if start + m > len(self.arrays["t"]):
+                size = min(max(start + m, 2 * len(self.arrays["t"])), self.capacity)
+                grown = allocate(size, self.nq, self.n_reports)
+                for name, arr in self.arrays.items():
+                    grown[name][:start] = arr[:start]
+                self.arrays = grown
             for name, arr in self.arrays.items():
                 arr[start : start + m] = rows[name]
         self.steps = start + m
 
     def event(self, event: Event) -> None:
-        self.events.append(event)
+        if len(self.events) < MAX_KEPT_EVENTS:
+            self.events.append(event)
+        else:
+            self.events_dropped += 1
 
     def end(self, *, status: str, reason: str) -> None:
         self.status, self.reason = status, reason
@@ -286,6 +307,7 @@ def run(
     chunk_rows: int = 1000,
     saturation_hold_s: float = 0.1,
     faults: Sequence[Fault] | None = None,
+    stop: StopRequest | None = None,
 ) -> Trajectory:
     """Run the closed loop from nominal state ``q0`` (7,) for ``duration_s`` (s).
 
@@ -302,12 +324,21 @@ def run(
         clipped for this long (s); the row column ``saturated`` is exact at every step.
     faults: ``faults.Fault`` objects acting in their windows (``faults.schedule`` says where each hooks in);
         None: the loop as without faults, bit for bit.
+    stop: once ``stop.requested`` is true, the run ends before the next step with status "interrupted"
+        (``stop.StopRequest``; read once per step).
     """
     q0, qd0 = _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0)
     dt = plant.timestep
     n = round(duration_s / dt)
-    traj = Trajectory(capacity=n, nq=plant.nq, dt=dt, keep_rows=keep_rows)
-    chunks = ChunkBuffer(nq=plant.nq, rows=min(chunk_rows, n), sinks=(traj, *sinks), total_steps=n, progress=progress)
+    if not 1 <= n <= MAX_STEPS:
+        raise InvalidParameterError("duration_s", duration_s, f"must be 1 to {MAX_STEPS:.0e} steps of {dt:g} s")
+    stop = stop if stop is not None else StopRequest()
+    n_reports = controller.report_values.shape[0]
+    traj = Trajectory(capacity=n, nq=plant.nq, dt=dt, keep_rows=keep_rows, n_reports=n_reports, grow=True)
+    chunks = ChunkBuffer(
+        nq=plant.nq, rows=min(chunk_rows, n), sinks=(traj, *sinks), total_steps=n, progress=progress,
+        n_reports=n_reports,
+    )  # fmt: skip
     guards = Guards(lost_contact_timeout_s=lost_contact_timeout_s, saturation_hold_s=saturation_hold_s)
     plant.reset(q0, qd0)
     controller.reset()
@@ -333,7 +364,7 @@ def run(
     f_dist = np.zeros(3)
     force = f_dist if dp[0] != DIST_NONE else f_dist[:0]
     tau = np.zeros(4)
-    rep = controller.diag.w
+    rep, reports = controller.diag.w, controller.report_values
     F, tau_applied, qpos = chunks.F, plant.tau_applied, plant.qpos
     evaluate, compute, emit = reduction.evaluate, controller.compute, chunks.emit
     status, reason = "running", ""
@@ -350,6 +381,10 @@ def run(
         with mj_warnings:
             for k in range(n):
                 t = plant.time
+                if stop.requested:
+                    status, reason = "interrupted", stop.reason
+                    emit(Event(t, k, "interrupt", reason))
+                    break
                 if events_at is not None and (msg := events_at(t)):
                     emit(Event(t, k, "payload_change", msg))
                 if fx is not None:
@@ -379,8 +414,8 @@ def run(
                     try:
                         inp.red = evaluate(seen.q, inp.zeta_dot)
                         tau = compute(inp)
-                    except MobmanError as exc:
-                        abort(t, k, str(exc))
+                    except (MobmanError, ArithmeticError) as exc:  # a guard, or arithmetic failing on a wild state
+                        abort(t, k, str(exc) if isinstance(exc, MobmanError) else f"{exc!r} at t = {t:g} s")
                         break
                 # the disturbance and the actuators; the row
                 if dp[0] == DIST_GIVEN:
@@ -390,7 +425,7 @@ def run(
                     break
                 tau_plant = tau if fx is None else fx.actuate(t, tau)  # the actuator faults
                 clipped = plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
-                flags = _write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos)
+                flags = _write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports)
                 # events and guards (nothing to do while all is quiet: nothing clipped, in contact, wheels down)
                 if flags or not guards.quiet:
                     events, why = guards.update(t, k, flags, true_m.wheel_normal)
@@ -412,7 +447,8 @@ def run(
             else:
                 status = "completed"
     except BaseException as exc:
-        status, reason = "aborted", f"{type(exc).__name__}: {exc}"
+        status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "aborted"
+        reason = f"{type(exc).__name__}: {exc}"
         raise
     finally:
         if fx is not None:

@@ -3,17 +3,22 @@
 One run's output folder holds ``metrics.json`` (schema in ``metrics.py``),
 ``recording.rrd`` (unless recording is off) and ``figures/*.png``. A comparison
 (``compare``) writes one such folder per controller, overlay figures in
-``figures/`` and ``comparison.md``. Outputs are written even when a run aborts;
-the recording is closed in every case, so what was sent stays readable.
+``figures/`` and ``comparison.md``. Every run that started writes its
+``metrics.json``, with status completed, aborted or interrupted (a ``stop``
+request, see ``stop.py``), even when the loop raised; the recording is closed in
+every case, so what was sent stays readable. An output folder is held by one run
+at a time and cleared of an earlier run's outputs first (``outputs.OutputFolder``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import platform
 import sys
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -22,40 +27,83 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mobman_mj import __version__, faults
+from mobman_mj import __version__, controllers, faults
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.errors import InvalidParameterError
+from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
+from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import Trajectory, initial_state, run
-from mobman_mj.metrics import MetricsSink, validate
+from mobman_mj.metrics import MetricsSink, finalize, validate
 from mobman_mj.nominal import NominalModel
+from mobman_mj.outputs import OutputFolder
 from mobman_mj.plant import Plant
+from mobman_mj.plant_interface import ENGINES, PlantInterface
 from mobman_mj.reduction import ZETA, Reduction
-from mobman_mj.scenario import Scenario, law_of, make_controller
+from mobman_mj.scenario import Scenario, ScenarioError, law_of, make_controller, to_dict
+from mobman_mj.stop import StopRequest
+
+#: what a run writes in its folder (an earlier run's copies are deleted first); the figures are added from
+#: ``figures.FIGURE_NAMES`` (``run_outputs``)
+RUN_FILES = ("metrics.json", "recording.rrd", ".metrics.json.tmp")
+COMPARE_FILES = ("comparison.md",)
+
+
+def run_outputs() -> tuple[str, ...]:
+    """The relative paths a run writes in its output folder."""
+    from mobman_mj.figures import FIGURE_NAMES
+
+    return (*RUN_FILES, *(f"figures/{n}" for n in FIGURE_NAMES))
+
+
+@contextlib.contextmanager
+def _naming(fld: str, source: str) -> Iterator[None]:
+    """Errors from building part ``fld`` of a scenario become a ScenarioError naming it (and its file)."""
+    try:
+        yield
+    except ScenarioError:
+        raise
+    except (MobmanError, RuntimeError, ValueError, ArithmeticError) as exc:  # RuntimeError: Pinocchio's
+        name = getattr(exc, "name", "") if isinstance(exc, InvalidParameterError) else ""
+        raise ScenarioError(f"{fld}.{name}" if name else fld, str(exc), source) from None
 
 
 @dataclass
 class Setup:
     """Everything a run of a scenario needs but the controller."""
 
-    plant: Plant
+    plant: PlantInterface
     reduction: Reduction
     q0: np.ndarray
     events_at: Callable[[float], str | None] | None
 
 
-def build(scenario: Scenario) -> Setup:
-    """The plant (true robot), the nominal reduction (with the model error) and the initial state."""
-    path = scenario.scene_path
-    plant = Plant.from_mjcf(
-        path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction,
-        spec_edits=faults.scene_edits(scenario.faults),
-    )  # fmt: skip
+def build(scenario: Scenario, *, engine: str | None = None) -> Setup:
+    """The plant (true robot) in ``engine`` (default: the scenario's ``[plant] engine``), the nominal reduction
+    (with the model error) and the initial state."""
+    engine = scenario.plant.engine if engine is None else engine
+    if engine not in ENGINES:
+        raise UnknownNameError("plant", engine, ENGINES)
+    path, src = scenario.scene_path, scenario.source
+    with _naming("plant", src):
+        scene = Plant.from_mjcf(
+            path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction,
+            spec_edits=faults.scene_edits(scenario.faults, source=src),
+        )  # fmt: skip
     if scenario.timestep_s:
-        plant.model.opt.timestep = scenario.timestep_s
-    nominal = NominalModel.from_mjcf(path, variation=scenario.nominal.build())
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+        scene.model.opt.timestep = scenario.timestep_s
+    with _naming("scene", src):
+        geometry, surface = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
+    plant: PlantInterface = scene
+    if engine == "ideal":
+        with _naming("plant", src):
+            true_model = NominalModel.from_mjcf(path, variation=scenario.plant.build())
+            plant = IdealPlant(scene, true_model, geometry=geometry, surface=surface)
+    with _naming("nominal", src):
+        nominal = NominalModel.from_mjcf(path, variation=scenario.nominal.build())
+    with _naming("scene", src):
+        red = Reduction(nominal, geometry, surface)
     ini = scenario.initial
-    q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
+    with _naming("initial", src):
+        q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
     steps = sorted(scenario.plant.payload_steps, key=lambda s: s.time_s)
     events_at = None
     if steps:
@@ -69,6 +117,11 @@ def build(scenario: Scenario) -> Setup:
             return None
 
     return Setup(plant, red, q0, events_at)
+
+
+def with_engine(scenario: Scenario, engine: str) -> Scenario:
+    """The scenario with its ``[plant] engine`` set to ``engine`` (validated)."""
+    return scenario.with_overrides(plant={**to_dict(scenario)["plant"], "engine": engine})
 
 
 def versions() -> dict[str, str]:
@@ -147,14 +200,19 @@ def run_scenario(
     seed: int | None = None,
     duration_s: float | None = None,
     progress: bool = False,
+    plant: str | None = None,
+    stop: StopRequest | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures.
 
-    seed, duration_s: override the scenario's. keep_rows: keep every row in the returned Trajectory
-    (needed for figures). record: write the Rerun recording (needs ``out_dir``).
+    seed, duration_s, plant (the engine: "mujoco" or "ideal"): override the scenario's. keep_rows: keep every row
+    in the returned Trajectory (needed for figures). record: write the Rerun recording (needs ``out_dir``). stop:
+    the run ends with status "interrupted" at the next step once ``stop.requested`` (``stop.stop_on_signals``).
     """
     law = law_of(scenario, controller)  # a registered name, module:Name or file.py:Name
-    if seed is not None and not (isinstance(seed, int) and seed >= 0):
+    if plant is not None and plant != scenario.plant.engine:
+        scenario = with_engine(scenario, plant)
+    if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
         raise InvalidParameterError("seed", seed, "must be a whole number >= 0")
     if duration_s is not None:
         # a tail window that would start after the shortened end falls back to the last half
@@ -164,68 +222,106 @@ def run_scenario(
     setup = build(scenario)
     ctrl = make_controller(scenario, controller)
     controller = law.name
-    sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
-    fault_sink = faults.FaultMetrics(scenario.faults, settle_band=scenario.settle_band)
-    sinks: list = [sink, fault_sink]
-    files: dict[str, Path] = {}
-    if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        if record:
-            from mobman_mj.recording import Recorder
+    if stop is not None and stop.requested:  # asked while building: the run does not start
+        raise KeyboardInterrupt(stop.reason)
+    folder = OutputFolder(out_dir, run_outputs()) if out_dir is not None else contextlib.nullcontext()
+    with folder:  # held (and cleared of an earlier run's outputs) until every output is written
+        sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
+        fault_sink = faults.FaultMetrics(scenario.faults, settle_band=scenario.settle_band)
+        sinks: list = [sink, fault_sink]
+        files: dict[str, Path] = {}
+        if out_dir is not None:
+            out_dir = Path(out_dir)
+            if record:
+                from mobman_mj.recording import Recorder
 
-            files["recording"] = out_dir / "recording.rrd"
-            sinks.append(Recorder(files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}"))
-    bar = _Progress(f"{scenario.name}/{controller}", progress)
-    try:
-        traj = run(
-            plant=setup.plant, reduction=setup.reduction, controller=ctrl, reference=scenario.reference.build(),
-            q0=setup.q0, duration_s=scenario.duration_s, disturbance=scenario.disturbance.build(),
-            sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
-            lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
-            progress=bar, sinks=sinks, keep_rows=keep_rows or (figures and out_dir is not None),
-            faults=scenario.faults or None,
-        )  # fmt: skip
-    finally:
-        bar.close()
-    simulated = traj.steps * traj.dt
-    metrics: dict[str, Any] = {
+                files["recording"] = out_dir / "recording.rrd"
+                title = f"{scenario.name}: {controller}"
+                sinks.append(Recorder(files["recording"], plant=setup.plant, title=title, reports=ctrl.reports))
+        bar = _Progress(f"{scenario.name}/{controller}", progress)
+        t0, c0 = time.perf_counter(), time.process_time()
+        try:
+            traj = run(
+                plant=setup.plant, reduction=setup.reduction, controller=ctrl, reference=scenario.reference.build(),
+                q0=setup.q0, duration_s=scenario.duration_s, disturbance=scenario.disturbance.build(),
+                sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
+                lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
+                progress=bar, sinks=sinks, keep_rows=keep_rows or (figures and out_dir is not None), stop=stop,
+                faults=scenario.faults or None,
+            )  # fmt: skip
+        except BaseException:
+            # the run started if the sinks saw its end: its metrics.json is written (status aborted or interrupted)
+            if out_dir is not None and sink.status != "running":
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+                with contextlib.suppress(Exception):  # the exception on its way out is the one to report
+                    dt = sink.dt or setup.plant.timestep
+                    doc = _metrics(scenario, controller, seed, sink, fault_sink, sink.n, dt, wall, cpu)
+                    _write_json(out_dir / "metrics.json", doc)
+            raise
+        finally:
+            bar.close()
+        metrics = _metrics(scenario, controller, seed, sink, fault_sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s)
+        res = RunResult(scenario, controller, traj, metrics, out_dir, files)
+        if out_dir is not None:
+            files["metrics"] = out_dir / "metrics.json"
+            _write_json(files["metrics"], metrics)
+            if figures and traj.steps > 1:
+                from mobman_mj.figures import write_figures
+
+                for p in write_figures([(controller, traj)], out_dir=out_dir / "figures"):
+                    files[p.stem] = p
+        return res
+
+
+def _metrics(
+    scenario: Scenario,
+    controller: str,
+    seed: int,
+    sink: MetricsSink,
+    fault_sink: faults.FaultMetrics,
+    steps: int,
+    dt: float,
+    wall_s: float,
+    cpu_s: float,
+) -> dict[str, Any]:
+    """metrics.json of a run that ended as ``sink`` saw it (non-finite numbers as null, ``metrics.finalize``)."""
+    simulated = steps * dt
+    metrics = finalize({
         "schema_version": 1,
-        "status": traj.status,
-        "reason": traj.reason,
+        "status": sink.status,
+        "reason": sink.reason,
         "scenario": scenario.name,
         "scenario_file": scenario.source,
         "controller": controller,
+        "plant": scenario.plant.engine,
         "seed": seed,
         "versions": versions(),
         "determinism": determinism_info(),
         "run": {
             "duration_s": scenario.duration_s,
             "simulated_s": simulated,
-            "timestep_s": traj.dt,
-            "steps": traj.steps,
+            "timestep_s": dt,
+            "steps": steps,
             "tail_start_s": scenario.tail_start,
         },
         **sink.result(),
         "faults": fault_sink.result(),
         "timing": {
-            "wall_s": traj.wall_s,
-            "cpu_s": traj.cpu_s,
-            "real_time_factor": simulated / traj.wall_s if traj.wall_s > 0 else 0.0,
-            "us_per_step": traj.wall_s / max(traj.steps, 1) * 1e6,
+            "wall_s": wall_s,
+            "cpu_s": cpu_s,
+            "real_time_factor": simulated / wall_s if wall_s > 0 else 0.0,
+            "us_per_step": wall_s / max(steps, 1) * 1e6,
         },
-    }
+    })  # fmt: skip
     validate(metrics)
-    res = RunResult(scenario, controller, traj, metrics, out_dir, files)
-    if out_dir is not None:
-        files["metrics"] = out_dir / "metrics.json"
-        files["metrics"].write_text(json.dumps(metrics, indent=2) + "\n")
-        if figures and traj.steps > 1:
-            from mobman_mj.figures import write_figures
+    return metrics
 
-            for p in write_figures([(controller, traj)], out_dir=out_dir / "figures"):
-                files[p.stem] = p
-    return res
+
+def _write_json(path: Path, doc: dict[str, Any]) -> None:
+    """Write ``doc`` whole or not at all: into a temporary file beside ``path``, then renamed over it."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    tmp.replace(path)
 
 
 def compare(
@@ -237,22 +333,39 @@ def compare(
     seed: int | None = None,
     duration_s: float | None = None,
     progress: bool = False,
+    stop: StopRequest | None = None,
 ) -> list[RunResult]:
     """Run each controller (default: the scenario's), write each run's outputs under ``out_dir/<controller>``,
-    the overlay figures under ``out_dir/figures`` and the table ``out_dir/comparison.md``."""
+    the overlay figures under ``out_dir/figures`` and the table ``out_dir/comparison.md``.
+
+    An earlier comparison's outputs there are removed first, runs of other controllers included. Once
+    ``stop.requested``, the run going on ends as interrupted, the others do not start, and the figures and the
+    table cover the runs that happened."""
     names = list(names or scenario.controllers)
     laws = [law_of(scenario, n).name for n in names]  # each resolves (a bad name fails before anything runs)
-    out_dir = Path(out_dir)
-    results = [
-        run_scenario(
-            scenario, n, out_dir=out_dir / law, record=record, seed=seed, duration_s=duration_s, progress=progress
-        )
-        for n, law in zip(names, laws, strict=True)
-    ]
-    from mobman_mj.figures import write_figures
+    for i, law in enumerate(laws):
+        if law in laws[:i]:
+            raise InvalidParameterError("controllers", ",".join(names), f"names {law!r} twice")
+    from mobman_mj.figures import FIGURE_NAMES, write_figures
 
-    write_figures([(r.controller, r.traj) for r in results if r.traj.steps > 1], out_dir=out_dir / "figures")
-    (out_dir / "comparison.md").write_text(comparison_table(results))
+    out_dir = Path(out_dir)
+    with OutputFolder(out_dir, (*COMPARE_FILES, *(f"figures/{n}" for n in FIGURE_NAMES))):
+        for other in controllers.registered():
+            if other not in laws and (out_dir / other).is_dir():
+                with OutputFolder(out_dir / other, run_outputs()):
+                    pass  # an earlier comparison's run of a controller not in this one: cleared
+                with contextlib.suppress(OSError):
+                    (out_dir / other).rmdir()  # if nothing else is in it
+        results = []
+        for n, law in zip(names, laws, strict=True):
+            if stop is not None and stop.requested:
+                break
+            kw = {"record": record, "seed": seed, "duration_s": duration_s, "progress": progress, "stop": stop}
+            results.append(run_scenario(scenario, n, out_dir=out_dir / law, **kw))
+        plotted = [(r.controller, r.traj) for r in results if r.traj.steps > 1]
+        if plotted:  # (none when every run is a single step, or none ran)
+            write_figures(plotted, out_dir=out_dir / "figures")
+        (out_dir / "comparison.md").write_text(comparison_table(results))
     return results
 
 
@@ -283,7 +396,7 @@ def comparison_table(results: Sequence[RunResult]) -> str:
     for r in results:
         m = r.metrics
         tr, f, e = m["tracking"], m["force"], m["effort"]
-        status = m["status"] if m["status"] == "completed" else f"aborted at {m['run']['simulated_s']:.2f} s"
+        status = m["status"] if m["status"] == "completed" else f"{m['status']} at {m['run']['simulated_s']:.2f} s"
         cells = [r.controller, status]
         cells += [_fmt(tr["tail_rms"][z]) for z in ZETA] + [_fmt(tr["tail_max"][z]) for z in ZETA]
         cells += [_fmt(f["tail_mean_error"], ".3f"), _fmt(f["tail_rms_error"], ".3f")]
@@ -295,5 +408,54 @@ def comparison_table(results: Sequence[RunResult]) -> str:
     aborted = [r for r in results if r.metrics["status"] != "completed"]
     if aborted:
         lines.append("")
-        lines += [f"- `{r.controller}` aborted: {r.metrics['reason']}" for r in aborted]
+        lines += [f"- `{r.controller}` {r.metrics['status']}: {r.metrics['reason']}" for r in aborted]
+    return "\n".join(lines) + "\n"
+
+
+def compare_plants(
+    scenario: Scenario,
+    names: Sequence[str] | None = None,
+    *,
+    plants: Sequence[str],
+    out_dir: Path,
+    **kwargs,
+) -> dict[str, list[RunResult]]:
+    """``compare`` in each engine of ``plants``, under ``out_dir/<plant>/`` (its runs, overlays and table), and
+    ``out_dir/comparison.md``: every plant's table, and physics minus ideal where both ran."""
+    for p in plants:
+        if p not in ENGINES:
+            raise UnknownNameError("plant", p, ENGINES)
+    out_dir = Path(out_dir)
+    by_plant = {p: compare(with_engine(scenario, p), names, out_dir=out_dir / p, **kwargs) for p in plants}
+    parts = [f"## plant: {p}\n\n{comparison_table(rs)}" for p, rs in by_plant.items()]
+    if "mujoco" in by_plant and "ideal" in by_plant:
+        parts.append(difference_table(by_plant["mujoco"], by_plant["ideal"]))
+    (out_dir / "comparison.md").write_text("\n".join(parts))
+    return by_plant
+
+
+def difference_table(physics: Sequence[RunResult], ideal: Sequence[RunResult]) -> str:
+    """A Markdown table of physics (MuJoCo) minus the ideal world, per controller: the tail RMS per coordinate,
+    the force error's tail mean and RMS, and both statuses."""
+    head = ["controller", "status (mujoco / ideal)", *(f"d tail RMS {z}" for z in ZETA)]
+    head += ["d force tail mean err (N)", "d force tail RMS err (N)"]
+    lines = [
+        "## physics minus ideal (mujoco - ideal)", "",
+        "| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+    ]  # fmt: skip
+
+    def diff(a, b, spec):
+        return "-" if a is None or b is None else format(a - b, spec)
+
+    ideal_by = {r.controller: r for r in ideal}
+    for r in physics:
+        o = ideal_by.get(r.controller)
+        if o is None:
+            continue
+        a, b = r.metrics, o.metrics
+        cells = [r.controller, f"{a['status']} / {b['status']}"]
+        cells += [diff(a["tracking"]["tail_rms"][z], b["tracking"]["tail_rms"][z], "+.4f") for z in ZETA]
+        cells += [diff(a["force"]["tail_mean_error"], b["force"]["tail_mean_error"], "+.3f")]
+        cells += [diff(a["force"]["tail_rms_error"], b["force"]["tail_rms_error"], "+.3f")]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

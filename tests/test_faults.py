@@ -161,9 +161,14 @@ def test_scenario_errors_name_the_fault_field():
     with pytest.raises(scn.ScenarioError) as exc:
         scenario_with(table("surface_step"), table("surface_gap"))
     assert exc.value.field == "faults[1].kind"
-    with pytest.raises(InvalidParameterError, match="surface plane") as exc:
+    with pytest.raises(scn.ScenarioError, match="surface plane") as exc:
         build(scenario_with(table("surface_step", edge_axis="z")))
-    assert exc.value.name == "faults[0].edge_axis"
+    assert exc.value.field == "faults[0].edge_axis"
+    ideal = {**base_data(), "plant": {**base_data()["plant"], "engine": "ideal"}}
+    with pytest.raises(scn.ScenarioError, match="mujoco") as exc:
+        scn.from_dict({**ideal, "faults": [table("dead_motor"), table("impulse")]})
+    assert exc.value.field == "faults[1].kind"
+    assert scn.from_dict({**ideal, "faults": [table("payload_drop")]}).faults[0].kind == "payload_drop"
 
 
 def test_a_scenario_with_faults_round_trips():

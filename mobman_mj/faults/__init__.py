@@ -26,9 +26,10 @@ __all__ = [
 ]  # fmt: skip
 
 
-def scene_edits(faults) -> list:
+def scene_edits(faults, source: str = "") -> list:
     """The ``MjSpec`` edits the plant faults need (``Plant.from_mjcf(spec_edits=...)``), each with its fault's tag;
-    a parameter the scene refuses (an edge axis off the surface plane) is named as ``faults[i].<parameter>``."""
+    a parameter the scene refuses (an edge axis off the surface plane) is a ``ScenarioError`` naming
+    ``faults[i].<parameter>`` (in ``source``)."""
     from mobman_mj.errors import InvalidParameterError
     from mobman_mj.faults.base import tag
 
@@ -37,7 +38,9 @@ def scene_edits(faults) -> list:
             try:
                 f.edit_spec(spec, tag(i))
             except InvalidParameterError as exc:
-                raise InvalidParameterError(f"faults[{i}].{exc.name}", exc.value, exc.requirement) from None
+                from mobman_mj.scenario import ScenarioError  # (the scenario module imports this one)
+
+                raise ScenarioError(f"faults[{i}].{exc.name}", str(exc), source) from None
 
         return edit
 

@@ -270,6 +270,8 @@ class PlantFault(Fault):
     scene geometry adds it with ``edit_spec`` before the plant is compiled (tag: a name unique to the fault)."""
 
     category: ClassVar[str] = PLANT
+    #: the fault acts through the MuJoCo plant's methods (contacts, geometry), which the ideal world lacks
+    needs_mujoco: ClassVar[bool] = True
 
     def act(self, st: FaultState, t: float, plant: Any) -> None:
         """At every step of the window (after ``begin``), before the measurement."""

@@ -164,6 +164,7 @@ class PayloadDrop(PlantFault):
     example: ClassVar[dict[str, Any]] = {"remaining_kg": 0.0}
     summary = "the payload on link 2 falls off (mass change at one step)"
     one_step = True
+    needs_mujoco = False  # set_payload_mass: every plant has it
     remaining_kg: float = param(0.0, unit="kg", doc="the payload's mass after the drop", minimum=0.0, maximum=1e3)
 
     def begin(self, st: FaultState, plant: Any) -> None:
