@@ -5,6 +5,10 @@ end, recovery time, why a run aborted).
 
     python scripts/fault_table.py                 # print both tables
     python scripts/fault_table.py --readme        # also put them into README.md between the fault-table markers
+    python scripts/fault_table.py --sweep out/sweeps/fault_magnitude   # a fault-magnitude sweep's table instead
+
+The last reads a sweep's results.parquet (``mobman sweep fault_magnitude``): recovery time or abort per law
+against the swept fault parameter.
 """
 
 from __future__ import annotations
@@ -94,10 +98,44 @@ def tables(laws=LAWS) -> str:
     return "\n".join(out) + "\n"
 
 
+def sweep_table(folder: Path) -> str:
+    """Recovery time (or abort) per swept value and law, from a sweep's results.parquet."""
+    import pyarrow.parquet as pq
+
+    from mobman_mj.sweep.results import FILE_NAME, LEAD
+
+    table = pq.read_table(Path(folder) / FILE_NAME)
+    cols = table.column_names
+    swept = cols[len(LEAD) : cols.index("status")]
+    rows = table.to_pylist()
+    laws = sorted({r["controller"] for r in rows})
+    points = sorted({tuple(r[k] for k in swept) for r in rows})
+    out = ["| " + " | ".join(swept) + " | " + " | ".join(laws) + " |", "|" + "---|" * (len(swept) + len(laws))]
+    for p in points:
+        cells = []
+        for law in laws:
+            r = next((r for r in rows if r["controller"] == law and tuple(r[k] for k in swept) == p), None)
+            if r is None:
+                cells.append("")
+            elif r["status"] != "completed":
+                cells.append(f"aborted at {r['run.simulated_s']:.2f} s" if r["status"] == "aborted" else r["status"])
+            elif r["faults[0].recovery_time_s"] is None:
+                cells.append("survived, not recovered")
+            else:
+                cells.append(f"{r['faults[0].recovery_time_s']:.2f} s")
+        out.append("| " + " | ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in p) + " | "
+                   + " | ".join(cells) + " |")  # fmt: skip
+    return "\n".join(out) + "\n"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--readme", action="store_true", help="also write the tables into README.md")
+    p.add_argument("--sweep", type=Path, metavar="DIR", help="print a fault sweep's table from DIR/results.parquet")
     args = p.parse_args()
+    if args.sweep is not None:
+        print(sweep_table(args.sweep), end="")
+        return
     text = tables()
     print(text, end="")
     if args.readme:

@@ -448,3 +448,16 @@ def test_every_fault_scenario_with_every_law_writes_its_faults_list(scenario, la
     validate(m)
     assert [f["kind"] for f in m["faults"]] == [f.kind for f in res.scenario.faults]
     assert all(f["survived"] == (m["status"] == "completed") for f in m["faults"])
+
+
+def test_a_sweep_row_has_each_fault_entry_as_columns(nominal):
+    from mobman_mj.sweep.results import flatten
+
+    res = run_scenario(scenario_with(table("torque_bias"), table("impulse", start_s=0.4)), LAW, record=False,
+                       figures=False)  # fmt: skip
+    row = flatten(res.metrics)
+    for i, entry in enumerate(res.metrics["faults"]):
+        assert row[f"faults[{i}].kind"] == entry["kind"]
+        assert row[f"faults[{i}].recovery_time_s"] == entry["recovery_time_s"]
+        assert row[f"faults[{i}].peak_error.theta"] == entry["peak_error"]["theta"]
+    assert not any(k.startswith("faults") for k in flatten(nominal.metrics))

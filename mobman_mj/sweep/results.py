@@ -8,8 +8,8 @@ Columns, in order:
 * ``status`` (``completed`` or ``aborted`` as in metrics.json; ``error``: the run raised, the reason is the
   exception; ``failed``: the workers running it died, on the retry too) and ``reason``;
 * every entry of metrics.json flattened under its dotted name (``tracking.tail_rms.y``, ``force.tail_rms_error``,
-  ``effort.max_abs_tau.wheel_R``, ``adaptation.c_hat[0]``, ``events.contact_lost``, ``versions.mujoco``,
-  ``determinism.cpu_flags``), except what the columns above already hold and the file-local
+  ``effort.max_abs_tau.wheel_R``, ``adaptation.c_hat[0]``, ``faults[0].recovery_time_s``, ``events.contact_lost``,
+  ``versions.mujoco``, ``determinism.cpu_flags``), except what the columns above already hold and the file-local
   ``schema_version`` and ``scenario_file``; an event kind a run did not have counts 0; null where a run has no
   value (a law without estimates, an error row);
 * ``timing.*`` last: metrics.json's loop timing and ``timing.task_s``, the whole task on the worker (scenario,
@@ -71,7 +71,10 @@ def flatten(metrics: Mapping[str, Any], prefix: str = "", schema: Mapping[str, A
             continue
         elif isinstance(v, (list, tuple)):
             for i, x in enumerate(v):
-                out[f"{key}[{i}]"] = x
+                if isinstance(x, Mapping):  # a list of tables (the faults list): name[i].entry
+                    out.update(flatten(x, f"{key}[{i}].", props.get(k, {}).get("items", {})))
+                else:
+                    out[f"{key}[{i}]"] = x
         else:
             out[key] = v
     return out
