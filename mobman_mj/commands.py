@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import gc
 from pathlib import Path
 
 from mobman_mj import argtypes, controllers, overrides
 from mobman_mj import scenario as scn
+from mobman_mj.recording import POSE_EVERY
 from mobman_mj.reduction import ZETA
 
 DEFAULT_OUT = Path("out")
@@ -55,6 +57,14 @@ def _common(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     p.add_argument("--seed", type=argtypes.whole(0), metavar="N", help="sensor-noise seed (default: the scenario's)")
     p.add_argument("--no-record", action="store_true", help="do not write the Rerun recording (faster)")
+    p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures (faster start)")
+    p.add_argument(
+        "--scene-every",
+        type=argtypes.whole(1),
+        metavar="N",
+        help=f"the recording's 3D scene every N steps (default {POSE_EVERY}); at the default the scene is about a "
+        "tenth of the file (about 0.36 MB per simulated second), the plots, at every step, the rest",
+    )
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument(
         "--set", action="append", type=overrides.assignment, default=[], dest="overrides", metavar="KEY=VALUE",
@@ -87,8 +97,18 @@ def _summary(res) -> str:
     return f"{res.controller}: {status}; tail RMS {cells}; real-time factor {m['timing']['real_time_factor']:.2f}"
 
 
+def _imported() -> None:
+    """Called once the command has imported what it runs: the objects made so far (the modules, numba's among them)
+    live to the process's end, so the garbage collector is told to stop walking them (gc.freeze). Measured on a
+    warm `mobman run paper --duration 0.1 --no-record --no-figures`: about 0.2 s less CPU of about 1 s, most of
+    it in the interpreter's exit, one full collection fewer during the run."""
+    gc.freeze()
+
+
 def _run(args: argparse.Namespace) -> int:
     from mobman_mj.runner import run_scenario
+
+    _imported()
 
     sc = _scenario(args)
     name = _cli_law(args.controller) if args.controller is not None else sc.controllers[0]
@@ -98,6 +118,7 @@ def _run(args: argparse.Namespace) -> int:
     res = run_scenario(
         sc, name, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
         progress=not args.quiet, plant=args.plant, stop=getattr(args, "stop", None),
+        figures=not args.no_figures, keep_rows=False, scene_every=args.scene_every,
     )  # fmt: skip
     if not args.quiet:
         print(_summary(res))
@@ -134,12 +155,14 @@ def _view(sc, name: str, args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from mobman_mj.runner import compare
 
+    _imported()
+
     sc = _scenario(args)
     names = [_cli_law(n) for n in args.controllers] if args.controllers else None
     out = args.out or DEFAULT_OUT / sc.name
     common = {
         "record": not args.no_record, "seed": args.seed, "duration_s": args.duration, "progress": not args.quiet,
-        "stop": getattr(args, "stop", None),
+        "stop": getattr(args, "stop", None), "figures": not args.no_figures, "scene_every": args.scene_every,
     }  # fmt: skip
     if args.plants:
         from mobman_mj.runner import compare_plants
@@ -156,7 +179,7 @@ def _compare(args: argparse.Namespace) -> int:
     if not args.quiet:
         for r in results:
             print(_summary(r))
-        print(f"table: {out / 'comparison.md'}; overlay figures: {out / 'figures'}/")
+        print(f"table: {out / 'comparison.md'}" + ("" if args.no_figures else f"; overlay figures: {out / 'figures'}/"))
         print(f"per-run outputs (metrics.json, recording.rrd, figures/): {out}/<controller>/")
     return 0
 

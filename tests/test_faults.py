@@ -411,16 +411,16 @@ def test_metrics_json_has_the_faults_list_and_the_recording_its_events(tmp_path)
 
 
 def test_the_error_figure_shades_the_fault_windows(nominal):
-    from mobman_mj.figures import _tracking_error
+    from mobman_mj.figures import build_figures
 
     res = run_scenario(scenario_with(table("torque_bias"), table("impulse", start_s=0.4)), LAW, record=False,
                        figures=False)  # fmt: skip
-    fig = _tracking_error([(LAW, res.traj)], "test")
+    fig = build_figures([(LAW, res.traj)])["tracking_error.png"]
     for ax in fig.axes:
         spans = sorted(p.get_x() for p in ax.patches)
         widths = sorted(p.get_width() for p in ax.patches)
         assert spans == pytest.approx([START, 0.4]) and widths == pytest.approx([0.02, END - START])
-    assert not _tracking_error([(LAW, nominal.traj)], "test").axes[0].patches
+    assert not build_figures([(LAW, nominal.traj)])["tracking_error.png"].axes[0].patches
 
 
 # --- the shipped fault scenarios --------------------------------------------------------------------------------
