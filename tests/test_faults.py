@@ -115,6 +115,13 @@ def test_numbers_must_be_finite_and_required_keys_present(kind):
     assert exc.value.name == "colour"
 
 
+def test_an_integer_too_large_for_a_float_is_not_finite():
+    for key, value in (("start_s", 10**400), ("extra_steps", -(10**400))):
+        with pytest.raises(InvalidParameterError, match="finite") as exc:
+            faults.make({**table("delay_jump"), key: value})
+        assert exc.value.name == key
+
+
 def test_windows_end_after_they_start_and_instantaneous_kinds_refuse_end_s():
     with pytest.raises(InvalidParameterError, match=r"> 0\.15") as exc:
         faults.make(table("torque_bias", end_s=0.1))

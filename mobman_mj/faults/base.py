@@ -31,9 +31,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from mobman_mj import limits
 from mobman_mj.errors import InvalidParameterError
 
 ACTUATOR, SENSOR, PLANT = "actuator", "sensor", "plant"
+#: the latest a fault's window may start or end (s): the longest run there can be
+MAX_TIME_S = limits.MAX_STEPS * limits.MAX_TIMESTEP_S
 #: the actuated joints, in the order of tau (N m)
 ACTUATORS = ("wheel_R", "wheel_L", "theta1", "theta2")
 
@@ -68,7 +71,11 @@ def _is_number(x: Any) -> bool:
 def _number(name: str, value: Any, x: Any, m: dict[str, Any]) -> float | int:
     if not _is_number(x):
         raise InvalidParameterError(name, value, "must be a number (not a string or a boolean)")
-    if not math.isfinite(x):
+    try:
+        finite = math.isfinite(x)
+    except OverflowError:  # an integer too large for a float
+        finite = False
+    if not finite:
         raise InvalidParameterError(name, value, "must be finite")
     if m["whole"] and not (isinstance(x, int) or float(x).is_integer()):
         raise InvalidParameterError(name, value, "must be a whole number")
@@ -132,7 +139,7 @@ class Fault:
     #: the fault swaps the surface's geometry in (``Plant.use_surface``): one such fault per scenario
     replaces_surface: ClassVar[bool] = False
 
-    start_s: float = param(unit="s", doc="when the fault starts", minimum=0.0)
+    start_s: float = param(unit="s", doc="when the fault starts", minimum=0.0, maximum=MAX_TIME_S)
     end_s: float | None = field(default=None, metadata={"param": None})
 
     def __post_init__(self) -> None:
@@ -160,9 +167,9 @@ class Fault:
     @classmethod
     def describe(cls) -> list[str]:
         """One line per parameter: ``key = default  [unit, range]  doc`` (``mobman list --faults``)."""
-        lines = ["start_s  [s, >= 0, required]  when the fault starts"]
+        lines = [f"start_s  [s, >= 0, <= {MAX_TIME_S:g}, required]  when the fault starts"]
         if "end_s" in cls.keys():
-            lines.append("end_s  [s, > start_s; default: to the end of the run]  when it ends")
+            lines.append(f"end_s  [s, > start_s, <= {MAX_TIME_S:g}; default: to the end of the run]  when it ends")
         for f in cls.params():
             m = f.metadata["param"]
             rng = []
@@ -178,7 +185,7 @@ class Fault:
         return lines
 
     def to_table(self) -> dict[str, Any]:
-        """The ``[[faults]]`` table that gives this fault back (``registry.make(**table)``)."""
+        """The ``[[faults]]`` table that gives this fault back (``registry.make(table)``)."""
         out: dict[str, Any] = {"kind": self.kind, "start_s": self.start_s}
         if self.end_s is not None:
             out["end_s"] = self.end_s
@@ -221,7 +228,7 @@ class Fault:
         return None
 
 
-_END_META = {"unit": "s", "minimum": 0.0, "maximum": None, "strict": True, "strict_max": False, "whole": False}
+_END_META = {"unit": "s", "minimum": 0.0, "maximum": MAX_TIME_S, "strict": True, "strict_max": False, "whole": False}
 
 
 def _fmt(v: Any) -> str:
