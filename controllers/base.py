@@ -158,6 +158,8 @@ class Controller(ABC):
     summary: ClassVar[str] = ""
     #: the law's gains, declared once
     Gains: ClassVar[type[Gains]] = MotionForceGains
+    #: whether the law copes with a non-finite measurement (a sensor fault's NaN); if not, such a run aborts
+    handles_nonfinite: ClassVar[bool] = False
     #: internal signals the law reports each step for the recording and the rows, by name and length (e.g.
     #: ``{"d_hat": 3}``); the law writes them into ``self.report(name)`` (they land in the rows' ``reports``
     #: column and the recording's ``plots/reports/<name>``)

@@ -165,7 +165,8 @@ class FigureSink:
     column it holds the smallest and the largest sample (NaN counted as neither, a whole-NaN bin keeps its
     first sample), their step and time. Also kept, exactly over all rows: whether a series has any finite
     sample (:meth:`has`), whether two components of a series are equal at every step (:meth:`same`), the
-    smallest finite sample (:meth:`finite_min`), the first and last time, the first abort event, the status.
+    smallest finite sample (:meth:`finite_min`), the first and last time, the first abort event, the fault
+    windows (``fault_windows``, from the fault_start and fault_end events), the status.
     """
 
     def __init__(self, *, max_points: int = MAX_POINTS) -> None:
@@ -174,6 +175,8 @@ class FigureSink:
         self.status = "running"
         self.reason = ""
         self.abort_t: float | None = None
+        #: each fault's window from its events: "faults[i]" -> [start, end or None] (s)
+        self.fault_windows: dict[str, list] = {}
         self.t_first = math.nan
         self.t_last = math.nan
         self.width = 1
@@ -274,6 +277,12 @@ class FigureSink:
     def event(self, event: Event) -> None:
         if event.kind == "abort" and self.abort_t is None:
             self.abort_t = float(event.t)
+        elif event.kind in ("fault_start", "fault_end"):
+            who = event.message.split(" ", 1)[0]  # "faults[i]"
+            if event.kind == "fault_start":
+                self.fault_windows[who] = [float(event.t), None]
+            elif who in self.fault_windows:
+                self.fault_windows[who][1] = float(event.t)
 
     def end(self, *, status: str, reason: str) -> None:
         self.status, self.reason = status, reason
@@ -548,8 +557,21 @@ def _tracking(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
     return _finish(fig, axes, runs)
 
 
+def _shade_faults(axes: list[Axes], runs: list[Run]) -> None:
+    """Shade each fault's window (its fault_start to its fault_end event, or to the end of the run) on every
+    panel, from the run that lasted longest (the runs of one scenario share its faults)."""
+    r = _longest(runs)
+    for k, (t0, t1) in enumerate(r.fault_windows.values()):
+        t1 = r.t_last if t1 is None else t1
+        for ax in axes:
+            label = "fault" if ax is axes[0] and k == 0 else None
+            ax.axvspan(t0, max(t1, t0 + 1e-3 * (r.t_last - r.t_first)), color="tab:red", alpha=0.12, linewidth=0,
+                       label=label)  # fmt: skip
+
+
 def _tracking_error(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
     fig, axes = _new_figure(canvases, 3, title, "Tracking error")
+    _shade_faults(axes, runs)
     for j, ax in enumerate(axes):
         for i, (label, r) in enumerate(runs):
             _line(ax, r.line("e_zeta", j), color=_color(i), label=label)

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from mobman_mj import __version__, controllers
+from mobman_mj import __version__, controllers, faults
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
 from mobman_mj.ideal import IdealPlant
@@ -91,7 +91,10 @@ def build(scenario: Scenario, *, engine: str | None = None) -> Setup:
         raise UnknownNameError("plant", engine, ENGINES)
     path, src = scenario.scene_path, scenario.source
     with _naming("plant", src):
-        scene = Plant.from_mjcf(path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction)
+        scene = Plant.from_mjcf(
+            path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction,
+            spec_edits=faults.scene_edits(scenario.faults, source=src),
+        )  # fmt: skip
     if scenario.timestep_s:
         scene.model.opt.timestep = scenario.timestep_s
     with _naming("scene", src):
@@ -272,7 +275,8 @@ def run_scenario(
     folder = OutputFolder(out_dir, run_outputs()) if out_dir is not None else contextlib.nullcontext()
     with folder:  # held (and cleared of an earlier run's outputs) until every output is written
         sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
-        sinks: list = [(sink, "metrics")]
+        fault_sink = faults.FaultMetrics(scenario.faults, settle_band=scenario.settle_band)
+        sinks: list = [(sink, "metrics"), (fault_sink, "metrics")]
         files: dict[str, Path] = {}
         fig_sink = None
         if out_dir is not None:
@@ -304,7 +308,7 @@ def run_scenario(
                 q0=setup.q0, duration_s=scenario.duration_s, disturbance=scenario.disturbance.build(),
                 sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
                 lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
-                progress=bar, sinks=sinks, keep_rows=keep_rows, stop=stop,
+                progress=bar, sinks=sinks, keep_rows=keep_rows, stop=stop, faults=scenario.faults or None,
             )  # fmt: skip
         except BaseException:
             # the run started if the sinks saw its end: its metrics.json is written (status aborted or interrupted)
@@ -312,16 +316,15 @@ def run_scenario(
                 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
                 with contextlib.suppress(Exception):  # the exception on its way out is the one to report
                     dt = sink.dt or setup.plant.timestep
-                    _write_json(
-                        out_dir / "metrics.json", _metrics(scenario, controller, seed, sink, sink.n, dt, wall, cpu)
-                    )
+                    doc = _metrics(scenario, controller, seed, sink, fault_sink, sink.n, dt, wall, cpu)
+                    _write_json(out_dir / "metrics.json", doc)
             raise
         finally:
             bar.close()
         in_sinks = sum(tm.get(k, 0.0) - before[k] for k in before)
         tm["loop"] = time.perf_counter() - clock - in_sinks
         clock = time.perf_counter()
-        metrics = _metrics(scenario, controller, seed, sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s)
+        metrics = _metrics(scenario, controller, seed, sink, fault_sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s)
         res = RunResult(scenario, controller, traj, metrics, out_dir, files, fig_sink)
         if out_dir is not None:
             files["metrics"] = out_dir / "metrics.json"
@@ -342,6 +345,7 @@ def _metrics(
     controller: str,
     seed: int,
     sink: MetricsSink,
+    fault_sink: faults.FaultMetrics,
     steps: int,
     dt: float,
     wall_s: float,
@@ -368,6 +372,7 @@ def _metrics(
             "tail_start_s": scenario.tail_start,
         },
         **sink.result(),
+        "faults": fault_sink.result(),
         "timing": {
             "wall_s": wall_s,
             "cpu_s": cpu_s,
