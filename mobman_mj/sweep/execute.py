@@ -23,8 +23,8 @@ builds its scenario (about 1.5 ms), plant and nominal model (MjSpec compile and 
 controller afresh through ``runner.run_scenario``, as ``mobman run`` does, so a run's bits do not depend on what
 ran before it on that worker (a test compares a row with the same run done alone in a fresh process). Reusing a
 built plant would save those 6-10 ms (under 1 % of a 20 s run's loop) but needs ``runner`` to accept one and to
-reset it (MuJoCo's data, a payload a step changed); the larger cost outside the loop is the metrics' schema
-check (``metrics.validate``, about 35 ms a run).
+reset it (MuJoCo's data, a payload a step changed, what a fault changed in the model): not done yet. (The
+metrics' schema check, once 35 ms a run, is now built once: about 0.8 ms.)
 """
 
 from __future__ import annotations
