@@ -270,13 +270,11 @@ class CompiledLaw(Controller):
 
     def __init__(self, gains: Gains | None = None, **overrides):
         super().__init__(gains, **overrides)
-        layout, size = offsets(COMMON_PARAMS + self.param_fields)
+        fields = COMMON_PARAMS + self.param_fields
+        layout, size = offsets(fields)
         self._p = np.zeros(size)
-        for name, o in layout.items():
-            value = self.pack_params(name)
-            n = dict(COMMON_PARAMS + self.param_fields)[name]
-            self._p[o : o + n] = value
-        self.diag.c_hat[:] = np.nan
+        for name, n in fields:
+            self._p[layout[name] : layout[name] + n] = self.pack_params(name)
 
     @classmethod
     def param_offsets(cls) -> dict[str, int]:

@@ -55,11 +55,10 @@ def entry_point_laws() -> dict[str, type[Controller]]:
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
         where = f"entry point {ep.name} = {ep.value!r}"
         try:
-            law = _check_law(ep.load(), where)
-        except ControllerLoadError:
-            raise
+            obj = ep.load()
         except Exception as exc:
             raise ControllerLoadError(where, f"failed to load: {type(exc).__name__}: {exc}") from None
+        law = _check_law(obj, where)
         if law.name != ep.name:
             raise ControllerLoadError(where, f"names its law {law.name!r}; the entry point's name must match")
         out[ep.name] = law
