@@ -52,8 +52,11 @@ import numpy as np
 
 from mobman_mj.blas import dot, matvec, vecmat
 from mobman_mj.controllers.gains import Gains, MotionForceGains
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import InvalidParameterError
-from mobman_mj.reduction import NZ, O_CL, O_GL, O_J1, O_ML, O_Z, O_B1inv, O_h1, O_Lpt, Reduced, offsets
+from mobman_mj.reduction import O_CL, O_GL, O_J1, O_ML, O_Z, O_B1inv, O_h1, O_Lpt, Reduced, offsets
+
+NZ = TWO_LINK.nz  # the 2-link robot's zeta
 
 N_ESTIMATES = 5  # c_1 .. c_5 of Assumption 3.2
 N_TAU = 4  # actuated joints: wheel_R, wheel_L, theta1, theta2

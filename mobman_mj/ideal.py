@@ -160,7 +160,7 @@ class IdealPlant:
         """Start at nominal ``q`` (7,) with ``zeta' = qd[[1, 2, 5]]`` (the other rates follow from the constraints);
         theta_2 is solved onto the surface; ``lambda_h(0) = 0`` (note E7)."""
         self._q[:] = q
-        self._q[6] = self.reduction.solve_theta2(self._q)
+        self._q[6] = self.reduction.solve_dependent(self._q)
         self._zd[:] = (qd[1], qd[2], qd[5])
         self._t = 0.0
         self._lam = 0.0
@@ -210,7 +210,7 @@ class IdealPlant:
         if not (np.isfinite(self._q).all() and np.isfinite(self._zd).all()):
             return False
         try:
-            self._q[6] = self.reduction.solve_theta2(self._q)  # back onto h(q) = 0 (RK4 leaves O(dt^5))
+            self._q[6] = self.reduction.solve_dependent(self._q)  # back onto h(q) = 0 (RK4 leaves O(dt^5))
             self._update_outputs()
         except ArithmeticError:
             return False

@@ -31,6 +31,7 @@ import numpy as np
 
 from mobman_mj.chunks import BOOL_COLUMNS, COLUMNS, ChunkBuffer, Sink, allocate, layout
 from mobman_mj.controllers.base import S_REP_C, S_REP_DELTA, S_REP_R, ControlInput, Controller
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import InvalidParameterError, MobmanError
 from mobman_mj.faults.base import Fault
 from mobman_mj.faults.schedule import FaultSchedule
@@ -39,11 +40,13 @@ from mobman_mj.limits import MAX_KEPT_EVENTS, MAX_STEPS
 from mobman_mj.mjwarnings import Capture
 from mobman_mj.plant import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN, Measurement
 from mobman_mj.plant_interface import PlantInterface
-from mobman_mj.reduction import NZ, Reduction, offsets
+from mobman_mj.reduction import Reduction, offsets
 from mobman_mj.reference import Reference, evaluate_flat
 from mobman_mj.sensors import SensorModel, Sensors
 from mobman_mj.stop import StopRequest
 from mobman_mj.validation import finite_tuple
+
+NZ = TWO_LINK.nz
 
 __all__ = [
     "BOOL_COLUMNS", "COLUMNS", "EVENT_KINDS", "SEED_DISTURBANCE", "Disturbance", "Event", "Sink", "Trajectory",
@@ -252,7 +255,7 @@ def initial_state(
     t = 0 (with a force of nearly zero, lambda_h(0) = 0 as in E7) instead of a hair away.
     """
     q = np.array([x, y, theta, 0.0, 0.0, theta1, -0.5])
-    q[6] = reduction.solve_theta2(q)
+    q[6] = reduction.solve_dependent(q)
     _, dh = reduction.constraint(q)
     q[6] -= preload_m / dh
     return q

@@ -1,31 +1,33 @@
-"""The seed's Section II: reduced dynamics of the nominal model under both constraints.
+"""The seed's Section II for an arm of n joints: reduced dynamics of the nominal model under both constraints.
 
-Coordinates (seed eqs. (6), (14); notes E8, E10):
+Coordinates (seed eqs. (6), (14); notes E8, E10; sizes from ``dims.Dims``, n arm joints):
 
-    xi   = [y, theta, theta_1, theta_2]      (4,)   v = S(theta) xi'       (eq. (6), constraints.py)
-    zeta = [y, theta, theta_1]               (3,)   xi' = L(q) zeta'       (eq. (14))
+    xi   = [eta_1, theta, q_a1 .. q_an]      (2 + n,)   v = S(theta) xi'       (eq. (6))
+    zeta = xi without q_a^2                  (1 + n,)   xi' = L(q) zeta'       (eq. (14))
 
-theta_2 is the dependent coordinate (q_a^2, k = 1): the holonomic constraint
-``h(q) = 0`` (eq. (8)) with ``J^1 = J_h S`` (1, 4) (eqs. (9)-(13)) gives
-``L = [I_3; -J^1_{1:3} / J^1_4]`` (4, 3), so ``J^1 L = 0`` (eq. (15)).
+``eta_1`` is y for a platform facing +y at theta = 0 (the seed's, x' = -tan(theta) y'), x for one facing +x
+(y' = tan(theta) x'). The dependent coordinate q_a^2 (k = 1) is one arm joint (``Dims.dependent``; the seed's
+theta_2): the holonomic constraint ``h(q) = 0`` (eq. (8)) with ``J^1 = J_h S`` (1, 2 + n) (eqs. (9)-(13))
+gives L with the identity on zeta's rows and ``L[dep, :] = -J^1_zeta / J^1_dep``, so ``J^1 L = 0`` (eq. (15)).
 
-With the unconstrained nominal dynamics ``M v' + C(q, v) v + G = B tau`` and
-``W = S L`` (7, 3), ``v' = W zeta'' + W' zeta'``, pre-multiplying by ``S^T``
-gives eq. (16):
+With the unconstrained nominal dynamics ``M v' + C(q, v) v + G = B tau`` (Pinocchio's, v of size nv) and
+``W = S L`` (nv, nz), ``v' = W zeta'' + W' zeta'``, pre-multiplying by ``S^T`` gives eq. (16):
 
     M^1 L zeta'' + C^1 zeta' + G^1 + d^1 = u + J^1T lambda_h,
-    M^1 = S^T M S (4, 4),   C^1 = S^T (M W' + C W) (4, 3),   G^1 = S^T G (4,),
-    u = B^1 tau,  B^1 = S^T B (4, 4),  d^1 = S^T d,
+    M^1 = S^T M S (nxi, nxi),   C^1 = S^T (M W' + C W) (nxi, nz),   G^1 = S^T G (nxi,),
+    u = B^1 tau,  B^1 = S^T B (nxi, ntau),  d^1 = S^T d,
 
 and with ``L^T`` eq. (17): ``M_L zeta'' + C_L zeta' + G_L + d_L = L^T u`` with
 ``M_L = L^T M^1 L``, ``C_L = L^T C^1``, ``G_L = L^T G^1``. Because Pinocchio's
 ``C`` makes ``M' - 2C`` skew, ``M_L' - 2 C_L = (W'^T M W - W^T M W') +
 W^T (M' - 2C) W`` is skew too (Property 2.3). The multiplier (eq. (18)) is
 ``lambda_h = Z (C^1 zeta' + G^1 + d^1 - u)`` with
-``Z = (J^1 M^1^-1 J^1T)^-1 J^1 M^1^-1`` (1, 4).
+``Z = (J^1 M^1^-1 J^1T)^-1 J^1 M^1^-1`` (1, nxi).
 
-The dense algebra runs in two numba kernels (no per-step allocation); the
-tests hold a plain NumPy reference it must match.
+The dense algebra runs in two numba kernels on one flat workspace (no per-step allocation of outputs); its
+layout comes from one field table (``reduced_fields``), sized by the robot; kernels find a field through
+the offsets array ``Reduced.o`` indexed by ``R[name]``. The tests hold a plain NumPy reference the kernels
+must match. The seed's 2-link robot is ``dims.TWO_LINK`` (nv = 7, nxi = 4, nz = 3).
 """
 
 from __future__ import annotations
@@ -39,24 +41,13 @@ import pinocchio as pin
 
 from mobman_mj.blas import EXACT, dot
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.errors import ConstraintViolationError, InvalidParameterError, SingularConfigurationError
-from mobman_mj.nominal import NominalModel
+from mobman_mj.coordinates import JOINTS
+from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.errors import ConstraintViolationError, InvalidParameterError, ModelFileError, SingularConfigurationError
 
-NV = 7  # Pinocchio velocity dimension
-NXI = 4  # xi = [y, theta, theta_1, theta_2]
-NZ = 3  # zeta = [y, theta, theta_1]
-ZETA = ("y", "theta", "theta1")
-ZETA_UNITS = ("m", "rad", "rad")
-
-# --- one flat workspace; Reduced's arrays are views into it (few kernel arguments) -----------
-
-_FIELDS = (
-    ("S", (NV, NXI)), ("Sd", (NV, NXI)), ("Jh", (NV,)), ("dJh", (NV,)), ("J1", (NXI,)), ("J1d", (NXI,)),
-    ("L", (NXI, NZ)), ("Ld", (NXI, NZ)), ("Lpt", (NXI, NZ)), ("W", (NV, NZ)), ("Wd", (NV, NZ)),
-    ("v", (NV,)), ("xid", (NXI,)), ("M", (NV, NV)), ("M1", (NXI, NXI)), ("M1inv", (NXI, NXI)),
-    ("C1", (NXI, NZ)), ("G1", (NXI,)), ("h1", (NXI,)), ("ML", (NZ, NZ)), ("CL", (NZ, NZ)), ("GL", (NZ,)),
-    ("B1", (NXI, NXI)), ("B1inv", (NXI, NXI)), ("Z", (NXI,)), ("zetad", (NZ,)),
-)  # fmt: skip
+#: the seed robot's zeta, for the modules that only know the 2-link robot
+ZETA = TWO_LINK.zeta_names
+ZETA_UNITS = TWO_LINK.zeta_units
 
 
 def offsets(fields) -> tuple[dict[str, int], int]:
@@ -68,51 +59,94 @@ def offsets(fields) -> tuple[dict[str, int], int]:
     return out, size
 
 
-_OFFSET, WORKSPACE_SIZE = offsets(_FIELDS)
-O_S = _OFFSET["S"]
-O_Sd = _OFFSET["Sd"]
-O_Jh = _OFFSET["Jh"]
-O_dJh = _OFFSET["dJh"]
-O_J1 = _OFFSET["J1"]
-O_J1d = _OFFSET["J1d"]
-O_L = _OFFSET["L"]
-O_Ld = _OFFSET["Ld"]
-O_Lpt = _OFFSET["Lpt"]
-O_W = _OFFSET["W"]
-O_Wd = _OFFSET["Wd"]
-O_v = _OFFSET["v"]
-O_xid = _OFFSET["xid"]
-O_M = _OFFSET["M"]
-O_M1 = _OFFSET["M1"]
-O_M1inv = _OFFSET["M1inv"]
-O_C1 = _OFFSET["C1"]
-O_G1 = _OFFSET["G1"]
-O_h1 = _OFFSET["h1"]
-O_ML = _OFFSET["ML"]
-O_CL = _OFFSET["CL"]
-O_GL = _OFFSET["GL"]
-O_B1 = _OFFSET["B1"]
-O_B1inv = _OFFSET["B1inv"]
-O_Z = _OFFSET["Z"]
-O_zetad = _OFFSET["zetad"]
+# --- one flat workspace; Reduced's arrays are views into it ------------------------------------
+
+
+def reduced_fields(dims: Dims, nv: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """The workspace's field table for a robot of ``dims`` whose nominal model has ``nv`` velocities."""
+    nxi, nz, ntau = dims.nxi, dims.nz, dims.ntau
+    return (
+        ("S", (nv, nxi)), ("Sd", (nv, nxi)), ("Jh", (nv,)), ("dJh", (nv,)), ("J1", (nxi,)), ("J1d", (nxi,)),
+        ("L", (nxi, nz)), ("Ld", (nxi, nz)), ("Lpt", (nxi, nz)), ("W", (nv, nz)), ("Wd", (nv, nz)),
+        ("v", (nv,)), ("xid", (nxi,)), ("M", (nv, nv)), ("M1", (nxi, nxi)), ("M1inv", (nxi, nxi)),
+        ("C1", (nxi, nz)), ("G1", (nxi,)), ("h1", (nxi,)), ("ML", (nz, nz)), ("CL", (nz, nz)), ("GL", (nz,)),
+        ("B1", (nxi, ntau)), ("B1inv", (ntau, nxi)), ("Z", (nxi,)), ("zetad", (nz,)),
+    )  # fmt: skip
+
+
+#: the workspace's field names, in the table's order; ``R[name]`` indexes ``Reduced.o``
+REDUCED_NAMES = tuple(name for name, _ in reduced_fields(TWO_LINK, 7))
+R = {name: i for i, name in enumerate(REDUCED_NAMES)}
+(R_S, R_Sd, R_Jh, R_dJh, R_J1, R_J1d, R_L, R_Ld, R_Lpt, R_W, R_Wd, R_v, R_xid, R_M, R_M1, R_M1inv, R_C1, R_G1,
+ R_h1, R_ML, R_CL, R_GL, R_B1, R_B1inv, R_Z, R_zetad) = (R[n] for n in REDUCED_NAMES)  # fmt: skip
+
+#: the 2-link robot's workspace offsets (the ideal plant's compiled rates use them)
+_OFFSET2, WORKSPACE_SIZE_TWO_LINK = offsets(reduced_fields(TWO_LINK, 7))
+O_B1, O_B1inv, O_CL, O_GL, O_J1, O_L, O_Lpt, O_ML, O_Z, O_h1, O_v, O_xid = (
+    _OFFSET2[n] for n in ("B1", "B1inv", "CL", "GL", "J1", "L", "Lpt", "ML", "Z", "h1", "v", "xid")
+)
+
+
+def index_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
+    """The kernels' integer table ``Reduction.ix``: the workspace's offsets (``o``, indexed by ``R``), then the
+    robot's maps: n_arm, the dependent coordinate's index in xi (``dep``), Pinocchio's velocity index of
+    [forward (v_bx or v_by), wheel_R, wheel_L, arm ...] (``vidx``), xi's index of each zeta coordinate (``xz``),
+    and each joint's (wheels, arm) Pinocchio configuration address and size (``qadr``, ``qnq``: 2 for an
+    unbounded joint stored as cos, sin)."""
+    n = dims.n_arm
+    return (("o", len(REDUCED_NAMES)), ("n_arm", 1), ("dep", 1), ("vidx", 3 + n), ("xz", 1 + n), ("qadr", 2 + n),
+            ("qnq", 2 + n))  # fmt: skip
+
+
+#: where the fixed-size part of ``index_fields`` ends; the maps after it are sized by n_arm (see ``_maps``)
+_IX = offsets(index_fields(TWO_LINK))[0]
+IX_NARM, IX_DEP, IX_VIDX = _IX["n_arm"], _IX["dep"], _IX["vidx"]
+
+
+@numba.njit(cache=True, inline="always")
+def _maps(ix):
+    """The robot's maps from the integer table ``ix`` (``index_fields``, in its order): dep, vidx, xz, qadr, qnq."""
+    n = ix[IX_NARM]
+    a = IX_VIDX
+    vidx = ix[a : a + 3 + n]
+    a += 3 + n
+    xz = ix[a : a + 1 + n]
+    a += 1 + n
+    qadr = ix[a : a + 2 + n]
+    a += 2 + n
+    return ix[IX_DEP], vidx, xz, qadr, ix[a : a + 2 + n]
+
+
+@numba.njit(cache=True, inline="always")
+def field_vec(w, o, k, n):
+    """Field ``k`` (an ``R`` index) of workspace ``w`` with offsets ``o`` as a vector of ``n``."""
+    return w[o[k] : o[k] + n]
+
+
+@numba.njit(cache=True, inline="always")
+def field_mat(w, o, k, rows, cols):
+    """Field ``k`` of workspace ``w`` with offsets ``o`` as a (rows, cols) matrix."""
+    return w[o[k] : o[k] + rows * cols].reshape(rows, cols)
 
 
 # --- kernels -----------------------------------------------------------------------------
+# vidx: Pinocchio velocity indices [forward (v_bx or v_by), wheel_R, wheel_L, arm_1 .. arm_n] (3 + n,)
+# xz: xi's index of each zeta coordinate (nz,); dep: the dependent coordinate's index in xi
 
 
 @numba.njit(cache=True)
-def _selection(theta, l, r, S):
-    """S(theta) (7, 4) of eq. (6) in Pinocchio's velocity coordinates."""
+def _selection(theta, l, r, vidx, S):
+    """S(theta) (nv, nxi) of eq. (6) in Pinocchio's velocity coordinates."""
     sec = 1.0 / math.cos(theta)
     S[:] = 0.0
-    S[1, 0] = sec
+    S[vidx[0], 0] = sec
     S[2, 1] = 1.0
-    S[3, 0] = sec / r
-    S[3, 1] = l / r
-    S[4, 0] = sec / r
-    S[4, 1] = -l / r
-    S[5, 2] = 1.0
-    S[6, 3] = 1.0
+    S[vidx[1], 0] = sec / r
+    S[vidx[1], 1] = l / r
+    S[vidx[2], 0] = sec / r
+    S[vidx[2], 1] = -l / r
+    for i in range(vidx.shape[0] - 3):
+        S[vidx[3 + i], 2 + i] = 1.0
 
 
 @numba.njit(cache=True)
@@ -151,206 +185,235 @@ def _spd_inverse(A, out):
 
 
 @numba.njit(cache=True)
-def _prepare(q, zetad, qp, w):
-    """Pinocchio's configuration qp (8,) from nominal q (7,) (the planar root's angle as cos, sin), and
-    the workspace's zeta' (3,)."""
+def _to_pinocchio(q, qadr, qnq, qp):
+    """Pinocchio's configuration ``qp`` from nominal ``q`` (5 + n,): the planar root's angle as (cos, sin), then
+    each joint (wheels, arm) at its address ``qadr``, as (cos, sin) where ``qnq`` is 2 (an unbounded joint)."""
     qp[0] = q[0]
     qp[1] = q[1]
     qp[2] = math.cos(q[2])
     qp[3] = math.sin(q[2])
-    for i in range(4):
-        qp[4 + i] = q[3 + i]
-    for i in range(NZ):
-        w[O_zetad + i] = zetad[i]
+    for i in range(qadr.shape[0]):
+        a = qadr[i]
+        if qnq[i] == 1:
+            qp[a] = q[3 + i]
+        else:
+            qp[a] = math.cos(q[3 + i])
+            qp[a + 1] = math.sin(q[3 + i])
 
 
 @numba.njit(cache=True)
-def _phase1(theta, l, r, n, c, tip, Jtip, w):
+def _prepare(q, zetad, ix, qp, w):
+    """``_to_pinocchio``, and the workspace's zeta' (nz,)."""
+    _dep, _vidx, _xz, qadr, qnq = _maps(ix)
+    _to_pinocchio(q, qadr, qnq, qp)
+    zw = w[ix[R_zetad] : ix[R_zetad] + zetad.shape[0]]
+    for i in range(zetad.shape[0]):
+        zw[i] = zetad[i]
+
+
+@numba.njit(cache=True)
+def _phase1(theta, l, r, n, c, tip, Jtip, w, ix):
     """S, J_h = n^T J_tip, J^1 = J_h S, L (eq. (14)), and v = S L zeta' on both manifolds.
 
-    Returns (h, J^1_4): the constraint h = n . tip - c (m) at the tip position ``tip`` (3,), as NumPy's
-    ``n @ tip - c`` (BLAS dot, ``mobman_mj.blas``), and the lever dh/dtheta_2 (m/rad)."""
-    S = w[O_S : O_S + NV * NXI].reshape(NV, NXI)
-    Jh = w[O_Jh : O_Jh + NV]
-    J1 = w[O_J1 : O_J1 + NXI]
-    L = w[O_L : O_L + NXI * NZ].reshape(NXI, NZ)
-    xid = w[O_xid : O_xid + NXI]
-    v = w[O_v : O_v + NV]
-    zetad = w[O_zetad : O_zetad + NZ]
-    _selection(theta, l, r, S)
-    for j in range(NV):
+    Returns (h, J^1_dep): the constraint h = n . tip - c (m) at the tip position ``tip`` (3,), as NumPy's
+    ``n @ tip - c`` (BLAS dot, ``mobman_mj.blas``), and the lever dh/dq_dep (m/rad)."""
+    o = ix
+    dep, vidx, xz, _qadr, _qnq = _maps(ix)
+    nv = Jtip.shape[1]
+    nxi = vidx.shape[0] - 1
+    nz = xz.shape[0]
+    S = field_mat(w, o, R_S, nv, nxi)
+    Jh = field_vec(w, o, R_Jh, nv)
+    J1 = field_vec(w, o, R_J1, nxi)
+    L = field_mat(w, o, R_L, nxi, nz)
+    xid = field_vec(w, o, R_xid, nxi)
+    v = field_vec(w, o, R_v, nv)
+    zetad = field_vec(w, o, R_zetad, nz)
+    _selection(theta, l, r, vidx, S)
+    for j in range(nv):
         Jh[j] = n[0] * Jtip[0, j] + n[1] * Jtip[1, j] + n[2] * Jtip[2, j]
-    for i in range(NXI):
+    for i in range(nxi):
         acc = 0.0
-        for j in range(NV):
+        for j in range(nv):
             acc += Jh[j] * S[j, i]
         J1[i] = acc
     L[:] = 0.0
-    for i in range(NZ):
-        L[i, i] = 1.0
-        L[3, i] = -J1[i] / J1[3]
-    for i in range(NXI):
+    for i in range(nz):
+        L[xz[i], i] = 1.0
+        L[dep, i] = -J1[xz[i]] / J1[dep]
+    for i in range(nxi):
         acc = 0.0
-        for j in range(NZ):
+        for j in range(nz):
             acc += L[i, j] * zetad[j]
         xid[i] = acc
-    for i in range(NV):
+    for i in range(nv):
         acc = 0.0
-        for j in range(NXI):
+        for j in range(nxi):
             acc += S[i, j] * xid[j]
         v[i] = acc
-    return dot(n, tip) - c, J1[3]
+    return dot(n, tip) - c, J1[dep]
 
 
 @numba.njit(cache=True)
-def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w):
+def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w, ix):
     """Everything of eqs. (16)-(18) given Pinocchio's M (upper triangle), C, G and J_tip'."""
-    S = w[O_S : O_S + NV * NXI].reshape(NV, NXI)
-    Sd = w[O_Sd : O_Sd + NV * NXI].reshape(NV, NXI)
-    Jh = w[O_Jh : O_Jh + NV]
-    dJh = w[O_dJh : O_dJh + NV]
-    J1 = w[O_J1 : O_J1 + NXI]
-    J1d = w[O_J1d : O_J1d + NXI]
-    L = w[O_L : O_L + NXI * NZ].reshape(NXI, NZ)
-    Ld = w[O_Ld : O_Ld + NXI * NZ].reshape(NXI, NZ)
-    Lpt = w[O_Lpt : O_Lpt + NXI * NZ].reshape(NXI, NZ)
-    W = w[O_W : O_W + NV * NZ].reshape(NV, NZ)
-    Wd = w[O_Wd : O_Wd + NV * NZ].reshape(NV, NZ)
-    xid = w[O_xid : O_xid + NXI]
-    M = w[O_M : O_M + NV * NV].reshape(NV, NV)
-    M1 = w[O_M1 : O_M1 + NXI * NXI].reshape(NXI, NXI)
-    M1inv = w[O_M1inv : O_M1inv + NXI * NXI].reshape(NXI, NXI)
-    C1 = w[O_C1 : O_C1 + NXI * NZ].reshape(NXI, NZ)
-    G1 = w[O_G1 : O_G1 + NXI]
-    h1 = w[O_h1 : O_h1 + NXI]
-    ML = w[O_ML : O_ML + NZ * NZ].reshape(NZ, NZ)
-    CL = w[O_CL : O_CL + NZ * NZ].reshape(NZ, NZ)
-    GL = w[O_GL : O_GL + NZ]
-    B1 = w[O_B1 : O_B1 + NXI * NXI].reshape(NXI, NXI)
-    B1inv = w[O_B1inv : O_B1inv + NXI * NXI].reshape(NXI, NXI)
-    Z = w[O_Z : O_Z + NXI]
-    zetad = w[O_zetad : O_zetad + NZ]
+    o = ix
+    dep, vidx, xz, _qadr, _qnq = _maps(ix)
+    nv = M_upper.shape[0]
+    nxi = vidx.shape[0] - 1
+    nz = xz.shape[0]
+    ntau = nxi
+    S = field_mat(w, o, R_S, nv, nxi)
+    Sd = field_mat(w, o, R_Sd, nv, nxi)
+    Jh = field_vec(w, o, R_Jh, nv)
+    dJh = field_vec(w, o, R_dJh, nv)
+    J1 = field_vec(w, o, R_J1, nxi)
+    J1d = field_vec(w, o, R_J1d, nxi)
+    L = field_mat(w, o, R_L, nxi, nz)
+    Ld = field_mat(w, o, R_Ld, nxi, nz)
+    Lpt = field_mat(w, o, R_Lpt, nxi, nz)
+    W = field_mat(w, o, R_W, nv, nz)
+    Wd = field_mat(w, o, R_Wd, nv, nz)
+    xid = field_vec(w, o, R_xid, nxi)
+    M = field_mat(w, o, R_M, nv, nv)
+    M1 = field_mat(w, o, R_M1, nxi, nxi)
+    M1inv = field_mat(w, o, R_M1inv, nxi, nxi)
+    C1 = field_mat(w, o, R_C1, nxi, nz)
+    G1 = field_vec(w, o, R_G1, nxi)
+    h1 = field_vec(w, o, R_h1, nxi)
+    ML = field_mat(w, o, R_ML, nz, nz)
+    CL = field_mat(w, o, R_CL, nz, nz)
+    GL = field_vec(w, o, R_GL, nz)
+    B1 = field_mat(w, o, R_B1, nxi, ntau)
+    B1inv = field_mat(w, o, R_B1inv, ntau, nxi)
+    Z = field_vec(w, o, R_Z, nxi)
+    zetad = field_vec(w, o, R_zetad, nz)
     thetad = xid[1]
     # symmetric M from Pinocchio's upper triangle
-    for i in range(NV):
-        for j in range(NV):
+    for i in range(nv):
+        for j in range(nv):
             M[i, j] = M_upper[i, j] if j >= i else M_upper[j, i]
     # S' = dS/dtheta theta'
     c = math.cos(theta)
     dsec = math.sin(theta) / (c * c) * thetad
     Sd[:] = 0.0
-    Sd[1, 0] = dsec
-    Sd[3, 0] = dsec / r
-    Sd[4, 0] = dsec / r
+    Sd[vidx[0], 0] = dsec
+    Sd[vidx[1], 0] = dsec / r
+    Sd[vidx[2], 0] = dsec / r
     # J^1' = J_h' S + J_h S'
-    for j in range(NV):
+    for j in range(nv):
         dJh[j] = n[0] * dJtip[0, j] + n[1] * dJtip[1, j] + n[2] * dJtip[2, j]
-    for i in range(NXI):
+    for i in range(nxi):
         acc = 0.0
-        for j in range(NV):
+        for j in range(nv):
             acc += dJh[j] * S[j, i] + Jh[j] * Sd[j, i]
         J1d[i] = acc
-    # L' = [0; l'] with l = -J^1_{1:3} / J^1_4
+    # L' = 0 but for the dependent row l' with l = -J^1_zeta / J^1_dep
     Ld[:] = 0.0
-    a4, da4 = J1[3], J1d[3]
-    for i in range(NZ):
-        Ld[3, i] = -(J1d[i] * a4 - J1[i] * da4) / (a4 * a4)
+    a4, da4 = J1[dep], J1d[dep]
+    for i in range(nz):
+        Ld[dep, i] = -(J1d[xz[i]] * a4 - J1[xz[i]] * da4) / (a4 * a4)
     # W = S L, W' = S' L + S L'
-    for i in range(NV):
-        for j in range(NZ):
+    for i in range(nv):
+        for j in range(nz):
             acc_w = 0.0
             acc_wd = 0.0
-            for k in range(NXI):
+            for k in range(nxi):
                 acc_w += S[i, k] * L[k, j]
                 acc_wd += Sd[i, k] * L[k, j] + S[i, k] * Ld[k, j]
             W[i, j] = acc_w
             Wd[i, j] = acc_wd
     # M^1 = S^T M S, G^1 = S^T G
-    MS = np.empty((NV, NXI))
-    for i in range(NV):
-        for j in range(NXI):
+    MS = np.empty((nv, nxi))
+    for i in range(nv):
+        for j in range(nxi):
             acc = 0.0
-            for k in range(NV):
+            for k in range(nv):
                 acc += M[i, k] * S[k, j]
             MS[i, j] = acc
-    for i in range(NXI):
-        for j in range(NXI):
+    for i in range(nxi):
+        for j in range(nxi):
             acc = 0.0
-            for k in range(NV):
+            for k in range(nv):
                 acc += S[k, i] * MS[k, j]
             M1[i, j] = acc
         acc = 0.0
-        for k in range(NV):
+        for k in range(nv):
             acc += S[k, i] * G[k]
         G1[i] = acc
     # C^1 = S^T (M W' + C W)
-    T = np.empty((NV, NZ))
-    for i in range(NV):
-        for j in range(NZ):
+    T = np.empty((nv, nz))
+    for i in range(nv):
+        for j in range(nz):
             acc = 0.0
-            for k in range(NV):
+            for k in range(nv):
                 acc += M[i, k] * Wd[k, j] + C[i, k] * W[k, j]
             T[i, j] = acc
-    for i in range(NXI):
-        for j in range(NZ):
+    for i in range(nxi):
+        for j in range(nz):
             acc = 0.0
-            for k in range(NV):
+            for k in range(nv):
                 acc += S[k, i] * T[k, j]
             C1[i, j] = acc
     # M_L, C_L, G_L (eq. (17))
-    for i in range(NZ):
-        for j in range(NZ):
+    for i in range(nz):
+        for j in range(nz):
             am = 0.0
             ac = 0.0
-            for k in range(NXI):
-                am += L[k, i] * (M1[k, 0] * L[0, j] + M1[k, 1] * L[1, j] + M1[k, 2] * L[2, j] + M1[k, 3] * L[3, j])
+            for k in range(nxi):
+                mlj = 0.0
+                for m in range(nxi):
+                    mlj += M1[k, m] * L[m, j]
+                am += L[k, i] * mlj
                 ac += L[k, i] * C1[k, j]
             ML[i, j] = am
             CL[i, j] = ac
         acc = 0.0
-        for k in range(NXI):
+        for k in range(nxi):
             acc += L[k, i] * G1[k]
         GL[i] = acc
     # h^1 = C^1 zeta' + G^1
-    for i in range(NXI):
+    for i in range(nxi):
         acc = G1[i]
-        for j in range(NZ):
+        for j in range(nz):
             acc += C1[i, j] * zetad[j]
         h1[i] = acc
-    # B^1 = S^T B, B selects (phi_R, phi_L, theta_1, theta_2) = velocity rows 3..6:
-    # [[sec/r, sec/r, 0, 0], [l/r, -l/r, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], inverted in closed form
-    for i in range(NXI):
-        for j in range(NXI):
-            B1[i, j] = S[3 + j, i]
+    # B^1 = S^T B, B selects the actuated velocities (wheel_R, wheel_L, arm): the wheels' block
+    # [[sec/r, sec/r], [l/r, -l/r]] and the identity on the arm, inverted in closed form
+    for i in range(nxi):
+        for j in range(ntau):
+            B1[i, j] = S[vidx[1 + j], i]
     B1inv[:] = 0.0
     B1inv[0, 0] = 0.5 / B1[0, 0]
     B1inv[1, 0] = 0.5 / B1[0, 0]
     B1inv[0, 1] = 0.5 / B1[1, 0]
     B1inv[1, 1] = -0.5 / B1[1, 0]
-    B1inv[2, 2] = 1.0
-    B1inv[3, 3] = 1.0
+    for i in range(2, ntau):
+        B1inv[i, i] = 1.0
     # Z = (J^1 M^1^-1 J^1T)^-1 J^1 M^1^-1  (eq. (18)); M^1 is symmetric positive definite
     if not _spd_inverse(M1, M1inv):
         M1inv[:] = np.nan
     den = 0.0
-    for i in range(NXI):
+    for i in range(nxi):
         acc = 0.0
-        for j in range(NXI):
+        for j in range(nxi):
             acc += J1[j] * M1inv[j, i]
         Z[i] = acc
         den += acc * J1[i]
-    for i in range(NXI):
+    for i in range(nxi):
         Z[i] /= den
-    # L^{+T} = L (L^T L)^-1 (4, 3), with L^T L = I + l l^T (Sherman-Morrison)
-    ll = L[3, 0] * L[3, 0] + L[3, 1] * L[3, 1] + L[3, 2] * L[3, 2]
-    LtLinv = np.empty((NZ, NZ))
-    for i in range(NZ):
-        for j in range(NZ):
-            LtLinv[i, j] = (1.0 if i == j else 0.0) - L[3, i] * L[3, j] / (1.0 + ll)
-    for i in range(NXI):
-        for j in range(NZ):
+    # L^{+T} = L (L^T L)^-1 (nxi, nz), with L^T L = I + l l^T, l = L's dependent row (Sherman-Morrison)
+    ll = 0.0
+    for i in range(nz):
+        ll += L[dep, i] * L[dep, i]
+    LtLinv = np.empty((nz, nz))
+    for i in range(nz):
+        for j in range(nz):
+            LtLinv[i, j] = (1.0 if i == j else 0.0) - L[dep, i] * L[dep, j] / (1.0 + ll)
+    for i in range(nxi):
+        for j in range(nz):
             acc = 0.0
-            for k in range(NZ):
+            for k in range(nz):
                 acc += L[i, k] * LtLinv[k, j]
             Lpt[i, j] = acc
 
@@ -361,13 +424,13 @@ def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w):
 class Reduced:
     """The reduced dynamics at one state; arrays are overwritten by each ``Reduction.evaluate``.
 
-    Shapes: S, Sd (7, 4); Jh, dJh (7,) (n^T J_tip and its rate); J1, J1d (4,) (the
-    k = 1 row of J^1 and its rate); L, Ld, Lpt (4, 3) (L, L', L^{+T}); W, Wd (7, 3);
-    v (7,) (Pinocchio velocity on both manifolds); xid (4,); M (7, 7); M1, M1inv (4, 4);
-    C1 (4, 3); G1, h1 (4,) (h1 = C^1 zeta' + G^1); ML, CL (3, 3); GL (3,);
-    B1, B1inv (4, 4); Z (4,) (the k = 1 row of Z); zetad (3,).
-    h: constraint value (m); lever: J^1_4 = dh/dtheta_2 (m/rad).
-    All arrays are views into one flat workspace ``w``.
+    Shapes (nv: the nominal model's velocities; nxi = 2 + n, nz = 1 + n, ntau = 2 + n of ``dims``):
+    S, Sd (nv, nxi); Jh, dJh (nv,) (n^T J_tip and its rate); J1, J1d (nxi,) (the k = 1 row of J^1 and its
+    rate); L, Ld, Lpt (nxi, nz) (L, L', L^{+T}); W, Wd (nv, nz); v (nv,) (Pinocchio velocity on both
+    manifolds); xid (nxi,); M (nv, nv); M1, M1inv (nxi, nxi); C1 (nxi, nz); G1, h1 (nxi,)
+    (h1 = C^1 zeta' + G^1); ML, CL (nz, nz); GL (nz,); B1 (nxi, ntau); B1inv (ntau, nxi); Z (nxi,) (the
+    k = 1 row of Z); zetad (nz,). h: constraint value (m); lever: J^1_dep = dh/dq_dep (m/rad).
+    All arrays are views into one flat workspace ``w``; ``o[R[name]]`` is the offset of field ``name``.
     """
 
     S: np.ndarray
@@ -397,11 +460,15 @@ class Reduced:
     Z: np.ndarray
     zetad: np.ndarray
 
-    def __init__(self) -> None:
-        self.w = np.zeros(WORKSPACE_SIZE)
-        for name, shape in _FIELDS:
-            o = _OFFSET[name]
-            setattr(self, name, self.w[o : o + int(np.prod(shape))].reshape(shape))
+    def __init__(self, dims: Dims = TWO_LINK, nv: int = 7) -> None:
+        self.dims = dims
+        self.nv = nv
+        fields = reduced_fields(dims, nv)
+        off, size = offsets(fields)
+        self.w = np.zeros(size)
+        self.o = np.array([off[name] for name in REDUCED_NAMES], dtype=np.int64)
+        for name, shape in fields:
+            setattr(self, name, self.w[off[name] : off[name] + int(np.prod(shape))].reshape(shape))
         self.h = 0.0
         self.lever = 0.0
 
@@ -412,8 +479,8 @@ class Guards:
 
     theta_max_rad: |theta| beyond this is too close to the tan(theta) singularity of
         H at pi/2 (note E10); 1.3 rad keeps 1/cos(theta) below 3.8.
-    min_lever_m: |dh/dtheta_2| below this (m/rad) means the constraint cannot be solved
-        for theta_2 (J^1 loses rank in that entry).
+    min_lever_m: |dh/dq_dep| below this (m/rad) means the constraint cannot be solved
+        for the dependent coordinate (J^1 loses rank in that entry).
     manifold_tol_m: |h(q)| beyond this (m) is off the constraint manifold.
     """
 
@@ -430,29 +497,65 @@ class Guards:
             raise InvalidParameterError("manifold_tol_m", self.manifold_tol_m, "must be positive")
 
 
+def _joint_maps(model: pin.Model, joints: tuple[str, ...], dims: Dims) -> tuple[np.ndarray, ...]:
+    """(qadr, qnq, vidx) of ``_to_pinocchio`` and the kernels for ``joints`` = (wheel_R, wheel_L, arm ...)."""
+    if len(joints) != dims.ntau:
+        raise InvalidParameterError("joints", joints, f"must name the 2 wheels and the {dims.n_arm} arm joints")
+    if model.joints[1].shortname() != "JointModelPlanar" or model.joints[1].idx_v != 0:
+        raise ModelFileError(f"nominal model {model.name!r}: its first joint must be the planar root")
+    qadr, qnq, vel = [], [], []
+    for name in joints:
+        if not model.existJointName(name):
+            raise InvalidParameterError("joints", name, f"is not a joint of the nominal model {model.name!r}")
+        j = model.joints[model.getJointId(name)]
+        if j.nv != 1 or j.nq not in (1, 2):
+            raise ModelFileError(f"nominal model {model.name!r}: joint {name!r} is not a one-velocity joint")
+        qadr.append(j.idx_q)
+        qnq.append(j.nq)
+        vel.append(j.idx_v)
+    if model.nv != 3 + len(joints):
+        raise ModelFileError(f"nominal model {model.name!r}: nv = {model.nv}, but 3 + {len(joints)} joints named")
+    forward = 0 if dims.along == "x" else 1  # the planar velocity's entry along the platform's heading
+    return (np.array(qadr, dtype=np.int64), np.array(qnq, dtype=np.int64), np.array([forward, *vel], dtype=np.int64))
+
+
 class Reduction:
     """Evaluates the reduced dynamics of a nominal model at a state.
 
-    Usage: ``red = Reduction(nominal, geometry, surface); out = red.evaluate(q, zetad)``
-    with nominal coordinates ``q`` (7,) and ``zeta'`` (3,) (m/s, rad/s, rad/s).
+    Usage: ``red = Reduction(nominal, geometry, surface); out = red.evaluate(q, zetad)`` with nominal
+    coordinates ``q`` (5 + n,) and ``zeta'`` (1 + n,) (m/s, rad/s). ``nominal`` has Pinocchio's ``model``
+    (planar root first), ``data`` and ``tip_frame``; ``dims`` the robot's sizes (default: the seed's
+    2-link robot); ``joints`` the nominal model's joints (wheel_R, wheel_L, then the arm's, as ``dims.arm``).
     """
 
     def __init__(
         self,
-        nominal: NominalModel,
+        nominal,
         geometry: DriveGeometry,
         surface: PlaneSurface,
         *,
         guards: Guards | None = None,
+        dims: Dims = TWO_LINK,
+        joints: tuple[str, ...] = JOINTS,
     ):
         self.nominal = nominal
         self.geometry = geometry
         self.surface = surface
+        self.dims = dims
+        self.joints = tuple(joints)
         self.guards = guards or Guards()
-        self.out = Reduced()
+        self._qadr, self._qnq, self._vidx = _joint_maps(nominal.model, self.joints, dims)
+        self._xz = dims.zeta_xi
+        self._dep = dims.dependent_xi
+        self._qdep = 5 + dims.dependent  # the dependent coordinate's index in q
+        self._vdep = int(self._vidx[3 + dims.dependent])
+        self.out = Reduced(dims, nominal.model.nv)
+        maps = {"o": self.out.o, "n_arm": [dims.n_arm], "dep": [self._dep], "vidx": self._vidx, "xz": self._xz,
+                "qadr": self._qadr, "qnq": self._qnq}  # fmt: skip
+        self.ix = np.concatenate([np.asarray(maps[name], dtype=np.int64) for name, _ in index_fields(dims)])
         self._n = np.asarray(surface.normal, dtype=float)
         self._c = surface.offset
-        self._q_pin = np.zeros(8)
+        self._q_pin = np.zeros(nominal.model.nq)
         self._l = geometry.half_axle_m
         self._r = geometry.wheel_radius_m
         self._data = None
@@ -469,13 +572,17 @@ class Reduction:
         self._tip_pos = self._oMf_tip.translation
         self._M = nom.data.M
 
-    def evaluate(self, q: np.ndarray, zetad: np.ndarray, *, check_manifold: bool = True) -> Reduced:
-        """The reduced dynamics at nominal coordinates ``q`` (7,) and ``zeta'`` (3,).
+    @property
+    def dependent_index(self) -> int:
+        """The dependent coordinate's index in the nominal coordinates q."""
+        return self._qdep
 
-        ``q``'s theta_2 is used as given (it should satisfy h(q) = 0); the
-        velocity is taken on both manifolds, ``v = S L zeta'`` (the measured
-        theta_2' and any slip are not used). Raises ``SingularConfigurationError``
-        near the singularities and ``ConstraintViolationError`` off the manifold.
+    def evaluate(self, q: np.ndarray, zetad: np.ndarray, *, check_manifold: bool = True) -> Reduced:
+        """The reduced dynamics at nominal coordinates ``q`` (5 + n,) and ``zeta'`` (1 + n,).
+
+        ``q``'s dependent coordinate is used as given (it should satisfy h(q) = 0); the velocity is taken on
+        both manifolds, ``v = S L zeta'`` (the measured dependent rate and any slip are not used). Raises
+        ``SingularConfigurationError`` near the singularities and ``ConstraintViolationError`` off the manifold.
         """
         g = self.guards
         theta = float(q[2])
@@ -487,12 +594,12 @@ class Reduction:
             self._bind()
         model, data, fid, qp = self._model, self._data, self._fid, self._q_pin
         o = self.out
-        w = o.w
-        _prepare(q, zetad, qp, w)
+        w, ix = o.w, self.ix
+        _prepare(q, zetad, ix, qp, w)
         pin.computeJointJacobians(model, data, qp)
         # (getFrameJacobian also places the frame: data.oMf[fid], the tip position h is taken from)
         Jtip = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        h, lever = _phase1(theta, self._l, self._r, self._n, self._c, self._tip_pos, Jtip, w)
+        h, lever = _phase1(theta, self._l, self._r, self._n, self._c, self._tip_pos, Jtip, w, ix)
         if not EXACT:  # the kernel's dot agrees with NumPy's only to rounding then
             h = float(self._n @ self._tip_pos) - self._c
         o.h = h
@@ -501,15 +608,16 @@ class Reduction:
         o.lever = lever
         if not abs(lever) >= g.min_lever_m:
             raise SingularConfigurationError(
-                "dh/dtheta2 (m/rad)", lever, g.min_lever_m, "the constraint cannot be solved for theta2"
-            )
+                f"dh/d{self.dims.dependent_name} (m/rad)", lever, g.min_lever_m,
+                f"the constraint cannot be solved for {self.dims.dependent_name}",
+            )  # fmt: skip
         v = o.v
         pin.crba(model, data, qp)
         C = pin.computeCoriolisMatrix(model, data, qp, v)
         G = pin.computeGeneralizedGravity(model, data, qp)
         pin.computeJointJacobiansTimeVariation(model, data, qp, v)
         dJtip = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        _phase2(theta, self._l, self._r, self._n, self._M, C, G, dJtip, w)
+        _phase2(theta, self._l, self._r, self._n, self._M, C, G, dJtip, w, ix)
         return o
 
     @property
@@ -519,50 +627,61 @@ class Reduction:
 
     # --- position level ------------------------------------------------------------
 
+    def pinocchio_configuration(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's configuration (nq_pin,) of nominal coordinates ``q`` (5 + n,), a new array."""
+        qp = np.zeros(self._model.nq)
+        _to_pinocchio(np.asarray(q, dtype=float), self._qadr, self._qnq, qp)
+        return qp
+
+    def velocity_indices(self) -> np.ndarray:
+        """Pinocchio's velocity index of [forward, wheel_R, wheel_L, arm ...] (3 + n,) int, a copy."""
+        return self._vidx.copy()
+
     def constraint(self, q: np.ndarray) -> tuple[float, float]:
-        """``(h(q), dh/dtheta_2)`` at nominal coordinates ``q`` (7,) (m, m/rad)."""
+        """``(h(q), dh/dq_dep)`` at nominal coordinates ``q`` (5 + n,) (m, m/rad)."""
         model, data, fid = self.nominal.model, self.nominal.data, self.nominal.tip_frame
         qp = self._q_pin
-        qp[0], qp[1] = q[0], q[1]
-        qp[2], qp[3] = math.cos(q[2]), math.sin(q[2])
-        qp[4:] = q[3:]
+        _to_pinocchio(np.asarray(q, dtype=float), self._qadr, self._qnq, qp)
         J = pin.computeFrameJacobian(model, data, qp, fid, pin.LOCAL_WORLD_ALIGNED)
         h = float(self._n @ data.oMf[fid].translation) - self._c
-        return h, float(self._n @ J[:3, 6])
+        return h, float(self._n @ J[:3, self._vdep])
 
-    def solve_theta2(self, q: np.ndarray, *, tol: float = 1e-13, max_iter: int = 50) -> float:
-        """theta_2 with h(q) = 0, the other coordinates of ``q`` (7,) fixed; Newton from ``q[6]``."""
+    def solve_dependent(self, q: np.ndarray, *, tol: float = 1e-13, max_iter: int = 50) -> float:
+        """The dependent coordinate with h(q) = 0, the other coordinates of ``q`` (5 + n,) fixed; Newton from
+        its value in ``q``."""
         q = np.array(q, dtype=float)
+        k = self._qdep
+        name = self.dims.dependent_name
         for _ in range(max_iter):
             h, dh = self.constraint(q)
             if abs(dh) < self.guards.min_lever_m:
                 raise SingularConfigurationError(
-                    "dh/dtheta2 (m/rad)", dh, self.guards.min_lever_m, "the constraint cannot be solved for theta2"
+                    f"dh/d{name} (m/rad)", dh, self.guards.min_lever_m, f"the constraint cannot be solved for {name}"
                 )
             step = h / dh
-            q[6] -= step
+            q[k] -= step
             if abs(step) < tol:
-                return float(q[6])
-        raise ConstraintViolationError("h(q) after Newton's iterations for theta2 (m)", self.constraint(q)[0], tol)
+                return float(q[k])
+        raise ConstraintViolationError(f"h(q) after Newton's iterations for {name} (m)", self.constraint(q)[0], tol)
 
 
 # --- predictions from a Reduced --------------------------------------------------------------
 
 
 def predicted_lambda(red: Reduced, u: np.ndarray, d1: np.ndarray | None = None) -> float:
-    """Eq. (18): lambda_h = Z (C^1 zeta' + G^1 + d^1 - u) (N), for u = B^1 tau (4,)."""
+    """Eq. (18): lambda_h = Z (C^1 zeta' + G^1 + d^1 - u) (N), for u = B^1 tau (nxi,)."""
     rhs = red.h1 - u if d1 is None else red.h1 + d1 - u
     return float(red.Z @ rhs)
 
 
 def predicted_zeta_ddot(red: Reduced, u: np.ndarray, d1: np.ndarray | None = None) -> np.ndarray:
-    """Eq. (17) solved: zeta'' = M_L^-1 (L^T (u - d^1) - C_L zeta' - G_L) (3,)."""
+    """Eq. (17) solved: zeta'' = M_L^-1 (L^T (u - d^1) - C_L zeta' - G_L) (nz,)."""
     f = u if d1 is None else u - d1
     return np.linalg.solve(red.ML, red.L.T @ f - red.CL @ red.zetad - red.GL)
 
 
 def drift_acceleration(red: Reduced) -> np.ndarray:
-    """The Pinocchio acceleration v' (7,) that keeps both constraints when zeta'' = 0: W' zeta'."""
+    """The Pinocchio acceleration v' (nv,) that keeps both constraints when zeta'' = 0: W' zeta'."""
     return red.Wd @ red.zetad
 
 
@@ -572,16 +691,22 @@ def force_bias(red: Reduced) -> float:
 
 
 def torque(red: Reduced, u: np.ndarray) -> np.ndarray:
-    """tau = (B^1)^-1 u (4,) (N m), in the joint order (wheel_R, wheel_L, theta1, theta2)."""
+    """tau = (B^1)^-1 u (ntau,) (N m), in the joint order (wheel_R, wheel_L, arm ...)."""
     return red.B1inv @ u
 
 
 def manifold_rates(reduction: Reduction, q: np.ndarray, zetad: np.ndarray) -> np.ndarray:
-    """Nominal rates q' (7,) on both manifolds for ``zeta'`` (3,) at ``q`` (7,): x' = -tan(theta) y', rolling
-    wheels, theta_2' = the dependent rate of eq. (14)."""
+    """Nominal rates q' (5 + n,) on both manifolds for ``zeta'`` (1 + n,) at ``q``: the other planar coordinate
+    from the heading (x' = -tan(theta) y' facing +y, y' = tan(theta) x' facing +x), rolling wheels, the
+    dependent rate of eq. (14)."""
     o = reduction.evaluate(q, zetad)
-    qd = np.empty(7)
-    qd[1], qd[2], qd[5], qd[6] = o.xid
-    qd[0] = -math.tan(q[2]) * qd[1]
-    qd[3], qd[4] = o.v[3], o.v[4]
+    dims = reduction.dims
+    qd = np.empty(dims.nq)
+    qd[dims.xi_q] = o.xid
+    if dims.along == "y":
+        qd[0] = -math.tan(q[2]) * qd[1]
+    else:
+        qd[1] = math.tan(q[2]) * qd[0]
+    vidx = reduction.velocity_indices()
+    qd[3], qd[4] = o.v[vidx[1]], o.v[vidx[2]]
     return qd

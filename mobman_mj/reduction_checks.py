@@ -84,7 +84,7 @@ def contact_state(red: Reduction) -> np.ndarray:
         for theta2 in (-0.25 * math.pi, -0.5, 0.3, -1.0):
             q = _shift_onto(red, np.array([0.0, 0.0, 0.0, 0.0, 0.0, theta1, theta2]))
             try:
-                q[6] = red.solve_theta2(q)
+                q[6] = red.solve_dependent(q)
                 red.evaluate(q, np.zeros(3))
             except MobmanError:
                 continue
@@ -108,7 +108,7 @@ def _random_states(red: Reduction, q0: np.ndarray, n: int, seed: int = 0) -> lis
         q[6] += rng.uniform(-0.1, 0.1)
         q = _shift_onto(red, q)
         try:
-            q[6] = red.solve_theta2(q)
+            q[6] = red.solve_dependent(q)
             red.evaluate(q, np.zeros(3))
         except MobmanError:
             continue
@@ -130,7 +130,7 @@ def _trajectory_state(red: Reduction, q0: np.ndarray, zd: np.ndarray, t: float) 
     q[3] += 0.5 * t * float(np.dot((fwd + l * zd[1]) / r, _GL_W))
     q[4] += 0.5 * t * float(np.dot((fwd - l * zd[1]) / r, _GL_W))
     q[[1, 2, 5]] = q0[[1, 2, 5]] + zd * t
-    q[6] = red.solve_theta2(q)
+    q[6] = red.solve_dependent(q)
     return q
 
 

@@ -33,7 +33,7 @@ SCENE = Path(__file__).resolve().parent.parent / "models" / "scene_surface.xml"
 def moving_contact_state(plant: Plant, red: Reduction) -> None:
     """Put the plant in contact, moving, with a torque balanced for 10 N at the start; settle 0.2 s."""
     q = np.array([0.0, 0.4, 0.3, 0.0, 0.0, 0.1, -0.5])
-    q[6] = red.solve_theta2(q)
+    q[6] = red.solve_dependent(q)
     zd = np.array([0.3, 0.2, 0.3])
     o = red.evaluate(q, zd)
     qd = np.empty(7)

@@ -28,7 +28,7 @@ def reduction() -> Reduction:
 
 def _input(reduction: Reduction, rng: np.random.Generator, t: float = 0.7) -> ControlInput:
     q = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1), 0.3, -0.2, rng.uniform(-1, 1), -0.5])
-    q[6] = reduction.solve_theta2(q)
+    q[6] = reduction.solve_dependent(q)
     inp = ControlInput()
     inp.t = t
     inp.zeta[:] = q[[1, 2, 5]]

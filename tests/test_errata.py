@@ -75,7 +75,7 @@ def test_E2_C_L_is_linear_in_zeta_dot_so_five_bounds_cover_mu():
     rng = np.random.default_rng(2)
     for _ in range(5):
         q = np.array([0.0, rng.uniform(-1, 1), rng.uniform(-1, 1), 0.0, 0.0, rng.uniform(-1, 1), -0.5])
-        q[6] = red.solve_theta2(q)
+        q[6] = red.solve_dependent(q)
         zd = rng.normal(size=3)
         C1 = red.evaluate(q, zd).CL.copy()
         C2 = red.evaluate(q, 2.0 * zd).CL.copy()
@@ -113,7 +113,7 @@ def test_E4_the_force_feedforward_never_exceeds_the_printed_magnitude():
     rng = np.random.default_rng(4)
     for _ in range(20):
         q = np.array([0.0, rng.uniform(-1, 1), rng.uniform(-1, 1), 0.0, 0.0, rng.uniform(-1, 1), -0.5])
-        q[6] = red.solve_theta2(q)
+        q[6] = red.solve_dependent(q)
         inp = ControlInput()
         inp.red = red.evaluate(q, rng.normal(size=3))
         inp.zeta_ref_ddot[:] = rng.normal(size=3)

@@ -19,7 +19,7 @@ What is checked:
 Trajectories on both manifolds are built exactly: zeta(t) is prescribed in closed form,
 x(t) is the integral of the nonholonomic constraint x' = -tan(theta) y' (Gauss-Legendre
 quadrature, accurate to rounding), the wheel angles the integral of the rolling rates,
-and theta_2(t) solves h(q(t)) = 0 (Reduction.solve_theta2).
+and theta_2(t) solves h(q(t)) = 0 (Reduction.solve_dependent).
 """
 
 from __future__ import annotations
@@ -97,10 +97,10 @@ def random_state(sc: Scene, rng: np.random.Generator) -> tuple[np.ndarray, np.nd
         q[5] = 0.5 * math.pi + rng.uniform(-0.3, 0.3)
         q[6] = -0.25 * math.pi + rng.uniform(-0.15, 0.15)
         # h is x + (terms without x) - c: put the platform where the tip reaches the wall at this
-        # theta_2, move it a little, and let solve_theta2 find the theta_2 that touches
+        # theta_2, move it a little, and let solve_dependent find the theta_2 that touches
         h, _ = red.constraint(q)
         q[0] = -h / red.surface.normal[0] + rng.uniform(-0.03, 0.03)
-    q[6] = red.solve_theta2(q)
+    q[6] = red.solve_dependent(q)
     zd = rng.uniform(-1.0, 1.0, 3) * np.array([0.6, 0.5, 0.8])
     return q, zd
 
@@ -230,7 +230,7 @@ class Trajectory:
         q = self.q0.copy()
         q[[0, 3, 4]] += _integral(self._platform_rates, t)
         q[1], q[2], q[5] = z
-        q[6] = self.sc.red.solve_theta2(q)
+        q[6] = self.sc.red.solve_dependent(q)
         return q
 
     def state(self, t: float):
@@ -544,7 +544,7 @@ def mujoco_comparison(sc: Scene, tau_fn, case) -> dict[str, np.ndarray]:
     plant, red = sc.plant, sc.red
     m, d = plant.model, plant.data
     q0 = q0.copy()
-    q0[6] = red.solve_theta2(q0)
+    q0[6] = red.solve_dependent(q0)
     mujoco.mj_resetData(m, d)
     plant.set_state(q0, manifold_rates(red, q0, zd0))
     meas = Measurement()
@@ -593,7 +593,7 @@ def test_predictions_match_mujoco(sc):
     case = MJ_CASES[sc.name]
     q0, _zd0, lam_d, _, _ = case
     q0 = q0.copy()
-    q0[6] = sc.red.solve_theta2(q0)
+    q0[6] = sc.red.solve_dependent(q0)
     base = balanced_torque(sc.red, q0, lam_d, np.array([0.1, 0.05, 0.1]))
     w = 2.0 * math.pi * SINE_HZ
     profiles = {"constant": lambda t: base.copy()}
@@ -635,7 +635,7 @@ def test_predictions_match_mujoco(sc):
 def _surface_state() -> tuple[Scene, np.ndarray]:
     sc = _scene("surface")
     q = np.array([0.1, 0.2, 0.0, 0.0, 0.0, 0.3, -0.5])
-    q[6] = sc.red.solve_theta2(q)
+    q[6] = sc.red.solve_dependent(q)
     return sc, q
 
 
@@ -697,7 +697,7 @@ def test_guard_lever_on_the_surface():
     with pytest.raises(SingularConfigurationError, match="dh/dtheta2"):
         red_low.evaluate(q, np.zeros(3))
     with pytest.raises(SingularConfigurationError, match="dh/dtheta2"):
-        red_low.solve_theta2(q)
+        red_low.solve_dependent(q)
 
 
 def test_guard_off_the_manifold():
@@ -725,22 +725,22 @@ def test_guard_off_the_manifold():
         strict.evaluate(qq, np.zeros(3))
 
 
-def test_solve_theta2_without_solution():
-    """The surface out of the tip's reach (above it, or a wall too far away): solve_theta2 raises."""
+def test_solve_dependent_without_solution():
+    """The surface out of the tip's reach (above it, or a wall too far away): solve_dependent raises."""
     sc = _scene("surface")
     s = sc.red.surface
     high = PlaneSurface(s.normal, (0.0, 0.0, 3.0), s.tip_radius_m)  # joint 2 at 2.05 m, reach 0.62 m
     red_high = Reduction(sc.nominal, sc.red.geometry, high)
     q = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5])
     with pytest.raises((SingularConfigurationError, ConstraintViolationError)):
-        red_high.solve_theta2(q)
+        red_high.solve_dependent(q)
     wall = _scene("wall")
     q = np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.5 * math.pi, -0.25 * math.pi])  # platform 2.4 m from the wall
     with pytest.raises((SingularConfigurationError, ConstraintViolationError)):
-        wall.red.solve_theta2(q)
+        wall.red.solve_dependent(q)
     # a reachable one converges to h = 0
     q[0] = 0.0
-    q[6] = wall.red.solve_theta2(q)
+    q[6] = wall.red.solve_dependent(q)
     assert abs(wall.red.constraint(q)[0]) < 1e-13
 
 

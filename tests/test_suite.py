@@ -95,7 +95,7 @@ def test_wall_reference_keeps_the_constraint_solvable_with_margin():
     for t in np.arange(0.0, sc.duration_s, 0.01):
         ref.evaluate(t, zd, zd1, zd2)
         q = np.array([0.0, zd[0], zd[1], 0.0, 0.0, zd[2], -0.7])
-        q[6] = red.solve_theta2(q)
+        q[6] = red.solve_dependent(q)
         worst = min(worst, abs(red.constraint(q)[1]))
         max_theta = max(max_theta, abs(zd[1]))
     assert worst >= 0.2 >= 4 * red.guards.min_lever_m, worst

@@ -55,7 +55,7 @@ def _settled_two_link() -> tuple[mujoco.MjModel, mujoco.MjData]:
         NominalModel.from_mjcf(scene), DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model)
     )
     q = np.array([0.0, 0.4, 0.785, 0.0, 0.0, 0.1, 0.0])
-    q[6] = red.solve_theta2(q)
+    q[6] = red.solve_dependent(q)
     o = red.evaluate(q, np.zeros(3))
     plant.set_state(q, np.zeros(7))
     plant.apply(o.B1inv @ (o.h1 - o.J1 * 10.0))
