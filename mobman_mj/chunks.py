@@ -12,52 +12,65 @@ from typing import Protocol
 
 import numpy as np
 
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.guards import Event
 from mobman_mj.reduction import offsets
 
-#: The columns of a row and their per-row shapes. Units: t s; q, qd nominal coordinates
-#: [x, y, theta, phi_R, phi_L, theta1, theta2] (m, rad) and rates; zeta, zetad, zeta_d, zeta_d1
-#: [y, theta, theta1] (m, rad) and rates (measured; desired); lambda_h, lambda_hd, e_lambda N (measured,
-#: desired, error); tau, tau_cmd N m [wheel_R, wheel_L, theta1, theta2] (applied after clipping, and as
-#: commanded); saturated bool; c_hat (5,) estimates (NaN without); delta (NaN without); r (3,); slip m/s;
-#: tilt rad; wheel_normal (6,) N (plant.FLOOR_CONTACTS); in_contact bool; contact_pos (3,) m (NaN without
-#: contact); then per run: qpos (nq,) the plant's configuration, reports (n,) the law's declared reports.
-COLUMNS: dict[str, tuple[int, ...]] = {
-    "t": (), "q": (7,), "qd": (7,), "zeta": (3,), "zetad": (3,), "zeta_d": (3,), "zeta_d1": (3,),
-    "lambda_h": (), "lambda_hd": (), "e_lambda": (), "tau": (4,), "tau_cmd": (4,), "saturated": (),
-    "c_hat": (5,), "delta": (), "r": (3,), "slip": (), "tilt": (), "wheel_normal": (6,),
-    "in_contact": (), "contact_pos": (3,),
-}  # fmt: skip
+
+def columns(dims: Dims = TWO_LINK) -> dict[str, tuple[int, ...]]:
+    """The columns of a row and their per-row shapes for a robot of ``dims`` (n arm joints, nq = 5 + n,
+    nz = 1 + n, ntau = 2 + n, nf floor contacts).
+
+    Units: t s; q, qd (nq,) nominal coordinates [x, y, theta, phi_R, phi_L, q_a ...] (m, rad) and rates;
+    zeta, zetad, zeta_d, zeta_d1 (nz,) (``dims.zeta_names``; m, rad) and rates (measured; desired); lambda_h,
+    lambda_hd, e_lambda N (the contact force MuJoCo computes, desired, error); tau, tau_cmd (ntau,) N m
+    [wheel_R, wheel_L, arm ...] (applied after clipping, and as commanded); saturated bool; c_hat (5,)
+    estimates (NaN without); delta (NaN without); r (nz,); slip m/s; tilt rad; wheel_normal (nf,) N;
+    in_contact bool; contact_pos (3,) m (NaN without contact); lambda_sensed N (what the force sensor read,
+    ``measurement``); then per run: qpos (nq_mujoco,) the plant's configuration, reports (n,) the law's
+    declared reports.
+    """
+    nq, nz, nt = (dims.nq,), (dims.nz,), (dims.ntau,)
+    return {
+        "t": (), "q": nq, "qd": nq, "zeta": nz, "zetad": nz, "zeta_d": nz, "zeta_d1": nz,
+        "lambda_h": (), "lambda_hd": (), "e_lambda": (), "tau": nt, "tau_cmd": nt, "saturated": (),
+        "c_hat": (5,), "delta": (), "r": nz, "slip": (), "tilt": (), "wheel_normal": (dims.n_floor,),
+        "in_contact": (), "contact_pos": (3,), "lambda_sensed": (),
+    }  # fmt: skip
+
+
+#: the seed's 2-link robot's columns
+COLUMNS: dict[str, tuple[int, ...]] = columns(TWO_LINK)
 BOOL_COLUMNS = ("saturated", "in_contact")
 
 
-def _fields(nq: int, n_reports: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
-    """COLUMNS, then the run's own: qpos (nq,) of the plant, reports (n_reports,) of the law."""
-    return (*COLUMNS.items(), ("qpos", (nq,)), ("reports", (n_reports,)))
+def _fields(nq: int, n_reports: int, dims: Dims = TWO_LINK) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """``columns(dims)``, then the run's own: qpos (nq,) of the plant, reports (n_reports,) of the law."""
+    return (*columns(dims).items(), ("qpos", (nq,)), ("reports", (n_reports,)))
 
 
-def layout(nq: int, n_reports: int = 0) -> dict[str, tuple[int, tuple[int, ...]]]:
+def layout(nq: int, n_reports: int = 0, dims: Dims = TWO_LINK) -> dict[str, tuple[int, tuple[int, ...]]]:
     """Column offsets and per-row shapes of the flat chunk."""
-    fields = _fields(nq, n_reports)
+    fields = _fields(nq, n_reports, dims)
     off, _ = offsets(fields)
     return {name: (off[name], shape) for name, shape in fields}
 
 
-def row_size(nq: int, n_reports: int = 0) -> int:
+def row_size(nq: int, n_reports: int = 0, dims: Dims = TWO_LINK) -> int:
     """Floats in one flat row."""
-    return offsets(_fields(nq, n_reports))[1]
+    return offsets(_fields(nq, n_reports, dims))[1]
 
 
-def allocate(rows: int, nq: int, n_reports: int = 0) -> dict[str, np.ndarray]:
+def allocate(rows: int, nq: int, n_reports: int = 0, dims: Dims = TWO_LINK) -> dict[str, np.ndarray]:
     """Arrays for ``rows`` rows of every column."""
     return {
         name: np.zeros((rows, *shape), dtype=bool if name in BOOL_COLUMNS else float)
-        for name, shape in _fields(nq, n_reports)
+        for name, shape in _fields(nq, n_reports, dims)
     }
 
 
 class Sink(Protocol):
-    """Receives a run's rows in chunks. ``rows[name]`` has shape (m, *COLUMNS[name]) for steps
+    """Receives a run's rows in chunks. ``rows[name]`` has shape (m, *columns(dims)[name]) for steps
     ``start .. start + m - 1``; the arrays are views valid only during the call."""
 
     def begin(self, *, dt: float, total_steps: int) -> None: ...
@@ -82,9 +95,10 @@ class ChunkBuffer:
         total_steps: int,
         progress: Callable | None = None,
         n_reports: int = 0,
+        dims: Dims = TWO_LINK,
     ):
-        self.layout = layout(nq, n_reports)
-        self.F = np.zeros((rows, row_size(nq, n_reports)))
+        self.layout = layout(nq, n_reports, dims)
+        self.F = np.zeros((rows, row_size(nq, n_reports, dims)))
         self.rows = rows
         self.sinks = tuple(sinks)
         self.total = total_steps

@@ -34,8 +34,20 @@ import pinocchio as pin
 
 from mobman_mj.coordinates import coords_to_mj, coords_to_pin
 from mobman_mj.errors import InvalidParameterError
+from mobman_mj.measurement import (
+    MEASUREMENT_SIZE,
+    MF_CP,
+    MF_INC,
+    MF_LAM,
+    MF_LSENS,
+    MF_Q,
+    MF_QD,
+    MF_SLIP,
+    MF_TILT,
+    MF_WN,
+)
 from mobman_mj.nominal import NominalModel
-from mobman_mj.plant import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN, Plant
+from mobman_mj.plant import Plant
 from mobman_mj.plant_interface import ENGINES
 from mobman_mj.reduction import O_B1, O_CL, O_GL, O_L, O_ML, O_Z, Guards, O_h1, O_v, O_xid, Reduction
 from mobman_mj.variation import InertialVariation
@@ -178,6 +190,7 @@ class IdealPlant:
         mb[MF_TILT] = 0.0
         mb[MF_SLIP] = 0.0
         mb[MF_LAM] = self._lam
+        mb[MF_LSENS] = self._lam
         mb[MF_INC] = 1.0
         return mb
 

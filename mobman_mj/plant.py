@@ -21,6 +21,18 @@ import numpy as np
 from mobman_mj.contact import CASTER, STIFF, TIP, ContactParams
 from mobman_mj.coordinates import JOINTS, MjLayout, coords_to_mj
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
+from mobman_mj.measurement import (  # noqa: F401 (MEASUREMENT_SIZE, MF_*: the flat measurement this plant writes)
+    MEASUREMENT_SIZE,
+    MF_CP,
+    MF_INC,
+    MF_LAM,
+    MF_LSENS,
+    MF_Q,
+    MF_QD,
+    MF_SLIP,
+    MF_TILT,
+    MF_WN,
+)
 from mobman_mj.mjcf import compile_spec, load_spec
 from mobman_mj.variation import InertialVariation
 
@@ -120,15 +132,9 @@ def _measure_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, q, qd
     return tip
 
 
-#: offsets of the flat measurement ``Plant.measure_flat`` writes (MEASUREMENT_SIZE floats): q (7,), qd (7,),
-#: wheel_normal (6,), contact_pos (3,), then tilt, slip, lambda_h and in_contact (1.0 or 0.0)
-MF_Q, MF_QD, MF_WN, MF_CP, MF_TILT, MF_SLIP, MF_LAM, MF_INC = 0, 7, 14, 20, 23, 24, 25, 26
-MEASUREMENT_SIZE = 27
-
-
 @numba.njit(cache=True, inline="always")
 def measure_flat_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, cpos, mb):
-    """``_measure_kernel`` into the flat measurement ``mb`` (see MF_*), with the tip contact's position
+    """``_measure_kernel`` into the flat measurement ``mb`` (``measurement.MF_*``), with the tip contact's position
     (``cpos`` (ncon, 3): MuJoCo's contact positions) and in_contact; returns the tip contact's index or -1."""
     tip = _measure_kernel(
         qpos, qvel, addr, roles, geom, efc_address, efc_force,
@@ -142,6 +148,7 @@ def measure_flat_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, c
         mb[MF_INC] = 0.0
         for i in range(3):
             mb[MF_CP + i] = math.nan
+    mb[MF_LSENS] = mb[MF_LAM]  # the seed's robot senses the contact force itself
     return tip
 
 

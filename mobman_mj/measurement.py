@@ -1,0 +1,62 @@
+"""The flat measurement a plant writes each step (``PlantInterface.measure_flat``): one field table, sized by the robot.
+
+Fields, in order (``measurement_fields``; nq = 5 + n nominal coordinates, ``dims.Dims``)::
+
+    q (nq,)              nominal coordinates [x, y, theta, phi_R, phi_L, q_a ...] (m, rad)
+    qd (nq,)             their rates, world frame (m/s, rad/s)
+    wheel_normal (nf,)   normal forces of the floor on the driven wheels (R, L), then the casters (N)
+    contact_pos (3,)     world position of the tip-surface contact (m); NaN without contact
+    tilt                 angle of the platform's z axis from the vertical (rad)
+    slip                 lateral speed of the axle centre along the axle (m/s), signed
+    lambda_h             the tip-surface normal force MuJoCo computes (N), >= 0: the truth
+    in_contact           1.0 if the tip touches the surface, else 0.0
+    lambda_sensed        the force the robot's sensor reads (N): ``lambda_h`` itself for a contact sensor, the
+                         wrist force/torque sensor's reading along the surface normal for a wrist sensor
+
+``MF`` names each field's offset for a given robot; the ``MF_*`` constants are the seed's 2-link robot's
+(``dims.TWO_LINK``), for the compiled kernels that only serve it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mobman_mj.dims import TWO_LINK, Dims
+
+
+def offsets(fields) -> tuple[dict[str, int], int]:
+    """Offsets of a flat layout from its field table ``((name, length), ...)``, and its total size."""
+    out, size = {}, 0
+    for name, n in fields:
+        out[name] = size
+        size += int(np.prod(n, dtype=int))
+    return out, size
+
+
+def measurement_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
+    """The measurement's field table for a robot of ``dims``."""
+    return (
+        ("q", dims.nq), ("qd", dims.nq), ("wheel_normal", dims.n_floor), ("contact_pos", 3), ("tilt", 1),
+        ("slip", 1), ("lambda_h", 1), ("in_contact", 1), ("lambda_sensed", 1),
+    )  # fmt: skip
+
+
+MEASUREMENT_NAMES = tuple(name for name, _ in measurement_fields(TWO_LINK))
+
+
+def layout(dims: Dims) -> tuple[dict[str, int], int]:
+    """``(offset of each field, size)`` of the measurement of a robot of ``dims``."""
+    return offsets(measurement_fields(dims))
+
+
+def offset_table(dims: Dims) -> np.ndarray:
+    """The offsets as an int64 array in ``MEASUREMENT_NAMES`` order (for the compiled loop; index with ``M_*``)."""
+    off, _ = layout(dims)
+    return np.array([off[name] for name in MEASUREMENT_NAMES], dtype=np.int64)
+
+
+#: indices into ``offset_table``
+M_Q, M_QD, M_WN, M_CP, M_TILT, M_SLIP, M_LAM, M_INC, M_LSENS = range(len(MEASUREMENT_NAMES))
+
+_TWO, MEASUREMENT_SIZE = layout(TWO_LINK)
+MF_Q, MF_QD, MF_WN, MF_CP, MF_TILT, MF_SLIP, MF_LAM, MF_INC, MF_LSENS = (_TWO[n] for n in MEASUREMENT_NAMES)
