@@ -195,6 +195,12 @@ class Controller(ABC):
         self._report_at, n = offsets(tuple(self.reports.items()))
         self.report_values = np.full(n, np.nan)  # the declared reports, flat (NaN until written)
 
+    @property
+    def report_layout(self) -> dict[str, tuple[int, int]]:
+        """The report block's entries (``diag.w``): name -> (offset, length)."""
+        return {"r": (S_REP_R, NZ), "e": (S_REP_E, NZ), "LTua": (S_REP_LTUA, NZ), "c_hat": (S_REP_C, N_ESTIMATES),
+                "e_lambda": (S_REP_EL, 1), "u_b": (S_REP_UB, 1), "delta": (S_REP_DELTA, 1)}  # fmt: skip
+
     def report(self, name: str) -> np.ndarray:
         """The view of the declared report ``name`` (its length from ``reports``) to write this step's values in."""
         o = self._report_at[name]

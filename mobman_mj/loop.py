@@ -29,24 +29,24 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from mobman_mj.chunks import BOOL_COLUMNS, COLUMNS, ChunkBuffer, Sink, allocate, layout
-from mobman_mj.controllers.base import S_REP_C, S_REP_DELTA, S_REP_R, ControlInput, Controller
-from mobman_mj.dims import TWO_LINK
+from mobman_mj import measurement
+from mobman_mj.chunks import BOOL_COLUMNS, COLUMNS, ChunkBuffer, Sink, allocate, columns, layout
+from mobman_mj.controllers.base import ControlInput, Controller
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import InvalidParameterError, MobmanError
 from mobman_mj.faults.base import Fault
 from mobman_mj.faults.schedule import FaultSchedule
 from mobman_mj.guards import EVENT_KINDS, F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Event, Guards
 from mobman_mj.limits import MAX_KEPT_EVENTS, MAX_STEPS
+from mobman_mj.measurement import MEASUREMENT_NAMES
 from mobman_mj.mjwarnings import Capture
-from mobman_mj.plant import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN, Measurement
+from mobman_mj.plant import Measurement
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import Reduction, offsets
 from mobman_mj.reference import Reference, evaluate_flat
 from mobman_mj.sensors import SensorModel, Sensors
 from mobman_mj.stop import StopRequest
 from mobman_mj.validation import finite_tuple
-
-NZ = TWO_LINK.nz
 
 __all__ = [
     "BOOL_COLUMNS", "COLUMNS", "EVENT_KINDS", "SEED_DISTURBANCE", "Disturbance", "Event", "Sink", "Trajectory",
@@ -81,21 +81,53 @@ SEED_DISTURBANCE = Disturbance(sin_amp=(0.1, 0.0), cos_amp=(0.0, 0.1))
 
 
 # --- the flat layouts the compiled pieces share, each from one field table -------------------------------------
-#: the controller's input, flat (ControlInput's arrays are views into it)
-INPUT_FIELDS = (
-    ("lambda_h", 1), ("lambda_ref", 1), ("zeta", NZ), ("zeta_dot", NZ), ("zeta_ref", NZ), ("zeta_ref_dot", NZ),
-    ("zeta_ref_ddot", NZ),
-)  # fmt: skip
-_X, INPUT_SIZE = offsets(INPUT_FIELDS)
-X_LAM, X_LAMD, X_ZETA, X_ZETAD, X_ZD, X_ZD1, X_ZD2 = (_X[n] for n, _ in INPUT_FIELDS)
+def input_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
+    """The controller's input, flat (ControlInput's arrays are views into it)."""
+    nz = dims.nz
+    return (
+        ("lambda_h", 1), ("lambda_ref", 1), ("zeta", nz), ("zeta_dot", nz), ("zeta_ref", nz), ("zeta_ref_dot", nz),
+        ("zeta_ref_ddot", nz),
+    )  # fmt: skip
 
-# the row's columns (qpos last, its width the plant's nq)
-_L = layout(0)
-_R_T, _R_Q, _R_QD, _R_ZETA, _R_ZETAD = (_L[n][0] for n in ("t", "q", "qd", "zeta", "zetad"))
-_R_ZD, _R_ZD1, _R_LAM, _R_LAMD, _R_EL = (_L[n][0] for n in ("zeta_d", "zeta_d1", "lambda_h", "lambda_hd", "e_lambda"))
-_R_TAU, _R_TAUC, _R_SAT, _R_C, _R_DELTA = (_L[n][0] for n in ("tau", "tau_cmd", "saturated", "c_hat", "delta"))
-_R_R, _R_SLIP, _R_TILT, _R_WN, _R_INC = (_L[n][0] for n in ("r", "slip", "tilt", "wheel_normal", "in_contact"))
-_R_CP, _R_QPOS = _L["contact_pos"][0], _L["qpos"][0]  # then the law's reports, after qpos
+
+INPUT_NAMES = tuple(name for name, _ in input_fields(TWO_LINK))
+#: the report block's entries the rows copy (``Controller.report_layout``)
+REPORT_NAMES = ("r", "c_hat", "delta")
+ROW_NAMES = (*columns(TWO_LINK), "qpos", "reports")
+#: the compiled step's integer table (``index_table``): the measurement's offsets, the input's, the row's, the
+#: report block's, the sizes; then zeta's nominal coordinates (nz,)
+INDEX_NAMES = (
+    *(f"m_{n}" for n in MEASUREMENT_NAMES), *(f"x_{n}" for n in INPUT_NAMES), *(f"row_{n}" for n in ROW_NAMES),
+    *(f"rep_{n}" for n in REPORT_NAMES), "nq", "nz", "ntau", "n_floor",
+)  # fmt: skip
+LI = {name: i for i, name in enumerate(INDEX_NAMES)}
+(LI_MQ, LI_MQD, LI_MWN, LI_MCP, LI_MTILT, LI_MSLIP, LI_MLAM, LI_MINC, LI_MLSENS) = (
+    LI[f"m_{n}"] for n in MEASUREMENT_NAMES
+)
+LI_XLAM, LI_XLAMD, LI_XZETA, LI_XZETAD, LI_XZD, LI_XZD1, LI_XZD2 = (LI[f"x_{n}"] for n in INPUT_NAMES)
+LI_REP_R, LI_REP_C, LI_REP_DELTA = (LI[f"rep_{n}"] for n in REPORT_NAMES)
+LI_NQ, LI_NZ, LI_NTAU, LI_NF = (LI[n] for n in ("nq", "nz", "ntau", "n_floor"))
+LI_ZQ = len(INDEX_NAMES)
+_ROW = {n: LI[f"row_{n}"] for n in ROW_NAMES}
+(LI_T, LI_Q, LI_QD, LI_ZETA, LI_ZETAD, LI_ZD, LI_ZD1, LI_LAM, LI_LAMD, LI_EL, LI_TAU, LI_TAUC, LI_SAT, LI_C,
+ LI_DELTA, LI_R, LI_SLIP, LI_TILT, LI_WN, LI_INC, LI_CP, LI_LSENS, LI_QPOS, LI_REPORTS) = (
+    _ROW[n] for n in ROW_NAMES
+)  # fmt: skip
+
+
+def index_table(dims: Dims, nq_plant: int, n_reports: int, report_layout: Mapping[str, tuple[int, int]]) -> np.ndarray:
+    """The compiled step's integer table (``INDEX_NAMES``, then zeta's nominal coordinates) for a robot of ``dims``,
+    a plant configuration of ``nq_plant`` and a law reporting ``n_reports`` values with ``report_layout``."""
+    m = measurement.layout(dims)[0]
+    x = offsets(input_fields(dims))[0]
+    rows = layout(nq_plant, n_reports, dims)
+    values = {
+        **{f"m_{n}": m[n] for n in MEASUREMENT_NAMES}, **{f"x_{n}": x[n] for n in INPUT_NAMES},
+        **{f"row_{n}": rows[n][0] for n in ROW_NAMES}, **{f"rep_{n}": report_layout[n][0] for n in REPORT_NAMES},
+        "nq": dims.nq, "nz": dims.nz, "ntau": dims.ntau, "n_floor": dims.n_floor,
+    }  # fmt: skip
+    return np.array([*(values[n] for n in INDEX_NAMES), *dims.zeta_q], dtype=np.int64)
+
 
 #: how the disturbance is computed (its parameter vector's first entry): none, from a ``Disturbance``'s
 #: parameters (compiled), or given by the object's ``force`` method (a subclass)
@@ -103,15 +135,21 @@ DIST_NONE, DIST_PARAMS, DIST_GIVEN = 0.0, 1.0, 2.0
 
 
 @numba.njit(cache=True)
-def _reference_and_input(t, refp, mb, x, fill):
+def _reference_and_input(t, refp, mb, x, fill, lx):
     """The reference at ``t`` into ``x`` (``Reference.evaluate`` on ``refp`` = ``Reference.flat``; none if refp is
-    empty); if ``fill``, the controller's zeta, zeta' and lambda_h from the true measurement (ideal sensors)."""
+    empty); if ``fill``, the controller's zeta, zeta' and lambda_h from the true measurement (ideal sensors: the
+    force sensor's reading, ``lambda_sensed``). ``lx``: ``index_table``."""
+    nz = lx[LI_NZ]
     if refp.shape[0] > 0:
-        x[X_LAMD] = evaluate_flat(t, refp, x[X_ZD : X_ZD + 3], x[X_ZD1 : X_ZD1 + 3], x[X_ZD2 : X_ZD2 + 3])
+        zd, zd1, zd2 = lx[LI_XZD], lx[LI_XZD1], lx[LI_XZD2]
+        x[lx[LI_XLAMD]] = evaluate_flat(t, refp, x[zd : zd + nz], x[zd1 : zd1 + nz], x[zd2 : zd2 + nz])
     if fill:
-        x[X_LAM] = mb[MF_LAM]
-        x[X_ZETA], x[X_ZETA + 1], x[X_ZETA + 2] = mb[MF_Q + 1], mb[MF_Q + 2], mb[MF_Q + 5]
-        x[X_ZETAD], x[X_ZETAD + 1], x[X_ZETAD + 2] = mb[MF_QD + 1], mb[MF_QD + 2], mb[MF_QD + 5]
+        x[lx[LI_XLAM]] = mb[lx[LI_MLSENS]]
+        mq, mqd, xz, xzd = lx[LI_MQ], lx[LI_MQD], lx[LI_XZETA], lx[LI_XZETAD]
+        for i in range(nz):
+            k = lx[LI_ZQ + i]
+            x[xz + i] = mb[mq + k]
+            x[xzd + i] = mb[mqd + k]
 
 
 @numba.njit(cache=True)
@@ -131,49 +169,65 @@ def _command(tau, dp, fdist, t):
 
 
 @numba.njit(cache=True)
-def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports):
-    """Row j of the flat chunk F (``chunks.layout``) from the measurement ``mb`` (plant.MF_*), the controller input
-    ``x`` (X_*: the reference), the commanded and applied torques, the controller's report block ``rep``
-    (``controllers.base.STATE_FIELDS``), the plant's qpos and the law's declared reports; returns the guards'
-    flags F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF (a driven wheel's floor force <= 0, as ``min(wn[0], wn[1]) <= 0``)."""
+def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports, lx):
+    """Row j of the flat chunk F (``chunks.layout``) from the measurement ``mb`` (``measurement``), the controller
+    input ``x`` (the reference), the commanded and applied torques, the controller's report block ``rep``
+    (``Controller.report_layout``), the plant's qpos and the law's declared reports, every offset from ``lx``
+    (``index_table``); returns the guards' flags F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF (a driven wheel's floor
+    force <= 0, as ``min(wn[0], wn[1]) <= 0``)."""
     row = F[j]
-    row[_R_T] = t
-    for i in range(7):
-        row[_R_Q + i] = mb[MF_Q + i]
-        row[_R_QD + i] = mb[MF_QD + i]
-    row[_R_ZETA], row[_R_ZETA + 1], row[_R_ZETA + 2] = mb[MF_Q + 1], mb[MF_Q + 2], mb[MF_Q + 5]
-    row[_R_ZETAD], row[_R_ZETAD + 1], row[_R_ZETAD + 2] = mb[MF_QD + 1], mb[MF_QD + 2], mb[MF_QD + 5]
-    for i in range(3):
-        row[_R_ZD + i] = x[X_ZD + i]
-        row[_R_ZD1 + i] = x[X_ZD1 + i]
-        row[_R_R + i] = rep[S_REP_R + i]
-        row[_R_CP + i] = mb[MF_CP + i]
-    lam = mb[MF_LAM]
-    lamd = x[X_LAMD]
-    row[_R_LAM] = lam
-    row[_R_LAMD] = lamd
-    row[_R_EL] = lam - lamd
-    for i in range(4):
-        row[_R_TAUC + i] = tau_cmd[i]
-        row[_R_TAU + i] = tau_applied[i]
-    row[_R_SAT] = 1.0 if clipped else 0.0
-    for i in range(5):
-        row[_R_C + i] = rep[S_REP_C + i]
-    row[_R_DELTA] = rep[S_REP_DELTA]
-    row[_R_SLIP] = mb[MF_SLIP]
-    row[_R_TILT] = mb[MF_TILT]
-    for i in range(6):
-        row[_R_WN + i] = mb[MF_WN + i]
-    row[_R_INC] = mb[MF_INC]
-    nq = qpos.shape[0]
+    nq, nz, ntau, nf = lx[LI_NQ], lx[LI_NZ], lx[LI_NTAU], lx[LI_NF]
+    mq, mqd = lx[LI_MQ], lx[LI_MQD]
+    row[lx[LI_T]] = t
+    rq, rqd = lx[LI_Q], lx[LI_QD]
     for i in range(nq):
-        row[_R_QPOS + i] = qpos[i]
+        row[rq + i] = mb[mq + i]
+        row[rqd + i] = mb[mqd + i]
+    rz, rzd, rd, rd1, rr = lx[LI_ZETA], lx[LI_ZETAD], lx[LI_ZD], lx[LI_ZD1], lx[LI_R]
+    xd, xd1, rep_r = lx[LI_XZD], lx[LI_XZD1], lx[LI_REP_R]
+    for i in range(nz):
+        k = lx[LI_ZQ + i]
+        row[rz + i] = mb[mq + k]
+        row[rzd + i] = mb[mqd + k]
+        row[rd + i] = x[xd + i]
+        row[rd1 + i] = x[xd1 + i]
+        row[rr + i] = rep[rep_r + i]
+    rcp, mcp = lx[LI_CP], lx[LI_MCP]
+    for i in range(3):
+        row[rcp + i] = mb[mcp + i]
+    lam = mb[lx[LI_MLAM]]
+    lamd = x[lx[LI_XLAMD]]
+    row[lx[LI_LAM]] = lam
+    row[lx[LI_LAMD]] = lamd
+    row[lx[LI_EL]] = lam - lamd
+    row[lx[LI_LSENS]] = mb[lx[LI_MLSENS]]
+    rtc, rt = lx[LI_TAUC], lx[LI_TAU]
+    for i in range(ntau):
+        row[rtc + i] = tau_cmd[i]
+        row[rt + i] = tau_applied[i]
+    row[lx[LI_SAT]] = 1.0 if clipped else 0.0
+    rc, rep_c = lx[LI_C], lx[LI_REP_C]
+    for i in range(5):
+        row[rc + i] = rep[rep_c + i]
+    row[lx[LI_DELTA]] = rep[lx[LI_REP_DELTA]]
+    row[lx[LI_SLIP]] = mb[lx[LI_MSLIP]]
+    row[lx[LI_TILT]] = mb[lx[LI_MTILT]]
+    rwn, mwn = lx[LI_WN], lx[LI_MWN]
+    for i in range(nf):
+        row[rwn + i] = mb[mwn + i]
+    inc = mb[lx[LI_MINC]]
+    row[lx[LI_INC]] = inc
+    rqp = lx[LI_QPOS]
+    npos = qpos.shape[0]
+    for i in range(npos):
+        row[rqp + i] = qpos[i]
+    rrep = lx[LI_REPORTS]
     for i in range(reports.shape[0]):
-        row[_R_QPOS + nq + i] = reports[i]
+        row[rrep + i] = reports[i]
     flags = F_CLIPPED if clipped else 0
-    if mb[MF_INC] == 0.0:
+    if inc == 0.0:
         flags |= F_NO_CONTACT
-    a, b = mb[MF_WN], mb[MF_WN + 1]
+    a, b = mb[mwn], mb[mwn + 1]
     if (b if b < a else a) <= 0.0:
         flags |= F_WHEEL_OFF
     return flags
@@ -183,7 +237,7 @@ def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports
 class Trajectory:
     """A run's outcome (status, reason, events, timing) and, if kept, its time series.
 
-    ``traj.<column>`` is the array of that column trimmed to the rows written (see ``chunks.COLUMNS`` for shapes
+    ``traj.<column>`` is the array of that column trimmed to the rows written (see ``chunks.columns`` for shapes
     and units); row k is the state at t[k] and the command applied over [t[k], t[k] + dt).
     The Trajectory is a sink: the loop copies each chunk into its arrays. With ``grow`` (the loop's) they
     grow (doubling, up to ``capacity``) as rows arrive, so memory follows the rows written, not the duration
@@ -205,11 +259,12 @@ class Trajectory:
     cpu_s: float = 0.0
     events_dropped: int = 0
     grow: bool = False
+    dims: Dims = TWO_LINK
 
     def __post_init__(self) -> None:
         if self.keep_rows:
             rows = min(self.capacity, 1 << 16) if self.grow else self.capacity
-            self.arrays = allocate(rows, self.nq, self.n_reports)
+            self.arrays = allocate(rows, self.nq, self.n_reports, self.dims)
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
@@ -228,7 +283,7 @@ class Trajectory:
         if self.keep_rows:
             if start + m > len(self.arrays["t"]):
                 size = min(max(start + m, 2 * len(self.arrays["t"])), self.capacity)
-                grown = allocate(size, self.nq, self.n_reports)
+                grown = allocate(size, self.nq, self.n_reports, self.dims)
                 for name, arr in self.arrays.items():
                     grown[name][:start] = arr[:start]
                 self.arrays = grown
@@ -247,21 +302,39 @@ class Trajectory:
 
 
 def initial_state(
-    reduction: Reduction, *, x: float, y: float, theta: float, theta1: float, preload_m: float = 1e-7
+    reduction: Reduction,
+    *,
+    x: float,
+    y: float,
+    theta: float,
+    theta1: float | None = None,
+    arm: Sequence[float] | None = None,
+    preload_m: float = 1e-7,
 ) -> np.ndarray:
-    """Nominal coordinates (7,) with the wheels at 0 and theta_2 on the constraint (note E7).
+    """Nominal coordinates (5 + n,) with the wheels at 0 and the dependent coordinate on the constraint (note E7).
 
+    arm: the arm's n joint values (rad); the dependent coordinate's is only Newton's start. theta1: the seed's
+    robot's shorthand, ``arm = (theta1, -0.5)``.
     preload_m: the tip starts this far (m) into the surface, so that the contact exists at
     t = 0 (with a force of nearly zero, lambda_h(0) = 0 as in E7) instead of a hair away.
     """
-    q = np.array([x, y, theta, 0.0, 0.0, theta1, -0.5])
-    q[6] = reduction.solve_dependent(q)
+    dims = reduction.dims
+    if (theta1 is None) == (arm is None):
+        raise InvalidParameterError("initial", (theta1, arm), "give the arm's joints, or theta1 for the 2-link robot")
+    if arm is None:
+        arm = (theta1, -0.5)
+    arm = np.asarray(arm, dtype=float)
+    if arm.shape != (dims.n_arm,) or not np.isfinite(arm).all():
+        raise InvalidParameterError("initial.arm", arm.tolist(), f"must be {dims.n_arm} finite joint values (rad)")
+    q = np.array([x, y, theta, 0.0, 0.0, *arm])
+    k = reduction.dependent_index
+    q[k] = reduction.solve_dependent(q)
     _, dh = reduction.constraint(q)
-    q[6] -= preload_m / dh
+    q[k] -= preload_m / dh
     return q
 
 
-def _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0) -> tuple[np.ndarray, ...]:
+def _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0, nq) -> tuple[np.ndarray, ...]:
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise InvalidParameterError("duration_s", duration_s, "must be a positive number of seconds")
     if not (isinstance(decimation, int) and decimation >= 1):
@@ -271,11 +344,11 @@ def _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows,
     if not (isinstance(chunk_rows, int) and chunk_rows >= 1):
         raise InvalidParameterError("chunk_rows", chunk_rows, "must be a whole number >= 1")
     q0 = np.asarray(q0, dtype=float)
-    if q0.shape != (7,) or not np.isfinite(q0).all():
-        raise InvalidParameterError("q0", q0, "must be 7 finite nominal coordinates")
-    qd0 = np.zeros(7) if qd0 is None else np.asarray(qd0, dtype=float)
-    if qd0.shape != (7,) or not np.isfinite(qd0).all():
-        raise InvalidParameterError("qd0", qd0, "must be 7 finite nominal rates")
+    if q0.shape != (nq,) or not np.isfinite(q0).all():
+        raise InvalidParameterError("q0", q0, f"must be {nq} finite nominal coordinates")
+    qd0 = np.zeros(nq) if qd0 is None else np.asarray(qd0, dtype=float)
+    if qd0.shape != (nq,) or not np.isfinite(qd0).all():
+        raise InvalidParameterError("qd0", qd0, f"must be {nq} finite nominal rates")
     return q0, qd0
 
 
@@ -312,9 +385,10 @@ def run(
     faults: Sequence[Fault] | None = None,
     stop: StopRequest | None = None,
 ) -> Trajectory:
-    """Run the closed loop from nominal state ``q0`` (7,) for ``duration_s`` (s).
+    """Run the closed loop from nominal state ``q0`` (5 + n,) for ``duration_s`` (s); the robot's sizes are the
+    reduction's (``reduction.dims``).
 
-    qd0: the nominal rates (7,) at t = 0 (for instance ``reduction.manifold_rates``); None: at rest.
+    qd0: the nominal rates (5 + n,) at t = 0 (for instance ``reduction.manifold_rates``); None: at rest.
     decimation: control every this many plant steps (the torque is held between).
     lost_contact_timeout_s: a tip contact lost for longer than this aborts the run (s).
     events_at: called with the time at every step before the measurement (for mid-run
@@ -330,43 +404,50 @@ def run(
     stop: once ``stop.requested`` is true, the run ends before the next step with status "interrupted"
         (``stop.StopRequest``; read once per step).
     """
-    q0, qd0 = _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0)
+    dims = reduction.dims
+    q0, qd0 = _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0, dims.nq)
     dt = plant.timestep
     n = round(duration_s / dt)
     if not 1 <= n <= MAX_STEPS:
         raise InvalidParameterError("duration_s", duration_s, f"must be 1 to {MAX_STEPS:.0e} steps of {dt:g} s")
     stop = stop if stop is not None else StopRequest()
     n_reports = controller.report_values.shape[0]
-    traj = Trajectory(capacity=n, nq=plant.nq, dt=dt, keep_rows=keep_rows, n_reports=n_reports, grow=True)
+    traj = Trajectory(capacity=n, nq=plant.nq, dt=dt, keep_rows=keep_rows, n_reports=n_reports, grow=True, dims=dims)
     chunks = ChunkBuffer(
         nq=plant.nq, rows=min(chunk_rows, n), sinks=(traj, *sinks), total_steps=n, progress=progress,
-        n_reports=n_reports,
+        n_reports=n_reports, dims=dims,
     )  # fmt: skip
+    lx = index_table(dims, plant.nq, n_reports, controller.report_layout)
     guards = Guards(lost_contact_timeout_s=lost_contact_timeout_s, saturation_hold_s=saturation_hold_s)
     plant.reset(q0, qd0)
     controller.reset()
 
-    # the step's flat arrays: the true measurement (plant.MF_*), the controller's input (X_*), the disturbance
-    mb = np.zeros(MEASUREMENT_SIZE)
+    # the step's flat arrays: the true measurement (``measurement``), the controller's input, the disturbance
+    mo, m_size = measurement.layout(dims)
+    mb = np.zeros(m_size)
+    nq, nz, nf = dims.nq, dims.nz, dims.n_floor
     true_m = Measurement(
-        q=mb[MF_Q : MF_Q + 7], qd=mb[MF_QD : MF_QD + 7], wheel_normal=mb[MF_WN : MF_WN + 6],
-        contact_pos=mb[MF_CP : MF_CP + 3],
+        q=mb[mo["q"] : mo["q"] + nq], qd=mb[mo["qd"] : mo["qd"] + nq],
+        wheel_normal=mb[mo["wheel_normal"] : mo["wheel_normal"] + nf],
+        contact_pos=mb[mo["contact_pos"] : mo["contact_pos"] + 3],
     )  # fmt: skip
-    sens = Sensors(sensors or SensorModel(), seed)
+    m_inc, m_tilt, m_slip, m_sensed = (mo[k] for k in ("in_contact", "tilt", "slip", "lambda_sensed"))
+    sens = Sensors(sensors or SensorModel(), seed, nq)
     fx = FaultSchedule(faults, plant=plant, dt=dt, seed=seed, law=controller) if faults else None
     ideal = sens.model.is_ideal and not (fx is not None and fx.senses)
-    seen = true_m if ideal else Measurement()  # ideal sensors: the controller reads the measurement itself
-    x = np.zeros(INPUT_SIZE)
-    inp = ControlInput(
-        zeta=x[X_ZETA : X_ZETA + 3], zeta_dot=x[X_ZETAD : X_ZETAD + 3], zeta_ref=x[X_ZD : X_ZD + 3],
-        zeta_ref_dot=x[X_ZD1 : X_ZD1 + 3], zeta_ref_ddot=x[X_ZD2 : X_ZD2 + 3], dt=decimation * dt,
-    )  # fmt: skip
+    # ideal sensors: the controller reads the measurement itself
+    seen = true_m if ideal else Measurement(q=np.zeros(nq), qd=np.zeros(nq), wheel_normal=np.zeros(nf))
+    xo, x_size = offsets(input_fields(dims))
+    x = np.zeros(x_size)
+    X_LAM, X_LAMD = xo["lambda_h"], xo["lambda_ref"]
+    inp = ControlInput(**{name: x[xo[name] : xo[name] + nz] for name in INPUT_NAMES[2:]}, dt=decimation * dt)
+    zq = dims.zeta_q
     # a plain Reference is evaluated inside the compiled step; a subclass through its evaluate method
     refp = reference.flat if type(reference) is Reference else np.zeros(0)
     dp = _disturbance_params(disturbance)
     f_dist = np.zeros(3)
     force = f_dist if dp[0] != DIST_NONE else f_dist[:0]
-    tau = np.zeros(4)
+    tau = np.zeros(dims.ntau)
     rep, reports = controller.diag.w, controller.report_values
     F, tau_applied, qpos = chunks.F, plant.tau_applied, plant.qpos
     evaluate, compute, emit = reduction.evaluate, controller.compute, chunks.emit
@@ -396,20 +477,19 @@ def run(
                 control = k % decimation == 0
                 # measure; what the controller sees; the reference
                 plant.measure_flat(mb)
-                _reference_and_input(t, refp, mb, x, ideal and control)
+                _reference_and_input(t, refp, mb, x, ideal and control, lx)
                 if not refp.shape[0]:
                     x[X_LAMD] = reference.evaluate(t, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot)
-                if not ideal:
-                    true_m.lambda_h, true_m.in_contact = float(mb[MF_LAM]), bool(mb[MF_INC])
-                    true_m.tilt, true_m.slip = float(mb[MF_TILT]), float(mb[MF_SLIP])
+                if not ideal:  # the sensors see the force sensor's reading
+                    true_m.lambda_h, true_m.in_contact = float(mb[m_sensed]), bool(mb[m_inc])
+                    true_m.tilt, true_m.slip = float(mb[m_tilt]), float(mb[m_slip])
                     sens.sense(true_m, seen)
                     if fx is not None and (why := fx.sense(t, seen)):
                         abort(t, k, why)
                         break
                     if control:
-                        sq, sqd = seen.q, seen.qd
-                        inp.zeta[0], inp.zeta[1], inp.zeta[2] = sq[1], sq[2], sq[5]
-                        inp.zeta_dot[0], inp.zeta_dot[1], inp.zeta_dot[2] = sqd[1], sqd[2], sqd[5]
+                        inp.zeta[:] = seen.q[zq]
+                        inp.zeta_dot[:] = seen.qd[zq]
                         x[X_LAM] = seen.lambda_h
                 # the law, on the nominal reduced dynamics at the sensed state
                 if control:
@@ -428,7 +508,7 @@ def run(
                     break
                 tau_plant = tau if fx is None else fx.actuate(t, tau)  # the actuator faults
                 clipped = plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
-                flags = _write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports)
+                flags = _write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports, lx)
                 # events and guards (nothing to do while all is quiet: nothing clipped, in contact, wheels down)
                 if flags or not guards.quiet:
                     events, why = guards.update(t, k, flags, true_m.wheel_normal)

@@ -48,17 +48,19 @@ class SensorModel:
 class Sensors:
     """Turns each true measurement into the sensed one (``sense``), in place."""
 
-    def __init__(self, model: SensorModel, seed: int):
+    def __init__(self, model: SensorModel, seed: int, nq: int = 7):
+        """``nq``: the robot's nominal coordinates (``dims.Dims.nq``; 7 for the seed's robot)."""
         self.model = model
         self.rng = np.random.Generator(np.random.PCG64(seed))
         n = model.delay_steps + 1
-        self._q = np.zeros((n, 7))
-        self._qd = np.zeros((n, 7))
+        self._nq = nq
+        self._q = np.zeros((n, nq))
+        self._qd = np.zeros((n, nq))
         self._lam = np.zeros(n)
         self._contact = np.zeros(n, dtype=bool)
         self._k = 0
         self._filled = 0
-        self._noise = np.zeros(15)
+        self._noise = np.zeros(2 * nq + 1)
 
     def sense(self, true: Measurement, out: Measurement) -> Measurement:
         """Write into ``out`` the measurement the controller sees now (noisy, delayed copy of ``true``)."""
@@ -79,9 +81,10 @@ class Sensors:
         # the oldest sample in the buffer (the first one until the buffer is full)
         j = (k + 1) % n if self._filled == n else 0
         self._k = (k + 1) % n
-        z = self.rng.standard_normal(15, out=self._noise)
-        out.q[:] = self._q[j] + m.position_noise_std * z[:7]
-        out.qd[:] = self._qd[j] + m.velocity_noise_std * z[7:14]
-        out.lambda_h = float(self._lam[j] + m.force_noise_std_n * z[14])
+        nq = self._nq
+        z = self.rng.standard_normal(2 * nq + 1, out=self._noise)
+        out.q[:] = self._q[j] + m.position_noise_std * z[:nq]
+        out.qd[:] = self._qd[j] + m.velocity_noise_std * z[nq : 2 * nq]
+        out.lambda_h = float(self._lam[j] + m.force_noise_std_n * z[2 * nq])
         out.in_contact = bool(self._contact[j])
         return out
