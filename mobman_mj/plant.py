@@ -179,7 +179,7 @@ def _apply_kernel(tau, lo, hi, act, ctrl, force, xfrc):
 
 
 @numba.njit(cache=True)
-def _actuate(tau, lo, hi, act, ctrl, force, xfrc, applied):
+def actuate_kernel(tau, lo, hi, act, ctrl, force, xfrc, applied):
     """``_apply_kernel``, and the applied (clipped) torques into ``applied``."""
     clipped = _apply_kernel(tau, lo, hi, act, ctrl, force, xfrc)
     for i in range(tau.shape[0]):
@@ -187,11 +187,11 @@ def _actuate(tau, lo, hi, act, ctrl, force, xfrc, applied):
     return clipped
 
 
-_BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
 
 @numba.njit(cache=True)
-def _stepped_ok(qacc, warnings, bad):
+def stepped_ok(qacc, warnings, bad):
     """After mj_step: every acceleration finite and no ``bad`` (mjWARN_BADQACC) warning counted."""
     for i in range(qacc.shape[0]):
         if not math.isfinite(qacc[i]):
@@ -540,14 +540,14 @@ class Plant:
 
     def actuate(self, tau: np.ndarray, force_world: np.ndarray) -> bool:
         """``apply`` without its argument checks, for the loop: ``tau`` (4,) float64, ``force_world`` (3,) or (0,)."""
-        return _actuate(tau, self.tau_min, self.tau_max, self.actuators, self._ctrl, force_world,
+        return actuate_kernel(tau, self.tau_min, self.tau_max, self.actuators, self._ctrl, force_world,
                         self._xfrc_platform, self._tau_applied)  # fmt: skip
 
     def advance(self) -> bool:
         """``mj_step``; False if the simulation became unstable (a non-finite acceleration, or MuJoCo's
         bad-acceleration warning)."""
         mujoco.mj_step(self.model, self.data)
-        return _stepped_ok(self._qacc, self._warnings, _BAD_QACC)
+        return stepped_ok(self._qacc, self._warnings, BAD_QACC)
 
     @property
     def timestep(self) -> float:

@@ -89,6 +89,8 @@ def build(scenario: Scenario, *, engine: str | None = None) -> Setup:
     engine = scenario.plant.engine if engine is None else engine
     if engine not in ENGINES:
         raise UnknownNameError("plant", engine, ENGINES)
+    if scenario.robot:
+        return _build_robot(scenario, engine)
     path, src = scenario.scene_path, scenario.source
     with _naming("plant", src):
         scene = Plant.from_mjcf(
@@ -124,6 +126,25 @@ def build(scenario: Scenario, *, engine: str | None = None) -> Setup:
             return None
 
     return Setup(plant, red, q0, events_at)
+
+
+def _build_robot(scenario: Scenario, engine: str) -> Setup:
+    """``build`` for a described robot (``robots.setup.build_robot``): MuJoCo's plant only, no payload steps."""
+    from mobman_mj.robots import get
+    from mobman_mj.robots.setup import build_robot
+
+    src = scenario.source
+    if engine != "mujoco":
+        raise ScenarioError("plant.engine", f"the ideal plant models the 2-link robot only, not {scenario.robot}", src)
+    ini = scenario.initial
+    with _naming("robot", src):
+        s = build_robot(
+            get(scenario.robot), x=ini.x, y=ini.y, theta=ini.theta, arm=ini.arm or None,
+            dependent=scenario.dependent or None, nominal_scale=scenario.nominal.scale,
+            plant_scale=scenario.plant.scale, force_sensor=scenario.plant.force_sensor,
+            timestep_s=scenario.timestep_s or None,
+        )  # fmt: skip
+    return Setup(s.plant, s.reduction, s.q0, None)
 
 
 def with_engine(scenario: Scenario, engine: str) -> Scenario:

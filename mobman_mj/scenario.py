@@ -55,6 +55,7 @@ from typing import Any
 
 from mobman_mj import controllers, limits, resources
 from mobman_mj import faults as fault_kinds
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import MobmanError, UnknownNameError, short_repr
 from mobman_mj.loop import Disturbance
 from mobman_mj.plant_interface import ENGINES
@@ -77,29 +78,34 @@ class ScenarioError(MobmanError, ValueError):
 
 
 # --- the schema ---------------------------------------------------------------------------------
-Triple = tuple[float, float, float]
 Pair = tuple[float, float]
+#: one number per coordinate of zeta (three for the seed's robot; 1 + n for an arm of n joints)
+PerCoordinate = tuple[float, ...]
 
 
 @dataclass(frozen=True)
 class Initial:
-    """Initial platform pose and arm angle (m, m, rad, rad); theta_2 is solved onto the constraint."""
+    """Initial platform pose and arm (m, m, rad, rad); the dependent coordinate is solved onto the constraint.
+
+    theta1: the seed's robot's first joint (theta_2 is dependent). arm: a described robot's n joints (rad; empty:
+    its ``press_configuration``), the dependent one only Newton's start."""
 
     x: float = 0.0
     y: float = 0.4
     theta: float = 0.785
     theta1: float = 0.1
+    arm: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
 class ReferenceSpec:
     """See ``reference.Reference``; defaults are a constant zeta_d = 0 and 10 N."""
 
-    offset: Triple = (0.0, 0.0, 0.0)
-    rate: Triple = (0.0, 0.0, 0.0)
-    sin_amp: Triple = (0.0, 0.0, 0.0)
-    cos_amp: Triple = (0.0, 0.0, 0.0)
-    omega: Triple = (1.0, 1.0, 1.0)
+    offset: PerCoordinate = (0.0, 0.0, 0.0)
+    rate: PerCoordinate = (0.0, 0.0, 0.0)
+    sin_amp: PerCoordinate = (0.0, 0.0, 0.0)
+    cos_amp: PerCoordinate = (0.0, 0.0, 0.0)
+    omega: PerCoordinate = (1.0, 1.0, 1.0)
     lambda_hd_n: float = 10.0
     lambda_step_n: float = 0.0
     lambda_step_time_s: float = math.inf
@@ -131,9 +137,12 @@ class PayloadStep:
 @dataclass(frozen=True)
 class PlantSpec:
     """The true robot: inertial scale, per-body scales, payload on link 2 (kg), its steps, tip friction (1),
-    and the engine that simulates it: "mujoco" (physics) or "ideal" (the seed's ideal world, ``ideal.py``)."""
+    the engine that simulates it: "mujoco" (physics) or "ideal" (the seed's ideal world, ``ideal.py``), and the
+    force sensor the controller reads: "contact" (the tip's contact force) or, on a described robot, "wrist" (its
+    wrist force/torque sensor, ``robots.plant``)."""
 
     engine: str = "mujoco"
+    force_sensor: str = "contact"
     scale: float = 1.0
     body_scales: dict[str, float] = field(default_factory=dict)
     payload_kg: float = 0.0
@@ -178,6 +187,8 @@ class Scenario:
     name: str
     controllers: tuple[str, ...]
     description: str = ""
+    robot: str = ""  # "": the scene's 2-link robot; a name of `mobman check --robot`: that robot (its own table)
+    dependent: str = ""  # a described robot's dependent arm coordinate ("": the largest |dh/dq| at the start)
     scene: str = "surface"
     duration_s: float = 20.0
     timestep_s: float = 0.0  # 0: the scene's own
@@ -185,7 +196,7 @@ class Scenario:
     decimation: int = 1
     lost_contact_timeout_s: float = 0.05
     tail_start_s: float = -1.0  # < 0: half the duration
-    settle_band: Triple = (0.02, 0.02, 0.02)
+    settle_band: PerCoordinate = (0.02, 0.02, 0.02)
     initial: Initial = field(default_factory=Initial)
     reference: ReferenceSpec = field(default_factory=ReferenceSpec)
     nominal: ModelError = field(default_factory=ModelError)
@@ -367,6 +378,46 @@ def scene_facts(sc: Scenario) -> tuple[float, tuple[str, ...]]:
         raise ScenarioError("scene", str(exc), sc.source) from None
 
 
+@functools.lru_cache(maxsize=16)
+def _robot_dims(robot: str, arm: tuple[float, ...], dependent: str) -> Dims:
+    from mobman_mj.robots import get
+    from mobman_mj.robots.pinocchio_model import build_nominal
+    from mobman_mj.robots.setup import robot_dims
+
+    desc = get(robot)
+    return robot_dims(desc, build_nominal(desc), arm=arm or desc.press_configuration, dependent=dependent or None)
+
+
+def scenario_dims(sc: Scenario) -> Dims:
+    """The sizes and coordinate names of the scenario's robot (``dims.TWO_LINK`` for the scenes' 2-link robot)."""
+    if not sc.robot:
+        return TWO_LINK
+    try:
+        return _robot_dims(sc.robot, sc.initial.arm, sc.dependent)
+    except MobmanError as exc:
+        name = getattr(exc, "name", "")
+        fld = {"dependent": "dependent", "initial.arm": "initial.arm"}.get(name, "robot")
+        raise ScenarioError(fld, str(exc), sc.source) from None
+
+
+def _check_robot(sc: Scenario, need) -> Dims:
+    """What a described robot's scenario may not use, and its sizes."""
+    from mobman_mj.robots import registered
+
+    need(sc.robot in registered(), "robot", f"must be one of {', '.join(registered())}; got {short_repr(sc.robot)}")
+    dims = scenario_dims(sc)
+    need(sc.plant.engine == "mujoco", "plant.engine", f"the ideal plant models the 2-link robot only, not {sc.robot}")
+    need(not sc.faults, "faults", f"the fault kinds act on the 2-link robot's plant; {sc.robot} has none yet")
+    for part, spec in (("nominal", sc.nominal), ("plant", sc.plant)):
+        need(not spec.body_scales, f"{part}.body_scales", f"not available on {sc.robot} (use {part}.scale)")
+        need(spec.payload_kg == 0, f"{part}.payload_kg", f"not available on {sc.robot}")
+    need(not sc.plant.payload_steps, "plant.payload_steps", f"not available on {sc.robot}")
+    need(sc.plant.tip_friction == 0, "plant.tip_friction", f"not available on {sc.robot} (its tip is frictionless)")
+    need(len(sc.initial.arm) in (0, dims.n_arm), "initial.arm",
+         f"must give the {dims.n_arm} arm joints of {sc.robot} (rad), or be left out")  # fmt: skip
+    return dims
+
+
 def _check(sc: Scenario) -> None:
     """Range checks and cross-field checks that the types alone do not catch."""
     src = sc.source
@@ -375,6 +426,23 @@ def _check(sc: Scenario) -> None:
     def need(ok: bool, fld: str, msg: str) -> None:
         if not ok:
             raise ScenarioError(fld, msg, src)
+
+    if sc.robot:
+        dims = _check_robot(sc, need)
+    else:
+        dims = TWO_LINK
+        need(not sc.initial.arm, "initial.arm", "is for a described robot (robot = ...); the 2-link robot's is theta1")
+        need(not sc.dependent, "dependent", "is for a described robot (robot = ...); the 2-link robot's is theta2")
+    need(sc.plant.force_sensor in ("contact", "wrist"), "plant.force_sensor",
+         f"must be \"contact\" or \"wrist\"; got {short_repr(sc.plant.force_sensor)}")  # fmt: skip
+    need(sc.plant.force_sensor == "contact" or bool(sc.robot), "plant.force_sensor",
+         "the 2-link robot has no wrist sensor: \"contact\" only")  # fmt: skip
+    nz, names = dims.nz, ", ".join(dims.zeta_names)
+    for vec in ("offset", "rate", "sin_amp", "cos_amp", "omega"):
+        n = len(getattr(sc.reference, vec))
+        need(n == nz, f"reference.{vec}", f"must have {nz} entries, one per coordinate of zeta ({names}); got {n}")
+    need(len(sc.settle_band) == nz, "settle_band",
+         f"must have {nz} entries, one per coordinate of zeta ({names}); got {len(sc.settle_band)}")  # fmt: skip
 
     need(_NAME.fullmatch(sc.name) is not None, "name",
          f"must be a word of ASCII letters, digits, _ and - (not starting with _ or -), at most "
@@ -396,7 +464,12 @@ def _check(sc: Scenario) -> None:
          f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {short_repr(sc.scene)}")  # fmt: skip
     need(sc.plant.engine in ENGINES, "plant.engine",
          f"must be one of {', '.join(ENGINES)}; got {short_repr(sc.plant.engine)}")  # fmt: skip
-    scene_dt, bodies = scene_facts(sc)
+    if sc.robot:
+        from mobman_mj.robots.mujoco_model import TIMESTEP_S
+
+        scene_dt, bodies = TIMESTEP_S, ()
+    else:
+        scene_dt, bodies = scene_facts(sc)
     need(sc.duration_s > 0, "duration_s", f"must be > 0 s, got {sc.duration_s}")
     dt_ok = sc.timestep_s == 0 or L.MIN_TIMESTEP_S <= sc.timestep_s <= L.MAX_TIMESTEP_S
     dt_range = f"[{L.MIN_TIMESTEP_S:g}, {L.MAX_TIMESTEP_S:g}] s"

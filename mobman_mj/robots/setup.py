@@ -1,0 +1,121 @@
+"""A described robot as the seed's Section II: its sizes, its nominal reduction, its plant, its initial state.
+
+``robot_dims`` names the coordinates (the arm's joints without their ``_joint`` suffix) and picks the dependent
+coordinate: the arm joint with the largest ``|dh/dq|`` at the start (the one the constraint is best solved for;
+eq. (14) needs ``J^1_dep != 0``), unless one is declared. ``build_robot`` gives what ``runner.build`` gives for the
+2-link scenes: the MuJoCo plant (``robots.plant.RobotPlant``), the reduction of the Pinocchio nominal model
+(with its inertial error) and the initial state on the table.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.dims import Dims
+from mobman_mj.errors import InvalidParameterError
+from mobman_mj.loop import initial_state
+from mobman_mj.reduction import Reduction
+from mobman_mj.robots.description import RobotDescription
+from mobman_mj.robots.pinocchio_model import NominalRobot, build_nominal
+from mobman_mj.robots.plant import RobotPlant
+from mobman_mj.robots.urdf import RobotURDF, load_urdf
+
+
+def arm_names(desc: RobotDescription) -> tuple[str, ...]:
+    """The arm's coordinate names: its joints without the ``_joint`` suffix."""
+    return tuple(j.removesuffix("_joint") for j in desc.arm_joints)
+
+
+def drive_geometry(desc: RobotDescription) -> DriveGeometry:
+    """The platform's half track l and wheel radius r (m)."""
+    return DriveGeometry(half_axle_m=0.5 * desc.wheel_track_m, wheel_radius_m=desc.wheel_radius_m)
+
+
+def table_plane(desc: RobotDescription) -> PlaneSurface:
+    """The table's top as the constraint's plane: normal +z, the tip sphere's radius (eq. (8))."""
+    s = desc.surface
+    return PlaneSurface(normal=(0.0, 0.0, 1.0), point_m=(*s.centre_xy_m, s.height_m), tip_radius_m=desc.tip_radius_m)
+
+
+def scale_inertias(model: pin.Model, factor: float) -> None:
+    """Every joint inertia of ``model`` (mass and rotational inertia) times ``factor``: the nominal model's error."""
+    if not (math.isfinite(factor) and factor > 0):
+        raise InvalidParameterError("nominal.scale", factor, "must be a positive finite number")
+    for j in range(1, model.njoints):
+        J = model.inertias[j]
+        model.inertias[j] = pin.Inertia(factor * J.mass, J.lever.copy(), factor * J.inertia)
+
+
+def constraint_levers(nominal: NominalRobot, desc: RobotDescription, arm: Sequence[float]) -> np.ndarray:
+    """``dh/dq_a`` (n,) (m/rad) of each arm joint with the platform at the origin and the arm at ``arm``."""
+    model, data = nominal.model, nominal.data
+    q = nominal.configuration(np.asarray(arm, dtype=float))
+    J = pin.computeFrameJacobian(model, data, q, nominal.tip_frame, pin.LOCAL_WORLD_ALIGNED)
+    n = np.asarray(table_plane(desc).normal)
+    return np.array([float(n @ J[:3, nominal.joint_slices(j)[1].start]) for j in desc.arm_joints])
+
+
+def robot_dims(
+    desc: RobotDescription, nominal: NominalRobot, *, arm: Sequence[float], dependent: str | None = None
+) -> Dims:
+    """The robot's ``Dims``: the dependent coordinate ``dependent`` (a coordinate name of ``arm_names``), or the
+    arm joint with the largest ``|dh/dq|`` at ``arm``."""
+    names = arm_names(desc)
+    if dependent is None:
+        k = int(np.argmax(np.abs(constraint_levers(nominal, desc, arm))))
+    elif dependent in names:
+        k = names.index(dependent)
+    else:
+        raise InvalidParameterError("dependent", dependent, f"must be an arm coordinate: {', '.join(names)}")
+    return Dims(arm=names, dependent=k, along=desc.forward_axis, n_floor=2 + len(desc.caster_bodies))
+
+
+@dataclass
+class RobotSetup:
+    """What a run needs of a robot: its plant, the nominal reduction, the initial state q0 (5 + n,), the sizes."""
+
+    plant: RobotPlant
+    reduction: Reduction
+    q0: np.ndarray
+    dims: Dims
+    nominal: NominalRobot
+
+
+def build_robot(
+    desc: RobotDescription,
+    *,
+    x: float = 0.0,
+    y: float = 0.0,
+    theta: float = 0.0,
+    arm: Sequence[float] | None = None,
+    dependent: str | None = None,
+    nominal_scale: float = 1.0,
+    plant_scale: float = 1.0,
+    force_sensor: str = "wrist",
+    timestep_s: float | None = None,
+    urdf: RobotURDF | None = None,
+) -> RobotSetup:
+    """The robot's plant, nominal reduction and initial state (see the module docstring).
+
+    x, y (m), theta (rad): the platform's start; arm (n,) rad: the arm's start (default: the description's
+    ``press_configuration``; the dependent coordinate is solved onto the table); nominal_scale: the nominal
+    model's inertias times this (0.7: 30 % model error); plant_scale: the plant's; force_sensor: what
+    lambda_sensed reads ("wrist" or "contact", ``robots.plant``)."""
+    urdf = urdf or load_urdf(desc)
+    arm = desc.press_configuration if arm is None else tuple(arm)
+    if len(arm) != len(desc.arm_joints):
+        raise InvalidParameterError("initial.arm", list(arm), f"needs one value per arm joint ({len(desc.arm_joints)})")
+    nominal = build_nominal(desc, urdf=urdf)
+    dims = robot_dims(desc, nominal, arm=arm, dependent=dependent)
+    scale_inertias(nominal.model, nominal_scale)
+    red = Reduction(nominal, drive_geometry(desc), table_plane(desc), dims=dims, joints=desc.actuated_joints)
+    q0 = initial_state(red, x=x, y=y, theta=theta, arm=arm)
+    plant = RobotPlant(desc, dims, urdf=urdf, force_sensor=force_sensor, inertia_scale=plant_scale,
+                       timestep_s=timestep_s)  # fmt: skip
+    return RobotSetup(plant, red, q0, dims, nominal)
