@@ -32,16 +32,17 @@ import numba
 from mobman_mj.blas import dot
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
-    P_COMP,
-    S_CHAT,
-    S_PHI,
-    S_PSI,
-    S_R,
-    S_REP_C,
-    S_REP_DELTA,
-    S_REP_LTUA,
-    S_TMP,
-    S_W,
+    PF_COMP,
+    SF_CHAT,
+    SF_PHI,
+    SF_PSI,
+    SF_R,
+    SF_REP_C,
+    SF_REP_DELTA,
+    SF_REP_LTUA,
+    SF_TMP_XI,
+    SF_TMP_Z,
+    SF_W,
     CompiledLaw,
     ControlInput,
     Vanishing,
@@ -54,6 +55,7 @@ from mobman_mj.controllers.base import (
     k_signals,
 )
 from mobman_mj.controllers.gains import MotionForceGains, gain
+from mobman_mj.reduction import field_vec
 
 
 @dataclass(frozen=True)
@@ -75,63 +77,64 @@ class AdaptiveRobust(CompiledLaw):
     name = "adaptive_robust"
     summary = "seed (38)-(41): adapted bounds c_i, leakage omega(t) (E2-E4)"
     Gains = AdaptiveRobustGains
-    param_fields = (("gamma", N_ESTIMATES), ("feedforward", 1))
+    param_names = ("gamma", "feedforward")
 
     def __init__(self, gains=None, **overrides):
         super().__init__(gains, **overrides)
         g = self.gains
         self.delta = Vanishing(scale=g.delta_scale, floor=g.delta_floor)
         self.omega = Vanishing(scale=g.omega_scale, floor=g.omega_floor)
-        s = self._s
-        self.c_hat = s[S_CHAT : S_CHAT + N_ESTIMATES]
+        self.c_hat = self._field("c", N_ESTIMATES)
         self.c_hat[:] = g.c0
-        self.psi = s[S_PSI : S_PSI + N_ESTIMATES]
-        self.Phi_m = s[S_PHI : S_PHI + 3]
+        self.psi = self._field("psi", N_ESTIMATES)
+        self.Phi_m = self._field("phi", self.dims.nz)
 
     def reset(self) -> None:
         super().reset()
         self.c_hat[:] = self.gains.c0
 
     def kernel_step(self, inp: ControlInput) -> None:
-        t = inp.t
+        t, red = inp.t, inp.red
         _step(inp.dt, inp.lambda_h, inp.lambda_ref, inp.zeta, inp.zeta_dot, inp.zeta_ref, inp.zeta_ref_dot,
-              inp.zeta_ref_ddot, inp.red.w, self._p, self._s, self.delta(t), self.omega(t))  # fmt: skip
+              inp.zeta_ref_ddot, red.w, red.o, self._p, self._s, self._ix, self.delta(t), self.omega(t))  # fmt: skip
 
 
-_PO = AdaptiveRobust.param_offsets()
-P_GAMMA, P_FF = _PO["gamma"], _PO["feedforward"]
+PF_GAMMA, PF_FF = AdaptiveRobust.param_index("gamma"), AdaptiveRobust.param_index("feedforward")
 
 
 @numba.njit(cache=True)
-def _step(dt, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, p, s, delta, omega):
-    k_signals(zeta, zetad, zd, zd1, zd2, p, s)
-    k_psi_r(s, zetad)
-    psi = s[S_PSI : S_PSI + N_ESTIMATES]
-    w = s[S_W : S_W + N_ESTIMATES]
-    r = s[S_R : S_R + 3]
+def _step(dt, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, delta, omega):
+    nz = zeta.shape[0]
+    k_signals(zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix)
+    k_psi_r(s, ix, zetad)
+    psi = field_vec(s, ix, SF_PSI, N_ESTIMATES)
+    w = field_vec(s, ix, SF_W, N_ESTIMATES)
+    r = field_vec(s, ix, SF_R, nz)
     nr = math.sqrt(dot(r, r))
     # w_i = Psi_i^2 / (||r|| Psi_i + delta_i)
     for i in range(N_ESTIMATES):
         w[i] = psi[i] * psi[i] / (nr * psi[i] + delta)
-    c = s[S_CHAT : S_CHAT + N_ESTIMATES]
+    c = field_vec(s, ix, SF_CHAT, N_ESTIMATES)
     cw = dot(c, w)
-    LTua = s[S_REP_LTUA : S_REP_LTUA + 3]
-    for i in range(3):
-        LTua[i] = k_feedback(p, s, i) - r[i] * cw
-    if p[P_FF] != 0.0:
-        phi = s[S_PHI : S_PHI + 3]
-        k_phi_m(redw, s, phi)
-        for i in range(3):
+    LTua = field_vec(s, ix, SF_REP_LTUA, nz)
+    for i in range(nz):
+        LTua[i] = k_feedback(p, s, ix, i) - r[i] * cw
+    if p[ix[PF_FF]] != 0.0:
+        phi = field_vec(s, ix, SF_PHI, nz)
+        k_phi_m(redw, ro, s, ix, phi)
+        for i in range(nz):
             LTua[i] += phi[i]
-    ub = k_force_feedback(lam, lamd, redw, p, s, LTua, s[S_TMP : S_TMP + 4])
-    if p[P_COMP] == 0.0:
-        ub += k_force_feedforward(redw, zd2, c[0], delta, s[S_TMP + 4 : S_TMP + 7])
+    ub = k_force_feedback(lam, lamd, redw, ro, p, s, ix, LTua, field_vec(s, ix, SF_TMP_XI, nz + 1))
+    if p[ix[PF_COMP]] == 0.0:
+        ub += k_force_feedforward(redw, ro, zd2, c[0], delta, field_vec(s, ix, SF_TMP_Z, nz))
+    rc = field_vec(s, ix, SF_REP_C, N_ESTIMATES)
     for i in range(N_ESTIMATES):
-        s[S_REP_C + i] = c[i]
-    s[S_REP_DELTA] = delta
+        rc[i] = c[i]
+    s[ix[SF_REP_DELTA]] = delta
     # (40) with E3, integrated over dt (see module docstring)
     nr2 = nr * nr
     den = 1.0 + dt * omega
+    og = ix[PF_GAMMA]
     for i in range(N_ESTIMATES):
-        c[i] = (c[i] + dt * p[P_GAMMA + i] * w[i] * nr2) / den
-    k_finish(dt, lam, lamd, redw, s, ub)
+        c[i] = (c[i] + dt * p[og + i] * w[i] * nr2) / den
+    k_finish(dt, lam, lamd, redw, ro, s, ix, ub, nz)

@@ -1,29 +1,31 @@
 """The public interface of a control law, and the compiled machinery the built-in laws share.
 
-A law sees, at each control step, a ``ControlInput``: the time ``t`` and the step ``dt`` (s) to the next
-control step; the measured ``zeta`` (3,) = [y (m), theta (rad), theta1 (rad)], ``zeta_dot`` (3,) (m/s, rad/s)
-and ``lambda_h`` (N); the reference ``zeta_ref``, ``zeta_ref_dot``, ``zeta_ref_ddot`` (3,) and ``lambda_ref``
+A law is built for one robot (``mobman_mj.dims.Dims``: an arm of n joints, nz = 1 + n, nxi = ntau = 2 + n; the
+seed's 2-link robot ``TWO_LINK`` by default). It sees, at each control step, a ``ControlInput``: the time ``t``
+and the step ``dt`` (s) to the next control step; the measured ``zeta`` (nz,) = [eta_1 (m), theta (rad), the
+arm's independent joints (rad)] (the seed's [y, theta, theta1]), ``zeta_dot`` (nz,) (m/s, rad/s) and
+``lambda_h`` (N); the reference ``zeta_ref``, ``zeta_ref_dot``, ``zeta_ref_ddot`` (nz,) and ``lambda_ref``
 (N); and ``red``, the nominal model's reduced dynamics at the measured state (``mobman_mj.reduction.Reduced``:
-``ML``, ``CL`` (3, 3), ``GL`` (3,), ``L`` (4, 3), ``Lpt`` = L^{+T} (4, 3), ``J1`` (4,), ``Z`` (4,), ``h1`` =
-C^1 zeta' + G^1 (4,), ``B1inv`` (4, 4), ...).
+``ML``, ``CL`` (nz, nz), ``GL`` (nz,), ``L`` (nxi, nz), ``Lpt`` = L^{+T} (nxi, nz), ``J1`` (nxi,), ``Z`` (nxi,),
+``h1`` = C^1 zeta' + G^1 (nxi,), ``B1inv`` (ntau, nxi), ...).
 
 It returns the two parts of the seed's input split (21), ``u = u_a - J^1T u_b``: the motion part
-``L^T u_a`` (3,) (N, N m, N m) and the force part ``u_b`` (N). ``Controller.compute`` turns them into the
-joint torques ``tau = (B^1)^-1 u`` (4,) (N m) [wheel_R, wheel_L, theta1, theta2], with
-``u_a = L^{+T} (L^T u_a)``. Since ``L^T J^1T = 0`` and ``Z J^1T = 1``, the motion (22) and force (23) loops
-decouple.
+``L^T u_a`` (nz,) (N, N m) and the force part ``u_b`` (N). ``Controller.compute`` turns them into the joint
+torques ``tau = (B^1)^-1 u`` (ntau,) (N m) [wheel_R, wheel_L, arm joints], with ``u_a = L^{+T} (L^T u_a)``.
+Since ``L^T J^1T = 0`` and ``Z J^1T = 1``, the motion (22) and force (23) loops decouple.
 
-Common signals (seed Section III), computed by ``compute`` before ``law`` is called and kept as attributes:
-``e = zeta - zeta_ref``, ``e_dot``, ``zeta_r_dot = zeta_ref_dot - K_zeta e``,
+Common signals (seed Section III), computed by ``compute`` before ``law`` is called and kept as attributes
+(nz,): ``e = zeta - zeta_ref``, ``e_dot``, ``zeta_r_dot = zeta_ref_dot - K_zeta e``,
 ``zeta_r_ddot = zeta_ref_ddot - K_zeta e_dot``, ``r = zeta_dot - zeta_r_dot``; ``int_r``, ``int_e_lambda``
 (explicit Euler at the control step, after ``law``). What a law reports for the recording is ``diag``
-(``Diagnostics``: r, e, e_lambda, L^T u_a, u_b, the bound estimates c_hat and the boundary layer delta).
+(``Diagnostics``: r, e, e_lambda, L^T u_a, u_b, the bound estimates c_hat and the boundary layer delta), views
+into the flat ``report_block`` laid out as ``report_layout`` (name -> (offset, length)).
 
-Writing a law (a user's law need not be compiled)::
+Writing a law (a user's law need not be compiled; a per-coordinate gain is a number or a list of nz)::
 
     @dataclass(frozen=True)
     class MyGains(MotionForceGains):
-        K_d: tuple[float, float, float] = gain(5.0, length=3, unit="1/s", minimum=0.0, doc="damping")
+        K_d: float | tuple[float, ...] = gain(5.0, per_coordinate=True, unit="1/s", minimum=0.0, doc="damping")
 
     class MyLaw(Controller):
         name = "my_law"
@@ -35,7 +37,9 @@ Writing a law (a user's law need not be compiled)::
             return LTua, self.force_feedback(inp, LTua)
 
 The built-in laws compile their arithmetic with numba (``CompiledLaw``): ``compute`` runs the kernel on one
-flat state; the plain NumPy references they must match bit for bit live in ``tests/reference_laws.py``.
+flat state, laid out by ``state_fields(dims)``; kernels find its fields through an offsets table indexed by
+the ``SF_*``/``PF_*`` constants (generated from the field names) and the reduction's through ``Reduced.o``.
+The plain NumPy references they must match bit for bit live in ``tests/reference_laws.py``.
 Controllers know nothing of MuJoCo.
 """
 
@@ -52,14 +56,24 @@ import numpy as np
 
 from mobman_mj.blas import dot, matvec, vecmat
 from mobman_mj.controllers.gains import Gains, MotionForceGains
-from mobman_mj.dims import TWO_LINK
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import InvalidParameterError
-from mobman_mj.reduction import O_CL, O_GL, O_J1, O_ML, O_Z, O_B1inv, O_h1, O_Lpt, Reduced, offsets
-
-NZ = TWO_LINK.nz  # the 2-link robot's zeta
+from mobman_mj.reduction import (
+    R_CL,
+    R_GL,
+    R_J1,
+    R_ML,
+    R_Z,
+    R_B1inv,
+    R_h1,
+    R_Lpt,
+    Reduced,
+    field_mat,
+    field_vec,
+    offsets,
+)
 
 N_ESTIMATES = 5  # c_1 .. c_5 of Assumption 3.2
-N_TAU = 4  # actuated joints: wheel_R, wheel_L, theta1, theta2
 
 
 @dataclass(frozen=True)
@@ -86,74 +100,106 @@ class Vanishing:
 class ControlInput:
     """What a law sees at one control step (the arrays are reused between steps: copy what you keep).
 
-    t, dt (s); zeta, zeta_dot (3,) measured; lambda_h (N) measured; zeta_ref, zeta_ref_dot, zeta_ref_ddot (3,)
-    and lambda_ref (N) desired; red: the nominal reduced dynamics at the measured state.
+    t, dt (s); zeta, zeta_dot (nz,) measured (m, rad; m/s, rad/s); lambda_h (N) measured; zeta_ref,
+    zeta_ref_dot, zeta_ref_ddot (nz,) and lambda_ref (N) desired; red: the nominal reduced dynamics at the
+    measured state. The default arrays are the seed's robot's (nz = 3); ``ControlInput.zeros(dims)`` sizes
+    them for another.
     """
 
     t: float = 0.0
     dt: float = 0.0
-    zeta: np.ndarray = field(default_factory=lambda: np.zeros(NZ))
-    zeta_dot: np.ndarray = field(default_factory=lambda: np.zeros(NZ))
+    zeta: np.ndarray = field(default_factory=lambda: np.zeros(TWO_LINK.nz))
+    zeta_dot: np.ndarray = field(default_factory=lambda: np.zeros(TWO_LINK.nz))
     lambda_h: float = 0.0
-    zeta_ref: np.ndarray = field(default_factory=lambda: np.zeros(NZ))
-    zeta_ref_dot: np.ndarray = field(default_factory=lambda: np.zeros(NZ))
-    zeta_ref_ddot: np.ndarray = field(default_factory=lambda: np.zeros(NZ))
+    zeta_ref: np.ndarray = field(default_factory=lambda: np.zeros(TWO_LINK.nz))
+    zeta_ref_dot: np.ndarray = field(default_factory=lambda: np.zeros(TWO_LINK.nz))
+    zeta_ref_ddot: np.ndarray = field(default_factory=lambda: np.zeros(TWO_LINK.nz))
     lambda_ref: float = 0.0
     red: Reduced | None = None
 
+    @classmethod
+    def zeros(cls, dims: Dims) -> ControlInput:
+        """An input for a robot of ``dims``: every array (nz,) zero, no reduction yet."""
+        nz = dims.nz
+        return cls(zeta=np.zeros(nz), zeta_dot=np.zeros(nz), zeta_ref=np.zeros(nz), zeta_ref_dot=np.zeros(nz),
+                   zeta_ref_ddot=np.zeros(nz))  # fmt: skip
 
-# --- the flat state of a law: one field table, every offset derived from it -------------------------------
-STATE_FIELDS: tuple[tuple[str, int], ...] = (
-    # the report block first (Diagnostics views it; the loop copies it into the row)
-    ("rep_r", NZ), ("rep_e", NZ), ("rep_LTua", NZ), ("rep_c_hat", N_ESTIMATES), ("rep_e_lambda", 1),
-    ("rep_u_b", 1), ("rep_delta", 1),
-    # the signals of Section III, the integrators, the input split, scratch
-    ("e", NZ), ("e_dot", NZ), ("zeta_r_dot", NZ), ("zeta_r_ddot", NZ), ("r", NZ), ("int_r", NZ),
-    ("int_e_lambda", 1), ("u", N_TAU), ("tau", N_TAU), ("psi", N_ESTIMATES), ("w", N_ESTIMATES),
-    ("c", N_ESTIMATES), ("phi", NZ), ("tmp", 8),
-)  # fmt: skip
-_S, STATE_SIZE = offsets(STATE_FIELDS)
-REPORT_SIZE = _S["e"]  # the report block's length
-S_REP_R, S_REP_E, S_REP_LTUA, S_REP_C, S_REP_EL, S_REP_UB, S_REP_DELTA = (
-    _S[n] for n in ("rep_r", "rep_e", "rep_LTua", "rep_c_hat", "rep_e_lambda", "rep_u_b", "rep_delta")
-)
-S_E, S_ED, S_ZR1, S_ZR2, S_R, S_INT_R, S_INT_EL = (
-    _S[n] for n in ("e", "e_dot", "zeta_r_dot", "zeta_r_ddot", "r", "int_r", "int_e_lambda")
-)
-S_U, S_TAU, S_PSI, S_W, S_CHAT, S_PHI, S_TMP = (_S[n] for n in ("u", "tau", "psi", "w", "c", "phi", "tmp"))
 
-#: the gains every compiled law packs first into its parameter vector (a law appends its own: ``param_fields``)
-COMMON_PARAMS: tuple[tuple[str, int], ...] = (
-    ("K_zeta", NZ), ("K_p", NZ), ("K_i", NZ), ("K_f", 1), ("K_fi", 1), ("compensate_bias", 1),
-)  # fmt: skip
-_P, _ = offsets(COMMON_PARAMS)
-P_KZ, P_KP, P_KI, P_KF, P_KFI, P_COMP = (_P[n] for n, _ in COMMON_PARAMS)
+# --- the flat state of a law: one field table sized by the robot, every offset derived from it -------------
+def state_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
+    """The flat state's field table (name, length) for a robot of ``dims`` (nz, nxi, ntau of ``dims.Dims``)."""
+    nz, nxi, ntau = dims.nz, dims.nxi, dims.ntau
+    return (
+        # the report block first (Diagnostics views it; the loop copies it into the row)
+        ("rep_r", nz), ("rep_e", nz), ("rep_LTua", nz), ("rep_c_hat", N_ESTIMATES), ("rep_e_lambda", 1),
+        ("rep_u_b", 1), ("rep_delta", 1),
+        # the signals of Section III, the integrators, the input split (u = B^1 tau (nxi,)), scratch
+        ("e", nz), ("e_dot", nz), ("zeta_r_dot", nz), ("zeta_r_ddot", nz), ("r", nz), ("int_r", nz),
+        ("int_e_lambda", 1), ("u", nxi), ("tau", ntau), ("psi", N_ESTIMATES), ("w", N_ESTIMATES),
+        ("c", N_ESTIMATES), ("phi", nz), ("tmp_xi", nxi), ("tmp_z", nz), ("tmp_z2", nz),
+    )  # fmt: skip
+
+
+#: the state's field names, in the table's order; a kernel finds field ``name`` at offset ``ix[SF[name]]``
+STATE_NAMES = tuple(name for name, _ in state_fields(TWO_LINK))
+SF = {name: i for i, name in enumerate(STATE_NAMES)}
+(SF_REP_R, SF_REP_E, SF_REP_LTUA, SF_REP_C, SF_REP_EL, SF_REP_UB, SF_REP_DELTA, SF_E, SF_ED, SF_ZR1, SF_ZR2, SF_R,
+ SF_INT_R, SF_INT_EL, SF_U, SF_TAU, SF_PSI, SF_W, SF_CHAT, SF_PHI, SF_TMP_XI, SF_TMP_Z, SF_TMP_Z2) = (
+    SF[n] for n in STATE_NAMES)  # fmt: skip
+
+#: the report block's fields (the first of the state), by the name ``report_layout`` gives each
+REPORT_NAMES = {"rep_r": "r", "rep_e": "e", "rep_LTua": "LTua", "rep_c_hat": "c_hat", "rep_e_lambda": "e_lambda",
+                "rep_u_b": "u_b", "rep_delta": "delta"}  # fmt: skip
+
+
+def report_layout(dims: Dims) -> dict[str, tuple[int, int]]:
+    """The report block's layout for a robot of ``dims``: name -> (offset, length) for r, e, LTua (nz each),
+    c_hat (5), e_lambda, u_b, delta (1 each); the block is the first ``sum of lengths`` entries of the state."""
+    fields = state_fields(dims)
+    off = offsets(fields)[0]
+    return {REPORT_NAMES[name]: (off[name], n) for name, n in fields if name in REPORT_NAMES}
+
+
+#: the seed's 2-link robot's report offsets, for the loop that only knows that robot (``mobman_mj.loop``); a loop
+#: sized by the robot reads ``Controller.report_layout``
+_REP2 = report_layout(TWO_LINK)
+S_REP_R, S_REP_C, S_REP_DELTA = _REP2["r"][0], _REP2["c_hat"][0], _REP2["delta"][0]
+
+#: the parameters every compiled law packs first into its parameter vector, by name (a law appends its own:
+#: ``CompiledLaw.param_names``); their lengths come from the gains' declarations (``Gains.size``)
+COMMON_PARAM_NAMES = ("K_zeta", "K_p", "K_i", "K_f", "K_fi", "compensate_bias")
+#: a kernel finds parameter ``name`` at offset ``ix[len(STATE_NAMES) + position of name]`` (``param_index``)
+PF_KZ, PF_KP, PF_KI, PF_KF, PF_KFI, PF_COMP = (len(STATE_NAMES) + i for i in range(len(COMMON_PARAM_NAMES)))
 
 
 class Diagnostics:
-    """What a law reports at each step (views into one flat array ``w``, the layout of ``STATE_FIELDS``'s
-    report block): r (3,); e (3,); LTua (3,) (N, N m, N m); c_hat (5,) the bound estimates (or the fixed
-    bounds; NaN for laws without); e_lambda (N); u_b (N); delta the boundary layer (NaN without)."""
+    """What a law reports at each step (views into one flat array ``w``, laid out as ``report_layout(dims)``):
+    r (nz,) (m/s, rad/s); e (nz,) (m, rad); LTua (nz,) (N, N m); c_hat (5,) the bound estimates (or the fixed
+    bounds; NaN for laws without); e_lambda (N); u_b (N); delta the boundary layer (N, N m; NaN without)."""
 
-    def __init__(self, w: np.ndarray | None = None):
+    def __init__(self, w: np.ndarray | None = None, *, dims: Dims = TWO_LINK):
+        lay = report_layout(dims)
         if w is None:
-            w = np.zeros(REPORT_SIZE)
+            w = np.zeros(sum(n for _, n in lay.values()))
         self.w = w
-        self.r = w[S_REP_R : S_REP_R + NZ]
-        self.e = w[S_REP_E : S_REP_E + NZ]
-        self.LTua = w[S_REP_LTUA : S_REP_LTUA + NZ]
-        self.c_hat = w[S_REP_C : S_REP_C + N_ESTIMATES]
+        self.layout = lay
+        self.r, self.e, self.LTua, self.c_hat = (w[o : o + n] for o, n in (lay[k] for k in ("r", "e", "LTua", "c_hat")))
+        self._el, self._ub, self._delta = lay["e_lambda"][0], lay["u_b"][0], lay["delta"][0]
         self.c_hat[:] = np.nan
-        w[S_REP_DELTA] = np.nan
+        w[self._delta] = np.nan
 
-    e_lambda = property(lambda self: float(self.w[S_REP_EL]), lambda self, v: self.w.__setitem__(S_REP_EL, v))
-    u_b = property(lambda self: float(self.w[S_REP_UB]), lambda self, v: self.w.__setitem__(S_REP_UB, v))
-    delta = property(lambda self: float(self.w[S_REP_DELTA]), lambda self, v: self.w.__setitem__(S_REP_DELTA, v))
+    e_lambda = property(lambda self: float(self.w[self._el]), lambda self, v: self.w.__setitem__(self._el, v))
+    u_b = property(lambda self: float(self.w[self._ub]), lambda self, v: self.w.__setitem__(self._ub, v))
+    delta = property(lambda self: float(self.w[self._delta]), lambda self, v: self.w.__setitem__(self._delta, v))
 
 
 class Controller(ABC):
     """A motion/force control law (see the module docstring). Subclasses set ``name``, ``summary`` and
-    ``Gains`` (a ``Gains`` dataclass) and implement ``law``; a law may override ``reset`` (call super)."""
+    ``Gains`` (a ``Gains`` dataclass) and implement ``law``; a law may override ``reset`` (call super).
+
+    ``Controller(gains=None, *, dims=TWO_LINK, **overrides)`` builds the law for a robot of ``dims``
+    (``mobman_mj.dims.Dims``): its state, its per-coordinate gains (``self.gains``: sized, each a tuple of nz)
+    and its reports are sized by that robot."""
 
     #: the law's name: registry key, ``[gains.<name>]`` table, output folder
     name: ClassVar[str] = ""
@@ -163,13 +209,17 @@ class Controller(ABC):
     Gains: ClassVar[type[Gains]] = MotionForceGains
     #: whether the law copes with a non-finite measurement (a sensor fault's NaN); if not, such a run aborts
     handles_nonfinite: ClassVar[bool] = False
-    #: internal signals the law reports each step for the recording and the rows, by name and length (e.g.
-    #: ``{"d_hat": 3}``); the law writes them into ``self.report(name)`` (they land in the rows' ``reports``
-    #: column and the recording's ``plots/reports/<name>``)
-    reports: ClassVar[dict[str, int]] = {}
+    #: internal signals the law reports each step for the recording and the rows, by name and length, a number
+    #: or ``"nz"`` (one entry per zeta coordinate), e.g. ``{"d_hat": "nz"}``; the law writes them into
+    #: ``self.report(name)`` (they land in the rows' ``reports`` column and the recording's
+    #: ``plots/reports/<name>``). An instance's ``reports`` has the lengths for its robot.
+    reports: ClassVar[dict[str, int | str]] = {}
 
-    def __init__(self, gains: Gains | None = None, **overrides):
-        """``gains``: an instance of ``Gains`` (default: its defaults); ``overrides``: gains by key on top."""
+    def __init__(self, gains: Gains | None = None, *, dims: Dims = TWO_LINK, **overrides):
+        """``gains``: an instance of ``Gains`` (default: its defaults); ``dims``: the robot the law is built for;
+        ``overrides``: gains by key on top. A per-coordinate gain's list must have ``dims.nz`` entries."""
+        if not isinstance(dims, Dims):
+            raise InvalidParameterError("dims", dims, "must be a mobman_mj.dims.Dims")
         g = self.Gains() if gains is None else gains
         if not isinstance(g, self.Gains):
             raise InvalidParameterError("gains", g, f"must be a {self.Gains.__name__}")
@@ -178,22 +228,38 @@ class Controller(ABC):
             if unknown:
                 raise InvalidParameterError(unknown[0], overrides[unknown[0]], f"unknown gain of {self.name}")
             g = dataclasses.replace(g, **overrides)
-        self.gains = g
-        self._s = np.zeros(STATE_SIZE)
+        self.gains = g.for_robot(dims)
+        self.dims = dims
+        nz, nxi, ntau = dims.nz, dims.nxi, dims.ntau
+        fields = state_fields(dims)
+        self._state_at, size = offsets(fields)
+        self._s = np.zeros(size)
         s = self._s
-        self.diag = Diagnostics(s[:REPORT_SIZE])
+        #: what the law reports each step, by name: (offset, length) in ``report_block``
+        self.report_layout = report_layout(dims)
+        #: the flat report block (r, e, LTua, c_hat, e_lambda, u_b, delta; ``report_layout``), the state's first
+        self.report_block = s[: sum(n for _, n in self.report_layout.values())]
+        self.diag = Diagnostics(self.report_block, dims=dims)
         # the signals of Section III (views into the flat state)
-        self.e = s[S_E : S_E + NZ]
-        self.e_dot = s[S_ED : S_ED + NZ]
-        self.zeta_r_dot = s[S_ZR1 : S_ZR1 + NZ]
-        self.zeta_r_ddot = s[S_ZR2 : S_ZR2 + NZ]
-        self.r = s[S_R : S_R + NZ]
-        self.int_r = s[S_INT_R : S_INT_R + NZ]
-        self.u = s[S_U : S_U + N_TAU]
-        self.tau = s[S_TAU : S_TAU + N_TAU]
-        self._Kz = np.array(g.K_zeta) if hasattr(g, "K_zeta") else np.ones(NZ)
+        self.e = self._field("e", nz)
+        self.e_dot = self._field("e_dot", nz)
+        self.zeta_r_dot = self._field("zeta_r_dot", nz)
+        self.zeta_r_ddot = self._field("zeta_r_ddot", nz)
+        self.r = self._field("r", nz)
+        self.int_r = self._field("int_r", nz)
+        self.u = self._field("u", nxi)
+        self.tau = self._field("tau", ntau)
+        self._Kz = np.array(self.gains.K_zeta) if hasattr(self.gains, "K_zeta") else np.ones(nz)
+        self.reports = {k: nz if n == "nz" else n for k, n in type(self).reports.items()}
+        bad = [k for k, n in self.reports.items() if isinstance(n, bool) or not (isinstance(n, int) and n >= 1)]
+        if bad:
+            raise InvalidParameterError(f"reports.{bad[0]}", self.reports[bad[0]], 'must be a length >= 1 or "nz"')
         self._report_at, n = offsets(tuple(self.reports.items()))
         self.report_values = np.full(n, np.nan)  # the declared reports, flat (NaN until written)
+
+    def _field(self, name: str, n: int) -> np.ndarray:
+        o = self._state_at[name]
+        return self._s[o : o + n]
 
     def report(self, name: str) -> np.ndarray:
         """The view of the declared report ``name`` (its length from ``reports``) to write this step's values in."""
@@ -202,11 +268,11 @@ class Controller(ABC):
 
     @property
     def int_e_lambda(self) -> float:
-        return float(self._s[S_INT_EL])
+        return float(self._s[self._state_at["int_e_lambda"]])
 
     @int_e_lambda.setter
     def int_e_lambda(self, v: float) -> None:
-        self._s[S_INT_EL] = v
+        self._s[self._state_at["int_e_lambda"]] = v
 
     def reset(self) -> None:
         """Forget the integrators and estimates (called at the start of a run)."""
@@ -214,7 +280,7 @@ class Controller(ABC):
         self.int_e_lambda = 0.0
 
     def signals(self, inp: ControlInput) -> None:
-        """e, e', zeta_r', zeta_r'', r of Section III into the attributes."""
+        """e, e', zeta_r', zeta_r'', r (nz,) of Section III into the attributes."""
         np.subtract(inp.zeta, inp.zeta_ref, out=self.e)
         np.subtract(inp.zeta_dot, inp.zeta_ref_dot, out=self.e_dot)
         np.subtract(inp.zeta_ref_dot, self._Kz * self.e, out=self.zeta_r_dot)
@@ -222,12 +288,13 @@ class Controller(ABC):
         np.subtract(inp.zeta_dot, self.zeta_r_dot, out=self.r)
 
     def feedback(self) -> np.ndarray:
-        """-K_p r - K_i int(r) (3,), the common part of (24), (33), (38)."""
+        """-K_p r - K_i int(r) (nz,) (N, N m), the common part of (24), (33), (38)."""
         g = self.gains
         return -np.array(g.K_p) * self.r - np.array(g.K_i) * self.int_r
 
     def force_feedback(self, inp: ControlInput, LTua: np.ndarray) -> float:
-        """lambda_ref - K_f e_lambda - K_fi int(e_lambda) [- Z (C^1 zeta' + G^1 - u_a) if compensating] (N)."""
+        """lambda_ref - K_f e_lambda - K_fi int(e_lambda) [- Z (C^1 zeta' + G^1 - u_a) if compensating] (N);
+        ``LTua`` (nz,)."""
         g = self.gains
         e_l = inp.lambda_h - inp.lambda_ref
         ub = inp.lambda_ref - g.K_f * e_l - g.K_fi * self.int_e_lambda
@@ -239,11 +306,12 @@ class Controller(ABC):
 
     @abstractmethod
     def law(self, inp: ControlInput) -> tuple[np.ndarray, float]:
-        """Return ``(L^T u_a (3,), u_b)`` for this step; may update estimates (advance them by ``inp.dt``).
+        """Return ``(L^T u_a (nz,), u_b)`` for this step; may update estimates (advance them by ``inp.dt``).
         The signals (``self.e``, ``self.r``, ...) are already computed."""
 
     def compute(self, inp: ControlInput) -> np.ndarray:
-        """Joint torques tau (4,) (N m) for this step: the signals, ``law``, eq. (21), the report, the integrators."""
+        """Joint torques tau (ntau,) (N m) for this step: the signals, ``law``, eq. (21), the report, the
+        integrators."""
         self.signals(inp)
         LTua, ub = self.law(inp)
         red = inp.red
@@ -263,26 +331,41 @@ class Controller(ABC):
 
 
 class CompiledLaw(Controller):
-    """A built-in law whose step is one numba kernel on the flat state ``_s`` and parameters ``_p``.
+    """A built-in law whose step is one numba kernel on the flat state ``_s``, parameters ``_p`` and offsets
+    table ``_ix``.
 
-    ``param_fields``: the law's own parameters after ``COMMON_PARAMS`` (name, length), packed from the gains of
-    the same name (``pack_params`` for derived ones). ``kernel_step(inp)`` runs the kernel. Each compiled law has
-    a plain NumPy reference in ``tests/reference_laws.py`` that it must match bit for bit."""
+    ``_ix`` (int64) holds the state's offsets (``state_fields``, indexed by the ``SF_*`` constants), then the
+    parameters' (indexed by ``PF_*`` and ``param_index(name)``): ``COMMON_PARAM_NAMES``, then the law's own
+    ``param_names``, each packed from the gain of the same name (``pack_params`` for derived ones; its length
+    ``param_length``). ``kernel_step(inp)`` runs the kernel with ``inp.red.w`` and the reduction's offsets
+    ``inp.red.o``. Each compiled law has a plain NumPy reference in ``tests/reference_laws.py`` that it must
+    match bit for bit."""
 
-    param_fields: ClassVar[tuple[tuple[str, int], ...]] = ()
+    param_names: ClassVar[tuple[str, ...]] = ()
 
-    def __init__(self, gains: Gains | None = None, **overrides):
-        super().__init__(gains, **overrides)
-        fields = COMMON_PARAMS + self.param_fields
+    def __init__(self, gains: Gains | None = None, *, dims: Dims = TWO_LINK, **overrides):
+        super().__init__(gains, dims=dims, **overrides)
+        fields = self.param_fields(dims)
         layout, size = offsets(fields)
         self._p = np.zeros(size)
         for name, n in fields:
             self._p[layout[name] : layout[name] + n] = self.pack_params(name)
+        self._ix = np.array([self._state_at[n] for n in STATE_NAMES] + [layout[n] for n, _ in fields], dtype=np.int64)
 
     @classmethod
-    def param_offsets(cls) -> dict[str, int]:
-        """Offsets of the parameter vector: COMMON_PARAMS, then ``param_fields`` (for the kernels' constants)."""
-        return offsets(COMMON_PARAMS + cls.param_fields)[0]
+    def param_fields(cls, dims: Dims) -> tuple[tuple[str, int], ...]:
+        """The parameter vector's field table (name, length) for a robot of ``dims``."""
+        return tuple((n, cls.param_length(n, dims)) for n in COMMON_PARAM_NAMES + cls.param_names)
+
+    @classmethod
+    def param_length(cls, name: str, dims: Dims) -> int:
+        """How many numbers parameter ``name`` packs into (the gain's: ``Gains.size``); override for derived ones."""
+        return cls.Gains.size(name, dims)
+
+    @classmethod
+    def param_index(cls, name: str) -> int:
+        """The index in ``_ix`` of parameter ``name``'s offset (a constant for the kernels)."""
+        return len(STATE_NAMES) + (COMMON_PARAM_NAMES + cls.param_names).index(name)
 
     def pack_params(self, name: str) -> float | tuple[float, ...]:
         """The value of parameter ``name`` from the gains (a bool as 1.0/0.0); override for derived ones."""
@@ -302,87 +385,109 @@ class CompiledLaw(Controller):
 
 
 # --- compiled pieces the built-in laws share (each mirrors a method above) -----------------------------------
+# s: the law's flat state, p: its parameters, ix: its offsets table (``CompiledLaw._ix``; state fields by SF_*,
+# parameters by PF_*); redw, ro: the reduction's workspace and offsets (``Reduced.w``, ``Reduced.o``, by R_*).
+# Sizes come from the arrays: nz from zeta (or another (nz,) argument), nxi = nz + 1 (k = 1 holonomic
+# constraint), ntau = nxi (the two wheels and the arm's n joints drive the 2 + n coordinates of xi).
+
+
 @numba.njit(cache=True, inline="always")
-def k_signals(zeta, zetad, zd, zd1, zd2, p, s):
-    """e, e', zeta_r', zeta_r'', r of Section III into the state ``s`` (as ``Controller.signals``)."""
-    for i in range(NZ):
+def k_signals(zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix):
+    """e, e', zeta_r', zeta_r'', r (nz,) of Section III into the state ``s`` (as ``Controller.signals``), after
+    checking that the input, the law's state and the reduction are sized for the same robot."""
+    nz = zeta.shape[0]
+    if (ix[SF_REP_E] - ix[SF_REP_R] != nz or ro[R_CL] - ro[R_ML] != nz * nz or zetad.shape[0] != nz
+            or zd.shape[0] != nz or zd1.shape[0] != nz or zd2.shape[0] != nz):  # fmt: skip
+        raise ValueError("the control input, the law and the reduction are sized for different robots")
+    kz, oe, oed, ozr1, ozr2, orr = ix[PF_KZ], ix[SF_E], ix[SF_ED], ix[SF_ZR1], ix[SF_ZR2], ix[SF_R]
+    for i in range(nz):
         e = zeta[i] - zd[i]
         ed = zetad[i] - zd1[i]
-        zr1 = zd1[i] - p[P_KZ + i] * e
-        s[S_E + i] = e
-        s[S_ED + i] = ed
-        s[S_ZR1 + i] = zr1
-        s[S_ZR2 + i] = zd2[i] - p[P_KZ + i] * ed
-        s[S_R + i] = zetad[i] - zr1
+        zr1 = zd1[i] - p[kz + i] * e
+        s[oe + i] = e
+        s[oed + i] = ed
+        s[ozr1 + i] = zr1
+        s[ozr2 + i] = zd2[i] - p[kz + i] * ed
+        s[orr + i] = zetad[i] - zr1
 
 
 @numba.njit(cache=True, inline="always")
-def k_feedback(p, s, i):
+def k_feedback(p, s, ix, i):
     """Entry i of -K_p r - K_i int(r) (as ``Controller.feedback``)."""
-    return -p[P_KP + i] * s[S_R + i] - p[P_KI + i] * s[S_INT_R + i]
+    return -p[ix[PF_KP] + i] * s[ix[SF_R] + i] - p[ix[PF_KI] + i] * s[ix[SF_INT_R] + i]
 
 
 @numba.njit(cache=True, inline="always")
-def k_force_feedback(lam, lamd, redw, p, s, LTua, tmp4):
-    """As ``Controller.force_feedback`` (LTua (3,) given; tmp4 (4,) scratch)."""
+def k_force_feedback(lam, lamd, redw, ro, p, s, ix, LTua, tmpx):
+    """As ``Controller.force_feedback`` (LTua (nz,) given; tmpx (nxi,) scratch)."""
+    nz, nxi = LTua.shape[0], tmpx.shape[0]
     e_l = lam - lamd
-    ub = lamd - p[P_KF] * e_l - p[P_KFI] * s[S_INT_EL]
-    if p[P_COMP] != 0.0:
-        Lpt = redw[O_Lpt : O_Lpt + 12].reshape(4, 3)
-        matvec(Lpt, LTua, tmp4)
-        for i in range(4):
-            tmp4[i] = redw[O_h1 + i] - tmp4[i]
-        ub -= dot(redw[O_Z : O_Z + 4], tmp4)
+    ub = lamd - p[ix[PF_KF]] * e_l - p[ix[PF_KFI]] * s[ix[SF_INT_EL]]
+    if p[ix[PF_COMP]] != 0.0:
+        matvec(field_mat(redw, ro, R_Lpt, nxi, nz), LTua, tmpx)
+        h1 = field_vec(redw, ro, R_h1, nxi)
+        for i in range(nxi):
+            tmpx[i] = h1[i] - tmpx[i]
+        ub -= dot(field_vec(redw, ro, R_Z, nxi), tmpx)
     return ub
 
 
 @numba.njit(cache=True, inline="always")
-def k_force_feedforward(redw, zd2, c1, delta, tmp3):
-    """E4: c_1 chi / (chi + delta) Z L^{+T} zeta_ref'' with chi = c_1 ||Z L^{+T}|| (N) (tmp3 (3,) scratch)."""
-    vecmat(redw[O_Z : O_Z + 4], redw[O_Lpt : O_Lpt + 12].reshape(4, 3), tmp3)
-    chi = c1 * math.sqrt(dot(tmp3, tmp3))
-    return c1 * chi / (chi + delta) * dot(tmp3, zd2)
+def k_force_feedforward(redw, ro, zd2, c1, delta, tmpz):
+    """E4: c_1 chi / (chi + delta) Z L^{+T} zeta_ref'' with chi = c_1 ||Z L^{+T}|| (N) (tmpz (nz,) scratch)."""
+    nz = zd2.shape[0]
+    nxi = nz + 1
+    vecmat(field_vec(redw, ro, R_Z, nxi), field_mat(redw, ro, R_Lpt, nxi, nz), tmpz)
+    chi = c1 * math.sqrt(dot(tmpz, tmpz))
+    return c1 * chi / (chi + delta) * dot(tmpz, zd2)
 
 
 @numba.njit(cache=True, inline="always")
-def k_psi_r(s, zetad):
+def k_psi_r(s, ix, zetad):
     """Psi_r (5,) of note E2 into the state."""
-    zr1 = s[S_ZR1 : S_ZR1 + 3]
-    zr2 = s[S_ZR2 : S_ZR2 + 3]
+    nz = zetad.shape[0]
+    zr1 = field_vec(s, ix, SF_ZR1, nz)
+    zr2 = field_vec(s, ix, SF_ZR2, nz)
+    o = ix[SF_PSI]
     n1 = math.sqrt(dot(zr1, zr1))
-    s[S_PSI] = math.sqrt(dot(zr2, zr2))
-    s[S_PSI + 1] = n1
-    s[S_PSI + 2] = math.sqrt(dot(zetad, zetad)) * n1
-    s[S_PSI + 3] = 1.0
-    s[S_PSI + 4] = 1.0
+    s[o] = math.sqrt(dot(zr2, zr2))
+    s[o + 1] = n1
+    s[o + 2] = math.sqrt(dot(zetad, zetad)) * n1
+    s[o + 3] = 1.0
+    s[o + 4] = 1.0
 
 
 @numba.njit(cache=True, inline="always")
-def k_phi_m(redw, s, out):
-    """Phi_m = M_L zeta_r'' + C_L zeta_r' + G_L (3,) of (26) into ``out``."""
-    a = s[S_TMP : S_TMP + 3]
-    b = s[S_TMP + 3 : S_TMP + 6]
-    matvec(redw[O_ML : O_ML + 9].reshape(3, 3), s[S_ZR2 : S_ZR2 + 3], a)
-    matvec(redw[O_CL : O_CL + 9].reshape(3, 3), s[S_ZR1 : S_ZR1 + 3], b)
-    for i in range(3):
-        out[i] = a[i] + b[i] + redw[O_GL + i]
+def k_phi_m(redw, ro, s, ix, out):
+    """Phi_m = M_L zeta_r'' + C_L zeta_r' + G_L (nz,) of (26) into ``out`` (nz,)."""
+    nz = out.shape[0]
+    a = field_vec(s, ix, SF_TMP_Z, nz)
+    b = field_vec(s, ix, SF_TMP_Z2, nz)
+    matvec(field_mat(redw, ro, R_ML, nz, nz), field_vec(s, ix, SF_ZR2, nz), a)
+    matvec(field_mat(redw, ro, R_CL, nz, nz), field_vec(s, ix, SF_ZR1, nz), b)
+    gl = field_vec(redw, ro, R_GL, nz)
+    for i in range(nz):
+        out[i] = a[i] + b[i] + gl[i]
 
 
 @numba.njit(cache=True, inline="always")
-def k_finish(dt, lam, lamd, redw, s, ub):
-    """The common tail of ``Controller.compute``: u, tau, the report, the integrators."""
-    LTua = s[S_REP_LTUA : S_REP_LTUA + 3]
-    u = s[S_U : S_U + 4]
-    matvec(redw[O_Lpt : O_Lpt + 12].reshape(4, 3), LTua, u)
-    for i in range(4):
-        u[i] = u[i] - redw[O_J1 + i] * ub
-    matvec(redw[O_B1inv : O_B1inv + 16].reshape(4, 4), u, s[S_TAU : S_TAU + 4])
+def k_finish(dt, lam, lamd, redw, ro, s, ix, ub, nz):
+    """The common tail of ``Controller.compute``: u (nxi,), tau (ntau,), the report, the integrators."""
+    nxi = nz + 1
+    LTua = field_vec(s, ix, SF_REP_LTUA, nz)
+    u = field_vec(s, ix, SF_U, nxi)
+    matvec(field_mat(redw, ro, R_Lpt, nxi, nz), LTua, u)
+    j1 = field_vec(redw, ro, R_J1, nxi)
+    for i in range(nxi):
+        u[i] = u[i] - j1[i] * ub
+    matvec(field_mat(redw, ro, R_B1inv, nxi, nxi), u, field_vec(s, ix, SF_TAU, nxi))
     el = lam - lamd
-    for i in range(3):
-        s[S_REP_R + i] = s[S_R + i]
-        s[S_REP_E + i] = s[S_E + i]
-    s[S_REP_EL] = el
-    s[S_REP_UB] = ub
-    for i in range(3):
-        s[S_INT_R + i] += dt * s[S_R + i]
-    s[S_INT_EL] += dt * el
+    orr, oe, orep_r, orep_e, oint = ix[SF_R], ix[SF_E], ix[SF_REP_R], ix[SF_REP_E], ix[SF_INT_R]
+    for i in range(nz):
+        s[orep_r + i] = s[orr + i]
+        s[orep_e + i] = s[oe + i]
+    s[ix[SF_REP_EL]] = el
+    s[ix[SF_REP_UB]] = ub
+    for i in range(nz):
+        s[oint + i] += dt * s[orr + i]
+    s[ix[SF_INT_EL]] += dt * el

@@ -8,8 +8,12 @@ documentation (``describe``)::
     class MyGains(MotionForceGains):
         k_obs: float = gain(10.0, unit="1/s", doc="observer bandwidth", minimum=0.0, strict=True)
 
-A field is a number (``float``), a switch (``bool``) or a fixed-length vector (``length=n``: a tuple of floats;
-a single number is broadcast to all entries). Strings and booleans are never accepted where a number belongs.
+A field is a number (``float``), a switch (``bool``), a fixed-length vector (``length=n``: a tuple of floats;
+a single number is broadcast to all entries) or a per-coordinate vector (``per_coordinate=True``: one entry per
+zeta coordinate, whose count ``nz`` = 1 + n depends on the robot's arm of n joints). A per-coordinate gain holds a
+number (every coordinate) or a list as given; ``Gains.for_robot(dims)`` checks a list's length against the
+robot's ``nz`` and broadcasts a number, and a law built for a robot keeps those sized gains. Strings and
+booleans are never accepted where a number belongs.
 """
 
 from __future__ import annotations
@@ -17,9 +21,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mobman_mj.errors import InvalidParameterError
+
+if TYPE_CHECKING:
+    from mobman_mj.dims import Dims
 
 
 def gain(
@@ -31,12 +38,19 @@ def gain(
     maximum: float | None = None,
     strict: bool = False,
     length: int | None = None,
+    per_coordinate: bool = False,
 ) -> Any:
     """A gain field: ``default`` value, its ``unit``, a one-line ``doc``; for numbers a range
-    (``minimum``/``maximum``; ``strict``: the minimum itself is excluded); ``length``: a vector of that many."""
-    meta = {"unit": unit, "doc": doc, "minimum": minimum, "maximum": maximum, "strict": strict, "length": length}
+    (``minimum``/``maximum``; ``strict``: the minimum itself is excluded); ``length``: a vector of that many;
+    ``per_coordinate``: one entry per zeta coordinate (a number for all of them, or a list of ``nz``)."""
+    if per_coordinate and length is not None:
+        raise ValueError("a gain is either per_coordinate or of a fixed length, not both")
+    meta = {"unit": unit, "doc": doc, "minimum": minimum, "maximum": maximum, "strict": strict, "length": length,
+            "per_coordinate": per_coordinate}  # fmt: skip
     if length is not None and not isinstance(default, tuple):
         default = (float(default),) * length
+    elif per_coordinate:
+        default = tuple(float(x) for x in default) if isinstance(default, (list, tuple)) else float(default)
     return dataclasses.field(default=default, metadata={"gain": meta})
 
 
@@ -63,6 +77,15 @@ def _convert(name: str, value: Any, f: dataclasses.Field) -> Any:
         if not isinstance(value, bool):
             raise InvalidParameterError(name, value, "must be true or false")
         return value
+    if meta["per_coordinate"]:
+        what = "a finite number or a list of finite numbers (one per zeta coordinate)"
+        if _is_number(value):
+            return _check_number(name, value, value, meta, what)
+        if not isinstance(value, (list, tuple)):
+            raise InvalidParameterError(name, value, f"must be {what} (not a string, a boolean, inf or nan)")
+        if not value:
+            raise InvalidParameterError(name, value, "must have one entry per zeta coordinate, not none")
+        return tuple(_check_number(name, value, x, meta, what) for x in value)
     n = meta["length"]
     if n is None:
         return _check_number(name, value, value, meta, "a finite number")
@@ -90,6 +113,33 @@ class Gains:
         """The keys of a ``[gains.<law>]`` table: the declared fields, in order."""
         return tuple(f.name for f in dataclasses.fields(cls) if "gain" in f.metadata)
 
+    def for_robot(self, dims: Dims) -> Gains:
+        """These gains for a robot of ``dims``: each per-coordinate gain as a tuple of ``dims.nz`` entries (a number
+        broadcast; a list must have ``nz`` entries, else ``InvalidParameterError`` naming the gain)."""
+        nz, changes = dims.nz, {}
+        for f in dataclasses.fields(self):
+            if "gain" not in f.metadata or not f.metadata["gain"]["per_coordinate"]:
+                continue
+            v = getattr(self, f.name)
+            if isinstance(v, tuple):
+                if len(v) != nz:
+                    names = ", ".join(dims.zeta_names)
+                    raise InvalidParameterError(
+                        f.name, list(v), f"must have {nz} entries, one per zeta coordinate ({names}), or be one number"
+                    )
+            else:
+                changes[f.name] = (v,) * nz
+        return dataclasses.replace(self, **changes) if changes else self
+
+    @classmethod
+    def size(cls, name: str, dims: Dims) -> int:
+        """How many numbers gain ``name`` packs into for a robot of ``dims``: nz per coordinate, its length, or 1."""
+        f = next((f for f in dataclasses.fields(cls) if f.name == name and "gain" in f.metadata), None)
+        if f is None:
+            raise KeyError(f"{cls.__name__} declares no gain {name!r}")
+        m = f.metadata["gain"]
+        return dims.nz if m["per_coordinate"] else (m["length"] or 1)
+
     @classmethod
     def describe(cls) -> list[dict[str, Any]]:
         """One entry per gain: key, default, unit, range, doc (for ``mobman list`` and the documentation)."""
@@ -105,12 +155,14 @@ class Gains:
                 rng += f"{', ' if rng else ''}<= {m['maximum']:g}"
             if isinstance(f.default, bool):
                 rng = "true/false"
-            out.append({"key": f.name, "default": f.default, "unit": m["unit"], "range": rng, "doc": m["doc"]})
+            out.append({"key": f.name, "default": f.default, "unit": m["unit"], "range": rng, "doc": m["doc"],
+                        "per_coordinate": m["per_coordinate"]})  # fmt: skip
         return out
 
 
 def format_gains(cls: type[Gains], indent: str = "    ") -> str:
-    """The gains of ``cls`` as text lines: ``key = default  [unit, range]  doc``."""
+    """The gains of ``cls`` as text lines: ``key = default  [unit, range]  doc`` (a per-coordinate gain's bracket
+    ends with ``each zeta coordinate``: its default applies to every coordinate, a list has one entry each)."""
 
     def fmt(v: Any) -> str:
         if isinstance(v, bool):
@@ -121,23 +173,26 @@ def format_gains(cls: type[Gains], indent: str = "    ") -> str:
 
     lines = []
     for d in cls.describe():
-        extra = ", ".join(x for x in (d["unit"], d["range"]) if x)
+        each = "each zeta coordinate" if d["per_coordinate"] else ""
+        extra = ", ".join(x for x in (d["unit"], d["range"], each) if x)
         lines.append(f"{indent}{d['key']} = {fmt(d['default'])}  [{extra}]  {d['doc']}")
     return "\n".join(lines)
 
 
 @dataclass(frozen=True)
 class MotionForceGains(Gains):
-    """The gains every seed law shares: the motion loop per coordinate (y, theta, theta1) and the force loop."""
+    """The gains every seed law shares: the motion loop per zeta coordinate (y, theta, theta1 on the seed's robot;
+    1 + n of them for an arm of n joints) and the force loop."""
 
-    K_zeta: tuple[float, float, float] = gain(
-        1.0, length=3, unit="1/s", minimum=0.0, strict=True, doc="zeta_r' = zeta_ref' - K_zeta e (seed: 1)"
+    K_zeta: float | tuple[float, ...] = gain(
+        1.0, per_coordinate=True, unit="1/s", minimum=0.0, strict=True, doc="zeta_r' = zeta_ref' - K_zeta e (seed: 1)"
     )
-    K_p: tuple[float, float, float] = gain(
-        1.0, length=3, unit="N s/m, N m s/rad", minimum=0.0, strict=True, doc="on r = e' + K_zeta e (seed: 1)"
-    )
-    K_i: tuple[float, float, float] = gain(
-        0.0, length=3, unit="N/m, N m/rad", minimum=0.0, doc="on the integral of r (seed: 0)"
+    K_p: float | tuple[float, ...] = gain(
+        1.0, per_coordinate=True, unit="N s/m, N m s/rad", minimum=0.0, strict=True,
+        doc="on r = e' + K_zeta e (seed: 1)",
+    )  # fmt: skip
+    K_i: float | tuple[float, ...] = gain(
+        0.0, per_coordinate=True, unit="N/m, N m/rad", minimum=0.0, doc="on the integral of r (seed: 0)"
     )
     K_f: float = gain(0.5, unit="1", minimum=0.0, doc="u_b per N of force error e_lambda (seed: 0.5)")
     K_fi: float = gain(0.0, unit="1/s", minimum=0.0, doc="on the integral of e_lambda (note E5 variant; seed: 0)")

@@ -28,6 +28,7 @@ from mobman_mj.controllers.base import Controller
 from mobman_mj.controllers.model_based import ModelBased
 from mobman_mj.controllers.pd import PD
 from mobman_mj.controllers.robust import Robust
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import ControllerLoadError, UnknownNameError
 
 #: the built-in laws, in the order `mobman list` shows them (a new built-in law: its file, and one entry here)
@@ -122,6 +123,7 @@ def resolve(spec: str, *, base_dir: str | Path | None = None) -> type[Controller
     return _check_law(getattr(module, attr), spec)
 
 
-def make(spec: str, *, base_dir: str | Path | None = None, **overrides) -> Controller:
-    """Build the law ``spec`` names, with its default gains and ``overrides`` (gains by key) on top."""
-    return resolve(spec, base_dir=base_dir)(**overrides)
+def make(spec: str, *, base_dir: str | Path | None = None, dims: Dims = TWO_LINK, **overrides) -> Controller:
+    """Build the law ``spec`` names for a robot of ``dims`` (default: the seed's 2-link robot), with its default
+    gains and ``overrides`` (gains by key) on top."""
+    return resolve(spec, base_dir=base_dir)(dims=dims, **overrides)

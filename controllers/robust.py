@@ -21,13 +21,14 @@ import numba
 from mobman_mj.blas import dot
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
-    P_COMP,
-    S_PSI,
-    S_R,
-    S_REP_C,
-    S_REP_DELTA,
-    S_REP_LTUA,
-    S_TMP,
+    PF_COMP,
+    SF_PSI,
+    SF_R,
+    SF_REP_C,
+    SF_REP_DELTA,
+    SF_REP_LTUA,
+    SF_TMP_XI,
+    SF_TMP_Z,
     CompiledLaw,
     ControlInput,
     Vanishing,
@@ -39,6 +40,7 @@ from mobman_mj.controllers.base import (
     k_signals,
 )
 from mobman_mj.controllers.gains import MotionForceGains, gain
+from mobman_mj.reduction import field_vec
 
 
 @dataclass(frozen=True)
@@ -56,37 +58,40 @@ class Robust(CompiledLaw):
     name = "robust"
     summary = "seed (33)-(34): known bounds C_r, boundary layer delta(t) (E2, E4)"
     Gains = RobustGains
-    param_fields = (("bounds", N_ESTIMATES),)
+    param_names = ("bounds",)
 
     def __init__(self, gains=None, **overrides):
         super().__init__(gains, **overrides)
         self.delta = Vanishing(scale=self.gains.delta_scale, floor=self.gains.delta_floor)
-        self.psi = self._s[S_PSI : S_PSI + N_ESTIMATES]
+        self.psi = self._field("psi", N_ESTIMATES)
 
     def kernel_step(self, inp: ControlInput) -> None:
+        red = inp.red
         _step(inp.dt, inp.lambda_h, inp.lambda_ref, inp.zeta, inp.zeta_dot, inp.zeta_ref, inp.zeta_ref_dot,
-              inp.zeta_ref_ddot, inp.red.w, self._p, self._s, self.delta(inp.t))  # fmt: skip
+              inp.zeta_ref_ddot, red.w, red.o, self._p, self._s, self._ix, self.delta(inp.t))  # fmt: skip
 
 
-P_BOUNDS = Robust.param_offsets()["bounds"]
+PF_BOUNDS = Robust.param_index("bounds")
 
 
 @numba.njit(cache=True)
-def _step(dt, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, p, s, delta):
-    k_signals(zeta, zetad, zd, zd1, zd2, p, s)
-    k_psi_r(s, zetad)
-    C = p[P_BOUNDS : P_BOUNDS + N_ESTIMATES]
-    Phi = dot(C, s[S_PSI : S_PSI + N_ESTIMATES])
-    r = s[S_R : S_R + 3]
+def _step(dt, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, delta):
+    nz = zeta.shape[0]
+    k_signals(zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix)
+    k_psi_r(s, ix, zetad)
+    C = field_vec(p, ix, PF_BOUNDS, N_ESTIMATES)
+    Phi = dot(C, field_vec(s, ix, SF_PSI, N_ESTIMATES))
+    r = field_vec(s, ix, SF_R, nz)
     nr = math.sqrt(dot(r, r))
     k = Phi * Phi / (nr * Phi + delta)
-    LTua = s[S_REP_LTUA : S_REP_LTUA + 3]
-    for i in range(3):
-        LTua[i] = k_feedback(p, s, i) - r[i] * k
-    ub = k_force_feedback(lam, lamd, redw, p, s, LTua, s[S_TMP : S_TMP + 4])
-    if p[P_COMP] == 0.0:
-        ub += k_force_feedforward(redw, zd2, C[0], delta, s[S_TMP + 4 : S_TMP + 7])
+    LTua = field_vec(s, ix, SF_REP_LTUA, nz)
+    for i in range(nz):
+        LTua[i] = k_feedback(p, s, ix, i) - r[i] * k
+    ub = k_force_feedback(lam, lamd, redw, ro, p, s, ix, LTua, field_vec(s, ix, SF_TMP_XI, nz + 1))
+    if p[ix[PF_COMP]] == 0.0:
+        ub += k_force_feedforward(redw, ro, zd2, C[0], delta, field_vec(s, ix, SF_TMP_Z, nz))
+    rc = field_vec(s, ix, SF_REP_C, N_ESTIMATES)
     for i in range(N_ESTIMATES):
-        s[S_REP_C + i] = C[i]
-    s[S_REP_DELTA] = delta
-    k_finish(dt, lam, lamd, redw, s, ub)
+        rc[i] = C[i]
+    s[ix[SF_REP_DELTA]] = delta
+    k_finish(dt, lam, lamd, redw, ro, s, ix, ub, nz)

@@ -55,6 +55,7 @@ from typing import Any
 
 from mobman_mj import controllers, limits, resources
 from mobman_mj import faults as fault_kinds
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import MobmanError, UnknownNameError, short_repr
 from mobman_mj.loop import Disturbance
 from mobman_mj.plant_interface import ENGINES
@@ -224,8 +225,10 @@ def law_of(scenario: Scenario, spec: str) -> type[controllers.Controller]:
     return controllers.resolve(spec, base_dir=base)
 
 
-def make_controller(scenario: Scenario, spec: str) -> controllers.Controller:
-    """Build the law ``spec`` names with the scenario's ``[gains.<law name>]`` applied over its defaults."""
+def make_controller(scenario: Scenario, spec: str, dims: Dims = TWO_LINK) -> controllers.Controller:
+    """Build the law ``spec`` names for a robot of ``dims`` (default: the seed's 2-link robot) with the
+    scenario's ``[gains.<law name>]`` applied over its defaults (a per-coordinate gain's list must have
+    ``dims.nz`` entries: else a ``ScenarioError`` naming it)."""
     law = law_of(scenario, spec)
     table = dict(scenario.gains.get(law.name, {}))
     where = f"gains.{law.name}"
@@ -236,7 +239,7 @@ def make_controller(scenario: Scenario, spec: str) -> controllers.Controller:
                 f"{where}.{k}", f"unknown gain; valid for {law.name}: {', '.join(valid)}", scenario.source
             )
     try:
-        return law(**table)
+        return law(dims=dims, **table)
     except MobmanError as exc:
         bad = getattr(exc, "name", "")
         raise ScenarioError(f"{where}.{bad}" if bad else where, str(exc), scenario.source) from None

@@ -11,6 +11,7 @@ from reference_laws import REFERENCES
 from mobman_mj import controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.controllers.base import ControlInput, Vanishing
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import ControllerLoadError, InvalidParameterError, UnknownNameError
 from mobman_mj.nominal import NominalModel
 from mobman_mj.paper import SURFACE_SCENE
@@ -210,14 +211,15 @@ def test_compiled_law_matches_its_plain_reference_bit_for_bit(name, gains, reduc
 @pytest.mark.parametrize("name", sorted(controllers.registered()))
 def test_gains_are_declared_once(name):
     """Every registered law's gains: the keys are the dataclass fields, each with a unit and a doc; the defaults
-    validate; each key can be set alone through ``make``."""
+    validate; each key can be set alone through ``make`` (the law keeps its gains sized for its robot)."""
     law = controllers.registered()[name]
     described = law.Gains.describe()
     assert [d["key"] for d in described] == list(law.Gains.keys()) and described
     assert all(d["doc"] for d in described)
     g = law.Gains()
+    sized = g.for_robot(TWO_LINK)
     for key in law.Gains.keys():
-        assert getattr(law(**{key: getattr(g, key)}).gains, key) == getattr(g, key)
+        assert getattr(law(**{key: getattr(g, key)}).gains, key) == getattr(sized, key)
 
 
 def test_a_law_from_a_file_and_from_a_module(tmp_path):

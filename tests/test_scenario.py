@@ -123,7 +123,7 @@ def test_gains_table_overrides_only_what_it_names():
     assert c.gains.K_zeta == (1.0, 1.0, 1.0)  # the seed's default kept
     assert c.omega.floor == 0.1 and c.delta.floor == 0.0
     plus = scn.make_controller(sc, "adaptive_robust_plus")  # no table: the plus defaults
-    assert plus.gains == controllers.AdaptiveRobustPlusGains()
+    assert plus.gains == controllers.AdaptiveRobustPlusGains().for_robot(plus.dims)  # sized for its robot
 
 
 def _write(tmp_path: Path, data: dict) -> Path:
