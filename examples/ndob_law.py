@@ -1,7 +1,8 @@
 """A user's law, written only against mobman-mj's public interface: computed torque on the reduced dynamics
 with Chen's nonlinear disturbance observer (NDOB), and the seed's force law.
 
-Reduced dynamics (seed (16)-(17)) with an unknown lumped disturbance ``d`` (model error, base force, payload):
+Reduced dynamics (seed (16)-(17); zeta (nz,), nz = 1 + n for an arm of n joints, the law built for the robot's
+``dims``) with an unknown lumped disturbance ``d`` (nz,) (model error, base force, payload):
 
     M_L zeta'' + C_L zeta' + G_L + d = L^T u
 
@@ -11,7 +12,7 @@ Computed torque (the nominal M_L, C_L, G_L; ``d_hat`` from the observer):
 
 NDOB (W.-H. Chen, D. J. Ballance, P. J. Gawthrop, J. O'Reilly, "A nonlinear disturbance observer for robotic
 manipulators", IEEE Trans. Ind. Electron. 47(4), 2000), written for ``d`` on the left-hand side: with
-``p(zeta') = c zeta'`` and ``Lo = c M_L^-1`` (c in N s/m, N m s/rad; Lo in 1/s),
+``p(zeta') = c zeta'`` and ``Lo = c M_L^-1`` (c (nz,) in N s/m, N m s/rad; Lo (nz, nz) in 1/s),
 
     z' = -Lo z + Lo (C_L zeta' + G_L - L^T u - p(zeta')),     -d_hat = z + p(zeta')
 
@@ -40,13 +41,18 @@ from mobman_mj import Controller, Gains, gain
 
 @dataclass(frozen=True)
 class NDOBGains(Gains):
-    K_pos: tuple[float, float, float] = gain(
-        4.0, length=3, unit="1/s^2", minimum=0.0, strict=True, doc="stiffness: e'' + K_vel e' + K_pos e = 0"
+    """Per-coordinate gains: a number (every zeta coordinate) or a list of nz."""
+
+    K_pos: float | tuple[float, ...] = gain(
+        4.0, per_coordinate=True, unit="1/s^2", minimum=0.0, strict=True, doc="stiffness: e'' + K_vel e' + K_pos e = 0"
     )
-    K_vel: tuple[float, float, float] = gain(4.0, length=3, unit="1/s", minimum=0.0, doc="damping of the error")
-    observer: tuple[float, float, float] = gain(
-        100.0, length=3, unit="N s/m, N m s/rad", minimum=0.0, strict=True, doc="c of p(zeta') = c zeta' (rate c/M_L)"
+    K_vel: float | tuple[float, ...] = gain(
+        4.0, per_coordinate=True, unit="1/s", minimum=0.0, doc="damping of the error"
     )
+    observer: float | tuple[float, ...] = gain(
+        100.0, per_coordinate=True, unit="N s/m, N m s/rad", minimum=0.0, strict=True,
+        doc="c of p(zeta') = c zeta' (rate c/M_L)",
+    )  # fmt: skip
     K_f: float = gain(0.5, unit="1", minimum=0.0, doc="u_b per N of force error (the seed's)")
     K_fi: float = gain(0.0, unit="1/s", minimum=0.0, doc="on the integral of the force error")
     compensate_bias: bool = gain(False, unit="", doc="the nominal force-bias compensation instead of (25)'s")
@@ -56,15 +62,15 @@ class NDOBComputedTorque(Controller):
     name = "ndob_computed_torque"
     summary = "computed torque on the reduced dynamics + Chen's nonlinear disturbance observer, seed force law"
     Gains = NDOBGains
-    reports: ClassVar[dict[str, int]] = {"d_hat": 3}  # the disturbance estimate (N, N m, N m), rows and recording
+    reports: ClassVar[dict[str, int | str]] = {"d_hat": "nz"}  # the disturbance estimate (N, N m), rows, recording
 
     def __init__(self, gains: NDOBGains | None = None, **overrides):
-        super().__init__(gains, **overrides)
-        g = self.gains
+        super().__init__(gains, **overrides)  # overrides may hold dims=, the robot (default: the seed's 2-link)
+        g, nz = self.gains, self.dims.nz  # the gains sized for the robot: tuples of nz
         self._Kpos, self._Kvel, self._c = np.array(g.K_pos), np.array(g.K_vel), np.array(g.observer)
-        self.z = np.zeros(3)  # the observer's state (N, N m)
-        self.d_hat = np.zeros(3)  # the disturbance estimate (N, N m)
-        self._LTua_applied = np.zeros(3)
+        self.z = np.zeros(nz)  # the observer's state (N, N m)
+        self.d_hat = np.zeros(nz)  # the disturbance estimate (N, N m)
+        self._LTua_applied = np.zeros(nz)
 
     def reset(self) -> None:
         super().reset()
@@ -75,7 +81,7 @@ class NDOBComputedTorque(Controller):
     def law(self, inp):
         red = inp.red
         p = self._c * inp.zeta_dot
-        Lo = self._c[:, None] * np.linalg.inv(red.ML)  # c M_L^-1 (3, 3), 1/s
+        Lo = self._c[:, None] * np.linalg.inv(red.ML)  # c M_L^-1 (nz, nz), 1/s
         h = red.CL @ inp.zeta_dot + red.GL
         self.z += inp.dt * (Lo @ (h - self._LTua_applied - p - self.z))
         self.d_hat[:] = -(self.z + p)
