@@ -143,7 +143,7 @@ def _view(sc, name: str, args: argparse.Namespace) -> int:
             viewer.sync()
 
         tr = run(
-            plant=setup.plant, reduction=setup.reduction, controller=make_controller(sc, name),
+            plant=setup.plant, reduction=setup.reduction, controller=make_controller(sc, name, setup.reduction.dims),
             reference=sc.reference.build(), q0=setup.q0, duration_s=args.duration or sc.duration_s,
             disturbance=sc.disturbance.build(), sensors=sc.sensors.build(), events_at=setup.events_at,
             progress=sync, chunk_rows=20, keep_rows=False, faults=sc.faults or None,

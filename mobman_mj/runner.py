@@ -288,7 +288,7 @@ def run_scenario(
     tm: dict[str, float] = {} if timings is None else timings
     clock = time.perf_counter()
     setup = build(scenario)
-    ctrl = make_controller(scenario, controller)
+    ctrl = make_controller(scenario, controller, setup.reduction.dims)
     controller = law.name
     tm["build"] = time.perf_counter() - clock
     if stop is not None and stop.requested:  # asked while building: the run does not start

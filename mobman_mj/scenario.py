@@ -235,8 +235,10 @@ def law_of(scenario: Scenario, spec: str) -> type[controllers.Controller]:
     return controllers.resolve(spec, base_dir=base)
 
 
-def make_controller(scenario: Scenario, spec: str) -> controllers.Controller:
-    """Build the law ``spec`` names with the scenario's ``[gains.<law name>]`` applied over its defaults."""
+def make_controller(scenario: Scenario, spec: str, dims: Dims = TWO_LINK) -> controllers.Controller:
+    """Build the law ``spec`` names for a robot of ``dims`` (default: the seed's 2-link robot) with the
+    scenario's ``[gains.<law name>]`` applied over its defaults (a per-coordinate gain's list must have
+    ``dims.nz`` entries: else a ``ScenarioError`` naming it)."""
     law = law_of(scenario, spec)
     table = dict(scenario.gains.get(law.name, {}))
     where = f"gains.{law.name}"
@@ -247,7 +249,7 @@ def make_controller(scenario: Scenario, spec: str) -> controllers.Controller:
                 f"{where}.{k}", f"unknown gain; valid for {law.name}: {', '.join(valid)}", scenario.source
             )
     try:
-        return law(**table)
+        return law(dims=dims, **table)
     except MobmanError as exc:
         bad = getattr(exc, "name", "")
         raise ScenarioError(f"{where}.{bad}" if bad else where, str(exc), scenario.source) from None
@@ -516,7 +518,7 @@ def _check(sc: Scenario) -> None:
             name = getattr(exc, "name", "")
             raise ScenarioError(f"{fld}.{name}" if name else fld, str(exc), src) from None
     for c in sc.controllers:
-        make_controller(sc, c)
+        make_controller(sc, c, dims)
     for i, f in enumerate(sc.faults):
         bad = f.check_scenario(sc)
         if bad is not None:
