@@ -101,11 +101,11 @@ class Initial:
 class ReferenceSpec:
     """See ``reference.Reference``; defaults are a constant zeta_d = 0 and 10 N."""
 
-    offset: PerCoordinate = (0.0, 0.0, 0.0)
-    rate: PerCoordinate = (0.0, 0.0, 0.0)
-    sin_amp: PerCoordinate = (0.0, 0.0, 0.0)
-    cos_amp: PerCoordinate = (0.0, 0.0, 0.0)
-    omega: PerCoordinate = (1.0, 1.0, 1.0)
+    offset: PerCoordinate = ()  # (): 0 for every coordinate of zeta (``_sized``)
+    rate: PerCoordinate = ()  # (): 0
+    sin_amp: PerCoordinate = ()  # (): 0
+    cos_amp: PerCoordinate = ()  # (): 0
+    omega: PerCoordinate = ()  # (): 1 rad/s
     lambda_hd_n: float = 10.0
     lambda_step_n: float = 0.0
     lambda_step_time_s: float = math.inf
@@ -196,7 +196,7 @@ class Scenario:
     decimation: int = 1
     lost_contact_timeout_s: float = 0.05
     tail_start_s: float = -1.0  # < 0: half the duration
-    settle_band: PerCoordinate = (0.02, 0.02, 0.02)
+    settle_band: PerCoordinate = ()  # (): 0.02 for every coordinate of zeta (``_sized``)
     initial: Initial = field(default_factory=Initial)
     reference: ReferenceSpec = field(default_factory=ReferenceSpec)
     nominal: ModelError = field(default_factory=ModelError)
@@ -552,8 +552,33 @@ def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
     faults = _faults(data.pop("faults", ()), source)
     sc = _build(Scenario, data, "", source)
     sc = dataclasses.replace(sc, source=source, faults=faults)
+    sc = _sized(sc)
     _check(sc)
     return sc
+
+
+#: what a per-coordinate vector left out means, for every coordinate of zeta
+_PER_COORDINATE_DEFAULTS = {"offset": 0.0, "rate": 0.0, "sin_amp": 0.0, "cos_amp": 0.0, "omega": 1.0}
+_SETTLE_BAND_DEFAULT = 0.02
+
+
+def _sized(sc: Scenario) -> Scenario:
+    """The per-coordinate vectors left out (empty) filled with their defaults, one per coordinate of zeta (3 for the
+    2-link robot, 1 + n for a described robot of n arm joints)."""
+    nz = 3
+    if sc.robot:
+        from mobman_mj.robots import ROBOTS
+
+        if sc.robot not in ROBOTS:
+            raise ScenarioError("robot", f"must be one of {', '.join(ROBOTS)}; got {short_repr(sc.robot)}", sc.source)
+        nz = 1 + len(ROBOTS[sc.robot].arm_joints)
+    ref = {k: v for k, v in _PER_COORDINATE_DEFAULTS.items() if not getattr(sc.reference, k)}
+    changes: dict[str, Any] = {}
+    if ref:
+        changes["reference"] = dataclasses.replace(sc.reference, **{k: (v,) * nz for k, v in ref.items()})
+    if not sc.settle_band:
+        changes["settle_band"] = (_SETTLE_BAND_DEFAULT,) * nz
+    return dataclasses.replace(sc, **changes) if changes else sc
 
 
 def to_dict(sc: Scenario) -> dict[str, Any]:
