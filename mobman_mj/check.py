@@ -644,6 +644,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=None,
         help="a real robot of mobman_mj.robots (e.g. tiago), built from its installed URDF (the 'robots' extra)",
     )
+    source.add_argument(
+        "--scenario",
+        default=None,
+        help="a scenario (shipped name or file): its robot's engines, and its reduction at the scenario's start "
+        "against MuJoCo",
+    )
     p.add_argument(
         "--states", type=argtypes.whole(1, MAX_CHECK_STATES), default=20,
         help=f"number of random states, 1 to {MAX_CHECK_STATES} (default 20; about 0.3 ms each)",
@@ -668,6 +674,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def main(args: argparse.Namespace, file: TextIO | None = None) -> int:
     """Run ``mobman check``; return the exit status."""
     file = file or sys.stdout
+    if getattr(args, "scenario", None) is not None:
+        return scenario_main(args, file)
     if getattr(args, "robot", None) is not None:
         from mobman_mj.robots.engines import robot_pair  # the robots extra's models, only when asked for
 
@@ -687,6 +695,32 @@ def main(args: argparse.Namespace, file: TextIO | None = None) -> int:
     )  # fmt: skip
     print(f"mobman check: {args.model}", file=file)
     print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
+    return 0 if print_checks(checks, file) else 1
+
+
+def scenario_main(args: argparse.Namespace, file: TextIO) -> int:
+    """``mobman check --scenario NAME``: the scenario's robot in both engines (exact models), and its reduction's
+    identities and predictions against MuJoCo at the scenario's start (a described robot) or on its scene."""
+    from mobman_mj import scenario as scn
+
+    sc = scn.resolve(args.scenario)
+    print(f"mobman check: scenario {sc.name} ({sc.source})", file=file)
+    if not sc.robot:
+        ctx, checks = run_checks(sc.scene_path, n_states=args.states, seed=args.seed)
+        print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
+        return 0 if print_checks(checks, file) else 1
+    from mobman_mj.robots.checks import robot_reduction_checks
+    from mobman_mj.robots.engines import robot_pair
+
+    pair = robot_pair(sc.robot)
+    ctx, checks = run_checks(pair.source, n_states=args.states, seed=args.seed, pair=pair)
+    ini = sc.initial
+    line, rows = robot_reduction_checks(
+        sc.robot, x=ini.x, y=ini.y, theta=ini.theta, arm=ini.arm or None, dependent=sc.dependent or None
+    )
+    checks += [Check(f"reduction: {name}", value, limit, ok) for name, value, limit, ok in rows]
+    print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
+    print(f"  reduction at the scenario's start: {line}", file=file)
     return 0 if print_checks(checks, file) else 1
 
 

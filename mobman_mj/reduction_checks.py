@@ -22,6 +22,7 @@ a NaN value and the reason in its name.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import mujoco
@@ -96,52 +97,62 @@ def contact_state(red: Reduction) -> np.ndarray:
     return best
 
 
-def _random_states(red: Reduction, q0: np.ndarray, n: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+def random_states(red: Reduction, q0: np.ndarray, n: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """n states on the manifold near ``q0`` (5 + n,): the driven coordinate +-1 m, theta +-0.3 rad, the wheels
+    anywhere, the independent arm joints +-0.2 rad, the dependent one solved from +-0.1 rad; and zeta' (1 + n,)."""
+    d = red.dims
+    k = red.dependent_index
+    along = d.xi_q[0]
     rng = np.random.default_rng(seed)
     out = []
     while len(out) < n:
         q = q0.copy()
-        q[1] += rng.uniform(-1.0, 1.0)
+        q[along] += rng.uniform(-1.0, 1.0)
         q[2] += rng.uniform(-0.3, 0.3)
         q[3:5] = rng.uniform(-math.pi, math.pi, 2)
-        q[5] += rng.uniform(-0.2, 0.2)
-        q[6] += rng.uniform(-0.1, 0.1)
+        for i in range(5, d.nq):
+            q[i] += rng.uniform(-0.1, 0.1) if i == k else rng.uniform(-0.2, 0.2)
         q = _shift_onto(red, q)
         try:
-            q[6] = red.solve_dependent(q)
-            red.evaluate(q, np.zeros(3))
+            q[k] = red.solve_dependent(q)
+            red.evaluate(q, np.zeros(d.nz))
         except MobmanError:
             continue
-        out.append((q, rng.uniform(-0.5, 0.5, 3)))
+        out.append((q, rng.uniform(-0.5, 0.5, d.nz)))
     return out
 
 
 # --- the checks --------------------------------------------------------------------------------
 
 
-def _trajectory_state(red: Reduction, q0: np.ndarray, zd: np.ndarray, t: float) -> np.ndarray:
-    """q(t) for zeta(t) = zeta(0) + zd t: x from x' = -tan(theta) y', wheels from rolling, theta_2 from h = 0."""
+def trajectory_state(red: Reduction, q0: np.ndarray, zd: np.ndarray, t: float) -> np.ndarray:
+    """q(t) (5 + n,) for zeta(t) = zeta(0) + zd t: the other planar coordinate from the nonholonomic constraint
+    (x' = -tan(theta) y' facing +y, y' = tan(theta) x' facing +x), the wheels from rolling, the dependent
+    coordinate from h = 0."""
+    d = red.dims
     l, r = red.geometry.half_axle_m, red.geometry.wheel_radius_m
     s = 0.5 * t * (_GL_X + 1.0)
     theta = q0[2] + zd[1] * s
     fwd = zd[0] / np.cos(theta)
+    other, sign = (0, -1.0) if d.along == "y" else (1, 1.0)
     q = q0.copy()
-    q[0] += 0.5 * t * float(np.dot(-np.tan(theta) * zd[0], _GL_W))
+    q[other] += 0.5 * t * float(np.dot(sign * np.tan(theta) * zd[0], _GL_W))
     q[3] += 0.5 * t * float(np.dot((fwd + l * zd[1]) / r, _GL_W))
     q[4] += 0.5 * t * float(np.dot((fwd - l * zd[1]) / r, _GL_W))
-    q[[1, 2, 5]] = q0[[1, 2, 5]] + zd * t
-    q[6] = red.solve_dependent(q)
+    q[d.zeta_q] = q0[d.zeta_q] + zd * t
+    q[red.dependent_index] = red.solve_dependent(q)
     return q
 
 
 def skew_residual(red: Reduction, q0: np.ndarray) -> float:
     """max |N + N^T| / max(|M_L'|, |2 C_L|), N = M_L' - 2 C_L, along two trajectories through q0."""
     worst = 0.0
-    for zd in (np.array([0.3, 0.2, 0.4]), np.array([-0.2, -0.1, 0.3])):
+    nz = red.dims.nz
+    for zd in (np.resize([0.3, 0.2, 0.4], nz), np.resize([-0.2, -0.1, 0.3], nz)):
         t = 0.1
-        ml = [red.evaluate(_trajectory_state(red, q0, zd, t + s), zd).ML.copy() for s in (FD_STEP, -FD_STEP)]
+        ml = [red.evaluate(trajectory_state(red, q0, zd, t + s), zd).ML.copy() for s in (FD_STEP, -FD_STEP)]
         dML = (ml[0] - ml[1]) / (2.0 * FD_STEP)
-        CL = red.evaluate(_trajectory_state(red, q0, zd, t), zd).CL.copy()
+        CL = red.evaluate(trajectory_state(red, q0, zd, t), zd).CL.copy()
         N = dML - 2.0 * CL
         scale = max(float(np.max(np.abs(dML))), float(np.max(np.abs(2.0 * CL))), 1e-300)
         worst = max(worst, float(np.max(np.abs(N + N.T))) / scale)
@@ -151,7 +162,7 @@ def skew_residual(red: Reduction, q0: np.ndarray) -> float:
 def identity_residuals(red: Reduction, q0: np.ndarray, n: int = 10) -> tuple[float, float]:
     """(max |L^T J^1T| / max |J^1|, max |Z J^1T - 1|) over n random states on the manifold."""
     lt = zt = 0.0
-    for q, zd in _random_states(red, q0, n):
+    for q, zd in random_states(red, q0, n):
         o = red.evaluate(q, zd)
         lt = max(lt, float(np.max(np.abs(o.L.T @ o.J1))) / float(np.max(np.abs(o.J1))))
         zt = max(zt, abs(float(o.Z @ o.J1) - 1.0))
@@ -208,27 +219,26 @@ def mujoco_prediction_errors(plant: Plant, red: Reduction, q0: np.ndarray) -> tu
     return lam_err, zdd_err, lost
 
 
-def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None) -> list[Row]:
-    """Run the reduction's checks on the scene ``scene_path``; rows ``(name, value, limit, ok)``.
+#: the rows' names, by LIMITS key
+NAMES = {
+    "skew": "skew residual of M_L' - 2 C_L (relative)",
+    "LtJt": "max |L^T J^1T| (relative to |J^1|)",
+    "ZJt": "max |Z J^1T - 1|",
+    "lambda": "lambda_h prediction error vs MuJoCo (relative, max)",
+    "zeta_ddot": "zeta'' prediction error vs MuJoCo (relative, max)",
+    "lost": "MuJoCo samples without tip contact",
+}
 
-    nominal: the nominal model to check (default: the scene's own, exact); with a wrong one the
-    identities still hold and the predictions against MuJoCo fail.
-    """
-    names = {
-        "skew": "skew residual of M_L' - 2 C_L (relative)",
-        "LtJt": "max |L^T J^1T| (relative to |J^1|)",
-        "ZJt": "max |Z J^1T - 1|",
-        "lambda": "lambda_h prediction error vs MuJoCo (relative, max)",
-        "zeta_ddot": "zeta'' prediction error vs MuJoCo (relative, max)",
-        "lost": "MuJoCo samples without tip contact",
-    }
-    plant = Plant.from_mjcf(scene_path)
-    nominal = nominal or NominalModel.from_mjcf(scene_path)
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
-    try:
-        q0 = contact_state(red)
-    except MobmanError as exc:
-        return [_failed(names[k], LIMITS[k], exc) for k in names]
+
+def checks_at(
+    red: Reduction,
+    q0: np.ndarray,
+    predictions: Callable[[], tuple[float, float, int]],
+    names: Mapping[str, str] = NAMES,
+) -> list[Row]:
+    """The rows of every check around the manifold state ``q0``; ``predictions()`` runs the MuJoCo comparison
+    and returns (max lambda_h relative error, max zeta'' relative error, samples without tip contact); ``names``
+    the rows' names by LIMITS key."""
     rows: list[Row] = []
     try:
         rows.append(_row(names["skew"], skew_residual(red, q0), LIMITS["skew"]))
@@ -240,7 +250,7 @@ def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None
     except MobmanError as exc:
         rows += [_failed(names[k], LIMITS[k], exc) for k in ("LtJt", "ZJt")]
     try:
-        lam, zdd, lost = mujoco_prediction_errors(plant, red, q0)
+        lam, zdd, lost = predictions()
         rows += [
             _row(names["lambda"], lam, LIMITS["lambda"]),
             _row(names["zeta_ddot"], zdd, LIMITS["zeta_ddot"]),
@@ -249,6 +259,22 @@ def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None
     except MobmanError as exc:
         rows += [_failed(names[k], LIMITS[k], exc) for k in ("lambda", "zeta_ddot", "lost")]
     return rows
+
+
+def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None) -> list[Row]:
+    """Run the reduction's checks on the scene ``scene_path``; rows ``(name, value, limit, ok)``.
+
+    nominal: the nominal model to check (default: the scene's own, exact); with a wrong one the
+    identities still hold and the predictions against MuJoCo fail.
+    """
+    plant = Plant.from_mjcf(scene_path)
+    nominal = nominal or NominalModel.from_mjcf(scene_path)
+    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+    try:
+        q0 = contact_state(red)
+    except MobmanError as exc:
+        return [_failed(NAMES[k], LIMITS[k], exc) for k in NAMES]
+    return checks_at(red, q0, lambda: mujoco_prediction_errors(plant, red, q0))
 
 
 if __name__ == "__main__":  # python -m mobman_mj.reduction_checks [scene.xml ...]

@@ -209,6 +209,26 @@ class RobotPlant:
         d.qvel[self._dadr] = qd[3:]
         mujoco.mj_forward(m, d)
 
+    def nominal_acceleration(self) -> np.ndarray:
+        """MuJoCo's acceleration ``qacc`` of the current step in nominal coordinates q'' (5 + n,): the platform's
+        world x'', y'', its world z angular acceleration, the joints' (a new array; call after ``mj_forward``)."""
+        d = self.data
+        a, b = self._root
+        w, x, y, _z = d.qpos[a + 3 : a + 7]
+        r2 = np.array([2.0 * (x * _z - w * y), 2.0 * (y * _z + w * x), 1.0 - 2.0 * (x * x + y * y)])
+        return np.array([d.qacc[b], d.qacc[b + 1], float(r2 @ d.qacc[b + 3 : b + 6]), *d.qacc[self._dadr]])
+
+    def joint_resistance(self) -> np.ndarray:
+        """The URDF joints' damping and dry friction of the current step as the seed's disturbance d (5 + n,) in the
+        nominal coordinates' generalised forces (N m, on the wheels and the arm; MuJoCo's ``qfrc_passive`` and the
+        dof friction constraints' forces, with the sign of d in eq. (1): the plant is M q'' + ... + d = B tau)."""
+        d = self.data
+        f = d.qfrc_passive.copy()
+        for i in range(d.nefc):
+            if d.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF:
+                f[d.efc_id[i]] += d.efc_force[i]
+        return np.concatenate([np.zeros(3), -f[self._dadr]])
+
     def measure_flat(self, mb: np.ndarray) -> np.ndarray:
         d = self.data
         con = d.contact
