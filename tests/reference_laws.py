@@ -1,8 +1,10 @@
 """Plain NumPy references of the compiled built-in laws, written against the public ``Controller`` interface.
 
-Each ``Ref<Law>`` implements ``law`` with NumPy as the seed prints it (with the notes' readings); the compiled
-law of the same gains must give the same torques, report and estimates bit for bit (test_controllers.py),
-as MuJoCo's rollout test keeps its Python reference. They double as examples of NumPy-only laws.
+Each ``Ref<Law>`` implements ``law`` with NumPy as the seed prints it (with the notes' readings), for a robot of
+any ``dims`` (an arm of n joints: zeta, r, L^T u_a (nz,) = (1 + n,); tau (ntau,) = (2 + n,)); the compiled law of
+the same gains and robot must give the same torques, report and estimates bit for bit (test_controllers.py,
+on the seed's 2-link robot and on a 7-joint one), as MuJoCo's rollout test keeps its Python reference. They
+double as examples of NumPy-only laws.
 """
 
 from __future__ import annotations
@@ -13,10 +15,12 @@ import numpy as np
 
 from mobman_mj import controllers
 from mobman_mj.controllers.base import ControlInput, Controller, Vanishing
+from mobman_mj.dims import Dims
+from mobman_mj.reduction import Reduced
 
 
 def psi_r(zr2: np.ndarray, zr1: np.ndarray, zetad: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Psi_r (5,) of note E2."""
+    """Psi_r (5,) of note E2 from zeta_r'', zeta_r', zeta' (nz,)."""
     n1 = math.sqrt(float(zr1 @ zr1))
     out[0] = math.sqrt(float(zr2 @ zr2))
     out[1] = n1
@@ -29,7 +33,7 @@ def psi_r(zr2: np.ndarray, zr1: np.ndarray, zetad: np.ndarray, out: np.ndarray) 
 def force_feedforward(inp: ControlInput, c1: float, delta: float) -> float:
     """E4: c_1 chi / (chi + delta) Z L^{+T} zeta_ref'' with chi = c_1 ||Z L^{+T}|| (N)."""
     red = inp.red
-    zl = red.Z @ red.Lpt  # (3,)
+    zl = red.Z @ red.Lpt  # (nz,)
     chi = c1 * math.sqrt(float(zl @ zl))
     return c1 * chi / (chi + delta) * float(zl @ inp.zeta_ref_ddot)
 
@@ -139,3 +143,52 @@ REFERENCES: dict[str, type[Controller]] = {
     "adaptive_robust_plus": RefAdaptiveRobustPlus,
     "pd": RefPD,
 }
+
+
+# --- random reduced dynamics for a robot of any dims (the kernels must equal the references whatever the numbers)
+#: a 7-joint arm (TIAGo's n), its fourth joint dependent, driving along x
+SEVEN = Dims(arm=tuple(f"arm_{i}" for i in range(1, 8)), dependent=3, along="x")
+
+
+def random_reduced(dims: Dims, rng: np.random.Generator, zetad: np.ndarray) -> Reduced:
+    """A ``Reduced`` for ``dims`` of random numbers, consistent where the laws' identities need it: every field
+    random, then J^1 (its dependent entry away from 0), L with the identity on zeta's rows and
+    ``L[dep] = -J^1_zeta / J^1_dep`` (so ``J^1 L = 0``), ``Lpt = L (L^T L)^-1``, random SPD M^1 and its inverse,
+    ``Z = (J^1 M^1^-1 J^1T)^-1 J^1 M^1^-1`` (so ``Z J^1T = 1``), ``M_L = L^T M^1 L``, ``C_L = L^T C^1``,
+    ``G_L = L^T G^1``, ``h1 = C^1 zeta' + G^1``, B^1 invertible and its inverse; ``zetad`` (nz,)."""
+    nz, nxi = dims.nz, dims.nxi
+    red = Reduced(dims, dims.nq)  # a planar root, two wheels and the arm: nv = 5 + n
+    red.w[:] = rng.uniform(-1.0, 1.0, red.w.size)
+    dep, xz = dims.dependent_xi, dims.zeta_xi
+    red.J1[dep] = rng.choice((-1.0, 1.0)) * rng.uniform(0.5, 1.5)
+    L = np.zeros((nxi, nz))
+    L[xz, np.arange(nz)] = 1.0
+    L[dep, :] = -red.J1[xz] / red.J1[dep]
+    red.L[:] = L
+    red.Lpt[:] = L @ np.linalg.inv(L.T @ L)
+    A = rng.uniform(-1.0, 1.0, (nxi, nxi))
+    red.M1[:] = A @ A.T + nxi * np.eye(nxi)
+    red.M1inv[:] = np.linalg.inv(red.M1)
+    jm = red.J1 @ red.M1inv
+    red.Z[:] = jm / float(jm @ red.J1)
+    red.ML[:] = L.T @ red.M1 @ L
+    red.CL[:] = L.T @ red.C1
+    red.GL[:] = L.T @ red.G1
+    red.zetad[:] = zetad
+    red.h1[:] = red.C1 @ zetad + red.G1
+    red.B1[:] = rng.uniform(-1.0, 1.0, (nxi, dims.ntau)) + 3.0 * np.eye(nxi)
+    red.B1inv[:] = np.linalg.inv(red.B1)
+    return red
+
+
+def random_input(dims: Dims, rng: np.random.Generator, t: float = 0.7) -> ControlInput:
+    """A control input for ``dims`` at time ``t``: random measurement and reference, a ``random_reduced``."""
+    nz = dims.nz
+    inp = ControlInput.zeros(dims)
+    inp.t, inp.dt = t, 1e-3
+    for a in (inp.zeta, inp.zeta_dot, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot):
+        a[:] = rng.uniform(-1.0, 1.0, nz)
+    inp.lambda_h = 9.0 + rng.uniform(-1.0, 1.0)
+    inp.lambda_ref = 10.0 + rng.uniform(-1.0, 1.0)
+    inp.red = random_reduced(dims, rng, inp.zeta_dot)
+    return inp

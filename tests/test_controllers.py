@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from reference_laws import REFERENCES
+from reference_laws import REFERENCES, SEVEN, random_input
 
 from mobman_mj import controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
@@ -169,38 +169,54 @@ def test_bad_gains_and_names_are_named():
 
 
 COMPILED = sorted(n for n, law in controllers.registered().items() if issubclass(law, controllers.CompiledLaw))
+#: gains by law; "ramp" stands for a per-coordinate list 1.0 .. 3.0 sized by the robot
 VARIANTS = [
     *((name, {}) for name in COMPILED),
     *((name, {"K_fi": 3.0, "compensate_bias": True}) for name in ("model_based", "robust", "adaptive_robust")),
-    ("pd", {"K_f": 0.2, "K_fi": 1.0}),
+    ("pd", {"K_f": 0.2, "K_fi": 1.0, "K_pd": "ramp", "K_dd": "ramp"}),
     ("adaptive_robust", {"feedforward": True, "delta_floor": 0.05}),
+    *((name, {"K_zeta": "ramp", "K_p": "ramp", "K_i": "ramp"}) for name in ("model_based", "adaptive_robust_plus")),
 ]
+#: the robots the kernels are checked on: the seed's, with its nominal model's reduction or random numbers, and
+#: a 7-joint arm with random numbers (``reference_laws.random_reduced``)
+ROBOTS = ("two_link", "two_link_random", "seven_random")
 
 
 def test_every_compiled_law_has_a_plain_reference():
     assert set(COMPILED) <= set(REFERENCES), "add the law's NumPy reference to tests/reference_laws.py"
 
 
+def _sized(gains: dict, nz: int) -> dict:
+    return {k: tuple(np.linspace(1.0, 3.0, nz)) if v == "ramp" else v for k, v in gains.items()}
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
 @pytest.mark.parametrize(("name", "gains"), VARIANTS, ids=[f"{n}-{i}" for i, (n, _) in enumerate(VARIANTS)])
-def test_compiled_law_matches_its_plain_reference_bit_for_bit(name, gains, reduction):
+def test_compiled_law_matches_its_plain_reference_bit_for_bit(name, gains, robot, reduction):
     """``compute`` runs each built-in law's numba kernel; ``tests/reference_laws.py`` has the plain NumPy form
     (signals, law, (21)) through the public interface. Over a sequence of steps (integrators and estimates
     evolving) the torques, the report, the signals and the estimates must be identical, not merely close: the
-    closed loop amplifies last-bit differences."""
+    closed loop amplifies last-bit differences. On the seed's robot with its reduction and with random numbers,
+    and on a 7-joint arm with random numbers: the kernels must equal the references whatever the numbers."""
     from mobman_mj import blas as _blas
 
-    fast, ref = controllers.make(name, **gains), REFERENCES[name](**gains)
+    dims = SEVEN if robot == "seven_random" else TWO_LINK
+    gains = _sized(gains, dims.nz)
+    fast, ref = controllers.make(name, dims=dims, **gains), REFERENCES[name](dims=dims, **gains)
     assert isinstance(fast, controllers.CompiledLaw) and not isinstance(ref, controllers.CompiledLaw)
     rng = np.random.default_rng(6)
     for k in range(30):
-        inp = _input(reduction, rng, t=0.05 * k)
+        t = 0.05 * k
+        inp = _input(reduction, rng, t=t) if robot == "two_link" else random_input(dims, rng, t=t)
         tf = fast.compute(inp).copy()
         tr = ref.compute(inp).copy()
+        assert tf.shape == (dims.ntau,) and np.isfinite(tf).all()
         if _blas.EXACT:
             np.testing.assert_array_equal(tf, tr)
             for attr in ("e", "e_dot", "zeta_r_dot", "zeta_r_ddot", "r", "int_r", "u"):
                 np.testing.assert_array_equal(getattr(fast, attr), getattr(ref, attr), err_msg=attr)
             np.testing.assert_array_equal(fast.diag.w, ref.diag.w)  # r, e, LTua, c_hat, e_lambda, u_b, delta
+            np.testing.assert_array_equal(fast.report_block, ref.report_block)
             assert fast.int_e_lambda == ref.int_e_lambda
             if hasattr(fast, "c_hat"):
                 np.testing.assert_array_equal(fast.c_hat, ref.c_hat)
