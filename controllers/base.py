@@ -143,9 +143,12 @@ def state_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
 #: the state's field names, in the table's order; a kernel finds field ``name`` at offset ``ix[SF[name]]``
 STATE_NAMES = tuple(name for name, _ in state_fields(TWO_LINK))
 SF = {name: i for i, name in enumerate(STATE_NAMES)}
+# (each constant bound to its field by name: a field added or moved in the table cannot shift them)
 (SF_REP_R, SF_REP_E, SF_REP_LTUA, SF_REP_C, SF_REP_EL, SF_REP_UB, SF_REP_DELTA, SF_E, SF_ED, SF_ZR1, SF_ZR2, SF_R,
  SF_INT_R, SF_INT_EL, SF_U, SF_TAU, SF_PSI, SF_W, SF_CHAT, SF_PHI, SF_TMP_XI, SF_TMP_Z, SF_TMP_Z2) = (
-    SF[n] for n in STATE_NAMES)  # fmt: skip
+    SF[n] for n in ("rep_r", "rep_e", "rep_LTua", "rep_c_hat", "rep_e_lambda", "rep_u_b", "rep_delta", "e", "e_dot",
+                    "zeta_r_dot", "zeta_r_ddot", "r", "int_r", "int_e_lambda", "u", "tau", "psi", "w", "c", "phi",
+                    "tmp_xi", "tmp_z", "tmp_z2"))  # fmt: skip
 
 #: the report block's fields (the first of the state), by the name ``report_layout`` gives each
 REPORT_NAMES = {"rep_r": "r", "rep_e": "e", "rep_LTua": "LTua", "rep_c_hat": "c_hat", "rep_e_lambda": "e_lambda",
@@ -168,8 +171,12 @@ S_REP_R, S_REP_C, S_REP_DELTA = _REP2["r"][0], _REP2["c_hat"][0], _REP2["delta"]
 #: the parameters every compiled law packs first into its parameter vector, by name (a law appends its own:
 #: ``CompiledLaw.param_names``); their lengths come from the gains' declarations (``Gains.size``)
 COMMON_PARAM_NAMES = ("K_zeta", "K_p", "K_i", "K_f", "K_fi", "compensate_bias")
-#: a kernel finds parameter ``name`` at offset ``ix[len(STATE_NAMES) + position of name]`` (``param_index``)
-PF_KZ, PF_KP, PF_KI, PF_KF, PF_KFI, PF_COMP = (len(STATE_NAMES) + i for i in range(len(COMMON_PARAM_NAMES)))
+#: a kernel finds parameter ``name`` at offset ``ix[PF[name]]``: after the state's offsets, in the parameters'
+#: order (``CompiledLaw.param_index`` for a law's own)
+PF = {name: len(STATE_NAMES) + i for i, name in enumerate(COMMON_PARAM_NAMES)}
+PF_KZ, PF_KP, PF_KI, PF_KF, PF_KFI, PF_COMP = (
+    PF[n] for n in ("K_zeta", "K_p", "K_i", "K_f", "K_fi", "compensate_bias")
+)
 
 
 class Diagnostics:
@@ -233,6 +240,7 @@ class Controller(ABC):
         nz, nxi, ntau = dims.nz, dims.nxi, dims.ntau
         fields = state_fields(dims)
         self._state_at, size = offsets(fields)
+        self._iel = self._state_at["int_e_lambda"]
         self._s = np.zeros(size)
         s = self._s
         #: what the law reports each step, by name: (offset, length) in ``report_block``
@@ -268,11 +276,11 @@ class Controller(ABC):
 
     @property
     def int_e_lambda(self) -> float:
-        return float(self._s[self._state_at["int_e_lambda"]])
+        return float(self._s[self._iel])
 
     @int_e_lambda.setter
     def int_e_lambda(self, v: float) -> None:
-        self._s[self._state_at["int_e_lambda"]] = v
+        self._s[self._iel] = v
 
     def reset(self) -> None:
         """Forget the integrators and estimates (called at the start of a run)."""
