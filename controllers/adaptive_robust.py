@@ -19,6 +19,18 @@ bound ``c^T Psi_r`` must exceed ``||mu||``, whose y entry grows with
 ``Psi_r`` does not depend on theta; where it falls short, r leaves the boundary
 layer and only ``K_p r`` is left to hold it.
 
+``inertia_metric`` (an option, off in the seed's law) measures r in the nominal
+model's metric: ``||r||_M = sqrt(r^T M^_L r)`` in place of ``||r||`` in (38) and (40),
+and the robust term ``-M^_L r sum_i c_i Psi_i^2 / (||r||_M Psi_i + delta_i)``. With
+``V = r^T M_L r / 2 + ...`` the proof of Theorem 3.3 goes through with the bound read
+in the dual norm, ``||mu||_{M^_L^-1} <= c^T Psi_r``: ``r^T mu <= ||r||_M ||mu||_{M^-1}``,
+and the robust term gives ``-||r||_M^2 sum_i c_i Psi_i^2 / (||r||_M Psi_i + delta_i) <=
+-||r||_M c^T Psi_r + sum_i c_i delta_i``. The printed term applies one gain to every
+coordinate; on an arm whose M_L spans orders of magnitude (TIAGo: 67 kg on x, 1e-4
+kg m^2 on the wrist roll) a gain that covers the platform's ``mu`` drives the
+wrist's discrete loop unstable at the plant's timestep; through M^_L each
+coordinate gets the gain its inertia can take.
+
 Compiled; its plain NumPy reference is ``tests/reference_laws.py``.
 """
 
@@ -29,7 +41,7 @@ from dataclasses import dataclass
 
 import numba
 
-from mobman_mj.blas import dot
+from mobman_mj.blas import dot, matvec
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
     PF_COMP,
@@ -42,6 +54,7 @@ from mobman_mj.controllers.base import (
     SF_REP_LTUA,
     SF_TMP_XI,
     SF_TMP_Z,
+    SF_TMP_Z2,
     SF_W,
     CompiledLaw,
     ControlInput,
@@ -55,7 +68,7 @@ from mobman_mj.controllers.base import (
     k_signals,
 )
 from mobman_mj.controllers.gains import MotionForceGains, gain
-from mobman_mj.reduction import field_vec
+from mobman_mj.reduction import R_ML, field_mat, field_vec
 
 
 @dataclass(frozen=True)
@@ -71,13 +84,15 @@ class AdaptiveRobustGains(MotionForceGains):
                               doc="leakage at t = 0: omega_scale / (1 + t)^2")  # fmt: skip
     omega_floor: float = gain(0.0, unit="1/s", minimum=0.0, doc="lower bound of the leakage (note E12; seed: 0)")
     feedforward: bool = gain(False, unit="", doc="add the nominal Phi^ of (26) to L^T u_a (seed: false)")
+    inertia_metric: bool = gain(False, unit="", doc="measure r in the nominal M_L's metric (see the module "
+                                "docstring; seed: false)")  # fmt: skip
 
 
 class AdaptiveRobust(CompiledLaw):
     name = "adaptive_robust"
     summary = "seed (38)-(41): adapted bounds c_i, leakage omega(t) (E2-E4)"
     Gains = AdaptiveRobustGains
-    param_names = ("gamma", "feedforward")
+    param_names = ("gamma", "feedforward", "inertia_metric")
 
     def __init__(self, gains=None, **overrides):
         super().__init__(gains, **overrides)
@@ -100,6 +115,7 @@ class AdaptiveRobust(CompiledLaw):
 
 
 PF_GAMMA, PF_FF = AdaptiveRobust.param_index("gamma"), AdaptiveRobust.param_index("feedforward")
+PF_METRIC = AdaptiveRobust.param_index("inertia_metric")
 
 
 @numba.njit(cache=True)
@@ -110,7 +126,14 @@ def _step(dt, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, delta, o
     psi = field_vec(s, ix, SF_PSI, N_ESTIMATES)
     w = field_vec(s, ix, SF_W, N_ESTIMATES)
     r = field_vec(s, ix, SF_R, nz)
-    nr = math.sqrt(dot(r, r))
+    metric = p[ix[PF_METRIC]] != 0.0
+    if metric:  # ||r||_M and the robust term's direction M^_L r (see the module docstring)
+        Mr = field_vec(s, ix, SF_TMP_Z2, nz)
+        matvec(field_mat(redw, ro, R_ML, nz, nz), r, Mr)
+        nr = math.sqrt(dot(r, Mr))
+    else:
+        Mr = r
+        nr = math.sqrt(dot(r, r))
     # w_i = Psi_i^2 / (||r|| Psi_i + delta_i)
     for i in range(N_ESTIMATES):
         w[i] = psi[i] * psi[i] / (nr * psi[i] + delta)
@@ -118,7 +141,7 @@ def _step(dt, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, delta, o
     cw = dot(c, w)
     LTua = field_vec(s, ix, SF_REP_LTUA, nz)
     for i in range(nz):
-        LTua[i] = k_feedback(p, s, ix, i) - r[i] * cw
+        LTua[i] = k_feedback(p, s, ix, i) - Mr[i] * cw
     if p[ix[PF_FF]] != 0.0:
         phi = field_vec(s, ix, SF_PHI, nz)
         k_phi_m(redw, ro, s, ix, phi)

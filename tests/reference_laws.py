@@ -103,10 +103,12 @@ class RefAdaptiveRobust(Controller):
     def law(self, inp):
         delta, omega = self.delta(inp.t), self.omega(inp.t)
         psi = psi_r(self.zeta_r_ddot, self.zeta_r_dot, inp.zeta_dot, self.psi)
-        nr = math.sqrt(float(self.r @ self.r))
+        # the robust term's direction and r's norm: Euclidean (the seed's) or in the nominal M_L's metric
+        Mr = inp.red.ML @ self.r if self.gains.inertia_metric else self.r
+        nr = math.sqrt(float(self.r @ Mr))
         np.divide(psi * psi, nr * psi + delta, out=self._w)  # w_i = Psi_i^2 / (||r|| Psi_i + delta_i)
         c = self.c_hat
-        LTua = self.feedback() - self.r * float(c @ self._w)
+        LTua = self.feedback() - Mr * float(c @ self._w)
         if self.gains.feedforward:
             red = inp.red
             LTua += red.ML @ self.zeta_r_ddot + red.CL @ self.zeta_r_dot + red.GL

@@ -176,6 +176,8 @@ VARIANTS = [
     ("pd", {"K_f": 0.2, "K_fi": 1.0, "K_pd": "ramp", "K_dd": "ramp"}),
     ("adaptive_robust", {"feedforward": True, "delta_floor": 0.05}),
     *((name, {"K_zeta": "ramp", "K_p": "ramp", "K_i": "ramp"}) for name in ("model_based", "adaptive_robust_plus")),
+    ("adaptive_robust", {"inertia_metric": True}),
+    ("adaptive_robust_plus", {"inertia_metric": True, "K_p": "ramp", "K_i": "ramp"}),
 ]
 #: the robots the kernels are checked on: the seed's, with its nominal model's reduction or random numbers, and
 #: a 7-joint arm with random numbers (``reference_laws.random_reduced``)
