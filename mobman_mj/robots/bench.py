@@ -111,6 +111,63 @@ def step_cost(desc: RobotDescription, *, steps: int = 1000, batches: int = 9) ->
     )
 
 
+def with_arm(desc: RobotDescription, n: int) -> RobotDescription:
+    """``desc`` with only its first ``n`` arm joints; the others held at their ``press_configuration`` values."""
+    import dataclasses
+
+    held = tuple(zip(desc.arm_joints[n:], desc.press_configuration[n:], strict=True))
+    return dataclasses.replace(
+        desc, arm_joints=desc.arm_joints[:n], press_configuration=desc.press_configuration[:n],
+        held_joints=desc.held_joints + held,
+    )  # fmt: skip
+
+
+def reduction_cost(desc: RobotDescription, ns: tuple[int, ...], *, calls: int = 2000, batches: int = 5) -> dict:
+    """us per ``Reduction.evaluate`` of ``desc`` with its first n arm joints (the rest held), for each n of ``ns``,
+    at its start on the table with a random zeta'; the median over ``batches`` of ``calls`` calls, the robots'
+    batches alternating. Also the part spent in Pinocchio's calls alone (``computeJointJacobians``, ``crba``, the
+    Coriolis matrix, gravity, the Jacobians' time variation, as ``evaluate`` makes them)."""
+    import pinocchio as pin
+
+    from mobman_mj.robots.setup import build_robot
+
+    setups = {n: build_robot(with_arm(desc, n)) for n in ns}
+    rng = np.random.default_rng(0)
+    args = {n: (s.q0, rng.uniform(-0.2, 0.2, s.dims.nz)) for n, s in setups.items()}
+
+    def whole(n: int) -> float:
+        red, (q, zd) = setups[n].reduction, args[n]
+        t0 = time.perf_counter_ns()
+        for _ in range(calls):
+            red.evaluate(q, zd)
+        return (time.perf_counter_ns() - t0) / calls / 1e3
+
+    def pinocchio_part(n: int) -> float:
+        red, (q, _zd) = setups[n].reduction, args[n]
+        nom, qp, v = red.nominal, red.pinocchio_configuration(q), red.out.v.copy()
+        model, data, fid, world = nom.model, nom.data, nom.tip_frame, pin.LOCAL_WORLD_ALIGNED
+        t0 = time.perf_counter_ns()
+        for _ in range(calls):
+            pin.computeJointJacobians(model, data, qp)
+            pin.getFrameJacobian(model, data, fid, world)
+            pin.crba(model, data, qp)
+            pin.computeCoriolisMatrix(model, data, qp, v)
+            pin.computeGeneralizedGravity(model, data, qp)
+            pin.computeJointJacobiansTimeVariation(model, data, qp, v)
+            pin.getFrameJacobianTimeVariation(model, data, fid, world)
+        return (time.perf_counter_ns() - t0) / calls / 1e3
+
+    for n in ns:
+        whole(n)
+    t: dict[int, list[float]] = {n: [] for n in ns}
+    p: dict[int, list[float]] = {n: [] for n in ns}
+    for _ in range(batches):
+        for n in ns:
+            t[n].append(whole(n))
+            p[n].append(pinocchio_part(n))
+    return {n: (float(np.median(t[n])), float(np.median(p[n])), setups[n].reduction.nominal.model.nv) for n in ns}
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
     import sys
@@ -122,6 +179,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robot", default="tiago", help="a robot of mobman_mj.robots (default tiago)")
     ap.add_argument("--steps", type=int, default=1000, help="mj_step calls per batch (default 1000)")
     ap.add_argument("--batches", type=int, default=9, help="batches of each plant (default 9; the median is given)")
+    ap.add_argument(
+        "--reduction",
+        action="store_true",
+        help="also the cost of Reduction.evaluate for 2 to all of the robot's arm joints (the rest held)",
+    )
     args = ap.parse_args(argv)
     try:
         if args.steps < 1 or args.batches < 1:
@@ -139,6 +201,13 @@ def main(argv: list[str] | None = None) -> int:
     lo, hi = min(c.ratio_per_batch), max(c.ratio_per_batch)
     paired = float(np.median(c.ratio_per_batch))
     print(f"  ratio {c.robot} / 2-link = {c.ratio:.2f}   (pairs of batches: median {paired:.2f}, {lo:.2f}..{hi:.2f})")
+    if args.reduction:
+        desc = get(args.robot)
+        cost = reduction_cost(desc, tuple(range(2, len(desc.arm_joints) + 1)), batches=args.batches)
+        print(f"Reduction.evaluate of {c.robot} with n arm joints (the rest held), median of {args.batches} batches:")
+        for n, (us, pin_us, nv) in cost.items():
+            rest = us - pin_us
+            print(f"  n = {n}  nv = {nv:2d}  {us:7.2f} us  (Pinocchio {pin_us:6.2f} us, the rest {rest:6.2f} us)")
     return 0
 
 
