@@ -457,6 +457,12 @@ def _sections(text: str) -> tuple[str, ...]:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.scenario is not None:  # issue 16: a scenario's closed loop against its own robot's mj_step
+        from mobman_mj.scenario_bench import print_scenario_loop, scenario_loop
+
+        steps, repeat = (min(args.steps, 300), 1) if args.quick else (args.steps, args.repeat)
+        print_scenario_loop(scenario_loop(args.scenario, args.controller, steps=steps, repeat=repeat))
+        return 0
     if args.sweep:  # issue 14: Dask's speed-up and overhead per run (mobman_mj/sweep/bench.py)
         from mobman_mj.sweep import bench as sweep_bench
 
@@ -654,6 +660,14 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sweep", action="store_true",
                    help="instead: a sweep on a local Dask cluster, the speed-up of 2 workers over 1 and the overhead "
                         "per run (mobman_mj/sweep/bench.py)")  # fmt: skip
+    p.add_argument("--scenario", default=None,
+                   help="instead: that scenario's closed loop against its robot's raw mj_step "
+                        "(mobman_mj/scenario_bench.py), e.g. tiago_table")  # fmt: skip
+    p.add_argument(
+        "--controller",
+        default="adaptive_robust_plus",
+        help="the law of --scenario's closed loop (default adaptive_robust_plus)",
+    )
     p.add_argument("--start-repeat", type=argtypes.whole(1), default=5, dest="start_repeat",
                    help="fresh processes per warm start-up figure; the median is printed (default 5)")  # fmt: skip
     p.add_argument("--user-long-s", type=argtypes.seconds, default=300.0, dest="user_long_s",
