@@ -152,6 +152,11 @@ class NominalModel:
             raise UnknownNameError("frame", tip, frames)
         return cls(model, model.createData(), model.getFrameId(tip), variation, Path(path))
 
+    def reset_data(self) -> None:
+        """A fresh Pinocchio data (``model.createData()``), so that nothing an earlier evaluation left in the old
+        one carries into the next; a ``Reduction`` over this model binds to it at its next evaluation."""
+        self.data = self.model.createData()
+
 
 # --- dynamics terms, Pinocchio style: free functions of (model, data, q, v) -------------
 

@@ -315,6 +315,9 @@ class Plant:
         self._qacc = self.data.qacc
         self._warnings = self.data.warning.number
         self.rest_height = float(m.body_pos[self.platform_body][2])
+        # what a run may change in the model through this class's methods, as built (``rewind`` restores it)
+        self._built_payload = (float(m.body_mass[self.payload_body]), m.body_inertia[self.payload_body].copy())
+        self._built_wheel_friction = m.geom_friction[self.wheel_geoms].copy()
 
     @classmethod
     def from_mjcf(
@@ -437,6 +440,24 @@ class Plant:
     def payload_mass(self) -> float:
         """The payload's mass now (kg)."""
         return float(self.model.body_mass[self.payload_body])
+
+    def rewind(self) -> None:
+        """The plant as built (``from_mjcf``), for another run on the same compiled model: MuJoCo's data reset
+        (``mj_resetData``: time 0, ``qpos0``, zero rates, controls, applied forces (a push), warm start and warning
+        counters), no torque applied, and what a run changes in the model through this class's methods back to
+        the built bits: the surface in use (the plane), the wheels' friction, the payload's mass and inertia
+        (then the model's derived constants, ``mj_setConst``, as ``from_mjcf`` left them). The data's buffers stay
+        where they are (the views this class keeps into them stay valid)."""
+        m = self.model
+        mujoco.mj_resetData(m, self.data)
+        self._tau_applied[:] = 0.0
+        self.use_surface(None)
+        m.geom_friction[self.wheel_geoms] = self._built_wheel_friction
+        b, (mass_kg, inertia) = self.payload_body, self._built_payload
+        if m.body_mass[b] != mass_kg or not np.array_equal(m.body_inertia[b], inertia):
+            m.body_mass[b] = mass_kg
+            m.body_inertia[b] = inertia
+            mujoco.mj_setConst(m, mujoco.MjData(m))  # in a scratch data, as set_payload_mass
 
     # --- measure, apply, step ------------------------------------------------------
 
