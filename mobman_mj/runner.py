@@ -83,12 +83,38 @@ class Setup:
     events_at: Callable[[float], str | None] | None
 
 
-def build(scenario: Scenario, *, engine: str | None = None) -> Setup:
-    """The plant (true robot) in ``engine`` (default: the scenario's ``[plant] engine``), the nominal reduction
-    (with the model error) and the initial state."""
-    engine = scenario.plant.engine if engine is None else engine
-    if engine not in ENGINES:
-        raise UnknownNameError("plant", engine, ENGINES)
+@dataclass
+class Models:
+    """What ``build`` compiles, its costly part (MjSpec compile and Pinocchio, 6-10 ms): the MuJoCo plant of the
+    scene with its drive geometry and surface, the nominal model, and the true model the ideal engine integrates
+    (None for MuJoCo's engine).
+
+    A run changes the plant (its MjData; through its methods the payload, the wheels' friction, the surface in
+    use) and the models' Pinocchio data, nothing else of these: ``rewind`` restores all of it, so that one Models
+    serves any number of runs, one at a time, of scenarios with the same build inputs (``sweep.reuse`` keys them).
+    """
+
+    scene: Plant
+    geometry: DriveGeometry
+    surface: PlaneSurface
+    nominal: NominalModel
+    true_model: NominalModel | None = None
+
+    @property
+    def engine(self) -> str:
+        return "mujoco" if self.true_model is None else "ideal"
+
+    def rewind(self) -> None:
+        """As compiled: the plant rewound (``Plant.rewind``), every model with a fresh Pinocchio data."""
+        self.scene.rewind()
+        self.nominal.reset_data()
+        if self.true_model is not None:
+            self.true_model.reset_data()
+
+
+def compile_plant(scenario: Scenario) -> tuple[Plant, DriveGeometry, PlaneSurface]:
+    """The MuJoCo plant of ``scenario`` (scene, ``[plant]`` variation, tip friction, the plant faults' scene
+    geometry, the timestep) and the drive geometry and surface read from its model."""
     path, src = scenario.scene_path, scenario.source
     with _naming("plant", src):
         scene = Plant.from_mjcf(
@@ -99,15 +125,52 @@ def build(scenario: Scenario, *, engine: str | None = None) -> Setup:
         scene.model.opt.timestep = scenario.timestep_s
     with _naming("scene", src):
         geometry, surface = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
-    plant: PlantInterface = scene
-    if engine == "ideal":
+    return scene, geometry, surface
+
+
+def compile_model(scenario: Scenario, part: str) -> NominalModel:
+    """The Pinocchio model of ``scenario``'s scene with the variation of ``part``: "nominal" (the controller's
+    model, with its error) or "plant" (the true robot, for the ideal engine)."""
+    spec = {"nominal": scenario.nominal, "plant": scenario.plant}[part]
+    with _naming(part, scenario.source):
+        return NominalModel.from_mjcf(scenario.scene_path, variation=spec.build())
+
+
+def compile_models(scenario: Scenario, *, engine: str | None = None) -> Models:
+    """``Models`` of ``scenario`` in ``engine`` (default: the scenario's ``[plant] engine``)."""
+    engine = scenario.plant.engine if engine is None else engine
+    if engine not in ENGINES:
+        raise UnknownNameError("plant", engine, ENGINES)
+    scene, geometry, surface = compile_plant(scenario)
+    true_model = compile_model(scenario, "plant") if engine == "ideal" else None
+    return Models(scene, geometry, surface, compile_model(scenario, "nominal"), true_model)
+
+
+def build(scenario: Scenario, *, engine: str | None = None, models: Models | None = None) -> Setup:
+    """The plant (true robot) in ``engine`` (default: the scenario's ``[plant] engine``), the nominal reduction
+    (with the model error) and the initial state.
+
+    ``models``: compiled already (``compile_models`` of a scenario with the same build inputs, as
+    ``sweep.reuse.BuildCache`` keeps them), rewound here and used instead of compiling anew; their engine must
+    be ``engine``. Without, every part is built afresh."""
+    engine = scenario.plant.engine if engine is None else engine
+    if engine not in ENGINES:
+        raise UnknownNameError("plant", engine, ENGINES)
+    if models is None:
+        models = compile_models(scenario, engine=engine)
+    elif models.engine != engine:
+        raise InvalidParameterError("models", models.engine, f"were compiled for the {models.engine} engine, "
+                                    f"not {engine}")  # fmt: skip
+    else:
+        models.rewind()
+    src = scenario.source
+    geometry, surface = models.geometry, models.surface
+    plant: PlantInterface = models.scene
+    if models.true_model is not None:
         with _naming("plant", src):
-            true_model = NominalModel.from_mjcf(path, variation=scenario.plant.build())
-            plant = IdealPlant(scene, true_model, geometry=geometry, surface=surface)
-    with _naming("nominal", src):
-        nominal = NominalModel.from_mjcf(path, variation=scenario.nominal.build())
+            plant = IdealPlant(models.scene, models.true_model, geometry=geometry, surface=surface)
     with _naming("scene", src):
-        red = Reduction(nominal, geometry, surface)
+        red = Reduction(models.nominal, geometry, surface)
     ini = scenario.initial
     with _naming("initial", src):
         q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
@@ -240,6 +303,7 @@ def run_scenario(
     stop: StopRequest | None = None,
     scene_every: int | None = None,
     timings: dict[str, float] | None = None,
+    models: Models | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures.
 
@@ -253,6 +317,8 @@ def run_scenario(
     controller), ``loop`` (the closed loop without the sinks below; on a process's first run it includes
     loading or compiling the compiled kernels), ``metrics`` (its sink, the result, the schema check, the
     file), ``recording`` (the recorder's construction and calls), ``figures`` (the sink and the PNGs).
+    models: the compiled plant and models to run on, rewound first (``build``; a sweep's worker keeps them
+    between runs, ``sweep.reuse``); default: compiled afresh.
     """
     law = law_of(scenario, controller)  # a registered name, module:Name or file.py:Name
     if plant is not None and plant != scenario.plant.engine:
@@ -266,7 +332,7 @@ def run_scenario(
     seed = scenario.seed if seed is None else seed
     tm: dict[str, float] = {} if timings is None else timings
     clock = time.perf_counter()
-    setup = build(scenario)
+    setup = build(scenario, models=models)
     ctrl = make_controller(scenario, controller)
     controller = law.name
     tm["build"] = time.perf_counter() - clock
