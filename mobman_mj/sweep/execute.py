@@ -17,14 +17,15 @@ worker holds only the task it runs, so that a death counts against that task alo
 scheduler applies its own setting (Dask's default is 3 retries: start it with
 ``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=1`` for the same behaviour).
 
-What a worker keeps between runs: only what the process has loaded: the imported modules and numba's compiled
-kernels (loading them from the on-disk cache is most of a worker's first run, 0.3-0.9 s per law). Every run
-builds its scenario (about 1.5 ms), plant and nominal model (MjSpec compile and Pinocchio, 6-10 ms together) and
-controller afresh through ``runner.run_scenario``, as ``mobman run`` does, so a run's bits do not depend on what
-ran before it on that worker (a test compares a row with the same run done alone in a fresh process). Reusing a
-built plant would save those 6-10 ms (under 1 % of a 20 s run's loop) but needs ``runner`` to accept one and to
-reset it (MuJoCo's data, a payload a step changed, what a fault changed in the model): not done yet. (The
-metrics' schema check, once 35 ms a run, is now built once: about 0.8 ms.)
+What a worker keeps between runs: what the process has loaded (the imported modules and numba's compiled
+kernels: loading them from the on-disk cache is most of a worker's first run, 0.3-0.9 s per law), and the plants
+and Pinocchio models it compiled, in one ``reuse.BuildCache`` per process (``worker_cache``): a run whose scene,
+variations, timestep and fault geometry match an earlier run's takes that run's plant and models, rewound to
+their compiled state, instead of compiling them (6-10 ms a run, about 20 times less with them reused: ``mobman
+bench --sweep`` prints the ratio; ``reuse`` says what is keyed, what is rewound and when a run does not reuse).
+The scenario and the controller are built for every run. A run's bits do not depend on what ran before it on that
+worker: a test compares a row with the same run done alone in a fresh process, and another a mixed sequence of
+reused runs with fresh ones. (The metrics' schema check, once 35 ms a run, is built once too: about 0.8 ms.)
 """
 
 from __future__ import annotations
@@ -52,11 +53,25 @@ class SweepError(MobmanError):
     """The sweep could not go on (a cluster that cannot be reached, workers that cannot run the task)."""
 
 
+_cache: Any = None  # this process's reuse.BuildCache, made at its first task (worker_cache)
+
+
+def worker_cache() -> Any:
+    """This process's ``reuse.BuildCache`` (a worker's compiled plants and models, see the module docstring)."""
+    global _cache
+    if _cache is None:
+        from mobman_mj.sweep.reuse import BuildCache
+
+        _cache = BuildCache()
+    return _cache
+
+
 def run_task(task: dict[str, Any]) -> dict[str, Any]:
     """Run one task (``spec.Run.task``) and return ``{run_id, status, reason, metrics (flattened), task_s}``.
 
-    Runs ``runner.run_scenario`` with no outputs (no folder, no recording, no figures, no rows kept). Any exception
-    of the run becomes status ``error`` with the exception as the reason."""
+    Runs ``runner.run_scenario`` with no outputs (no folder, no recording, no figures, no rows kept), on the
+    plant and models of ``worker_cache()``. Any exception of the run becomes status ``error`` with the exception
+    as the reason."""
     t0 = time.perf_counter()
     out: dict[str, Any] = {"run_id": task["run_id"]}
     try:
@@ -65,8 +80,9 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         from mobman_mj.runner import run_scenario
 
         sc = scn.from_dict(task["scenario"])
-        m = run_scenario(sc, task["controller"], out_dir=None, record=False, figures=False, keep_rows=False,
-                         seed=task["seed"], plant=task["plant"]).metrics  # fmt: skip
+        with worker_cache().checkout(sc, task["plant"]) as models:
+            m = run_scenario(sc, task["controller"], out_dir=None, record=False, figures=False, keep_rows=False,
+                             seed=task["seed"], plant=task["plant"], models=models).metrics  # fmt: skip
         if (m["plant"], m["seed"]) != (task["plant"], task["seed"]):  # the row's columns say what ran
             raise RuntimeError(f"ran plant {m['plant']} seed {m['seed']}, not {task['plant']} {task['seed']}")
         out.update(status=m["status"], reason=m["reason"], metrics=res.flatten(m))
