@@ -527,3 +527,5 @@ def test_bench_sweep_prints_the_speed_up_and_the_overhead(capsys):
     out = capsys.readouterr().out
     assert "speed-up of 2 workers over 1" in out and "(target >= 1.8)" in out
     assert "overhead per run" in out and "(target <= 5%)" in out
+    for engine in ("mujoco", "ideal"):
+        assert f"build per run ({engine} engine" in out and "plant and models reused" in out

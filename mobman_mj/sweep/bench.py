@@ -13,8 +13,11 @@ its compiled kernels). Each timed sweep goes from submitting the tasks to the la
 * overhead per run, on the 1-worker sweep: (elapsed - the sum of the tasks' own time) / runs, which is the
   scheduling, the transfers and the writing of the result (the worker waits for its next task meanwhile), as a
   fraction of the loop time (``timing.wall_s``) of one ``RUN_S`` run of the law measured in this process; and,
-  printed beside it, what each task spends outside the loop (validating the scenario, building the plant and
-  nominal model, the metrics).
+  printed beside it, what each task spends outside the loop (validating the scenario, the build with the
+  worker's plant and models reused, the metrics);
+* the build per run, in this process (``build_times``): the plant, the models, the reduction and the controller
+  built afresh (as ``mobman run``) against taken from a worker's ``reuse.BuildCache`` and rewound (as a sweep's
+  worker does), for the MuJoCo and the ideal engine, and their ratio.
 
 Targets (issue 14; printed, not asserted): speed-up >= 1.8 on a 2-core machine, overhead <= 5 %.
 """
@@ -31,6 +34,9 @@ import numpy as np
 CONTROLLER = "adaptive_robust"
 RUN_S = 20.0
 RUNS = 8
+#: runs (each way) and their simulated length (s) of the build's measure (``build_times``)
+BUILD_RUNS = 20
+BUILD_RUN_S = 0.05
 TARGET_SPEEDUP = 1.8
 TARGET_OVERHEAD = 0.05
 
@@ -51,6 +57,32 @@ def _warm(controller: str) -> float:
     t0 = time.perf_counter()
     run_scenario(scn.resolve("paper"), controller, duration_s=0.05, record=False, figures=False, keep_rows=False)
     return time.perf_counter() - t0
+
+
+def build_times(scenario: str, controller: str, runs: int) -> tuple[float, float]:
+    """Median seconds per run of ``runner.run_scenario``'s build (its ``timings["build"]``: plant, nominal model,
+    reduction, controller) over ``runs`` short runs of ``scenario`` each way, alternated: compiled afresh, and
+    taken from a ``reuse.BuildCache`` (taking them counted: the keys, the pools) and rewound. Returns
+    ``(fresh_s, reused_s)``; one run each way beforehand (the cache's compile, the kernels' loading) is not
+    counted."""
+    from mobman_mj import scenario as scn
+    from mobman_mj.runner import run_scenario
+    from mobman_mj.sweep.reuse import BuildCache
+
+    sc = scn.resolve(scenario)
+    cache = BuildCache()
+    kw = {"duration_s": BUILD_RUN_S, "record": False, "figures": False, "keep_rows": False}
+    fresh, reused = [], []
+    for _ in range(runs + 1):
+        tm: dict[str, float] = {}
+        run_scenario(sc, controller, timings=tm, **kw)
+        fresh.append(tm["build"])
+        t0 = time.perf_counter()
+        with cache.checkout(sc) as models:
+            taken = time.perf_counter() - t0
+            run_scenario(sc, controller, timings=tm, models=models, **kw)
+        reused.append(taken + tm["build"])
+    return float(np.median(fresh[1:])), float(np.median(reused[1:]))
 
 
 def _timed_sweep(client, sweep, folder: Path, on_workers) -> tuple[float, list[dict]]:
@@ -78,6 +110,11 @@ def main(quick: bool = False) -> int:
     loop_s = base.metrics["timing"]["wall_s"] * (RUN_S / run_s)
     scaled = "" if run_s == RUN_S else f" ({run_s:g} s run's x {RUN_S / run_s:g}, --quick)"
     print(f"  loop of one {RUN_S:g} s run in this process: {loop_s:.3f} s{scaled}")
+    n = 5 if quick else BUILD_RUNS
+    for name, engine in (("paper", "mujoco"), ("paper_ideal", "ideal")):
+        fresh, reused = build_times(name, CONTROLLER, n)
+        print(f"  build per run ({engine} engine, {name}; median of {n}): fresh {fresh * 1e3:.2f} ms, plant and "
+              f"models reused {reused * 1e3:.2f} ms: {fresh / reused:.1f}x less")  # fmt: skip
     sweep = spec.from_dict({"name": "bench", "scenario": "paper", "controllers": [CONTROLLER], "seeds": runs,
                             "set": {"duration_s": run_s}})  # fmt: skip
     t0 = time.perf_counter()
@@ -101,7 +138,7 @@ def main(quick: bool = False) -> int:
     print(f"  1 worker: {t1:.2f} s ({t1 / runs:.3f} s per run; loops {loops:.2f} s, tasks {tasks:.2f} s); "
           f"2 workers: {t2:.2f} s")  # fmt: skip
     print(f"  per run outside the task (scheduling, transfer, writing the row): {outside * 1e3:.1f} ms; inside the "
-          f"task outside the loop (scenario, plant and nominal model, metrics): {inside * 1e3:.1f} ms")  # fmt: skip
+          f"task outside the loop (scenario, build, metrics): {inside * 1e3:.1f} ms")  # fmt: skip
     loops2 = float(np.sum([r["timing.wall_s"] for r in rows2]))
     share1 = float(np.sum([r["timing.cpu_s"] for r in rows1])) / loops
     share2 = float(np.sum([r["timing.cpu_s"] for r in rows2])) / loops2
