@@ -85,7 +85,7 @@ class Setup:
 
 @dataclass
 class Models:
-    """What ``build`` compiles, its costly part (MjSpec compile and Pinocchio, 6-10 ms): the MuJoCo plant of the
+    """What ``build`` compiles, its costly part (MjSpec compile and Pinocchio, 8-12 ms): the MuJoCo plant of the
     scene with its drive geometry and surface, the nominal model, and the true model the ideal engine integrates
     (None for MuJoCo's engine).
 

@@ -21,11 +21,12 @@ What a worker keeps between runs: what the process has loaded (the imported modu
 kernels: loading them from the on-disk cache is most of a worker's first run, 0.3-0.9 s per law), and the plants
 and Pinocchio models it compiled, in one ``reuse.BuildCache`` per process (``worker_cache``): a run whose scene,
 variations, timestep and fault geometry match an earlier run's takes that run's plant and models, rewound to
-their compiled state, instead of compiling them (6-10 ms a run, about 20 times less with them reused: ``mobman
-bench --sweep`` prints the ratio; ``reuse`` says what is keyed, what is rewound and when a run does not reuse).
-The scenario and the controller are built for every run. A run's bits do not depend on what ran before it on that
-worker: a test compares a row with the same run done alone in a fresh process, and another a mixed sequence of
-reused runs with fresh ones. (The metrics' schema check, once 35 ms a run, is built once too: about 0.8 ms.)
+their compiled state, instead of compiling them (the build, 8-12 ms a run afresh, takes about 1 ms with them
+reused, 8-10 times less: ``mobman bench --sweep`` prints both; ``reuse`` says what is keyed, what is rewound and
+when a run does not reuse). The scenario and the controller are built for every run. A run's bits do not depend
+on what ran before it on that worker: a test compares a row with the same run done alone in a fresh process, and
+another a mixed sequence of reused runs with fresh ones. (The metrics' schema check, once 35 ms a run, is built
+once too: about 0.8 ms.)
 """
 
 from __future__ import annotations

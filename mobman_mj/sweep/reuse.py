@@ -9,7 +9,8 @@ first:
   timestep, the ``[plant]`` variation (scale, body scales, payload), the tip friction, and the plant faults that
   add scene geometry (their index and table: ``surface_step``, ``surface_gap``, ``friction_patch``);
 * Pinocchio models, keyed by ``model_key``: the scene and a variation, as the nominal model (``[nominal]``) or as
-  the ideal engine's true robot (``[plant]``); one compiled model serves both roles.
+  the ideal engine's true robot (``[plant]``): one pool, so that a model compiled as a run's nominal model
+  serves as another's true robot where their variations match.
 
 Everything else is built for every run: the controller, the reductions, the ideal plant (its integrator state),
 the initial state and the payload steps' schedule (``runner.build``). What a run changes in what it reuses is
@@ -17,9 +18,9 @@ restored before the next (``runner.Models.rewind``): the plant's MjData (``mj_re
 controls, the applied forces of a push, warm start, warning counters), the applied torques, and what the
 plant's methods change in its model (the payload a step or a drop set, with the model's derived constants; the
 wheels' friction a patch set; the surface tiles in use); each Pinocchio model gets a fresh data. The tests compare
-every array of a rewound plant's model and data with a fresh build, after each of the plant's methods, and a
-mixed sequence of runs (two scenarios interleaved, seeds, payload steps, faults, the ideal engine) with fresh runs,
-metric for metric.
+every array of a plant's model and data, rewound after every one of its methods that changes it, with a fresh
+build's, and a mixed sequence of runs (scenarios interleaved, seeds, payload steps, faults, an abort, the ideal
+engine) with fresh runs, metric for metric and row for row.
 
 Where a run does not reuse (the rule): a run whose scenario's keys have no free entry compiles its own (the first
 run of a key, or a key evicted since; a second run of the same key at the same time, on another thread of the
