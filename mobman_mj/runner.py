@@ -332,7 +332,7 @@ def run_scenario(
     seed = scenario.seed if seed is None else seed
     tm: dict[str, float] = {} if timings is None else timings
     clock = time.perf_counter()
-    setup = build(scenario, models=models)
+    setup = build(scenario) if models is None else build(scenario, models=models)  # (the seam tests patch)
     ctrl = make_controller(scenario, controller)
     controller = law.name
     tm["build"] = time.perf_counter() - clock
