@@ -404,9 +404,12 @@ def scenario_dims(sc: Scenario) -> Dims:
 
 def _check_robot(sc: Scenario, need) -> Dims:
     """What a described robot's scenario may not use, and its sizes."""
-    from mobman_mj.robots import registered
+    from mobman_mj.robots import ROBOTS
 
-    need(sc.robot in registered(), "robot", f"must be one of {', '.join(registered())}; got {short_repr(sc.robot)}")
+    need(sc.robot in ROBOTS, "robot", f"must be one of {', '.join(ROBOTS)}; got {short_repr(sc.robot)}")
+    n_arm = len(ROBOTS[sc.robot].arm_joints)
+    need(len(sc.initial.arm) in (0, n_arm), "initial.arm",
+         f"must give the {n_arm} arm joints of {sc.robot} (rad), or be left out")  # fmt: skip
     dims = scenario_dims(sc)
     need(sc.plant.engine == "mujoco", "plant.engine", f"the ideal plant models the 2-link robot only, not {sc.robot}")
     need(not sc.faults, "faults", f"the fault kinds act on the 2-link robot's plant; {sc.robot} has none yet")
@@ -415,8 +418,6 @@ def _check_robot(sc: Scenario, need) -> Dims:
         need(spec.payload_kg == 0, f"{part}.payload_kg", f"not available on {sc.robot}")
     need(not sc.plant.payload_steps, "plant.payload_steps", f"not available on {sc.robot}")
     need(sc.plant.tip_friction == 0, "plant.tip_friction", f"not available on {sc.robot} (its tip is frictionless)")
-    need(len(sc.initial.arm) in (0, dims.n_arm), "initial.arm",
-         f"must give the {dims.n_arm} arm joints of {sc.robot} (rad), or be left out")  # fmt: skip
     return dims
 
 
