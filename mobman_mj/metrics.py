@@ -2,8 +2,12 @@
 
 ``MetricsSink`` is a loop sink: it folds each chunk of rows into running sums,
 maxima and last values, so memory does not grow with the run. ``from_trajectory``
-is the plain reference the tests compare it with. Definitions (e = zeta - zeta_d
-per coordinate of ``ZETA``; "tail" is t >= the scenario's ``tail_start``, by
+is the plain reference the tests compare it with. Everything sized by the robot comes from a
+``dims.Dims`` (default ``TWO_LINK``, the seed's robot): the per-coordinate entries are keyed by
+``dims.zeta_names`` (nz = 1 + n of them: the travel coordinate in m, then theta and the independent
+arm joints in rad; ``y, theta, theta1`` on the seed's robot), the per-actuator ones by
+``dims.tau_names`` (ntau = 2 + n: ``wheel_R, wheel_L`` and the arm's joints). Definitions
+(e = zeta - zeta_d per zeta coordinate; "tail" is t >= the scenario's ``tail_start``, by
 default the last half; dt is the plant's timestep):
 
 - tracking.rms / max: sqrt(mean e^2) and max |e| over the run; tail_rms / tail_max: over the tail
@@ -27,21 +31,26 @@ status is "completed", "aborted" (a guard tripped, or the run raised) or "interr
 reason says which. Every number in the file is finite: a metric that came out infinite or NaN (a huge
 set-point or payload can overflow a sum) is written as null, and ``nonfinite`` maps its dotted path to
 the reason ("+inf", "-inf", "nan"); ``finalize`` does that, so writing never fails on a number.
+
+The JSON schema is built per robot (``schema(dims)``, once per ``Dims``; ``SCHEMA`` is the seed's robot's), and so
+is its validator (``validate(metrics, dims)``).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.errors import InvalidParameterError
 from mobman_mj.plant_interface import ENGINES
-from mobman_mj.reduction import ZETA
 
-ACTUATORS = ("wheel_R", "wheel_L", "theta1", "theta2")
+#: the seed's robot's actuators (``TWO_LINK.tau_names``); other robots: ``dims.tau_names``
+ACTUATORS = TWO_LINK.tau_names
 
 #: a run's outcome in metrics.json
 STATUSES = ("completed", "aborted", "interrupted")
@@ -65,120 +74,173 @@ def _obj(props: dict, required=None) -> dict:
     return {"type": "object", "properties": props, "required": list(required or props), "additionalProperties": False}
 
 
-#: JSON Schema (draft 2020-12) of metrics.json
-SCHEMA: dict[str, Any] = {
-    "$schema": "https://json-schema.org/draft/2020-12/schema",
-    "title": "mobman-mj run metrics",
-    **_obj(
-        {
-            "schema_version": {"const": 1},
-            "status": {"enum": list(STATUSES)},
-            "reason": {"type": "string"},
-            "scenario": {"type": "string"},
-            "scenario_file": {"type": "string"},
-            "controller": {"type": "string"},
-            "plant": {"enum": list(ENGINES)},
-            "seed": {"type": "integer", "minimum": 0},
-            "versions": _obj({k: {"type": "string"} for k in ("mobman_mj", "mujoco", "pin", "numpy", "python")}),
-            "determinism": _obj({k: {"type": "string"} for k in ("mujoco", "machine", "cpu_flags", "blas")}),
-            "run": _obj(
-                {
-                    "duration_s": _REQ,
-                    "simulated_s": _REQ,
-                    "timestep_s": _REQ,
-                    "steps": {"type": "integer"},
-                    "tail_start_s": _REQ,
-                }
-            ),
-            "tracking": _obj(
-                {
-                    "rms": _per(ZETA),
-                    "max": _per(ZETA),
-                    "tail_rms": _per(ZETA, _NUM_OR_NULL),
-                    "tail_max": _per(ZETA, _NUM_OR_NULL),
-                    "settling_time_s": _per(ZETA, _NUM_OR_NULL),
-                }
-            ),
-            "force": _obj(
-                {k: _NUM_OR_NULL for k in ("tail_rms_error", "tail_mean_error", "tail_max_abs_error")}
-                | {"max_abs_error": _NUM}
-            ),
-            "slip": _obj({"max_lateral_speed": _NUM}),
-            "contact": _obj({"losses": {"type": "integer", "minimum": 0}, "lost_time_s": _NUM}),
-            "effort": _obj(
-                {
-                    "integral_tau_sq": _NUM,
-                    "integral_tau_sq_per_actuator": _per(ACTUATORS),
-                    "max_abs_tau": _per(ACTUATORS),
-                    "saturated_time_s": _NUM,
-                }
-            ),
-            "chattering": _obj({"tau_total_variation_per_s": _per(ACTUATORS)}),
-            "adaptation": _obj({"c_hat": {"type": ["array", "null"], "items": _NUM}, "delta": _NUM_OR_NULL}),
-            "events": {"type": "object", "additionalProperties": {"type": "integer"}},
-            "faults": {  # one entry per [[faults]] entry of the scenario (faults/metrics.py defines each field)
-                "type": "array",
-                "items": _obj(
+def schema(dims: Dims = TWO_LINK) -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of metrics.json for a robot of ``dims``: its per-coordinate objects take
+    exactly ``dims.zeta_names``, its per-actuator ones exactly ``dims.tau_names``. Built once per ``dims`` (the
+    same object on every call: do not modify it)."""
+    return _schema(dims)
+
+
+@functools.cache
+def _schema(dims: Dims) -> dict[str, Any]:
+    zeta, actuators = list(dims.zeta_names), list(dims.tau_names)
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "mobman-mj run metrics",
+        **_obj(
+            {
+                "schema_version": {"const": 1},
+                "status": {"enum": list(STATUSES)},
+                "reason": {"type": "string"},
+                "scenario": {"type": "string"},
+                "scenario_file": {"type": "string"},
+                "controller": {"type": "string"},
+                "plant": {"enum": list(ENGINES)},
+                "seed": {"type": "integer", "minimum": 0},
+                "versions": _obj({k: {"type": "string"} for k in ("mobman_mj", "mujoco", "pin", "numpy", "python")}),
+                "determinism": _obj({k: {"type": "string"} for k in ("mujoco", "machine", "cpu_flags", "blas")}),
+                "run": _obj(
                     {
-                        "index": {"type": "integer", "minimum": 0},
-                        "kind": {"type": "string"},
-                        "start_s": _REQ,
-                        "end_s": _NUM_OR_NULL,
-                        "started": {"type": "boolean"},
-                        "peak_error": _per(ZETA, _NUM_OR_NULL),
-                        "peak_force_error_n": _NUM_OR_NULL,
-                        "recovery_time_s": _NUM_OR_NULL,
-                        "survived": {"type": "boolean"},
+                        "duration_s": _REQ,
+                        "simulated_s": _REQ,
+                        "timestep_s": _REQ,
+                        "steps": {"type": "integer"},
+                        "tail_start_s": _REQ,
                     }
                 ),
+                "tracking": _obj(
+                    {
+                        "rms": _per(zeta),
+                        "max": _per(zeta),
+                        "tail_rms": _per(zeta, _NUM_OR_NULL),
+                        "tail_max": _per(zeta, _NUM_OR_NULL),
+                        "settling_time_s": _per(zeta, _NUM_OR_NULL),
+                    }
+                ),
+                "force": _obj(
+                    {k: _NUM_OR_NULL for k in ("tail_rms_error", "tail_mean_error", "tail_max_abs_error")}
+                    | {"max_abs_error": _NUM}
+                ),
+                "slip": _obj({"max_lateral_speed": _NUM}),
+                "contact": _obj({"losses": {"type": "integer", "minimum": 0}, "lost_time_s": _NUM}),
+                "effort": _obj(
+                    {
+                        "integral_tau_sq": _NUM,
+                        "integral_tau_sq_per_actuator": _per(actuators),
+                        "max_abs_tau": _per(actuators),
+                        "saturated_time_s": _NUM,
+                    }
+                ),
+                "chattering": _obj({"tau_total_variation_per_s": _per(actuators)}),
+                "adaptation": _obj({"c_hat": {"type": ["array", "null"], "items": _NUM}, "delta": _NUM_OR_NULL}),
+                "events": {"type": "object", "additionalProperties": {"type": "integer"}},
+                "faults": {  # one entry per [[faults]] entry of the scenario (faults/metrics.py defines each field)
+                    "type": "array",
+                    "items": _obj(
+                        {
+                            "index": {"type": "integer", "minimum": 0},
+                            "kind": {"type": "string"},
+                            "start_s": _REQ,
+                            "end_s": _NUM_OR_NULL,
+                            "started": {"type": "boolean"},
+                            "peak_error": _per(zeta, _NUM_OR_NULL),
+                            "peak_force_error_n": _NUM_OR_NULL,
+                            "recovery_time_s": _NUM_OR_NULL,
+                            "survived": {"type": "boolean"},
+                        }
+                    ),
+                },
+                "timing": _obj({"wall_s": _REQ, "cpu_s": _REQ, "real_time_factor": _REQ, "us_per_step": _REQ}),
+                "nonfinite": {"type": "object", "additionalProperties": {"enum": ["+inf", "-inf", "nan"]}},
             },
-            "timing": _obj({"wall_s": _REQ, "cpu_s": _REQ, "real_time_factor": _REQ, "us_per_step": _REQ}),
-            "nonfinite": {"type": "object", "additionalProperties": {"enum": ["+inf", "-inf", "nan"]}},
-        },
-        required=[
-            "schema_version",
-            "status",
-            "reason",
-            "scenario",
-            "controller",
-            "plant",
-            "seed",
-            "versions",
-            "determinism",
-            "run",
-            "tracking",
-            "force",
-            "slip",
-            "contact",
-            "effort",
-            "chattering",
-            "adaptation",
-            "events",
-            "faults",
-            "timing",
-        ],
-    ),
-}
+            required=[
+                "schema_version",
+                "status",
+                "reason",
+                "scenario",
+                "controller",
+                "plant",
+                "seed",
+                "versions",
+                "determinism",
+                "run",
+                "tracking",
+                "force",
+                "slip",
+                "contact",
+                "effort",
+                "chattering",
+                "adaptation",
+                "events",
+                "faults",
+                "timing",
+            ],
+        ),
+    }
+
+
+#: JSON Schema of metrics.json for the seed's 2-link robot
+SCHEMA: dict[str, Any] = schema(TWO_LINK)
 
 
 def _num(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-class MetricsSink:
-    """Streaming metrics of one run (a loop sink). ``result()`` gives the numeric sections of metrics.json."""
+def zeta_names_of(metrics: Mapping[str, Any]) -> tuple[str, ...]:
+    """The zeta coordinates a metrics document (or ``MetricsSink.result()``) is keyed by, in order: its robot's
+    ``dims.zeta_names``."""
+    return tuple(metrics["tracking"]["tail_rms"])
 
-    def __init__(self, *, tail_start_s: float, settle_band: tuple[float, float, float]):
+
+def units_note(names: Sequence[str], units: Sequence[str] | None = None) -> str:
+    """ "y in m, theta and theta1 in rad": the unit of each zeta coordinate of ``names``, grouped. units: one per
+    name; by default ``dims.Dims.zeta_units``' rule, the first (the platform's travel, eta_1) in m, the rest in
+    rad."""
+    units = list(units) if units is not None else ["m", *("rad",) * (len(names) - 1)]
+    groups: dict[str, list[str]] = {}
+    for n, u in zip(names, units, strict=True):
+        groups.setdefault(u, []).append(n)
+
+    def listed(ns: list[str]) -> str:
+        return ns[0] if len(ns) == 1 else f"{', '.join(ns[:-1])} and {ns[-1]}"
+
+    return ", ".join(f"{listed(ns)} in {u}" for u, ns in groups.items())
+
+
+def settle_band_of(settle_band: Any, dims: Dims = TWO_LINK) -> np.ndarray:
+    """``settle_band`` as a float array (nz,), one entry per zeta coordinate of ``dims`` (m, rad); an
+    ``InvalidParameterError`` for another length."""
+    band = np.asarray(settle_band, dtype=float)
+    if band.shape != (dims.nz,):
+        raise InvalidParameterError(
+            "settle_band", settle_band, f"needs one entry per zeta coordinate ({', '.join(dims.zeta_names)})"
+        )
+    return band
+
+
+class MetricsSink:
+    """Streaming metrics of one run (a loop sink). ``result()`` gives the numeric sections of metrics.json.
+
+    tail_start_s: the tail's start (s). settle_band: (nz,) the band of |e| per zeta coordinate (m, rad) within
+    which it counts as settled. dims: the robot's sizes and names (the rows' zeta columns are (m, nz), tau
+    (m, ntau)); the seed's 2-link robot by default.
+    """
+
+    def __init__(self, *, tail_start_s: float, settle_band: Any, dims: Dims = TWO_LINK):
+        nz, nt = dims.nz, dims.ntau
+        self.dims = dims
+        self._widths = (("zeta", dims.zeta_names), ("zeta_d", dims.zeta_names), ("tau", dims.tau_names))
         self.tail_start = float(tail_start_s)
-        self.band = np.asarray(settle_band, dtype=float)
+        self.band = settle_band_of(settle_band, dims)
         self.dt = 0.0
         self.n = 0
         self.n_tail = 0
-        self.sum_e2 = np.zeros(3)
-        self.max_e = np.zeros(3)
-        self.sum_e2_tail = np.zeros(3)
-        self.max_e_tail = np.zeros(3)
-        self.last_out = np.full(3, -np.inf)  # last time |e| was outside the band
+        self.sum_e2 = np.zeros(nz)
+        self.max_e = np.zeros(nz)
+        self.sum_e2_tail = np.zeros(nz)
+        self.max_e_tail = np.zeros(nz)
+        self.last_out = np.full(nz, -np.inf)  # last time |e| was outside the band
         self.sum_el_tail = 0.0
         self.sum_el2_tail = 0.0
         self.max_el_tail = 0.0
@@ -186,10 +248,10 @@ class MetricsSink:
         self.max_slip = 0.0
         self.losses = 0
         self.lost_rows = 0
-        self.sum_tau2 = np.zeros(4)
-        self.max_tau = np.zeros(4)
+        self.sum_tau2 = np.zeros(nt)
+        self.max_tau = np.zeros(nt)
         self.sat_rows = 0
-        self.tv = np.zeros(4)
+        self.tv = np.zeros(nt)
         self.prev_tau: np.ndarray | None = None
         self.t_first = math.nan
         self.t_last = math.nan
@@ -202,6 +264,13 @@ class MetricsSink:
         self.dt = dt
 
     def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
+        """Fold rows ``start ..`` in: ``rows[c]`` (m, *chunks.columns(dims)[c]) of t, zeta, zeta_d, e_lambda, slip,
+        in_contact, tau, saturated, c_hat, delta."""
+        for c, names in self._widths:
+            if np.shape(rows[c])[1:] != (len(names),):
+                raise InvalidParameterError(
+                    f"rows[{c!r}] shape", np.shape(rows[c]), f"must be (rows, {len(names)}): {', '.join(names)}"
+                )
         with np.errstate(over="ignore", invalid="ignore"):  # an overflow is a metric of inf (finalize: null)
             self._fold(rows)
 
@@ -227,7 +296,7 @@ class MetricsSink:
             self.sum_el2_tail += float((el * el).sum())
             self.max_el_tail = max(self.max_el_tail, float(np.abs(el).max()))
         out = a > self.band
-        for i in range(3):
+        for i in range(out.shape[1]):
             idx = np.flatnonzero(out[:, i])
             if idx.size:
                 self.last_out[i] = t[idx[-1]]
@@ -258,12 +327,13 @@ class MetricsSink:
     def result(self) -> dict[str, Any]:
         """The sections tracking, force, slip, contact, effort, chattering, adaptation, events."""
         n, nt, dt = max(self.n, 1), self.n_tail, self.dt
+        zeta, actuators = self.dims.zeta_names, self.dims.tau_names
         has_tail = nt > 0
         rms = np.sqrt(self.sum_e2 / n)
-        trms = np.sqrt(self.sum_e2_tail / nt) if has_tail else np.full(3, np.nan)
-        tmax = self.max_e_tail if has_tail else np.full(3, np.nan)
+        trms = np.sqrt(self.sum_e2_tail / nt) if has_tail else np.full(len(zeta), np.nan)
+        tmax = self.max_e_tail if has_tail else np.full(len(zeta), np.nan)
         settle = []
-        for i in range(3):
+        for i in range(len(zeta)):
             if self.n == 0:
                 settle.append(None)
             elif self.last_out[i] == -np.inf:
@@ -273,15 +343,15 @@ class MetricsSink:
             else:
                 settle.append(float(self.last_out[i] + dt))
         span = (self.t_last - self.t_first) if self.n > 1 else math.nan
-        tv = self.tv / span if self.n > 1 and span > 0 else np.zeros(4)
+        tv = self.tv / span if self.n > 1 and span > 0 else np.zeros(len(actuators))
         c_final = None if np.isnan(self.c_hat).all() else [float(x) for x in self.c_hat]
         return {
             "tracking": {
-                "rms": dict(zip(ZETA, map(float, rms), strict=True)),
-                "max": dict(zip(ZETA, map(float, self.max_e), strict=True)),
-                "tail_rms": dict(zip(ZETA, map(_num, trms), strict=True)),
-                "tail_max": dict(zip(ZETA, map(_num, tmax), strict=True)),
-                "settling_time_s": dict(zip(ZETA, settle, strict=True)),
+                "rms": dict(zip(zeta, map(float, rms), strict=True)),
+                "max": dict(zip(zeta, map(float, self.max_e), strict=True)),
+                "tail_rms": dict(zip(zeta, map(_num, trms), strict=True)),
+                "tail_max": dict(zip(zeta, map(_num, tmax), strict=True)),
+                "settling_time_s": dict(zip(zeta, settle, strict=True)),
             },
             "force": {
                 "tail_rms_error": math.sqrt(self.sum_el2_tail / nt) if has_tail else None,
@@ -293,26 +363,28 @@ class MetricsSink:
             "contact": {"losses": self.losses, "lost_time_s": self.lost_rows * dt},
             "effort": {
                 "integral_tau_sq": float(self.sum_tau2.sum() * dt),
-                "integral_tau_sq_per_actuator": dict(zip(ACTUATORS, map(float, self.sum_tau2 * dt), strict=True)),
-                "max_abs_tau": dict(zip(ACTUATORS, map(float, self.max_tau), strict=True)),
+                "integral_tau_sq_per_actuator": dict(zip(actuators, map(float, self.sum_tau2 * dt), strict=True)),
+                "max_abs_tau": dict(zip(actuators, map(float, self.max_tau), strict=True)),
                 "saturated_time_s": self.sat_rows * dt,
             },
-            "chattering": {"tau_total_variation_per_s": dict(zip(ACTUATORS, map(float, tv), strict=True))},
+            "chattering": {"tau_total_variation_per_s": dict(zip(actuators, map(float, tv), strict=True))},
             "adaptation": {"c_hat": c_final, "delta": _num(self.delta)},
             "events": dict(sorted(self.events.items())),
         }
 
 
-def from_trajectory(traj, *, tail_start_s: float, settle_band) -> dict[str, Any]:
-    """The same sections from a whole Trajectory, written plainly (the reference for the tests)."""
+def from_trajectory(traj, *, tail_start_s: float, settle_band, dims: Dims = TWO_LINK) -> dict[str, Any]:
+    """The same sections from a whole Trajectory (its columns over every row, shapes of ``chunks.columns(dims)``),
+    written plainly (the reference for the tests)."""
+    zeta, actuators = dims.zeta_names, dims.tau_names
     t, dt = traj.t, traj.dt
     e = traj.zeta - traj.zeta_d
     a = np.abs(e)
     tail = t >= tail_start_s
     el = traj.e_lambda
-    band = np.asarray(settle_band)
+    band = settle_band_of(settle_band, dims)
     settle = []
-    for i in range(3):
+    for i in range(len(zeta)):
         out = np.flatnonzero(a[:, i] > band[i])
         if out.size == 0:
             settle.append(0.0)
@@ -323,20 +395,20 @@ def from_trajectory(traj, *, tail_start_s: float, settle_band) -> dict[str, Any]
     tau = traj.tau
     span = t[-1] - t[0]
     has_tail = bool(tail.any())
-    nan3 = [None] * 3
+    nan3 = [None] * len(zeta)
     c = traj.c_hat[-1]
     events: dict[str, int] = {}
     for ev in traj.events:
         events[ev.kind] = events.get(ev.kind, 0) + 1
     return {
         "tracking": {
-            "rms": dict(zip(ZETA, np.sqrt((e**2).mean(axis=0)).tolist(), strict=True)),
-            "max": dict(zip(ZETA, a.max(axis=0).tolist(), strict=True)),
+            "rms": dict(zip(zeta, np.sqrt((e**2).mean(axis=0)).tolist(), strict=True)),
+            "max": dict(zip(zeta, a.max(axis=0).tolist(), strict=True)),
             "tail_rms": dict(
-                zip(ZETA, np.sqrt((e[tail] ** 2).mean(axis=0)).tolist() if has_tail else nan3, strict=True)
+                zip(zeta, np.sqrt((e[tail] ** 2).mean(axis=0)).tolist() if has_tail else nan3, strict=True)
             ),
-            "tail_max": dict(zip(ZETA, a[tail].max(axis=0).tolist() if has_tail else nan3, strict=True)),
-            "settling_time_s": dict(zip(ZETA, settle, strict=True)),
+            "tail_max": dict(zip(zeta, a[tail].max(axis=0).tolist() if has_tail else nan3, strict=True)),
+            "settling_time_s": dict(zip(zeta, settle, strict=True)),
         },
         "force": {
             "tail_rms_error": float(np.sqrt((el[tail] ** 2).mean())) if has_tail else None,
@@ -351,13 +423,13 @@ def from_trajectory(traj, *, tail_start_s: float, settle_band) -> dict[str, Any]
         },
         "effort": {
             "integral_tau_sq": float((tau**2).sum() * dt),
-            "integral_tau_sq_per_actuator": dict(zip(ACTUATORS, ((tau**2).sum(axis=0) * dt).tolist(), strict=True)),
-            "max_abs_tau": dict(zip(ACTUATORS, np.abs(tau).max(axis=0).tolist(), strict=True)),
+            "integral_tau_sq_per_actuator": dict(zip(actuators, ((tau**2).sum(axis=0) * dt).tolist(), strict=True)),
+            "max_abs_tau": dict(zip(actuators, np.abs(tau).max(axis=0).tolist(), strict=True)),
             "saturated_time_s": float(traj.saturated.sum() * dt),
         },
         "chattering": {
             "tau_total_variation_per_s": dict(
-                zip(ACTUATORS, (np.abs(np.diff(tau, axis=0)).sum(axis=0) / span).tolist(), strict=True)
+                zip(actuators, (np.abs(np.diff(tau, axis=0)).sum(axis=0) / span).tolist(), strict=True)
             )
         },
         "adaptation": {
@@ -396,22 +468,23 @@ def finalize(metrics: dict[str, Any]) -> dict[str, Any]:
 
 
 @functools.cache
-def _validator() -> Any:
-    """SCHEMA's validator, built (and the schema checked) once: ``jsonschema.validate`` re-checks the schema on
-    every call, about 35 ms, more than a short run's loop."""
+def _validator(dims: Dims) -> Any:
+    """``schema(dims)``'s validator, built (and the schema checked) once per robot: ``jsonschema.validate``
+    re-checks the schema on every call, about 35 ms, more than a short run's loop."""
     import jsonschema
 
-    cls = jsonschema.validators.validator_for(SCHEMA)
-    cls.check_schema(SCHEMA)
-    return cls(SCHEMA)
+    sch = schema(dims)
+    cls = jsonschema.validators.validator_for(sch)
+    cls.check_schema(sch)
+    return cls(sch)
 
 
-def validate(metrics: Mapping[str, Any]) -> None:
-    """Raise ``jsonschema.ValidationError`` if ``metrics`` does not follow SCHEMA (numbers must be finite, and each
-    path in ``nonfinite`` must hold null)."""
+def validate(metrics: Mapping[str, Any], dims: Dims = TWO_LINK) -> None:
+    """Raise ``jsonschema.ValidationError`` if ``metrics`` does not follow ``schema(dims)`` (the robot's zeta and
+    actuator names, exactly; numbers must be finite, and each path in ``nonfinite`` must hold null)."""
     import jsonschema
 
-    error = jsonschema.exceptions.best_match(_validator().iter_errors(metrics))
+    error = jsonschema.exceptions.best_match(_validator(dims).iter_errors(metrics))
     if error is not None:
         raise error
     for path in metrics.get("nonfinite", {}):

@@ -5,14 +5,28 @@ from __future__ import annotations
 import copy
 import json
 import math
+from types import SimpleNamespace
 
 import jsonschema
 import numpy as np
 import pytest
 
+from mobman_mj import chunks, faults
 from mobman_mj import scenario as scn
+from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.errors import InvalidParameterError
 from mobman_mj.loop import run
-from mobman_mj.metrics import SCHEMA, MetricsSink, from_trajectory, validate
+from mobman_mj.metrics import (
+    SCHEMA,
+    MetricsSink,
+    _validator,
+    finalize,
+    from_trajectory,
+    schema,
+    units_note,
+    validate,
+    zeta_names_of,
+)
 from mobman_mj.runner import build, run_scenario
 
 
@@ -108,3 +122,192 @@ def test_metrics_json_follows_the_schema_and_the_schema_can_fail(tmp_path):
     bad["slip"]["max_lateral_speed"] = float("nan")
     with pytest.raises(jsonschema.ValidationError, match="non-finite"):
         validate(bad)
+
+
+# -- any robot: the sinks sized by dims.Dims, on synthetic rows ----------------------------------------------------
+
+SEVEN = Dims(arm=tuple(f"arm_{i}" for i in range(1, 8)), dependent=3, along="x")
+ROBOTS = pytest.mark.parametrize("dims", [TWO_LINK, SEVEN], ids=["two_link", "seven"])
+
+
+def synthetic_rows(dims: Dims, n: int = 3000, dt: float = 1e-3, seed: int = 0) -> dict[str, np.ndarray]:
+    """Rows of every column (``chunks.allocate``) filled with known numbers: coordinate j's error decays as
+    (j + 1) 0.1 exp(-t (j + 1)) plus a little noise, one coordinate left outside its band to the end, torques
+    that differ per actuator, contact lost for a stretch, a few saturated rows, estimates on."""
+    rng = np.random.default_rng(seed)
+    rows = chunks.allocate(n, dims.nq, 0, dims)
+    t = np.arange(n) * dt
+    rows["t"][:] = t
+    j = np.arange(dims.nz)
+    rows["zeta_d"][:] = np.sin(np.outer(t, j + 1))
+    err = (j + 1) * 0.1 * np.exp(-np.outer(t, j + 1)) + 1e-3 * rng.normal(size=(n, dims.nz))
+    err[:, -1] += 0.5  # the last coordinate never settles
+    rows["zeta"][:] = rows["zeta_d"] + err
+    rows["lambda_hd"][:] = 10.0
+    rows["lambda_h"][:] = 10.0 + np.exp(-t) + 0.01 * rng.normal(size=n)
+    rows["e_lambda"][:] = rows["lambda_h"] - rows["lambda_hd"]
+    rows["tau"][:] = np.sin(np.outer(t, np.arange(1, dims.ntau + 1))) * np.arange(1, dims.ntau + 1)
+    rows["tau"][:] += 0.01 * rng.normal(size=rows["tau"].shape)
+    rows["slip"][:] = 1e-4 * rng.normal(size=n)
+    rows["in_contact"][:] = True
+    rows["in_contact"][n // 3 : n // 3 + 50] = False
+    rows["saturated"][rng.integers(0, n, 40)] = True
+    rows["c_hat"][:] = 1.0 + np.outer(t, np.arange(1, 6))
+    rows["delta"][:] = 1.0 / (1.0 + t)
+    rows["lambda_sensed"][:] = rows["lambda_h"]
+    return rows
+
+
+def _feed(sink, rows: dict, size: int, dt: float = 1e-3) -> None:
+    n = len(rows["t"])
+    sink.begin(dt=dt, total_steps=n)
+    for s in range(0, n, size):
+        sink.write({k: v[s : s + size] for k, v in rows.items()}, s)
+
+
+def _as_trajectory(rows: dict, dt: float = 1e-3, events=(), status: str = "completed") -> SimpleNamespace:
+    """What ``from_trajectory`` reads of a Trajectory: its columns over every row, dt, events, status."""
+    return SimpleNamespace(**rows, dt=dt, events=list(events), status=status)
+
+
+@ROBOTS
+@pytest.mark.parametrize("size", [1, 777, 3000])
+def test_streaming_metrics_of_any_robot_match_the_reference(dims, size):
+    rows = synthetic_rows(dims)
+    band = tuple(0.01 * (k + 1) for k in range(dims.nz))
+    sink = MetricsSink(tail_start_s=1.5, settle_band=band, dims=dims)
+    _feed(sink, rows, size)
+    got = sink.result()
+    _close(got, from_trajectory(_as_trajectory(rows), tail_start_s=1.5, settle_band=band, dims=dims))
+    # keyed by the robot's names, and by hand over the whole array
+    for section in ("rms", "max", "tail_rms", "tail_max", "settling_time_s"):
+        assert tuple(got["tracking"][section]) == dims.zeta_names
+    for d in (got["effort"]["integral_tau_sq_per_actuator"], got["effort"]["max_abs_tau"]):
+        assert tuple(d) == dims.tau_names
+    assert tuple(got["chattering"]["tau_total_variation_per_s"]) == dims.tau_names
+    e = rows["zeta"] - rows["zeta_d"]
+    tail = rows["t"] >= 1.5
+    for k, name in enumerate(dims.zeta_names):
+        assert got["tracking"]["rms"][name] == pytest.approx(math.sqrt(np.mean(e[:, k] ** 2)), rel=1e-12)
+        assert got["tracking"]["tail_max"][name] == np.abs(e[tail, k]).max()
+    assert got["tracking"]["settling_time_s"][dims.zeta_names[-1]] is None  # outside its band to the end
+    assert got["tracking"]["settling_time_s"][dims.zeta_names[0]] is not None
+    tau = rows["tau"]
+    for k, name in enumerate(dims.tau_names):
+        assert got["effort"]["max_abs_tau"][name] == np.abs(tau[:, k]).max()
+        tv = np.abs(np.diff(tau[:, k])).sum() / (rows["t"][-1] - rows["t"][0])
+        assert got["chattering"]["tau_total_variation_per_s"][name] == pytest.approx(tv, rel=1e-9)
+    assert got["effort"]["integral_tau_sq"] == pytest.approx((tau**2).sum() * 1e-3, rel=1e-12)
+    assert got["contact"]["lost_time_s"] == pytest.approx(50 * 1e-3)
+
+
+def test_two_link_metrics_are_bit_identical_to_the_seed_sizes():
+    """The default robot is the seed's: the same numbers, bit for bit, with dims given or left out."""
+    rows = synthetic_rows(TWO_LINK)
+    a, b = (MetricsSink(tail_start_s=1.5, settle_band=(0.02, 0.02, 0.02), **kw) for kw in ({}, {"dims": TWO_LINK}))
+    _feed(a, rows, 777)
+    _feed(b, rows, 777)
+    assert json.dumps(a.result()) == json.dumps(b.result())
+
+
+@ROBOTS
+def test_sinks_refuse_a_band_or_rows_of_another_robot(dims):
+    other = SEVEN if dims is TWO_LINK else TWO_LINK
+    with pytest.raises(InvalidParameterError, match="settle_band"):
+        MetricsSink(tail_start_s=1.0, settle_band=(0.02,) * other.nz, dims=dims)
+    with pytest.raises(InvalidParameterError, match="settle_band"):
+        faults.FaultMetrics([], settle_band=(0.02,) * other.nz, dims=dims)
+    sink = MetricsSink(tail_start_s=1.0, settle_band=(0.02,) * dims.nz, dims=dims)
+    sink.begin(dt=1e-3, total_steps=10)
+    with pytest.raises(InvalidParameterError, match="zeta"):
+        sink.write(synthetic_rows(other, n=10), 0)
+
+
+def _document(result: dict, dims: Dims, faults_list: list) -> dict:
+    """A whole metrics.json around the sink's sections (the run's own fields filled in by hand)."""
+    return finalize(
+        {
+            "schema_version": 1, "status": "completed", "reason": "", "scenario": "synthetic", "controller": "pd",
+            "plant": "mujoco", "seed": 0,
+            "versions": dict.fromkeys(("mobman_mj", "mujoco", "pin", "numpy", "python"), "0"),
+            "determinism": dict.fromkeys(("mujoco", "machine", "cpu_flags", "blas"), "x"),
+            "run": {"duration_s": 3.0, "simulated_s": 3.0, "timestep_s": 1e-3, "steps": 3000, "tail_start_s": 1.5},
+            **result,
+            "faults": faults_list,
+            "timing": {"wall_s": 1.0, "cpu_s": 1.0, "real_time_factor": 3.0, "us_per_step": 333.0},
+        }
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def documents():
+    """A whole metrics document of each robot, with one fault."""
+    out = {}
+    for dims in (TWO_LINK, SEVEN):
+        rows = synthetic_rows(dims)
+        band = (0.02,) * dims.nz
+        sink = MetricsSink(tail_start_s=1.5, settle_band=band, dims=dims)
+        fsink = faults.FaultMetrics([faults.make({"kind": "force_bias", "start_s": 1.0, "bias_n": 2.0})],
+                                    settle_band=band, dims=dims)  # fmt: skip
+        for s in (sink, fsink):
+            _feed(s, rows, 1000)
+            s.end(status="completed", reason="")
+        out[dims] = _document(sink.result(), dims, fsink.result())
+    return out
+
+
+@ROBOTS
+def test_the_schema_of_each_robot_takes_its_document_and_only_it(dims, documents):
+    doc = documents[dims]
+    validate(doc, dims)
+    assert tuple(doc["faults"][0]["peak_error"]) == dims.zeta_names
+    other = SEVEN if dims is TWO_LINK else TWO_LINK
+    with pytest.raises(jsonschema.ValidationError):
+        validate(doc, other)
+    z, a = dims.zeta_names, dims.tau_names
+    sections = (("tracking.rms", z), ("tracking.settling_time_s", z), ("effort.max_abs_tau", a),
+                ("chattering.tau_total_variation_per_s", a), ("faults[0].peak_error", z))  # fmt: skip
+    for section, names in sections:
+        for change in ("missing", "extra"):
+            bad = copy.deepcopy(doc)
+            node = bad
+            for part in section.replace("[0]", ".0").split("."):
+                node = node[int(part)] if part.isdigit() else node[part]
+            if change == "missing":
+                del node[names[-1]]
+            else:
+                node["q_extra"] = 0.0
+            with pytest.raises(jsonschema.ValidationError):
+                validate(bad, dims)
+
+
+def test_schema_and_validator_are_built_once_per_robot():
+    assert schema() is SCHEMA and schema(TWO_LINK) is SCHEMA
+    assert schema(SEVEN) is schema(Dims(arm=tuple(f"arm_{i}" for i in range(1, 8)), dependent=3, along="x"))
+    assert _validator(SEVEN) is _validator(SEVEN) and _validator(TWO_LINK) is _validator(TWO_LINK)
+    assert schema(SEVEN)["properties"]["tracking"]["properties"]["rms"]["required"] == list(SEVEN.zeta_names)
+
+
+@ROBOTS
+def test_fault_metrics_of_any_robot_match_the_reference(dims):
+    rows = synthetic_rows(dims)
+    fs = [faults.make({"kind": "force_bias", "start_s": 0.5, "end_s": 1.0, "bias_n": 2.0}),
+          faults.make({"kind": "step_force", "start_s": 2.0, "force_n": [1.0, 0.0]})]  # fmt: skip
+    band = (0.03,) * dims.nz
+    sink = faults.FaultMetrics(fs, settle_band=band, dims=dims)
+    _feed(sink, rows, 333)
+    sink.end(status="completed", reason="")
+    got = sink.result()
+    assert got == faults.from_trajectory(_as_trajectory(rows), fs, settle_band=band, dims=dims)
+    a = np.abs(rows["zeta"] - rows["zeta_d"])
+    w = (rows["t"] >= 0.5 - 1e-9) & (rows["t"] <= 1.0 + 2.0 + 1e-9)
+    assert got[0]["peak_error"] == dict(zip(dims.zeta_names, a[w].max(axis=0).tolist(), strict=True))
+
+
+def test_units_note_and_zeta_names_of():
+    assert units_note(TWO_LINK.zeta_names) == "y in m, theta and theta1 in rad"
+    assert units_note(SEVEN.zeta_names, SEVEN.zeta_units) == (
+        "x in m, theta, arm_1, arm_2, arm_3, arm_5, arm_6 and arm_7 in rad"
+    )
+    sink = MetricsSink(tail_start_s=0.0, settle_band=(0.02,) * SEVEN.nz, dims=SEVEN)
+    assert zeta_names_of(sink.result()) == SEVEN.zeta_names

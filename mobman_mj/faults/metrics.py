@@ -1,7 +1,8 @@
 """The ``faults`` list of metrics.json, computed while the run goes (a loop sink), and its plain reference.
 
-One entry per fault of the scenario, in its order (e = zeta - zeta_d per coordinate y (m), theta, theta1 (rad),
-from the rows' true measurement; the window in whole plant steps, ``Fault.window_steps``):
+One entry per fault of the scenario, in its order (e = zeta - zeta_d per zeta coordinate, ``dims.zeta_names`` of the
+robot's ``dims.Dims``: y (m), theta, theta1 (rad) on the seed's 2-link robot, the default; from the rows' true
+measurement; the window in whole plant steps, ``Fault.window_steps``):
 
 - ``index``, ``kind``, ``start_s``, ``end_s`` (null: to the end of the run), the window's times;
 - ``started``: whether the run reached the fault's start;
@@ -22,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.faults.base import Fault
-from mobman_mj.reduction import ZETA
+from mobman_mj.metrics import settle_band_of
 
 PEAK_AFTER_END_S = 2.0
 
@@ -37,7 +39,10 @@ def _windows(faults: Sequence[Fault], dt: float) -> list[tuple[float, float]]:
     return out
 
 
-def _entry(f: Fault, dt: float, started: bool, peak, peak_f, recovery, survived: bool) -> dict[str, Any]:
+def _entry(
+    f: Fault, dt: float, started: bool, peak, peak_f, recovery, survived: bool, zeta: tuple[str, ...]
+) -> dict[str, Any]:
+    """One fault's entry; ``peak`` (nz,) per coordinate of ``zeta`` or None (null where the run never started it)."""
     first, stop = f.window_steps(dt)
     return {
         "index": 0,
@@ -45,7 +50,7 @@ def _entry(f: Fault, dt: float, started: bool, peak, peak_f, recovery, survived:
         "start_s": first * dt,
         "end_s": None if stop is None else stop * dt,
         "started": started,
-        "peak_error": dict(zip(ZETA, (None,) * 3 if peak is None else map(float, peak), strict=True)),
+        "peak_error": dict(zip(zeta, (None,) * len(zeta) if peak is None else map(float, peak), strict=True)),
         "peak_force_error_n": None if peak_f is None else float(peak_f),
         "recovery_time_s": recovery,
         "survived": survived,
@@ -54,15 +59,18 @@ def _entry(f: Fault, dt: float, started: bool, peak, peak_f, recovery, survived:
 
 class FaultMetrics:
     """A loop sink: per fault, the running peak of |e| and |e_lambda| in its window, and the last time at or
-    after its start that |e| was outside ``settle_band`` (m, rad, rad). ``result()`` gives the list."""
+    after its start that |e| was outside ``settle_band`` ((nz,): m for the travel coordinate, rad for the rest).
+    ``result()`` gives the list. dims: the robot (the rows' zeta columns are (m, nz)); the seed's 2-link robot by
+    default."""
 
-    def __init__(self, faults: Sequence[Fault], *, settle_band: Sequence[float]):
+    def __init__(self, faults: Sequence[Fault], *, settle_band: Sequence[float], dims: Dims = TWO_LINK):
         self.faults = tuple(faults)
-        self.band = np.asarray(settle_band, dtype=float)
+        self.dims = dims
+        self.band = settle_band_of(settle_band, dims)
         n = len(self.faults)
         self.dt = 0.0
         self.win: list[tuple[float, float]] = []
-        self.peak = np.zeros((n, 3))
+        self.peak = np.zeros((n, dims.nz))
         self.peak_f = np.zeros(n)
         self.reached = np.zeros(n, dtype=bool)
         self.last_out = np.full(n, -math.inf)
@@ -113,18 +121,21 @@ class FaultMetrics:
                 elif self.last_out[i] < self.t_last:
                     recovery = float(self.last_out[i] + self.dt - t0)
             e = _entry(f, self.dt, reached, self.peak[i] if reached else None, self.peak_f[i] if reached else None,
-                       recovery, survived)  # fmt: skip
+                       recovery, survived, self.dims.zeta_names)  # fmt: skip
             e["index"] = i
             out.append(e)
         return out
 
 
-def from_trajectory(traj: Any, faults: Sequence[Fault], *, settle_band: Sequence[float]) -> list[dict[str, Any]]:
-    """The same list from a whole Trajectory, written plainly (the reference for the tests)."""
+def from_trajectory(
+    traj: Any, faults: Sequence[Fault], *, settle_band: Sequence[float], dims: Dims = TWO_LINK
+) -> list[dict[str, Any]]:
+    """The same list from a whole Trajectory (columns of ``chunks.columns(dims)``), written plainly (the reference
+    for the tests)."""
     t, dt = traj.t, traj.dt
     a = np.abs(traj.zeta - traj.zeta_d)
     af = np.abs(traj.e_lambda)
-    band = np.asarray(settle_band)
+    band = settle_band_of(settle_band, dims)
     survived = traj.status == "completed"
     out = []
     for i, f in enumerate(faults):
@@ -139,12 +150,12 @@ def from_trajectory(traj: Any, faults: Sequence[Fault], *, settle_band: Sequence
             peak = a[k0:k1].max(axis=0)
             peak_f = af[k0:k1].max()
             if survived:
-                outside = [k for k in range(k0, len(t)) if any(a[k, j] > band[j] for j in range(3))]
+                outside = [k for k in range(k0, len(t)) if any(a[k, j] > band[j] for j in range(dims.nz))]
                 if not outside:
                     recovery = 0.0
                 elif outside[-1] < len(t) - 1:
                     recovery = float(t[outside[-1]] + dt - t0)
-        e = _entry(f, dt, reached, peak, peak_f, recovery, survived)
+        e = _entry(f, dt, reached, peak, peak_f, recovery, survived, dims.zeta_names)
         e["index"] = i
         out.append(e)
     return out
