@@ -5,17 +5,25 @@ was a sink of the loop (what ``mobman run`` and ``mobman compare`` do: no row is
 :class:`~mobman_mj.loop.Trajectory` that kept its rows, and writes, into ``out_dir`` (created with its
 parents if missing), the files of :data:`FIGURE_NAMES`:
 
-* ``tracking.png``: each reduced coordinate zeta = (y, theta, theta_1) per run (solid) and the
-  desired zeta_d once (dashed black), seed Figs. 3-5;
+* ``tracking.png``: each reduced coordinate zeta per run (solid) and the desired zeta_d once (dashed
+  black), one panel per coordinate of the robot's ``dims.zeta_names`` (y, theta, theta_1 on the seed's
+  2-link robot), seed Figs. 3-5;
 * ``tracking_error.png``: e_zeta = zeta - zeta_d per coordinate, all runs;
 * ``velocities.png``: zeta' per run against zeta_d' (dashed black), seed Figs. 6 and 8;
-* ``torques.png``: the applied torque of each of the four actuators, all runs, seed Figs. 7 and 9;
+* ``torques.png``: the applied torque of each actuator (``dims.tau_names``: the two wheels and the arm's
+  joints, four on the seed's robot), all runs, seed Figs. 7 and 9;
 * ``force.png``: lambda_h per run against lambda_hd, and the error lambda_h - lambda_hd, seed Figs. 10-11;
 * ``estimates.png``: the bound estimates c_hat (adaptive, or the robust law's fixed C_r) and the
   boundary layer delta_1, only for runs that have finite ones; the file is skipped when no run has any.
 
 ``build_figures(runs)`` returns the same figures as :class:`matplotlib.figure.Figure` objects, unsaved,
 for a caller (or a test) to inspect.
+
+The robot (``dims.Dims``, default ``TWO_LINK``) is the sink's (``FigureSink(dims=...)``); the runs of one call
+must share it. Its coordinates are drawn with the seed's symbols: the travel coordinate ``y`` or ``x``,
+``theta``, and arm joint k as ``theta_k`` (torque ``tau_k``; the wheels' ``tau_R``, ``tau_L``), the joint's
+name under the symbol where it is not the seed's ``theta<k>``. A figure of up to four panels is
+``FIGSIZE`` (8 x 7 in); each panel beyond four adds ``PANEL_IN`` to its height.
 
 A run that aborted gets a dotted vertical line in its colour at the abort time, labelled
 "<label> aborted" in the legend and annotated with the time. Figures are built on
@@ -40,6 +48,7 @@ holds, per series and bin, its min and max samples (value, step, time) whatever 
 
 from __future__ import annotations
 
+import functools
 import gc
 import math
 import textwrap
@@ -49,9 +58,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mobman_mj.chunks import columns
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import InvalidParameterError
-from mobman_mj.loop import COLUMNS, Event, Trajectory
-from mobman_mj.reduction import ZETA, ZETA_UNITS
+from mobman_mj.loop import Event, Trajectory
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -66,14 +76,16 @@ FIGURE_NAMES = (
     "force.png",
     "estimates.png",
 )
-ACTUATORS = ("wheel_R", "wheel_L", "theta1", "theta2")
-FIGSIZE = (8.0, 7.0)  # inches
+#: the seed's robot's actuators (``TWO_LINK.tau_names``); other robots: ``dims.tau_names``
+ACTUATORS = TWO_LINK.tau_names
+FIGSIZE = (8.0, 7.0)  # inches, up to four panels
+PANEL_IN = 1.4  # inches of height each panel beyond four adds
 DPI = 100  # 800 x 700 pixels
 #: zlib level of the PNGs: 1 encodes the six about a third faster than the default 6, files about 12 % larger
 PNG_COMPRESS_LEVEL = 1
 
-#: The series the figures draw, each from the loop's row columns (``loop.COLUMNS``, same width and units):
-#: a column itself, or the difference of two. The sink's layout is generated from this table.
+#: The series the figures draw, each from the loop's row columns (``chunks.columns(dims)``, same width and units):
+#: a column itself, or the difference of two. The sink's layout is generated from this table, per robot.
 SERIES: dict[str, tuple[str, ...]] = {
     "zeta": ("zeta",),
     "zeta_d": ("zeta_d",),
@@ -89,28 +101,64 @@ SERIES: dict[str, tuple[str, ...]] = {
 }
 
 
-def _series_layout() -> dict[str, tuple[int, int]]:
-    """(first column, width) of each series in the sink's (rows, K) block."""
+@functools.cache
+def _series_layout(dims: Dims) -> tuple[dict[str, tuple[int, int]], int]:
+    """(first column, width) of each series in the sink's (rows, K) block for a robot of ``dims``, and K."""
+    cols_of = columns(dims)
     out, o = {}, 0
     for name, cols in SERIES.items():
-        w = int(np.prod(COLUMNS[cols[0]], dtype=int))
+        w = int(np.prod(cols_of[cols[0]], dtype=int))
         out[name] = (o, w)
         o += w
-    return out
+    return out, o
 
 
-_SLOTS = _series_layout()
-_K = sum(w for _, w in _SLOTS.values())
 #: the series whose components :meth:`FigureSink.same` compares (the estimates figure's legend)
 _PAIRWISE = ("c_hat",)
 _NEEDED = tuple(sorted({"t", *(c for cols in SERIES.values() for c in cols)}))
 
-_SYMBOL = {"y": "y", "theta": r"\theta", "theta1": r"\theta_1"}
-_SYMBOL_D = {"y": "y_d", "theta": r"\theta_d", "theta1": r"\theta_{1d}"}
-_SYMBOL_DOT = {"y": r"\dot y", "theta": r"\dot\theta", "theta1": r"\dot\theta_1"}
 _VEL_UNITS = {"m": "m/s", "rad": "rad/s"}
-_ACT_SYMBOL = {"wheel_R": r"\tau_R", "wheel_L": r"\tau_L", "theta1": r"\tau_1", "theta2": r"\tau_2"}
 _STYLES = ("-", "--", ":", "-.")
+
+
+def _sub(base: str, index: str) -> str:
+    """``base`` with subscript ``index`` in mathtext (braced only when longer than a character)."""
+    return f"{base}_{index}" if len(index) == 1 else f"{base}_{{{index}}}"
+
+
+def _text(name: str) -> str:
+    """A coordinate's name as plain label text (a ``$`` would start mathtext)."""
+    return name.replace("$", r"\$")
+
+
+@functools.cache
+def _zeta_symbols(dims: Dims) -> tuple[tuple[str, str, str, str], ...]:
+    """Per zeta coordinate: its mathtext symbol, the desired one's, the rate's, and a second label line naming it
+    (empty where the symbol says it: ``y``, ``x``, ``theta`` and the seed's ``theta<k>``). Arm joint k (1-based,
+    base to tip) is ``theta_k``, as the seed's theta_1."""
+    out = []
+    for i in dims.zeta_xi:
+        name = dims.xi_names[i]
+        if i == 0:  # the travel coordinate eta_1: y or x
+            out.append((name, f"{name}_d", rf"\dot {name}", ""))
+        elif i == 1:
+            out.append((r"\theta", r"\theta_d", r"\dot\theta", ""))
+        else:
+            k = str(i - 1)
+            note = "" if name == f"theta{k}" else f"\n({_text(name)})"
+            out.append((_sub(r"\theta", k), rf"\theta_{{{k}d}}", _sub(r"\dot\theta", k), note))
+    return tuple(out)
+
+
+@functools.cache
+def _tau_symbols(dims: Dims) -> tuple[str, ...]:
+    """Per actuator (``dims.tau_names``): its mathtext symbol, ``tau_R``, ``tau_L``, then ``tau_k`` for arm joint k."""
+    return (r"\tau_R", r"\tau_L", *(_sub(r"\tau", str(k)) for k in range(1, dims.n_arm + 1)))
+
+
+def _figsize(nrows: int) -> tuple[float, float]:
+    """FIGSIZE up to four panels, PANEL_IN taller per panel beyond."""
+    return FIGSIZE if nrows <= 4 else (FIGSIZE[0], FIGSIZE[1] + PANEL_IN * (nrows - 4))
 
 
 def overlay_names() -> tuple[str, ...]:
@@ -167,10 +215,17 @@ class FigureSink:
     sample (:meth:`has`), whether two components of a series are equal at every step (:meth:`same`), the
     smallest finite sample (:meth:`finite_min`), the first and last time, the first abort event, the fault
     windows (``fault_windows``, from the fault_start and fault_end events), the status.
+
+    dims: the robot whose rows it takes (zeta columns (m, nz), tau (m, ntau)) and whose names the figures print;
+    the seed's 2-link robot by default.
     """
 
-    def __init__(self, *, max_points: int = MAX_POINTS) -> None:
+    def __init__(self, *, max_points: int = MAX_POINTS, dims: Dims = TWO_LINK) -> None:
+        if not isinstance(dims, Dims):
+            raise InvalidParameterError("dims", dims, "must be a dims.Dims")
         self.max_points = _check_max_points(max_points)
+        self.dims = dims
+        self._slots, self._K = _series_layout(dims)
         self.steps = 0
         self.status = "running"
         self.reason = ""
@@ -184,9 +239,21 @@ class FigureSink:
         self._began = False
 
     @classmethod
-    def from_trajectory(cls, traj: Trajectory, *, max_points: int = MAX_POINTS, chunk_rows: int = 100_000):
-        """The sink fed with a Trajectory's kept rows (in chunks of ``chunk_rows``), events and status."""
-        sink = cls(max_points=max_points)
+    def from_trajectory(
+        cls, traj: Trajectory, *, max_points: int = MAX_POINTS, chunk_rows: int = 100_000, dims: Dims | None = None
+    ):
+        """The sink fed with a Trajectory's kept rows (in chunks of ``chunk_rows``), events and status. dims: the
+        robot that ran (default: the trajectory's ``dims`` where it has one, else the seed's 2-link robot); its
+        zeta and tau columns must have the robot's widths."""
+        if dims is None:
+            dims = getattr(traj, "dims", None) or TWO_LINK
+        if traj.steps:
+            for c, w in (("zeta", dims.nz), ("tau", dims.ntau)):
+                if traj.arrays[c].shape[1:] != (w,):
+                    raise InvalidParameterError(
+                        f"trajectory column {c}", traj.arrays[c].shape[1:], f"must be ({w},) for a robot of {w}"
+                    )
+        sink = cls(max_points=max_points, dims=dims)
         sink.begin(dt=traj.dt, total_steps=traj.steps)
         for a in range(0, traj.steps, chunk_rows):
             b = min(a + chunk_rows, traj.steps)
@@ -201,15 +268,16 @@ class FigureSink:
         n = max(int(total_steps), 1)
         self.width = bin_width(n, self.max_points)
         self.nbins = -(-n // self.width)
-        shape = (self.nbins, _K)
+        K = self._K
+        shape = (self.nbins, K)
         # per bin and column: the comparison value (NaN as +inf / -inf), the sample's value, step and time
         self._lo_cmp, self._hi_cmp = np.full(shape, np.inf), np.full(shape, -np.inf)
         self._lo_y, self._hi_y = np.full(shape, np.nan), np.full(shape, np.nan)
         self._lo_t, self._hi_t = np.full(shape, np.nan), np.full(shape, np.nan)
         self._lo_i, self._hi_i = np.full(shape, -1, dtype=np.int64), np.full(shape, -1, dtype=np.int64)
-        self._finite = np.zeros(_K, dtype=bool)
-        self._finite_min = np.full(_K, np.inf)
-        self._same = {name: np.ones((_SLOTS[name][1],) * 2, dtype=bool) for name in _PAIRWISE}
+        self._finite = np.zeros(K, dtype=bool)
+        self._finite_min = np.full(K, np.inf)
+        self._same = {name: np.ones((self._slots[name][1],) * 2, dtype=bool) for name in _PAIRWISE}
         self._began = True
 
     def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
@@ -221,10 +289,15 @@ class FigureSink:
             return
         if (start + m - 1) // self.width >= self.nbins:
             raise InvalidParameterError("rows", f"steps {start}..{start + m - 1}", "go beyond begin's total_steps")
-        v = np.empty((m, _K))
-        for name, (o, w) in _SLOTS.items():
+        K, slots = self._K, self._slots
+        v = np.empty((m, K))
+        for name, (o, w) in slots.items():
             cols = SERIES[name]
             x = rows[cols[0]] if len(cols) == 1 else rows[cols[0]] - rows[cols[1]]
+            if np.size(x) != m * w:
+                raise InvalidParameterError(
+                    f"rows[{cols[0]!r}] shape", np.shape(x), f"must be ({m}, {w}) for this sink's robot"
+                )
             v[:, o : o + w] = np.reshape(x, (m, w))
         if self.steps == 0:
             self.t_first = float(t[0])
@@ -235,11 +308,11 @@ class FigureSink:
         self._finite |= fin.any(axis=0)
         np.minimum(self._finite_min, np.where(fin, v, np.inf).min(axis=0), out=self._finite_min)
         for name, eq in self._same.items():
-            o, w = _SLOTS[name]
+            o, w = slots[name]
             blk, bnan = v[:, o : o + w], nan[:, o : o + w]
             eq &= ((blk[:, :, None] == blk[:, None, :]) | (bnan[:, :, None] & bnan[:, None, :])).all(axis=0)
         lo_all, hi_all = np.where(nan, np.inf, v), np.where(nan, -np.inf, v)
-        col = np.arange(_K)[None, :]
+        col = np.arange(K)[None, :]
         for a, b in self._pieces(start, m):  # each piece: whole bins, or a part of one bin
             pw = min(self.width, b - a)  # rows per bin in the piece
             nb = (b - a) // pw
@@ -249,7 +322,7 @@ class FigureSink:
                 (lo_all, np.argmin, np.less, self._lo_cmp, self._lo_y, self._lo_t, self._lo_i),
                 (hi_all, np.argmax, np.greater, self._hi_cmp, self._hi_y, self._hi_t, self._hi_i),
             ):
-                x = cmp_all[a:b].reshape(nb, pw, _K)
+                x = cmp_all[a:b].reshape(nb, pw, K)
                 first = base + arg(x, axis=1)  # (nb, K): the chunk row of each bin's first min (max)
                 ext = cmp_all[first, col]
                 old_cmp, old_i = s_cmp[b0 : b0 + nb], s_i[b0 : b0 + nb]
@@ -289,9 +362,9 @@ class FigureSink:
 
     # --- reading ------------------------------------------------------------------------------
     def _col(self, name: str, k: int) -> int:
-        if name not in _SLOTS:
+        if name not in self._slots:
             raise InvalidParameterError("series", name, f"must be one of {', '.join(SERIES)}")
-        o, w = _SLOTS[name]
+        o, w = self._slots[name]
         if not (isinstance(k, int) and 0 <= k < w):
             raise InvalidParameterError("component", k, f"must be an int in [0, {w}) for {name}")
         return o + k
@@ -302,7 +375,7 @@ class FigureSink:
     def ncomp(self, name: str) -> int:
         """Components of series ``name``."""
         self._col(name, 0)
-        return _SLOTS[name][1]
+        return self._slots[name][1]
 
     def line(self, name: str, k: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """``(t, y)`` of component ``k`` of series ``name``: each bin's min and max samples, in time order."""
@@ -322,7 +395,7 @@ class FigureSink:
     def has(self, name: str) -> bool:
         """Whether any component of ``name`` has a finite sample at any step."""
         self._col(name, 0)
-        o, w = _SLOTS[name]
+        o, w = self._slots[name]
         return bool(self._finite[o : o + w].any())
 
     def finite_min(self, name: str, k: int = 0) -> float:
@@ -346,14 +419,21 @@ class FigureSink:
         return self.t_last if self.status == "aborted" else None
 
 
-def build_figures(runs: Sequence[tuple[str, FigureSink | Trajectory]]) -> dict[str, Figure]:
+def build_figures(
+    runs: Sequence[tuple[str, FigureSink | Trajectory]], *, dims: Dims | None = None
+) -> dict[str, Figure]:
     """The overlay figures of ``runs`` as unsaved Figures, by file name (``estimates.png`` absent when no run
     has estimates); see :func:`write_figures`."""
-    return dict(_figures(_check_runs(runs)))
+    return dict(_figures(_check_runs(runs, dims)))
 
 
 def write_figures(
-    runs: Sequence[tuple[str, FigureSink | Trajectory]], *, out_dir: Path | str, prefix: str = "", dpi: int = DPI
+    runs: Sequence[tuple[str, FigureSink | Trajectory]],
+    *,
+    out_dir: Path | str,
+    prefix: str = "",
+    dpi: int = DPI,
+    dims: Dims | None = None,
 ) -> list[Path]:
     """Write the overlay figures of ``runs`` (``(label, FigureSink or Trajectory)`` pairs) as PNGs; returns the
     paths written.
@@ -361,8 +441,10 @@ def write_figures(
     out_dir: created with its parents if missing (an existing non-directory is an error).
     prefix: prepended to each file name (e.g. ``"seed_"`` -> ``seed_tracking.png``); no path separators.
     dpi: 30..600.
+    dims: the robot that ran: a Trajectory's (default: its own ``dims`` where it has one, else the seed's 2-link
+    robot); a FigureSink has its own, which must be this one when given. Every run must be of one robot.
     """
-    checked = _check_runs(runs)
+    checked = _check_runs(runs, dims)
     out = _check_out_dir(out_dir)
     if not isinstance(prefix, str) or "/" in prefix or "\\" in prefix or prefix in (".", ".."):
         raise InvalidParameterError("prefix", prefix, "must be a str without path separators")
@@ -389,7 +471,9 @@ def write_figures(
 # -- validation ---------------------------------------------------------------------------------
 
 
-def _check_runs(runs: object) -> list[tuple[str, FigureSink]]:
+def _check_runs(runs: object, dims: Dims | None = None) -> list[tuple[str, FigureSink]]:
+    if dims is not None and not isinstance(dims, Dims):
+        raise InvalidParameterError("dims", dims, "must be a dims.Dims or None")
     if isinstance(runs, (str, bytes)) or not isinstance(runs, Sequence):
         raise InvalidParameterError("runs", runs, "must be a sequence of (label, FigureSink or Trajectory) pairs")
     if len(runs) == 0:
@@ -408,13 +492,23 @@ def _check_runs(runs: object) -> list[tuple[str, FigureSink]]:
                 )
             if run.steps < 1:
                 raise InvalidParameterError(f"runs[{i}] trajectory", f"{run.steps} rows", "must hold at least one row")
-            run = FigureSink.from_trajectory(run)
+            run = FigureSink.from_trajectory(run, dims=dims)
         elif isinstance(run, FigureSink):
             if run.steps < 1:
                 raise InvalidParameterError(f"runs[{i}] figure sink", f"{run.steps} rows", "must hold at least one row")
+            if dims is not None and run.dims != dims:
+                raise InvalidParameterError(
+                    f"runs[{i}] figure sink", run.dims, f"is not of the robot asked for, {dims}"
+                )
         else:
             raise InvalidParameterError(
                 f"runs[{i}] trajectory", type(run).__name__, "must be a FigureSink or Trajectory"
+            )
+        if checked and run.dims != checked[0][1].dims:
+            raise InvalidParameterError(
+                f"runs[{i}]",
+                f"zeta {run.dims.zeta_names}",
+                f"must be of the same robot as runs[0]: {checked[0][1].dims.zeta_names}",
             )
         checked.append((label, run))
     return checked
@@ -480,7 +574,7 @@ class _Canvases:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=FIGSIZE)
+        fig = Figure(figsize=_figsize(nrows))
         FigureCanvasAgg(fig)
         axes = list(np.atleast_1d(fig.subplots(nrows, 1, sharex=True)))
         for ax in axes:
@@ -495,12 +589,14 @@ def _new_figure(
     canvases: _Canvases, nrows: int, title: str, what: str, *, left: float = _LEFT
 ) -> tuple[Figure, list[Axes]]:
     fig, axes = canvases.get(nrows)
+    height = _figsize(nrows)[1]
     # wrapped so that a comparison of many laws stays inside the figure
     text = textwrap.fill(f"{what}: {title}", width=90)
     lines = text.count("\n") + 1
-    top = 1.0 - (0.12 + _TITLE_LINE_IN * lines) / FIGSIZE[1]
-    fig.subplots_adjust(left=left, right=_RIGHT, bottom=_BOTTOM, top=top, hspace=0.1)
-    fig.suptitle(text, fontsize=12, y=1.0 - 0.06 / FIGSIZE[1], va="top")
+    top = 1.0 - (0.12 + _TITLE_LINE_IN * lines) / height
+    bottom = _BOTTOM if height == FIGSIZE[1] else _BOTTOM * FIGSIZE[1] / height  # the same inches
+    fig.subplots_adjust(left=left, right=_RIGHT, bottom=bottom, top=top, hspace=0.1)
+    fig.suptitle(text, fontsize=12, y=1.0 - 0.06 / height, va="top")
     return fig, axes
 
 
@@ -546,14 +642,28 @@ def _finish(fig: Figure, axes: list[Axes], runs: list[Run]) -> Figure:
 # -- the figures --------------------------------------------------------------------------------
 
 
+def _dims(runs: list[Run]) -> Dims:
+    """The robot of the runs (one, ``_check_runs``)."""
+    return runs[0][1].dims
+
+
+def _zeta_figure(canvases: _Canvases, runs: list[Run], title: str, what: str) -> tuple[Figure, list[Axes]]:
+    """A figure of one panel per zeta coordinate (wider left margin where a label has a second line)."""
+    syms = _zeta_symbols(_dims(runs))
+    left = _LEFT + 0.02 if any(note for *_, note in syms) else _LEFT
+    return _new_figure(canvases, len(syms), title, what, left=left)
+
+
 def _tracking(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
-    fig, axes = _new_figure(canvases, 3, title, "Tracking of the reduced coordinates")
+    fig, axes = _zeta_figure(canvases, runs, title, "Tracking of the reduced coordinates")
+    dims = _dims(runs)
     ref = _longest(runs)
     for j, ax in enumerate(axes):
         for i, (label, r) in enumerate(runs):
             _line(ax, r.line("zeta", j), color=_color(i), label=label)
         _line(ax, ref.line("zeta_d", j), color="k", linestyle="--", linewidth=1.1, label="desired")
-        ax.set_ylabel(f"${_SYMBOL.get(ZETA[j], ZETA[j])}$ [{ZETA_UNITS[j]}]")
+        sym, _, _, note = _zeta_symbols(dims)[j]
+        ax.set_ylabel(f"${sym}$ [{dims.zeta_units[j]}]{note}")
     return _finish(fig, axes, runs)
 
 
@@ -570,35 +680,40 @@ def _shade_faults(axes: list[Axes], runs: list[Run]) -> None:
 
 
 def _tracking_error(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
-    fig, axes = _new_figure(canvases, 3, title, "Tracking error")
+    fig, axes = _zeta_figure(canvases, runs, title, "Tracking error")
+    dims = _dims(runs)
     _shade_faults(axes, runs)
     for j, ax in enumerate(axes):
         for i, (label, r) in enumerate(runs):
             _line(ax, r.line("e_zeta", j), color=_color(i), label=label)
         ax.axhline(0.0, color="0.5", linewidth=0.8)
-        name = ZETA[j]
-        ax.set_ylabel(f"${_SYMBOL.get(name, name)} - {_SYMBOL_D.get(name, name + '_d')}$ [{ZETA_UNITS[j]}]")
+        sym, sym_d, _, note = _zeta_symbols(dims)[j]
+        ax.set_ylabel(f"${sym} - {sym_d}$ [{dims.zeta_units[j]}]{note}")
     return _finish(fig, axes, runs)
 
 
 def _velocities(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
-    fig, axes = _new_figure(canvases, 3, title, "Velocities")
+    fig, axes = _zeta_figure(canvases, runs, title, "Velocities")
+    dims = _dims(runs)
     ref = _longest(runs)
     for j, ax in enumerate(axes):
         for i, (label, r) in enumerate(runs):
             _line(ax, r.line("zetad", j), color=_color(i), label=label)
         _line(ax, ref.line("zeta_d1", j), color="k", linestyle="--", linewidth=1.1, label="desired")
-        unit = _VEL_UNITS.get(ZETA_UNITS[j], ZETA_UNITS[j] + "/s")
-        ax.set_ylabel(f"${_SYMBOL_DOT.get(ZETA[j], ZETA[j])}$ [{unit}]")
+        u = dims.zeta_units[j]
+        _, _, sym_dot, note = _zeta_symbols(dims)[j]
+        ax.set_ylabel(f"${sym_dot}$ [{_VEL_UNITS.get(u, u + '/s')}]{note}")
     return _finish(fig, axes, runs)
 
 
 def _torques(runs: list[Run], title: str, canvases: _Canvases) -> Figure:
-    fig, axes = _new_figure(canvases, 4, title, "Applied torques", left=_LEFT + 0.02)  # two-line labels
+    dims = _dims(runs)
+    names, syms = dims.tau_names, _tau_symbols(dims)
+    fig, axes = _new_figure(canvases, len(names), title, "Applied torques", left=_LEFT + 0.02)  # two-line labels
     for k, ax in enumerate(axes):
         for i, (label, r) in enumerate(runs):
             _line(ax, r.line("tau", k), color=_color(i), label=label)
-        ax.set_ylabel(f"${_ACT_SYMBOL[ACTUATORS[k]]}$ [N m]\n({ACTUATORS[k]})")
+        ax.set_ylabel(f"${syms[k]}$ [N m]\n({_text(names[k])})")
     return _finish(fig, axes, runs)
 
 

@@ -9,10 +9,14 @@ import time
 import numpy as np
 import pytest
 
+from mobman_mj.chunks import allocate
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.figures import (
+    FIGSIZE,
     FIGURE_NAMES,
     MAX_POINTS,
+    PANEL_IN,
     PNG_COMPRESS_LEVEL,
     SERIES,
     FigureSink,
@@ -450,3 +454,100 @@ def test_write_figures_leaves_the_garbage_collector_as_it_was(tmp_path, enabled)
         assert gc.isenabled() is enabled
     finally:
         gc.enable() if was else gc.disable()
+
+
+# -- any robot: one panel per zeta coordinate and per actuator, named from dims ---------------------------------
+
+SEVEN = Dims(arm=tuple(f"arm_{i}" for i in range(1, 8)), dependent=3, along="x")
+ROBOTS = pytest.mark.parametrize("dims", [TWO_LINK, SEVEN], ids=["two_link", "seven"])
+
+
+def robot_sink(dims: Dims, n: int = 3000, *, estimates: bool = False, chunk: int = 700) -> tuple[FigureSink, dict]:
+    """A FigureSink of ``dims`` fed synthetic rows (``chunks.allocate``, filled by hand) in chunks; and the rows."""
+    rows = allocate(n, dims.nq, 0, dims)
+    t = np.arange(n) * 1e-3
+    rows["t"][:] = t
+    k = np.arange(1, dims.nz + 1)
+    rows["zeta_d"][:] = np.sin(np.outer(t, k))
+    rows["zeta"][:] = rows["zeta_d"] + 0.1 * np.exp(-np.outer(t, k))
+    rows["zeta_d1"][:] = np.cos(np.outer(t, k)) * k
+    rows["zetad"][:] = rows["zeta_d1"] - 0.1 * np.exp(-t)[:, None]
+    rows["tau"][:] = np.sin(np.outer(t, np.arange(1, dims.ntau + 1))) * np.arange(1, dims.ntau + 1)
+    rows["lambda_hd"][:] = 10.0
+    rows["lambda_h"][:] = 10.0 + np.exp(-t)
+    rows["c_hat"][:] = 1.0 + np.outer(t, np.arange(1, 6)) if estimates else np.nan
+    rows["delta"][:] = 1.0 / (1.0 + t) if estimates else np.nan
+    sink = FigureSink(dims=dims, max_points=500)
+    sink.begin(dt=1e-3, total_steps=n)
+    for s in range(0, n, chunk):
+        sink.write({c: v[s : s + chunk] for c, v in rows.items()}, s)
+    sink.end(status="completed", reason="")
+    return sink, rows
+
+
+#: the seed's robot's axis labels, as they were before the figures were sized by the robot
+TWO_LINK_LABELS = {
+    "tracking.png": ["$y$ [m]", r"$\theta$ [rad]", r"$\theta_1$ [rad]"],
+    "tracking_error.png": ["$y - y_d$ [m]", r"$\theta - \theta_d$ [rad]", r"$\theta_1 - \theta_{1d}$ [rad]"],
+    "velocities.png": [r"$\dot y$ [m/s]", r"$\dot\theta$ [rad/s]", r"$\dot\theta_1$ [rad/s]"],
+    "torques.png": [
+        "$\\tau_R$ [N m]\n(wheel_R)", "$\\tau_L$ [N m]\n(wheel_L)", "$\\tau_1$ [N m]\n(theta1)",
+        "$\\tau_2$ [N m]\n(theta2)",
+    ],
+}  # fmt: skip
+
+
+@ROBOTS
+def test_one_panel_per_coordinate_and_actuator_named_from_dims(dims):
+    sink, rows = robot_sink(dims)
+    figs = build_figures([("pd", sink)])
+    assert list(figs) == [n for n in FIGURE_NAMES if n != "estimates.png"]
+    for name in ("tracking.png", "tracking_error.png", "velocities.png"):
+        assert len(figs[name].axes) == dims.nz, name
+    assert len(figs["torques.png"].axes) == dims.ntau
+    labels = {n: [ax.get_ylabel() for ax in figs[n].axes] for n in TWO_LINK_LABELS}
+    if dims == TWO_LINK:
+        assert labels == TWO_LINK_LABELS
+        assert tuple(figs["tracking.png"].get_size_inches()) == FIGSIZE
+    else:
+        assert labels["tracking.png"][0] == "$x$ [m]"
+        for j, name in enumerate(dims.zeta_names[2:], start=2):  # the arm's joints, named under their symbol
+            for fig in ("tracking.png", "tracking_error.png", "velocities.png"):
+                assert labels[fig][j].endswith(f"\n({name})"), (fig, labels[fig][j])
+        assert labels["tracking.png"][5] == "$\\theta_5$ [rad]\n(arm_5)"  # arm_4 is the dependent one
+        assert [lb.split("\n(")[1][:-1] for lb in labels["torques.png"]] == list(dims.tau_names)
+        assert figs["torques.png"].get_size_inches()[1] == FIGSIZE[1] + PANEL_IN * (dims.ntau - 4)
+    # each panel draws its own component: the last coordinate's and the last actuator's lines are the rows'
+    ax = figs["tracking.png"].axes[-1]
+    np.testing.assert_array_equal(
+        ax.get_lines()[0].get_ydata(), decimate(rows["t"], rows["zeta"][:, -1], max_points=500)[1]
+    )
+    ax = figs["torques.png"].axes[-1]
+    np.testing.assert_array_equal(
+        ax.get_lines()[0].get_ydata(), decimate(rows["t"], rows["tau"][:, -1], max_points=500)[1]
+    )
+
+
+@ROBOTS
+def test_write_figures_of_any_robot(dims, tmp_path):
+    a, _ = robot_sink(dims, estimates=True)
+    b, _ = robot_sink(dims, 2000)
+    paths = write_figures([("a", a), ("b", b)], out_dir=tmp_path, dpi=40)
+    assert_pngs(paths, FIGURE_NAMES)
+
+
+def test_runs_of_different_robots_do_not_mix_and_rows_must_fit_the_sink(tmp_path):
+    two, _ = robot_sink(TWO_LINK, 500)
+    seven, rows7 = robot_sink(SEVEN, 500)
+    with pytest.raises(InvalidParameterError, match="same robot"):
+        build_figures([("a", two), ("b", seven)])
+    with pytest.raises(InvalidParameterError, match="robot asked for"):
+        write_figures([("a", two)], out_dir=tmp_path, dims=SEVEN)
+    sink = FigureSink()  # the seed's robot
+    sink.begin(dt=1e-3, total_steps=500)
+    with pytest.raises(InvalidParameterError, match="zeta"):
+        sink.write(rows7, 0)
+    tr = synthetic(estimates=False)  # a 2-link trajectory
+    with pytest.raises(InvalidParameterError, match="zeta"):
+        FigureSink.from_trajectory(tr, dims=SEVEN)
+    assert FigureSink.from_trajectory(tr).dims == TWO_LINK
