@@ -10,14 +10,16 @@ Rerun when recording is off. Usage::
 or, outside the loop, ``with Recorder(...) as rec: rec.begin(...); rec.write(rows, 0); ...``
 (leaving the ``with`` block ends the recording, with status "error" if it raised).
 
-What the file holds (entity paths in :data:`ENTITY_PATHS`; ``{body}``, ``{geom}`` are MuJoCo's names):
+What the file holds (entity paths in :func:`entity_paths`, per robot; ``{body}``, ``{geom}`` are MuJoCo's names):
 
 * ``world/robot/{body}``: each body that has drawn geoms, its world pose (``Transform3D``
   translation + quaternion) every ``pose_every`` steps (``POSE_EVERY``), from the row's ``qpos``
   through ``mj_kinematics`` on the recorder's own ``MjData``;
   ``world/robot/{body}/{geom}``: that geom's shape, static, in the body frame (boxes as
   ``Boxes3D``, spheres and ellipsoids as ``Ellipsoids3D``, capsules as ``Capsules3D``,
-  cylinders as ``Cylinders3D``; meshes, height fields and SDFs are not drawn). Drawn are
+  cylinders as ``Cylinders3D``, meshes as ``Mesh3D`` from the model's compiled vertices and faces;
+  height fields and SDFs are not drawn). Any robot's model works: the bodies and geoms are the
+  model's own (an unnamed one is ``body<i>``, ``geom<i>``). Drawn are
   geoms of groups 0-2 and opaque geoms (alpha >= 0.5) of higher groups (the casters), not
   the faint collision proxies (the wheels' contact spheres).
 * ``world/scene/{geom}``: the world body's geoms, static; planes (floor, surface, wall) as
@@ -25,12 +27,15 @@ What the file holds (entity paths in :data:`ENTITY_PATHS`; ``{body}``, ``{geom}`
   wide.
 * ``world/contact/point`` (``Points3D``) and ``world/contact/force`` (``Arrows3D``): the tip's
   contact point and the measured normal force the surface exerts on the tip, an arrow from
-  the contact point along the surface normal, ``FORCE_SCALE_M_PER_N`` metres per newton;
+  the contact point along the surface normal (the z axis of the model's ``surface`` geom, a plane
+  or a box's top face; +z without one), ``FORCE_SCALE_M_PER_N`` metres per newton;
   both empty on steps without contact; at the pose rate, like the bodies.
-* ``plots/...``: ``Scalars`` entities, each holding a group of series (see :data:`PLOTS`):
-  ``plots/zeta/{c}`` = [c, c_d] (c in y m, theta rad, theta1 rad), ``plots/e_zeta`` = zeta - zeta_d
-  (3 series), ``plots/force`` = [lambda_h, lambda_hd, e_lambda] (N), ``plots/torque`` = the applied
-  [wheel_R, wheel_L, theta1, theta2] (N m), ``plots/adapt/c_hat`` (5 estimates), ``plots/adapt/delta``,
+* ``plots/...``: ``Scalars`` entities, each holding a group of series (see :func:`plots`, per robot: its
+  ``dims.Dims``; :data:`PLOTS` is the seed's 2-link robot's): ``plots/zeta/{c}`` = [c, c_d] for each c of
+  ``dims.zeta_names`` (m for the travel coordinate, rad for the rest: y, theta, theta1 on the seed's robot),
+  ``plots/e_zeta`` = zeta - zeta_d (nz series), ``plots/force`` = [lambda_h, lambda_hd, e_lambda] (N),
+  ``plots/torque`` = the applied torque of each of ``dims.tau_names`` (wheel_R, wheel_L, then the arm's
+  joints; N m), ``plots/adapt/c_hat`` (5 estimates), ``plots/adapt/delta``,
   ``plots/slip`` (lateral, m/s). The adaptation entities are not sent for chunks where they are all
   NaN (laws without estimates).
 * ``events``: a ``TextLog`` line per loop event (``kind: message``, level WARN for
@@ -55,6 +60,7 @@ killed without it loses them, and ``os._exit`` loses the whole file.
 
 from __future__ import annotations
 
+import functools
 import math
 import uuid
 from collections.abc import Mapping
@@ -64,61 +70,92 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
+from mobman_mj.dims import TWO_LINK, Dims
+
 if TYPE_CHECKING:
     from mobman_mj.plant import Plant
 
-ZETA_NAMES = ("y", "theta", "theta1")
-TORQUE_NAMES = ("wheel_R", "wheel_L", "theta1", "theta2")
+#: the seed's 2-link robot's names (``TWO_LINK``); other robots: ``dims.zeta_names``, ``dims.tau_names``
+ZETA_NAMES = TWO_LINK.zeta_names
+TORQUE_NAMES = TWO_LINK.tau_names
 C_NAMES = ("c1", "c2", "c3", "c4", "c5")
-
-#: The entity paths of a recording. Templates take MuJoCo's body and geom names.
-ENTITY_PATHS: dict[str, str] = {
-    "body": "world/robot/{body}",
-    "geom": "world/robot/{body}/{geom}",
-    "scene": "world/scene/{geom}",
-    "contact_point": "world/contact/point",
-    "contact_force": "world/contact/force",
-    **{f"zeta_{c}": f"plots/zeta/{c}" for c in ZETA_NAMES},
-    "e_zeta": "plots/e_zeta",
-    "force": "plots/force",
-    "torque": "plots/torque",
-    "c_hat": "plots/adapt/c_hat",
-    "delta": "plots/adapt/delta",
-    "slip": "plots/slip",
-    "events": "events",
-    "summary": "run/summary",
-}
 
 # series styling
 _BLUE, _ORANGE, _GREEN, _RED, _PURPLE, _GREY = (
     (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (150, 150, 150),
 )  # fmt: skip
 _PALETTE = (_BLUE, _ORANGE, _GREEN, _RED, _PURPLE)
+#: matplotlib's ten colours (the first five are _PALETTE), cycled for series of a longer group
+_PALETTE10 = (*_PALETTE, (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
 
-#: The plotted series, grouped by entity (one ``Scalars`` entity holds several series, one per entry, so
-#: that the time columns are sent once per group: a third of the cost of one entity per series).
-#: Each entry: (row column, index within the row or None for a scalar column, legend name, colour, width).
-#: ``e_zeta`` is computed here as zeta - zeta_d.
-PLOTS: dict[str, tuple[tuple[str, int | None, str, tuple[int, int, int], float], ...]] = {
-    **{
-        f"plots/zeta/{c}": (("zeta", i, c, _BLUE, 1.5), ("zeta_d", i, f"{c}_d", _GREY, 1.5))
-        for i, c in enumerate(ZETA_NAMES)
-    },
-    "plots/e_zeta": tuple(("e_zeta", i, f"e_{c}", _PALETTE[i], 1.5) for i, c in enumerate(ZETA_NAMES)),
-    "plots/force": (
-        ("lambda_h", None, "lambda_h", _RED, 1.5),
-        ("lambda_hd", None, "lambda_hd", _GREY, 1.5),
-        ("e_lambda", None, "e_lambda", _ORANGE, 1.0),
-    ),
-    "plots/torque": tuple(("tau", i, n, _PALETTE[i], 1.0) for i, n in enumerate(TORQUE_NAMES)),
-    "plots/adapt/c_hat": tuple(("c_hat", i, c, _PALETTE[i], 1.5) for i, c in enumerate(C_NAMES)),
-    "plots/adapt/delta": (("delta", None, "delta", _GREY, 1.5),),
-    "plots/slip": (("slip", None, "lateral slip", _PURPLE, 1.0),),
-}
-#: Every series, flat: (entity path, index of the series in that entity) -> (row column, index or None)
-SERIES: dict[tuple[str, int], tuple[str, int | None]] = {
-    (path, k): (e[0], e[1]) for path, entries in PLOTS.items() for k, e in enumerate(entries)
-}
+Entry = tuple[str, int | None, str, tuple[int, int, int], float]
+
+
+def entity_paths(dims: Dims = TWO_LINK) -> dict[str, str]:
+    """The entity paths of a recording of a robot of ``dims`` (its zeta coordinates' own plot entities).
+    Templates take MuJoCo's body and geom names. The same object on every call: do not modify it."""
+    return _entity_paths(dims)
+
+
+@functools.cache
+def _entity_paths(dims: Dims) -> dict[str, str]:
+    return {
+        "body": "world/robot/{body}",
+        "geom": "world/robot/{body}/{geom}",
+        "scene": "world/scene/{geom}",
+        "contact_point": "world/contact/point",
+        "contact_force": "world/contact/force",
+        **{f"zeta_{c}": f"plots/zeta/{c}" for c in dims.zeta_names},
+        "e_zeta": "plots/e_zeta",
+        "force": "plots/force",
+        "torque": "plots/torque",
+        "c_hat": "plots/adapt/c_hat",
+        "delta": "plots/adapt/delta",
+        "slip": "plots/slip",
+        "events": "events",
+        "summary": "run/summary",
+    }
+
+
+def plots(dims: Dims = TWO_LINK) -> dict[str, tuple[Entry, ...]]:
+    """The plotted series of a robot of ``dims``, grouped by entity (one ``Scalars`` entity holds several series,
+    one per entry, so that the time columns are sent once per group: a third of the cost of one entity per
+    series). Each entry: (row column, index within the row or None for a scalar column, legend name, colour,
+    width). ``e_zeta`` is computed here as zeta - zeta_d. The same object on every call: do not modify it."""
+    return _plots(dims)
+
+
+@functools.cache
+def _plots(dims: Dims) -> dict[str, tuple[Entry, ...]]:
+    zeta, tau = dims.zeta_names, dims.tau_names
+    return {
+        **{
+            f"plots/zeta/{c}": (("zeta", i, c, _BLUE, 1.5), ("zeta_d", i, f"{c}_d", _GREY, 1.5))
+            for i, c in enumerate(zeta)
+        },
+        "plots/e_zeta": tuple(("e_zeta", i, f"e_{c}", _PALETTE10[i % 10], 1.5) for i, c in enumerate(zeta)),
+        "plots/force": (
+            ("lambda_h", None, "lambda_h", _RED, 1.5),
+            ("lambda_hd", None, "lambda_hd", _GREY, 1.5),
+            ("e_lambda", None, "e_lambda", _ORANGE, 1.0),
+        ),
+        "plots/torque": tuple(("tau", i, n, _PALETTE10[i % 10], 1.0) for i, n in enumerate(tau)),
+        "plots/adapt/c_hat": tuple(("c_hat", i, c, _PALETTE[i], 1.5) for i, c in enumerate(C_NAMES)),
+        "plots/adapt/delta": (("delta", None, "delta", _GREY, 1.5),),
+        "plots/slip": (("slip", None, "lateral slip", _PURPLE, 1.0),),
+    }
+
+
+def series(dims: Dims = TWO_LINK) -> dict[tuple[str, int], tuple[str, int | None]]:
+    """Every series of ``plots(dims)``, flat: (entity path, index of the series in that entity) -> (row column,
+    index or None)."""
+    return {(path, k): (e[0], e[1]) for path, entries in plots(dims).items() for k, e in enumerate(entries)}
+
+
+#: The seed's 2-link robot's entity paths, plotted series and series flat (``entity_paths``, ``plots``, ``series``)
+ENTITY_PATHS: dict[str, str] = entity_paths(TWO_LINK)
+PLOTS: dict[str, tuple[Entry, ...]] = plots(TWO_LINK)
+SERIES: dict[tuple[str, int], tuple[str, int | None]] = series(TWO_LINK)
 
 TIMELINES = ("sim_time", "step")
 #: the 3D scene (body poses, contact point and force arrow) is logged every this many steps (10 ms at
@@ -182,6 +219,15 @@ def _geom_archetype(rr: Any, m: mujoco.MjModel, g: int) -> Any | None:
             lengths=[2 * size[1]], radii=[size[0]], centers=[pos], quaternions=[quat], colors=[color],
             fill_mode="solid",
         )  # fmt: skip
+    if typ == T.mjGEOM_MESH:  # the compiled mesh: vertices in the mesh frame, which the geom's pos, quat place
+        k = int(m.geom_dataid[g])
+        v0, nv = int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k])
+        f0, nf = int(m.mesh_faceadr[k]), int(m.mesh_facenum[k])
+        if nv == 0 or nf == 0:
+            return None
+        verts = m.mesh_vert[v0 : v0 + nv].astype(float) @ R.reshape(3, 3).T + pos
+        faces = m.mesh_face[f0 : f0 + nf].astype(np.uint32)
+        return rr.Mesh3D(vertex_positions=verts, triangle_indices=faces, albedo_factor=color)
     if typ == T.mjGEOM_PLANE:
         hx = size[0] if size[0] > 0 else FLOOR_HALF_SIZE_M
         hy = size[1] if size[1] > 0 else FLOOR_HALF_SIZE_M
@@ -205,6 +251,10 @@ def _plane_grid(hx: float, hy: float, pos: np.ndarray, R: np.ndarray) -> list[np
     return [pos + s @ R.T for s in strips]
 
 
+#: the geom types whose z axis is a face's normal (a plane's, a box's top)
+_FLAT = (int(mujoco.mjtGeom.mjGEOM_PLANE), int(mujoco.mjtGeom.mjGEOM_BOX))
+
+
 def _drawn(m: mujoco.MjModel, g: int) -> bool:
     alpha = float(m.geom_rgba[g][3])
     return alpha > 0.0 and (int(m.geom_group[g]) < 3 or alpha >= 0.5)
@@ -215,7 +265,10 @@ class Recorder:
 
     ``plant`` gives the MuJoCo model (geometry, body tree; the rows' ``qpos`` are its
     coordinates). ``app_id`` and ``recording_id`` name the recording in the viewer (a fresh
-    id if None); ``title`` becomes the recording's name.
+    id if None); ``title`` becomes the recording's name. ``reports``: the law's declared reports
+    (name -> length), plotted under ``plots/reports/{name}``. ``dims``: the robot (its zeta and torque
+    series, named ``dims.zeta_names`` and ``dims.tau_names``; the rows' zeta columns (m, nz), tau (m, ntau));
+    the seed's 2-link robot by default.
     """
 
     def __init__(
@@ -229,7 +282,10 @@ class Recorder:
         send_rows: int = 10_000,
         pose_every: int = POSE_EVERY,
         reports: Mapping[str, int] | None = None,
+        dims: Dims = TWO_LINK,
     ) -> None:
+        if not isinstance(dims, Dims):
+            raise ValueError(f"dims must be a dims.Dims, got {dims!r}")
         if not (isinstance(send_rows, int) and send_rows >= 1):
             raise ValueError(f"send_rows must be a whole number >= 1, got {send_rows!r}")
         if not (isinstance(pose_every, int) and pose_every >= 1):
@@ -238,6 +294,8 @@ class Recorder:
         self.send_rows = send_rows
         self.pose_every = pose_every
         self.plant = plant
+        self.dims = dims
+        self.paths = entity_paths(dims)
         self.app_id = app_id
         self.recording_id = recording_id if recording_id is not None else uuid.uuid4().hex
         self.title = title
@@ -257,10 +315,10 @@ class Recorder:
         self._data = mujoco.MjData(m)
         bodies = sorted({int(m.geom_bodyid[g]) for g in range(m.ngeom) if _drawn(m, g)} - {0})
         self._bodies = bodies
-        self._body_paths = [ENTITY_PATHS["body"].format(body=_name(m, m.body(b), "body", b)) for b in bodies]
+        self._body_paths = [self.paths["body"].format(body=_name(m, m.body(b), "body", b)) for b in bodies]
         self._tip_normal = self._surface_normal(m)
         # the fixed plots, then the law's declared reports (``Controller.reports``: name -> length)
-        self._plots = dict(PLOTS)
+        self._plots = dict(plots(dims))
         o = 0
         for name, n in (reports or {}).items():
             self._plots[f"plots/reports/{name}"] = tuple(
@@ -272,12 +330,14 @@ class Recorder:
 
     @staticmethod
     def _surface_normal(m: mujoco.MjModel) -> np.ndarray:
-        try:
-            from mobman_mj.constraints import PlaneSurface
-
-            return np.asarray(PlaneSurface.from_model(m).normal, dtype=float)
-        except Exception:  # a model without the named surface: the force arrow points up
-            return np.array([0.0, 0.0, 1.0])
+        """The outward normal (3,) of the surface the tip presses on: the z axis of the world geom ``surface``, a
+        plane or a box (its top face) at the model's initial configuration; +z without one."""
+        names = {m.geom(g).name for g in range(m.ngeom)}
+        if "surface" in names and int(m.geom("surface").type[0]) in _FLAT:
+            d = mujoco.MjData(m)
+            mujoco.mj_kinematics(m, d)
+            return d.geom("surface").xmat.reshape(3, 3)[:, 2].astype(float)
+        return np.array([0.0, 0.0, 1.0])
 
     # --- context manager ----------------------------------------------------------------------
     def __enter__(self) -> Recorder:
@@ -326,8 +386,8 @@ class Recorder:
                 colors=[e[3] for e in entries], widths=[e[4] for e in entries], names=[e[2] for e in entries]
             )
             rec.log(path, style, static=True)
-        rec.log(ENTITY_PATHS["contact_force"], rr.Arrows3D.from_fields(colors=[_RED], radii=[0.02]), static=True)
-        rec.log(ENTITY_PATHS["contact_point"], rr.Points3D.from_fields(colors=[_RED], radii=[0.04]), static=True)
+        rec.log(self.paths["contact_force"], rr.Arrows3D.from_fields(colors=[_RED], radii=[0.02]), static=True)
+        rec.log(self.paths["contact_point"], rr.Points3D.from_fields(colors=[_RED], radii=[0.04]), static=True)
         self._log_summary("running", "")
 
     def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
@@ -339,6 +399,11 @@ class Recorder:
         if self._rec is None:
             raise RuntimeError("Recorder.write before begin")
         m = int(np.shape(rows["t"])[0])
+        for col, w in (("zeta", self.dims.nz), ("zeta_d", self.dims.nz), ("tau", self.dims.ntau)):
+            if np.shape(rows[col])[1:] != (w,):
+                raise ValueError(
+                    f"rows[{col!r}] has shape {np.shape(rows[col])}, not (rows, {w}) for this recorder's robot"
+                )
         if m and self._n and start != self._buf_start + self._n:  # not contiguous with the buffer
             self._send()
         off = 0
@@ -412,9 +477,9 @@ class Recorder:
             lengths = inc.astype(np.int32)
             pts = self._cpos[:npose][inc]
             vec = self._lam[:npose][inc, None] * FORCE_SCALE_M_PER_N * self._tip_normal
-            send(ENTITY_PATHS["contact_point"], pindex, rr.Points3D.columns(positions=pts).partition(lengths))
+            send(self.paths["contact_point"], pindex, rr.Points3D.columns(positions=pts).partition(lengths))
             arrows = rr.Arrows3D.columns(origins=pts, vectors=vec).partition(lengths)
-            send(ENTITY_PATHS["contact_force"], pindex, arrows)
+            send(self.paths["contact_force"], pindex, arrows)
         col = 0
         for path, k in self._groups:
             v = self._series[:n, col : col + k]
@@ -459,7 +524,7 @@ class Recorder:
     def _text(self, t: float, step: int, text: str, level: str) -> None:
         rr = self._rr
         self._rec.send_columns(
-            ENTITY_PATHS["events"],
+            self.paths["events"],
             [rr.TimeColumn("sim_time", duration=_ns(np.array([t]))), rr.TimeColumn("step", sequence=[step])],
             rr.TextLog.columns(text=[text], level=[level]),
         )
@@ -475,7 +540,7 @@ class Recorder:
             f"- events: {self.events_logged}",
         ]
         self._rec.log(
-            ENTITY_PATHS["summary"], rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True
+            self.paths["summary"], rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True
         )
 
     def _log_geometry(self) -> None:
@@ -489,9 +554,9 @@ class Recorder:
             b = int(m.geom_bodyid[g])
             gname = _name(m, m.geom(g), "geom", g)
             if b == 0:
-                path = ENTITY_PATHS["scene"].format(geom=gname)
+                path = self.paths["scene"].format(geom=gname)
             else:
-                path = ENTITY_PATHS["geom"].format(body=_name(m, m.body(b), "body", b), geom=gname)
+                path = self.paths["geom"].format(body=_name(m, m.body(b), "body", b), geom=gname)
             rec.log(path, arch, static=True)
 
     def blueprint(self) -> Any:
@@ -506,7 +571,7 @@ class Recorder:
                 plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True),
             )
 
-        tracking = [ts(f"{c} vs {c}_d", [f"plots/zeta/{c}"]) for c in ZETA_NAMES]
+        tracking = [ts(f"{c} vs {c}_d", [self.paths[f"zeta_{c}"]]) for c in self.dims.zeta_names]
         tracking.append(ts("e_zeta", ["plots/e_zeta"]))
         force = [ts("lambda_h vs lambda_hd (N)", ["plots/force"]), ts("slip (m/s)", ["plots/slip"])]
         torques = [ts("torques (N m)", ["plots/torque"])]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -10,10 +11,12 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from mobman_mj.chunks import allocate
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.loop import Event
 from mobman_mj.paper import SURFACE_SCENE, run_paper
 from mobman_mj.plant import Plant
-from mobman_mj.recording import ENTITY_PATHS, PLOTS, POSE_EVERY, SERIES, Recorder
+from mobman_mj.recording import ENTITY_PATHS, PLOTS, POSE_EVERY, SERIES, Recorder, entity_paths, plots, series
 
 CHUNK = 500
 
@@ -212,3 +215,109 @@ def test_end_without_begin_and_bad_send_rows(run2s, tmp_path):
     assert not (tmp_path / "never.rrd").exists()
     with pytest.raises(ValueError, match="send_rows"):
         Recorder(tmp_path / "x.rrd", plant=plant, send_rows=0)
+
+
+# -- any robot: one series per zeta coordinate and actuator named from dims; the scene from the model's bodies ----
+
+SEVEN = Dims(arm=tuple(f"arm_{i}" for i in range(1, 8)), dependent=3, along="x")
+
+
+def test_paths_and_plots_are_built_once_per_robot():
+    assert entity_paths() is ENTITY_PATHS and entity_paths(TWO_LINK) is ENTITY_PATHS
+    assert plots() is PLOTS and series(TWO_LINK) == SERIES
+    assert [p for p in plots(SEVEN) if p.startswith("plots/zeta/")] == [f"plots/zeta/{c}" for c in SEVEN.zeta_names]
+
+
+@pytest.fixture(scope="module")
+def tiago_recording(tmp_path_factory):
+    """A recording of synthetic 7-joint rows on TIAGo's MuJoCo model: the arm's joints and the platform move."""
+    from mobman_mj.robots import get
+    from mobman_mj.robots.mujoco_model import arm_qpos_addresses, build_model
+
+    desc = get("tiago")
+    model = build_model(desc)
+    n = 1200
+    rows = allocate(n, model.nq, 0, SEVEN)
+    t = np.arange(n) * 1e-3
+    rows["t"][:] = t
+    rows["qpos"][:] = model.qpos0
+    rows["qpos"][:, 0] = 0.2 * t  # the free joint's x
+    arm = arm_qpos_addresses(model, desc)
+    rows["qpos"][:, arm] = 0.3 * np.sin(np.outer(t, np.arange(1, 8)))
+    rows["zeta_d"][:] = np.sin(np.outer(t, np.arange(1, SEVEN.nz + 1)))
+    rows["zeta"][:] = rows["zeta_d"] + 0.01 * np.arange(1, SEVEN.nz + 1)
+    rows["tau"][:] = np.cos(np.outer(t, np.arange(1, SEVEN.ntau + 1)))
+    rows["lambda_h"][:] = 5.0
+    rows["in_contact"][:] = True
+    rows["contact_pos"][:] = [0.25, -0.6, 0.72]
+    rows["c_hat"][:] = np.nan
+    rows["delta"][:] = np.nan
+    path = tmp_path_factory.mktemp("rec7") / "tiago.rrd"
+    rec = Recorder(path, plant=SimpleNamespace(model=model), title="tiago", dims=SEVEN, send_rows=500)
+    rec.begin(dt=1e-3, total_steps=n)
+    feed(rec, rows, 0, n, chunk=300)
+    rec.end(status="completed", reason="")
+    return read(path), rows, n, model
+
+
+def test_a_seven_joint_recording_reads_back_with_its_names(tiago_recording):
+    ents, rows, n, _model = tiago_recording
+    paths = entity_paths(SEVEN)
+    assert {paths[f"zeta_{c}"] for c in SEVEN.zeta_names} <= set(ents)
+    assert "plots/zeta/y" not in ents and "plots/zeta/arm_4" not in ents  # no 2-link name; arm_4 is dependent
+    for (path, k), (col, i) in series(SEVEN).items():
+        if path.startswith("plots/adapt/"):
+            assert all(c.is_static for c in ents[path])  # NaN estimates: only their style sent
+            continue
+        step, _, vals = temporal(ents[path], "Scalars:scalars")
+        assert np.array_equal(step, np.arange(n)), path
+        v = np.array([x[k] for x in vals])
+        ref = (
+            rows["zeta"][:, i] - rows["zeta_d"][:, i]
+            if col == "e_zeta"
+            else rows[col]
+            if i is None
+            else rows[col][:, i]
+        )
+        np.testing.assert_array_equal(v, ref, err_msg=f"{path}[{k}]")
+    _, _, vals = temporal(ents["plots/torque"], "Scalars:scalars")
+    assert all(len(x) == SEVEN.ntau for x in vals)
+    names = next(c for c in ents["plots/torque"] if c.is_static).to_record_batch().column("SeriesLines:names")
+    assert names.to_pylist()[0] == list(SEVEN.tau_names)
+
+
+def test_a_seven_joint_scene_is_the_models_bodies_meshes_included(tiago_recording):
+    ents, rows, n, model = tiago_recording
+    for b in ("base_footprint", "wheel_right_link", "arm_1_link", "arm_7_link", "wrist_ft_link"):
+        assert f"world/robot/{b}" in ents, b
+    assert {"world/scene/floor", "world/scene/surface", "world/robot/wrist_ft_link/tip"} <= set(ents)
+    meshes = [g for g in range(model.ngeom) if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
+    assert meshes  # the platform's collision mesh
+    for g in meshes:
+        body = model.body(model.geom_bodyid[g]).name
+        path = f"world/robot/{body}/{model.geom(g).name or f'geom{g}'}"
+        rb = next(c for c in ents[path] if c.is_static).to_record_batch()
+        verts = np.array(rb.column("Mesh3D:vertex_positions").to_pylist()[0])
+        faces = np.array(rb.column("Mesh3D:triangle_indices").to_pylist()[0])
+        k = model.geom_dataid[g]
+        assert verts.shape == (model.mesh_vertnum[k], 3) and faces.shape == (model.mesh_facenum[k], 3)
+        assert faces.min() == 0 and faces.max() == len(verts) - 1
+    # the last arm link's pose is MuJoCo's kinematics at each pose step; the force arrow along the table's +z
+    d = mujoco.MjData(model)
+    step, _, trans = temporal(ents["world/robot/arm_7_link"], "Transform3D:translation")
+    assert np.array_equal(step, np.arange(0, n, POSE_EVERY))
+    for i in (0, len(step) - 1):
+        d.qpos[:] = rows["qpos"][step[i]]
+        mujoco.mj_kinematics(model, d)
+        np.testing.assert_allclose(np.array(trans[i][0]), d.xpos[model.body("arm_7_link").id], rtol=1e-6, atol=1e-6)
+    _, _, vec = temporal(ents["world/contact/force"], "Arrows3D:vectors")
+    np.testing.assert_allclose(vec[0][0], [0.0, 0.0, 5.0 * 0.05], atol=1e-6)
+
+
+def test_a_recorder_refuses_rows_of_another_robot(run2s, tmp_path):
+    rows, n, dt, plant = run2s
+    rec = Recorder(tmp_path / "x.rrd", plant=plant, dims=SEVEN)
+    rec.begin(dt=dt, total_steps=n)
+    with pytest.raises(ValueError, match="zeta"):
+        rec.write({k: v[:10] for k, v in rows.items()}, 0)
+    rec.end(status="aborted", reason="wrong robot")
