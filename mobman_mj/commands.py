@@ -9,7 +9,6 @@ from pathlib import Path
 from mobman_mj import argtypes, controllers, overrides
 from mobman_mj import scenario as scn
 from mobman_mj.recording import POSE_EVERY
-from mobman_mj.reduction import ZETA
 
 DEFAULT_OUT = Path("out")
 
@@ -90,7 +89,7 @@ def _cli_law(spec: str) -> str:
 def _summary(res) -> str:
     m = res.metrics
     tr = m["tracking"]["tail_rms"]
-    cells = ", ".join(f"{z} {tr[z]:.4f}" if tr[z] is not None else f"{z} -" for z in ZETA)
+    cells = ", ".join(f"{z} {v:.4f}" if v is not None else f"{z} -" for z, v in tr.items())  # the robot's zeta
     status = m["status"]
     if status != "completed":
         status = f"{status.upper()} at {m['run']['simulated_s']:.3f} s: {m['reason']}"

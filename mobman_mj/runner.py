@@ -35,12 +35,12 @@ from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import Trajectory, initial_state, run
-from mobman_mj.metrics import MetricsSink, finalize, validate
+from mobman_mj.metrics import MetricsSink, finalize, units_note, validate, zeta_names_of
 from mobman_mj.nominal import NominalModel
 from mobman_mj.outputs import OutputFolder
 from mobman_mj.plant import Plant
 from mobman_mj.plant_interface import ENGINES, PlantInterface
-from mobman_mj.reduction import ZETA, Reduction
+from mobman_mj.reduction import Reduction
 from mobman_mj.scenario import Scenario, ScenarioError, law_of, make_controller, to_dict
 from mobman_mj.stop import StopRequest
 
@@ -451,17 +451,18 @@ def comparison_table(results: Sequence[RunResult]) -> str:
     if not results:
         return ""
     sc = results[0].scenario
+    zeta = zeta_names_of(results[0].metrics)  # the robot's coordinates, as the metrics are keyed
     head = (
         ["controller", "status"]
-        + [f"tail RMS {z}" for z in ZETA]
-        + [f"tail max {z}" for z in ZETA]
+        + [f"tail RMS {z}" for z in zeta]
+        + [f"tail max {z}" for z in zeta]
         + ["force tail mean err (N)", "force tail RMS err (N)", "max lateral slip (m/s)", "contact losses"]
         + ["max abs tau (N m)", "tau TV (N m/s)", "saturated (s)", "real-time factor"]
     )
     lines = [
         f"Scenario `{sc.name}`: {sc.description}".rstrip(": "),
         "",
-        f"Tail: t >= {sc.tail_start:g} s of {sc.duration_s:g} s. Units: y in m, theta and theta1 in rad.",
+        f"Tail: t >= {sc.tail_start:g} s of {sc.duration_s:g} s. Units: {units_note(zeta)}.",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
@@ -471,7 +472,7 @@ def comparison_table(results: Sequence[RunResult]) -> str:
         tr, f, e = m["tracking"], m["force"], m["effort"]
         status = m["status"] if m["status"] == "completed" else f"{m['status']} at {m['run']['simulated_s']:.2f} s"
         cells = [r.controller, status]
-        cells += [_fmt(tr["tail_rms"][z]) for z in ZETA] + [_fmt(tr["tail_max"][z]) for z in ZETA]
+        cells += [_fmt(tr["tail_rms"][z]) for z in zeta] + [_fmt(tr["tail_max"][z]) for z in zeta]
         cells += [_fmt(f["tail_mean_error"], ".3f"), _fmt(f["tail_rms_error"], ".3f")]
         cells += [_fmt(m["slip"]["max_lateral_speed"], ".2e"), str(m["contact"]["losses"])]
         cells += [", ".join(_fmt(v, ".1f") for v in e["max_abs_tau"].values())]
@@ -510,7 +511,8 @@ def compare_plants(
 def difference_table(physics: Sequence[RunResult], ideal: Sequence[RunResult]) -> str:
     """A Markdown table of physics (MuJoCo) minus the ideal world, per controller: the tail RMS per coordinate,
     the force error's tail mean and RMS, and both statuses."""
-    head = ["controller", "status (mujoco / ideal)", *(f"d tail RMS {z}" for z in ZETA)]
+    zeta = zeta_names_of(physics[0].metrics) if physics else ()  # the robot's coordinates, as the metrics are keyed
+    head = ["controller", "status (mujoco / ideal)", *(f"d tail RMS {z}" for z in zeta)]
     head += ["d force tail mean err (N)", "d force tail RMS err (N)"]
     lines = [
         "## physics minus ideal (mujoco - ideal)", "",
@@ -527,7 +529,7 @@ def difference_table(physics: Sequence[RunResult], ideal: Sequence[RunResult]) -
             continue
         a, b = r.metrics, o.metrics
         cells = [r.controller, f"{a['status']} / {b['status']}"]
-        cells += [diff(a["tracking"]["tail_rms"][z], b["tracking"]["tail_rms"][z], "+.4f") for z in ZETA]
+        cells += [diff(a["tracking"]["tail_rms"][z], b["tracking"]["tail_rms"][z], "+.4f") for z in zeta]
         cells += [diff(a["force"]["tail_mean_error"], b["force"]["tail_mean_error"], "+.3f")]
         cells += [diff(a["force"]["tail_rms_error"], b["force"]["tail_rms_error"], "+.3f")]
         lines.append("| " + " | ".join(cells) + " |")

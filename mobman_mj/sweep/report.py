@@ -29,15 +29,26 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 
-from mobman_mj.reduction import ZETA
+from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.metrics import units_note
 from mobman_mj.sweep.results import STATUSES
 from mobman_mj.sweep.spec import Sweep, canonical_json
 
-#: the key metrics: (column, label with unit)
-KEY_METRICS: tuple[tuple[str, str], ...] = (
-    *((f"tracking.tail_rms.{z}", f"tail RMS {z} ({'m' if z == 'y' else 'rad'})") for z in ZETA),
-    ("force.tail_rms_error", "force tail RMS error (N)"),
-)
+
+def key_metrics(dims: Dims = TWO_LINK) -> tuple[tuple[str, str], ...]:
+    """The key metrics of a robot of ``dims``: (column, label with unit), each zeta coordinate's tail RMS
+    (``dims.zeta_names``, m or rad), then the force's tail RMS error (N)."""
+    return (
+        *(
+            (f"tracking.tail_rms.{z}", f"tail RMS {z} ({u})")
+            for z, u in zip(dims.zeta_names, dims.zeta_units, strict=True)
+        ),
+        ("force.tail_rms_error", "force tail RMS error (N)"),
+    )
+
+
+#: the key metrics of the seed's 2-link robot
+KEY_METRICS: tuple[tuple[str, str], ...] = key_metrics(TWO_LINK)
 MAX_POINTS = 60
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d*)?(?:e[-+]?\d+)?")
 
@@ -92,8 +103,10 @@ def _points(rows: Sequence[Mapping[str, Any]], sweep: Sweep) -> str:
     return f"at {head} = {', '.join(pts[:MAX_POINTS])}{more}"
 
 
-def summary(sweep: Sweep, rows: Sequence[Mapping[str, Any]]) -> str:
-    """The Markdown summary of ``rows`` (this sweep's rows of its table)."""
+def summary(sweep: Sweep, rows: Sequence[Mapping[str, Any]], *, dims: Dims = TWO_LINK) -> str:
+    """The Markdown summary of ``rows`` (this sweep's rows of its table); dims: the robot the runs drove (its zeta
+    coordinates' columns)."""
+    keys = key_metrics(dims)
     sc = sweep.scenario
     lines = [f"# Sweep `{sweep.name}`", ""]
     if sweep.description:
@@ -112,9 +125,9 @@ def summary(sweep: Sweep, rows: Sequence[Mapping[str, Any]]) -> str:
     if len(rows) < len(sweep.runs):
         lines.append(f"**{len(sweep.runs) - len(rows)} of {len(sweep.runs)} runs are not in the table yet** "
                      "(`mobman sweep --resume` runs them).")  # fmt: skip
-    lines += ["", "Over the completed runs; units: y in m, theta and theta1 in rad, force in N.", ""]
+    lines += ["", f"Over the completed runs; units: {units_note(dims.zeta_names, dims.zeta_units)}, force in N.", ""]
     head = ["controller", "runs", "completed", *(s for s in STATUSES[1:])]
-    for col, _ in KEY_METRICS:
+    for col, _ in keys:
         short = col.split(".")[-1] if col.startswith("tracking") else "force"
         head += [f"{short} median", f"{short} p90", f"{short} max"]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -125,7 +138,7 @@ def summary(sweep: Sweep, rows: Sequence[Mapping[str, Any]]) -> str:
         done = [r for r in rs if r["status"] == "completed"]
         cells = [_label(c, p, sweep), str(n), f"{count['completed'] / n:.0%}" if n else "-"]
         cells += [str(count[s]) for s in STATUSES[1:]]
-        for col, _ in KEY_METRICS:
+        for col, _ in keys:
             st = stats([r.get(col) for r in done])
             cells += [_g(x) for x in st] if st else ["-"] * 3
         lines.append("| " + " | ".join(cells) + " |")
@@ -314,30 +327,33 @@ def _box(sweep: Sweep, rows, col: str, title: str) -> Figure:
     return fig
 
 
-def figure_names(sweep: Sweep) -> list[str]:
-    """The figure files ``write`` produces for ``sweep``."""
+def figure_names(sweep: Sweep, *, dims: Dims = TWO_LINK) -> list[str]:
+    """The figure files ``write`` produces for ``sweep`` (on a robot of ``dims``)."""
+    keys = key_metrics(dims)
     names = ["survival.png"]
     if len(sweep.axes) == 2:
-        names += [f"heatmap_{col}.png" for col, _ in KEY_METRICS]
+        names += [f"heatmap_{col}.png" for col, _ in keys]
     if len(sweep.seeds) > 1 or sweep.random:
-        names += [f"box_{col}.png" for col, _ in KEY_METRICS]
+        names += [f"box_{col}.png" for col, _ in keys]
     return names
 
 
-def write(sweep: Sweep, rows: Sequence[Mapping[str, Any]], out_dir: Path) -> dict[str, Path]:
-    """Write ``summary.md`` and the figures (``figure_names``) into ``out_dir``; returns them by stem."""
+def write(sweep: Sweep, rows: Sequence[Mapping[str, Any]], out_dir: Path, *, dims: Dims = TWO_LINK) -> dict[str, Path]:
+    """Write ``summary.md`` and the figures (``figure_names``) into ``out_dir``; returns them by stem. dims: the
+    robot the runs drove (its zeta coordinates' metrics)."""
+    keys = key_metrics(dims)
     out_dir = Path(out_dir)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     files = {"summary": out_dir / "summary.md"}
-    files["summary"].write_text(summary(sweep, rows))
+    files["summary"].write_text(summary(sweep, rows, dims=dims))
     files["survival"] = _save(_survival(sweep, rows), fig_dir / "survival.png")
     if len(sweep.axes) == 2:
-        for col, title in KEY_METRICS:
+        for col, title in keys:
             p = fig_dir / f"heatmap_{col}.png"
             files[p.stem] = _save(_grid_figure(sweep, rows, col, title), p)
     if len(sweep.seeds) > 1 or sweep.random:
-        for col, title in KEY_METRICS:
+        for col, title in keys:
             p = fig_dir / f"box_{col}.png"
             files[p.stem] = _save(_box(sweep, rows, col, title), p)
     return files
