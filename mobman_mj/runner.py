@@ -364,8 +364,9 @@ def run_scenario(
         raise KeyboardInterrupt(stop.reason)
     folder = OutputFolder(out_dir, run_outputs()) if out_dir is not None else contextlib.nullcontext()
     with folder:  # held (and cleared of an earlier run's outputs) until every output is written
-        sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band)
-        fault_sink = faults.FaultMetrics(scenario.faults, settle_band=scenario.settle_band)
+        dims = setup.reduction.dims
+        sink = MetricsSink(tail_start_s=scenario.tail_start, settle_band=scenario.settle_band, dims=dims)
+        fault_sink = faults.FaultMetrics(scenario.faults, settle_band=scenario.settle_band, dims=dims)
         sinks: list = [(sink, "metrics"), (fault_sink, "metrics")]
         files: dict[str, Path] = {}
         fig_sink = None
@@ -378,14 +379,14 @@ def run_scenario(
                 files["recording"] = out_dir / "recording.rrd"
                 rec = Recorder(
                     files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}",
-                    pose_every=POSE_EVERY if scene_every is None else scene_every, reports=ctrl.reports,
+                    pose_every=POSE_EVERY if scene_every is None else scene_every, reports=ctrl.reports, dims=dims,
                 )  # fmt: skip
                 tm["recording"] = time.perf_counter() - clock
                 sinks.append((rec, "recording"))
             if figures:
                 from mobman_mj.figures import FigureSink
 
-                fig_sink = FigureSink()
+                fig_sink = FigureSink(dims=dims)
                 sinks.append((fig_sink, "figures"))
         sinks = [s if timings is None else _TimedSink(s, tm, key) for s, key in sinks]
         bar = _Progress(f"{scenario.name}/{controller}", progress)
@@ -470,7 +471,7 @@ def _metrics(
             "us_per_step": wall_s / max(steps, 1) * 1e6,
         },
     })  # fmt: skip
-    validate(metrics)
+    validate(metrics, sink.dims)
     return metrics
 
 

@@ -398,5 +398,5 @@ def run_sweep(
     if report and not interrupted and rows:
         from mobman_mj.sweep import report as rep
 
-        outcome.files.update(rep.write(sweep, rows, out_dir))
+        outcome.files.update(rep.write(sweep, rows, out_dir, dims=scn.scenario_dims(sweep.scenario)))
     return outcome
