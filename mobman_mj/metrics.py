@@ -14,7 +14,9 @@ default the last half; dt is the plant's timestep):
   (null when the run ended before the tail). settling_time_s: the time after which |e| stays
   within the scenario's ``settle_band`` to the end (null if it is outside the band at the end).
 - force: e_lambda = lambda_h - lambda_hd (N): tail_rms_error, tail_mean_error, tail_max_abs_error,
-  max_abs_error (whole run, start-up included).
+  max_abs_error (whole run, start-up included); sensor_rms_error, sensor_max_abs_error: of what the force
+  sensor read against the contact force MuJoCo computes, lambda_sensed - lambda_h, over the run (N; 0 for the
+  seed's robot, whose sensor is the contact itself; a wrist sensor's inertial term, ``robots.plant``).
 - slip.max_lateral_speed: max |lateral speed of the axle centre| (m/s).
 - contact.losses: times the tip left the surface; lost_time_s: rows out of contact times dt.
 - effort: integral_tau_sq: sum over actuators of the integral of tau^2 dt (N^2 m^2 s), also per
@@ -119,7 +121,7 @@ def _schema(dims: Dims) -> dict[str, Any]:
                 ),
                 "force": _obj(
                     {k: _NUM_OR_NULL for k in ("tail_rms_error", "tail_mean_error", "tail_max_abs_error")}
-                    | {"max_abs_error": _NUM}
+                    | {"max_abs_error": _NUM, "sensor_rms_error": _NUM, "sensor_max_abs_error": _NUM}
                 ),
                 "slip": _obj({"max_lateral_speed": _NUM}),
                 "contact": _obj({"losses": {"type": "integer", "minimum": 0}, "lost_time_s": _NUM}),
@@ -245,6 +247,8 @@ class MetricsSink:
         self.sum_el2_tail = 0.0
         self.max_el_tail = 0.0
         self.max_el = 0.0
+        self.sum_sensor2 = 0.0  # of lambda_sensed - lambda_h
+        self.max_sensor = 0.0
         self.max_slip = 0.0
         self.losses = 0
         self.lost_rows = 0
@@ -301,6 +305,9 @@ class MetricsSink:
             if idx.size:
                 self.last_out[i] = t[idx[-1]]
         self.max_el = max(self.max_el, float(np.abs(rows["e_lambda"]).max()))
+        es = rows["lambda_sensed"] - rows["lambda_h"]
+        self.sum_sensor2 += float((es * es).sum())
+        self.max_sensor = max(self.max_sensor, float(np.abs(es).max()))
         self.max_slip = max(self.max_slip, float(np.abs(rows["slip"]).max()))
         self.lost_rows += int(m - np.count_nonzero(rows["in_contact"]))
         tau = rows["tau"]
@@ -358,6 +365,8 @@ class MetricsSink:
                 "tail_mean_error": self.sum_el_tail / nt if has_tail else None,
                 "tail_max_abs_error": self.max_el_tail if has_tail else None,
                 "max_abs_error": self.max_el,
+                "sensor_rms_error": math.sqrt(self.sum_sensor2 / self.n) if self.n else 0.0,
+                "sensor_max_abs_error": self.max_sensor,
             },
             "slip": {"max_lateral_speed": self.max_slip},
             "contact": {"losses": self.losses, "lost_time_s": self.lost_rows * dt},
@@ -415,6 +424,8 @@ def from_trajectory(traj, *, tail_start_s: float, settle_band, dims: Dims = TWO_
             "tail_mean_error": float(el[tail].mean()) if has_tail else None,
             "tail_max_abs_error": float(np.abs(el[tail]).max()) if has_tail else None,
             "max_abs_error": float(np.abs(el).max()),
+            "sensor_rms_error": float(np.sqrt(((traj.lambda_sensed - traj.lambda_h) ** 2).mean())),
+            "sensor_max_abs_error": float(np.abs(traj.lambda_sensed - traj.lambda_h).max()),
         },
         "slip": {"max_lateral_speed": float(np.abs(traj.slip).max())},
         "contact": {

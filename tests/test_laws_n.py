@@ -15,7 +15,7 @@ from reference_laws import SEVEN, random_input
 
 from mobman_mj import controllers
 from mobman_mj import scenario as scn
-from mobman_mj.controllers.base import S_REP_C, S_REP_DELTA, S_REP_R, ControlInput, Controller, report_layout
+from mobman_mj.controllers.base import ControlInput, Controller, report_layout
 from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.reduction import predicted_lambda, predicted_zeta_ddot
@@ -121,7 +121,7 @@ def test_per_coordinate_gains_hold_what_was_given_until_sized():
 @pytest.mark.parametrize("robot", sorted(ROBOTS))
 def test_the_report_block_and_its_layout(robot):
     """``report_block`` is the state's first block, laid out as ``report_layout`` (r, e, LTua (nz,), c_hat (5,),
-    e_lambda, u_b, delta); ``diag``'s views read the same numbers; the 2-link layout is the loop's S_REP_*."""
+    e_lambda, u_b, delta); ``diag``'s views read the same numbers."""
     dims = ROBOTS[robot]
     nz = dims.nz
     ctrl = controllers.make("adaptive_robust", dims=dims)
@@ -140,8 +140,6 @@ def test_the_report_block_and_its_layout(robot):
     for key in ("e_lambda", "u_b", "delta"):
         assert b[lay[key][0]] == getattr(ctrl.diag, key)
     np.testing.assert_array_equal(b[lay["r"][0] : lay["r"][0] + nz], ctrl.r)
-    two = report_layout(TWO_LINK)
-    assert (S_REP_R, S_REP_C, S_REP_DELTA) == (two["r"][0], two["c_hat"][0], two["delta"][0])
 
 
 def test_a_law_and_an_input_for_different_robots_are_refused():

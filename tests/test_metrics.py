@@ -85,6 +85,7 @@ def test_settling_time_and_tail_by_hand():
         "t": t, "zeta": np.zeros((n, 3)), "zeta_d": np.zeros((n, 3)), "e_lambda": np.where(t < 0.5, 2.0, 0.5),
         "slip": np.full(n, -0.01), "in_contact": t < 0.9, "tau": np.tile([1.0, -2.0, 0.0, 0.0], (n, 1)),
         "saturated": np.zeros(n, dtype=bool), "c_hat": np.full((n, 5), np.nan), "delta": np.full(n, np.nan),
+        "lambda_h": np.full(n, 10.0), "lambda_sensed": np.where(t < 0.25, 13.0, 10.0),
     }  # fmt: skip
     rows["zeta"][t < 0.5, 0] = 1.0
     m = MetricsSink(tail_start_s=0.6, settle_band=(0.02, 0.02, 0.02))
@@ -95,6 +96,7 @@ def test_settling_time_and_tail_by_hand():
     assert r["tracking"]["rms"]["y"] == pytest.approx(math.sqrt(0.5))
     assert r["tracking"]["tail_max"]["y"] == 0.0
     assert r["force"]["tail_mean_error"] == 0.5 and r["force"]["max_abs_error"] == 2.0
+    assert r["force"]["sensor_max_abs_error"] == 3.0 and r["force"]["sensor_rms_error"] == pytest.approx(1.5)
     assert r["slip"]["max_lateral_speed"] == 0.01
     assert r["contact"]["lost_time_s"] == pytest.approx(0.1)
     assert r["effort"]["integral_tau_sq"] == pytest.approx(5.0 * n * dt)

@@ -27,7 +27,7 @@ def test_every_shipped_scenario_loads_and_has_its_script():
         assert sc.name == name
         assert path.with_suffix(".py").is_file(), f"scenarios/{name}.py is missing"
         for c in sc.controllers:
-            scn.make_controller(sc, c)
+            scn.make_controller(sc, c, scn.scenario_dims(sc))
 
 
 def test_paper_scenario_is_the_seeds_section_iv():
@@ -58,7 +58,7 @@ def test_round_trip_through_a_dict_gives_the_same_scenario():
         (lambda d: d.update(colour="red"), "colour", "unknown key"),
         (lambda d: d["reference"].update(sine_amp=[1, 2, 3]), "reference.sine_amp", "valid keys"),
         (lambda d: d.update(duration_s="long"), "duration_s", "must be a number"),
-        (lambda d: d["reference"].update(sin_amp=[1.5, 1.0]), "reference.sin_amp", "3 numbers"),
+        (lambda d: d["reference"].update(sin_amp=[1.5, 1.0]), "reference.sin_amp", "must have 3 entries"),
         (lambda d: d["initial"].update(y=True), "initial.y", "must be a number"),
         (lambda d: d.pop("controllers"), "controllers", "missing"),
         (lambda d: d.pop("name"), "name", "missing"),

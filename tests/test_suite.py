@@ -42,7 +42,7 @@ def test_scenario_runs_finite_valid_and_deterministic(tmp_path, scenario, contro
     has = controller in ("robust", "adaptive_robust", "adaptive_robust_plus")
     assert a.metrics["plant"] == sc.plant.engine
     assert np.isfinite(tr.c_hat).all() if has else np.isnan(tr.c_hat).all()
-    validate(json.loads((tmp_path / "metrics.json").read_text()))
+    validate(json.loads((tmp_path / "metrics.json").read_text()), scn.scenario_dims(sc))
     # bit-for-bit: the same seed gives the same rows and the same metrics (timing aside)
     b = run_scenario(sc, controller, duration_s=HORIZON_S, record=False, figures=False)
     for name, arr in tr.arrays.items():
