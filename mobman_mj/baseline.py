@@ -13,11 +13,16 @@ files (no timing is stored, floats are written exactly).
 
 Tolerance of a metric: ``|new - old| <= max(rel * |old|, abs, 3 * spread)`` with
 (rel, abs) from ``TOLERANCES`` by the metric's section, and ``spread`` how far
-the metric moved when ``--update`` reran the case from an initial state 1 nm
-away (stored per run). The runs are bit-for-bit deterministic on one machine
-and software stack, so there any difference comes from the code; the
-tolerances leave room for other CPUs and library builds, and the spread for
-the runs that chatter, where a last-bit difference grows like that nudge.
+the metric moved when ``--update`` reran the case from initial states 1 nm (or
+1 nrad) away, in four directions (``PERTURBATIONS``; the largest move, stored per
+run). The runs are bit-for-bit deterministic on one machine and software stack,
+so there any difference comes from the code; the tolerances leave room for other
+CPUs and library builds, and the spread for the runs that chatter, where a
+last-bit difference grows like a nudge. One nudge is not enough there: the
+printed adaptive robust law's run of ``fault_arm_stuck`` has two outcomes (a
+maximum slip of 0.28 or of 0.09-0.12 m/s) and lands in either with a 1e-12 m
+change of the start; another CPU's BLAS kernel is such a change. A run's status
+may be any that the base run and its nudged reruns had.
 """
 
 from __future__ import annotations
@@ -99,8 +104,8 @@ class Finding:
         )
 
 
-#: the perturbed rerun behind each run's measured spread: the initial y moved by this much (m)
-PERTURBATION_M = 1e-9
+#: the perturbed reruns behind each run's measured spread: (``[initial]`` key, change in m or rad)
+PERTURBATIONS = (("y", 1e-9), ("y", -1e-9), ("x", 1e-9), ("theta", 1e-9))
 #: a metric's tolerance is at least this many times its spread under that perturbation
 SPREAD_FACTOR = 3.0
 
@@ -108,8 +113,8 @@ SPREAD_FACTOR = 3.0
 def tolerance(metric: str, old: float, spread: float = 0.0) -> float:
     """max(rel |old|, abs, SPREAD_FACTOR spread): the section's tolerance, widened where the run is chaotic.
 
-    ``spread`` is how much the metric moved when the run was repeated from an initial state PERTURBATION_M
-    away (stored in the baseline). For a smooth run it is about 1e-9 and changes nothing; where a law
+    ``spread`` is how much the metric moved when the run was repeated from the initial states of PERTURBATIONS
+    (the largest move; stored in the baseline). For a smooth run it is about 1e-9 and changes nothing; where a law
     chatters, a last-bit difference (another CPU's kernels) grows like that perturbation, and the spread
     says how far such a metric can move without any change to the code.
     """
@@ -120,7 +125,7 @@ def tolerance(metric: str, old: float, spread: float = 0.0) -> float:
 def compare_run(scenario: str, controller: str, old: Mapping[str, Any], new: Mapping[str, Any]) -> list[Finding]:
     """Findings for one run; ``old``/``new`` are {"status": ..., "metrics": extract(...)}."""
     found: list[Finding] = []
-    if old["status"] != new["status"]:
+    if new["status"] != old["status"] and new["status"] not in old.get("perturbed_statuses", ()):
         found.append(Finding(scenario, controller, "status", old["status"], new["status"], "status"))
     for metric, o in old["metrics"].items():
         n = new["metrics"].get(metric)
@@ -140,30 +145,40 @@ def _settings(sc: scn.Scenario, duration_s: float | None) -> dict[str, Any]:
     return {"scenario_file": rel, "duration_s": duration_s or sc.duration_s, "seed": sc.seed}
 
 
+def _largest_move(value: float | None, others: Sequence[float | None]) -> float | None:
+    """max |value - other| over the others defined where ``value`` is; None if there are none."""
+    moves = [abs(value - o) for o in others if value is not None and o is not None]
+    return max(moves) if moves else None
+
+
 def measure(
     sc: scn.Scenario, names: Sequence[str] | None = None, *, duration_s: float | None = None, spread: bool = True
 ) -> dict[str, Any]:
     """Run every controller (default: all of ``controllers.CONTROLLERS``) on ``sc``; the baseline document.
 
-    spread: also rerun each from an initial state PERTURBATION_M away and store how far each metric moved.
+    spread: also rerun each from the initial states of PERTURBATIONS and store how far each metric moved (the
+    largest move over the reruns where both are defined) and the statuses the reruns ended with.
     """
     from mobman_mj.runner import determinism_info, run_scenario, versions
 
-    data = scn.to_dict(sc)
-    data["initial"]["y"] += PERTURBATION_M
-    nudged = scn.from_dict(data, source=sc.source)
+    nudged = []
+    for key, change in PERTURBATIONS:
+        data = scn.to_dict(sc)
+        data["initial"][key] += change
+        nudged.append(scn.from_dict(data, source=sc.source))
     runs = {}
     for name in names or controllers.CONTROLLERS:
         res = run_scenario(sc, name, duration_s=duration_s, record=False, figures=False, keep_rows=False)
         runs[name] = {"status": res.metrics["status"], "metrics": extract(res.metrics)}
         if spread:
-            other = run_scenario(nudged, name, duration_s=duration_s, record=False, figures=False, keep_rows=False)
-            alt = extract(other.metrics)
-            runs[name]["perturbed_status"] = other.metrics["status"]
-            runs[name]["spread"] = {
-                k: (abs(v - alt[k]) if v is not None and alt[k] is not None else None)
-                for k, v in runs[name]["metrics"].items()
-            }
+            alts, statuses = [], []
+            for other_sc in nudged:
+                other = run_scenario(other_sc, name, duration_s=duration_s, record=False, figures=False,
+                                     keep_rows=False)  # fmt: skip
+                alts.append(extract(other.metrics))
+                statuses.append(other.metrics["status"])
+            runs[name]["perturbed_statuses"] = sorted(set(statuses))
+            runs[name]["spread"] = {k: _largest_move(v, [a[k] for a in alts]) for k, v in runs[name]["metrics"].items()}
     v = versions()
     return {
         "scenario": sc.name,
@@ -171,7 +186,7 @@ def measure(
         "versions": {k: v[k] for k in ("mujoco", "pin", "numpy")},
         "determinism": determinism_info(),
         "tolerances": {k: list(t) for k, t in TOLERANCES.items()},
-        "spread": {"perturbation_m": PERTURBATION_M, "factor": SPREAD_FACTOR},
+        "spread": {"perturbations": [list(p) for p in PERTURBATIONS], "factor": SPREAD_FACTOR},
         "runs": runs,
     }
 
@@ -223,9 +238,13 @@ def check(
         if doc is None:
             findings.append(Finding(sc.name, "*", "", None, None, "missing"))
             continue
-        new = measure(sc, names or list(doc["runs"]), duration_s=doc["settings"]["duration_s"], spread=False)
-        for ctrl, old in doc["runs"].items():
-            findings += compare_run(sc.name, ctrl, old, new["runs"][ctrl])
+        asked = list(names or doc["runs"])
+        missing = [n for n in asked if n not in doc["runs"]]
+        findings += [Finding(sc.name, n, "", None, None, "missing") for n in missing]
+        new = measure(sc, [n for n in asked if n in doc["runs"]], duration_s=doc["settings"]["duration_s"],
+                      spread=False)  # fmt: skip
+        for ctrl, run in new["runs"].items():
+            findings += compare_run(sc.name, ctrl, doc["runs"][ctrl], run)
         notes.append(f"{sc.name}: {platform_note(doc)}")
     return findings, notes
 

@@ -85,3 +85,26 @@ def test_spread_widens_the_tolerance_only_where_measured():
     assert baseline.compare_run("paper", "pd", old, _run(**{"tracking.tail_rms.y": 0.023}))[0].kind == "worse"
     assert baseline.tolerance("tracking.tail_rms.y", 0.01) == pytest.approx(2e-4)
     assert baseline.tolerance("tracking.tail_rms.y", 0.01, spread=0.004) == pytest.approx(0.012)
+
+
+def test_a_status_a_nudged_rerun_had_is_no_regression():
+    old = {**_run(), "perturbed_statuses": ["aborted", "completed"]}
+    assert baseline.compare_run("paper", "pd", old, {**_run(), "status": "aborted"}) == []
+    strict = _run()
+    assert baseline.compare_run("paper", "pd", strict, {**_run(), "status": "aborted"})[0].kind == "status"
+
+
+def test_the_spread_is_the_largest_move_over_the_nudged_reruns():
+    assert baseline._largest_move(0.28, [0.28, 0.107, None, 0.094]) == pytest.approx(0.186)
+    assert baseline._largest_move(None, [0.1, 0.2]) is None
+    assert baseline._largest_move(0.1, [None, None]) is None
+    assert len(baseline.PERTURBATIONS) >= 3  # one nudge misses a two-outcome run half of the time
+
+
+def test_check_of_some_controllers_compares_only_those(tmp_path):
+    sc = scn.resolve("paper")
+    baseline.update([sc], tmp_path, names=["pd", "model_based"], duration_s=0.3)
+    findings, _ = baseline.check([sc], tmp_path, names=["pd"])
+    assert findings == []
+    findings, _ = baseline.check([sc], tmp_path, names=["robust"])
+    assert [f.kind for f in findings] == ["missing"]
