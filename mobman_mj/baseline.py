@@ -241,10 +241,11 @@ def check(
         asked = list(names or doc["runs"])
         missing = [n for n in asked if n not in doc["runs"]]
         findings += [Finding(sc.name, n, "", None, None, "missing") for n in missing]
-        new = measure(sc, [n for n in asked if n in doc["runs"]], duration_s=doc["settings"]["duration_s"],
-                      spread=False)  # fmt: skip
-        for ctrl, run in new["runs"].items():
-            findings += compare_run(sc.name, ctrl, doc["runs"][ctrl], run)
+        present = [n for n in asked if n in doc["runs"]]
+        if present:
+            new = measure(sc, present, duration_s=doc["settings"]["duration_s"], spread=False)
+            for ctrl, run in new["runs"].items():
+                findings += compare_run(sc.name, ctrl, doc["runs"][ctrl], run)
         notes.append(f"{sc.name}: {platform_note(doc)}")
     return findings, notes
 
