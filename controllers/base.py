@@ -58,6 +58,7 @@ from mobman_mj.blas import dot, matvec, vecmat
 from mobman_mj.controllers.gains import Gains, MotionForceGains
 from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import InvalidParameterError
+from mobman_mj.layout import offsets
 from mobman_mj.reduction import (
     R_CL,
     R_GL,
@@ -70,7 +71,6 @@ from mobman_mj.reduction import (
     Reduced,
     field_mat,
     field_vec,
-    offsets,
 )
 
 N_ESTIMATES = 5  # c_1 .. c_5 of Assumption 3.2

@@ -96,7 +96,8 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
     from mobman_mj import scenario as scn
     from mobman_mj.controllers.base import ControlInput
     from mobman_mj.loop import run
-    from mobman_mj.plant import MEASUREMENT_SIZE, Measurement
+    from mobman_mj.measurement import MEASUREMENT_SIZE
+    from mobman_mj.plant import Measurement
     from mobman_mj.runner import build
 
     sc = scn.resolve(SCENARIO)

@@ -14,7 +14,7 @@ import numpy as np
 
 from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.guards import Event
-from mobman_mj.reduction import offsets
+from mobman_mj.layout import offsets
 
 
 def columns(dims: Dims = TWO_LINK) -> dict[str, tuple[int, ...]]:

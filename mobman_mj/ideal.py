@@ -181,7 +181,7 @@ class IdealPlant:
         self._update_outputs()
 
     def measure_flat(self, mb: np.ndarray) -> np.ndarray:
-        """The state at the step's start into ``mb`` (plant.MF_*): q, q' on both manifolds, lambda_h of the last
+        """The state at the step's start into ``mb`` (measurement.MF_*): q, q' on both manifolds, lambda_h of the last
         step, the tip position as the contact point; wheel forces NaN (no floor contact is modelled)."""
         mb[MF_Q : MF_Q + 7] = self._q
         mb[MF_QD : MF_QD + 7] = self._qd

@@ -37,12 +37,13 @@ from mobman_mj.errors import InvalidParameterError, MobmanError
 from mobman_mj.faults.base import Fault
 from mobman_mj.faults.schedule import FaultSchedule
 from mobman_mj.guards import EVENT_KINDS, F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Event, Guards
+from mobman_mj.layout import offsets
 from mobman_mj.limits import MAX_KEPT_EVENTS, MAX_STEPS
 from mobman_mj.measurement import MEASUREMENT_NAMES
 from mobman_mj.mjwarnings import Capture
 from mobman_mj.plant import Measurement
 from mobman_mj.plant_interface import PlantInterface
-from mobman_mj.reduction import Reduction, offsets
+from mobman_mj.reduction import Reduction
 from mobman_mj.reference import Reference, evaluate_flat
 from mobman_mj.sensors import SensorModel, Sensors
 from mobman_mj.stop import StopRequest

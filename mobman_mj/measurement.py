@@ -22,15 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from mobman_mj.dims import TWO_LINK, Dims
-
-
-def offsets(fields) -> tuple[dict[str, int], int]:
-    """Offsets of a flat layout from its field table ``((name, length), ...)``, and its total size."""
-    out, size = {}, 0
-    for name, n in fields:
-        out[name] = size
-        size += int(np.prod(n, dtype=int))
-    return out, size
+from mobman_mj.layout import offsets
 
 
 def measurement_fields(dims: Dims) -> tuple[tuple[str, int], ...]:

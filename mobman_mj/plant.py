@@ -21,18 +21,7 @@ import numpy as np
 from mobman_mj.contact import CASTER, STIFF, TIP, ContactParams
 from mobman_mj.coordinates import JOINTS, MjLayout, coords_to_mj
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
-from mobman_mj.measurement import (  # noqa: F401 (MEASUREMENT_SIZE, MF_*: the flat measurement this plant writes)
-    MEASUREMENT_SIZE,
-    MF_CP,
-    MF_INC,
-    MF_LAM,
-    MF_LSENS,
-    MF_Q,
-    MF_QD,
-    MF_SLIP,
-    MF_TILT,
-    MF_WN,
-)
+from mobman_mj.measurement import MF_CP, MF_INC, MF_LAM, MF_LSENS, MF_Q, MF_QD, MF_TILT, MF_WN
 from mobman_mj.mjcf import compile_spec, load_spec
 from mobman_mj.variation import InertialVariation
 
@@ -250,7 +239,53 @@ def build_spec(
     return spec
 
 
-class Plant:
+class TorquePlant:
+    """The part of the loop's interface (``plant_interface.PlantInterface``) every MuJoCo plant driven by joint
+    torque motors shares: the subclass sets ``model``, ``data``, ``actuators`` (the motors in the law's torque
+    order), ``tau_min``/``tau_max`` (N m), and the views ``_ctrl`` (``data.ctrl``), ``_xfrc_platform`` (the
+    platform's row of ``data.xfrc_applied``), ``_qacc``, ``_warnings`` (``data.warning.number``) and
+    ``_tau_applied`` (its own array)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+
+    @property
+    def nq(self) -> int:
+        """Width of ``qpos``, the MuJoCo configuration the rows keep for the 3D scene."""
+        return int(self.model.nq)
+
+    @property
+    def qpos(self) -> np.ndarray:
+        """MuJoCo's configuration (nq,), a view (the recording poses the bodies from it)."""
+        return self.data.qpos
+
+    @property
+    def tau_applied(self) -> np.ndarray:
+        """The torques applied over the current step (ntau,) (N m, the law's joint order), after clipping."""
+        return self._tau_applied
+
+    def actuate(self, tau: np.ndarray, force_world: np.ndarray) -> bool:
+        """Torques ``tau`` (ntau,) float64 clipped to the motors' ranges, for the loop (no argument checks);
+        ``force_world`` (3,) (N, on the platform) or (0,); returns whether a torque was clipped."""
+        return actuate_kernel(tau, self.tau_min, self.tau_max, self.actuators, self._ctrl, force_world,
+                              self._xfrc_platform, self._tau_applied)  # fmt: skip
+
+    def advance(self) -> bool:
+        """``mj_step``; False if the simulation became unstable (a non-finite acceleration, or MuJoCo's
+        bad-acceleration warning)."""
+        mujoco.mj_step(self.model, self.data)
+        return stepped_ok(self._qacc, self._warnings, BAD_QACC)
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+
+class Plant(TorquePlant):
     """The MuJoCo plant: model, data, and the addresses measurement needs.
 
     Build with ``Plant.from_mjcf``; the plant's variations (payload, scaled
@@ -543,37 +578,3 @@ class Plant:
         """The run's initial state: nominal ``q`` (7,), ``qd`` (7,), the platform 1 um into the floor so that
         every wheel and caster touches at t = 0."""
         self.set_state(q, qd, height_m=self.rest_height - 1e-6)
-
-    @property
-    def nq(self) -> int:
-        """Width of ``qpos``, the MuJoCo configuration the rows keep for the 3D scene."""
-        return int(self.model.nq)
-
-    @property
-    def qpos(self) -> np.ndarray:
-        """MuJoCo's configuration (nq,), a view (the recording poses the bodies from it)."""
-        return self.data.qpos
-
-    @property
-    def tau_applied(self) -> np.ndarray:
-        """The torques applied over the current step (4,) (N m, nominal joint order), after clipping."""
-        return self._tau_applied
-
-    def actuate(self, tau: np.ndarray, force_world: np.ndarray) -> bool:
-        """``apply`` without its argument checks, for the loop: ``tau`` (4,) float64, ``force_world`` (3,) or (0,)."""
-        return actuate_kernel(tau, self.tau_min, self.tau_max, self.actuators, self._ctrl, force_world,
-                        self._xfrc_platform, self._tau_applied)  # fmt: skip
-
-    def advance(self) -> bool:
-        """``mj_step``; False if the simulation became unstable (a non-finite acceleration, or MuJoCo's
-        bad-acceleration warning)."""
-        mujoco.mj_step(self.model, self.data)
-        return stepped_ok(self._qacc, self._warnings, BAD_QACC)
-
-    @property
-    def timestep(self) -> float:
-        return float(self.model.opt.timestep)
-
-    @property
-    def time(self) -> float:
-        return float(self.data.time)

@@ -44,19 +44,11 @@ from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.coordinates import JOINTS
 from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import ConstraintViolationError, InvalidParameterError, ModelFileError, SingularConfigurationError
+from mobman_mj.layout import offsets
 
 #: the seed robot's zeta, for the modules that only know the 2-link robot
 ZETA = TWO_LINK.zeta_names
 ZETA_UNITS = TWO_LINK.zeta_units
-
-
-def offsets(fields) -> tuple[dict[str, int], int]:
-    """Offsets of a flat layout from its field table ``((name, shape or length), ...)``, and its total size."""
-    out, size = {}, 0
-    for name, shape in fields:
-        out[name] = size
-        size += int(np.prod(shape, dtype=int))
-    return out, size
 
 
 # --- one flat workspace; Reduced's arrays are views into it ------------------------------------

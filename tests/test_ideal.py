@@ -11,9 +11,10 @@ from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import initial_state, run
+from mobman_mj.measurement import MEASUREMENT_SIZE, MF_LAM, MF_Q, MF_QD
 from mobman_mj.nominal import NominalModel
 from mobman_mj.paper import SURFACE_SCENE
-from mobman_mj.plant import MEASUREMENT_SIZE, MF_LAM, MF_Q, MF_QD, Plant
+from mobman_mj.plant import Plant
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import Reduction, manifold_rates
 from mobman_mj.reference import SEED

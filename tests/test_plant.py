@@ -11,18 +11,10 @@ from helpers import SURFACE, WALL, random_robot_states
 
 from mobman_mj.coordinates import mj_to_coords, tilt_from_quat
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
+from mobman_mj.measurement import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN
 from mobman_mj.mjcf import compile_spec
 from mobman_mj.plant import (
     FLOOR_CONTACTS,
-    MEASUREMENT_SIZE,
-    MF_CP,
-    MF_INC,
-    MF_LAM,
-    MF_Q,
-    MF_QD,
-    MF_SLIP,
-    MF_TILT,
-    MF_WN,
     SURFACE_GEOM,
     TIP_GEOM,
     Measurement,

@@ -33,7 +33,7 @@ import numpy as np
 from mobman_mj import measurement
 from mobman_mj.dims import Dims
 from mobman_mj.errors import InvalidParameterError
-from mobman_mj.plant import BAD_QACC, actuate_kernel, stepped_ok
+from mobman_mj.plant import TorquePlant
 from mobman_mj.robots.description import RobotDescription
 from mobman_mj.robots.mujoco_model import (
     FORCE_SENSOR,
@@ -124,7 +124,7 @@ def _measure(qpos, qvel, root, qadr, dadr, forward_x, roles, geom, efc_address, 
     mb[mo[_MLS]] = lam if math.isnan(wrist) else wrist
 
 
-class RobotPlant:
+class RobotPlant(TorquePlant):
     """The MuJoCo plant of a described robot (see the module docstring), for the closed loop.
 
     desc: the robot; dims: its reduction's sizes (``robots.setup``); force_sensor: "wrist" or "contact";
@@ -241,36 +241,7 @@ class RobotPlant:
                  con.efc_address, d.efc_force, con.pos, wrist, mb, self._mo)  # fmt: skip
         return mb
 
-    def actuate(self, tau: np.ndarray, force_world: np.ndarray) -> bool:
-        """Torques ``tau`` (2 + n,) (N m) clipped to the URDF's effort limits; ``force_world`` (3,) or (0,) (N)."""
-        return actuate_kernel(tau, self.tau_min, self.tau_max, self.actuators, self._ctrl, force_world,
-                              self._xfrc_platform, self._tau_applied)  # fmt: skip
-
-    def advance(self) -> bool:
-        mujoco.mj_step(self.model, self.data)
-        return stepped_ok(self._qacc, self._warnings, BAD_QACC)
-
     def set_payload_mass(self, mass_kg: float) -> None:
         raise InvalidParameterError(
             "plant.payload_steps", mass_kg, f"payload steps are not available on {self.description.name}"
         )
-
-    @property
-    def tau_applied(self) -> np.ndarray:
-        return self._tau_applied
-
-    @property
-    def nq(self) -> int:
-        return int(self.model.nq)
-
-    @property
-    def qpos(self) -> np.ndarray:
-        return self.data.qpos
-
-    @property
-    def timestep(self) -> float:
-        return float(self.model.opt.timestep)
-
-    @property
-    def time(self) -> float:
-        return float(self.data.time)
