@@ -118,3 +118,26 @@ def test_per_coordinate_vectors_left_out_are_sized_to_the_robot():
     sc = scn.from_dict(data)
     assert len(sc.reference.offset) == len(sc.reference.omega) == len(sc.settle_band) == 8
     assert sc.reference.omega == (1.0,) * 8 and dataclasses.asdict(sc.reference)["rate"] == (0.0,) * 8
+
+
+def test_a_robot_scenario_without_the_robots_extra_is_exit_2_saying_how_to_install(monkeypatch, capsys, tmp_path):
+    import importlib.metadata as md
+
+    from mobman_mj.cli import main
+    from mobman_mj.robots import urdf
+
+    real = md.distribution
+
+    def missing(name):
+        if name == TIAGO.package:
+            raise md.PackageNotFoundError(name)
+        return real(name)
+
+    monkeypatch.setattr(urdf.metadata, "distribution", missing)
+    scn._robot_dims.cache_clear()  # the sizes of a robot are cached per process
+    try:
+        assert main(["run", "tiago_table", "--duration", "0.1", "--out", str(tmp_path)]) == 2
+    finally:
+        scn._robot_dims.cache_clear()
+    err = capsys.readouterr().err
+    assert "pip install 'mobman-mj[robots]'" in err and "Traceback" not in err
