@@ -7,6 +7,8 @@ it must be::
 
     name = "paper"                    # required; a word
     description = "..."
+    robot = "tiago"                   # a described robot (mobman_mj.robots) instead of the scene's 2-link robot
+    dependent = "arm_4"               # a described robot's dependent arm joint (default: largest |dh/dq| at start)
     scene = "surface"                 # "surface", "wall", or an MJCF path (relative to the file)
     duration_s = 20.0                 # s, > 0
     timestep_s = 0.001                # s, MuJoCo's dt (default: the scene's)
@@ -17,11 +19,14 @@ it must be::
     tail_start_s = 10.0               # s; default: half the duration
     settle_band = [0.02, 0.02, 0.02]  # m, rad, rad: |e| within which a coordinate counts as settled
 
-    [initial]      x, y (m), theta, theta1 (rad); theta_2 is solved onto the constraint (note E7)
-    [reference]    offset, rate, sin_amp, cos_amp, omega: three numbers each (y, theta, theta1);
+    [initial]      x, y (m), theta, theta1 (rad); theta_2 is solved onto the constraint (note E7); a described
+                   robot: x, y, theta and arm (its n joints, rad), the dependent one solved onto the table
+    [reference]    offset, rate, sin_amp, cos_amp, omega: one number per coordinate of zeta each (y, theta,
+                   theta1; a described robot: 1 + n, ``dims.Dims.zeta_names``; left out: the default for each);
                    lambda_hd_n (N); lambda_step_n (N), lambda_step_time_s (s)   -> reference.Reference
     [nominal]      scale, body_scales = {link2 = 0.9}, payload_kg   (the controller's model error)
-    [plant]        engine ("mujoco" or "ideal"), scale, body_scales, payload_kg, tip_friction, and
+    [plant]        engine ("mujoco" or "ideal"), force_sensor ("contact" or, on a described robot, "wrist"),
+                   scale, body_scales, payload_kg, tip_friction, and
                    [[plant.payload_steps]] time_s, mass_kg            (the true robot)
     [disturbance]  sin_amp, cos_amp (N, x and y), omega (rad/s)      -> loop.Disturbance
     [sensors]      force_noise_std_n, position_noise_std, velocity_noise_std, delay_steps
