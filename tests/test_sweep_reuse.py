@@ -19,7 +19,9 @@ RUN_S = 0.3  # s: every run here
 
 
 def _arrays(obj) -> dict[str, bytes]:
-    """The bytes of every array attribute of a MuJoCo model or data."""
+    """The bytes of every array attribute of a MuJoCo model or data. A sparse matrix's column indices
+    (``<m>_colind`` beside ``<m>_rowadr`` and ``<m>_rownnz``) count only where its rows use them: MuJoCo leaves the
+    rest of that buffer as the arena had it, so two datas in the same state may differ there."""
     out = {}
     for name in dir(obj):
         if name.startswith("_"):
@@ -30,6 +32,12 @@ def _arrays(obj) -> dict[str, bytes]:
             continue
         if isinstance(v, np.ndarray):
             out[name] = v.tobytes()
+    for name in [n for n in out if n.endswith("_colind")]:
+        stem = name[: -len("colind")]
+        adr, nnz = getattr(obj, stem + "rowadr", None), getattr(obj, stem + "rownnz", None)
+        if isinstance(adr, np.ndarray) and isinstance(nnz, np.ndarray):
+            col = getattr(obj, name)
+            out[name] = b"".join(col[a : a + n].tobytes() for a, n in zip(adr.ravel(), nnz.ravel(), strict=True))
     return out
 
 
