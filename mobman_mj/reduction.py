@@ -46,11 +46,6 @@ from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import ConstraintViolationError, InvalidParameterError, ModelFileError, SingularConfigurationError
 from mobman_mj.layout import offsets
 
-#: the seed robot's zeta, for the modules that only know the 2-link robot
-ZETA = TWO_LINK.zeta_names
-ZETA_UNITS = TWO_LINK.zeta_units
-
-
 # --- one flat workspace; Reduced's arrays are views into it ------------------------------------
 
 
@@ -73,9 +68,9 @@ R = {name: i for i, name in enumerate(REDUCED_NAMES)}
  R_h1, R_ML, R_CL, R_GL, R_B1, R_B1inv, R_Z, R_zetad) = (R[n] for n in REDUCED_NAMES)  # fmt: skip
 
 #: the 2-link robot's workspace offsets (the ideal plant's compiled rates use them)
-_OFFSET2, WORKSPACE_SIZE_TWO_LINK = offsets(reduced_fields(TWO_LINK, 7))
-O_B1, O_B1inv, O_CL, O_GL, O_J1, O_L, O_Lpt, O_ML, O_Z, O_h1, O_v, O_xid = (
-    _OFFSET2[n] for n in ("B1", "B1inv", "CL", "GL", "J1", "L", "Lpt", "ML", "Z", "h1", "v", "xid")
+_OFFSET2, _ = offsets(reduced_fields(TWO_LINK, 7))
+O_B1, O_CL, O_GL, O_L, O_ML, O_Z, O_h1, O_v, O_xid = (
+    _OFFSET2[n] for n in ("B1", "CL", "GL", "L", "ML", "Z", "h1", "v", "xid")
 )
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mobman_mj import scenario as scn
-from mobman_mj.reduction import ZETA
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.runner import run_scenario
 
 EXAMPLE = f"{Path(__file__).resolve().parent.parent / 'examples' / 'ndob_law.py'}:NDOBComputedTorque"
@@ -27,7 +27,7 @@ def main() -> None:
             m = run_scenario(sc, law, record=False, figures=False, keep_rows=False).metrics
             status = m["status"] if m["status"] == "completed" else f"aborted at {m['run']['simulated_s']:.2f} s"
             rms = m["tracking"]["tail_rms"]
-            cells = [f"{rms[z]:.4f}" if rms[z] is not None else "-" for z in ZETA]
+            cells = [f"{rms[z]:.4f}" if rms[z] is not None else "-" for z in TWO_LINK.zeta_names]
             f = m["force"]["tail_rms_error"]
             force = f"{f:.3f}" if f is not None else "-"
             tau = ", ".join(f"{v:.1f}" for v in m["effort"]["max_abs_tau"].values())

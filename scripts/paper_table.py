@@ -13,8 +13,8 @@ import mujoco
 import numpy as np
 
 from mobman_mj import controllers
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.paper import SURFACE_SCENE, run_paper
-from mobman_mj.reduction import ZETA
 
 
 def raw_step_us(n: int = 5000) -> float:
@@ -34,7 +34,11 @@ def main() -> None:
     args = ap.parse_args()
     step_us = raw_step_us()
     print(f"raw mj_step: {step_us:.1f} us")
-    hdr = " | ".join(f"tail rms {z}" for z in ZETA) + " | " + " | ".join(f"tail max {z}" for z in ZETA)
+    hdr = (
+        " | ".join(f"tail rms {z}" for z in TWO_LINK.zeta_names)
+        + " | "
+        + " | ".join(f"tail max {z}" for z in TWO_LINK.zeta_names)
+    )
     print(
         f"| law | status | {hdr} | force tail mean (N) | force tail rms (N) | TV tau (N m/s) | max tau (N m) "
         f"| c_hat final | us/step (x mj_step) |"

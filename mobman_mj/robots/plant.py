@@ -155,6 +155,7 @@ class RobotPlant(TorquePlant):
         self.model, self.data = m, mujoco.MjData(m)
         mujoco.mj_setConst(m, mujoco.MjData(m))
         self.description, self.dims, self.force_sensor = desc, dims, force_sensor
+        self._wrist = force_sensor == "wrist"
         root = m.joint(ROOT_JOINT)
         self._root = np.array([m.jnt_qposadr[root.id], m.jnt_dofadr[root.id]], dtype=np.int64)
         joints = desc.actuated_joints
@@ -233,7 +234,7 @@ class RobotPlant(TorquePlant):
         d = self.data
         con = d.contact
         wrist = math.nan
-        if self.force_sensor == "wrist":
+        if self._wrist:
             R = d.site_xmat[self._site].reshape(3, 3)
             np.dot(R, d.sensordata[self._f_adr : self._f_adr + 3], out=self._f_world)
             wrist = -float(self._normal @ self._f_world) + self._weight_n
