@@ -41,7 +41,6 @@ from dataclasses import dataclass
 
 import numba
 
-from mobman_mj.blas import dot, matvec
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
     PF_COMP,
@@ -68,6 +67,7 @@ from mobman_mj.controllers.base import (
     k_signals,
 )
 from mobman_mj.controllers.gains import MotionForceGains, gain
+from mobman_mj.fixed_order import dot, matvec
 from mobman_mj.reduction import R_ML, field_mat, field_vec
 
 

@@ -54,10 +54,10 @@ from typing import ClassVar
 import numba
 import numpy as np
 
-from mobman_mj.blas import dot, matvec, vecmat
 from mobman_mj.controllers.gains import Gains, MotionForceGains
 from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import InvalidParameterError
+from mobman_mj.fixed_order import dot, matvec, vecmat
 from mobman_mj.layout import offsets
 from mobman_mj.reduction import (
     R_CL,
@@ -303,8 +303,9 @@ class Controller(ABC):
         ub = inp.lambda_ref - g.K_f * e_l - g.K_fi * self.int_e_lambda
         if g.compensate_bias:
             red = inp.red
-            ua = red.Lpt @ LTua
-            ub -= float(red.Z @ (red.h1 - ua))
+            ua = np.empty(red.Lpt.shape[0])
+            matvec(red.Lpt, np.ascontiguousarray(LTua, dtype=float), ua)
+            ub -= dot(red.Z, red.h1 - ua)
         return ub
 
     @abstractmethod
@@ -318,9 +319,10 @@ class Controller(ABC):
         self.signals(inp)
         LTua, ub = self.law(inp)
         red = inp.red
-        # u = u_a - J^1T u_b with u_a = L^{+T} (L^T u_a)   (eq. (21))
-        np.subtract(red.Lpt @ LTua, red.J1 * ub, out=self.u)
-        np.dot(red.B1inv, self.u, out=self.tau)
+        # u = u_a - J^1T u_b with u_a = L^{+T} (L^T u_a)   (eq. (21)); the products in a fixed order (fixed_order)
+        matvec(red.Lpt, np.ascontiguousarray(LTua, dtype=float), self.u)
+        self.u -= red.J1 * ub
+        matvec(red.B1inv, self.u, self.tau)
         d = self.diag
         d.r[:] = self.r
         d.e[:] = self.e

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numba
 
-from mobman_mj.blas import dot, matvec
 from mobman_mj.controllers.base import (
     PF_COMP,
     SF_PHI,
@@ -26,6 +25,7 @@ from mobman_mj.controllers.base import (
     k_phi_m,
     k_signals,
 )
+from mobman_mj.fixed_order import dot, matvec
 from mobman_mj.reduction import R_ML, R_Z, R_Lpt, field_mat, field_vec
 
 

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numba
 
-from mobman_mj.blas import dot
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
     PF_COMP,
@@ -40,6 +39,7 @@ from mobman_mj.controllers.base import (
     k_signals,
 )
 from mobman_mj.controllers.gains import MotionForceGains, gain
+from mobman_mj.fixed_order import dot
 from mobman_mj.reduction import field_vec
 
 

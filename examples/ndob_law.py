@@ -36,7 +36,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from mobman_mj import Controller, Gains, gain
+from mobman_mj import Controller, Gains, dot, gain, matvec, spd_inverse
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,13 @@ class NDOBComputedTorque(Controller):
         self.d_hat = np.zeros(nz)  # the disturbance estimate (N, N m)
         self._LTua_applied = np.zeros(nz)
 
+    @staticmethod
+    def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """A x (rows of A,), summed in a fixed order."""
+        y = np.empty(A.shape[0])
+        matvec(A, np.ascontiguousarray(x), y)
+        return y
+
     def reset(self) -> None:
         super().reset()
         self.z[:] = 0.0
@@ -79,17 +86,22 @@ class NDOBComputedTorque(Controller):
         self._LTua_applied[:] = 0.0
 
     def law(self, inp):
-        red = inp.red
+        # the products and the inverse in a fixed order (mobman_mj.fixed_order), not NumPy's @ and linalg: those go
+        # to a BLAS whose kernel, and so whose last bits, depend on the CPU
+        red, nz = inp.red, self.dims.nz
         p = self._c * inp.zeta_dot
-        Lo = self._c[:, None] * np.linalg.inv(red.ML)  # c M_L^-1 (nz, nz), 1/s
-        h = red.CL @ inp.zeta_dot + red.GL
-        self.z += inp.dt * (Lo @ (h - self._LTua_applied - p - self.z))
+        ML_inv = np.empty((nz, nz))
+        if not spd_inverse(red.ML, ML_inv):
+            raise ArithmeticError("the nominal M_L is not positive definite")
+        Lo = self._c[:, None] * ML_inv  # c M_L^-1 (nz, nz), 1/s
+        h = self._mv(red.CL, inp.zeta_dot) + red.GL
+        self.z += inp.dt * self._mv(Lo, h - self._LTua_applied - p - self.z)
         self.d_hat[:] = -(self.z + p)
         self.report("d_hat")[:] = self.d_hat
         v = inp.zeta_ref_ddot - self._Kvel * self.e_dot - self._Kpos * self.e
-        LTua = red.ML @ v + h + self.d_hat
+        LTua = self._mv(red.ML, v) + h + self.d_hat
         self._LTua_applied[:] = LTua
         ub = self.force_feedback(inp, LTua)
         if not self.gains.compensate_bias:
-            ub += float(red.Z @ (red.Lpt @ (red.ML @ inp.zeta_ref_ddot)))  # (25)
+            ub += dot(red.Z, self._mv(red.Lpt, self._mv(red.ML, inp.zeta_ref_ddot)))  # (25)
         return LTua, ub

@@ -7,6 +7,7 @@ The public interface of a control law is importable from here (loaded on first u
 ``import mobman_mj`` stays cheap)::
 
     from mobman_mj import Controller, ControlInput, MotionForceGains, gain
+    from mobman_mj import dot, matvec, spd_inverse   # fixed-order products (the same bits on every CPU)
 """
 
 __version__ = "0.1.0"
@@ -20,6 +21,13 @@ _PUBLIC = {
     "MotionForceGains": "mobman_mj.controllers.gains",
     "gain": "mobman_mj.controllers.gains",
     "Reduced": "mobman_mj.reduction",
+    # products and an inverse in a fixed order: a law using them gives the same bits on every CPU (NumPy's @ and
+    # linalg go to a BLAS whose kernel depends on the CPU)
+    "dot": "mobman_mj.fixed_order",
+    "matvec": "mobman_mj.fixed_order",
+    "vecmat": "mobman_mj.fixed_order",
+    "matmul": "mobman_mj.fixed_order",
+    "spd_inverse": "mobman_mj.fixed_order",
 }
 
 __all__ = ["__version__", *_PUBLIC]

@@ -37,6 +37,7 @@ import mujoco
 import numpy as np
 
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
+from mobman_mj.fixed_order import dot
 
 
 @dataclass(frozen=True)
@@ -97,7 +98,7 @@ class PlaneSurface:
     @property
     def offset(self) -> float:
         """c in h = n . p_tip - c (m)."""
-        return float(np.dot(self.normal, self.point_m)) + self.tip_radius_m
+        return dot(np.array(self.normal, dtype=float), np.array(self.point_m, dtype=float)) + self.tip_radius_m
 
     @classmethod
     def from_model(cls, m: mujoco.MjModel, *, surface: str = "surface", tip: str = "tip") -> PlaneSurface:

@@ -34,6 +34,7 @@ import pinocchio as pin
 
 from mobman_mj.coordinates import coords_to_mj, coords_to_pin
 from mobman_mj.errors import InvalidParameterError
+from mobman_mj.fixed_order import vecmat
 from mobman_mj.measurement import (
     MEASUREMENT_SIZE,
     MF_CP,
@@ -254,7 +255,9 @@ class IdealPlant:
             d[0] = -(c * F[0] + s * F[1])
             d[1] = -(-s * F[0] + c * F[1])
             d[2] = -(rx * F[1] - ry * F[0])
-        return S.T @ d
+        d1 = np.empty(S.shape[1])
+        vecmat(d, np.ascontiguousarray(S), d1)  # S^T d in a fixed order (fixed_order)
+        return d1
 
     def _rates(self, q: np.ndarray, zd: np.ndarray, *, evaluated: bool = False):
         """(q' (7,), zeta'' (3,), lambda_h) at (q, zeta') with the held torque and force (eqs. (6), (14), (17),

@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from mobman_mj.errors import ModelFileError, UnknownNameError
+from mobman_mj.fixed_order import matmul_t
 from mobman_mj.mjcf import compile_spec, flattened_xml, load_spec
 from mobman_mj.variation import InertialVariation
 
@@ -31,7 +32,8 @@ def _mj_body_inertia(m: mujoco.MjModel, body: int) -> pin.Inertia:
     R = np.empty(9)
     mujoco.mju_quat2Mat(R, m.body_iquat[body])
     R = R.reshape(3, 3)
-    I_c = R @ np.diag(m.body_inertia[body]) @ R.T
+    I_c = np.empty((3, 3))
+    matmul_t(R * m.body_inertia[body], R, I_c)  # R diag(I) R^T in a fixed order (fixed_order)
     return pin.Inertia(float(m.body_mass[body]), m.body_ipos[body].copy(), I_c)
 
 

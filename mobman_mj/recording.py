@@ -71,6 +71,7 @@ import mujoco
 import numpy as np
 
 from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.fixed_order import matmul_t
 
 if TYPE_CHECKING:
     from mobman_mj.plant import Plant
@@ -225,7 +226,9 @@ def _geom_archetype(rr: Any, m: mujoco.MjModel, g: int) -> Any | None:
         f0, nf = int(m.mesh_faceadr[k]), int(m.mesh_facenum[k])
         if nv == 0 or nf == 0:
             return None
-        verts = m.mesh_vert[v0 : v0 + nv].astype(float) @ R.reshape(3, 3).T + pos
+        verts = np.empty((nv, 3))
+        matmul_t(m.mesh_vert[v0 : v0 + nv].astype(float), R.reshape(3, 3), verts)  # fixed order (fixed_order)
+        verts += pos
         faces = m.mesh_face[f0 : f0 + nf].astype(np.uint32)
         return rr.Mesh3D(vertex_positions=verts, triangle_indices=faces, albedo_factor=color)
     if typ == T.mjGEOM_PLANE:
@@ -248,7 +251,12 @@ def _plane_grid(hx: float, hy: float, pos: np.ndarray, R: np.ndarray) -> list[np
         strips.append(np.array([[u, -hy, 0.0], [u, hy, 0.0]]))
     for v in np.linspace(-hy, hy, max(2, round(2 * hy / PLANE_GRID_M) + 1)):
         strips.append(np.array([[-hx, v, 0.0], [hx, v, 0.0]]))
-    return [pos + s @ R.T for s in strips]
+    out = []
+    for s in strips:
+        p = np.empty(s.shape)
+        matmul_t(s, np.ascontiguousarray(R, dtype=float), p)  # fixed order (fixed_order)
+        out.append(pos + p)
+    return out
 
 
 #: the geom types whose z axis is a face's normal (a plane's, a box's top)

@@ -39,11 +39,11 @@ import numba
 import numpy as np
 import pinocchio as pin
 
-from mobman_mj.blas import EXACT, dot
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.coordinates import JOINTS
 from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import ConstraintViolationError, InvalidParameterError, ModelFileError, SingularConfigurationError
+from mobman_mj.fixed_order import dot, spd_inverse
 from mobman_mj.layout import offsets
 
 # --- one flat workspace; Reduced's arrays are views into it ------------------------------------
@@ -137,41 +137,6 @@ def _selection(theta, l, r, vidx, S):
 
 
 @numba.njit(cache=True)
-def _spd_inverse(A, out):
-    """Inverse of a small symmetric positive definite matrix by Cholesky (no LAPACK needed)."""
-    n = A.shape[0]
-    Lc = np.zeros((n, n))
-    for j in range(n):
-        d = A[j, j]
-        for k in range(j):
-            d -= Lc[j, k] * Lc[j, k]
-        if not d > 0.0:
-            return False
-        Lc[j, j] = math.sqrt(d)
-        for i in range(j + 1, n):
-            acc = A[i, j]
-            for k in range(j):
-                acc -= Lc[i, k] * Lc[j, k]
-            Lc[i, j] = acc / Lc[j, j]
-    # inverse of the lower factor, then A^-1 = Lc^-T Lc^-1
-    Li = np.zeros((n, n))
-    for i in range(n):
-        Li[i, i] = 1.0 / Lc[i, i]
-        for j in range(i):
-            acc = 0.0
-            for k in range(j, i):
-                acc -= Lc[i, k] * Li[k, j]
-            Li[i, j] = acc / Lc[i, i]
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(max(i, j), n):
-                acc += Li[k, i] * Li[k, j]
-            out[i, j] = acc
-    return True
-
-
-@numba.njit(cache=True)
 def _to_pinocchio(q, qadr, qnq, qp):
     """Pinocchio's configuration ``qp`` from nominal ``q`` (5 + n,): the planar root's angle as (cos, sin), then
     each joint (wheels, arm) at its address ``qadr``, as (cos, sin) where ``qnq`` is 2 (an unbounded joint)."""
@@ -203,7 +168,7 @@ def _phase1(theta, l, r, n, c, tip, Jtip, w, ix):
     """S, J_h = n^T J_tip, J^1 = J_h S, L (eq. (14)), and v = S L zeta' on both manifolds.
 
     Returns (h, J^1_dep): the constraint h = n . tip - c (m) at the tip position ``tip`` (3,), as NumPy's
-    ``n @ tip - c`` (BLAS dot, ``mobman_mj.blas``), and the lever dh/dq_dep (m/rad)."""
+    ``n . tip - c`` (``fixed_order.dot``), and the lever dh/dq_dep (m/rad)."""
     o = ix
     dep, vidx, xz, _qadr, _qnq = _maps(ix)
     nv = Jtip.shape[1]
@@ -378,7 +343,7 @@ def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w, ix):
     for i in range(2, ntau):
         B1inv[i, i] = 1.0
     # Z = (J^1 M^1^-1 J^1T)^-1 J^1 M^1^-1  (eq. (18)); M^1 is symmetric positive definite
-    if not _spd_inverse(M1, M1inv):
+    if not spd_inverse(M1, M1inv):
         M1inv[:] = np.nan
     den = 0.0
     for i in range(nxi):
@@ -587,8 +552,6 @@ class Reduction:
         # (getFrameJacobian also places the frame: data.oMf[fid], the tip position h is taken from)
         Jtip = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         h, lever = _phase1(theta, self._l, self._r, self._n, self._c, self._tip_pos, Jtip, w, ix)
-        if not EXACT:  # the kernel's dot agrees with NumPy's only to rounding then
-            h = float(self._n @ self._tip_pos) - self._c
         o.h = h
         if check_manifold and not abs(h) <= g.manifold_tol_m:
             raise ConstraintViolationError("h(q), the tip's distance from the surface (m)", h, g.manifold_tol_m)
@@ -630,8 +593,8 @@ class Reduction:
         qp = self._q_pin
         _to_pinocchio(np.asarray(q, dtype=float), self._qadr, self._qnq, qp)
         J = pin.computeFrameJacobian(model, data, qp, fid, pin.LOCAL_WORLD_ALIGNED)
-        h = float(self._n @ data.oMf[fid].translation) - self._c
-        return h, float(self._n @ J[:3, self._vdep])
+        h = dot(self._n, np.ascontiguousarray(data.oMf[fid].translation)) - self._c
+        return h, dot(self._n, np.ascontiguousarray(J[:3, self._vdep]))
 
     def solve_dependent(self, q: np.ndarray, *, tol: float = 1e-13, max_iter: int = 50) -> float:
         """The dependent coordinate with h(q) = 0, the other coordinates of ``q`` (5 + n,) fixed; Newton from

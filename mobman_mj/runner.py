@@ -235,8 +235,8 @@ def versions() -> dict[str, str]:
 
 
 def determinism_info() -> dict[str, str]:
-    """What bit-for-bit reproducibility depends on: MuJoCo's build, the CPU architecture and its SIMD flags, and
-    the BLAS kernel the control laws' products run on."""
+    """What bit-for-bit reproducibility depends on: MuJoCo's build and the CPU architecture (its SIMD flags are
+    recorded; the loop's own arithmetic does not depend on them, see README "Same numbers on every CPU")."""
     flags = ""
     try:
         with open("/proc/cpuinfo") as f:
@@ -247,9 +247,8 @@ def determinism_info() -> dict[str, str]:
                     break
     except OSError:
         pass
-    from mobman_mj.blas import describe
-
-    return {"mujoco": mujoco.__version__, "machine": platform.machine(), "cpu_flags": flags, "blas": describe()}
+    blas = "not on the loop's path: its products run in a fixed order (mobman_mj.fixed_order)"
+    return {"mujoco": mujoco.__version__, "machine": platform.machine(), "cpu_flags": flags, "blas": blas}
 
 
 @dataclass

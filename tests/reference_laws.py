@@ -5,6 +5,11 @@ any ``dims`` (an arm of n joints: zeta, r, L^T u_a (nz,) = (1 + n,); tau (ntau,)
 the same gains and robot must give the same torques, report and estimates bit for bit (test_controllers.py,
 on the seed's 2-link robot and on a 7-joint one), as MuJoCo's rollout test keeps its Python reference. They
 double as examples of NumPy-only laws.
+
+Their products are written here as plain Python loops (``mv``, ``vm``, ``dot``), independently of the package's
+``mobman_mj.fixed_order``: each sum starts at 0.0 and adds its terms in index order, in IEEE double arithmetic
+without fused multiply-adds, which is the order the compiled kernels promise (NumPy's ``@`` would go to a BLAS
+whose kernel, and so its last bits, depend on the CPU).
 """
 
 from __future__ import annotations
@@ -19,12 +24,31 @@ from mobman_mj.dims import Dims
 from mobman_mj.reduction import Reduced
 
 
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    """a . b, summed from 0.0 in index order."""
+    acc = 0.0
+    for i in range(len(a)):
+        acc += float(a[i]) * float(b[i])
+    return acc
+
+
+def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x (m,) for A (m, n), each row summed from 0.0 in index order."""
+    return np.array([dot(A[i], x) for i in range(A.shape[0])])
+
+
+def vm(z: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """z^T A (n,) for A (m, n), each column summed from 0.0 in index order."""
+    return np.array([dot(z, A[:, j]) for j in range(A.shape[1])])
+
+
+
 def psi_r(zr2: np.ndarray, zr1: np.ndarray, zetad: np.ndarray, out: np.ndarray) -> np.ndarray:
     """Psi_r (5,) of note E2 from zeta_r'', zeta_r', zeta' (nz,)."""
-    n1 = math.sqrt(float(zr1 @ zr1))
-    out[0] = math.sqrt(float(zr2 @ zr2))
+    n1 = math.sqrt(dot(zr1, zr1))
+    out[0] = math.sqrt(dot(zr2, zr2))
     out[1] = n1
-    out[2] = math.sqrt(float(zetad @ zetad)) * n1
+    out[2] = math.sqrt(dot(zetad, zetad)) * n1
     out[3] = 1.0
     out[4] = 1.0
     return out
@@ -33,9 +57,9 @@ def psi_r(zr2: np.ndarray, zr1: np.ndarray, zetad: np.ndarray, out: np.ndarray) 
 def force_feedforward(inp: ControlInput, c1: float, delta: float) -> float:
     """E4: c_1 chi / (chi + delta) Z L^{+T} zeta_ref'' with chi = c_1 ||Z L^{+T}|| (N)."""
     red = inp.red
-    zl = red.Z @ red.Lpt  # (nz,)
-    chi = c1 * math.sqrt(float(zl @ zl))
-    return c1 * chi / (chi + delta) * float(zl @ inp.zeta_ref_ddot)
+    zl = vm(red.Z, red.Lpt)  # (nz,)
+    chi = c1 * math.sqrt(dot(zl, zl))
+    return c1 * chi / (chi + delta) * dot(zl, inp.zeta_ref_ddot)
 
 
 class RefModelBased(Controller):
@@ -46,11 +70,11 @@ class RefModelBased(Controller):
 
     def law(self, inp):
         red = inp.red
-        self.Phi_m = red.ML @ self.zeta_r_ddot + red.CL @ self.zeta_r_dot + red.GL
+        self.Phi_m = mv(red.ML, self.zeta_r_ddot) + mv(red.CL, self.zeta_r_dot) + red.GL
         LTua = self.Phi_m + self.feedback()
         ub = self.force_feedback(inp, LTua)
         if not self.gains.compensate_bias:
-            ub += float(red.Z @ (red.Lpt @ (red.ML @ inp.zeta_ref_ddot)))  # chi_m zeta_ref''   (25)
+            ub += dot(red.Z, mv(red.Lpt, mv(red.ML, inp.zeta_ref_ddot)))  # chi_m zeta_ref''   (25)
         return LTua, ub
 
 
@@ -69,8 +93,8 @@ class RefRobust(Controller):
     def law(self, inp):
         delta = self.delta(inp.t)
         psi_r(self.zeta_r_ddot, self.zeta_r_dot, inp.zeta_dot, self.psi)
-        Phi = float(self._C @ self.psi)
-        nr = math.sqrt(float(self.r @ self.r))
+        Phi = dot(self._C, self.psi)
+        nr = math.sqrt(dot(self.r, self.r))
         LTua = self.feedback() - self.r * (Phi * Phi / (nr * Phi + delta))
         ub = self.force_feedback(inp, LTua)
         if not self.gains.compensate_bias:
@@ -104,14 +128,14 @@ class RefAdaptiveRobust(Controller):
         delta, omega = self.delta(inp.t), self.omega(inp.t)
         psi = psi_r(self.zeta_r_ddot, self.zeta_r_dot, inp.zeta_dot, self.psi)
         # the robust term's direction and r's norm: Euclidean (the seed's) or in the nominal M_L's metric
-        Mr = inp.red.ML @ self.r if self.gains.inertia_metric else self.r
-        nr = math.sqrt(float(self.r @ Mr))
+        Mr = mv(inp.red.ML, self.r) if self.gains.inertia_metric else self.r
+        nr = math.sqrt(dot(self.r, Mr))
         np.divide(psi * psi, nr * psi + delta, out=self._w)  # w_i = Psi_i^2 / (||r|| Psi_i + delta_i)
         c = self.c_hat
-        LTua = self.feedback() - Mr * float(c @ self._w)
+        LTua = self.feedback() - Mr * dot(c, self._w)
         if self.gains.feedforward:
             red = inp.red
-            LTua += red.ML @ self.zeta_r_ddot + red.CL @ self.zeta_r_dot + red.GL
+            LTua += mv(red.ML, self.zeta_r_ddot) + mv(red.CL, self.zeta_r_dot) + red.GL
         ub = self.force_feedback(inp, LTua)
         if not self.gains.compensate_bias:
             ub += force_feedforward(inp, float(c[0]), delta)

@@ -200,8 +200,6 @@ def test_compiled_law_matches_its_plain_reference_bit_for_bit(name, gains, robot
     evolving) the torques, the report, the signals and the estimates must be identical, not merely close: the
     closed loop amplifies last-bit differences. On the seed's robot with its reduction and with random numbers,
     and on a 7-joint arm with random numbers: the kernels must equal the references whatever the numbers."""
-    from mobman_mj import blas as _blas
-
     dims = SEVEN if robot == "seven_random" else TWO_LINK
     gains = _sized(gains, dims.nz)
     fast, ref = controllers.make(name, dims=dims, **gains), REFERENCES[name](dims=dims, **gains)
@@ -213,17 +211,14 @@ def test_compiled_law_matches_its_plain_reference_bit_for_bit(name, gains, robot
         tf = fast.compute(inp).copy()
         tr = ref.compute(inp).copy()
         assert tf.shape == (dims.ntau,) and np.isfinite(tf).all()
-        if _blas.EXACT:
-            np.testing.assert_array_equal(tf, tr)
-            for attr in ("e", "e_dot", "zeta_r_dot", "zeta_r_ddot", "r", "int_r", "u"):
-                np.testing.assert_array_equal(getattr(fast, attr), getattr(ref, attr), err_msg=attr)
-            np.testing.assert_array_equal(fast.diag.w, ref.diag.w)  # r, e, LTua, c_hat, e_lambda, u_b, delta
-            np.testing.assert_array_equal(fast.report_block, ref.report_block)
-            assert fast.int_e_lambda == ref.int_e_lambda
-            if hasattr(fast, "c_hat"):
-                np.testing.assert_array_equal(fast.c_hat, ref.c_hat)
-        else:  # a NumPy without its bundled OpenBLAS: the kernels' plain loops agree to rounding
-            np.testing.assert_allclose(tf, tr, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(tf, tr)
+        for attr in ("e", "e_dot", "zeta_r_dot", "zeta_r_ddot", "r", "int_r", "u"):
+            np.testing.assert_array_equal(getattr(fast, attr), getattr(ref, attr), err_msg=attr)
+        np.testing.assert_array_equal(fast.diag.w, ref.diag.w)  # r, e, LTua, c_hat, e_lambda, u_b, delta
+        np.testing.assert_array_equal(fast.report_block, ref.report_block)
+        assert fast.int_e_lambda == ref.int_e_lambda
+        if hasattr(fast, "c_hat"):
+            np.testing.assert_array_equal(fast.c_hat, ref.c_hat)
 
 
 @pytest.mark.parametrize("name", sorted(controllers.registered()))

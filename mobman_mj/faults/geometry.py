@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from mobman_mj.errors import InvalidParameterError
+from mobman_mj.fixed_order import dot
 from mobman_mj.plant import SURFACE_GEOM, SURFACE_PART_PREFIX
 
 AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
@@ -48,13 +49,13 @@ def add_surface_tiles(
     p0, R, rgba, affinity = _plane_frame(spec)
     n = R[:, 2]
     a = AXES[edge_axis]
-    if abs(float(a @ n)) > 1e-9:
+    if abs(dot(a, np.ascontiguousarray(n))) > 1e-9:
         why = f"must lie in the surface plane (its normal is {n.round(3).tolist()})"
         raise InvalidParameterError("edge_axis", edge_axis, why)
     b = np.cross(n, a)
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.column_stack([a, b, n]).ravel())
-    u_edge = edge_m - float(a @ p0)  # the edge's offset from the plane's point along a
+    u_edge = edge_m - dot(a, np.ascontiguousarray(p0, dtype=float))  # the edge's offset from the plane's point along a
     L, T = TILE_HALF_LENGTH_M, TILE_HALF_THICKNESS_M
     near = p0 + (u_edge - L) * a - T * n
     far = p0 + (u_edge + gap_m + L) * a + (height_m - T) * n

@@ -14,6 +14,7 @@ Units: SI.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,7 +56,7 @@ class NominalRobot:
     def configuration(self, arm: np.ndarray, *, x: float = 0.0, y: float = 0.0, theta: float = 0.0) -> np.ndarray:
         """``q`` with the platform at ``(x, y, theta)``, the arm at ``arm`` (rad), the wheels at 0."""
         q = self.neutral()
-        q[:4] = (x, y, np.cos(theta), np.sin(theta))
+        q[:4] = (x, y, math.cos(theta), math.sin(theta))
         for name, value in zip(self.description.arm_joints, np.asarray(arm, dtype=float), strict=True):
             q[self.joint_slices(name)[0]] = value
         return q

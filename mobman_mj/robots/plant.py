@@ -33,6 +33,7 @@ import numpy as np
 from mobman_mj import measurement
 from mobman_mj.dims import Dims
 from mobman_mj.errors import InvalidParameterError
+from mobman_mj.fixed_order import dot, matvec
 from mobman_mj.plant import TorquePlant
 from mobman_mj.robots.description import RobotDescription
 from mobman_mj.robots.mujoco_model import (
@@ -183,7 +184,7 @@ class RobotPlant(TorquePlant):
         body = int(m.site_bodyid[self._site])
         self.mass_beyond_sensor_kg = float(m.body_subtreemass[body])
         self._normal = np.array([0.0, 0.0, 1.0])  # the table's top
-        self._weight_n = self.mass_beyond_sensor_kg * float(-np.dot(m.opt.gravity, self._normal))
+        self._weight_n = self.mass_beyond_sensor_kg * -dot(np.asarray(m.opt.gravity, dtype=float), self._normal)
         self._f_world = np.zeros(3)
         # actuators in (wheel_R, wheel_L, arm ...) order and their ranges (N m)
         self.actuators = np.array([m.actuator(j).id for j in joints], dtype=np.int64)
@@ -217,7 +218,7 @@ class RobotPlant(TorquePlant):
         a, b = self._root
         w, x, y, _z = d.qpos[a + 3 : a + 7]
         r2 = np.array([2.0 * (x * _z - w * y), 2.0 * (y * _z + w * x), 1.0 - 2.0 * (x * x + y * y)])
-        return np.array([d.qacc[b], d.qacc[b + 1], float(r2 @ d.qacc[b + 3 : b + 6]), *d.qacc[self._dadr]])
+        return np.array([d.qacc[b], d.qacc[b + 1], dot(r2, d.qacc[b + 3 : b + 6]), *d.qacc[self._dadr]])
 
     def joint_resistance(self) -> np.ndarray:
         """The URDF joints' damping and dry friction of the current step as the seed's disturbance d (5 + n,) in the
@@ -236,8 +237,8 @@ class RobotPlant(TorquePlant):
         wrist = math.nan
         if self._wrist:
             R = d.site_xmat[self._site].reshape(3, 3)
-            np.dot(R, d.sensordata[self._f_adr : self._f_adr + 3], out=self._f_world)
-            wrist = -float(self._normal @ self._f_world) + self._weight_n
+            matvec(R, d.sensordata[self._f_adr : self._f_adr + 3], self._f_world)  # fixed order (fixed_order)
+            wrist = -dot(self._normal, self._f_world) + self._weight_n
         _measure(d.qpos, d.qvel, self._root, self._qadr, self._dadr, self._forward_x, self._roles, con.geom,
                  con.efc_address, d.efc_force, con.pos, wrist, mb, self._mo)  # fmt: skip
         return mb

@@ -19,6 +19,7 @@ import pinocchio as pin
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.dims import Dims
 from mobman_mj.errors import InvalidParameterError
+from mobman_mj.fixed_order import dot
 from mobman_mj.loop import initial_state
 from mobman_mj.reduction import Reduction
 from mobman_mj.robots.description import RobotDescription
@@ -57,8 +58,8 @@ def constraint_levers(nominal: NominalRobot, desc: RobotDescription, arm: Sequen
     model, data = nominal.model, nominal.data
     q = nominal.configuration(np.asarray(arm, dtype=float))
     J = pin.computeFrameJacobian(model, data, q, nominal.tip_frame, pin.LOCAL_WORLD_ALIGNED)
-    n = np.asarray(table_plane(desc).normal)
-    return np.array([float(n @ J[:3, nominal.joint_slices(j)[1].start]) for j in desc.arm_joints])
+    n = np.asarray(table_plane(desc).normal, dtype=float)
+    return np.array([dot(n, np.ascontiguousarray(J[:3, nominal.joint_slices(j)[1].start])) for j in desc.arm_joints])
 
 
 def robot_dims(

@@ -1,0 +1,61 @@
+"""Runs a few short closed loops and writes their rows and metrics to one .npz file (tests/test_portable_bits.py).
+
+Started in a subprocess under another CPU path (an OpenBLAS kernel, NumPy's SIMD dispatch restricted, numba's
+code generated for another CPU), so that the test can compare the bits each path writes.
+
+    python -P tests/portable_probe.py OUT.npz NAME:SCENARIO:LAW:DURATION_S ...
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+
+import numpy as np
+
+from mobman_mj import scenario as scn
+from mobman_mj.runner import run_scenario
+
+#: metrics about the machine and the clock, not the run's numbers
+MACHINE_KEYS = ("timing", "versions", "determinism", "provenance", "scenario_file", "platform")
+
+
+def cpu_path() -> dict[str, object]:
+    """What this process's CPU path is: OpenBLAS's kernel (asked of NumPy's bundled OpenBLAS), NumPy's
+    dispatched features left on, and the CPU numba generates code for; so the test can tell a path took effect."""
+    import ctypes
+    import glob
+    import os
+
+    import numba
+    from numpy._core import _multiarray_umath as umath
+
+    kernel = "unknown"
+    base = os.path.dirname(np.__file__)
+    for path in sorted(glob.glob(os.path.join(base, os.pardir, "numpy.libs", "libscipy_openblas64_*"))):
+        with contextlib.suppress(OSError, AttributeError):
+            core = ctypes.CDLL(path).scipy_openblas_get_corename64_
+            core.restype = ctypes.c_char_p
+            kernel = core().decode()
+    return {
+        "openblas_kernel": kernel,
+        "numpy_dispatch_on": sorted(f for f in umath.__cpu_dispatch__ if umath.__cpu_features__.get(f)),
+        "numba_cpu": numba.config.CPU_NAME or "host",
+    }
+
+
+def main(out: str, specs: list[str]) -> None:
+    arrays: dict[str, np.ndarray] = {"cpu_path": np.array(json.dumps(cpu_path()))}
+    for spec in specs:
+        name, scenario, law, duration = spec.split(":")
+        res = run_scenario(scn.resolve(scenario), law, duration_s=float(duration), record=False, figures=False)
+        for column, values in res.traj.arrays.items():
+            arrays[f"{name}/rows/{column}"] = values[: res.traj.steps]
+        metrics = {k: v for k, v in res.metrics.items() if k not in MACHINE_KEYS}
+        arrays[f"{name}/metrics"] = np.array(json.dumps(metrics, sort_keys=True))
+    np.savez(out, **arrays)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2:])
