@@ -63,7 +63,8 @@ def test_the_example_law_uses_only_the_public_interface():
     """The file imports from mobman_mj's top level only (what a user outside the package can rely on)."""
     src = (EXAMPLES / "ndob_law.py").read_text()
     imports = [line for line in src.splitlines() if line.startswith(("import ", "from "))]
-    assert [i for i in imports if "mobman_mj" in i] == ["from mobman_mj import Controller, Gains, dot, gain, matvec, spd_inverse"]
+    public = "from mobman_mj import Controller, Gains, dot, gain, matvec, spd_inverse"
+    assert [i for i in imports if "mobman_mj" in i] == [public]
 
 
 def test_the_example_laws_reports_reach_the_rows_and_the_recording(user_folder, monkeypatch):
