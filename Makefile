@@ -51,7 +51,7 @@ test-latest:
 lock:
 	test -x $(TOOLS)/bin/uv || ($(PY) -m venv $(TOOLS) && $(TOOLS)/bin/pip install --quiet uv)
 	$(TOOLS)/bin/uv pip compile pyproject.toml --extra dev --extra robots --universal --generate-hashes \
-		--quiet -o $(LOCK)
+		--upgrade --quiet -o $(LOCK)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
