@@ -102,8 +102,9 @@ _SCAN = textwrap.dedent(
                       ("paper", "robust"), ("paper", "pd"), ("paper_ideal", "adaptive_robust"),
                       ("noisy", "adaptive_robust_plus"), ("tiago_table", "adaptive_robust_plus")):
         run_scenario(scn.resolve(name), law, duration_s=0.05, record=False, figures=False)
-    bad = re.compile(r"llvm\\.fma|llvm\\.fmuladd|\\bcontract\\b|\\bfast\\b|reassoc|numba_x+\\w*|cblas|gemv|gemm|ddot|lapack",
-                     re.I)
+    bad = re.compile(
+        r"llvm\\.fma|llvm\\.fmuladd|\\bcontract\\b|\\bfast\\b|reassoc|numba_x+\\w*|cblas|gemv|gemm|ddot|lapack", re.I
+    )
     seen = 0
     for mod in [m for k, m in sorted(sys.modules.items()) if k.startswith("mobman_mj") and m is not None]:
         for attr, obj in sorted(vars(mod).items()):
