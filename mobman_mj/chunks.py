@@ -27,7 +27,9 @@ def columns(dims: Dims = TWO_LINK) -> dict[str, tuple[int, ...]]:
     [wheel_R, wheel_L, arm ...] (applied after clipping, and as commanded); saturated bool; c_hat (5,)
     estimates (NaN without); delta (NaN without); r (nz,); slip m/s; tilt rad; wheel_normal (nf,) N;
     in_contact bool; contact_pos (3,) m (NaN without contact); lambda_sensed N (what the force sensor read,
-    ``measurement``); then per run: qpos (nq_mujoco,) the plant's configuration, reports (n,) the law's
+    ``measurement``); lambda_h_measured N, zeta_measured, zetad_measured (nz,) what the controller received
+    (``ControlInput``: after the sensor model's noise and delay and the sensor faults; held between control steps
+    when ``decimation`` > 1); then per run: qpos (nq_mujoco,) the plant's configuration, reports (n,) the law's
     declared reports.
     """
     nq, nz, nt = (dims.nq,), (dims.nz,), (dims.ntau,)
@@ -35,7 +37,8 @@ def columns(dims: Dims = TWO_LINK) -> dict[str, tuple[int, ...]]:
         "t": (), "q": nq, "qd": nq, "zeta": nz, "zetad": nz, "zeta_d": nz, "zeta_d1": nz,
         "lambda_h": (), "lambda_hd": (), "e_lambda": (), "tau": nt, "tau_cmd": nt, "saturated": (),
         "c_hat": (5,), "delta": (), "r": nz, "slip": (), "tilt": (), "wheel_normal": (dims.n_floor,),
-        "in_contact": (), "contact_pos": (3,), "lambda_sensed": (),
+        "in_contact": (), "contact_pos": (3,), "lambda_sensed": (), "lambda_h_measured": (), "zeta_measured": nz,
+        "zetad_measured": nz,
     }  # fmt: skip
 
 

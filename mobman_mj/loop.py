@@ -111,7 +111,8 @@ LI_NQ, LI_NZ, LI_NTAU, LI_NF = (LI[n] for n in ("nq", "nz", "ntau", "n_floor"))
 LI_ZQ = len(INDEX_NAMES)
 _ROW = {n: LI[f"row_{n}"] for n in ROW_NAMES}
 (LI_T, LI_Q, LI_QD, LI_ZETA, LI_ZETAD, LI_ZD, LI_ZD1, LI_LAM, LI_LAMD, LI_EL, LI_TAU, LI_TAUC, LI_SAT, LI_C,
- LI_DELTA, LI_R, LI_SLIP, LI_TILT, LI_WN, LI_INC, LI_CP, LI_LSENS, LI_QPOS, LI_REPORTS) = (
+ LI_DELTA, LI_R, LI_SLIP, LI_TILT, LI_WN, LI_INC, LI_CP, LI_LSENS, LI_LMEAS, LI_ZMEAS, LI_ZDMEAS, LI_QPOS,
+ LI_REPORTS) = (
     _ROW[n] for n in ROW_NAMES
 )  # fmt: skip
 
@@ -172,10 +173,10 @@ def _command(tau, dp, fdist, t):
 @numba.njit(cache=True)
 def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports, lx):
     """Row j of the flat chunk F (``chunks.layout``) from the measurement ``mb`` (``measurement``), the controller
-    input ``x`` (the reference), the commanded and applied torques, the controller's report block ``rep``
-    (``Controller.report_layout``), the plant's qpos and the law's declared reports, every offset from ``lx``
-    (``index_table``); returns the guards' flags F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF (a driven wheel's floor
-    force <= 0, as ``min(wn[0], wn[1]) <= 0``)."""
+    input ``x`` (the reference; what the controller received), the commanded and applied torques, the controller's
+    report block ``rep`` (``Controller.report_layout``), the plant's qpos and the law's declared reports, every
+    offset from ``lx`` (``index_table``); returns the guards' flags F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF (a driven
+    wheel's floor force <= 0, as ``min(wn[0], wn[1]) <= 0``)."""
     row = F[j]
     nq, nz, ntau, nf = lx[LI_NQ], lx[LI_NZ], lx[LI_NTAU], lx[LI_NF]
     mq, mqd = lx[LI_MQ], lx[LI_MQD]
@@ -186,6 +187,7 @@ def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports
         row[rqd + i] = mb[mqd + i]
     rz, rzd, rd, rd1, rr = lx[LI_ZETA], lx[LI_ZETAD], lx[LI_ZD], lx[LI_ZD1], lx[LI_R]
     xd, xd1, rep_r = lx[LI_XZD], lx[LI_XZD1], lx[LI_REP_R]
+    rzm, rzdm, xz, xzd = lx[LI_ZMEAS], lx[LI_ZDMEAS], lx[LI_XZETA], lx[LI_XZETAD]
     for i in range(nz):
         k = lx[LI_ZQ + i]
         row[rz + i] = mb[mq + k]
@@ -193,6 +195,8 @@ def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports
         row[rd + i] = x[xd + i]
         row[rd1 + i] = x[xd1 + i]
         row[rr + i] = rep[rep_r + i]
+        row[rzm + i] = x[xz + i]  # what the controller received
+        row[rzdm + i] = x[xzd + i]
     rcp, mcp = lx[LI_CP], lx[LI_MCP]
     for i in range(3):
         row[rcp + i] = mb[mcp + i]
@@ -202,6 +206,7 @@ def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports
     row[lx[LI_LAMD]] = lamd
     row[lx[LI_EL]] = lam - lamd
     row[lx[LI_LSENS]] = mb[lx[LI_MLSENS]]
+    row[lx[LI_LMEAS]] = x[lx[LI_XLAM]]
     rtc, rt = lx[LI_TAUC], lx[LI_TAU]
     for i in range(ntau):
         row[rtc + i] = tau_cmd[i]
