@@ -8,6 +8,7 @@ from pathlib import Path
 
 from mobman_mj import argtypes, controllers, overrides
 from mobman_mj import scenario as scn
+from mobman_mj.errors import InvalidParameterError
 from mobman_mj.recording import POSE_EVERY
 
 DEFAULT_OUT = Path("out")
@@ -64,6 +65,11 @@ def _common(p: argparse.ArgumentParser) -> None:
         help=f"the recording's 3D scene every N steps (default {POSE_EVERY}); at the default the scene is about a "
         "tenth of the file (about 0.36 MB per simulated second), the plots, at every step, the rest",
     )
+    p.add_argument(
+        "--rows", action="store_true",
+        help="also write every row (one per step) to rows.parquet in the run's folder: columns named as in the "
+        "recording, units in the schema (`mobman export`, `mobman diff`)",
+    )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument(
         "--set", action="append", type=overrides.assignment, default=[], dest="overrides", metavar="KEY=VALUE",
@@ -113,11 +119,13 @@ def _run(args: argparse.Namespace) -> int:
     name = _cli_law(args.controller) if args.controller is not None else sc.controllers[0]
     out = args.out or DEFAULT_OUT / sc.name / scn.law_of(sc, name).name
     if args.view:
+        if args.rows:
+            raise InvalidParameterError("--rows", True, "does not apply with --view (the viewer writes no outputs)")
         return _view(sc, name, args)
     res = run_scenario(
         sc, name, out_dir=out, record=not args.no_record, seed=args.seed, duration_s=args.duration,
         progress=not args.quiet, plant=args.plant, stop=getattr(args, "stop", None),
-        figures=not args.no_figures, keep_rows=False, scene_every=args.scene_every,
+        figures=not args.no_figures, keep_rows=False, scene_every=args.scene_every, rows=args.rows,
     )  # fmt: skip
     if not args.quiet:
         print(_summary(res))
@@ -162,6 +170,7 @@ def _compare(args: argparse.Namespace) -> int:
     common = {
         "record": not args.no_record, "seed": args.seed, "duration_s": args.duration, "progress": not args.quiet,
         "stop": getattr(args, "stop", None), "figures": not args.no_figures, "scene_every": args.scene_every,
+        "rows": args.rows,
     }  # fmt: skip
     if args.plants:
         from mobman_mj.runner import compare_plants
@@ -179,7 +188,8 @@ def _compare(args: argparse.Namespace) -> int:
         for r in results:
             print(_summary(r))
         print(f"table: {out / 'comparison.md'}" + ("" if args.no_figures else f"; overlay figures: {out / 'figures'}/"))
-        print(f"per-run outputs (metrics.json, recording.rrd, figures/): {out}/<controller>/")
+        print(f"per-run outputs (metrics.json, recording.rrd, figures/{', rows.parquet' if args.rows else ''}): "
+              f"{out}/<controller>/")  # fmt: skip
     return 0
 
 

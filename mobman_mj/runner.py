@@ -1,7 +1,8 @@
 """Run a scenario: build plant, nominal model and controller from it, close the loop, write the outputs.
 
 One run's output folder holds ``metrics.json`` (schema in ``metrics.py``),
-``recording.rrd`` (unless recording is off) and ``figures/*.png``. A comparison
+``recording.rrd`` (unless recording is off), ``figures/*.png`` and, if asked, ``rows.parquet`` (every row,
+streamed: ``rows.py``). A comparison
 (``compare``) writes one such folder per controller, overlay figures in
 ``figures/`` and ``comparison.md``. Every run that started writes its
 ``metrics.json``, with status completed, aborted or interrupted (a ``stop``
@@ -46,7 +47,7 @@ from mobman_mj.stop import StopRequest
 
 #: what a run writes in its folder (an earlier run's copies are deleted first); the figures are added from
 #: ``figures.FIGURE_NAMES`` (``run_outputs``)
-RUN_FILES = ("metrics.json", "recording.rrd", ".metrics.json.tmp")
+RUN_FILES = ("metrics.json", "recording.rrd", ".metrics.json.tmp", "rows.parquet", ".rows.parquet.tmp")
 COMPARE_FILES = ("comparison.md",)
 
 
@@ -328,8 +329,10 @@ def run_scenario(
     scene_every: int | None = None,
     timings: dict[str, float] | None = None,
     models: Models | None = None,
+    rows: bool = False,
 ) -> RunResult:
-    """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures.
+    """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures and, with
+    ``rows``, rows.parquet.
 
     seed, duration_s, plant (the engine: "mujoco" or "ideal"): override the scenario's. keep_rows: keep every row
     in the returned Trajectory (memory grows with the run; the figures do not need it: they come from a streaming
@@ -340,10 +343,14 @@ def run_scenario(
     timings: if given, filled with wall seconds per part: ``build`` (plant, nominal model, reduction,
     controller), ``loop`` (the closed loop without the sinks below; on a process's first run it includes
     loading or compiling the compiled kernels), ``metrics`` (its sink, the result, the schema check, the
-    file), ``recording`` (the recorder's construction and calls), ``figures`` (the sink and the PNGs).
+    file), ``recording`` (the recorder's construction and calls), ``figures`` (the sink and the PNGs), ``rows``
+    (its sink).
     models: the compiled plant and models to run on, rewound first (``build``; a sweep's worker keeps them
-    between runs, ``sweep.reuse``); default: compiled afresh.
+    between runs, ``sweep.reuse``); default: compiled afresh. rows: stream every row to ``out_dir/rows.parquet``
+    (``rows.RowsSink``: memory flat; needs ``out_dir``); its time is in ``timings["rows"]``.
     """
+    if rows and out_dir is None:
+        raise InvalidParameterError("rows", rows, "needs an output folder (out_dir) to write rows.parquet in")
     law = law_of(scenario, controller)  # a registered name, module:Name or file.py:Name
     if plant is not None and plant != scenario.plant.engine:
         scenario = with_engine(scenario, plant)
@@ -388,9 +395,18 @@ def run_scenario(
 
                 fig_sink = FigureSink(dims=dims)
                 sinks.append((fig_sink, "figures"))
+            if rows:
+                from mobman_mj.rows import FILE_NAME, RowsSink
+
+                files["rows"] = out_dir / FILE_NAME
+                rows_sink = RowsSink(
+                    files["rows"], dims=dims, plant=setup.plant, reports=ctrl.reports, scenario=scenario.name,
+                    controller=controller,
+                )  # fmt: skip
+                sinks.append((rows_sink, "rows"))
         sinks = [s if timings is None else _TimedSink(s, tm, key) for s, key in sinks]
         bar = _Progress(f"{scenario.name}/{controller}", progress)
-        before = {k: tm.get(k, 0.0) for k in ("metrics", "recording", "figures")}
+        before = {k: tm.get(k, 0.0) for k in ("metrics", "recording", "figures", "rows")}
         clock = time.perf_counter()
         t0, c0 = time.perf_counter(), time.process_time()
         try:
@@ -495,10 +511,11 @@ def compare(
     figures: bool = True,
     keep_rows: bool = False,
     scene_every: int | None = None,
+    rows: bool = False,
 ) -> list[RunResult]:
     """Run each controller (default: the scenario's), write each run's outputs under ``out_dir/<controller>``,
     the overlay figures under ``out_dir/figures`` (from each run's ``figure_data``; none with ``figures=False``)
-    and the table ``out_dir/comparison.md``. keep_rows, scene_every: as in :func:`run_scenario`.
+    and the table ``out_dir/comparison.md``. keep_rows, scene_every, rows: as in :func:`run_scenario`.
 
     An earlier comparison's outputs there are removed first, runs of other controllers included. Once
     ``stop.requested``, the run going on ends as interrupted, the others do not start, and the figures and the
@@ -523,7 +540,7 @@ def compare(
             if stop is not None and stop.requested:
                 break
             kw = {"record": record, "seed": seed, "duration_s": duration_s, "progress": progress, "stop": stop}
-            kw.update(figures=figures, keep_rows=keep_rows, scene_every=scene_every)
+            kw.update(figures=figures, keep_rows=keep_rows, scene_every=scene_every, rows=rows)
             results.append(run_scenario(scenario, n, out_dir=out_dir / law, **kw))
         overlays = [(r.controller, r.figure_data) for r in results if r.figure_data is not None]
         overlays = [(c, d) for c, d in overlays if d.steps > 1]

@@ -27,7 +27,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"sweep {sweep.name}: {len(sweep.runs)} runs ({len(sweep.controllers)} controllers, "
               f"{len(sweep.seeds)} seeds, {len(sweep.plants)} plants) on {where}; results in {out}/")  # fmt: skip
     outcome = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                        limit=args.limit, progress=not args.quiet,
+                        limit=args.limit, progress=not args.quiet, rows=args.rows,
                         warn=lambda w: print(f"mobman sweep: warning: {w}", file=sys.stderr))  # fmt: skip
     counts = outcome.counts
     missing = len(sweep.runs) - len(outcome.rows)
@@ -40,6 +40,10 @@ def main(args: argparse.Namespace) -> int:
               + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
               + (f"; {missing} still missing (--resume runs them)" if missing else ""))  # fmt: skip
         print(f"table: {outcome.table}")
+        if args.rows:
+            from mobman_mj.sweep.execute import RUNS_DIR
+
+            print(f"each run's metrics.json and rows.parquet: {out / RUNS_DIR}/<run_id>/")
         if "summary" in outcome.files:
             print(f"summary: {outcome.files['summary']}; figures: {outcome.files['summary'].parent / 'figures'}/")
     return 1 if missing or counts.get("error") or counts.get("failed") else 0
@@ -80,5 +84,8 @@ def add_parser(sub) -> None:
                    metavar="KEY=VALUE",
                    help="override the base scenario by dotted key after the file's [set] (repeatable), e.g. "
                         "--set duration_s=5")  # fmt: skip
+    p.add_argument("--rows", action="store_true",
+                   help="also write each run's metrics.json and rows.parquet (every step) in DIR/runs/<run_id>/ "
+                        "(a folder every worker can reach); results.parquet is the same either way")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=main)

@@ -48,6 +48,8 @@ from mobman_mj.sweep import results as res
 from mobman_mj.sweep.spec import PLANTS, Run, Sweep
 
 TaskFn = Callable[[dict[str, Any]], dict[str, Any]]
+#: with ``--rows``, each run's folder (metrics.json, rows.parquet) is ``<out>/runs/<run_id>/``
+RUNS_DIR = "runs"
 
 
 class SweepError(MobmanError):
@@ -71,8 +73,9 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     """Run one task (``spec.Run.task``) and return ``{run_id, status, reason, metrics (flattened), task_s}``.
 
     Runs ``runner.run_scenario`` with no outputs (no folder, no recording, no figures, no rows kept), on the
-    plant and models of ``worker_cache()``. Any exception of the run becomes status ``error`` with the exception
-    as the reason."""
+    plant and models of ``worker_cache()``; a task with ``rows_dir`` (``execute``'s) writes that run's
+    metrics.json and rows.parquet there (a folder the worker can reach). Any exception of the run becomes status
+    ``error`` with the exception as the reason."""
     t0 = time.perf_counter()
     out: dict[str, Any] = {"run_id": task["run_id"]}
     try:
@@ -81,9 +84,11 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         from mobman_mj.runner import run_scenario
 
         sc = scn.from_dict(task["scenario"])
+        rows_dir = task.get("rows_dir")
         with worker_cache().checkout(sc, task["plant"]) as models:
-            m = run_scenario(sc, task["controller"], out_dir=None, record=False, figures=False, keep_rows=False,
-                             seed=task["seed"], plant=task["plant"], models=models).metrics  # fmt: skip
+            m = run_scenario(sc, task["controller"], out_dir=Path(rows_dir) if rows_dir else None, record=False,
+                             figures=False, keep_rows=False, seed=task["seed"], plant=task["plant"], models=models,
+                             rows=bool(rows_dir)).metrics  # fmt: skip
         if (m["plant"], m["seed"]) != (task["plant"], task["seed"]):  # the row's columns say what ran
             raise RuntimeError(f"ran plant {m['plant']} seed {m['seed']}, not {task['plant']} {task['seed']}")
         out.update(status=m["status"], reason=m["reason"], metrics=res.flatten(m))
@@ -192,21 +197,30 @@ def execute(
     client: Any | None = None,
     task: TaskFn = run_task,
     on_workers: Sequence[str] | None = None,
+    rows_dir: Path | None = None,
 ) -> None:
     """Run ``runs`` on ``client`` (in this process if None) and call ``on_result(run, result)`` as each finishes.
-    ``on_workers``: only on these workers (addresses; the benchmark's one-worker sweep).
+    ``on_workers``: only on these workers (addresses; the benchmark's one-worker sweep). ``rows_dir``: each run
+    writes its metrics.json and rows.parquet in ``rows_dir/<run_id>/`` (``run_task``).
 
     A task whose workers died (Dask's ``KilledWorker``) gives a ``failed`` result. Any other exception of a
     future (a worker that cannot unpickle the task, an import error there) stops the sweep with a SweepError."""
+
+    def task_of(r: Run) -> dict[str, Any]:
+        t = r.task()
+        if rows_dir is not None:
+            t["rows_dir"] = str(Path(rows_dir).resolve() / r.run_id)
+        return t
+
     if client is None:
         for r in runs:
-            on_result(r, task(r.task()))
+            on_result(r, task(task_of(r)))
         return
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
 
     by_key = {f"mobman-run-{r.run_id}": r for r in runs}
-    futures = client.map(task, [r.task() for r in runs], key=list(by_key), pure=False, workers=on_workers)
+    futures = client.map(task, [task_of(r) for r in runs], key=list(by_key), pure=False, workers=on_workers)
     pending = set(futures)
     try:
         for fut in as_completed(futures):
@@ -337,13 +351,15 @@ def run_sweep(
     client: Any | None = None,
     task: TaskFn = run_task,
     warn: Callable[[str], None] | None = None,
+    rows: bool = False,
 ) -> Outcome:
     """Run the runs of ``sweep`` not yet in ``out_dir/results.parquet`` (all of them unless ``resume``), writing
     rows as they finish, then ``summary.md`` and the figures (``report``). ``limit``: run at most that many of the
     missing runs. ``client``: an open Dask client to use (else ``workers``/``scheduler`` as in ``connect``;
     ``workers=0``: in this process). Ctrl-C or SIGTERM stops it with every finished row written
     (``Outcome.interrupted``). ``warn``: called at once with each warning (workers whose versions differ), which
-    ``Outcome.warnings`` also lists."""
+    ``Outcome.warnings`` also lists. ``rows``: each run that runs now writes its metrics.json and rows.parquet in
+    ``out_dir/runs/<run_id>/`` (``RUNS_DIR``; results.parquet is unchanged)."""
     out_dir = Path(out_dir)
     path = out_dir / res.FILE_NAME
     if path.exists() and not resume:
@@ -355,6 +371,7 @@ def run_sweep(
     skipped = len(sweep.runs) - len(todo)
     if limit is not None:
         todo = todo[:limit]
+    rows_dir = out_dir / RUNS_DIR if rows else None
     table = res.ResultsTable(path, existing, sweep.swept_keys)
     table.flush()
     bar = Progress(sweep.name, len(todo), enabled=progress)
@@ -378,13 +395,13 @@ def run_sweep(
                     pass
                 elif client is not None:
                     check(client)
-                    execute(todo, on_result, client=client, task=task)
+                    execute(todo, on_result, client=client, task=task, rows_dir=rows_dir)
                 elif workers == 0 and not scheduler:
-                    execute(todo, on_result, task=task)
+                    execute(todo, on_result, task=task, rows_dir=rows_dir)
                 else:
                     with connect(workers, scheduler) as c:
                         check(c)
-                        execute(todo, on_result, client=c, task=task)
+                        execute(todo, on_result, client=c, task=task, rows_dir=rows_dir)
             except KeyboardInterrupt as exc:
                 interrupted = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
     finally:
