@@ -241,7 +241,7 @@ class RowsSink:
 
     def write(self, rows: Mapping[str, np.ndarray], start: int) -> None:
         """Take a chunk of ``m`` rows (steps ``start .. start + m - 1``; ``rows[f]`` (m, *shape)): copied into Arrow
-        arrays, written as a row group once ``row_group_rows`` rows are held."""
+        arrays, written as a row group once ``row_group_rows`` rows are held. Rows taken already are skipped."""
         import pyarrow as pa
 
         m = int(np.shape(rows["t"])[0])
@@ -251,15 +251,20 @@ class RowsSink:
             if self._pq is None:
                 raise RuntimeError("RowsSink.write before begin")
             self._open(rows)
-        if start != self.rows_written:
+        if start > self.rows_written:
             raise InvalidParameterError("start", start, f"must follow the rows written ({self.rows_written})")
         for name, shape in columns(self.dims).items():
             if np.shape(rows[name])[1:] != shape:
                 raise ValueError(f"rows[{name!r}] has shape {np.shape(rows[name])}, not (rows, *{shape}) for this "
                                  "sink's robot")  # fmt: skip
+        # a chunk handed again (``ChunkBuffer.end`` flushes a chunk that another sink raised on): only its new rows
+        skip = self.rows_written - start
+        if skip >= m:
+            return
+        m -= skip
         arrays = []
         for c in self.columns:
-            v = rows[c.field] if c.index is None else rows[c.field][:, c.index]
+            v = rows[c.field][skip:] if c.index is None else rows[c.field][skip:, c.index]
             arrays.append(pa.array(np.array(v, dtype=bool if c.field in BOOL_COLUMNS else float)))  # a copy
         self._batches.append(pa.RecordBatch.from_arrays(arrays, schema=self._schema))
         self._held += m
@@ -338,3 +343,44 @@ def metadata_of(table: Any) -> dict[str, Any]:
 def units(table: Any) -> dict[str, str]:
     """Each column's unit, from the field metadata."""
     return {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in table.schema}
+
+
+#: ``export``'s formats and the file each writes by default in the run's folder
+EXPORT_FORMATS = {"csv": "rows.csv", "parquet": None}
+
+
+def export(run_dir: Path, fmt: str, out: Path | None = None) -> Path:
+    """Write the rows of the run in ``run_dir`` (its ``rows.parquet``) as ``fmt`` to ``out`` and return the path.
+
+    csv: ``pyarrow.csv`` (a header of the column names; numbers as the shortest text that reads back as the same
+    double, ``nan``/``inf`` for non-finite ones, booleans as ``true``/``false``); default ``run_dir/rows.csv``.
+    parquet: a copy of the rows (zstd, the same schema and metadata); needs ``out`` (not the file itself)."""
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    if fmt not in EXPORT_FORMATS:
+        from mobman_mj.errors import UnknownNameError
+
+        raise UnknownNameError("format", fmt, EXPORT_FORMATS)
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise RowsError(f"{run_dir}: no such folder (a run's output folder, written with --rows)")
+    src = run_dir / FILE_NAME
+    table = read_rows(src)
+    if out is None:
+        if EXPORT_FORMATS[fmt] is None:
+            raise RowsError(f"--format {fmt} needs --out FILE (the rows are {src} already)")
+        out = run_dir / EXPORT_FORMATS[fmt]
+    out = Path(out)
+    if out.resolve() == src.resolve():
+        raise InvalidParameterError("--out", str(out), "is the rows file itself; name another file")
+    if out.is_dir():
+        raise InvalidParameterError("--out", str(out), "is a folder; name a file")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    if fmt == "csv":
+        pacsv.write_csv(table, tmp)
+    else:
+        pq.write_table(table, tmp, compression="zstd")
+    tmp.replace(out)
+    return out

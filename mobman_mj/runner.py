@@ -47,7 +47,8 @@ from mobman_mj.stop import StopRequest
 
 #: what a run writes in its folder (an earlier run's copies are deleted first); the figures are added from
 #: ``figures.FIGURE_NAMES`` (``run_outputs``)
-RUN_FILES = ("metrics.json", "recording.rrd", ".metrics.json.tmp", "rows.parquet", ".rows.parquet.tmp")
+#: (rows.csv: ``mobman export``'s, of an earlier run's rows)
+RUN_FILES = ("metrics.json", "recording.rrd", ".metrics.json.tmp", "rows.parquet", ".rows.parquet.tmp", "rows.csv")
 COMPARE_FILES = ("comparison.md",)
 
 
