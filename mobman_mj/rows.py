@@ -52,7 +52,7 @@ TMP_NAME = ".rows.parquet.tmp"
 #: the schema metadata keys: written at the start, and added at the close
 META_KEY, END_KEY = "mobman", "mobman_end"
 #: rows per Parquet row group (the most rows the sink holds)
-ROW_GROUP_ROWS = 65_536
+ROW_GROUP_ROWS = 16_384
 C_NAMES = ("c1", "c2", "c3", "c4", "c5")
 CONTACT_AXES = ("x", "y", "z")
 
