@@ -1,9 +1,10 @@
-"""Runs a few short closed loops and writes their rows and metrics to one .npz file (tests/test_portable_bits.py).
+"""Runs a few short closed loops into run folders (metrics.json, rows.parquet) under OUT, and writes their
+in-memory rows and metrics to OUT/probe.npz (tests/test_portable_bits.py).
 
 Started in a subprocess under another CPU path (an OpenBLAS kernel, NumPy's SIMD dispatch restricted, numba's
 code generated for another CPU), so that the test can compare the bits each path writes.
 
-    python -P tests/portable_probe.py OUT.npz NAME:SCENARIO:LAW:DURATION_S ...
+    python -P tests/portable_probe.py OUT NAME:SCENARIO:LAW:DURATION_S ...
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -49,12 +51,15 @@ def main(out: str, specs: list[str]) -> None:
     arrays: dict[str, np.ndarray] = {"cpu_path": np.array(json.dumps(cpu_path()))}
     for spec in specs:
         name, scenario, law, duration = spec.split(":")
-        res = run_scenario(scn.resolve(scenario), law, duration_s=float(duration), record=False, figures=False)
+        res = run_scenario(
+            scn.resolve(scenario), law, duration_s=float(duration), out_dir=Path(out) / name, rows=True, record=False,
+            figures=False,
+        )  # fmt: skip
         for column, values in res.traj.arrays.items():
             arrays[f"{name}/rows/{column}"] = values[: res.traj.steps]
         metrics = {k: v for k, v in res.metrics.items() if k not in MACHINE_KEYS}
         arrays[f"{name}/metrics"] = np.array(json.dumps(metrics, sort_keys=True))
-    np.savez(out, **arrays)
+    np.savez(Path(out) / "probe.npz", **arrays)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,8 @@ import numpy as np
 import pytest
 from numpy._core import _multiarray_umath as umath
 
+from mobman_mj.rundiff import compare_runs
+
 PROBE = Path(__file__).with_name("portable_probe.py")
 RUNS = (
     "seed_law:paper:adaptive_robust:2",
@@ -56,20 +58,21 @@ if _has_avx512():
 pytestmark = pytest.mark.slow
 
 
-def _probe(tmp: Path, name: str, env: dict[str, str]) -> dict[str, np.ndarray]:
+def _probe(out: Path, env: dict[str, str]) -> dict[str, np.ndarray]:
+    """The probe's runs under ``env``: run folders under ``out``, and the in-memory rows and metrics."""
     base = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
-    out = tmp / f"{name}.npz"
     proc = subprocess.run(
         [sys.executable, "-P", str(PROBE), str(out), *RUNS], env={**base, **env}, capture_output=True, text=True
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    with np.load(out) as f:
+    with np.load(out / "probe.npz") as f:
         return {k: f[k] for k in f.files}
 
 
 @pytest.fixture(scope="module")
-def default_path(tmp_path_factory) -> dict[str, np.ndarray]:
-    return _probe(tmp_path_factory.mktemp("bits"), "default", {})
+def default_path(tmp_path_factory) -> tuple[Path, dict[str, np.ndarray]]:
+    out = tmp_path_factory.mktemp("bits") / "default"
+    return out, _probe(out, {})
 
 
 def _kernel_name(reported: str) -> str:
@@ -80,11 +83,12 @@ def _kernel_name(reported: str) -> str:
 @pytest.mark.parametrize("path", sorted(PATHS))
 def test_every_run_writes_the_same_bits_on_another_cpu_path(path, default_path, tmp_path):
     env, expect = PATHS[path]
-    other = _probe(tmp_path, path, env)
+    default_out, default = default_path
+    other = _probe(tmp_path / path, env)
     seen = json.loads(str(other.pop("cpu_path")))
     seen["openblas_kernel"] = _kernel_name(seen["openblas_kernel"])
     assert {k: seen[k] for k in expect} == expect, f"the path {path} did not take effect: {seen}"
-    ref = {k: v for k, v in default_path.items() if k != "cpu_path"}
+    ref = {k: v for k, v in default.items() if k != "cpu_path"}
     assert sorted(other) == sorted(ref)
     for key in sorted(ref):
         if key.endswith("/metrics"):
@@ -94,6 +98,11 @@ def test_every_run_writes_the_same_bits_on_another_cpu_path(path, default_path, 
             assert a.shape == b.shape and a.shape[0] > 0, key
             # bit for bit: the same bytes (NaN where the run has no value, c_hat of laws without estimates)
             assert a.tobytes() == b.tobytes(), f"{key}: first difference at row {_first_row(a, b)}"
+    # the files a user compares: metrics.json and rows.parquet, as `mobman diff` reads them (bit for bit)
+    for spec in RUNS:
+        name = spec.split(":")[0]
+        diff = compare_runs(default_out / name, tmp_path / path / name)
+        assert diff is None, f"{name}: {diff.describe()}"
 
 
 def _first_row(a: np.ndarray, b: np.ndarray) -> int:
