@@ -15,14 +15,17 @@ Tolerance of a metric: ``|new - old| <= max(rel * |old|, abs, 3 * spread)`` with
 (rel, abs) from ``TOLERANCES`` by the metric's section, and ``spread`` how far
 the metric moved when ``--update`` reran the case from initial states 1 nm (or
 1 nrad) away, in four directions (``PERTURBATIONS``; the largest move, stored per
-run). The runs are bit-for-bit deterministic on one machine and software stack,
-so there any difference comes from the code; the tolerances leave room for other
-CPUs and library builds, and the spread for the runs that chatter, where a
-last-bit difference grows like a nudge. One nudge is not enough there: the
+run). The runs are bit-for-bit deterministic for one engine, so any difference
+comes from the code; the tolerances let a change of the code that moves the last
+bits pass, and the spread covers the runs that chatter, where a last-bit
+difference grows like a nudge. One nudge is not enough there: the
 printed adaptive robust law's run of ``fault_arm_stuck`` has two outcomes (a
 maximum slip of 0.28 or of 0.09-0.12 m/s) and lands in either with a 1e-12 m
-change of the start; another CPU's BLAS kernel is such a change. A run's status
-may be any that the base run and its nudged reruns had.
+change of the start. A run's status may be any that the base run and its nudged reruns had.
+
+The runs give the same bits on every x86-64 CPU (``mobman_mj.fixed_order``; tests/test_portable_bits.py), but
+not under another MuJoCo or Pinocchio: a baseline records the versions it was written under (``ENGINE``), and
+a check under other versions is refused (``EngineMismatchError``, exit 2) rather than reported as regressions.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from typing import Any
 
 from mobman_mj import argtypes, controllers, resources
 from mobman_mj import scenario as scn
-from mobman_mj.errors import InvalidParameterError
+from mobman_mj.errors import EngineMismatchError, InvalidParameterError
 
 #: the project's baselines, in a source checkout (relative to the current folder: run from the checkout's top)
 DEFAULT_DIR = Path("tests") / "baselines"
@@ -183,6 +186,7 @@ def measure(
     return {
         "scenario": sc.name,
         "settings": _settings(sc, duration_s),
+        "engine": engine(),
         "versions": {k: v[k] for k in ("mujoco", "pin", "numpy")},
         "determinism": determinism_info(),
         "tolerances": {k: list(t) for k, t in TOLERANCES.items()},
@@ -213,17 +217,41 @@ def load(directory: Path, scenario: str) -> dict[str, Any] | None:
     return doc
 
 
+#: the compiled libraries a run's bits follow (the plant's engine, the nominal model's): baselines record them
+ENGINE = ("mujoco", "pin")
+
+
+def engine() -> dict[str, str]:
+    """The versions of ``ENGINE`` installed here."""
+    from mobman_mj.runner import versions
+
+    v = versions()
+    return {k: v[k] for k in ENGINE}
+
+
+def check_engine(doc: Mapping[str, Any], what: str) -> None:
+    """Raise ``EngineMismatchError`` (naming both versions) if baseline ``doc`` was written under another engine
+    than this machine's; ``what`` names the baseline in the message."""
+    recorded = doc.get("engine") or {k: doc.get("versions", {}).get(k) for k in ENGINE}
+    here = engine()
+    if any(recorded.get(k) != here[k] for k in ENGINE):
+        remedy = (
+            "rewrite the baselines under this engine with `mobman baseline --update` (after checking that the "
+            "change of engine is meant), or install the versions they belong to (the lock: `make`)"
+        )
+        raise EngineMismatchError(what, recorded, here, remedy)
+
+
 def platform_note(doc: Mapping[str, Any]) -> str:
-    """A line saying whether this machine matches the one that wrote the baseline."""
+    """A line on the CPU the baseline was written on against this one (the engine is checked by ``check_engine``)."""
     from mobman_mj.runner import determinism_info
 
-    here = determinism_info()
-    there = doc.get("determinism", {})
-    if there == here:
-        return "this machine matches the baseline's (MuJoCo, CPU): differences come from the code"
+    here, there = determinism_info(), doc.get("determinism", {})
+    if (there.get("machine"), there.get("cpu_flags")) == (here["machine"], here["cpu_flags"]):
+        return "written on a CPU of the same kind as this one"
     return (
-        f"the baseline was written on {there} and this machine is {here}: "
-        "a small difference may come from the platform rather than the code"
+        f"written on {there.get('machine')} ({there.get('cpu_flags')}), this is {here['machine']} "
+        f"({here['cpu_flags']}); the runs' bits do not depend on the CPU's kind (tests/test_portable_bits.py)"
     )
 
 
@@ -238,6 +266,7 @@ def check(
         if doc is None:
             findings.append(Finding(sc.name, "*", "", None, None, "missing"))
             continue
+        check_engine(doc, f"the baseline {path_for(directory, sc.name)}")
         asked = list(names or doc["runs"])
         missing = [n for n in asked if n not in doc["runs"]]
         findings += [Finding(sc.name, n, "", None, None, "missing") for n in missing]
@@ -255,7 +284,7 @@ def diff(old: Mapping[str, Any] | None, new: Mapping[str, Any]) -> list[str]:
     if old is None:
         return [f"{new['scenario']}: new baseline with {', '.join(new['runs'])}"]
     lines = []
-    for section in ("settings", "versions", "determinism"):
+    for section in ("settings", "engine", "versions", "determinism"):
         if old.get(section) != new.get(section):
             lines.append(f"{new['scenario']}: {section} {old.get(section)} -> {new.get(section)}")
     for ctrl, run in new["runs"].items():

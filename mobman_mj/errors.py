@@ -88,3 +88,19 @@ class OutputFolderError(MobmanError, OSError):
 
     def __str__(self) -> str:  # OSError would print its own (errno, strerror) form
         return self.args[0]
+
+
+class EngineMismatchError(MobmanError):
+    """Numbers written under one physics engine or nominal-model library (MuJoCo, Pinocchio) compared with a run
+    under another version: a run's bits follow those compiled libraries, so the comparison would measure the
+    engine, not the code."""
+
+    def __init__(self, what: str, recorded: dict[str, str], here: dict[str, str], remedy: str):
+        self.recorded, self.here = dict(recorded), dict(here)
+        differ = [k for k in here if recorded.get(k) != here[k]]
+        was = ", ".join(f"{k} {recorded.get(k) or '(not recorded)'}" for k in differ)
+        now = ", ".join(f"{k} {here[k]}" for k in differ)
+        super().__init__(
+            f"{what} was written under {was}, and this machine runs {now}; a run's bits follow the physics engine "
+            f"and the nominal model's library, so the numbers cannot be compared: {remedy}"
+        )

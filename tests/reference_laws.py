@@ -42,7 +42,6 @@ def vm(z: np.ndarray, A: np.ndarray) -> np.ndarray:
     return np.array([dot(z, A[:, j]) for j in range(A.shape[1])])
 
 
-
 def psi_r(zr2: np.ndarray, zr1: np.ndarray, zetad: np.ndarray, out: np.ndarray) -> np.ndarray:
     """Psi_r (5,) of note E2 from zeta_r'', zeta_r', zeta' (nz,)."""
     n1 = math.sqrt(dot(zr1, zr1))

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from mobman_mj import baseline
 from mobman_mj import scenario as scn
 from mobman_mj.cli import main
-from mobman_mj.errors import InvalidParameterError
+from mobman_mj.errors import EngineMismatchError, InvalidParameterError
 
 
 def _run(**metrics):
@@ -108,3 +110,37 @@ def test_check_of_some_controllers_compares_only_those(tmp_path):
     assert findings == []
     findings, _ = baseline.check([sc], tmp_path, names=["robust"])
     assert [f.kind for f in findings] == ["missing"]
+
+
+@pytest.mark.parametrize("library", baseline.ENGINE)
+def test_a_baseline_of_another_engine_is_refused_naming_both_versions(tmp_path, capsys, library):
+    """A baseline written under another MuJoCo or Pinocchio is exit 2 with both versions named, not a list of
+    regressions; `--update` rewrites it under this engine, and the check then passes."""
+    import json
+
+    sc = scn.resolve("paper")
+    baseline.update([sc], tmp_path, names=["pd"], duration_s=0.2)
+    path = tmp_path / "paper.json"
+    doc = json.loads(path.read_text())
+    here = doc["engine"][library]
+    assert here == baseline.engine()[library]
+    doc["engine"][library] = "0.0.1"
+    path.write_text(baseline.dumps(doc))
+    assert main(["baseline", "paper", "--dir", str(tmp_path), "--controllers", "pd"]) == 2
+    err = capsys.readouterr().err
+    assert f"{library} 0.0.1" in err and f"{library} {here}" in err and "Traceback" not in err
+    assert "mobman baseline --update" in err and "bits follow" in err
+    assert (
+        main(["baseline", "paper", "--dir", str(tmp_path), "--controllers", "pd", "--update", "--duration", "0.2"]) == 0
+    )
+    assert "engine {'mujoco'" in capsys.readouterr().out  # the diff names the change of engine
+    assert main(["baseline", "paper", "--dir", str(tmp_path), "--controllers", "pd"]) == 0
+
+
+def test_a_baseline_from_before_the_engine_was_recorded_is_checked_by_its_versions(tmp_path):
+    """Files without an ``engine`` table (written before it existed) are judged by their ``versions``."""
+    doc = {"versions": {"mujoco": "4.0.1", "pin": "4.1.0", "numpy": "2.4.6"}, "runs": {}, "settings": {}}
+    if baseline.engine() == {"mujoco": "4.0.1", "pin": "4.1.0"}:
+        pytest.skip("this machine runs the old engine")
+    with pytest.raises(EngineMismatchError, match=re.escape("mujoco 4.0.1")):
+        baseline.check_engine(doc, "the old baseline")

@@ -34,6 +34,7 @@ def test_every_shipped_scenario_and_controller_has_a_baseline():
 @pytest.mark.parametrize(("scenario", "controller"), CASES, ids=[f"{s}-{c}" for s, c in CASES])
 def test_metrics_match_the_baseline(scenario, controller):
     doc = DOCS[scenario]
+    baseline.check_engine(doc, f"the baseline of {scenario}")  # another MuJoCo or Pinocchio: refused, naming both
     sc = scn.resolve(scenario)
     res = run_scenario(
         sc, controller, duration_s=doc["settings"]["duration_s"], record=False, figures=False, keep_rows=False
