@@ -13,7 +13,7 @@ LOCK := requirements.lock
 LATEST ?= $(shell mktemp -d -u /tmp/mobman-latest.XXXXXX)
 TOOLS := .venv-tools
 
-.PHONY: paper test test-fast test-latest lock lint check bench baseline readme clean
+.PHONY: paper test test-fast test-latest test-next lock lint check bench baseline readme clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	rm -rf $(VENV)
@@ -47,11 +47,22 @@ test-fast: $(STAMP)
 test-latest:
 	bash scripts/check_install.sh latest $(LATEST)
 
-# Refresh the lock after a change of pyproject.toml's ranges (or to take new releases on purpose).
+# The same with every upper bound in pyproject.toml lifted: the newest releases on the registry. Not in CI (a new
+# upstream release must not turn every submission red): run it before each lock refresh; green is how a cap goes.
+test-next:
+	bash scripts/check_install.sh next $(LATEST)
+
+# Refresh the lock: the newest releases within pyproject.toml's ranges; then say which packages have newer
+# releases outside the ranges (a lock compiled with the upper bounds lifted, compared with this one).
 lock:
-	test -x $(TOOLS)/bin/uv || ($(PY) -m venv $(TOOLS) && $(TOOLS)/bin/pip install --quiet uv)
+	test -x $(TOOLS)/bin/python || $(PY) -m venv $(TOOLS)
+	$(TOOLS)/bin/python -c 'import packaging' 2>/dev/null && test -x $(TOOLS)/bin/uv \
+		|| $(TOOLS)/bin/pip install --quiet uv packaging
 	$(TOOLS)/bin/uv pip compile pyproject.toml --extra dev --extra robots --universal --generate-hashes \
 		--upgrade --quiet -o $(LOCK)
+	$(TOOLS)/bin/python scripts/ranges.py lifted > $(TOOLS)/lifted.in
+	$(TOOLS)/bin/uv pip compile $(TOOLS)/lifted.in --universal --upgrade --quiet -o $(TOOLS)/lifted.lock
+	$(TOOLS)/bin/python scripts/ranges.py beyond $(LOCK) $(TOOLS)/lifted.lock
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

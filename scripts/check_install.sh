@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # A plain (non-editable) install, checked as a new user meets it.
 #
-#   scripts/check_install.sh latest|lock VENV
+#   scripts/check_install.sh latest|next|lock VENV
 #
-# Builds the wheel, installs it into the fresh venv VENV (removed afterwards) with either the newest releases that
-# pyproject.toml's ranges allow (latest) or the locked versions (lock), checks that nothing generic landed in
+# Builds the wheel, installs it into the fresh venv VENV (removed afterwards) with the newest releases that
+# pyproject.toml's ranges allow (latest), the newest releases on the registry with every upper bound lifted (next:
+# scripts/ranges.py lifted), or the locked versions (lock), checks that nothing generic landed in
 # site-packages, runs `mobman list`, `mobman check` and a short `mobman run paper` from a folder outside the
 # checkout, and runs the fast test suite against that install. Both modes install the robots extra (TIAGo).
 set -euo pipefail
-mode=${1:?usage: check_install.sh latest|lock VENV}
-venv=${2:?usage: check_install.sh latest|lock VENV}
+mode=${1:?usage: check_install.sh latest|next|lock VENV}
+venv=${2:?usage: check_install.sh latest|next|lock VENV}
 repo=$(cd "$(dirname "$0")/.." && pwd)
 py=${PY:-python3}
 work=$(mktemp -d)
@@ -22,13 +23,19 @@ rm -rf "$repo/build"  # setuptools' in-tree build folder
 wheel=$(ls "$work"/dist/*.whl)
 case "$mode" in
   latest) "$venv/bin/pip" install --quiet --upgrade "$wheel[dev,robots]" ;;
+  next)
+    "$venv/bin/pip" install --quiet packaging
+    "$venv/bin/python" "$repo/scripts/ranges.py" lifted "$repo/pyproject.toml" > "$work/lifted.txt"
+    echo "the ranges with their upper bounds lifted:"; sed 's/^/  /' "$work/lifted.txt"
+    "$venv/bin/pip" install --quiet --no-deps "$wheel"
+    "$venv/bin/pip" install --quiet --upgrade -r "$work/lifted.txt" ;;
   lock)
     "$venv/bin/pip" install --quiet --require-hashes -r "$repo/requirements.lock"
     "$venv/bin/pip" install --quiet --no-deps "$wheel" ;;
-  *) echo "check_install.sh: unknown mode '$mode' (latest or lock)" >&2; exit 2 ;;
+  *) echo "check_install.sh: unknown mode '$mode' (latest, next or lock)" >&2; exit 2 ;;
 esac
 echo "installed ($mode):"
-"$venv/bin/pip" list --format=freeze | grep -iE '^(mujoco|pin|rerun-sdk|numpy|numba|matplotlib|distributed|pyarrow)=='
+"$venv/bin/pip" list --format=freeze | grep -iE '^(mujoco|pin|rerun-sdk|numpy|numba|matplotlib|distributed|pyarrow|tomli.w)=='
 
 site=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 for bare in controllers models scenarios; do
