@@ -24,7 +24,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from mobman_mj import __version__, baseline, bench, check, commands
+from mobman_mj import __version__, baseline, bench, check, commands, provenance
 from mobman_mj.errors import MobmanError
 from mobman_mj.stop import StopRequest, stop_on_signals
 from mobman_mj.sweep import command as sweep_command
@@ -68,8 +68,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     # a command that passes ``args.stop`` to its runs sets ``stoppable``: SIGINT and SIGTERM end its run at the next
     # step; elsewhere Ctrl-C raises KeyboardInterrupt at once (and SIGTERM keeps its default action)
     handlers = stop_on_signals(stop) if getattr(args, "stoppable", False) else contextlib.nullcontext()
+    # the command line a run records in its provenance: as run, or as given to main() ("mobman" before it)
+    command_line = sys.argv if argv is None else ["mobman", *argv]
     try:
-        with handlers:
+        with handlers, provenance.cli_command(command_line):
             code = int(args.func(args))
     except KeyboardInterrupt:  # a second signal, or one where no handler is installed
         if args.debug:

@@ -76,6 +76,45 @@ def _obj(props: dict, required=None) -> dict:
     return {"type": "object", "properties": props, "required": list(required or props), "additionalProperties": False}
 
 
+#: metrics.json's format version: 2 added ``provenance`` (required)
+SCHEMA_VERSION = 2
+
+_STR = {"type": "string"}
+_STR_OR_NULL = {"type": ["string", "null"]}
+_SHA256 = {"type": "string", "pattern": "^[0-9a-f]{64}$"}
+_SHA256_OR_NULL = {"anyOf": [_SHA256, {"type": "null"}]}
+
+#: the ``provenance`` section (``provenance.py`` gathers it and documents each field)
+PROVENANCE_SCHEMA: dict[str, Any] = _obj(
+    {
+        "scenario": _obj({"file": _STR_OR_NULL, "sha256": _SHA256, "source": _STR}),
+        "law": _obj(
+            {
+                "spec": _STR,
+                "name": _STR,
+                "kind": {"enum": ["builtin", "entry_point", "module", "file"]},
+                "module": _STR_OR_NULL,
+                "file": _STR_OR_NULL,
+                "sha256": _SHA256_OR_NULL,
+            }
+        ),
+        "mobman_mj": _obj(
+            {
+                "version": _STR,
+                "git_commit": {"anyOf": [{"type": "string", "pattern": "^[0-9a-f]{40}$"}, {"type": "null"}]},
+                "git_dirty": {"type": ["boolean", "null"]},
+            }
+        ),
+        "versions": _obj({k: _STR for k in ("mujoco", "pin", "numpy", "numba", "rerun", "python")}),
+        "cpu": _obj({"model": _STR, "flags": _STR}),
+        "seed": {"type": "integer", "minimum": 0},
+        "command": _obj(
+            {"entry": {"enum": ["cli", "library"]}, "argv": {"type": "array", "items": _STR}, "call": _STR}
+        ),
+    }
+)
+
+
 def schema(dims: Dims = TWO_LINK) -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of metrics.json for a robot of ``dims``: its per-coordinate objects take
     exactly ``dims.zeta_names``, its per-actuator ones exactly ``dims.tau_names``. Built once per ``dims`` (the
@@ -91,7 +130,7 @@ def _schema(dims: Dims) -> dict[str, Any]:
         "title": "mobman-mj run metrics",
         **_obj(
             {
-                "schema_version": {"const": 1},
+                "schema_version": {"const": SCHEMA_VERSION},
                 "status": {"enum": list(STATUSES)},
                 "reason": {"type": "string"},
                 "scenario": {"type": "string"},
@@ -101,6 +140,7 @@ def _schema(dims: Dims) -> dict[str, Any]:
                 "seed": {"type": "integer", "minimum": 0},
                 "versions": _obj({k: {"type": "string"} for k in ("mobman_mj", "mujoco", "pin", "numpy", "python")}),
                 "determinism": _obj({k: {"type": "string"} for k in ("mujoco", "machine", "cpu_flags", "blas")}),
+                "provenance": PROVENANCE_SCHEMA,
                 "run": _obj(
                     {
                         "duration_s": _REQ,
@@ -165,6 +205,7 @@ def _schema(dims: Dims) -> dict[str, Any]:
                 "seed",
                 "versions",
                 "determinism",
+                "provenance",
                 "run",
                 "tracking",
                 "force",

@@ -43,6 +43,10 @@ What the file holds (entity paths in :func:`entity_paths`, per robot; ``{body}``
   the end (``end: status (reason)``); ``run/summary``: a static ``TextDocument`` (title,
   status, reason, steps written), "running" until ``end``.
 
+* ``__properties/...``: the recording's properties (``Recorder(properties=...)``): a run's provenance, one
+  property per section (``provenance/versions``, ``provenance/law``, ...) and the whole as JSON
+  (``provenance``, field ``json``): ``provenance.recording_properties``.
+
 Timelines: ``sim_time`` (duration, s, the row's ``t``) and ``step`` (sequence, the row's
 step index). Every row is one entry on both. A default blueprint (a 3D view with the event
 log under it, and grouped time-series views: tracking, force, torques, adaptation, slip)
@@ -268,7 +272,9 @@ class Recorder:
     id if None); ``title`` becomes the recording's name. ``reports``: the law's declared reports
     (name -> length), plotted under ``plots/reports/{name}``. ``dims``: the robot (its zeta and torque
     series, named ``dims.zeta_names`` and ``dims.tau_names``; the rows' zeta columns (m, nz), tau (m, ntau));
-    the seed's 2-link robot by default.
+    the seed's 2-link robot by default. ``properties``: recording properties (name -> {field: text}), sent
+    as ``AnyValues`` by ``RecordingStream.send_property`` at ``begin`` (a run sends its provenance:
+    ``provenance.recording_properties``); readers find them under the entity ``/__properties/{name}``.
     """
 
     def __init__(
@@ -283,6 +289,7 @@ class Recorder:
         pose_every: int = POSE_EVERY,
         reports: Mapping[str, int] | None = None,
         dims: Dims = TWO_LINK,
+        properties: Mapping[str, Mapping[str, str]] | None = None,
     ) -> None:
         if not isinstance(dims, Dims):
             raise ValueError(f"dims must be a dims.Dims, got {dims!r}")
@@ -299,6 +306,7 @@ class Recorder:
         self.app_id = app_id
         self.recording_id = recording_id if recording_id is not None else uuid.uuid4().hex
         self.title = title
+        self.properties = {str(k): {str(f): str(v) for f, v in fs.items()} for k, fs in (properties or {}).items()}
         self.rows_written = 0  # rows taken by write
         self.rows_sent = 0  # rows handed to Rerun (the rest wait in the buffer)
         self.events_logged = 0
@@ -379,6 +387,8 @@ class Recorder:
         self._rec = rec
         if self.title:
             rec.send_recording_name(self.title)
+        for name, fields in self.properties.items():
+            rec.send_property(name, rr.AnyValues(**fields))
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._log_geometry()
         for path, entries in self._plots.items():

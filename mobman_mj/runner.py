@@ -1,7 +1,8 @@
 """Run a scenario: build plant, nominal model and controller from it, close the loop, write the outputs.
 
-One run's output folder holds ``metrics.json`` (schema in ``metrics.py``),
-``recording.rrd`` (unless recording is off) and ``figures/*.png``. A comparison
+One run's output folder holds ``scenario.toml`` (the resolved scenario the run ran: ``scenario.dumps``),
+``metrics.json`` (schema in ``metrics.py``; its ``provenance``, ``provenance.gather``), ``recording.rrd``
+(unless recording is off) and ``figures/*.png``. A comparison
 (``compare``) writes one such folder per controller, overlay figures in
 ``figures/`` and ``comparison.md``. Every run that started writes its
 ``metrics.json``, with status completed, aborted or interrupted (a ``stop``
@@ -16,6 +17,7 @@ with its length.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import platform
@@ -23,19 +25,19 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
-from mobman_mj import __version__, controllers, faults
+from mobman_mj import __version__, controllers, faults, provenance
+from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import Trajectory, initial_state, run
-from mobman_mj.metrics import MetricsSink, finalize, units_note, validate, zeta_names_of
+from mobman_mj.metrics import SCHEMA_VERSION, MetricsSink, finalize, units_note, validate, zeta_names_of
 from mobman_mj.nominal import NominalModel
 from mobman_mj.outputs import OutputFolder
 from mobman_mj.plant import Plant
@@ -46,7 +48,7 @@ from mobman_mj.stop import StopRequest
 
 #: what a run writes in its folder (an earlier run's copies are deleted first); the figures are added from
 #: ``figures.FIGURE_NAMES`` (``run_outputs``)
-RUN_FILES = ("metrics.json", "recording.rrd", ".metrics.json.tmp")
+RUN_FILES = ("scenario.toml", "metrics.json", "recording.rrd", ".scenario.toml.tmp", ".metrics.json.tmp")
 COMPARE_FILES = ("comparison.md",)
 
 
@@ -219,19 +221,10 @@ def with_engine(scenario: Scenario, engine: str) -> Scenario:
 
 
 def versions() -> dict[str, str]:
-    def v(dist: str) -> str:
-        try:
-            return metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            return "unknown"
-
-    return {
-        "mobman_mj": __version__,
-        "mujoco": mujoco.__version__,
-        "pin": v("pin"),
-        "numpy": np.__version__,
-        "python": platform.python_version(),
-    }
+    """metrics.json's ``versions``: this package's and those of ``provenance.package_versions`` that a run's bits
+    depend on most (mujoco, pin, numpy, python); ``provenance`` has them all."""
+    v = provenance.package_versions()
+    return {"mobman_mj": __version__, **{k: v[k] for k in ("mujoco", "pin", "numpy", "python")}}
 
 
 def determinism_info() -> dict[str, str]:
@@ -262,6 +255,8 @@ class RunResult:
     files: dict[str, Path] = field(default_factory=dict)
     #: the figures' decimated series (``figures.FigureSink``) when the run wrote figures
     figure_data: FigureSink | None = None
+    #: the resolved scenario the run ran, as TOML (``scenario.dumps``; the text of ``scenario.toml``)
+    scenario_toml: str = ""
 
 
 class _TimedSink:
@@ -345,6 +340,9 @@ def run_scenario(
     between runs, ``sweep.reuse``); default: compiled afresh.
     """
     law = law_of(scenario, controller)  # a registered name, module:Name or file.py:Name
+    spec, source = controller, scenario.source
+    call = provenance.call_text("mobman_mj.runner.run_scenario", scenario.source or scenario.name, controller,
+                                seed=seed, duration_s=duration_s, plant=plant)  # fmt: skip
     if plant is not None and plant != scenario.plant.engine:
         scenario = with_engine(scenario, plant)
     if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
@@ -354,6 +352,13 @@ def run_scenario(
         tail = {} if scenario.tail_start_s < duration_s else {"tail_start_s": -1.0}
         scenario = scenario.with_overrides(duration_s=float(duration_s), **tail)
     seed = scenario.seed if seed is None else seed
+    # what ran, replayable: the scenario with every change applied, the seed included, paths absolute
+    resolved = scn.with_absolute_paths(scenario if seed == scenario.seed else dataclasses.replace(scenario, seed=seed))
+    scenario_toml = scn.dumps(resolved)
+    prov = provenance.gather(
+        scenario_text=scenario_toml, scenario_file=provenance.SCENARIO_FILE if out_dir is not None else None,
+        source=source, spec=spec, law=law, seed=seed, call=call,
+    )  # fmt: skip
     tm: dict[str, float] = {} if timings is None else timings
     clock = time.perf_counter()
     setup = build(scenario) if models is None else build(scenario, models=models)  # (the seam tests patch)
@@ -372,6 +377,8 @@ def run_scenario(
         fig_sink = None
         if out_dir is not None:
             out_dir = Path(out_dir)
+            files["scenario"] = out_dir / provenance.SCENARIO_FILE
+            _write_text(files["scenario"], scenario_toml)
             if record:
                 from mobman_mj.recording import POSE_EVERY, Recorder
 
@@ -380,6 +387,7 @@ def run_scenario(
                 rec = Recorder(
                     files["recording"], plant=setup.plant, title=f"{scenario.name}: {controller}",
                     pose_every=POSE_EVERY if scene_every is None else scene_every, reports=ctrl.reports, dims=dims,
+                    properties=provenance.recording_properties(prov),
                 )  # fmt: skip
                 tm["recording"] = time.perf_counter() - clock
                 sinks.append((rec, "recording"))
@@ -407,7 +415,7 @@ def run_scenario(
                 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
                 with contextlib.suppress(Exception):  # the exception on its way out is the one to report
                     dt = sink.dt or setup.plant.timestep
-                    doc = _metrics(scenario, controller, seed, sink, fault_sink, sink.n, dt, wall, cpu)
+                    doc = _metrics(scenario, controller, seed, sink, fault_sink, sink.n, dt, wall, cpu, prov)
                     _write_json(out_dir / "metrics.json", doc)
             raise
         finally:
@@ -415,8 +423,9 @@ def run_scenario(
         in_sinks = sum(tm.get(k, 0.0) - before[k] for k in before)
         tm["loop"] = time.perf_counter() - clock - in_sinks
         clock = time.perf_counter()
-        metrics = _metrics(scenario, controller, seed, sink, fault_sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s)
-        res = RunResult(scenario, controller, traj, metrics, out_dir, files, fig_sink)
+        metrics = _metrics(scenario, controller, seed, sink, fault_sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s,
+                           prov)  # fmt: skip
+        res = RunResult(scenario, controller, traj, metrics, out_dir, files, fig_sink, scenario_toml)
         if out_dir is not None:
             files["metrics"] = out_dir / "metrics.json"
             _write_json(files["metrics"], metrics)
@@ -441,11 +450,13 @@ def _metrics(
     dt: float,
     wall_s: float,
     cpu_s: float,
+    prov: Mapping[str, Any],
 ) -> dict[str, Any]:
-    """metrics.json of a run that ended as ``sink`` saw it (non-finite numbers as null, ``metrics.finalize``)."""
+    """metrics.json of a run that ended as ``sink`` saw it (non-finite numbers as null, ``metrics.finalize``);
+    ``prov``: its provenance (``provenance.gather``)."""
     simulated = steps * dt
     metrics = finalize({
-        "schema_version": 1,
+        "schema_version": SCHEMA_VERSION,
         "status": sink.status,
         "reason": sink.reason,
         "scenario": scenario.name,
@@ -455,6 +466,7 @@ def _metrics(
         "seed": seed,
         "versions": versions(),
         "determinism": determinism_info(),
+        "provenance": dict(prov),
         "run": {
             "duration_s": scenario.duration_s,
             "simulated_s": simulated,
@@ -477,8 +489,13 @@ def _metrics(
 
 def _write_json(path: Path, doc: dict[str, Any]) -> None:
     """Write ``doc`` whole or not at all: into a temporary file beside ``path``, then renamed over it."""
+    _write_text(path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
+
+
+def _write_text(path: Path, text: str) -> None:
+    """Write ``text`` (UTF-8, byte for byte) whole or not at all: a temporary file beside ``path``, renamed."""
     tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    tmp.write_bytes(text.encode("utf-8"))
     tmp.replace(path)
 
 

@@ -596,6 +596,46 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
     return d
 
 
+#: the first line of a scenario file written by ``dumps`` (a comment: the file stays a scenario file like any other)
+WRITTEN_HEADER = "# A resolved mobman-mj scenario (overrides applied, paths absolute): scenario.load reads it back.\n"
+
+
+def with_absolute_paths(sc: Scenario) -> Scenario:
+    """``sc`` with its MJCF scene and its ``file.py:Name`` laws as absolute paths (resolved against its file's folder,
+    as a run resolves them), so that it means the same from any folder; a built-in scene or a named law is kept."""
+    scene = sc.scene if sc.scene in SCENES else str(sc.scene_path.resolve())
+    base = Path(sc.source).parent if sc.source else Path(".")
+    laws = []
+    for c in sc.controllers:
+        target, sep, attr = c.rpartition(":")
+        if sep and target.endswith(".py") and not Path(target).is_absolute():
+            c = f"{(base / target).resolve()}:{attr}"
+        laws.append(c)
+    if scene == sc.scene and tuple(laws) == sc.controllers:
+        return sc
+    return dataclasses.replace(sc, scene=scene, controllers=tuple(laws))
+
+
+def dumps(sc: Scenario) -> str:
+    """The scenario as TOML text (``WRITTEN_HEADER``, then ``to_dict(with_absolute_paths(sc))`` by ``tomli_w``):
+    ``load`` of a file holding it gives ``with_absolute_paths(sc)`` back, ``source`` aside (the new file's path).
+    The same scenario always gives the same text (its SHA-256 identifies it)."""
+    import tomli_w
+
+    return WRITTEN_HEADER + tomli_w.dumps(to_dict(with_absolute_paths(sc)))
+
+
+def write(sc: Scenario, path: str | Path) -> str:
+    """Write ``dumps(sc)`` to ``path`` whole or not at all (a temporary file beside it, renamed over it), UTF-8;
+    returns the text written."""
+    p = Path(path)
+    text = dumps(sc)
+    tmp = p.with_name(f".{p.name}.tmp")
+    tmp.write_bytes(text.encode("utf-8"))
+    tmp.replace(p)
+    return text
+
+
 def load(path: str | Path) -> Scenario:
     """Load and validate a scenario file (UTF-8 TOML, at most ``limits.MAX_SCENARIO_BYTES``)."""
     p = Path(path)

@@ -284,7 +284,7 @@ def test_no_output_of_an_earlier_run_is_left(tmp_path, capsys):
     # a run without recording, too short for figures: the earlier recording and figures must go
     assert cli(["run", "paper", "--duration", "0.001", "--no-record", "--out", str(out)], capsys)[0] == 0
     left = sorted(str(p.relative_to(out)) for p in out.rglob("*"))
-    assert left == ["figures", "figures/mine.png", "metrics.json", "notes.txt"], left
+    assert left == ["figures", "figures/mine.png", "metrics.json", "notes.txt", "scenario.toml"], left
     assert json.loads((out / "metrics.json").read_text())["run"]["steps"] == 1
 
 

@@ -18,6 +18,7 @@ from mobman_mj.errors import InvalidParameterError
 from mobman_mj.loop import run
 from mobman_mj.metrics import (
     SCHEMA,
+    SCHEMA_VERSION,
     MetricsSink,
     _validator,
     finalize,
@@ -229,10 +230,18 @@ def _document(result: dict, dims: Dims, faults_list: list) -> dict:
     """A whole metrics.json around the sink's sections (the run's own fields filled in by hand)."""
     return finalize(
         {
-            "schema_version": 1, "status": "completed", "reason": "", "scenario": "synthetic", "controller": "pd",
-            "plant": "mujoco", "seed": 0,
+            "schema_version": SCHEMA_VERSION, "status": "completed", "reason": "", "scenario": "synthetic",
+            "controller": "pd", "plant": "mujoco", "seed": 0,
             "versions": dict.fromkeys(("mobman_mj", "mujoco", "pin", "numpy", "python"), "0"),
             "determinism": dict.fromkeys(("mujoco", "machine", "cpu_flags", "blas"), "x"),
+            "provenance": {
+                "scenario": {"file": None, "sha256": "0" * 64, "source": ""},
+                "law": {"spec": "pd", "name": "pd", "kind": "builtin", "module": None, "file": None, "sha256": None},
+                "mobman_mj": {"version": "0", "git_commit": None, "git_dirty": None},
+                "versions": dict.fromkeys(("mujoco", "pin", "numpy", "numba", "rerun", "python"), "0"),
+                "cpu": {"model": "x", "flags": ""}, "seed": 0,
+                "command": {"entry": "library", "argv": [], "call": "run_scenario('synthetic', 'pd')"},
+            },
             "run": {"duration_s": 3.0, "simulated_s": 3.0, "timestep_s": 1e-3, "steps": 3000, "tail_start_s": 1.5},
             **result,
             "faults": faults_list,

@@ -280,7 +280,7 @@ def test_aborted_runs_are_rows_with_their_reason_and_metrics(serial):
     assert all(r["status"] == "completed" for r in serial if r["initial.theta"] == 0.785)
 
 
-def test_columns_lead_with_the_run_then_the_swept_keys_and_end_with_timing(tiny, tmp_path):
+def test_columns_lead_with_the_run_then_the_swept_keys_and_end_with_timing_and_the_replay(tiny, tmp_path):
     out = run_sweep(tiny, tmp_path, workers=0, limit=2, progress=False, report=False)
     names = pq.read_table(out.table).schema.names
     assert names[:8] == ["run_id", "controller", "seed", "plant", "nominal.scale", "initial.theta", "status",
@@ -288,7 +288,9 @@ def test_columns_lead_with_the_run_then_the_swept_keys_and_end_with_timing(tiny,
     assert {"tracking.tail_rms.y", "force.tail_rms_error", "adaptation.c_hat[0]", "effort.max_abs_tau.wheel_R",
             "versions.mujoco", "determinism.cpu_flags"} <= set(names)  # fmt: skip
     timing = [n for n in names if n.startswith("timing.")]
-    assert names[-len(timing) :] == timing and "timing.task_s" in timing and "timing.wall_s" in timing
+    assert names[-2:] == ["scenario_sha256", "scenario_toml"]  # what replays the run (results.REPLAY)
+    assert names[-len(timing) - 2 : -2] == timing and "timing.task_s" in timing and "timing.wall_s" in timing
+    assert not any(n.startswith("provenance.") for n in names)  # the sweep's: the table's metadata
 
 
 def test_missing_event_counts_are_zero_and_errors_have_no_metrics():

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mobman_mj import provenance
 from mobman_mj import scenario as scn
 from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
 from mobman_mj.sweep import results as res
@@ -68,7 +69,9 @@ def worker_cache() -> Any:
 
 
 def run_task(task: dict[str, Any]) -> dict[str, Any]:
-    """Run one task (``spec.Run.task``) and return ``{run_id, status, reason, metrics (flattened), task_s}``.
+    """Run one task (``spec.Run.task``) and return ``{run_id, status, reason, metrics (flattened), task_s,
+    scenario_toml}`` (``scenario_toml``: the resolved scenario the run ran, ``RunResult.scenario_toml``; absent if
+    the run raised before it).
 
     Runs ``runner.run_scenario`` with no outputs (no folder, no recording, no figures, no rows kept), on the
     plant and models of ``worker_cache()``. Any exception of the run becomes status ``error`` with the exception
@@ -82,8 +85,10 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
         sc = scn.from_dict(task["scenario"])
         with worker_cache().checkout(sc, task["plant"]) as models:
-            m = run_scenario(sc, task["controller"], out_dir=None, record=False, figures=False, keep_rows=False,
-                             seed=task["seed"], plant=task["plant"], models=models).metrics  # fmt: skip
+            ran = run_scenario(sc, task["controller"], out_dir=None, record=False, figures=False, keep_rows=False,
+                               seed=task["seed"], plant=task["plant"], models=models)  # fmt: skip
+        m = ran.metrics
+        out["scenario_toml"] = ran.scenario_toml
         if (m["plant"], m["seed"]) != (task["plant"], task["seed"]):  # the row's columns say what ran
             raise RuntimeError(f"ran plant {m['plant']} seed {m['seed']}, not {task['plant']} {task['seed']}")
         out.update(status=m["status"], reason=m["reason"], metrics=res.flatten(m))
@@ -93,12 +98,26 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def replay_text(run: Run) -> str:
+    """The resolved scenario of ``run`` as TOML (``scenario.dumps``), the text its worker runs (``run_task``)."""
+    return scn.dumps(scn.from_dict(run.scenario))
+
+
 def make_row(run: Run, result: dict[str, Any]) -> dict[str, Any]:
-    """The table's row of ``run`` from its task's result."""
+    """The table's row of ``run`` from its task's result; its replay columns (``results.REPLAY``) from the text the
+    worker ran, or, for a run that raised first or was lost, the one it was to run."""
+    text = result.get("scenario_toml")
+    if not text:
+        try:
+            text = replay_text(run)
+        except MobmanError:  # (validated when the sweep was loaded: not expected)
+            text = None
     return {
         "run_id": run.run_id, "controller": run.controller, "seed": run.seed, "plant": run.plant, **run.swept,
         "status": result["status"], "reason": result["reason"], **result["metrics"],
         "timing.task_s": result.get("task_s"),
+        "scenario_sha256": None if text is None else provenance.sha256_bytes(text.encode("utf-8")),
+        "scenario_toml": text,
     }  # fmt: skip
 
 
@@ -350,12 +369,17 @@ def run_sweep(
         raise InvalidParameterError("--out", str(out_dir), f"holds {res.FILE_NAME} already: pass --resume to run only "
                                     "the missing points, or choose another folder")  # fmt: skip
     existing = res.read_rows(path) if resume else []
+    latest, earlier = provenance.from_parquet_metadata(res.read_metadata(path) if resume else {})
+    call = provenance.call_text("mobman_mj.sweep.execute.run_sweep", sweep.source or sweep.name, str(out_dir),
+                                resume=resume, limit=limit)  # fmt: skip
+    prov = provenance.sweep_provenance(sweep, call=call)
+    metadata = provenance.parquet_metadata(prov, [*earlier, latest] if latest else earlier)
     done = {r["run_id"] for r in existing}
     todo = [r for r in sweep.runs if r.run_id not in done]
     skipped = len(sweep.runs) - len(todo)
     if limit is not None:
         todo = todo[:limit]
-    table = res.ResultsTable(path, existing, sweep.swept_keys)
+    table = res.ResultsTable(path, existing, sweep.swept_keys, metadata)
     table.flush()
     bar = Progress(sweep.name, len(todo), enabled=progress)
     warnings: list[str] = []

@@ -9,11 +9,21 @@ Columns, in order:
   exception; ``failed``: the workers running it died, on the retry too) and ``reason``;
 * every entry of metrics.json flattened under its dotted name (``tracking.tail_rms.y``, ``force.tail_rms_error``,
   ``effort.max_abs_tau.wheel_R``, ``adaptation.c_hat[0]``, ``faults[0].recovery_time_s``, ``events.contact_lost``,
-  ``versions.mujoco``, ``determinism.cpu_flags``), except what the columns above already hold and the file-local
-  ``schema_version`` and ``scenario_file``; an event kind a run did not have counts 0; null where a run has no
-  value (a law without estimates, an error row);
-* ``timing.*`` last: metrics.json's loop timing and ``timing.task_s``, the whole task on the worker (scenario,
-  build, loop, metrics).
+  ``versions.mujoco``, ``determinism.cpu_flags``), except what the columns above already hold, the file-local
+  ``schema_version`` and ``scenario_file``, and ``provenance`` (the sweep's is the table's metadata, below); an
+  event kind a run did not have counts 0; null where a run has no value (a law without estimates, an error row);
+* ``timing.*``: metrics.json's loop timing and ``timing.task_s``, the whole task on the worker (scenario,
+  build, loop, metrics);
+* ``scenario_sha256`` and ``scenario_toml`` last: what replays the run, its resolved scenario as the text a run
+  folder's ``scenario.toml`` would hold (``scenario.dumps``: the law in ``controllers``, the seed and the plant
+  included; ``scenario.load`` of a file with this text gives the scenario back) and the SHA-256 of its UTF-8
+  bytes (metrics.json's ``provenance.scenario.sha256``).
+
+The table's Parquet schema metadata holds the sweep's provenance (``provenance.sweep_provenance``: the sweep file
+and its hash, each law's source and hash, the versions, the git commit, the CPU and the command line of the
+process that ran it) as JSON under ``mobman_mj.provenance``; a table resumed by a later session keeps the earlier
+sessions' under ``mobman_mj.provenance.earlier`` (a list, oldest first). Read it with
+``provenance.from_parquet_metadata(pyarrow.parquet.read_schema(path).metadata)``.
 
 Nothing is lost: the table is rewritten whole, atomically (a temporary file, then a rename), after runs finish:
 a reader, or a crash, sees either the previous table or the new one. To keep the rewrites (whose cost grows with
@@ -41,7 +51,9 @@ FILE_NAME = "results.parquet"
 LEAD = ("run_id", "controller", "seed", "plant")
 STATUS = ("status", "reason")
 #: metrics.json entries that are columns of their own, or local to one file
-NOT_FLATTENED = ("status", "reason", "controller", "plant", "seed", "schema_version", "scenario_file")
+NOT_FLATTENED = ("status", "reason", "controller", "plant", "seed", "schema_version", "scenario_file", "provenance")
+#: the last columns: what replays a run (its resolved scenario's text and hash)
+REPLAY = ("scenario_sha256", "scenario_toml")
 STATUSES = ("completed", "aborted", "error", "failed")
 #: the rewrite waits this many times its last duration (a duty of at most 1 / DUTY of the client's time)
 DUTY = 20.0
@@ -81,11 +93,13 @@ def flatten(metrics: Mapping[str, Any], prefix: str = "", schema: Mapping[str, A
 
 
 def _order(columns: Iterable[str], swept: Sequence[str]) -> list[str]:
-    """Lead, swept keys, status, metrics in first-seen order, timing last."""
+    """Lead, swept keys, status, metrics in first-seen order, timing, then the replay columns."""
     seen = dict.fromkeys(columns)
     head = [*LEAD, *swept, *STATUS]
-    rest = [c for c in seen if c not in head]
-    return [*head, *(c for c in rest if not c.startswith("timing.")), *(c for c in rest if c.startswith("timing."))]
+    rest = [c for c in seen if c not in head and c not in REPLAY]
+    tail = [c for c in REPLAY if c in seen]
+    return [*head, *(c for c in rest if not c.startswith("timing.")), *(c for c in rest if c.startswith("timing.")),
+            *tail]  # fmt: skip
 
 
 def _column(values: list[Any]) -> pa.Array:
@@ -95,8 +109,11 @@ def _column(values: list[Any]) -> pa.Array:
         return pa.array([None if v is None else repr(v) for v in values], type=pa.string())
 
 
-def to_table(rows: Sequence[Mapping[str, Any]], swept: Sequence[str] = ()) -> pa.Table:
-    """The rows (dicts) as an Arrow table in column order; missing event counts of finished runs are 0."""
+def to_table(
+    rows: Sequence[Mapping[str, Any]], swept: Sequence[str] = (), metadata: Mapping[bytes, bytes] | None = None
+) -> pa.Table:
+    """The rows (dicts) as an Arrow table in column order; missing event counts of finished runs are 0.
+    ``metadata``: the schema's metadata (the sweep's provenance, ``provenance.parquet_metadata``)."""
     cols = _order((k for r in rows for k in r), swept)
     data = {}
     for c in cols:
@@ -105,11 +122,23 @@ def to_table(rows: Sequence[Mapping[str, Any]], swept: Sequence[str] = ()) -> pa
             vals = [0 if v is None and r.get("status") in ("completed", "aborted") else v
                     for v, r in zip(vals, rows, strict=True)]  # fmt: skip
         data[c] = _column(vals)
-    return pa.table(data) if data else pa.table({c: pa.array([], pa.null()) for c in (*LEAD, *STATUS)})
+    table = pa.table(data) if data else pa.table({c: pa.array([], pa.null()) for c in (*LEAD, *STATUS)})
+    return table.replace_schema_metadata(dict(metadata)) if metadata else table
 
 
 class ResultsError(MobmanError):
     """A results table that cannot be read back (``--resume``)."""
+
+
+def read_metadata(path: Path) -> dict[bytes, bytes]:
+    """The schema metadata of a results table ({} if there is none, or no table)."""
+    path = Path(path)
+    if not path.is_file():
+        return {}
+    try:
+        return dict(pq.read_schema(path).metadata or {})
+    except (OSError, pa.ArrowException) as exc:
+        raise ResultsError(f"{path} is not a readable Parquet table ({exc}); move it away to start afresh") from None
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
@@ -130,13 +159,21 @@ class ResultsTable:
     """The table of one output folder: the rows already there (``--resume``) and those added, rewritten atomically.
 
     ``add`` appends a row and writes if the last write is long enough ago (see the module docstring); ``flush``
-    writes whatever is pending. ``swept``: the swept keys (their columns come right after the lead).
+    writes whatever is pending. ``swept``: the swept keys (their columns come right after the lead). ``metadata``:
+    the Parquet schema metadata of every write (the sweep's provenance).
     """
 
-    def __init__(self, path: Path, rows: Sequence[Mapping[str, Any]] = (), swept: Sequence[str] = ()):
+    def __init__(
+        self,
+        path: Path,
+        rows: Sequence[Mapping[str, Any]] = (),
+        swept: Sequence[str] = (),
+        metadata: Mapping[bytes, bytes] | None = None,
+    ):
         self.path = Path(path)
         self.rows: list[dict[str, Any]] = [dict(r) for r in rows]
         self.swept = list(swept)
+        self.metadata = dict(metadata or {})
         self.pending = 0
         self.writes = 0
         self.write_s = 0.0
@@ -160,7 +197,7 @@ class ResultsTable:
         t0 = time.perf_counter()
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        pq.write_table(to_table(self.rows, self.swept), tmp)
+        pq.write_table(to_table(self.rows, self.swept, self.metadata), tmp)
         os.replace(tmp, self.path)
         t1 = time.perf_counter()
         self._last_end, self._last_cost = t1, t1 - t0
