@@ -253,7 +253,7 @@ def _text(v: Any) -> str:
 
 
 def recording_properties(prov: Mapping[str, Any]) -> dict[str, dict[str, str]]:
-    """The provenance as Rerun recording properties: one property per section, ``provenance/<section>``, its
+    """The provenance as Rerun recording properties: one property per section, ``provenance_<section>``, its
     fields as text (a string as is, anything else as JSON: null, true, 3, ["mobman", "run"]), and
     ``provenance`` itself with the whole document as JSON (``json``)."""
     out: dict[str, dict[str, str]] = {"provenance": {"json": json.dumps(prov, sort_keys=True)}}
@@ -263,7 +263,7 @@ def recording_properties(prov: Mapping[str, Any]) -> dict[str, dict[str, str]]:
             fields.update({f"{k}_json": json.dumps(v) for k, v in value.items() if isinstance(v, Mapping)})
         else:
             fields = {"value": _text(value)}
-        out[f"provenance/{section}"] = fields
+        out[f"provenance_{section}"] = fields
     return out
 
 
@@ -357,10 +357,12 @@ def differences(recorded: Mapping[str, Any], current: Mapping[str, Any]) -> list
             continue
         where = a.get("file") or a.get("spec") or key
         for part in ("kind", "file", "sha256"):
-            if a.get(part) != b.get(part):
-                what = f"law file {Path(where).name}" if part == "sha256" and a.get("file") else f"{key} {part}"
-                add(f"{key}.{part}", a.get(part), b.get(part),
-                    f"{what}: {part} {_word(a.get(part))} recorded, {_word(b.get(part))} now")  # fmt: skip
+            x, y = a.get(part), b.get(part)
+            if x != y:
+                what = (
+                    f"law file {Path(where).name}: sha256" if part == "sha256" and a.get("file") else f"{key}.{part}:"
+                )
+                add(f"{key}.{part}", x, y, f"{what} {_word(x)} recorded, {_word(y)} now")
     sa, sb = _get(recorded, "scenario.sha256"), _get(current, "scenario.sha256")
     if (sa is not None or sb is not None) and sa != sb:
         add("scenario.sha256", sa, sb, f"scenario: sha256 {_word(sa)} recorded, {_word(sb)} now")

@@ -44,7 +44,7 @@ What the file holds (entity paths in :func:`entity_paths`, per robot; ``{body}``
   status, reason, steps written), "running" until ``end``.
 
 * ``__properties/...``: the recording's properties (``Recorder(properties=...)``): a run's provenance, one
-  property per section (``provenance/versions``, ``provenance/law``, ...) and the whole as JSON
+  property per section (``provenance_versions``, ``provenance_law``, ...) and the whole as JSON
   (``provenance``, field ``json``): ``provenance.recording_properties``.
 
 Timelines: ``sim_time`` (duration, s, the row's ``t``) and ``step`` (sequence, the row's
