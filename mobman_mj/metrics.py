@@ -28,6 +28,9 @@ default the last half; dt is the plant's timestep):
   its own sink, ``faults.FaultMetrics`` (definitions in ``faults/metrics.py``); empty without faults.
 - timing: wall_s of the loop (its sinks included), cpu_s (every thread of the process), real_time_factor =
   simulated s / wall s.
+- provenance: what replays the run and what it ran with (the saved scenario and its hash, the law's source and
+  hash, versions, git commit, CPU, seed, command line): ``PROVENANCE_SCHEMA``, gathered by ``provenance.gather``
+  (whose docstring defines each field). Not a metric: the baselines ignore it.
 
 status is "completed", "aborted" (a guard tripped, or the run raised) or "interrupted" (SIGINT, SIGTERM);
 reason says which. Every number in the file is finite: a metric that came out infinite or NaN (a huge
