@@ -24,7 +24,12 @@ TIMING = ("timing",)
 
 
 def _strip_timing(m: dict) -> dict:
-    return {k: v for k, v in m.items() if k not in TIMING}
+    """The metrics but timing, and with provenance's scenario.file cleared: it names the saved scenario of a run
+    that wrote a folder and is null for one that did not (the rest of the provenance is the same)."""
+    out = {k: v for k, v in m.items() if k not in TIMING}
+    prov = out["provenance"]
+    out["provenance"] = {**prov, "scenario": {**prov["scenario"], "file": None}}
+    return out
 
 
 @pytest.mark.parametrize(("scenario", "controller"), CASES, ids=[f"{s}-{c}" for s, c in CASES])

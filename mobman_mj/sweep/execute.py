@@ -181,16 +181,16 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
 
 
 def _worker_versions() -> dict[str, str]:
-    from mobman_mj.runner import versions
+    """This package's version and those the provenance records (``provenance.package_versions``)."""
+    from mobman_mj import __version__
 
-    return versions()
+    return {"mobman_mj": __version__, **provenance.package_versions()}
 
 
 def check_workers(client: Any) -> list[str]:
-    """Warnings for connected workers whose versions differ from this process's (their rows' bits may differ)."""
-    from mobman_mj.runner import versions
-
-    mine = versions()
+    """Warnings for connected workers whose versions differ from this process's (their rows' bits may differ; the
+    table's metadata records this process's)."""
+    mine = _worker_versions()
     try:
         theirs = client.run(_worker_versions)
     except Exception as exc:
