@@ -61,16 +61,17 @@ class Difference:
     metric: MetricDifference | None
     row: RowDifference | None
 
-    def describe(self) -> str:
+    def describe(self, a: str = "A", b: str = "B") -> str:
+        """The differences in words, each side named by ``a`` and ``b`` (``mobman replay``: recorded, replay)."""
         lines = []
         if self.metric is not None:
             m = self.metric
-            lines.append(f"first metric difference: {m.key}: {_show(m.a)} (A) != {_show(m.b)} (B)")
+            lines.append(f"first metric difference: {m.key}: {_show(m.a)} ({a}) != {_show(m.b)} ({b})")
         if self.row is not None:
             r = self.row
-            when = f"t = {r.t!r} s" if r.t is not None else "past A's last row"
-            lines.append(f"first row difference: step {r.step} ({when}), {r.column}: {_show(r.a)} (A) != "
-                         f"{_show(r.b)} (B)")  # fmt: skip
+            when = f"t = {r.t!r} s" if r.t is not None else f"past {a}'s last row"
+            lines.append(f"first row difference: step {r.step} ({when}), {r.column}: {_show(r.a)} ({a}) != "
+                         f"{_show(r.b)} ({b})")  # fmt: skip
         return "\n".join(lines)
 
 
