@@ -193,8 +193,9 @@ def _run_target(folder: Path, out: Path) -> Target:
     _check_out(out, folder)
     notes = ()
     if metrics.get("status") == "interrupted":
-        notes = (f"the recorded run was interrupted at {metrics['run']['simulated_s']:g} s; the replay runs to the "
-                 "end, so their numbers differ from there",)  # fmt: skip
+        at = (metrics.get("run") or {}).get("simulated_s")
+        notes = (f"the recorded run was interrupted (at {at} s); the replay runs to the end, so their numbers "
+                 "differ from there",)  # fmt: skip
     return Target(
         label=str(folder), scenario_text=_text(saved), scenario_source=str(saved), recorded=prov, out=out,
         run_dir=folder, rows=(folder / ROWS_FILE).is_file(), record=(folder / "recording.rrd").is_file(),
@@ -332,6 +333,11 @@ def replay(target: Target, *, progress: bool = False, stop: Any = None) -> Outco
     when it has one) and with its sweep row."""
     res = rerun(target, progress=progress, stop=stop)
     outcome = Outcome(target)
+    # the rerun resolved the saved scenario to the same text (scenario.dumps reads back what it wrote)
+    saved = provenance.sha256_bytes(target.scenario_text.encode("utf-8"))
+    ran = res.metrics["provenance"]["scenario"]["sha256"]
+    d = None if ran == saved else rundiff.Difference(rundiff.MetricDifference("scenario sha256", saved, ran), None)
+    outcome.compared.append(("the resolved scenario", d))
     if target.row is not None:
         d = _row_difference(target.row, res.metrics, target.swept)
         outcome.compared.append((f"its row of {results.FILE_NAME}", d))
@@ -357,7 +363,7 @@ def _row_difference(
     theirs = {k: row.get(k, rundiff.MISSING) for k in mine}
     skip = {*results.LEAD, *results.STATUS, *results.REPLAY, *swept, *mine}
     for k, v in row.items():
-        if k in skip or k.startswith(_ROW_IGNORED) or k.startswith("timing."):
+        if k in skip or k.startswith(_ROW_IGNORED):
             continue
         if not (v is None or (k.startswith("events.") and v == 0)):
             theirs[k], mine[k] = v, rundiff.MISSING

@@ -33,7 +33,7 @@ def _replay(args: argparse.Namespace) -> int:
         outcome = replay.replay(t, progress=not args.quiet, stop=stop)
         if outcome.identical:
             if not args.quiet:
-                what = " and ".join(w for w, _ in outcome.compared)
+                what = ", ".join(w for w, _ in outcome.compared)
                 print(f"{t.label}: identical ({what}, bit for bit; the replay is in {t.out})")
             continue
         code = 1

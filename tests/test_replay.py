@@ -70,7 +70,7 @@ def test_a_run_replays_identical_row_by_row_and_exits_0(run, capsys):
     before = _files(run)
     assert main(["replay", str(run)]) == 0
     out = capsys.readouterr().out
-    assert f"{run}: identical (metrics.json and rows.parquet, bit for bit" in out
+    assert f"{run}: identical (the resolved scenario, metrics.json and rows.parquet, bit for bit" in out
     assert _files(run) == before  # the original untouched
     # written as the original was: rows, no recording, no figures
     assert {p.name for p in (run / "replay").iterdir()} == {"scenario.toml", "metrics.json", "rows.parquet"}
@@ -81,7 +81,10 @@ def test_a_run_without_rows_compares_its_metrics_and_writes_none(recorded, tmp_p
     plain = Path(shutil.copytree(recorded["plain"], tmp_path / "plain"))
     out = tmp_path / "elsewhere"
     assert main(["replay", str(plain), "--out", str(out)]) == 0
-    assert f"{plain}: identical (metrics.json, bit for bit; the replay is in {out})" in capsys.readouterr().out
+    assert (
+        f"{plain}: identical (the resolved scenario, metrics.json, bit for bit; the replay is in {out})"
+        in capsys.readouterr().out
+    )
     assert {p.name for p in out.iterdir()} == {"scenario.toml", "metrics.json"} and not (plain / "replay").exists()
 
 
@@ -200,7 +203,9 @@ def test_a_sweeps_run_replays_identical_to_its_row_and_its_run_folder(sweeps, tm
     run_id = _ids(sweep)[1]
     assert main(["replay", str(sweep), "--run", run_id]) == 0
     out = capsys.readouterr().out
-    compared = "its row of results.parquet" + (f" and runs/{run_id}/metrics.json and rows.parquet" * (kind == "rows"))
+    compared = "the resolved scenario, its row of results.parquet" + (
+        f", runs/{run_id}/metrics.json and rows.parquet" * (kind == "rows")
+    )
     assert f"{sweep} --run {run_id}: identical ({compared}, bit for bit" in out
     assert (sweep / "replay" / run_id / "metrics.json").is_file()
     assert (sweep / "replay" / run_id / "rows.parquet").is_file() == (kind == "rows")
