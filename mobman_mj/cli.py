@@ -7,7 +7,8 @@ returning the exit status). Add a new one there.
 Exit status, the same for every subcommand (``EXIT``):
 
 - 0: completed;
-- 1: a run aborted on a guard (``mobman check``, ``mobman baseline``: a check failed, a metric moved);
+- 1: a run aborted on a guard (``mobman check``, ``mobman baseline``: a check failed, a metric moved;
+  ``mobman diff``, ``mobman replay``: the runs differ);
 - 2: bad input of any kind: the command line, a scenario, a model, an output folder (a message naming it);
 - 130, 143: interrupted by SIGINT (Ctrl-C) or SIGTERM; the run going on ends at its next step and writes
   its outputs (status "interrupted");
