@@ -302,8 +302,8 @@ def refusal(target: Target, c: Check) -> str:
 # --- rerun and compare -----------------------------------------------------------------------------------------------
 @dataclass
 class Outcome:
-    """One replay: its target, where it wrote, and each comparison made (what was compared, the first
-    difference or None)."""
+    """One replay: its target (``target.out``: where the rerun wrote) and each comparison made (what was compared,
+    the first difference or None)."""
 
     target: Target
     compared: list[tuple[str, rundiff.Difference | None]] = field(default_factory=list)
@@ -345,7 +345,7 @@ def replay(target: Target, *, progress: bool = False, stop: Any = None) -> Outco
         if target.rows:
             d = rundiff.compare_runs(target.run_dir, target.out)
         else:
-            m = rundiff.first_metric_difference(_json(target.run_dir / METRICS_FILE), res.metrics)
+            m = rundiff.first_metric_difference(_json(target.run_dir / METRICS_FILE), _json(target.out / METRICS_FILE))
             d = None if m is None else rundiff.Difference(m, None)
         where = "" if target.row is None else f"{SWEEP_RUNS_DIR}/{target.run_dir.name}/"
         outcome.compared.append((where + METRICS_FILE + (f" and {ROWS_FILE}" if target.rows else ""), d))
