@@ -7,7 +7,8 @@ returning the exit status). Add a new one there.
 Exit status, the same for every subcommand (``EXIT``):
 
 - 0: completed;
-- 1: a run aborted on a guard (``mobman check``, ``mobman baseline``: a check failed, a metric moved);
+- 1: a run aborted on a guard (``mobman check``, ``mobman baseline``: a check failed, a metric moved;
+  ``mobman diff``, ``mobman replay``: the runs differ);
 - 2: bad input of any kind: the command line, a scenario, a model, an output folder (a message naming it);
 - 130, 143: interrupted by SIGINT (Ctrl-C) or SIGTERM; the run going on ends at its next step and writes
   its outputs (status "interrupted");
@@ -24,14 +25,14 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from mobman_mj import __version__, baseline, bench, check, commands, provenance, rows_commands
+from mobman_mj import __version__, baseline, bench, check, commands, provenance, replay_command, rows_commands
 from mobman_mj.errors import MobmanError
 from mobman_mj.stop import StopRequest, stop_on_signals
 from mobman_mj.sweep import command as sweep_command
 
 SUBCOMMANDS = (
     check.add_parser, commands.add_parsers, baseline.add_parser, bench.add_parser, sweep_command.add_parser,
-    rows_commands.add_parsers,
+    rows_commands.add_parsers, replay_command.add_parser,
 )  # fmt: skip
 
 #: exit statuses by meaning (130 and 143 are 128 + SIGINT, SIGTERM: ``stop.StopRequest.exit_status``)
