@@ -20,7 +20,7 @@ reading, ``lambda_h_measured`` the controller's input.
 Each field's metadata holds ``unit`` (SI: ``m``, ``rad``, ``m/s``, ``rad/s``, ``N``, ``N m``, ``s``; ``1`` for a
 dimensionless number, ``bool``; empty where the law does not declare one) and, for a column the recording plots,
 ``rerun_entity`` and ``rerun_series`` (its entity path and legend name, ``recording.plots``). The schema's
-metadata ``mobman`` is JSON: ``scenario``, ``controller``, ``dt`` (s) and ``dims`` (arm, dependent, along,
+metadata ``mobman`` is JSON: ``scenario``, ``controller``, ``dt`` (s), the run's ``provenance`` and ``dims`` (arm, dependent, along,
 n_floor, zeta_names, tau_names); on close, ``mobman_end`` adds ``status``, ``reason`` and ``steps``.
 
 Memory: the sink holds at most ``row_group_rows`` rows (plus the chunk being taken) and writes them as one
@@ -188,6 +188,7 @@ class RowsSink:
         reports: Mapping[str, int] | None = None,
         scenario: str = "",
         controller: str = "",
+        provenance: Mapping[str, Any] | None = None,
         row_group_rows: int = ROW_GROUP_ROWS,
     ):
         if not isinstance(dims, Dims):
@@ -201,6 +202,8 @@ class RowsSink:
         self._qpos = (qpos_names(model), _qpos_units(model)) if model is not None else None
         self.reports = dict(reports or {})
         self.meta = {"scenario": scenario, "controller": controller, "dims": dims_metadata(dims)}
+        if provenance is not None:  # the run's (``provenance.gather``), as in metrics.json
+            self.meta["provenance"] = dict(provenance)
         self.row_group_rows = row_group_rows
         self.columns: tuple[Column, ...] = ()
         self.rows_written = 0  # rows taken by write

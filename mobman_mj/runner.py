@@ -412,7 +412,7 @@ def run_scenario(
                 files["rows"] = out_dir / FILE_NAME
                 rows_sink = RowsSink(
                     files["rows"], dims=dims, plant=setup.plant, reports=ctrl.reports, scenario=scenario.name,
-                    controller=controller,
+                    controller=controller, provenance=prov,
                 )  # fmt: skip
                 sinks.append((rows_sink, "rows"))
         sinks = [s if timings is None else _TimedSink(s, tm, key) for s, key in sinks]

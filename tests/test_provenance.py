@@ -97,6 +97,18 @@ def cli_run(tmp_path_factory):
     return out, argv, json.loads((out / "metrics.json").read_text())
 
 
+def test_the_rows_carry_the_provenance_as_metadata(tmp_path):
+    """rows.parquet's schema metadata holds the same provenance as the run's metrics.json."""
+    from mobman_mj.rows import metadata_of, read_rows
+
+    out = tmp_path / "run"
+    argv = ["run", "paper", "--controller", "pd", "--duration", "0.05", "--rows", "--no-record", "--no-figures",
+            "--quiet", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert metadata_of(read_rows(out / "rows.parquet"))["provenance"] == m["provenance"]
+
+
 def test_a_run_saves_its_resolved_scenario(cli_run):
     out = cli_run[0]
     sc = scn.load(out / "scenario.toml")
