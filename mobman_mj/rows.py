@@ -20,8 +20,8 @@ reading, ``lambda_h_measured`` the controller's input.
 Each field's metadata holds ``unit`` (SI: ``m``, ``rad``, ``m/s``, ``rad/s``, ``N``, ``N m``, ``s``; ``1`` for a
 dimensionless number, ``bool``; empty where the law does not declare one) and, for a column the recording plots,
 ``rerun_entity`` and ``rerun_series`` (its entity path and legend name, ``recording.plots``). The schema's
-metadata ``mobman`` is JSON: ``scenario``, ``controller``, ``dt`` (s), the run's ``provenance`` and ``dims`` (arm, dependent, along,
-n_floor, zeta_names, tau_names); on close, ``mobman_end`` adds ``status``, ``reason`` and ``steps``.
+metadata ``mobman`` is JSON: ``scenario``, ``controller``, ``dt`` (s), the run's ``provenance`` and ``dims`` (arm,
+dependent, along, n_floor, zeta_names, tau_names); on close, ``mobman_end`` adds ``status``, ``reason`` and ``steps``.
 
 Memory: the sink holds at most ``row_group_rows`` rows (plus the chunk being taken) and writes them as one
 Parquet row group, so it does not grow with the run (a row group per chunk of 1000 rows would make the file's
