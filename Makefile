@@ -12,6 +12,8 @@ LOCK := requirements.lock
 # a throwaway venv with the newest releases the ranges in pyproject.toml allow (make test-latest)
 LATEST ?= $(shell mktemp -d -u /tmp/mobman-latest.XXXXXX)
 TOOLS := .venv-tools
+# test processes (pytest-xdist); each compiles the kernels into its own fresh numba cache (tests/conftest.py)
+WORKERS ?= 2
 
 .PHONY: paper test test-fast test-latest test-next lock lint check bench baseline readme clean
 
@@ -37,10 +39,10 @@ bench: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n $(WORKERS)
 
 test-fast: $(STAMP)
-	$(BIN)/pytest -q -m 'not slow'
+	$(BIN)/pytest -q -n $(WORKERS) -m 'not slow'
 
 # The wheel, installed with the newest allowed releases into a fresh venv: the fast suite against that install,
 # then the commands a user runs, from a folder outside the checkout (scripts/check_install.sh).
