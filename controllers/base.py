@@ -56,7 +56,7 @@ import numpy as np
 
 from mobman_mj.controllers.gains import Gains, MotionForceGains
 from mobman_mj.dims import TWO_LINK, Dims
-from mobman_mj.errors import InvalidParameterError
+from mobman_mj.errors import InvalidParameterError, LawOutputError
 from mobman_mj.fixed_order import dot, matvec, vecmat
 from mobman_mj.layout import offsets
 from mobman_mj.reduction import (
@@ -313,11 +313,30 @@ class Controller(ABC):
         """Return ``(L^T u_a (nz,), u_b)`` for this step; may update estimates (advance them by ``inp.dt``).
         The signals (``self.e``, ``self.r``, ...) are already computed."""
 
+    def _checked(self, out: object) -> tuple[np.ndarray, float]:
+        """``law``'s output checked (a few type and shape tests, this path only: the compiled laws have their
+        own ``compute``): a pair of ``L^T u_a`` (nz,) real numbers and a real number ``u_b``, else
+        ``LawOutputError`` naming what came back. Non-finite values pass (the loop's guards judge them)."""
+        nz = self.dims.nz
+        need = f"must return (L^T u_a, u_b): {nz} real numbers (an array of shape ({nz},)) and one real number"
+        if not (isinstance(out, (tuple, list)) and len(out) == 2):
+            raise LawOutputError(self.name, out, need)
+        LTua, ub = out
+        a = LTua if isinstance(LTua, np.ndarray) else np.asarray(LTua)
+        if a.shape != (nz,) or a.dtype.kind not in "fi":
+            got = f"shape {a.shape}" if a.shape != (nz,) else f"{a.dtype} entries"
+            raise LawOutputError(self.name, LTua, f"L^T u_a has {got}; {need}")
+        if isinstance(ub, np.ndarray) and ub.shape == () and ub.dtype.kind in "fi":
+            ub = ub[()]
+        if isinstance(ub, (bool, np.bool_)) or not isinstance(ub, (int, float, np.integer, np.floating)):
+            raise LawOutputError(self.name, ub, f"u_b is a {type(ub).__name__}; {need}")
+        return a, float(ub)
+
     def compute(self, inp: ControlInput) -> np.ndarray:
-        """Joint torques tau (ntau,) (N m) for this step: the signals, ``law``, eq. (21), the report, the
-        integrators."""
+        """Joint torques tau (ntau,) (N m) for this step: the signals, ``law`` (its output checked), eq. (21),
+        the report, the integrators."""
         self.signals(inp)
-        LTua, ub = self.law(inp)
+        LTua, ub = self._checked(self.law(inp))
         red = inp.red
         # u = u_a - J^1T u_b with u_a = L^{+T} (L^T u_a)   (eq. (21)); the products in a fixed order (fixed_order)
         matvec(red.Lpt, np.ascontiguousarray(LTua, dtype=float), self.u)

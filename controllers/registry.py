@@ -10,6 +10,12 @@ A law is named in a scenario's ``controllers`` list or by ``--controller`` as on
   scenario file's folder), or the current folder.
 
 Each resolves to a subclass of ``Controller``; its ``name`` is the key of its ``[gains.<name>]`` table.
+
+A user's law may not take a built-in's name: one reached as ``module:Name`` (or an entry point) whose ``name`` is a
+built-in's is refused (``ControllerLoadError``); one called by its file path is named by that path instead
+(``<file stem>_<Name>``, e.g. ``mine_MyLaw``: its gains table, output folder, tables and metrics), so it never
+stands in for the built-in. The file a user's law came from is recorded (``user.record_origin``): its errors are
+reported at their line in it (``controllers/user.py``).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from mobman_mj.controllers.base import Controller
 from mobman_mj.controllers.model_based import ModelBased
 from mobman_mj.controllers.pd import PD
 from mobman_mj.controllers.robust import Robust
+from mobman_mj.controllers.user import is_builtin, record_origin
 from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import ControllerLoadError, UnknownNameError
 
@@ -96,6 +103,20 @@ def _load_file(path: Path, where: str):
     return module
 
 
+#: the renamed stand-ins of file laws that took a built-in's name, by the law class
+_RENAMED: dict[type[Controller], type[Controller]] = {}
+
+
+def _by_path(law: type[Controller], path: Path, attr: str) -> type[Controller]:
+    """``law`` (from ``path``), which names itself as a built-in, as a subclass named by its path."""
+    if law not in _RENAMED:
+        word = "".join(ch if ch.isalnum() else "_" for ch in f"{path.stem}_{attr}")
+        _RENAMED[law] = type(law)(law.__name__, (law,), {"name": word, "__module__": law.__module__,
+                                                          "__qualname__": law.__qualname__})  # fmt: skip
+        record_origin(_RENAMED[law], path)
+    return _RENAMED[law]
+
+
 def resolve(spec: str, *, base_dir: str | Path | None = None) -> type[Controller]:
     """The law class that ``spec`` names (see the module docstring)."""
     if not isinstance(spec, str) or not spec.strip():
@@ -108,6 +129,7 @@ def resolve(spec: str, *, base_dir: str | Path | None = None) -> type[Controller
     target, _, attr = spec.rpartition(":")
     if not attr.isidentifier():
         raise ControllerLoadError(spec, f"{attr!r} after ':' must be a class name")
+    path = None
     if target.endswith(".py"):
         path = Path(target)
         if not path.is_absolute():
@@ -120,7 +142,18 @@ def resolve(spec: str, *, base_dir: str | Path | None = None) -> type[Controller
             raise ControllerLoadError(spec, f"cannot import module {target!r}: {exc}") from None
     if not hasattr(module, attr):
         raise ControllerLoadError(spec, f"module {target!r} has no {attr!r}")
-    return _check_law(getattr(module, attr), spec)
+    law = _check_law(getattr(module, attr), spec)
+    if is_builtin(law):  # a built-in reached by its module path: itself
+        return law
+    record_origin(law, path if path is not None else Path(getattr(module, "__file__", None) or target))
+    if law.name in {c.name for c in BUILTIN}:
+        if path is None:
+            raise ControllerLoadError(
+                spec, f"names itself {law.name!r}, the name of a built-in law: give it another `name` (a law called "
+                "by its file path, file.py:Name, is named by that path instead)",
+            )  # fmt: skip
+        return _by_path(law, path, attr)
+    return law
 
 
 def make(spec: str, *, base_dir: str | Path | None = None, dims: Dims = TWO_LINK, **overrides) -> Controller:

@@ -7,11 +7,14 @@ returning the exit status). Add a new one there.
 Exit status, the same for every subcommand (``EXIT``):
 
 - 0: completed;
-- 1: a run aborted on a guard (``mobman check``, ``mobman baseline``: a check failed, a metric moved);
+- 1: a run aborted on a guard, or on a user's law failing (``errors.UserLawError``: it raised, returned the wrong
+  thing or called sys.exit; the message names its file and line) (``mobman check``, ``mobman baseline``: a check
+  failed, a metric moved);
 - 2: bad input of any kind: the command line, a scenario, a model, an output folder (a message naming it);
 - 130, 143: interrupted by SIGINT (Ctrl-C) or SIGTERM; the run going on ends at its next step and writes
   its outputs (status "interrupted");
-- 3: an internal error (a bug: please report it with the traceback that ``--debug`` prints).
+- 3: an internal error of the project's own (a bug: please report it with the traceback that ``--debug``
+  prints); never a user's law's.
 
 Nothing a user can cause prints a traceback; ``--debug`` (before or after the subcommand) shows it.
 """
@@ -25,7 +28,7 @@ import traceback
 from collections.abc import Sequence
 
 from mobman_mj import __version__, baseline, bench, check, commands, provenance, rows_commands
-from mobman_mj.errors import MobmanError
+from mobman_mj.errors import MobmanError, UserLawError
 from mobman_mj.stop import StopRequest, stop_on_signals
 from mobman_mj.sweep import command as sweep_command
 
@@ -79,6 +82,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(f"{prog}: interrupted", file=sys.stderr)
         return stop.exit_status
+    except UserLawError as exc:  # a user's law failed outside a run (a run ends as aborted on it instead)
+        if args.debug:
+            traceback.print_exception(exc.__cause__ or exc)
+        print(f"{prog}: the law failed: {exc}", file=sys.stderr)
+        return EXIT["aborted"]
     except (MobmanError, OSError) as exc:  # bad input; OSError: a file or folder that cannot be read or written
         if args.debug:
             traceback.print_exc()

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import gc
+import sys
+import traceback
 from pathlib import Path
 
 from mobman_mj import argtypes, controllers, overrides
@@ -99,7 +101,23 @@ def _summary(res) -> str:
     status = m["status"]
     if status != "completed":
         status = f"{status.upper()} at {m['run']['simulated_s']:.3f} s: {m['reason']}"
-    return f"{res.controller}: {status}; tail RMS {cells}; real-time factor {m['timing']['real_time_factor']:.2f}"
+    line = f"{res.controller}: {status}; tail RMS {cells}; real-time factor {m['timing']['real_time_factor']:.2f}"
+    warnings = getattr(res, "warnings", None) or []
+    if warnings:
+        line += f"; {len(warnings)} warning{'s' if len(warnings) > 1 else ''}: " + "; ".join(warnings)
+    return line
+
+
+def _law_failed(res, args: argparse.Namespace) -> None:
+    """If the run's user's law failed (``controllers.user``), say so on stderr (the original traceback with
+    ``--debug``): the user's error, not the project's."""
+    err = res.traj.law_error
+    if err is None:
+        return
+    if getattr(args, "debug", False) and err.__cause__ is not None:
+        traceback.print_exception(err.__cause__, file=sys.stderr)
+    hint = "" if getattr(args, "debug", False) else " (`--debug` shows the traceback)"
+    print(f"mobman {args.command}: the law failed: {err}{hint}", file=sys.stderr)
 
 
 def _imported() -> None:
@@ -127,6 +145,7 @@ def _run(args: argparse.Namespace) -> int:
         progress=not args.quiet, plant=args.plant, stop=getattr(args, "stop", None),
         figures=not args.no_figures, keep_rows=False, scene_every=args.scene_every, rows=args.rows,
     )  # fmt: skip
+    _law_failed(res, args)
     if not args.quiet:
         print(_summary(res))
         print(f"outputs in {out}/: " + ", ".join(sorted(p.name for p in res.files.values())))
@@ -184,6 +203,8 @@ def _compare(args: argparse.Namespace) -> int:
             print(f"per plant: {out}/<plant>/comparison.md, {out}/<plant>/figures/, {out}/<plant>/<controller>/")
         return 0
     results = compare(sc, names, out_dir=out, **common)
+    for r in results:
+        _law_failed(r, args)
     if not args.quiet:
         for r in results:
             print(_summary(r))

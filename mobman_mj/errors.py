@@ -104,3 +104,25 @@ class EngineMismatchError(MobmanError):
             f"{what} was written under {was}, and this machine runs {now}; a run's bits follow the physics engine "
             f"and the nominal model's library, so the numbers cannot be compared: {remedy}"
         )
+
+
+class UserLawError(MobmanError):
+    """A user's law (one not built in) failed in one of its hooks: it raised (``SystemExit`` included), or ``law``
+    returned something other than ``(L^T u_a (nz,), u_b)``. ``where`` is ``file:line``, the innermost frame of the
+    traceback in the law's own file (else the hook's definition); ``hook`` is ``Class.method`` (``__init__``,
+    ``law``, ``reset``, ``Gains``); ``what`` the exception as ``Type: message``. The original exception is the
+    ``__cause__`` (its traceback is what ``--debug`` prints). A run ends on it as aborted (exit 1), never as the
+    project's bug (exit 3)."""
+
+    def __init__(self, where: str, hook: str, what: str):
+        self.where, self.hook, self.what = where, hook, what
+        super().__init__(f"law {where} ({hook}): {what}")
+
+
+class LawOutputError(MobmanError, TypeError):
+    """A law's ``law`` (of the law named ``law``) returned something ``Controller.compute`` cannot use; the message
+    says what it returned and what it must be (``UserLawError`` adds the law's file and line)."""
+
+    def __init__(self, law: str, got: object, requirement: str):
+        self.law, self.got = law, got
+        super().__init__(f"returned {short_repr(got)}: {requirement}")

@@ -25,7 +25,7 @@ class Event:
 
 EVENT_KINDS = (
     "contact_lost", "contact_regained", "saturation_start", "saturation_end", "wheel_lift", "payload_change", "abort",
-    "mujoco_warning", "interrupt", "fault_start", "fault_end",
+    "mujoco_warning", "interrupt", "fault_start", "fault_end", "warning",
 )  # fmt: skip
 
 

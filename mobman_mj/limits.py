@@ -24,5 +24,9 @@ MAX_NAME_CHARS = 64
 MIN_INERTIAL_SCALE = 1e-3
 MAX_INERTIAL_SCALE = 1e3
 MAX_PAYLOAD_KG = 1e4
+#: the initial pose ([initial]): |x|, |y| (m) and every angle (rad) at most these (10 km is beyond any scene; a
+#: larger start is refused at load, not when the run is built: 1e300 fails the constraint's Newton solve)
+MAX_INITIAL_POSITION_M = 1e4
+MAX_INITIAL_ANGLE_RAD = 1e3
 #: random states of `mobman check`: they cost about 0.3 ms each (1e5 states: half a minute, 40 MB)
 MAX_CHECK_STATES = 100_000

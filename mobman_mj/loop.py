@@ -32,8 +32,9 @@ import numpy as np
 from mobman_mj import measurement
 from mobman_mj.chunks import BOOL_COLUMNS, COLUMNS, ChunkBuffer, Sink, allocate, columns, layout
 from mobman_mj.controllers.base import ControlInput, Controller
+from mobman_mj.controllers.user import guarded_compute, guarded_reset, is_builtin
 from mobman_mj.dims import TWO_LINK, Dims
-from mobman_mj.errors import InvalidParameterError, MobmanError
+from mobman_mj.errors import InvalidParameterError, MobmanError, UserLawError
 from mobman_mj.faults.base import Fault
 from mobman_mj.faults.schedule import FaultSchedule
 from mobman_mj.guards import EVENT_KINDS, F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Event, Guards
@@ -266,6 +267,8 @@ class Trajectory:
     events_dropped: int = 0
     grow: bool = False
     dims: Dims = TWO_LINK
+    #: what ended the run if a user's law failed (``controllers.user``; its ``__cause__`` is the law's exception)
+    law_error: UserLawError | None = None
 
     def __post_init__(self) -> None:
         if self.keep_rows:
@@ -390,6 +393,7 @@ def run(
     saturation_hold_s: float = 0.1,
     faults: Sequence[Fault] | None = None,
     stop: StopRequest | None = None,
+    warnings: Sequence[str] = (),
 ) -> Trajectory:
     """Run the closed loop from nominal state ``q0`` (5 + n,) for ``duration_s`` (s); the robot's sizes are the
     reduction's (``reduction.dims``).
@@ -409,6 +413,12 @@ def run(
         None: the loop as without faults, bit for bit.
     stop: once ``stop.requested`` is true, the run ends before the next step with status "interrupted"
         (``stop.StopRequest``; read once per step).
+    warnings: messages logged as "warning" events at the first step (what the run accepted but a user should
+        know: ``runner.run_scenario``'s).
+
+    A user's law (``controllers.user``: not built in) is called through a guard: an exception in its ``reset``
+    or ``law``, ``SystemExit`` included, or a ``law`` output of the wrong kind, ends the run as aborted with a
+    reason naming the law's file and line (``traj.law_error``); a built-in law runs bare.
     """
     dims = reduction.dims
     q0, qd0 = _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0, dims.nq)
@@ -426,7 +436,16 @@ def run(
     lx = index_table(dims, plant.nq, n_reports, controller.report_layout)
     guards = Guards(lost_contact_timeout_s=lost_contact_timeout_s, saturation_hold_s=saturation_hold_s)
     plant.reset(q0, qd0)
-    controller.reset()
+    law_error: UserLawError | None = None
+    if is_builtin(type(controller)):
+        compute = controller.compute
+        controller.reset()
+    else:
+        compute = guarded_compute(controller)
+        try:
+            guarded_reset(controller)
+        except UserLawError as exc:
+            law_error = exc
 
     # the step's flat arrays: the true measurement (``measurement``), the controller's input, the disturbance
     mo, m_size = measurement.layout(dims)
@@ -456,7 +475,7 @@ def run(
     tau = np.zeros(dims.ntau)
     rep, reports = controller.diag.w, controller.report_values
     F, tau_applied, qpos = chunks.F, plant.tau_applied, plant.qpos
-    evaluate, compute, emit = reduction.evaluate, controller.compute, chunks.emit
+    evaluate, emit = reduction.evaluate, chunks.emit
     status, reason = "running", ""
 
     def abort(t: float, k: int, why: str) -> None:
@@ -469,7 +488,11 @@ def run(
     mj_warnings = Capture()  # MuJoCo's warnings become events (mjwarnings), never MUJOCO_LOG.TXT
     try:
         with mj_warnings:
-            for k in range(n):
+            for msg in warnings:
+                emit(Event(plant.time, 0, "warning", msg))
+            if law_error is not None:  # its reset failed: the run ends before its first step
+                abort(plant.time, 0, str(law_error))
+            for k in range(n if law_error is None else 0):
                 t = plant.time
                 if stop.requested:
                     status, reason = "interrupted", stop.reason
@@ -505,6 +528,8 @@ def run(
                         tau = compute(inp)
                     except (MobmanError, ArithmeticError) as exc:  # a guard, or arithmetic failing on a wild state
                         abort(t, k, str(exc) if isinstance(exc, MobmanError) else f"{exc!r} at t = {t:g} s")
+                        if isinstance(exc, UserLawError):
+                            law_error = exc
                         break
                 # the disturbance and the actuators; the row
                 if dp[0] == DIST_GIVEN:
@@ -534,7 +559,8 @@ def run(
                     break
                 chunks.advance()
             else:
-                status = "completed"
+                if law_error is None:
+                    status = "completed"
     except BaseException as exc:
         status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "aborted"
         reason = f"{type(exc).__name__}: {exc}"
@@ -546,4 +572,5 @@ def run(
         # the sinks' last writes and ends (a recorder's final send) are part of the run's cost
         traj.wall_s = time.perf_counter() - t0
         traj.cpu_s = time.process_time() - c0
+        traj.law_error = law_error
     return traj

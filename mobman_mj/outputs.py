@@ -107,6 +107,11 @@ class OutputFolder:
         self._fd = fd
 
     def _clear(self) -> None:
+        for name in self.names:  # a folder where an output goes: refused before anything is removed or run
+            p = self.path / name
+            if p.is_dir() and not p.is_symlink():
+                raise OutputFolderError(self.path, f"{name} is a folder, where the run writes its file {name}: "
+                                        "move or remove it")  # fmt: skip
         for name in self.names:
             p = self.path / name
             try:

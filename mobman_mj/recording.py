@@ -172,6 +172,7 @@ PLANE_THICKNESS_M = 0.002
 PLANE_GRID_M = 0.5
 EVENT_LEVELS = {
     "contact_lost": "WARN", "saturation_start": "WARN", "wheel_lift": "WARN", "fault_start": "WARN", "abort": "ERROR",
+    "warning": "WARN",
 }  # fmt: skip
 
 

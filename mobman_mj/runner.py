@@ -35,7 +35,7 @@ import numpy as np
 from mobman_mj import __version__, controllers, faults, provenance
 from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
+from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError, UserLawError
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import Trajectory, initial_state, run
 from mobman_mj.metrics import SCHEMA_VERSION, MetricsSink, finalize, units_note, validate, zeta_names_of
@@ -261,6 +261,8 @@ class RunResult:
     figure_data: FigureSink | None = None
     #: the resolved scenario the run ran, as TOML (``scenario.dumps``; the text of ``scenario.toml``)
     scenario_toml: str = ""
+    #: what the run accepted but a user should know (also its "warning" events: ``run_warnings``)
+    warnings: list[str] = field(default_factory=list)
 
 
 class _TimedSink:
@@ -328,6 +330,7 @@ def run_scenario(
     timings: dict[str, float] | None = None,
     models: Models | None = None,
     rows: bool = False,
+    laws: Sequence[str] = (),
 ) -> RunResult:
     """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures and, with
     ``rows``, rows.parquet.
@@ -346,6 +349,16 @@ def run_scenario(
     models: the compiled plant and models to run on, rewound first (``build``; a sweep's worker keeps them
     between runs, ``sweep.reuse``); default: compiled afresh. rows: stream every row to ``out_dir/rows.parquet``
     (``rows.RowsSink``: memory flat; needs ``out_dir``); its time is in ``timings["rows"]``.
+    laws: the other laws of the command this run belongs to (``compare``'s): their ``[gains.<law>]`` tables are
+    not refused as unused (``scenario.check_gains_used``).
+
+    What the run would silently ignore is refused first (``ScenarioError``, exit 2): a gains table for a law that
+    neither the scenario nor the command runs; a fault that starts at or after the end of the scenario's run.
+    What it accepts but a user should know becomes a "warning" event at the start and ``RunResult.warnings`` (the
+    summary line shows them): a fault that starts after the end of a run shortened by ``duration_s``; two
+    actuator faults acting on one motor at once (they compose in the list's order: ``run_warnings``).
+    A user's law that fails to build (``UserLawError``) ends the run before its first step: metrics.json with
+    status aborted and no rows; one failing in the loop aborts it there (``Trajectory.law_error``).
     """
     if rows and out_dir is None:
         raise InvalidParameterError("rows", rows, "needs an output folder (out_dir) to write rows.parquet in")
@@ -362,6 +375,8 @@ def run_scenario(
         tail = {} if scenario.tail_start_s < duration_s else {"tail_start_s": -1.0}
         scenario = scenario.with_overrides(duration_s=float(duration_s), **tail)
     seed = scenario.seed if seed is None else seed
+    scn.check_gains_used(scenario, [controller, *laws])
+    warnings = run_warnings(scenario, shortened=duration_s is not None)
     # what ran, replayable: the scenario with every change applied, the seed included, paths absolute
     resolved = scn.with_absolute_paths(scenario if seed == scenario.seed else dataclasses.replace(scenario, seed=seed))
     scenario_toml = scn.dumps(resolved)
@@ -372,7 +387,11 @@ def run_scenario(
     tm: dict[str, float] = {} if timings is None else timings
     clock = time.perf_counter()
     setup = build(scenario) if models is None else build(scenario, models=models)  # (the seam tests patch)
-    ctrl = make_controller(scenario, controller, setup.reduction.dims)
+    try:
+        ctrl: Any = make_controller(scenario, controller, setup.reduction.dims)
+        law_error = None
+    except UserLawError as exc:  # the user's law cannot be built: the run ends before its first step
+        ctrl, law_error = None, exc
     controller = law.name
     tm["build"] = time.perf_counter() - clock
     if stop is not None and stop.requested:  # asked while building: the run does not start
@@ -389,6 +408,10 @@ def run_scenario(
             out_dir = Path(out_dir)
             files["scenario"] = out_dir / provenance.SCENARIO_FILE
             _write_text(files["scenario"], scenario_toml)
+        if ctrl is None:
+            return _not_started(scenario, controller, seed, setup, sink, fault_sink, law_error, prov, out_dir, files,
+                                scenario_toml, warnings)  # fmt: skip
+        if out_dir is not None:
             if record:
                 from mobman_mj.recording import POSE_EVERY, Recorder
 
@@ -427,6 +450,7 @@ def run_scenario(
                 sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
                 lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
                 progress=bar, sinks=sinks, keep_rows=keep_rows, stop=stop, faults=scenario.faults or None,
+                warnings=warnings,
             )  # fmt: skip
         except BaseException:
             # the run started if the sinks saw its end: its metrics.json is written (status aborted or interrupted)
@@ -444,7 +468,7 @@ def run_scenario(
         clock = time.perf_counter()
         metrics = _metrics(scenario, controller, seed, sink, fault_sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s,
                            prov)  # fmt: skip
-        res = RunResult(scenario, controller, traj, metrics, out_dir, files, fig_sink, scenario_toml)
+        res = RunResult(scenario, controller, traj, metrics, out_dir, files, fig_sink, scenario_toml, warnings)
         if out_dir is not None:
             files["metrics"] = out_dir / "metrics.json"
             _write_json(files["metrics"], metrics)
@@ -457,6 +481,56 @@ def run_scenario(
                 files[p.stem] = p
             tm["figures"] = tm.get("figures", 0.0) + time.perf_counter() - clock
         return res
+
+
+def run_warnings(scenario: Scenario, *, shortened: bool = False) -> list[str]:
+    """What a run of ``scenario`` accepts but a user should know, one message each; a fault that starts at or
+    after the end is refused (``ScenarioError`` naming it and the duration) unless the run was ``shortened``
+    (``--duration``: the fault simply does not happen, and a warning says so).
+
+    Two actuator faults on one motor whose windows overlap within the run are accepted with a warning: they
+    compose in the list's order (each acts on what the one before left), which can be meant (a bias on a
+    weakened motor) but is as often a fault copied twice."""
+    out: list[str] = []
+    end = scenario.duration_s
+    for i, f in enumerate(scenario.faults):
+        if f.start_s >= end:
+            if not shortened:
+                raise ScenarioError(
+                    f"faults[{i}].start_s", f"{f.kind} starts at {f.start_s:g} s, at or after the end of the run "
+                    f"(duration_s = {end:g} s): it would never act", scenario.source,
+                )  # fmt: skip
+            out.append(f"faults[{i}] {f.kind} starts at {f.start_s:g} s, after the end of this run shortened to "
+                       f"{end:g} s: it does not act")  # fmt: skip
+    motors = [(i, f) for i, f in enumerate(scenario.faults) if f.category == faults.ACTUATOR and f.start_s < end]
+    for a, (i, f) in enumerate(motors):
+        for j, g in motors[a + 1 :]:
+            if getattr(f, "actuator", None) != getattr(g, "actuator", None):
+                continue
+            lo = max(f.window_s()[0], g.window_s()[0])
+            hi = min(f.window_s()[1], g.window_s()[1], end)
+            if lo < hi or (lo == hi and (f.one_step or g.one_step)):
+                out.append(f"faults[{i}] {f.kind} and faults[{j}] {g.kind} act on {f.actuator} together from "
+                           f"{lo:g} s to {hi:g} s: they compose in the list's order (faults[{j}] acts on the "
+                           f"torque faults[{i}] leaves)")  # fmt: skip
+    return out
+
+
+def _not_started(scenario, controller, seed, setup, sink, fault_sink, law_error, prov, out_dir, files, toml, warnings):
+    """The result of a run whose user's law could not be built: aborted before its first step, no rows; its
+    metrics.json written (with ``out_dir``)."""
+    sink.begin(dt=setup.plant.timestep, total_steps=0)
+    fault_sink.begin(dt=setup.plant.timestep, total_steps=0)
+    for s in (sink, fault_sink):
+        s.end(status="aborted", reason=str(law_error))
+    dt, dims = setup.plant.timestep, setup.reduction.dims
+    traj = Trajectory(capacity=1, nq=setup.plant.nq, dt=dt, keep_rows=False, dims=dims)
+    traj.status, traj.reason, traj.law_error = "aborted", str(law_error), law_error
+    metrics = _metrics(scenario, controller, seed, sink, fault_sink, 0, setup.plant.timestep, 0.0, 0.0, prov)
+    if out_dir is not None:
+        files["metrics"] = out_dir / "metrics.json"
+        _write_json(files["metrics"], metrics)
+    return RunResult(scenario, controller, traj, metrics, out_dir, files, None, toml, warnings)
 
 
 def _metrics(
@@ -545,6 +619,7 @@ def compare(
     for i, law in enumerate(laws):
         if law in laws[:i]:
             raise InvalidParameterError("controllers", ",".join(names), f"names {law!r} twice")
+    scn.check_gains_used(scenario, names)  # (before anything runs)
     from mobman_mj.figures import FIGURE_NAMES, write_figures
 
     out_dir = Path(out_dir)
@@ -561,7 +636,7 @@ def compare(
                 break
             kw = {"record": record, "seed": seed, "duration_s": duration_s, "progress": progress, "stop": stop}
             kw.update(figures=figures, keep_rows=keep_rows, scene_every=scene_every, rows=rows)
-            results.append(run_scenario(scenario, n, out_dir=out_dir / law, **kw))
+            results.append(run_scenario(scenario, n, out_dir=out_dir / law, laws=names, **kw))
         overlays = [(r.controller, r.figure_data) for r in results if r.figure_data is not None]
         overlays = [(c, d) for c, d in overlays if d.steps > 1]
         if overlays:  # (none when every run is a single step, or none ran)

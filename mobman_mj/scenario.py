@@ -45,6 +45,7 @@ is ASCII letters, digits, ``_`` and ``-``, at most ``MAX_NAME_CHARS``; inertial 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import json
@@ -60,8 +61,9 @@ from typing import Any
 
 from mobman_mj import controllers, limits, resources
 from mobman_mj import faults as fault_kinds
+from mobman_mj.controllers.user import calling, check_gains_class, is_builtin
 from mobman_mj.dims import TWO_LINK, Dims
-from mobman_mj.errors import MobmanError, UnknownNameError, short_repr
+from mobman_mj.errors import MobmanError, UnknownNameError, UserLawError, short_repr
 from mobman_mj.loop import Disturbance
 from mobman_mj.plant_interface import ENGINES
 from mobman_mj.reference import Reference
@@ -243,21 +245,47 @@ def law_of(scenario: Scenario, spec: str) -> type[controllers.Controller]:
 def make_controller(scenario: Scenario, spec: str, dims: Dims = TWO_LINK) -> controllers.Controller:
     """Build the law ``spec`` names for a robot of ``dims`` (default: the seed's 2-link robot) with the
     scenario's ``[gains.<law name>]`` applied over its defaults (a per-coordinate gain's list must have
-    ``dims.nz`` entries: else a ``ScenarioError`` naming it)."""
+    ``dims.nz`` entries: else a ``ScenarioError`` naming it).
+
+    A user's law (``controllers.user``) that fails to build, its ``Gains`` not a ``Gains`` dataclass or any
+    exception but a ``MobmanError`` from its ``__init__`` (``SystemExit`` included), raises ``UserLawError``
+    naming its file and line; a ``MobmanError`` (a gain out of range) is bad input, as for a built-in."""
     law = law_of(scenario, spec)
+    user = not is_builtin(law)
+    if user:
+        check_gains_class(law)
     table = dict(scenario.gains.get(law.name, {}))
     where = f"gains.{law.name}"
-    valid = law.Gains.keys()
+    with calling(law, "Gains") if user else contextlib.nullcontext():
+        valid = tuple(law.Gains.keys())
     for k in table:
         if k not in valid:
             raise ScenarioError(
                 f"{where}.{k}", f"unknown gain; valid for {law.name}: {', '.join(valid)}", scenario.source
             )
     try:
-        return law(dims=dims, **table)
-    except MobmanError as exc:
+        with calling(law, "__init__") if user else contextlib.nullcontext():
+            return law(dims=dims, **table)
+    except (MobmanError, UserLawError) as exc:
+        if isinstance(exc, UserLawError):
+            if not isinstance(exc.__cause__, MobmanError):
+                raise
+            exc = exc.__cause__  # a gain the law refuses: bad input, as for a built-in
         bad = getattr(exc, "name", "")
         raise ScenarioError(f"{where}.{bad}" if bad else where, str(exc), scenario.source) from None
+
+
+def check_gains_used(scenario: Scenario, laws: typing.Sequence[str]) -> None:
+    """Every ``[gains.<law>]`` table of ``scenario`` must be for one of its ``controllers`` or of ``laws`` (what
+    the command runs): else a ``ScenarioError`` naming the table and those laws (a table for a law that does not
+    run would silently do nothing)."""
+    used = [law_of(scenario, c).name for c in (*scenario.controllers, *laws)]
+    for name in scenario.gains:
+        if name not in used:
+            raise ScenarioError(
+                f"gains.{key(name)}", f"gains for a law this run does not use; the run's laws (the scenario's "
+                f"controllers and those run): {', '.join(dict.fromkeys(used))}", scenario.source,
+            )  # fmt: skip
 
 
 # --- loading and validation ------------------------------------------------------------------------
@@ -524,7 +552,15 @@ def _check(sc: Scenario) -> None:
             name = getattr(exc, "name", "")
             raise ScenarioError(f"{fld}.{name}" if name else fld, str(exc), src) from None
     for c in sc.controllers:
-        make_controller(sc, c, dims)
+        try:
+            make_controller(sc, c, dims)
+        except UserLawError:
+            pass  # a user's law that cannot be built fails its run (aborted, metrics.json written), not the load
+    ini, P, A = sc.initial, L.MAX_INITIAL_POSITION_M, L.MAX_INITIAL_ANGLE_RAD
+    for fld, v, lim, unit in (("x", ini.x, P, "m"), ("y", ini.y, P, "m"), ("theta", ini.theta, A, "rad"),
+                              ("theta1", ini.theta1, A, "rad"),
+                              *((f"arm[{i}]", a, A, "rad") for i, a in enumerate(ini.arm))):  # fmt: skip
+        need(abs(v) <= lim, f"initial.{fld}", f"must be within +-{lim:g} {unit}, got {v:g}")
     for i, f in enumerate(sc.faults):
         bad = f.check_scenario(sc)
         if bad is not None:

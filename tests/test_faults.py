@@ -392,9 +392,22 @@ def test_fault_metrics_on_a_hand_made_error():
     assert sink.result()[0]["recovery_time_s"] is None and sink.result()[0]["survived"] is False
 
 
-def test_a_fault_after_the_end_changes_nothing_and_says_it_never_started(nominal):
+def test_a_fault_after_the_end_is_refused_naming_it_and_the_duration():
+    """A fault the scenario's own run never reaches would act on nothing: refused (it was accepted silently)."""
     late = {**table("dead_motor"), "start_s": 5.0, "end_s": 6.0}
-    res = run_scenario(scenario_with(late), LAW, record=False, figures=False)
+    with pytest.raises(scn.ScenarioError, match=r"faults\[0\]\.start_s: dead_motor starts at 5 s.*duration_s = 0\.5 s"):
+        run_scenario(scenario_with(late), LAW, record=False, figures=False)
+
+
+def test_a_fault_after_the_end_of_a_shortened_run_changes_nothing_and_says_so(nominal):
+    """A run shortened by duration_s (--duration) ends before the fault: the rows are the nominal run's, the fault
+    never started, and a warning event says it does not act."""
+    late = {**table("dead_motor"), "start_s": 5.0, "end_s": 6.0}
+    sc = scn.from_dict({**base_data(), "duration_s": 10.0, "faults": [late]})
+    res = run_scenario(sc, LAW, record=False, figures=False, duration_s=nominal.scenario.duration_s)
+    assert res.warnings == ["faults[0] dead_motor starts at 5 s, after the end of this run shortened to 0.5 s: it does "
+                            "not act"]  # fmt: skip
+    assert res.metrics["events"]["warning"] == 1
     for name, arr in res.traj.arrays.items():
         np.testing.assert_array_equal(arr, nominal.traj.arrays[name], err_msg=name)
     (entry,) = res.metrics["faults"]
