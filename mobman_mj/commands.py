@@ -114,8 +114,8 @@ def _law_failed(res, args: argparse.Namespace) -> None:
     err = res.traj.law_error
     if err is None:
         return
-    if getattr(args, "debug", False) and err.__cause__ is not None:
-        traceback.print_exception(err.__cause__, file=sys.stderr)
+    if getattr(args, "debug", False):
+        traceback.print_exception(err.__cause__ or err, file=sys.stderr)
     hint = "" if getattr(args, "debug", False) else " (`--debug` shows the traceback)"
     print(f"mobman {args.command}: the law failed: {err}{hint}", file=sys.stderr)
 
