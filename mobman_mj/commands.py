@@ -135,6 +135,7 @@ def _run(args: argparse.Namespace) -> int:
 
     sc = _scenario(args)
     name = _cli_law(args.controller) if args.controller is not None else sc.controllers[0]
+    scn.check_gains_used(sc, [name])  # a [gains.<law>] table for a law that does not run is refused
     out = args.out or DEFAULT_OUT / sc.name / scn.law_of(sc, name).name
     if args.view:
         if args.rows:

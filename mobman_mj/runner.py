@@ -330,7 +330,6 @@ def run_scenario(
     timings: dict[str, float] | None = None,
     models: Models | None = None,
     rows: bool = False,
-    laws: Sequence[str] = (),
 ) -> RunResult:
     """Run ``controller`` on ``scenario``; with ``out_dir``, write metrics.json, recording.rrd, figures and, with
     ``rows``, rows.parquet.
@@ -349,11 +348,10 @@ def run_scenario(
     models: the compiled plant and models to run on, rewound first (``build``; a sweep's worker keeps them
     between runs, ``sweep.reuse``); default: compiled afresh. rows: stream every row to ``out_dir/rows.parquet``
     (``rows.RowsSink``: memory flat; needs ``out_dir``); its time is in ``timings["rows"]``.
-    laws: the other laws of the command this run belongs to (``compare``'s): their ``[gains.<law>]`` tables are
-    not refused as unused (``scenario.check_gains_used``).
-
-    What the run would silently ignore is refused first (``ScenarioError``, exit 2): a gains table for a law that
-    neither the scenario nor the command runs; a fault that starts at or after the end of the scenario's run.
+    What the run would silently ignore is refused first (``ScenarioError``, exit 2): a fault that starts at or
+    after the end of the scenario's run. (A gains table for a law the command does not run is refused by the
+    commands, ``mobman run`` and ``compare``, which know every law they run: ``scenario.check_gains_used``; a
+    single run of a sweep does not.)
     What it accepts but a user should know becomes a "warning" event at the start and ``RunResult.warnings`` (the
     summary line shows them): a fault that starts after the end of a run shortened by ``duration_s``; two
     actuator faults acting on one motor at once (they compose in the list's order: ``run_warnings``).
@@ -375,7 +373,6 @@ def run_scenario(
         tail = {} if scenario.tail_start_s < duration_s else {"tail_start_s": -1.0}
         scenario = scenario.with_overrides(duration_s=float(duration_s), **tail)
     seed = scenario.seed if seed is None else seed
-    scn.check_gains_used(scenario, [controller, *laws])
     warnings = run_warnings(scenario, shortened=duration_s is not None)
     # what ran, replayable: the scenario with every change applied, the seed included, paths absolute
     resolved = scn.with_absolute_paths(scenario if seed == scenario.seed else dataclasses.replace(scenario, seed=seed))
@@ -636,7 +633,7 @@ def compare(
                 break
             kw = {"record": record, "seed": seed, "duration_s": duration_s, "progress": progress, "stop": stop}
             kw.update(figures=figures, keep_rows=keep_rows, scene_every=scene_every, rows=rows)
-            results.append(run_scenario(scenario, n, out_dir=out_dir / law, laws=names, **kw))
+            results.append(run_scenario(scenario, n, out_dir=out_dir / law, **kw))
         overlays = [(r.controller, r.figure_data) for r in results if r.figure_data is not None]
         overlays = [(c, d) for c, d in overlays if d.steps > 1]
         if overlays:  # (none when every run is a single step, or none ran)
