@@ -26,3 +26,14 @@ MAX_INERTIAL_SCALE = 1e3
 MAX_PAYLOAD_KG = 1e4
 #: random states of `mobman check`: they cost about 0.3 ms each (1e5 states: half a minute, 40 MB)
 MAX_CHECK_STATES = 100_000
+#: a seed (a scenario's `seed`, `mobman run --seed`, a sweep's `seeds` and `[random] seed`): what NumPy's
+#: generator takes and what the sweep table's int64 `seed` column holds, 0 .. 2^63 - 1
+MAX_SEED = 2**63 - 1
+#: runs of one sweep (grid points x random samples x laws x plants x seeds), counted before anything is expanded;
+#: each run's resolved scenario is held in memory (about 2 KB shared with its point) and its run_id in the table:
+#: 1e5 runs of a 20 s scenario are about a day of one core. `mobman sweep --max-runs N` raises it up to
+#: MAX_SWEEP_RUNS_CEILING (1e7 runs: a few GB of memory while the sweep is resolved)
+MAX_SWEEP_RUNS = 100_000
+MAX_SWEEP_RUNS_CEILING = 10_000_000
+#: a sweep file is read whole: at most 1 MiB, as a scenario file
+MAX_SWEEP_BYTES = 1 << 20

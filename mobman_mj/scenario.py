@@ -260,6 +260,27 @@ def make_controller(scenario: Scenario, spec: str, dims: Dims = TWO_LINK) -> con
         raise ScenarioError(f"{where}.{bad}" if bad else where, str(exc), scenario.source) from None
 
 
+#: the gains tables already built for validation, by (law class, the table as canonical JSON, dims): a sweep
+#: validates thousands of scenarios that differ elsewhere
+_CHECKED_GAINS: dict[tuple[Any, str, Dims], None] = {}
+
+
+def _check_gains(scenario: Scenario, spec: str, dims: Dims) -> None:
+    """``make_controller`` for its errors only, once per law, gains table and robot."""
+    law = law_of(scenario, spec)
+    try:
+        memo = (law, json.dumps(scenario.gains.get(law.name, {}), sort_keys=True, default=repr), dims)
+    except (TypeError, ValueError):  # (not JSON: build it, the error names the gain)
+        memo = None
+    if memo is not None and memo in _CHECKED_GAINS:
+        return
+    make_controller(scenario, spec, dims)
+    if memo is not None:
+        if len(_CHECKED_GAINS) > 4096:
+            _CHECKED_GAINS.clear()
+        _CHECKED_GAINS[memo] = None
+
+
 # --- loading and validation ------------------------------------------------------------------------
 def _type_name(tp: Any) -> str:
     origin = typing.get_origin(tp)
@@ -296,21 +317,41 @@ def key(k: object) -> str:
 _MAY_BE_INFINITE = frozenset({"lost_contact_timeout_s", "reference.lambda_step_time_s"})
 
 
+class _Bad:
+    """The type error of one value, made only when raised (``_convert`` checks tens of values per scenario, and a
+    sweep thousands of scenarios)."""
+
+    __slots__ = ("path", "source", "tp", "value")
+
+    def __init__(self, path: str, tp: Any, value: Any, source: str):
+        self.path, self.tp, self.value, self.source = path, tp, value, source
+
+    def error(self) -> ScenarioError:
+        return ScenarioError(self.path, f"must be {_type_name(self.tp)}, got {short_repr(self.value)}", self.source)
+
+
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    """The resolved annotations of a schema dataclass (``typing.get_type_hints`` is most of a small scenario's
+    validation otherwise)."""
+    return typing.get_type_hints(cls)
+
+
 def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
     """Check ``value`` (from TOML) against annotation ``tp`` and convert it; ``path`` names it."""
     origin = typing.get_origin(tp)
-    bad = ScenarioError(path, f"must be {_type_name(tp)}, got {short_repr(value)}", source)
+    bad = _Bad(path, tp, value, source)
     if tp is bool:
         if not isinstance(value, bool):
-            raise bad
+            raise bad.error()
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise bad
+            raise bad.error()
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise bad
+            raise bad.error()
         try:
             f = float(value)
         except OverflowError:
@@ -322,12 +363,12 @@ def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
         return f
     if tp is str:
         if not isinstance(value, str):
-            raise bad
+            raise bad.error()
         return value
     if origin is tuple:
         args = typing.get_args(tp)
         if not isinstance(value, (list, tuple)):
-            raise bad
+            raise bad.error()
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(v, args[0], f"{path}[{i}]", source) for i, v in enumerate(value))
         if len(value) != len(args):
@@ -336,11 +377,11 @@ def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
     if origin is dict:
         _, vt = typing.get_args(tp)
         if not isinstance(value, Mapping):
-            raise bad
+            raise bad.error()
         return {str(k): (_convert(v, vt, f"{path}.{key(k)}", source) if vt is not Any else v) for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
-            raise bad
+            raise bad.error()
         return _build(tp, value, path, source)
     if origin in (typing.Union, types.UnionType):  # pragma: no cover - not used in the schema
         raise TypeError(tp)
@@ -348,7 +389,7 @@ def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
 
 
 def _build(cls: type, table: Mapping[str, Any], path: str, source: str) -> Any:
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "source"}
     prefix = f"{path}." if path else ""
     for k in table:
@@ -486,7 +527,7 @@ def _check(sc: Scenario) -> None:
     steps = round(sc.duration_s / dt) if dt > 0 else 0
     need(1 <= steps <= L.MAX_STEPS, "duration_s",
          f"{sc.duration_s:g} s is {steps:.3g} steps of {dt:g} s; a run has 1 to {L.MAX_STEPS:.0e} steps")  # fmt: skip
-    need(sc.seed >= 0, "seed", f"must be >= 0, got {sc.seed}")
+    need(0 <= sc.seed <= L.MAX_SEED, "seed", f"must be in 0 .. 2^63 - 1 ({L.MAX_SEED}), got {short_repr(sc.seed)}")
     need(1 <= sc.decimation <= L.MAX_STEPS, "decimation", f"must be 1 to {L.MAX_STEPS:.0e}, got {sc.decimation}")
     need(sc.lost_contact_timeout_s >= 0, "lost_contact_timeout_s", "must be >= 0 s (or inf: never abort)")
     need(sc.tail_start < sc.duration_s, "tail_start_s", f"must be before the end ({sc.duration_s} s)")
@@ -524,7 +565,7 @@ def _check(sc: Scenario) -> None:
             name = getattr(exc, "name", "")
             raise ScenarioError(f"{fld}.{name}" if name else fld, str(exc), src) from None
     for c in sc.controllers:
-        make_controller(sc, c, dims)
+        _check_gains(sc, c, dims)
     for i, f in enumerate(sc.faults):
         bad = f.check_scenario(sc)
         if bad is not None:
@@ -636,17 +677,17 @@ def write(sc: Scenario, path: str | Path) -> str:
     return text
 
 
-def load(path: str | Path) -> Scenario:
-    """Load and validate a scenario file (UTF-8 TOML, at most ``limits.MAX_SCENARIO_BYTES``)."""
+def read_toml(path: str | Path, what: str = "scenario", max_bytes: int = limits.MAX_SCENARIO_BYTES) -> dict[str, Any]:
+    """The table of a TOML file (UTF-8, a leading byte-order mark dropped, at most ``max_bytes``); a missing,
+    unreadable, oversized, non-UTF-8 or malformed file is a ``ScenarioError`` naming it (``what``: "scenario",
+    "sweep", for the messages)."""
     p = Path(path)
     if not p.is_file():
-        raise ScenarioError("(file)", f"no scenario file {str(p)!r}")
+        raise ScenarioError("(file)", f"no {what} file {str(p)!r}")
     try:
         size = p.stat().st_size
-        if size > limits.MAX_SCENARIO_BYTES:
-            raise ScenarioError(
-                "(file)", f"{size} bytes; a scenario file has at most {limits.MAX_SCENARIO_BYTES}", str(p)
-            )
+        if size > max_bytes:
+            raise ScenarioError("(file)", f"{size} bytes; a {what} file has at most {max_bytes}", str(p))
         raw = p.read_bytes()
     except OSError as exc:
         raise ScenarioError("(file)", f"cannot read: {exc.strerror or exc}", str(p)) from None
@@ -657,14 +698,18 @@ def load(path: str | Path) -> Scenario:
             "(file)", f"not UTF-8 text (byte {raw[exc.start]:#04x} at offset {exc.start})", str(p)
         ) from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError("(syntax)", f"not valid TOML: {exc}", str(p)) from None
     except RecursionError:
         raise ScenarioError("(syntax)", "arrays or tables nested too deeply", str(p)) from None
     except ValueError as exc:  # tomllib lets int()'s refusal of an integer with over 4300 digits through
         raise ScenarioError("(syntax)", f"not valid TOML: {exc}", str(p)) from None
-    return from_dict(data, source=str(p))
+
+
+def load(path: str | Path) -> Scenario:
+    """Load and validate a scenario file (UTF-8 TOML, at most ``limits.MAX_SCENARIO_BYTES``)."""
+    return from_dict(read_toml(path), source=str(Path(path)))
 
 
 def shipped() -> dict[str, Path]:

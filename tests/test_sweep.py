@@ -185,7 +185,7 @@ seed = 4
             "'gazebo'; valid: mujoco, ideal",
         ),
         ('scenario = "paper"', 'scenario = "paper"\nseeds = 0', "seeds", ">= 1"),
-        ('scenario = "paper"', 'scenario = "paper"\nseeds = [1, -1]', "seeds", "whole numbers >= 0"),
+        ('scenario = "paper"', 'scenario = "paper"\nseeds = [1, -1]', "seeds[1]", "in 0 .. 2^63 - 1"),
         ("duration_s = 0.3", 'duration_s = "short"', "set.duration_s", "must be a number"),
         ("duration_s = 0.3", "duration_s = 0.3\ncontrollers = []", "set.controllers", "use the sweep's `controllers`"),
         ('"nominal.scale" = [0.7, 1.0]', '"nominal.scale" = 0.7', "grid.nominal.scale", "non-empty list"),

@@ -27,8 +27,17 @@ unquoted); both mean the same entry. With both [grid] and [random], every grid p
 sample (the same samples at each grid point). Each key is drawn in file order from one generator, so a sweep
 file gives the same points on every machine.
 
-Every point's scenario is built and validated (``scenario.from_dict``) when the file is loaded, before
-anything runs; a bad key or value is a ``ScenarioError`` naming the dotted field and the point.
+Before anything is expanded, the runs are counted from the file (grid points x random samples x controllers x
+plants x seeds, ``count_runs``): a sweep above ``limits.MAX_SWEEP_RUNS`` runs (or the ``max_runs`` given,
+``mobman sweep --max-runs``) is a ``SweepSizeError`` at once, whatever its size. Then the points are validated
+before anything runs (``scenario.from_dict``); a bad key or value is a ``ScenarioError`` naming the dotted field
+and the point. A sweep of at most ``FULL_CHECK_POINTS`` points has every point's scenario built and validated;
+a larger one has its parameter space validated once instead: each value of each grid key, and each random sample,
+applied alone to the base (``_Axes``), then each point's resolved scenario made by combining their changes, with
+``SPOT_CHECKS`` points spread over the sweep validated whole and compared with the combination (keys whose
+changes touch the same entry, or a combination that differs, fall back to validating every point). A check
+between two swept keys that each pass alone (``tail_start_s`` before a swept ``duration_s``) is then made by the
+worker, before its run: such a run is an ``error`` row naming the field (docs/sweep-limits.md).
 
 A run is one (point, controller, plant, seed): its fully resolved specification is plain data (the scenario as
 ``scenario.to_dict`` gives it, with ``controllers = [controller]``, ``plant.engine`` and ``seed`` set to the run's,
@@ -43,7 +52,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,9 +59,9 @@ from typing import Any
 
 import numpy as np
 
-from mobman_mj import overrides, resources
+from mobman_mj import limits, overrides, resources
 from mobman_mj import scenario as scn
-from mobman_mj.errors import MobmanError, UnknownNameError
+from mobman_mj.errors import MobmanError, UnknownNameError, short_repr
 from mobman_mj.plant_interface import ENGINES
 from mobman_mj.scenario import Scenario, ScenarioError
 
@@ -68,6 +76,29 @@ RESERVED = {
     "plant.engine": "the sweep's `plants`",
 }
 _TOP_KEYS = ("name", "description", "scenario", "controllers", "seeds", "plants", "set", "grid", "random")
+#: sweeps of at most this many points have every point validated whole; larger ones their parameter space
+FULL_CHECK_POINTS = 256
+#: points of a larger sweep validated whole too, spread over it, and compared with their combined scenario
+SPOT_CHECKS = 16
+
+
+class SweepSizeError(MobmanError):
+    """A sweep with more runs than its limit (``limits.MAX_SWEEP_RUNS`` or ``--max-runs``), refused before any of
+    them is expanded."""
+
+    def __init__(self, count: int, limit: int, breakdown: str, source: str = ""):
+        self.count, self.limit = count, limit
+        where = f"{source}: " if source else ""
+        raise_to = (f"pass --max-runs N to raise it (up to {limits.MAX_SWEEP_RUNS_CEILING:,})"
+                    if count <= limits.MAX_SWEEP_RUNS_CEILING else
+                    f"that is above the ceiling of --max-runs ({limits.MAX_SWEEP_RUNS_CEILING:,}) too: split the "
+                    "sweep into several files")  # fmt: skip
+        super().__init__(f"{where}the sweep has {_count_text(count)} runs ({breakdown}), above the limit of "
+                         f"{limit:,} runs; {raise_to}")  # fmt: skip
+
+
+def _count_text(n: int) -> str:
+    return f"{n:,}" if n < 10**15 else f"about {float(n):.3g}"
 
 
 def sweeps_dir() -> Path:
@@ -284,17 +315,50 @@ def _point_text(point: Mapping[str, Any]) -> str:
     return ", ".join(f"{k} = {v!r}" for k, v in point.items()) or "(the base scenario)"
 
 
+_SEED_RANGE = "0 .. 2^63 - 1"
+
+
 def _seeds(value: Any, src: str) -> tuple[int, ...]:
     if _whole(value):
-        if value < 1:
-            raise ScenarioError("seeds", f"a count must be >= 1, got {value}", src)
+        if not 1 <= value <= limits.MAX_SEED + 1:
+            raise ScenarioError("seeds", f"a count must be >= 1 and at most 2^63 (the seeds 0 .. n-1, each in "
+                                f"{_SEED_RANGE}), got {short_repr(value)}", src)  # fmt: skip
         return tuple(range(value))
-    if isinstance(value, list) and value and all(_whole(s) and s >= 0 for s in value):
+    if isinstance(value, list) and value and all(_whole(s) for s in value):
+        for i, s in enumerate(value):
+            if not 0 <= s <= limits.MAX_SEED:
+                raise ScenarioError(f"seeds[{i}]", f"a seed must be in {_SEED_RANGE} ({limits.MAX_SEED}), got "
+                                    f"{short_repr(s)}", src)  # fmt: skip
         if len(set(value)) != len(value):
-            raise ScenarioError("seeds", f"names a seed twice: {value!r}", src)
+            raise ScenarioError("seeds", f"names a seed twice: {short_repr(value)}", src)
         return tuple(value)
-    raise ScenarioError("seeds", f"must be a count n >= 1 or a non-empty list of whole numbers >= 0, got {value!r}",
-                        src)  # fmt: skip
+    raise ScenarioError("seeds", f"must be a count n >= 1 or a non-empty list of whole numbers in {_SEED_RANGE}, "
+                        f"got {short_repr(value)}", src)  # fmt: skip
+
+
+def count_runs(data: Mapping[str, Any], n_laws: int) -> tuple[int, str]:
+    """The number of runs a sweep table spans and how (``"4 grid points x 2 controllers x ..."``), from the table
+    alone: nothing is expanded, so that a sweep of 10^12 runs is counted as fast as one of 4. ``n_laws``: the
+    controllers when the table names none (the scenario's). Entries of the wrong type count 1 (their validation
+    refuses them). An upper bound: runs that coincide (two random draws alike) are run once."""
+    grid = data.get("grid", {})
+    grid = _flat(grid, "", lambda v: False) if isinstance(grid, Mapping) else {}
+    points = 1
+    for v in grid.values():
+        points *= len(v) if isinstance(v, list) and v else 1
+    rnd = data.get("random", {})
+    samples = rnd.get("samples") if isinstance(rnd, Mapping) else None
+    samples = samples if _whole(samples) and samples >= 1 else 1
+    laws = data.get("controllers")
+    laws = len(laws) if isinstance(laws, list) and laws else n_laws
+    plants = data.get("plants")
+    plants = len(plants) if isinstance(plants, list) and plants else 1
+    seeds = data.get("seeds")
+    seeds = seeds if _whole(seeds) and seeds >= 1 else len(seeds) if isinstance(seeds, list) and seeds else 1
+    parts = [(points, "grid points"), (samples, "random samples"), (laws, "controllers"), (plants, "plants"),
+             (seeds, "seeds")]  # fmt: skip
+    total = math.prod(n for n, _ in parts)
+    return total, " x ".join(f"{_count_text(n)} {what}" for n, what in parts if n > 1 or what == "controllers")
 
 
 def _tables(data: Mapping[str, Any], extra: Mapping[str, Any], src: str):
@@ -309,7 +373,7 @@ def _tables(data: Mapping[str, Any], extra: Mapping[str, Any], src: str):
     fixed = {**_flat(tables["set"], "", lambda v: False), **extra}
     grid_in = _flat(tables["grid"], "", lambda v: False)
     rnd = dict(tables["random"])
-    samples, rseed = rnd.pop("samples", None), rnd.pop("seed", 0)
+    samples, rseed = rnd.pop("samples", None), rnd.pop("seed", None)
     # in [random] every entry is a table (a distribution), so a table holding no table is a leaf
     random_in = _flat(rnd, "", lambda v: not any(isinstance(x, Mapping) for x in v.values()))
     for t, keys in (("set", fixed), ("grid", grid_in), ("random", random_in)):
@@ -327,16 +391,20 @@ def _tables(data: Mapping[str, Any], extra: Mapping[str, Any], src: str):
         if not (_whole(samples) and samples >= 1):
             raise ScenarioError("random.samples", f"required with random keys: a whole number >= 1, got {samples!r}",
                                 src)  # fmt: skip
-        if not (_whole(rseed) and rseed >= 0):
-            raise ScenarioError("random.seed", f"must be a whole number >= 0, got {rseed!r}", src)
+        rseed = 0 if rseed is None else rseed
+        if not (_whole(rseed) and 0 <= rseed <= limits.MAX_SEED):
+            raise ScenarioError("random.seed", f"must be a whole number in {_SEED_RANGE} ({limits.MAX_SEED}), got "
+                                f"{short_repr(rseed)}", src)  # fmt: skip
     elif samples is not None:
         raise ScenarioError("random.samples", "given without any key to draw", src)
+    elif rseed is not None:
+        raise ScenarioError("random.seed", "given without any key to draw", src)
     named = {"set": fixed, "grid": grid, "random": random}
     for a, b in (("set", "grid"), ("set", "random"), ("grid", "random")):
         both = sorted(set(named[a]) & set(named[b]))
         if both:
             raise ScenarioError(f"{b}.{both[0]}", f"also in [{a}]: a key may appear in one table only", src)
-    return fixed, grid, random, samples or 0, rseed
+    return fixed, grid, random, samples or 0, rseed or 0
 
 
 def _runs(base: Mapping[str, Any], points, laws: Mapping[str, str], plants, seeds, source: str, src: str) -> list[Run]:
@@ -345,12 +413,7 @@ def _runs(base: Mapping[str, Any], points, laws: Mapping[str, str], plants, seed
     runs: list[Run] = []
     seen: set[str] = set()
     for point in points:
-        try:
-            sc = overrides.apply(base, point, source=source)
-        except ScenarioError as exc:
-            where = f"(at the point {_point_text(point)})"
-            raise ScenarioError(exc.field, f"{overrides.reason(exc)} {where}", src) from None
-        resolved = _resolved(sc)
+        resolved = _resolved(_apply(base, point, source, src))
         swept = {k: overrides.get(resolved, k) for k in point}
         swept = {k: list(v) if isinstance(v, tuple) else v for k, v in swept.items()}
         for c, law in laws.items():
@@ -366,9 +429,16 @@ def _runs(base: Mapping[str, Any], points, laws: Mapping[str, str], plants, seed
     return runs
 
 
-def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, Any] | None = None) -> Sweep:
+def from_dict(
+    data: Mapping[str, Any],
+    *,
+    source: str = "",
+    extra: Mapping[str, Any] | None = None,
+    max_runs: int = limits.MAX_SWEEP_RUNS,
+) -> Sweep:
     """Validate a sweep table (as parsed from TOML) and resolve every run. ``extra``: overrides applied after the
-    file's [set] (``mobman sweep --set``)."""
+    file's [set] (``mobman sweep --set``). ``max_runs``: the most runs it may span (``count_runs``, checked before
+    anything is expanded: a ``SweepSizeError``)."""
     src = source
     if not isinstance(data, Mapping):
         raise ScenarioError("(top level)", "must be a table", src)
@@ -382,6 +452,9 @@ def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, 
     if not isinstance(description, str):
         raise ScenarioError("description", "must be a string", src)
     base = _base(data.get("scenario"), src)
+    count, breakdown = count_runs(data, len(base.controllers))
+    if count > max_runs:
+        raise SweepSizeError(count, max_runs, breakdown, src)
     laws = _laws(data, base, src)
     plants = _names(data.get("plants", [base.plant.engine]), "plants", PLANTS, "plant", src)
     seeds = _seeds(data.get("seeds", [base.seed]), src)
@@ -390,41 +463,170 @@ def from_dict(data: Mapping[str, Any], *, source: str = "", extra: Mapping[str, 
         based = overrides.apply(scn.to_dict(base), {**fixed, "controllers": list(laws.values())}, source=base.source)
     except ScenarioError as exc:
         raise ScenarioError(f"set.{exc.field}", overrides.reason(exc), src) from None
-    points = _points(grid, random, samples, rseed)
-    runs = _runs(scn.to_dict(based), points, laws, plants, seeds, base.source, src)
+    axes = _axes(grid, random, samples, rseed)
+    if math.prod(len(a) for a in axes) <= FULL_CHECK_POINTS:
+        runs = _runs(scn.to_dict(based), _points(axes), laws, plants, seeds, base.source, src)
+    else:
+        runs = _runs_of_space(based, axes, laws, plants, seeds, base.source, src)
     return Sweep(name, description, src, based, tuple(laws), seeds, plants, fixed, grid, random, samples, rseed,
                  tuple(runs))  # fmt: skip
 
 
-def _points(grid: Mapping[str, tuple], random: Mapping[str, Distribution], samples: int, seed: int) -> list[dict]:
-    """Every grid combination (first key slowest), each with every random sample."""
-    combos = [dict(zip(grid, vals, strict=True)) for vals in itertools.product(*grid.values())] if grid else [{}]
-    if not random:
-        return combos
-    rng = np.random.default_rng(seed)
-    drawn = {k: d.draw(rng, samples) for k, d in random.items()}
-    draws = [{k: drawn[k][i] for k in random} for i in range(samples)]
-    return [{**c, **d} for c in combos for d in draws]
+def _axes(grid: Mapping[str, tuple], random: Mapping[str, Distribution], samples: int, seed: int) -> list[list[dict]]:
+    """The sweep's axes, each a list of partial points: one per grid key (its values, first key slowest), then
+    the random samples (every random key of one sample together), drawn in file order from one generator."""
+    axes = [[{k: v} for v in values] for k, values in grid.items()]
+    if random:
+        rng = np.random.default_rng(seed)
+        drawn = {k: d.draw(rng, samples) for k, d in random.items()}
+        axes.append([{k: drawn[k][i] for k in random} for i in range(samples)])
+    return axes
 
 
-def load(path: str | Path, *, extra: Mapping[str, Any] | None = None) -> Sweep:
-    """Load and validate a sweep file (``extra``: overrides after its [set])."""
-    p = Path(path)
-    if not p.is_file():
-        raise ScenarioError("(file)", f"no sweep file {str(p)!r}")
+def _points(axes: list[list[dict]]):
+    """Every combination of the axes' partial points (the first axis slowest): every grid combination, each
+    with every random sample."""
+    for combo in itertools.product(*axes):
+        point: dict[str, Any] = {}
+        for part in combo:
+            point.update(part)
+        yield point
+
+
+def _plain(sc: Scenario) -> dict[str, Any]:
+    """``_resolved(sc)`` as plain JSON data (lists, not tuples; what a run's ``scenario`` holds)."""
+    return json.loads(canonical_json(_resolved(sc)))
+
+
+_Path = tuple[str | int, ...]
+
+
+def _changes(base: Any, new: Any, path: _Path = ()) -> dict[_Path, Any]:
+    """The leaves of plain data ``new`` that differ from ``base``, by path (a table or a list of another shape:
+    the node whole)."""
+    if isinstance(base, dict) and isinstance(new, dict) and base.keys() == new.keys():
+        out: dict[_Path, Any] = {}
+        for k in new:
+            out.update(_changes(base[k], new[k], (*path, k)))
+        return out
+    if isinstance(base, list) and isinstance(new, list) and len(base) == len(new):
+        out = {}
+        for i, (a, b) in enumerate(zip(base, new, strict=True)):
+            out.update(_changes(a, b, (*path, i)))
+        return out
+    same = type(base) is type(new) and (base == new or (base != base and new != new))  # (nan is nan here)
+    return {} if same else {path: new}
+
+
+def _overlay(base: dict[str, Any], changes: Mapping[_Path, Any]) -> dict[str, Any]:
+    """``base`` with ``changes`` set, copying only the tables and lists on their paths (the rest is shared)."""
+    out = dict(base)
+    copied: set[_Path] = {()}
+    for path, value in changes.items():
+        node: Any = out
+        for i, k in enumerate(path[:-1]):
+            here = path[: i + 1]
+            if here not in copied:
+                node[k] = dict(node[k]) if isinstance(node[k], dict) else list(node[k])
+                copied.add(here)
+            node = node[k]
+        node[path[-1]] = value
+    return out
+
+
+def _overlap(a: _Path, b: _Path) -> bool:
+    return a[: len(b)] == b or b[: len(a)] == a
+
+
+def _run_of(resolved: Mapping[str, Any], c: str, law: str, p: str, s: int, swept: dict[str, Any]) -> Run:
+    spec = {**resolved, "controllers": [law], "seed": s, "plant": {**resolved["plant"], "engine": p}}
+    return Run(run_id(spec, law, p, s), c, law, p, s, swept, spec)
+
+
+def _runs_of_space(based: Scenario, axes: list[list[dict]], laws: Mapping[str, str], plants, seeds, source: str,
+                   src: str) -> list[Run]:  # fmt: skip
+    """The runs of a large sweep, its parameter space validated once (see the module docstring): each axis's
+    partial points applied alone to the base and validated, each point's scenario their changes combined;
+    ``SPOT_CHECKS`` points spread over the sweep validated whole and compared. Falls back to ``_runs`` (every
+    point validated) where two axes change the same entry, or a spot check differs."""
+    base_data = scn.to_dict(based)
+    base = _plain(based)
+    changes: list[list[dict[_Path, Any]]] = []
+    for axis in axes:
+        row = []
+        for part in axis:
+            row.append(_changes(base, _plain(_apply(base_data, part, source, src))))
+        changes.append(row)
+    touched = [{p for ch in row for p in ch} for row in changes]
+    separable = all(
+        not _overlap(a, b) for i, ti in enumerate(touched) for tj in touched[i + 1 :] for a in ti for b in tj
+    )
+    sizes = [len(a) for a in axes]
+    total = math.prod(sizes)
+    if separable:
+        for n in sorted({round(j * (total - 1) / max(SPOT_CHECKS - 1, 1)) for j in range(SPOT_CHECKS)}):
+            idx = _index(n, sizes)
+            point = {k: v for a, i in zip(axes, idx, strict=True) for k, v in a[i].items()}
+            whole = _plain(_apply(base_data, point, source, src))
+            combined = _overlay(base, {p: v for row, i in zip(changes, idx, strict=True) for p, v in row[i].items()})
+            if canonical_json(whole) != canonical_json(combined):
+                separable = False
+                break
+    if not separable:
+        return _runs(base_data, _points(axes), laws, plants, seeds, source, src)
+    runs: list[Run] = []
+    seen: set[str] = set()
+    for idx in itertools.product(*(range(n) for n in sizes)):
+        point: dict[str, Any] = {}
+        ch: dict[_Path, Any] = {}
+        for a, row, i in zip(axes, changes, idx, strict=True):
+            point.update(a[i])
+            ch.update(row[i])
+        resolved = _overlay(base, ch)
+        swept = {k: overrides.get(resolved, k) for k in point}
+        for c, law in laws.items():
+            for p in plants:
+                for s in seeds:
+                    run = _run_of(resolved, c, law, p, s, swept)
+                    if run.run_id not in seen:
+                        seen.add(run.run_id)
+                        runs.append(run)
+    return runs
+
+
+def _index(n: int, sizes: list[int]) -> tuple[int, ...]:
+    """The axes' indices of the ``n``-th point (the first axis slowest)."""
+    out = []
+    for size in reversed(sizes):
+        n, i = divmod(n, size)
+        out.append(i)
+    return tuple(reversed(out))
+
+
+def _apply(base: Mapping[str, Any], point: Mapping[str, Any], source: str, src: str) -> Scenario:
+    """``overrides.apply`` of a point; its error names the field and the point."""
     try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError("(syntax)", f"not valid TOML: {exc}", str(p)) from None
-    return from_dict(data, source=str(p), extra=extra)
+        return overrides.apply(base, point, source=source)
+    except ScenarioError as exc:
+        where = f"(at the point {_point_text(point)})"
+        raise ScenarioError(exc.field, f"{overrides.reason(exc)} {where}", src) from None
 
 
-def resolve(name_or_path: str | Path, *, extra: Mapping[str, Any] | None = None) -> Sweep:
+def load(path: str | Path, *, extra: Mapping[str, Any] | None = None, max_runs: int = limits.MAX_SWEEP_RUNS) -> Sweep:
+    """Load and validate a sweep file (UTF-8 TOML, at most ``limits.MAX_SWEEP_BYTES``; ``extra``: overrides after
+    its [set]; ``max_runs``: see ``from_dict``)."""
+    data = scn.read_toml(path, "sweep", limits.MAX_SWEEP_BYTES)
+    return from_dict(data, source=str(Path(path)), extra=extra, max_runs=max_runs)
+
+
+def resolve(
+    name_or_path: str | Path, *, extra: Mapping[str, Any] | None = None, max_runs: int = limits.MAX_SWEEP_RUNS
+) -> Sweep:
     """A shipped sweep by name, or a sweep file by path."""
     s = str(name_or_path)
     files = shipped()
     if s in files:
-        return load(files[s], extra=extra)
+        return load(files[s], extra=extra, max_runs=max_runs)
     if s.endswith(".toml") or Path(s).exists():
-        return load(s, extra=extra)
+        return load(s, extra=extra, max_runs=max_runs)
     raise UnknownNameError("sweep", s, files)
