@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -66,3 +67,35 @@ def folder(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("must be a folder path, got an empty string")
     return Path(text)
+
+
+def seed(text: str) -> int:
+    """A seed: a whole number in 0 .. 2^63 - 1 (what NumPy's generator and the sweep table's int64 column take)."""
+    from mobman_mj.limits import MAX_SEED
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number in 0 .. 2^63 - 1, got {text!r}") from None
+    if not 0 <= v <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be in 0 .. 2^63 - 1 ({MAX_SEED}), got {text!r}")
+    return v
+
+
+seed.__name__ = "seed"
+
+_SCHEMES = ("tcp", "tls", "ucx", "inproc", "ws", "wss")
+_ADDRESS = re.compile(rf"^(?:(?:{'|'.join(_SCHEMES)})://)?(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.\-]+)(?::(\d{{1,5}}))?$")
+
+
+def scheduler_address(text: str) -> str:
+    """A Dask scheduler's address: ``[tcp|tls|ucx|inproc|ws|wss://]host[:port]`` (e.g. ``tcp://10.0.0.5:8786``)."""
+    m = _ADDRESS.match(text.strip())
+    if not m or (m.group(1) is not None and not 0 < int(m.group(1)) < 65536):
+        raise argparse.ArgumentTypeError(
+            f"must be a scheduler address such as tcp://10.0.0.5:8786 ({'|'.join(_SCHEMES)}://host:port), got {text!r}"
+        )
+    return text.strip()
+
+
+scheduler_address.__name__ = "scheduler address"

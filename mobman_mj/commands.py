@@ -55,7 +55,9 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="output folder (default: out/<scenario>); an earlier run's outputs there are replaced, and a folder "
         "another run is writing is refused",
     )  # fmt: skip
-    p.add_argument("--seed", type=argtypes.whole(0), metavar="N", help="sensor-noise seed (default: the scenario's)")
+    p.add_argument(
+        "--seed", type=argtypes.seed, metavar="N", help="sensor-noise seed, 0 .. 2^63 - 1 (default: the scenario's)"
+    )
     p.add_argument("--no-record", action="store_true", help="do not write the Rerun recording (faster)")
     p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures (faster start)")
     p.add_argument(

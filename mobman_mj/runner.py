@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from mobman_mj import __version__, controllers, faults, provenance
+from mobman_mj import __version__, controllers, faults, limits, provenance
 from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
@@ -355,8 +355,8 @@ def run_scenario(
                                 seed=seed, duration_s=duration_s, plant=plant)  # fmt: skip
     if plant is not None and plant != scenario.plant.engine:
         scenario = with_engine(scenario, plant)
-    if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
-        raise InvalidParameterError("seed", seed, "must be a whole number >= 0")
+    if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed <= limits.MAX_SEED):
+        raise InvalidParameterError("seed", seed, f"must be a whole number in 0 .. 2^63 - 1 ({limits.MAX_SEED})")
     if duration_s is not None:
         # a tail window that would start after the shortened end falls back to the last half
         tail = {} if scenario.tail_start_s < duration_s else {"tail_start_s": -1.0}

@@ -6,8 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from mobman_mj import argtypes, overrides
-from mobman_mj.sweep import spec
+from mobman_mj import argtypes, limits, overrides
+from mobman_mj.errors import InvalidParameterError
+from mobman_mj.sweep import dry_run, spec
 
 DEFAULT_OUT = Path("out") / "sweeps"
 
@@ -17,9 +18,12 @@ def main(args: argparse.Namespace) -> int:
     workers (an aborted run is a result like any other); 1 if some did (their rows say why) or runs are still
     missing (``--limit``); 2 bad input; 130 or 143 when interrupted by SIGINT or SIGTERM (every finished row
     written)."""
+    _check_options(args)
+    sweep = spec.resolve(args.sweep, extra=dict(args.overrides), max_runs=args.max_runs or limits.MAX_SWEEP_RUNS)
+    if args.dry_run:
+        return dry_run.report(sweep, workers=args.workers)
     from mobman_mj.sweep.execute import run_sweep
 
-    sweep = spec.resolve(args.sweep, extra=dict(args.overrides))
     out = args.out or DEFAULT_OUT / sweep.name
     if not args.quiet:
         where = args.scheduler or ("this process" if args.workers == 0 else
@@ -49,6 +53,25 @@ def main(args: argparse.Namespace) -> int:
     return 1 if missing or counts.get("error") or counts.get("failed") else 0
 
 
+#: the options that do not apply with --dry-run (it runs nothing and writes nothing)
+_NOT_DRY = {"scheduler": "--scheduler", "out": "--out", "resume": "--resume", "limit": "--limit", "rows": "--rows",
+            "quiet": "--quiet"}  # fmt: skip
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """Refuse options that do not apply together (never ignore one)."""
+    if args.scheduler and args.workers is not None:
+        raise InvalidParameterError("--workers", args.workers, "does not apply with --scheduler (the cluster at "
+                                    "that address has its own workers)")  # fmt: skip
+    if args.dry_run:
+        for attr, opt in _NOT_DRY.items():
+            value = getattr(args, attr)
+            if value not in (None, False):
+                raise InvalidParameterError(opt, value if isinstance(value, (bool, int)) else str(value),
+                                            "does not apply with --dry-run (it runs "
+                                            "nothing and writes nothing)")  # fmt: skip
+
+
 def add_parser(sub) -> None:
     names = ", ".join(spec.shipped())
     p = sub.add_parser(
@@ -65,6 +88,7 @@ def add_parser(sub) -> None:
                         "in this process without Dask)")  # fmt: skip
     p.add_argument(
         "--scheduler",
+        type=argtypes.scheduler_address,
         metavar="ADDRESS",
         help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786 (see `dask scheduler`)",
     )
@@ -87,5 +111,11 @@ def add_parser(sub) -> None:
     p.add_argument("--rows", action="store_true",
                    help="also write each run's metrics.json and rows.parquet (every step) in DIR/runs/<run_id>/ "
                         "(a folder every worker can reach); results.parquet is the same either way")  # fmt: skip
+    p.add_argument("--max-runs", type=argtypes.whole(1, limits.MAX_SWEEP_RUNS_CEILING), metavar="N",
+                   help=f"refuse a sweep of more than N runs, counted before anything is expanded (default "
+                        f"{limits.MAX_SWEEP_RUNS:,}; at most {limits.MAX_SWEEP_RUNS_CEILING:,})")  # fmt: skip
+    p.add_argument("--dry-run", action="store_true",
+                   help="run nothing: print the number of runs, the first points and an estimated time (from the "
+                        "scenario's duration and the real-time factor of a measured 0.2 s run)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=main)

@@ -45,6 +45,7 @@ from typing import Any
 from mobman_mj import provenance
 from mobman_mj import scenario as scn
 from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError
+from mobman_mj.outputs import OutputFolder
 from mobman_mj.sweep import results as res
 from mobman_mj.sweep.spec import PLANTS, Run, Sweep
 
@@ -167,8 +168,8 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
     if scheduler:
         try:
             client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise SweepError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:  # (ValueError: an address Dask cannot parse)
+            raise SweepError(f"cannot reach the Dask scheduler at {scheduler!r}: {type(exc).__name__}: {exc}") from None
         try:
             yield client
         finally:
@@ -378,8 +379,32 @@ def run_sweep(
     ``workers=0``: in this process). Ctrl-C or SIGTERM stops it with every finished row written
     (``Outcome.interrupted``). ``warn``: called at once with each warning (workers whose versions differ), which
     ``Outcome.warnings`` also lists. ``rows``: each run that runs now writes its metrics.json and rows.parquet in
-    ``out_dir/runs/<run_id>/`` (``RUNS_DIR``; results.parquet is unchanged)."""
-    out_dir = Path(out_dir)
+    ``out_dir/runs/<run_id>/`` (``RUNS_DIR``; results.parquet is unchanged).
+
+    The folder is held from the start to the end (``outputs.OutputFolder``, the lock ``run`` and ``compare``
+    take): another sweep or run into it is refused (``OutputFolderError``, naming the holder's process id), and
+    the table is read and written under that lock only. A lock whose holder died is the system's to release."""
+    with OutputFolder(out_dir):  # one sweep or run at a time writes there; none of its files is cleared
+        return _run_sweep(sweep, Path(out_dir), workers=workers, scheduler=scheduler, resume=resume, limit=limit,
+                          progress=progress, report=report, client=client, task=task, warn=warn, rows=rows)  # fmt: skip
+
+
+def _run_sweep(
+    sweep: Sweep,
+    out_dir: Path,
+    *,
+    workers: int | None,
+    scheduler: str | None,
+    resume: bool,
+    limit: int | None,
+    progress: bool,
+    report: bool,
+    client: Any | None,
+    task: TaskFn,
+    warn: Callable[[str], None] | None,
+    rows: bool,
+) -> Outcome:
+    """``run_sweep`` with the folder held."""
     path = out_dir / res.FILE_NAME
     if path.exists() and not resume:
         raise InvalidParameterError("--out", str(out_dir), f"holds {res.FILE_NAME} already: pass --resume to run only "

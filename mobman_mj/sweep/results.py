@@ -25,6 +25,11 @@ process that ran it) as JSON under ``mobman_mj.provenance``; a table resumed by 
 sessions' under ``mobman_mj.provenance.earlier`` (a list, oldest first). Read it with
 ``provenance.from_parquet_metadata(pyarrow.parquet.read_schema(path).metadata)``.
 
+``--resume`` reads the table back only if it is a sweep's (``check_table``: the lead and status columns
+present, the known columns of their types, ``run_id`` a non-null string naming each run once); a row is added
+once per run (``ResultsTable.add`` refuses a run_id already there). The table is written under the output
+folder's lock (``outputs.OutputFolder``, taken by ``execute.run_sweep``): one sweep or run at a time.
+
 Nothing is lost: the table is rewritten whole, atomically (a temporary file, then a rename), after runs finish:
 a reader, or a crash, sees either the previous table or the new one. To keep the rewrites (whose cost grows with
 the table) to a small share of the client's time, a write waits until ``DUTY`` times its last duration has
@@ -105,7 +110,9 @@ def _order(columns: Iterable[str], swept: Sequence[str]) -> list[str]:
 def _column(values: list[Any]) -> pa.Array:
     try:
         return pa.array(values)
-    except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types (a `choice` of a number and a text): as text
+    except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):
+        # mixed types (a `choice` of a number and a text), or an integer beyond int64 (refused at load, so not
+        # expected: kept as text rather than losing the table): as text
         return pa.array([None if v is None else repr(v) for v in values], type=pa.string())
 
 
@@ -141,17 +148,67 @@ def read_metadata(path: Path) -> dict[bytes, bytes]:
         raise ResultsError(f"{path} is not a readable Parquet table ({exc}); move it away to start afresh") from None
 
 
+#: the type of each column every sweep's table has (or may have), and whether each row must hold a value there
+KNOWN: dict[str, tuple[str, Any, bool]] = {
+    "run_id": ("a string", pa.types.is_string, True),
+    "controller": ("a string", pa.types.is_string, True),
+    "seed": ("an integer", pa.types.is_integer, True),
+    "plant": ("a string", pa.types.is_string, True),
+    "status": ("a string", pa.types.is_string, True),
+    "reason": ("a string", pa.types.is_string, False),
+    "timing.task_s": ("a number", pa.types.is_floating, False),
+    "scenario_sha256": ("a string", pa.types.is_string, False),
+    "scenario_toml": ("a string", pa.types.is_string, False),
+}
+_AFRESH = "move it away to start afresh, or choose another folder"
+
+
+def check_table(table: pa.Table, path: Path) -> None:
+    """Refuse (``ResultsError`` naming the column) a table that is not a sweep's: a missing lead or status
+    column, a known column of another type (``KNOWN``; a column of nulls only is of any type), a null where a row
+    must hold a value, a status outside ``STATUSES``, a run_id twice."""
+    names = table.column_names
+    for c in (*LEAD, *STATUS):
+        if c not in names:
+            raise ResultsError(f"{path} has no {c} column: not a sweep's table; {_AFRESH}")
+    for c, (kind, is_kind, required) in KNOWN.items():
+        if c not in names:
+            continue
+        col = table.column(c)
+        if not (pa.types.is_null(col.type) or is_kind(col.type)):
+            raise ResultsError(f"{path}: column {c} holds {col.type}, not {kind}: not a sweep's table; {_AFRESH}")
+        if required and col.null_count:
+            raise ResultsError(f"{path}: column {c} has {col.null_count} empty rows (each row needs one); {_AFRESH}")
+    if table.num_rows and pa.types.is_string(table.column("status").type):
+        bad = sorted(set(table.column("status").to_pylist()) - set(STATUSES))
+        if bad:
+            raise ResultsError(f"{path}: column status holds {', '.join(map(repr, bad[:3]))}, not one of "
+                               f"{', '.join(STATUSES)}; {_AFRESH}")  # fmt: skip
+    ids = table.column("run_id").to_pylist()
+    if len(set(ids)) != len(ids):
+        twice = sorted(_twice(ids))
+        raise ResultsError(f"{path}: column run_id names {len(twice)} run(s) twice ({', '.join(twice[:3])}); a "
+                           f"run has one row: {_AFRESH}")  # fmt: skip
+
+
+def _twice(ids: list[str]) -> set[str]:
+    seen: set[str] = set()
+    out: set[str] = set()
+    for i in ids:
+        (out if i in seen else seen).add(i)
+    return out
+
+
 def read_rows(path: Path) -> list[dict[str, Any]]:
-    """The rows of a results table (empty if there is none)."""
+    """The rows of a results table (empty if there is none), its schema checked (``check_table``)."""
     path = Path(path)
     if not path.is_file():
         return []
     try:
         table = pq.read_table(path)
     except (OSError, pa.ArrowException) as exc:
-        raise ResultsError(f"{path} is not a readable Parquet table ({exc}); move it away to start afresh") from None
-    if "run_id" not in table.column_names:
-        raise ResultsError(f"{path} has no run_id column: not a sweep's table")
+        raise ResultsError(f"{path} is not a readable Parquet table ({exc}); {_AFRESH}") from None
+    check_table(table, path)
     return table.to_pylist()
 
 
@@ -172,6 +229,9 @@ class ResultsTable:
     ):
         self.path = Path(path)
         self.rows: list[dict[str, Any]] = [dict(r) for r in rows]
+        self._ids = {r["run_id"] for r in self.rows}
+        if len(self._ids) != len(self.rows):
+            raise ResultsError(f"{self.path}: the rows name a run twice; a run has one row")
         self.swept = list(swept)
         self.metadata = dict(metadata or {})
         self.pending = 0
@@ -182,9 +242,14 @@ class ResultsTable:
 
     @property
     def run_ids(self) -> set[str]:
-        return {r["run_id"] for r in self.rows}
+        return set(self._ids)
 
     def add(self, row: Mapping[str, Any]) -> None:
+        """Append ``row``; a run already in the table is refused (``ResultsError``): a run has one row."""
+        rid = row["run_id"]
+        if rid in self._ids:
+            raise ResultsError(f"{self.path}: run {rid} has a row already; a run has one row")
+        self._ids.add(rid)
         self.rows.append(dict(row))
         self.pending += 1
         if time.perf_counter() - self._last_end >= DUTY * self._last_cost:
