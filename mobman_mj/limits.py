@@ -30,9 +30,9 @@ MAX_CHECK_STATES = 100_000
 #: generator takes and what the sweep table's int64 `seed` column holds, 0 .. 2^63 - 1
 MAX_SEED = 2**63 - 1
 #: runs of one sweep (grid points x random samples x laws x plants x seeds), counted before anything is expanded;
-#: each run's resolved scenario is held in memory (about 2 KB shared with its point) and its run_id in the table:
-#: 1e5 runs of a 20 s scenario are about a day of one core. `mobman sweep --max-runs N` raises it up to
-#: MAX_SWEEP_RUNS_CEILING (1e7 runs: a few GB of memory while the sweep is resolved)
+#: each run's resolved scenario is held in memory (about 1.6 KB a run, its tables shared with its point's: 160 MB
+#: for 1e5 runs); 1e5 runs of a 20 s scenario are about a day of one core. `mobman sweep --max-runs N` raises it
+#: up to MAX_SWEEP_RUNS_CEILING (1e7 runs: about 16 GB while the sweep is resolved). docs/sweep-limits.md
 MAX_SWEEP_RUNS = 100_000
 MAX_SWEEP_RUNS_CEILING = 10_000_000
 #: a sweep file is read whole: at most 1 MiB, as a scenario file
