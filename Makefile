@@ -13,7 +13,7 @@ LOCK := requirements.lock
 LATEST ?= $(shell mktemp -d -u /tmp/mobman-latest.XXXXXX)
 TOOLS := .venv-tools
 
-.PHONY: paper test test-fast test-latest test-next lock lint check bench baseline readme clean
+.PHONY: paper test test-fast test-latest test-next lock lint check bench baseline readme docs docs-serve clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	rm -rf $(VENV)
@@ -58,11 +58,27 @@ lock:
 	test -x $(TOOLS)/bin/python || $(PY) -m venv $(TOOLS)
 	$(TOOLS)/bin/python -c 'import packaging' 2>/dev/null && test -x $(TOOLS)/bin/uv \
 		|| $(TOOLS)/bin/pip install --quiet uv packaging
-	$(TOOLS)/bin/uv pip compile pyproject.toml --extra dev --extra robots --universal --generate-hashes \
+	$(TOOLS)/bin/uv pip compile pyproject.toml --extra dev --extra robots --extra docs --universal --generate-hashes \
 		--upgrade --quiet -o $(LOCK)
 	$(TOOLS)/bin/python scripts/ranges.py lifted > $(TOOLS)/lifted.in
 	$(TOOLS)/bin/uv pip compile $(TOOLS)/lifted.in --universal --upgrade --quiet -o $(TOOLS)/lifted.lock
 	$(TOOLS)/bin/python scripts/ranges.py beyond $(LOCK) $(TOOLS)/lifted.lock
+
+# The documentation site (mkdocs.yml; pages under docs/, the reference pages generated from the code at build time by
+# docs/hooks.py). Strict: a broken link, a missing page or a page left out of the nav fails. mkdocs comes from the
+# lock once it holds the docs extra (the stamp installs it); until then DOCS_DEPS installs it here if it is missing.
+DOCS_DEPS := 'mkdocs>=1.6,<2' 'mkdocs-material>=9.5,<10'
+DOCS_ENV := NO_MKDOCS_2_WARNING=1
+
+$(VENV)/.docs: $(STAMP)
+	$(BIN)/python -c 'import mkdocs, material' 2>/dev/null || $(BIN)/pip install --quiet $(DOCS_DEPS)
+	touch $@
+
+docs: $(VENV)/.docs
+	$(DOCS_ENV) $(BIN)/mkdocs build --strict
+
+docs-serve: $(VENV)/.docs
+	$(DOCS_ENV) $(BIN)/mkdocs serve
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -72,5 +88,5 @@ check: $(STAMP)
 	$(BIN)/mobman check
 
 clean:
-	rm -rf $(VENV) $(TOOLS) out build dist *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(TOOLS) out site build dist *.egg-info .pytest_cache .ruff_cache
 	find . -path ./.git -prune -o \( -name __pycache__ -o -name '*.nbi' -o -name '*.nbc' \) -print0 | xargs -0 rm -rf

@@ -1,7 +1,7 @@
 """mobman-mj: a physics testbed for motion/force control of wheeled mobile manipulators.
 
 MuJoCo simulates the true plant; Pinocchio holds the nominal model the
-controllers use. See the README for the data flow of one control step.
+controllers use. See docs/control-step.md for the data flow of one control step.
 
 The public interface of a control law is importable from here (loaded on first use, so that
 ``import mobman_mj`` stays cheap)::

@@ -2,7 +2,8 @@
 
 Each bound keeps a run's memory and time independent of a number typed in a file or on the command line:
 a value beyond one is bad input (``ScenarioError`` or ``InvalidParameterError`` naming it, exit status 2),
-never an allocation that fails or a run that does not end. The README's "Limits" section lists them.
+never an allocation that fails or a run that does not end. The documentation lists them (docs/running.md, "Limits";
+the scenario reference, generated from this module).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The closed loop at the plant's timestep: the data flow of one step, the disturbance, and the Trajectory.
 
-One step (see README)::
+One step (see docs/control-step.md)::
 
     faults.world              fault starts and ends (events); the plant faults change the world
     plant.measure_flat        the true measurement (plant_interface.PlantInterface)

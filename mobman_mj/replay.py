@@ -22,7 +22,7 @@ Before anything runs, the recorded provenance is compared with this environment'
   so. A fact this module does not know refuses too.
 * ``WARNS``: this package's version, git commit and uncommitted changes (the code is what a replay checks:
   running another commit is the point of asking), and rerun-sdk's version (the recording only).
-* ``IGNORES``: the CPU's model and flags: a run's numbers are the same on every x86-64 CPU by design (README,
+* ``IGNORES``: the CPU's model and flags: a run's numbers are the same on every x86-64 CPU by design (docs/portable.md,
   "Same numbers on every CPU").
 
 A run is rerun without a recording or figures unless the original has them (a replay is about numbers), with

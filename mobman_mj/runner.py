@@ -234,7 +234,7 @@ def versions() -> dict[str, str]:
 
 def determinism_info() -> dict[str, str]:
     """What bit-for-bit reproducibility depends on: MuJoCo's build and the CPU architecture (its SIMD flags are
-    recorded; the loop's own arithmetic does not depend on them, see README "Same numbers on every CPU")."""
+    recorded; the loop's own arithmetic does not depend on them, see docs/portable.md, "Same numbers on every CPU")."""
     flags = ""
     try:
         with open("/proc/cpuinfo") as f:

@@ -4,7 +4,7 @@ the details of each run (peak error per coordinate and of the force from the fau
 end, recovery time, why a run aborted).
 
     python scripts/fault_table.py                 # print both tables
-    python scripts/fault_table.py --readme        # also put them into README.md between the fault-table markers
+    python scripts/fault_table.py --docs          # also put them into docs/faults.md between the fault-table markers
     python scripts/fault_table.py --sweep out/sweeps/fault_magnitude   # a fault-magnitude sweep's table instead
 
 The last reads a sweep's results.parquet (``mobman sweep fault_magnitude``): recovery time or abort per law
@@ -22,7 +22,7 @@ from mobman_mj import scenario as scn
 from mobman_mj.runner import run_scenario
 
 LAWS = ("adaptive_robust", "adaptive_robust_plus", "model_based")
-README = Path(__file__).resolve().parent.parent / "README.md"
+PAGE = Path(__file__).resolve().parent.parent / "docs" / "faults.md"
 BEGIN, END = "<!-- fault-table:begin -->", "<!-- fault-table:end -->"
 
 
@@ -130,7 +130,7 @@ def sweep_table(folder: Path) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--readme", action="store_true", help="also write the tables into README.md")
+    p.add_argument("--docs", action="store_true", help="also write the tables into docs/faults.md")
     p.add_argument("--sweep", type=Path, metavar="DIR", help="print a fault sweep's table from DIR/results.parquet")
     args = p.parse_args()
     if args.sweep is not None:
@@ -138,13 +138,13 @@ def main() -> None:
         return
     text = tables()
     print(text, end="")
-    if args.readme:
-        readme = README.read_text()
+    if args.docs:
+        page = PAGE.read_text()
         block = f"{BEGIN}\n{text}{END}"
-        new, n = re.subn(re.escape(BEGIN) + r".*?" + re.escape(END), lambda _: block, readme, flags=re.S)
+        new, n = re.subn(re.escape(BEGIN) + r".*?" + re.escape(END), lambda _: block, page, flags=re.S)
         if n != 1:
-            raise SystemExit(f"README.md needs one {BEGIN} ... {END} block")
-        README.write_text(new)
+            raise SystemExit(f"docs/faults.md needs one {BEGIN} ... {END} block")
+        PAGE.write_text(new)
 
 
 if __name__ == "__main__":

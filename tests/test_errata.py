@@ -1,6 +1,6 @@
 """Every erratum of the seed (design notes E1-E12) tied to evidence: one test per note that shows the reading this
 project adopts is right, or shows what the printed form does instead. Where a note's evidence lives in another
-test file, the test here says which (README: "The seed's errata, and the evidence")."""
+test file, the test here says which (docs/ideal-world.md: "The seed's errata, and the evidence")."""
 
 from __future__ import annotations
 

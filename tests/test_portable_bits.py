@@ -6,7 +6,7 @@ a last-bit difference grows into a different run within a second), ``adaptive_ro
 a surface-step fault, the ideal world and TIAGo. The loop's own arithmetic is the project's fixed-order loops
 (``mobman_mj.fixed_order``); MuJoCo and Pinocchio are compiled once for x86-64 and dispatch nothing at run time.
 What is left platform-dependent (glibc's libm picks FMA variants of sin/cos/exp on CPUs with FMA) is in the
-README, "Same numbers on every CPU".
+docs/portable.md, "Same numbers on every CPU".
 """
 
 from __future__ import annotations

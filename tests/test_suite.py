@@ -89,7 +89,7 @@ def test_payload_jump_happens_once_and_keeps_the_state_continuous():
 
 def test_wall_reference_keeps_the_constraint_solvable_with_margin():
     """Along the wall scenario's reference (platform on x = 0), |dh/dtheta_2| stays >= 0.2 m/rad, four
-    times the reduction's guard, and |theta| far from the tan(theta) singularity (README states the margin)."""
+    times the reduction's guard, and |theta| far from the tan(theta) singularity (docs/running.md states the margin)."""
     from mobman_mj.runner import build
 
     sc = scn.resolve("wall")

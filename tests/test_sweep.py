@@ -329,7 +329,7 @@ def _stop(p: subprocess.Popen) -> None:
 
 
 def test_a_loopback_scheduler_and_worker_give_the_serial_rows(issue, tmp_path):
-    """`dask scheduler` and `dask worker` started on 127.0.0.1 (as the README shows), torn down after."""
+    """`dask scheduler` and `dask worker` started on 127.0.0.1 (as docs/sweeps.md shows), torn down after."""
     sched_file = tmp_path / "scheduler.json"
     procs = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
                    str(sched_file), log=tmp_path / "scheduler.log")]  # fmt: skip
