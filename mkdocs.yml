@@ -62,10 +62,10 @@ nav:
       - Running scenarios: running.md
       - Writing a scenario file: scenario-files.md
       - Bringing your own law: own-law.md
-      # - User laws' errors: user-law-errors.md
+      - "User laws' errors, and what is refused": user-law-errors.md
       - Faults and disturbances: faults.md
       - Sweeps: sweeps.md
-      # - Sweep limits: sweep-limits.md
+      - Sweep limits: sweep-limits.md
       - Opening a recording: recordings.md
   - Outputs:
       - Metrics and provenance: metrics.md
