@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import time
+import tomllib
 import tracemalloc
 from pathlib import Path
 
@@ -353,3 +354,19 @@ def test_a_second_sweep_into_a_running_sweeps_folder_is_refused_and_no_row_is_lo
     assert len(ids) == 8 == len(set(ids)), ids  # the first sweep's 8 rows, and nothing of the second
     assert {r.run_id for r in spec.load(first).runs} == set(ids)
     assert not (out / LOCK_NAME).exists()
+
+
+@pytest.mark.parametrize(
+    ("table", "entry"),
+    [("set", '"gains.robust.K_p" = 2.0'), ("grid", '"gains.robust.K_p" = [1.0, 2.0]'),
+     ("random", 'samples = 2\n"gains.robust.K_p" = { uniform = [1.0, 2.0] }')],
+)  # fmt: skip
+def test_gains_of_a_law_the_sweep_does_not_run_are_refused(tmp_path, capsys, table, entry):
+    """A gain set, gridded or drawn for a law outside the sweep's controllers (pd, model_based) would change no
+    run: refused, naming the key and the sweep's laws."""
+    head = f"[{table}]\n"
+    text = SMALL.replace(head, f"{head}{entry}\n") if head in SMALL else f"{SMALL}\n{head}{entry}\n"
+    path = _write(tmp_path, text)
+    assert spec.from_dict(tomllib.loads(SMALL), source="small") is not None  # the sweep without the entry is fine
+    rc, _, err = cli(["sweep", str(path), "--dry-run"], capsys)
+    assert rc == 2 and f"{table}.gains.robust.K_p" in err and "pd, model_based" in err, err

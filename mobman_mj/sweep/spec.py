@@ -407,6 +407,19 @@ def _tables(data: Mapping[str, Any], extra: Mapping[str, Any], src: str):
     return fixed, grid, random, samples or 0, rseed or 0
 
 
+def _check_gains_run(*tables: tuple[str, Mapping[str, Any]], laws: Mapping[str, str], src: str) -> None:
+    """A ``gains.<law>.<key>`` set, gridded or drawn for a law the sweep does not run would change nothing: refused,
+    naming the key and the sweep's laws."""
+    for table, keys in tables:
+        for k in keys:
+            parts = k.split(".")
+            if parts[0] == "gains" and len(parts) > 1 and parts[1] not in laws:
+                raise ScenarioError(
+                    f"{table}.{k}", f"gains of a law this sweep does not run; its controllers: {', '.join(laws)}",
+                    src,
+                )  # fmt: skip
+
+
 def _runs(base: Mapping[str, Any], points, laws: Mapping[str, str], plants, seeds, source: str, src: str) -> list[Run]:
     """Every (point, law, plant, seed) fully resolved; each point's scenario validated first (a ScenarioError
     naming the field and the point)."""
@@ -459,6 +472,7 @@ def from_dict(
     plants = _names(data.get("plants", [base.plant.engine]), "plants", PLANTS, "plant", src)
     seeds = _seeds(data.get("seeds", [base.seed]), src)
     fixed, grid, random, samples, rseed = _tables(data, extra or {}, src)
+    _check_gains_run(("set", fixed), ("grid", grid), ("random", random), laws=laws, src=src)
     try:
         based = overrides.apply(scn.to_dict(base), {**fixed, "controllers": list(laws.values())}, source=base.source)
     except ScenarioError as exc:
