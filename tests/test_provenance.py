@@ -142,6 +142,11 @@ def test_the_provenance_section_and_its_hashes(cli_run):
 
 def test_the_git_commit_of_a_checkout(cli_run):
     commit = p_commit = cli_run[2]["provenance"]["mobman_mj"]["git_commit"]
+    import mobman_mj
+
+    if REPO not in Path(mobman_mj.__file__).resolve().parents:  # an installed wheel (make test-latest): no checkout
+        assert p_commit is None and cli_run[2]["provenance"]["mobman_mj"]["git_dirty"] is None
+        return
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True)
     except (OSError, subprocess.CalledProcessError):

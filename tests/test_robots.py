@@ -257,7 +257,9 @@ def test_urdf_repairs_are_reported():
 
 
 def test_link_primitives_clear_the_floor_and_the_table_at_the_press_configuration(robot):
-    """With the links allowed to touch the floor and the table, none does there: only wheels and casters touch."""
+    """With the links allowed to touch the floor and the table, none does there: only wheels and casters touch the
+    floor, and only the tip the table (it is placed on it there, within 1e-5 m: MuJoCo 4.2 finds that contact at a
+    depth of 1e-8 m, 4.0 found none)."""
     desc = robot[0]
     m = build_model(desc, link_contacts=True)
     d = mujoco.MjData(m)
@@ -266,5 +268,8 @@ def test_link_primitives_clear_the_floor_and_the_table_at_the_press_configuratio
     mujoco.mj_forward(m, d)
     floor_contacts = {m.geom(wheel_geom(m.body(m.jnt_bodyid[m.joint(j).id]).name)).id for j in desc.wheel_joints}
     floor_contacts |= {m.geom(wheel_geom(b)).id for b in desc.caster_bodies}
-    touching = {int(g) for c in d.contact[: d.ncon] for g in c.geom} - {m.geom(FLOOR_GEOM).id}
+    press = {m.geom(TIP_GEOM).id, m.geom(SURFACE_GEOM).id}
+    pairs = [{int(g) for g in c.geom} for c in d.contact[: d.ncon]]
+    assert all(pair == press for pair in pairs if pair & press), "something but the tip touches the table"
+    touching = {g for pair in pairs if pair != press for g in pair} - {m.geom(FLOOR_GEOM).id}
     assert touching == floor_contacts
