@@ -268,19 +268,10 @@ def scenario_reference() -> str:
 
 
 # --- gains and fault kinds -----------------------------------------------------------------------------------------
-def _fmt_value(v: object) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, tuple):
-        return "[" + ", ".join(f"{x:g}" for x in v) + "]"
-    if isinstance(v, float):
-        return f"{v:g}"
-    return str(v)
-
-
 def gains_reference() -> str:
     """Each registered law's ``[gains.<law>]`` keys, from its ``Gains`` dataclass (``Gains.describe()``)."""
     from mobman_mj import controllers
+    from mobman_mj.faults.base import format_value
 
     out = [_GENERATED.format(source="each law's Gains dataclass (controllers/gains.py, Gains.describe())")]
     out += ["# Gains", "", _docstring(controllers.gains).split("\n\n")[0], ""]
@@ -302,7 +293,7 @@ def gains_reference() -> str:
         out += ["| key | default | unit | range | meaning |", "|---|---|---|---|---|"]
         for d in rows:
             rng = ", ".join(x for x in (d["range"], "per coordinate" if d["per_coordinate"] else "") if x)
-            cells = (f"`{d['key']}`", f"`{_fmt_value(d['default'])}`", _cell(d["unit"]), _cell(rng), _cell(d["doc"]))
+            cells = (f"`{d['key']}`", f"`{format_value(d['default'])}`", _cell(d["unit"]), _cell(rng), _cell(d["doc"]))
             out.append("| " + " | ".join(cells) + " |")
         out.append("")
     return "\n".join(out).rstrip() + "\n"

@@ -65,3 +65,13 @@ def toml_value(v) -> str:
 def toml_text(data: dict) -> str:
     """A TOML document holding ``data`` (each top-level key on its own line, tables inline)."""
     return "".join(f"{toml_value(str(k))} = {toml_value(v)}\n" for k, v in data.items())
+
+
+def cli(argv: list[str], capsys) -> tuple[int, str, str]:
+    """Run `mobman` in-process: (exit status, stdout, stderr); no traceback in any case."""
+    from mobman_mj.cli import main
+
+    rc = main(argv)
+    out = capsys.readouterr()
+    assert "Traceback" not in out.err, out.err
+    return rc, out.out, out.err

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import toml_text
+from helpers import cli, toml_text
 
 from mobman_mj import limits, runner
 from mobman_mj import scenario as scn
@@ -39,14 +39,6 @@ def write(tmp_path: Path, data: dict, name: str = "mine.toml") -> Path:
     p = tmp_path / name
     p.write_text(toml_text(data))
     return p
-
-
-def cli(argv: list[str], capsys) -> tuple[int, str, str]:
-    """Run `mobman` in-process: (exit status, stdout, stderr); no traceback in any case."""
-    rc = main(argv)
-    out = capsys.readouterr()
-    assert "Traceback" not in out.err, out.err
-    return rc, out.out, out.err
 
 
 def edit(path: str, value):

@@ -15,10 +15,10 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from helpers import cli
 
 from mobman_mj import limits, runner
 from mobman_mj import scenario as scn
-from mobman_mj.cli import main
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.outputs import LOCK_NAME, OutputFolder
 from mobman_mj.scenario import ScenarioError
@@ -41,13 +41,6 @@ def _write(folder: Path, text: str, name: str = "sweep.toml") -> Path:
     p = folder / name
     p.write_text(text)
     return p
-
-
-def cli(argv: list[str], capsys) -> tuple[int, str, str]:
-    rc = main(argv)
-    out = capsys.readouterr()
-    assert "Traceback" not in out.err, out.err
-    return rc, out.out, out.err
 
 
 def _ids(table: Path) -> list[str]:

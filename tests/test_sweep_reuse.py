@@ -6,6 +6,7 @@ from __future__ import annotations
 import inspect
 import shutil
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -18,10 +19,17 @@ from mobman_mj.sweep import execute, results, reuse, spec
 RUN_S = 0.3  # s: every run here
 
 
-def _arrays(obj) -> dict[str, bytes]:
+#: the constraint Jacobian's sparse structure: MuJoCo fills it only for a sparse Jacobian (``mj_isSparse``); with
+#: a dense one (this robot's 10 dofs, ``jacobian = auto``) the buffers keep whatever the arena held, which differs
+#: between two datas in the same state (seen as a rare failure of the rewind test below)
+SPARSE_J = ("efc_J_colind", "efc_J_rowadr", "efc_J_rownnz", "efc_J_rowsuper")
+
+
+def _arrays(obj, model=None) -> dict[str, bytes]:
     """The bytes of every array attribute of a MuJoCo model or data. A sparse matrix's column indices
     (``<m>_colind`` beside ``<m>_rowadr`` and ``<m>_rownnz``) count only where its rows use them: MuJoCo leaves the
-    rest of that buffer as the arena had it, so two datas in the same state may differ there."""
+    rest of that buffer as the arena had it, so two datas in the same state may differ there. With the data's
+    ``model`` given and its Jacobian dense, the unused sparse structure (``SPARSE_J``) is left out."""
     out = {}
     for name in dir(obj):
         if name.startswith("_"):
@@ -38,6 +46,9 @@ def _arrays(obj) -> dict[str, bytes]:
         if isinstance(adr, np.ndarray) and isinstance(nnz, np.ndarray):
             col = getattr(obj, name)
             out[name] = b"".join(col[a : a + n].tobytes() for a, n in zip(adr.ravel(), nnz.ravel(), strict=True))
+    if model is not None and not mujoco.mj_isSparse(model):
+        for name in SPARSE_J:
+            out.pop(name, None)
     return out
 
 
@@ -100,12 +111,12 @@ def test_a_rewound_plant_is_the_built_plant_array_for_array(step_scenario):
     assert _differing(_plant_arrays(a), _plant_arrays(b)) == []
     a.reset(q0, qd0)
     b.reset(q0, qd0)
-    assert _differing(_arrays(a.data), _arrays(b.data)) == []
+    assert _differing(_arrays(a.data, a.model), _arrays(b.data, b.model)) == []
     for _ in range(200):
         for p in (a, b):
             p.actuate(tau, np.zeros(0))
             p.advance()
-    assert _differing(_arrays(a.data), _arrays(b.data)) == []
+    assert _differing(_arrays(a.data, a.model), _arrays(b.data, b.model)) == []
 
 
 def test_models_get_a_fresh_pinocchio_data_when_rewound(step_scenario):

@@ -179,7 +179,7 @@ class Fault:
                 rng.append(f"{'>' if m['strict'] else '>='} {m['minimum']:g}")
             if m["maximum"] is not None:
                 rng.append(f"{'<' if m['strict_max'] else '<='} {m['maximum']:g}")
-            default = "required" if f.default is dataclasses.MISSING else f"default {_fmt(f.default)}"
+            default = "required" if f.default is dataclasses.MISSING else f"default {format_value(f.default)}"
             extra = ", ".join(x for x in (m["unit"], *rng, default) if x)
             lines.append(f"{f.name}  [{extra}]  {m['doc']}")
         return lines
@@ -214,7 +214,7 @@ class Fault:
 
     def describe_instance(self) -> str:
         """The fault's parameters in one line, for its fault_start event."""
-        return ", ".join(f"{f.name} = {_fmt(getattr(self, f.name))}{_unit(f)}" for f in self.params())
+        return ", ".join(f"{f.name} = {format_value(getattr(self, f.name))}{_unit(f)}" for f in self.params())
 
     # --- the hooks (see the module docstring) -----------------------------------------------------------------
     def begin(self, st: FaultState, plant: Any) -> None:
@@ -231,7 +231,8 @@ class Fault:
 _END_META = {"unit": "s", "minimum": 0.0, "maximum": MAX_TIME_S, "strict": True, "strict_max": False, "whole": False}
 
 
-def _fmt(v: Any) -> str:
+def format_value(v: Any) -> str:
+    """A parameter's value as a scenario file writes it (true/false, [a, b], %g)."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, tuple):
