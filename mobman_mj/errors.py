@@ -126,3 +126,12 @@ class LawOutputError(MobmanError, TypeError):
     def __init__(self, law: str, got: object, requirement: str):
         self.law, self.got = law, got
         super().__init__(f"returned {short_repr(got)}: {requirement}")
+
+
+class LoopStateError(MobmanError, RuntimeError):
+    """A stepped closed loop (``stepper.ClosedLoop``) was asked for something its state does not allow: a step
+    before ``reset`` or after the run ended, a ``reset`` while a run is going on. ``state`` is where it stood."""
+
+    def __init__(self, action: str, state: str, remedy: str):
+        self.action, self.state = action, state
+        super().__init__(f"{action}: the loop is {state}; {remedy}")

@@ -22,7 +22,6 @@ public interface, so any plant (MuJoCo's, or another engine) runs under the same
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -30,23 +29,19 @@ import numba
 import numpy as np
 
 from mobman_mj import measurement
-from mobman_mj.chunks import BOOL_COLUMNS, COLUMNS, ChunkBuffer, Sink, allocate, columns, layout
-from mobman_mj.controllers.base import ControlInput, Controller
-from mobman_mj.controllers.user import guarded_compute, guarded_reset, is_builtin
+from mobman_mj.chunks import BOOL_COLUMNS, COLUMNS, Sink, allocate, columns, layout
+from mobman_mj.controllers.base import Controller
 from mobman_mj.dims import TWO_LINK, Dims
-from mobman_mj.errors import InvalidParameterError, MobmanError, UserLawError
+from mobman_mj.errors import InvalidParameterError, UserLawError
 from mobman_mj.faults.base import Fault
-from mobman_mj.faults.schedule import FaultSchedule
-from mobman_mj.guards import EVENT_KINDS, F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Event, Guards
+from mobman_mj.guards import EVENT_KINDS, F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Event
 from mobman_mj.layout import offsets
-from mobman_mj.limits import MAX_KEPT_EVENTS, MAX_STEPS
+from mobman_mj.limits import MAX_KEPT_EVENTS
 from mobman_mj.measurement import MEASUREMENT_NAMES
-from mobman_mj.mjwarnings import Capture
-from mobman_mj.plant import Measurement
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import Reduction
 from mobman_mj.reference import Reference, evaluate_flat
-from mobman_mj.sensors import SensorModel, Sensors
+from mobman_mj.sensors import SensorModel
 from mobman_mj.stop import StopRequest
 from mobman_mj.validation import finite_tuple
 
@@ -138,7 +133,7 @@ DIST_NONE, DIST_PARAMS, DIST_GIVEN = 0.0, 1.0, 2.0
 
 
 @numba.njit(cache=True)
-def _reference_and_input(t, refp, mb, x, fill, lx):
+def reference_and_input(t, refp, mb, x, fill, lx):
     """The reference at ``t`` into ``x`` (``Reference.evaluate`` on ``refp`` = ``Reference.flat``; none if refp is
     empty); if ``fill``, the controller's zeta, zeta' and lambda_h from the true measurement (ideal sensors: the
     force sensor's reading, ``lambda_sensed``). ``lx``: ``index_table``."""
@@ -156,7 +151,7 @@ def _reference_and_input(t, refp, mb, x, fill, lx):
 
 
 @numba.njit(cache=True)
-def _command(tau, dp, fdist, t):
+def command_ok(tau, dp, fdist, t):
     """False if tau is not finite; else the disturbance force into ``fdist`` (dp: DIST_* mode, then sin_amp,
     cos_amp, omega of ``Disturbance``, its ``force``'s arithmetic; DIST_GIVEN: fdist already holds it)."""
     for i in range(tau.shape[0]):
@@ -172,7 +167,7 @@ def _command(tau, dp, fdist, t):
 
 
 @numba.njit(cache=True)
-def _write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports, lx):
+def write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports, lx):
     """Row j of the flat chunk F (``chunks.layout``) from the measurement ``mb`` (``measurement``), the controller
     input ``x`` (the reference; what the controller received), the commanded and applied torques, the controller's
     report block ``rep`` (``Controller.report_layout``), the plant's qpos and the law's declared reports, every
@@ -343,7 +338,9 @@ def initial_state(
     return q
 
 
-def _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0, nq) -> tuple[np.ndarray, ...]:
+def check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0, nq) -> tuple[np.ndarray, ...]:
+    """``run``'s arguments checked (``InvalidParameterError`` naming the first bad one); (q0, qd0) as float arrays
+    (nq,), qd0 zeros if None."""
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise InvalidParameterError("duration_s", duration_s, "must be a positive number of seconds")
     if not (isinstance(decimation, int) and decimation >= 1):
@@ -361,8 +358,8 @@ def _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows,
     return q0, qd0
 
 
-def _disturbance_params(disturbance: Disturbance | None) -> np.ndarray:
-    """The compiled disturbance's parameters (``_command``): a plain Disturbance is computed from them; a subclass
+def disturbance_params(disturbance: Disturbance | None) -> np.ndarray:
+    """The compiled disturbance's parameters (``command_ok``): a plain Disturbance is computed from them; a subclass
     through its own ``force`` method."""
     if disturbance is None:
         return np.array([DIST_NONE, 0, 0, 0, 0, 0], dtype=float)
@@ -420,157 +417,15 @@ def run(
     or ``law``, ``SystemExit`` included, or a ``law`` output of the wrong kind, ends the run as aborted with a
     reason naming the law's file and line (``traj.law_error``); a built-in law runs bare.
     """
-    dims = reduction.dims
-    q0, qd0 = _check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0, dims.nq)
-    dt = plant.timestep
-    n = round(duration_s / dt)
-    if not 1 <= n <= MAX_STEPS:
-        raise InvalidParameterError("duration_s", duration_s, f"must be 1 to {MAX_STEPS:.0e} steps of {dt:g} s")
-    stop = stop if stop is not None else StopRequest()
-    n_reports = controller.report_values.shape[0]
-    traj = Trajectory(capacity=n, nq=plant.nq, dt=dt, keep_rows=keep_rows, n_reports=n_reports, grow=True, dims=dims)
-    chunks = ChunkBuffer(
-        nq=plant.nq, rows=min(chunk_rows, n), sinks=(traj, *sinks), total_steps=n, progress=progress,
-        n_reports=n_reports, dims=dims,
+    from mobman_mj.stepper import ClosedLoop  # the steppable loop, built on this module's pieces
+
+    loop = ClosedLoop(
+        plant=plant, reduction=reduction, controller=controller, reference=reference, q0=q0, duration_s=duration_s,
+        qd0=qd0, disturbance=disturbance, sensors=sensors, seed=seed, decimation=decimation,
+        lost_contact_timeout_s=lost_contact_timeout_s, events_at=events_at, progress=progress, sinks=sinks,
+        keep_rows=keep_rows, chunk_rows=chunk_rows, saturation_hold_s=saturation_hold_s, faults=faults, stop=stop,
+        warnings=warnings,
     )  # fmt: skip
-    lx = index_table(dims, plant.nq, n_reports, controller.report_layout)
-    guards = Guards(lost_contact_timeout_s=lost_contact_timeout_s, saturation_hold_s=saturation_hold_s)
-    plant.reset(q0, qd0)
-    law_error: UserLawError | None = None
-    if is_builtin(type(controller)):
-        compute = controller.compute
-        controller.reset()
-    else:
-        compute = guarded_compute(controller)
-        try:
-            guarded_reset(controller)
-        except UserLawError as exc:
-            law_error = exc
-
-    # the step's flat arrays: the true measurement (``measurement``), the controller's input, the disturbance
-    mo, m_size = measurement.layout(dims)
-    mb = np.zeros(m_size)
-    nq, nz, nf = dims.nq, dims.nz, dims.n_floor
-    true_m = Measurement(
-        q=mb[mo["q"] : mo["q"] + nq], qd=mb[mo["qd"] : mo["qd"] + nq],
-        wheel_normal=mb[mo["wheel_normal"] : mo["wheel_normal"] + nf],
-        contact_pos=mb[mo["contact_pos"] : mo["contact_pos"] + 3],
-    )  # fmt: skip
-    m_inc, m_tilt, m_slip, m_sensed = (mo[k] for k in ("in_contact", "tilt", "slip", "lambda_sensed"))
-    sens = Sensors(sensors or SensorModel(), seed, nq)
-    fx = FaultSchedule(faults, plant=plant, dt=dt, seed=seed, law=controller) if faults else None
-    ideal = sens.model.is_ideal and not (fx is not None and fx.senses)
-    # ideal sensors: the controller reads the measurement itself
-    seen = true_m if ideal else Measurement(q=np.zeros(nq), qd=np.zeros(nq), wheel_normal=np.zeros(nf))
-    xo, x_size = offsets(input_fields(dims))
-    x = np.zeros(x_size)
-    X_LAM, X_LAMD = xo["lambda_h"], xo["lambda_ref"]
-    inp = ControlInput(**{name: x[xo[name] : xo[name] + nz] for name in INPUT_NAMES[2:]}, dt=decimation * dt)
-    zq = dims.zeta_q
-    # a plain Reference is evaluated inside the compiled step; a subclass through its evaluate method
-    refp = reference.flat if type(reference) is Reference else np.zeros(0)
-    dp = _disturbance_params(disturbance)
-    f_dist = np.zeros(3)
-    force = f_dist if dp[0] != DIST_NONE else f_dist[:0]
-    tau = np.zeros(dims.ntau)
-    rep, reports = controller.diag.w, controller.report_values
-    F, tau_applied, qpos = chunks.F, plant.tau_applied, plant.qpos
-    evaluate, emit = reduction.evaluate, chunks.emit
-    status, reason = "running", ""
-
-    def abort(t: float, k: int, why: str) -> None:
-        nonlocal status, reason
-        status, reason = "aborted", why
-        emit(Event(t, k, "abort", why))
-
-    chunks.begin(dt)
-    t0, c0 = time.perf_counter(), time.process_time()  # CPU of every thread (a recorder's writers too)
-    mj_warnings = Capture()  # MuJoCo's warnings become events (mjwarnings), never MUJOCO_LOG.TXT
-    try:
-        with mj_warnings:
-            for msg in warnings:
-                emit(Event(plant.time, 0, "warning", msg))
-            if law_error is not None:  # its reset failed: the run ends before its first step
-                abort(plant.time, 0, str(law_error))
-            for k in range(n if law_error is None else 0):
-                t = plant.time
-                if stop.requested:
-                    status, reason = "interrupted", stop.reason
-                    emit(Event(t, k, "interrupt", reason))
-                    break
-                if events_at is not None and (msg := events_at(t)):
-                    emit(Event(t, k, "payload_change", msg))
-                if fx is not None:
-                    for ev in fx.world(t, k):
-                        emit(ev)
-                control = k % decimation == 0
-                # measure; what the controller sees; the reference
-                plant.measure_flat(mb)
-                _reference_and_input(t, refp, mb, x, ideal and control, lx)
-                if not refp.shape[0]:
-                    x[X_LAMD] = reference.evaluate(t, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot)
-                if not ideal:  # the sensors see the force sensor's reading
-                    true_m.lambda_h, true_m.in_contact = float(mb[m_sensed]), bool(mb[m_inc])
-                    true_m.tilt, true_m.slip = float(mb[m_tilt]), float(mb[m_slip])
-                    sens.sense(true_m, seen)
-                    if fx is not None and (why := fx.sense(t, seen)):
-                        abort(t, k, why)
-                        break
-                    if control:
-                        inp.zeta[:] = seen.q[zq]
-                        inp.zeta_dot[:] = seen.qd[zq]
-                        x[X_LAM] = seen.lambda_h
-                # the law, on the nominal reduced dynamics at the sensed state
-                if control:
-                    inp.t, inp.lambda_h, inp.lambda_ref = t, float(x[X_LAM]), float(x[X_LAMD])
-                    try:
-                        inp.red = evaluate(seen.q, inp.zeta_dot)
-                        tau = compute(inp)
-                    except (MobmanError, ArithmeticError) as exc:  # a guard, or arithmetic failing on a wild state
-                        abort(t, k, str(exc) if isinstance(exc, MobmanError) else f"{exc!r} at t = {t:g} s")
-                        if isinstance(exc, UserLawError):
-                            law_error = exc
-                        break
-                # the disturbance and the actuators; the row
-                if dp[0] == DIST_GIVEN:
-                    disturbance.force(t, f_dist)
-                if not _command(tau, dp, f_dist, t):
-                    abort(t, k, f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s")
-                    break
-                tau_plant = tau if fx is None else fx.actuate(t, tau)  # the actuator faults
-                clipped = plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
-                flags = _write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports, lx)
-                # events and guards (nothing to do while all is quiet: nothing clipped, in contact, wheels down)
-                if flags or not guards.quiet:
-                    events, why = guards.update(t, k, flags, true_m.wheel_normal)
-                    for ev in events:
-                        emit(ev)
-                    if why is not None:
-                        chunks.advance()  # this step's row is written
-                        abort(t, k, why)
-                        break
-                ok = plant.advance()
-                if mj_warnings.messages:
-                    for msg in mj_warnings.drain():
-                        emit(Event(t, k, "mujoco_warning", msg))
-                if not ok:
-                    chunks.advance()
-                    abort(t, k, f"the simulation diverged at t = {t:.4f} s (non-finite or unstable acceleration)")
-                    break
-                chunks.advance()
-            else:
-                if law_error is None:
-                    status = "completed"
-    except BaseException as exc:
-        status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "aborted"
-        reason = f"{type(exc).__name__}: {exc}"
-        raise
-    finally:
-        if fx is not None:
-            fx.close()
-        chunks.end(status, reason)
-        # the sinks' last writes and ends (a recorder's final send) are part of the run's cost
-        traj.wall_s = time.perf_counter() - t0
-        traj.cpu_s = time.process_time() - c0
-        traj.law_error = law_error
-    return traj
+    if loop.reset().running:
+        loop.step(loop.total_steps)  # every step in one call: its locals bound once
+    return loop.finish()
