@@ -5,6 +5,7 @@ the last row's; ``finish`` ends a run once; an ended loop refuses to step."""
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -259,3 +260,17 @@ def test_run_is_the_stepper_with_one_call():
         reference=sc.reference.build(), q0=setup.q0, duration_s=0.01,
     )  # fmt: skip
     assert traj.status == "completed" and traj.steps == 10
+
+
+def test_the_docs_example_runs():
+    text = (Path(__file__).resolve().parent.parent / "docs" / "control-step.md").read_text()
+    section = text.split("## Driving the loop step by step", 1)[1]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    assert len(code.strip().splitlines()) == 6
+    sc = scn.resolve("paper")
+    s = runner.build(sc)
+    law = make_controller(sc, "pd", s.reduction.dims)
+    names = {"ClosedLoop": ClosedLoop, "np": np, "s": s, "law": law, "ref": sc.reference.build(), "print": print}
+    exec(code, names)
+    assert names["traj"].status == "completed" and names["traj"].steps == 2000
+    assert names["obs"].steps == 1990  # observed while running: before the last call's 10 steps
