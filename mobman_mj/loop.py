@@ -17,6 +17,9 @@ A guard that trips (the H singularity, J^1 losing rank, a lost contact beyond a 
 an unstable simulation) ends the run with status "aborted" and a reason; the rows written so far reach every
 sink, and every sink's ``end`` is called even if the run raises. The loop reaches the plant only through its
 public interface, so any plant (MuJoCo's, or another engine) runs under the same guards and sinks.
+
+The step itself lives in ``stepper.ClosedLoop`` (reset, step, observe, finish), for callers that drive the loop
+one step at a time; ``run`` is its driver, every step in one call.
 """
 
 from __future__ import annotations
