@@ -136,6 +136,19 @@ def test_a_residual_adds_exactly_itself_to_the_command_before_clipping():
     plain.finish(), pushed.finish()
 
 
+def test_a_residual_goes_through_the_clipping():
+    plain, pushed = _loop(), _loop()
+    plain.reset(), pushed.reset()
+    plain.step()
+    big = np.array([1e4, 0.0, 0.0, 0.0])
+    pushed.step(residual=big)
+    law_tau, obs = plain.observe().tau_cmd, pushed.observe()
+    np.testing.assert_array_equal(obs.tau_cmd, law_tau + big)  # commanded: the whole sum
+    assert obs.tau[0] < obs.tau_cmd[0]  # applied: clipped to the wheel's range
+    np.testing.assert_array_equal(obs.tau[1:], plain.observe().tau[1:])
+    assert pushed.finish().saturated[0] and not plain.finish().saturated[0]
+
+
 def test_a_residual_of_the_wrong_size_is_refused():
     loop = _loop()
     loop.reset()
