@@ -39,10 +39,10 @@ bench: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/pytest -q -n $(WORKERS)
+	$(BIN)/pytest -q -n $(WORKERS) --dist loadgroup
 
 test-fast: $(STAMP)
-	$(BIN)/pytest -q -n $(WORKERS) -m 'not slow'
+	$(BIN)/pytest -q -n $(WORKERS) --dist loadgroup -m 'not slow'
 
 # The wheel, installed with the newest allowed releases into a fresh venv: the fast suite against that install,
 # then the commands a user runs, from a folder outside the checkout (scripts/check_install.sh).

@@ -54,4 +54,4 @@ test -s run/metrics.json && test -s run/recording.rrd
 if [ -e MUJOCO_LOG.TXT ]; then echo "check_install.sh: MUJOCO_LOG.TXT left in the user's folder" >&2; exit 1; fi
 
 cd "$repo"
-"$venv/bin/pytest" -q -n "${WORKERS:-2}" -m 'not slow' -p no:cacheprovider
+"$venv/bin/pytest" -q -n "${WORKERS:-2}" --dist loadgroup -m 'not slow' -p no:cacheprovider

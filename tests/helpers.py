@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from mobman_mj import resources
 
@@ -15,6 +17,32 @@ SURFACE = MODELS / "scene_surface.xml"
 WALL = MODELS / "scene_wall.xml"
 SCENES = {"surface": SURFACE, "wall": WALL}
 BASELINES = REPO / "tests" / "baselines"  # the project's regression baselines
+
+
+@functools.cache
+def shipped_run(scenario: str, law: str, plant: str | None = None):
+    """The full-length run of the shipped ``scenario`` with ``law`` (``plant``: the scenario's engine, or
+    "mujoco" / "ideal"), with recording, figures and rows off: a ``runner.RunResult``, computed once per test
+    process. Tests only read it.
+
+    Several test files check the same full-length runs (the regression against the baselines, the fault lists,
+    the two worlds): each test reading one carries :func:`shipped_group`'s mark, and ``make test`` runs pytest-xdist
+    with ``--dist loadgroup``, so the tests of one run land in one process and the run is simulated once.
+    """
+    from mobman_mj import scenario as scn
+    from mobman_mj.runner import run_scenario
+
+    return run_scenario(scn.resolve(scenario), law, record=False, figures=False, keep_rows=False, plant=plant)
+
+
+def shipped_group(scenario: str, law: str, plant: str | None = None) -> pytest.MarkDecorator:
+    """The xdist group of :func:`shipped_run`'s run: the tests reading it go to one test process."""
+    return pytest.mark.xdist_group(f"shipped-{scenario}-{law}-{plant or 'default'}")
+
+
+def shipped_case(scenario: str, law: str, plant: str | None = None):
+    """A ``pytest.param(scenario, law)`` in its run's group (:func:`shipped_group`), id ``scenario-law``."""
+    return pytest.param(scenario, law, marks=shipped_group(scenario, law, plant), id=f"{scenario}-{law}")
 
 
 def random_robot_states(seed: int, n: int) -> list[tuple[np.ndarray, np.ndarray]]:

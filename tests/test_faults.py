@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import shipped_case, shipped_run
 
 from mobman_mj import controllers, faults
 from mobman_mj import scenario as scn
@@ -460,10 +461,10 @@ def test_the_shipped_fault_scenarios_cover_five_kinds_of_every_category():
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("scenario", "law"), [(s, c) for s in FAULT_SCENARIOS for c in controllers.registered()]
+    ("scenario", "law"), [shipped_case(s, c) for s in FAULT_SCENARIOS for c in controllers.registered()]
 )  # fmt: skip
 def test_every_fault_scenario_with_every_law_writes_its_faults_list(scenario, law):
-    res = run_scenario(scn.resolve(scenario), law, record=False, figures=False, keep_rows=False)
+    res = shipped_run(scenario, law)  # the regression test's run, simulated once (helpers.shipped_run)
     m = res.metrics
     validate(m)
     assert [f["kind"] for f in m["faults"]] == [f.kind for f in res.scenario.faults]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import shipped_group, shipped_run
 
 from mobman_mj import controllers
 from mobman_mj import scenario as scn
@@ -18,7 +19,6 @@ from mobman_mj.plant import Plant
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import Reduction, manifold_rates
 from mobman_mj.reference import SEED
-from mobman_mj.runner import run_scenario
 
 
 def _ideal(timestep: float = 1e-3) -> tuple[IdealPlant, Reduction]:
@@ -124,13 +124,12 @@ def test_lambda_is_the_previous_steps_constraint_force():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("law", ["model_based", "robust"])
+@pytest.mark.parametrize("law", [pytest.param(c, marks=shipped_group("paper", c)) for c in ("model_based", "robust")])
 def test_the_two_worlds_agree_on_the_smooth_laws(law):
     """On the paper scenario the ideal world and MuJoCo agree for the smooth laws: each coordinate's tail RMS
     within 2 %, the force error's tail mean within 0.5 %."""
-    sc = scn.resolve("paper")
-    m = {p: run_scenario(sc, law, record=False, figures=False, keep_rows=False, plant=p).metrics
-         for p in ("mujoco", "ideal")}  # fmt: skip
+    assert scn.resolve("paper").plant.engine == "mujoco"  # the regression's run of paper is the MuJoCo world's
+    m = {"mujoco": shipped_run("paper", law).metrics, "ideal": shipped_run("paper", law, "ideal").metrics}
     for p in m.values():
         assert p["status"] == "completed"
     for z, v in m["ideal"]["tracking"]["tail_rms"].items():

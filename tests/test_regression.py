@@ -10,11 +10,10 @@ from __future__ import annotations
 import json
 
 import pytest
-from helpers import BASELINES
+from helpers import BASELINES, shipped_case, shipped_run
 
 from mobman_mj import baseline
 from mobman_mj import scenario as scn
-from mobman_mj.runner import run_scenario
 
 pytestmark = pytest.mark.slow
 
@@ -31,14 +30,12 @@ def test_every_shipped_scenario_and_controller_has_a_baseline():
         assert doc["settings"]["duration_s"] == scn.resolve(name).duration_s, "baselines are full length"
 
 
-@pytest.mark.parametrize(("scenario", "controller"), CASES, ids=[f"{s}-{c}" for s, c in CASES])
+@pytest.mark.parametrize(("scenario", "controller"), [shipped_case(s, c) for s, c in CASES])
 def test_metrics_match_the_baseline(scenario, controller):
     doc = DOCS[scenario]
     baseline.check_engine(doc, f"the baseline of {scenario}")  # another MuJoCo or Pinocchio: refused, naming both
-    sc = scn.resolve(scenario)
-    res = run_scenario(
-        sc, controller, duration_s=doc["settings"]["duration_s"], record=False, figures=False, keep_rows=False
-    )
+    assert doc["settings"]["duration_s"] == scn.resolve(scenario).duration_s  # shipped_run is full length
+    res = shipped_run(scenario, controller)
     new = {"status": res.metrics["status"], "metrics": baseline.extract(res.metrics)}
     findings = baseline.compare_run(scenario, controller, doc["runs"][controller], new)
     assert not findings, "\n".join([*map(str, findings), baseline.platform_note(doc)])
