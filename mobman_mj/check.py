@@ -62,16 +62,18 @@ import pinocchio as pin
 from mobman_mj import argtypes, resources
 from mobman_mj import nominal as nom
 from mobman_mj.coordinates import JOINTS, ROOT_JOINT, coords_to_pin, pin_to_coords, pin_velocity_map
+from mobman_mj.engine_pair import EnginePair
 from mobman_mj.errors import InvalidParameterError, ModelFileError, UnknownNameError
 from mobman_mj.limits import MAX_CHECK_STATES
 from mobman_mj.mjcf import compile_spec, flattened_xml, load_spec
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import SURFACE_GEOM, TIP_GEOM, Plant
 from mobman_mj.reduction_checks import reduction_checks
+from mobman_mj.robots.checks import robot_reduction_checks
+from mobman_mj.robots.engines import robot_pair
 from mobman_mj.variation import InertialVariation
 
 DEFAULT_MODEL = resources.scene_file("scene_surface.xml")
-TIP = "tip"
 
 #: Limits of the built-in checks (relative values are relative to the largest |entry| over the sample).
 LIMITS = {
@@ -104,47 +106,7 @@ class Check:
         return cls(name, value, float(limit), bool(value <= limit))
 
 
-# --- the two engines at a state ------------------------------------------------------
-
-
-class EnginePair:
-    """Pinocchio's and MuJoCo's models of one file, and the map between their states.
-
-    Subclasses say how a Pinocchio state ``(q_pin, v_pin)`` is written into
-    MuJoCo and what ``T`` (MuJoCo's ``qvel = T v_pin``) and ``T' v_pin`` are.
-    """
-
-    mode: str
-    description: str
-    pin_model: pin.Model
-    pin_data: pin.Data
-    mj_model: mujoco.MjModel
-    mj_data: mujoco.MjData
-    pin_tip: int | None  # Pinocchio frame id of the tip, if any
-    mj_tip: int | None  # MuJoCo site id of the tip, if any
-
-    def random_state(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        raise NotImplementedError
-
-    def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Write the state into MuJoCo's data and run ``mj_forward``."""
-        raise NotImplementedError
-
-    def velocity_map(self, q: np.ndarray) -> np.ndarray:
-        """``T`` (mj nv, pin nv)."""
-        raise NotImplementedError
-
-    def velocity_map_rate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """``T' v`` (mj nv,)."""
-        raise NotImplementedError
-
-    def _find_tip(self) -> None:
-        site = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, TIP)
-        has_frame = self.pin_model.existFrame(TIP)
-        if site >= 0 and has_frame:
-            self.mj_tip, self.pin_tip = site, self.pin_model.getFrameId(TIP)
-        else:
-            self.mj_tip = self.pin_tip = None
+# --- the two engines at a state (the base class: ``engine_pair.EnginePair``) --------------------
 
 
 class NominalPair(EnginePair):
@@ -677,8 +639,6 @@ def main(args: argparse.Namespace, file: TextIO | None = None) -> int:
     if getattr(args, "scenario", None) is not None:
         return scenario_main(args, file)
     if getattr(args, "robot", None) is not None:
-        from mobman_mj.robots.engines import robot_pair  # the robots extra's models, only when asked for
-
         pair = robot_pair(args.robot, nominal_scale=args.nominal_scale)
         ctx, checks = run_checks(pair.source, n_states=args.states, seed=args.seed, pair=pair)
         print(f"mobman check: robot {args.robot}", file=file)
@@ -709,9 +669,6 @@ def scenario_main(args: argparse.Namespace, file: TextIO) -> int:
         ctx, checks = run_checks(sc.scene_path, n_states=args.states, seed=args.seed)
         print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
         return 0 if print_checks(checks, file) else 1
-    from mobman_mj.robots.checks import robot_reduction_checks
-    from mobman_mj.robots.engines import robot_pair
-
     pair = robot_pair(sc.robot)
     ctx, checks = run_checks(pair.source, n_states=args.states, seed=args.seed, pair=pair)
     ini = sc.initial

@@ -19,6 +19,16 @@ class MobmanError(Exception):
     """Base class of every error this package raises on purpose."""
 
 
+class ScenarioError(MobmanError, ValueError):
+    """A scenario file or table is malformed; ``field`` is the dotted path of the bad entry (``reference.sin_amp``),
+    ``source`` the file (``scenario.py`` validates; the faults and the runner name their keys with it too)."""
+
+    def __init__(self, field: str, message: str, source: str = ""):
+        self.field, self.source = field, source
+        where = f"{source}: " if source else ""
+        super().__init__(f"{where}{field}: {message}")
+
+
 class ModelFileError(MobmanError):
     """An MJCF file is missing, unreadable or malformed."""
 

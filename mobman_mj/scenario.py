@@ -63,7 +63,7 @@ from mobman_mj import controllers, limits, resources
 from mobman_mj import faults as fault_kinds
 from mobman_mj.controllers.user import calling, check_gains_class, is_builtin
 from mobman_mj.dims import TWO_LINK, Dims
-from mobman_mj.errors import MobmanError, UnknownNameError, UserLawError, short_repr
+from mobman_mj.errors import MobmanError, ScenarioError, UnknownNameError, UserLawError, short_repr
 from mobman_mj.loop import Disturbance
 from mobman_mj.plant_interface import ENGINES
 from mobman_mj.reference import Reference
@@ -73,15 +73,6 @@ from mobman_mj.variation import InertialVariation, Payload
 MODELS = resources.models_dir()
 SCENARIO_DIR = resources.scenarios_dir()
 SCENES = {"surface": MODELS / "scene_surface.xml", "wall": MODELS / "scene_wall.xml"}
-
-
-class ScenarioError(MobmanError, ValueError):
-    """A scenario file or table is malformed; ``field`` is the dotted path of the bad entry."""
-
-    def __init__(self, field: str, message: str, source: str = ""):
-        self.field, self.source = field, source
-        where = f"{source}: " if source else ""
-        super().__init__(f"{where}{field}: {message}")
 
 
 # --- the schema ---------------------------------------------------------------------------------

@@ -15,7 +15,18 @@ Each acts where it belongs:
 error, recovery time and survival for metrics.json.
 """
 
-from mobman_mj.faults.base import ACTUATOR, PLANT, SENSOR, ActuatorFault, Fault, FaultState, PlantFault, SensorFault
+from mobman_mj.errors import InvalidParameterError, ScenarioError
+from mobman_mj.faults.base import (
+    ACTUATOR,
+    PLANT,
+    SENSOR,
+    ActuatorFault,
+    Fault,
+    FaultState,
+    PlantFault,
+    SensorFault,
+    tag,
+)
 from mobman_mj.faults.metrics import FaultMetrics, from_trajectory
 from mobman_mj.faults.registry import BUILTIN, KINDS, make
 from mobman_mj.faults.schedule import FaultSchedule
@@ -30,16 +41,11 @@ def scene_edits(faults, source: str = "") -> list:
     """The ``MjSpec`` edits the plant faults need (``Plant.from_mjcf(spec_edits=...)``), each with its fault's tag;
     a parameter the scene refuses (an edge axis off the surface plane) is a ``ScenarioError`` naming
     ``faults[i].<parameter>`` (in ``source``)."""
-    from mobman_mj.errors import InvalidParameterError
-    from mobman_mj.faults.base import tag
-
     def edit_of(i: int, f: PlantFault):
         def edit(spec) -> None:
             try:
                 f.edit_spec(spec, tag(i))
             except InvalidParameterError as exc:
-                from mobman_mj.scenario import ScenarioError  # (the scenario module imports this one)
-
                 raise ScenarioError(f"faults[{i}].{exc.name}", str(exc), source) from None
 
         return edit

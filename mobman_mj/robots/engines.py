@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from mobman_mj.check import EnginePair
+from mobman_mj.engine_pair import EnginePair
 from mobman_mj.errors import InvalidParameterError, ModelFileError
 from mobman_mj.robots import get
 from mobman_mj.robots.description import RobotDescription
