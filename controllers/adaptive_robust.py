@@ -31,6 +31,15 @@ kg m^2 on the wrist roll) a gain that covers the platform's ``mu`` drives the
 wrist's discrete loop unstable at the plant's timestep; through M^_L each
 coordinate gets the gain its inertia can take.
 
+Its default therefore depends on the robot: off on an arm of two joints (the seed's robot, where the law is
+the printed one and its runs keep their numbers), on for an arm of more. Measured on TIAGo (``tiago_table``,
+gains ``K_p = { scale_by_inertia = 10 }``): off, the wrist's joints drift (tail RMS 0.23 and 0.29 rad on
+arm_5 and arm_6) and the run aborts at 13.5 s, the tip's contact lost; on, it completes, every coordinate's
+tail RMS at most 0.0044 m or rad (its force error, 23 N RMS, is the printed force loop's, as for
+``model_based`` and ``robust`` there). A new robot's arm, given only inertia-scaled gains, spans its M_L's
+orders of magnitude as TIAGo's does, so on is the default that works there; ``inertia_metric = false`` in a
+scenario still gives the printed law.
+
 Compiled; its plain NumPy reference is ``tests/reference_laws.py``.
 """
 
@@ -84,8 +93,11 @@ class AdaptiveRobustGains(MotionForceGains):
                               doc="leakage at t = 0: omega_scale / (1 + t)^2")  # fmt: skip
     omega_floor: float = gain(0.0, unit="1/s", minimum=0.0, doc="lower bound of the leakage (note E12; seed: 0)")
     feedforward: bool = gain(False, unit="", doc="add the nominal Phi^ of (26) to L^T u_a (seed: false)")
-    inertia_metric: bool = gain(False, unit="", doc="measure r in the nominal M_L's metric (see the module "
-                                "docstring; seed: false)")  # fmt: skip
+    inertia_metric: bool | None = gain(
+        "false on an arm of 2 joints, true on more", unit="", robot_default=lambda dims: dims.n_arm > 2,
+        doc="measure r in the nominal M_L's metric (see the module docstring: why it is on for arms of more than "
+        "two joints; seed: false)",
+    )  # fmt: skip
 
 
 class AdaptiveRobust(CompiledLaw):

@@ -26,9 +26,10 @@ from mobman_mj.controllers.gains import gain
 @dataclass(frozen=True)
 class AdaptiveRobustPlusGains(AdaptiveRobustGains):
     K_zeta: float | tuple[float, ...] = gain(2.0, per_coordinate=True, unit="1/s", minimum=0.0, strict=True,
+                                             inertia_unit="1/(kg s), 1/(kg m^2 s)",
                                              doc="zeta_r' = zeta_ref' - K_zeta e")  # fmt: skip
     K_p: float | tuple[float, ...] = gain(20.0, per_coordinate=True, unit="N s/m, N m s/rad", minimum=0.0,
-                                          strict=True, doc="on r = e' + K_zeta e")  # fmt: skip
+                                          strict=True, inertia_unit="1/s", doc="on r = e' + K_zeta e")  # fmt: skip
     K_f: float = gain(0.5, unit="1", minimum=0.0, doc="u_b per N of force error e_lambda")
     K_fi: float = gain(20.0, unit="1/s", minimum=0.0, doc="on the integral of e_lambda (note E5)")
     compensate_bias: bool = gain(True, unit="", doc="add the nominal -Z (C^1 zeta' + G^1 - u_a) to u_b (E5)")

@@ -31,10 +31,11 @@ from mobman_mj.reduction import R_GL, field_vec
 @dataclass(frozen=True)
 class PDGains(MotionForceGains):
     K_pd: float | tuple[float, ...] = gain(
-        20.0, per_coordinate=True, unit="N/m, N m/rad", minimum=0.0, strict=True, doc="stiffness on e"
-    )
+        20.0, per_coordinate=True, unit="N/m, N m/rad", minimum=0.0, strict=True, doc="stiffness on e",
+        inertia_unit="1/s^2",
+    )  # fmt: skip
     K_dd: float | tuple[float, ...] = gain(
-        20.0, per_coordinate=True, unit="N s/m, N m s/rad", minimum=0.0, doc="damping on e'"
+        20.0, per_coordinate=True, unit="N s/m, N m s/rad", minimum=0.0, doc="damping on e'", inertia_unit="1/s"
     )
 
 

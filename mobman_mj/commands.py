@@ -159,6 +159,8 @@ def _run(args: argparse.Namespace) -> int:
 
 def _view(sc, name: str, args: argparse.Namespace) -> int:
     """Run with MuJoCo's passive viewer (interactive; needs a display)."""
+    from functools import partial
+
     import mujoco.viewer
 
     from mobman_mj.loop import run
@@ -166,13 +168,14 @@ def _view(sc, name: str, args: argparse.Namespace) -> int:
     from mobman_mj.scenario import make_controller
 
     setup = build(sc)
+    law = make_controller(sc, name, setup.reduction.dims, inertia=partial(setup.reduction.inertia_diagonal, setup.q0))
     with mujoco.viewer.launch_passive(setup.plant.model, setup.plant.data) as viewer:
 
         def sync(step: int, total: int) -> None:
             viewer.sync()
 
         tr = run(
-            plant=setup.plant, reduction=setup.reduction, controller=make_controller(sc, name, setup.reduction.dims),
+            plant=setup.plant, reduction=setup.reduction, controller=law,
             reference=sc.reference.build(), q0=setup.q0, duration_s=args.duration or sc.duration_s,
             disturbance=sc.disturbance.build(), sensors=sc.sensors.build(), events_at=setup.events_at,
             progress=sync, chunk_rows=20, keep_rows=False, faults=sc.faults or None,

@@ -570,6 +570,14 @@ class Reduction:
         _phase2(theta, self._l, self._r, self._n, self._M, C, G, dJtip, w, ix)
         return o
 
+    def inertia_diagonal(self, q: np.ndarray) -> np.ndarray:
+        """The diagonal of the nominal ``M_L = L^T M^1 L`` (eq. (17)) at nominal coordinates ``q`` (5 + n,), a new
+        array (nz,) (kg on a metre coordinate, kg m^2 on a radian one): what a gain written
+        ``{ scale_by_inertia = k }`` scales (``controllers.gains``). M_L does not depend on the rates; this
+        evaluates at rest and leaves the last ``evaluate``'s outputs overwritten."""
+        ML = self.evaluate(np.asarray(q, dtype=float), np.zeros(self.dims.nz)).ML
+        return np.array([ML[i, i] for i in range(self.dims.nz)])
+
     @property
     def tip_position(self) -> np.ndarray:
         """The tip frame's world position (3,) (m) at the last ``evaluate``, a copy."""

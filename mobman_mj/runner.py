@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import json
 import math
 import platform
@@ -385,7 +386,8 @@ def run_scenario(
     clock = time.perf_counter()
     setup = build(scenario) if models is None else build(scenario, models=models)  # (the seam tests patch)
     try:
-        ctrl: Any = make_controller(scenario, controller, setup.reduction.dims)
+        start_inertia = functools.partial(setup.reduction.inertia_diagonal, setup.q0)  # (scale_by_inertia gains)
+        ctrl: Any = make_controller(scenario, controller, setup.reduction.dims, inertia=start_inertia)
         law_error = None
     except UserLawError as exc:  # the user's law cannot be built: the run ends before its first step
         ctrl, law_error = None, exc

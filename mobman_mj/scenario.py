@@ -61,6 +61,7 @@ from typing import Any
 
 from mobman_mj import controllers, limits, resources
 from mobman_mj import faults as fault_kinds
+from mobman_mj.controllers.gains import SCALE_BY_INERTIA, resolve_inertia_scaled
 from mobman_mj.controllers.user import calling, check_gains_class, is_builtin
 from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import MobmanError, ScenarioError, UnknownNameError, UserLawError, short_repr
@@ -233,10 +234,21 @@ def law_of(scenario: Scenario, spec: str) -> type[controllers.Controller]:
     return controllers.resolve(spec, base_dir=base)
 
 
-def make_controller(scenario: Scenario, spec: str, dims: Dims = TWO_LINK) -> controllers.Controller:
+def make_controller(
+    scenario: Scenario,
+    spec: str,
+    dims: Dims = TWO_LINK,
+    *,
+    inertia: typing.Callable[[], typing.Sequence[float]] | typing.Sequence[float] | None = None,
+) -> controllers.Controller:
     """Build the law ``spec`` names for a robot of ``dims`` (default: the seed's 2-link robot) with the
     scenario's ``[gains.<law name>]`` applied over its defaults (a per-coordinate gain's list must have
     ``dims.nz`` entries: else a ``ScenarioError`` naming it).
+
+    ``inertia``: the nominal M_L's diagonal at the run's start (nz,), or a function of no argument giving it
+    (``Reduction.inertia_diagonal`` at the start state; called only if a gain needs it), for the gains written
+    ``{ scale_by_inertia = k }`` (``controllers.gains.resolve_inertia_scaled``); such a gain without it is a
+    ``ScenarioError`` naming the gain.
 
     A user's law (``controllers.user``) that fails to build, its ``Gains`` not a ``Gains`` dataclass or any
     exception but a ``MobmanError`` from its ``__init__`` (``SystemExit`` included), raises ``UserLawError``
@@ -254,7 +266,13 @@ def make_controller(scenario: Scenario, spec: str, dims: Dims = TWO_LINK) -> con
             raise ScenarioError(
                 f"{where}.{k}", f"unknown gain; valid for {law.name}: {', '.join(valid)}", scenario.source
             )
+    scaled = [k for k, v in table.items() if isinstance(v, Mapping)]
+    if scaled and inertia is None:
+        raise ScenarioError(f"{where}.{scaled[0]}", f"{SCALE_BY_INERTIA} needs the nominal M_L at the run's start "
+                            "(make_controller(..., inertia=...))", scenario.source)  # fmt: skip
     try:
+        if scaled:
+            table = resolve_inertia_scaled(law.Gains, table, inertia)
         with calling(law, "__init__") if user else contextlib.nullcontext():
             return law(dims=dims, **table)
     except (MobmanError, UserLawError) as exc:
@@ -285,7 +303,9 @@ _CHECKED_GAINS: dict[tuple[Any, str, Dims], None] = {}
 
 
 def _check_gains(scenario: Scenario, spec: str, dims: Dims) -> None:
-    """``make_controller`` for its errors only, once per law, gains table and robot."""
+    """``make_controller`` for its errors only, once per law, gains table and robot (a gain written
+    ``{ scale_by_inertia = k }`` is checked as k times unit inertias: its form and its factor's range; the run
+    scales by the start's)."""
     law = law_of(scenario, spec)
     try:
         memo = (law, json.dumps(scenario.gains.get(law.name, {}), sort_keys=True, default=repr), dims)
@@ -293,7 +313,7 @@ def _check_gains(scenario: Scenario, spec: str, dims: Dims) -> None:
         memo = None
     if memo is not None and memo in _CHECKED_GAINS:
         return
-    make_controller(scenario, spec, dims)
+    make_controller(scenario, spec, dims, inertia=(1.0,) * dims.nz)
     if memo is not None:
         if len(_CHECKED_GAINS) > 4096:
             _CHECKED_GAINS.clear()

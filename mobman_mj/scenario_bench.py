@@ -16,6 +16,7 @@ The ratio printed is the median over batches of each loop run over the raw batch
 
 from __future__ import annotations
 
+import functools
 import time
 
 import mujoco
@@ -45,7 +46,7 @@ def scenario_loop(name: str, controller: str, *, steps: int, repeat: int) -> dic
     setup = build(sc)
     plant, red = setup.plant, setup.reduction
     dims = red.dims
-    law = scn.make_controller(sc, controller, dims)
+    law = scn.make_controller(sc, controller, dims, inertia=functools.partial(red.inertia_diagonal, setup.q0))
     reference = sc.reference.build()
     run(plant=plant, reduction=red, controller=law, reference=reference, q0=setup.q0, duration_s=SETTLE_S,
         disturbance=sc.disturbance.build(), keep_rows=False)  # fmt: skip

@@ -277,8 +277,10 @@ def gains_reference() -> str:
     out += ["# Gains", "", _docstring(controllers.gains).split("\n\n")[0], ""]
     out += [
         "A scenario sets them in `[gains.<law>]` (or `--set gains.<law>.<key>=VALUE`); keys left out keep "
-        "their defaults. A gain marked *per coordinate* is one number for every coordinate of zeta or a list "
-        "with one entry each. `mobman list --gains` prints the same.",
+        "their defaults. A gain marked *per coordinate* is one number for every coordinate of zeta, a list "
+        "with one entry each, or `{ scale_by_inertia = k }`: k times the nominal M_L's diagonal at the start, "
+        "per coordinate (k in the unit of the column *scale_by_inertia*, the gain's unit divided by the "
+        "inertia's: kg on a metre coordinate, kg m^2 on a radian one). `mobman list --gains` prints the same.",
         "",
     ]
     external = controllers.registry.entry_point_laws()
@@ -290,10 +292,12 @@ def gains_reference() -> str:
         if not rows:
             out += ["No gains.", ""]
             continue
-        out += ["| key | default | unit | range | meaning |", "|---|---|---|---|---|"]
+        out += ["| key | default | unit | range | scale_by_inertia | meaning |", "|---|---|---|---|---|---|"]
         for d in rows:
             rng = ", ".join(x for x in (d["range"], "per coordinate" if d["per_coordinate"] else "") if x)
-            cells = (f"`{d['key']}`", f"`{format_value(d['default'])}`", _cell(d["unit"]), _cell(rng), _cell(d["doc"]))
+            scaled = _cell(d["inertia_unit"]) if d["per_coordinate"] else ""
+            cells = (f"`{d['key']}`", f"`{format_value(d['default'])}`", _cell(d["unit"]), _cell(rng), scaled,
+                     _cell(d["doc"]))  # fmt: skip
             out.append("| " + " | ".join(cells) + " |")
         out.append("")
     return "\n".join(out).rstrip() + "\n"

@@ -41,6 +41,7 @@ def scene_edits(faults, source: str = "") -> list:
     """The ``MjSpec`` edits the plant faults need (``Plant.from_mjcf(spec_edits=...)``), each with its fault's tag;
     a parameter the scene refuses (an edge axis off the surface plane) is a ``ScenarioError`` naming
     ``faults[i].<parameter>`` (in ``source``)."""
+
     def edit_of(i: int, f: PlantFault):
         def edit(spec) -> None:
             try:
