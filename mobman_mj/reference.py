@@ -4,7 +4,8 @@ Each coordinate of zeta (the seed's robot: [y, theta, theta_1]; an arm of n join
 
     zeta_d,i(t) = offset_i + rate_i t + sin_amp_i sin(omega_i t) + cos_amp_i cos(omega_i t)
 
-(m or rad; rate in m/s or rad/s; omega in rad/s). The seed's Section IV is
+(m or rad; rate in m/s or rad/s; omega in rad/s); a scenario that leaves ``offset`` out gets the start
+configuration's zeta (``scenario.start_zeta``). The seed's Section IV is
 ``y_d = 1.5 sin t``, ``theta_d = sin t``, ``theta_1d = pi/4 (1 - cos t)``,
 ``lambda_hd = 10 N``: ``SEED``.
 """

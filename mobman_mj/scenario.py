@@ -22,7 +22,8 @@ it must be::
     [initial]      x, y (m), theta, theta1 (rad); theta_2 is solved onto the constraint (note E7); a described
                    robot: x, y, theta and arm (its n joints, rad), the dependent one solved onto the table
     [reference]    offset, rate, sin_amp, cos_amp, omega: one number per coordinate of zeta each (y, theta,
-                   theta1; a described robot: 1 + n, ``dims.Dims.zeta_names``; left out: the default for each);
+                   theta1; a described robot: 1 + n, ``dims.Dims.zeta_names``; left out: the default for each,
+                   the offset's the start configuration's zeta, ``start_zeta``);
                    lambda_hd_n (N); lambda_step_n (N), lambda_step_time_s (s)   -> reference.Reference
     [nominal]      scale, body_scales = {link2 = 0.9}, payload_kg   (the controller's model error)
     [plant]        engine ("mujoco" or "ideal"), force_sensor ("contact" or, on a described robot, "wrist"),
@@ -98,9 +99,9 @@ class Initial:
 
 @dataclass(frozen=True)
 class ReferenceSpec:
-    """See ``reference.Reference``; defaults are a constant zeta_d = 0 and 10 N."""
+    """See ``reference.Reference``; defaults are a constant zeta_d at the start configuration and 10 N."""
 
-    offset: PerCoordinate = ()  # (): 0 for every coordinate of zeta (``_sized``)
+    offset: PerCoordinate = ()  # (): the start's zeta (``start_zeta``: ``_sized``)
     rate: PerCoordinate = ()  # (): 0
     sin_amp: PerCoordinate = ()  # (): 0
     cos_amp: PerCoordinate = ()  # (): 0
@@ -651,14 +652,34 @@ def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
     return sc
 
 
-#: what a per-coordinate vector left out means, for every coordinate of zeta
-_PER_COORDINATE_DEFAULTS = {"offset": 0.0, "rate": 0.0, "sin_amp": 0.0, "cos_amp": 0.0, "omega": 1.0}
+#: what a per-coordinate vector left out means, for every coordinate of zeta (``reference.offset``: the start's,
+#: ``start_zeta``)
+_PER_COORDINATE_DEFAULTS = {"rate": 0.0, "sin_amp": 0.0, "cos_amp": 0.0, "omega": 1.0}
 _SETTLE_BAND_DEFAULT = 0.02
+
+
+def start_zeta(sc: Scenario, dims: Dims) -> tuple[float, ...]:
+    """zeta (nz,) (m, rad) at the scenario's start, as ``[initial]`` gives it: the nominal coordinates
+    ``q = [x, y, theta, wheel_R, wheel_L, arm ...]`` (5 + n,) with the arm at ``theta1`` (the seed's robot) or
+    ``arm`` (a described robot; left out: its press configuration), read at ``dims.zeta_q``. The dependent
+    coordinate, which the run solves onto the constraint, is not in zeta: this is the start the run has."""
+    ini = sc.initial
+    if sc.robot:
+        from mobman_mj.robots import ROBOTS
+
+        arm = ini.arm or ROBOTS[sc.robot].press_configuration
+    else:
+        arm = (ini.theta1,) + (0.0,) * (dims.n_arm - 1)  # (theta2, the dependent one, is not in zeta)
+    q = (ini.x, ini.y, ini.theta, 0.0, 0.0, *arm)
+    return tuple(float(q[i]) for i in dims.zeta_q)
 
 
 def _sized(sc: Scenario) -> Scenario:
     """The per-coordinate vectors left out (empty) filled with their defaults, one per coordinate of zeta (3 for the
-    2-link robot, 1 + n for a described robot of n arm joints)."""
+    2-link robot, 1 + n for a described robot of n arm joints); ``reference.offset`` left out is the start's zeta
+    (``start_zeta``), so that a reference needs only the amplitudes and frequencies of the coordinates it moves.
+    Such an offset is marked as the start's: ``to_dict`` leaves it out again, so a changed ``[initial]`` (an
+    override, a sweep's point) moves it along."""
     nz = 3
     if sc.robot:
         from mobman_mj.robots import ROBOTS
@@ -666,10 +687,14 @@ def _sized(sc: Scenario) -> Scenario:
         if sc.robot not in ROBOTS:
             raise ScenarioError("robot", f"must be one of {', '.join(ROBOTS)}; got {short_repr(sc.robot)}", sc.source)
         nz = 1 + len(ROBOTS[sc.robot].arm_joints)
-    ref = {k: v for k, v in _PER_COORDINATE_DEFAULTS.items() if not getattr(sc.reference, k)}
+    ref = {k: (v,) * nz for k, v in _PER_COORDINATE_DEFAULTS.items() if not getattr(sc.reference, k)}
+    if not sc.reference.offset:
+        ref["offset"] = start_zeta(sc, scenario_dims(sc) if sc.robot else TWO_LINK)
     changes: dict[str, Any] = {}
     if ref:
-        changes["reference"] = dataclasses.replace(sc.reference, **{k: (v,) * nz for k, v in ref.items()})
+        changes["reference"] = dataclasses.replace(sc.reference, **ref)
+        if "offset" in ref:
+            object.__setattr__(changes["reference"], "_offset_from_start", True)
     if not sc.settle_band:
         changes["settle_band"] = (_SETTLE_BAND_DEFAULT,) * nz
     return dataclasses.replace(sc, **changes) if changes else sc
@@ -679,6 +704,8 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
     """The scenario as TOML-ready data (``from_dict(to_dict(sc))`` gives ``sc`` back)."""
     d = dataclasses.asdict(sc)
     d.pop("source")
+    if getattr(sc.reference, "_offset_from_start", False):
+        d["reference"]["offset"] = []  # (the start's: resolved again from [initial] by from_dict)
     d["plant"]["payload_steps"] = [dict(s) for s in d["plant"]["payload_steps"]]
     d["faults"] = [f.to_table() for f in sc.faults]
     return d
