@@ -19,7 +19,8 @@ What is checked:
 Trajectories on both manifolds are built exactly: zeta(t) is prescribed in closed form,
 x(t) is the integral of the nonholonomic constraint x' = -tan(theta) y' (Gauss-Legendre
 quadrature, accurate to rounding), the wheel angles the integral of the rolling rates,
-and theta_2(t) solves h(q(t)) = 0 (Reduction.solve_dependent).
+and theta_2(t) solves h(q(t)) = 0 (Reduction.solve_dependent): ``trajectories.Trajectory``, shared with
+test_reduction_n.py.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from trajectories import Trajectory
 
 from mobman_mj import resources
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
@@ -189,54 +191,6 @@ def reference(sc: Scene, q: np.ndarray, zd: np.ndarray) -> dict[str, np.ndarray]
 
 # --- exact trajectories on both manifolds -----------------------------------------------------
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(40)
-
-
-def _integral(f, t: float) -> np.ndarray:
-    """int_0^t f(s) ds by 40-point Gauss-Legendre (f vectorised, smooth on [0, t])."""
-    s = 0.5 * t * (_GL_X + 1.0)
-    return 0.5 * t * (f(s) @ _GL_W)
-
-
-@dataclass
-class Trajectory:
-    """zeta(t) = zeta0 + amp sin(omega t + phase) + rate t, and the q(t) that realises it."""
-
-    sc: Scene
-    q0: np.ndarray  # x, phi_R, phi_L at t = 0 and the guess for theta_2
-    zeta0: np.ndarray
-    amp: np.ndarray
-    omega: np.ndarray
-    phase: np.ndarray
-    rate: np.ndarray
-
-    def zeta(self, t):
-        t = np.asarray(t, dtype=float)[..., None]
-        return self.zeta0 + self.amp * np.sin(self.omega * t + self.phase) + self.rate * t
-
-    def zetad(self, t):
-        t = np.asarray(t, dtype=float)[..., None]
-        return self.amp * self.omega * np.cos(self.omega * t + self.phase) + self.rate
-
-    def _platform_rates(self, s: np.ndarray) -> np.ndarray:
-        """(x', phi_R', phi_L') (3, len(s)) from the constraints: x' = -tan(theta) y', rolling wheels."""
-        z, zd = self.zeta(s), self.zetad(s)
-        l, r = self.sc.red.geometry.half_axle_m, self.sc.red.geometry.wheel_radius_m
-        fwd = zd[:, 0] / np.cos(z[:, 1])  # the forward speed y' / cos(theta)
-        return np.stack([-np.tan(z[:, 1]) * zd[:, 0], (fwd + l * zd[:, 1]) / r, (fwd - l * zd[:, 1]) / r])
-
-    def q(self, t: float) -> np.ndarray:
-        z = self.zeta(t)
-        q = self.q0.copy()
-        q[[0, 3, 4]] += _integral(self._platform_rates, t)
-        q[1], q[2], q[5] = z
-        q[6] = self.sc.red.solve_dependent(q)
-        return q
-
-    def state(self, t: float):
-        """(q, zeta') at t."""
-        return self.q(t), self.zetad(t)
-
 
 def trajectories(sc: Scene, *, accelerating: bool = True) -> list[Trajectory]:
     """Two smooth trajectories on both manifolds; with accelerating=False, zeta'' = 0 (zeta linear in t)."""
@@ -257,7 +211,7 @@ def trajectories(sc: Scene, *, accelerating: bool = True) -> list[Trajectory]:
         if sc.name == "wall":
             amp = amp * 0.3  # stay where the tip reaches the wall
             rate = rate * 0.3
-        out.append(Trajectory(sc, q0, zeta0, amp, omega, phase, rate))
+        out.append(Trajectory(sc.red, q0, zeta0, amp, omega, phase, rate))
     return out
 
 

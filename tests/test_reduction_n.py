@@ -11,7 +11,8 @@ One identity per test, on both robots (parameterised over ``ROBOTS``, so a new r
 
 Trajectories are exact: zeta(t) in closed form, the other planar coordinate the integral of the nonholonomic
 constraint (x' = -tan(theta) y' facing +y, y' = tan(theta) x' facing +x; Gauss-Legendre quadrature), the wheels
-the integral of the rolling rates, the dependent coordinate solving h(q(t)) = 0.
+the integral of the rolling rates, the dependent coordinate solving h(q(t)) = 0 (``trajectories.Trajectory``, shared
+with test_reduction.py; each file keeps its own NumPy reference).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from functools import cache
 import numpy as np
 import pinocchio as pin
 import pytest
+from trajectories import Trajectory
 
 from mobman_mj import resources
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
@@ -202,51 +204,6 @@ def test_property_2_2_M_L_is_symmetric_positive_definite(robot):
 
 # --- along exact trajectories -----------------------------------------------------------------------
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(40)
-
-
-def _integral(f, t: float) -> np.ndarray:
-    s = 0.5 * t * (_GL_X + 1.0)
-    return 0.5 * t * (f(s) @ _GL_W)
-
-
-@dataclass
-class Trajectory:
-    """zeta(t) = zeta0 + amp sin(omega t + phase), and the q(t) on both manifolds that realises it."""
-
-    rb: Robot
-    q0: np.ndarray
-    zeta0: np.ndarray
-    amp: np.ndarray
-    omega: np.ndarray
-    phase: np.ndarray
-
-    def zeta(self, t):
-        t = np.asarray(t, dtype=float)[..., None]
-        return self.zeta0 + self.amp * np.sin(self.omega * t + self.phase)
-
-    def zetad(self, t):
-        t = np.asarray(t, dtype=float)[..., None]
-        return self.amp * self.omega * np.cos(self.omega * t + self.phase)
-
-    def _platform_rates(self, s: np.ndarray) -> np.ndarray:
-        """(the other planar coordinate's rate, phi_R', phi_L') (3, len(s)) from the constraints."""
-        z, zd = self.zeta(s), self.zetad(s)
-        g = self.rb.red.geometry
-        l, r = g.half_axle_m, g.wheel_radius_m
-        fwd = zd[:, 0] / np.cos(z[:, 1])  # the forward speed
-        other = -np.tan(z[:, 1]) * zd[:, 0] if self.rb.dims.along == "y" else np.tan(z[:, 1]) * zd[:, 0]
-        return np.stack([other, (fwd + l * zd[:, 1]) / r, (fwd - l * zd[:, 1]) / r])
-
-    def q(self, t: float) -> np.ndarray:
-        d = self.rb.dims
-        other = 0 if d.along == "y" else 1
-        q = self.q0.copy()
-        q[[other, 3, 4]] += _integral(self._platform_rates, t)
-        q[d.zeta_q] = self.zeta(t)
-        q[5 + d.dependent] = self.rb.red.solve_dependent(q)
-        return q
-
 
 def trajectories(rb: Robot) -> list[Trajectory]:
     rng = np.random.default_rng(13)
@@ -256,7 +213,7 @@ def trajectories(rb: Robot) -> list[Trajectory]:
         amp = rng.uniform(0.05, 0.2, rb.dims.nz)
         omega = rng.uniform(0.8, 2.0, rb.dims.nz)
         phase = rng.uniform(0, 2 * math.pi, rb.dims.nz)
-        out.append(Trajectory(rb, q0, q0[rb.dims.zeta_q] - amp * np.sin(phase), amp, omega, phase))
+        out.append(Trajectory(rb.red, q0, q0[rb.dims.zeta_q] - amp * np.sin(phase), amp, omega, phase))
     return out
 
 
@@ -265,7 +222,7 @@ FD_TIMES = (0.2, 0.5)
 
 
 def _at(tr: Trajectory, t: float):
-    return tr.rb.red.evaluate(tr.q(t), tr.zetad(t))
+    return tr.red.evaluate(*tr.state(t))
 
 
 def _copy(tr: Trajectory, t: float, field: str) -> np.ndarray:
