@@ -114,7 +114,9 @@ def test_per_coordinate_gains_hold_what_was_given_until_sized():
         controllers.MotionForceGains(K_zeta=[1.0, 0.0])
     with pytest.raises(ValueError, match="per_coordinate or of a fixed length"):
         controllers.gain(1.0, unit="1", doc="x", length=3, per_coordinate=True)
-    assert "K_p = 1  [N s/m, N m s/rad, > 0, each zeta coordinate]" in controllers.format_gains(g.__class__)
+    assert "K_p = 1  [N s/m, N m s/rad, > 0, each zeta coordinate, or { scale_by_inertia = k } in 1/s]" in (
+        controllers.format_gains(g.__class__)
+    )
     assert controllers.PD.Gains.size("K_pd", SEVEN) == 8 and controllers.Robust.Gains.size("bounds", SEVEN) == 5
 
 

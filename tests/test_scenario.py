@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
 import pytest
 
-from mobman_mj import controllers
+from mobman_mj import controllers, runner
 from mobman_mj import scenario as scn
 from mobman_mj.cli import main
 from mobman_mj.errors import UnknownNameError
@@ -26,8 +27,10 @@ def test_every_shipped_scenario_loads_and_has_its_script():
         sc = scn.load(path)
         assert sc.name == name
         assert path.with_suffix(".py").is_file(), f"scenarios/{name}.py is missing"
+        setup = runner.build(sc)  # (its start: for gains written { scale_by_inertia = k })
+        start = functools.partial(setup.reduction.inertia_diagonal, setup.q0)
         for c in sc.controllers:
-            scn.make_controller(sc, c, scn.scenario_dims(sc))
+            scn.make_controller(sc, c, scn.scenario_dims(sc), inertia=start)
 
 
 def test_paper_scenario_is_the_seeds_section_iv():
