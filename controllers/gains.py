@@ -144,8 +144,9 @@ def inertia_factor(name: str, value: Any, f: dataclasses.Field) -> float:
     (not a per-coordinate gain, no factor)."""
     meta = f.metadata["gain"]
     if not meta["per_coordinate"]:
-        raise InvalidParameterError(name, dict(value), f"{SCALE_BY_INERTIA} is for per-coordinate gains only; "
-                                    f"{name} is one value for the whole robot")  # fmt: skip
+        raise InvalidParameterError(name, dict(value), f"must be a finite number: a table {{ {SCALE_BY_INERTIA} = k }} "
+                                    f"is for per-coordinate gains only, and {name} is one value for the whole "
+                                    "robot")  # fmt: skip
     for k in value:
         if k != SCALE_BY_INERTIA:
             raise InvalidParameterError(f"{name}.{k}", value[k], f"unknown key; a per-coordinate gain's table has "

@@ -48,7 +48,8 @@ def _run(tmp_path: Path, name: str = "paper", controller: str = "adaptive_robust
                        duration_s=kw.pop("duration_s", 0.2), **kw)  # fmt: skip
     from mobman_mj.scenario import make_controller
 
-    res.traj_reports = make_controller(sc, res.controller, res.traj.dims).reports
+    # (the law's reports do not depend on its gains: unit inertias for gains written { scale_by_inertia = k })
+    res.traj_reports = make_controller(sc, res.controller, res.traj.dims, inertia=(1.0,) * res.traj.dims.nz).reports
     return res
 
 

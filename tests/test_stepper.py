@@ -4,6 +4,7 @@ the last row's; ``finish`` ends a run once; an ended loop refuses to step."""
 
 from __future__ import annotations
 
+import functools
 import itertools
 from pathlib import Path
 
@@ -104,8 +105,10 @@ def test_a_run_that_aborts_gives_the_runs_bits_stepped(monkeypatch, guard, sizes
 def _loop(name: str = "paper", law: str = "adaptive_robust", duration_s: float = 0.05, **kwargs) -> ClosedLoop:
     sc = _scenario(name)
     setup = runner.build(sc)
+    start = functools.partial(setup.reduction.inertia_diagonal, setup.q0)  # (gains scaled by the start's inertia)
     return ClosedLoop(
-        plant=setup.plant, reduction=setup.reduction, controller=make_controller(sc, law, setup.reduction.dims),
+        plant=setup.plant, reduction=setup.reduction,
+        controller=make_controller(sc, law, setup.reduction.dims, inertia=start),
         reference=sc.reference.build(), q0=setup.q0, duration_s=duration_s, disturbance=sc.disturbance.build(),
         sensors=sc.sensors.build(), seed=sc.seed, events_at=setup.events_at, **kwargs,
     )  # fmt: skip
