@@ -22,7 +22,8 @@ it must be::
     [initial]      x, y (m), theta, theta1 (rad); theta_2 is solved onto the constraint (note E7); a described
                    robot: x, y, theta and arm (its n joints, rad), the dependent one solved onto the table
     [reference]    offset, rate, sin_amp, cos_amp, omega: one number per coordinate of zeta each (y, theta,
-                   theta1; a described robot: 1 + n, ``dims.Dims.zeta_names``; left out: the default for each);
+                   theta1; a described robot: 1 + n, ``dims.Dims.zeta_names``; left out: the default for each,
+                   the offset's the start configuration's zeta, ``start_zeta``);
                    lambda_hd_n (N); lambda_step_n (N), lambda_step_time_s (s)   -> reference.Reference
     [nominal]      scale, body_scales = {link2 = 0.9}, payload_kg   (the controller's model error)
     [plant]        engine ("mujoco" or "ideal"), force_sensor ("contact" or, on a described robot, "wrist"),
@@ -61,9 +62,10 @@ from typing import Any
 
 from mobman_mj import controllers, limits, resources
 from mobman_mj import faults as fault_kinds
+from mobman_mj.controllers.gains import SCALE_BY_INERTIA, resolve_inertia_scaled
 from mobman_mj.controllers.user import calling, check_gains_class, is_builtin
 from mobman_mj.dims import TWO_LINK, Dims
-from mobman_mj.errors import MobmanError, UnknownNameError, UserLawError, short_repr
+from mobman_mj.errors import MobmanError, ScenarioError, UnknownNameError, UserLawError, short_repr
 from mobman_mj.loop import Disturbance
 from mobman_mj.plant_interface import ENGINES
 from mobman_mj.reference import Reference
@@ -73,15 +75,6 @@ from mobman_mj.variation import InertialVariation, Payload
 MODELS = resources.models_dir()
 SCENARIO_DIR = resources.scenarios_dir()
 SCENES = {"surface": MODELS / "scene_surface.xml", "wall": MODELS / "scene_wall.xml"}
-
-
-class ScenarioError(MobmanError, ValueError):
-    """A scenario file or table is malformed; ``field`` is the dotted path of the bad entry."""
-
-    def __init__(self, field: str, message: str, source: str = ""):
-        self.field, self.source = field, source
-        where = f"{source}: " if source else ""
-        super().__init__(f"{where}{field}: {message}")
 
 
 # --- the schema ---------------------------------------------------------------------------------
@@ -106,9 +99,9 @@ class Initial:
 
 @dataclass(frozen=True)
 class ReferenceSpec:
-    """See ``reference.Reference``; defaults are a constant zeta_d = 0 and 10 N."""
+    """See ``reference.Reference``; defaults are a constant zeta_d at the start configuration and 10 N."""
 
-    offset: PerCoordinate = ()  # (): 0 for every coordinate of zeta (``_sized``)
+    offset: PerCoordinate = ()  # (): the start's zeta (``start_zeta``: ``_sized``)
     rate: PerCoordinate = ()  # (): 0
     sin_amp: PerCoordinate = ()  # (): 0
     cos_amp: PerCoordinate = ()  # (): 0
@@ -242,10 +235,21 @@ def law_of(scenario: Scenario, spec: str) -> type[controllers.Controller]:
     return controllers.resolve(spec, base_dir=base)
 
 
-def make_controller(scenario: Scenario, spec: str, dims: Dims = TWO_LINK) -> controllers.Controller:
+def make_controller(
+    scenario: Scenario,
+    spec: str,
+    dims: Dims = TWO_LINK,
+    *,
+    inertia: typing.Callable[[], typing.Sequence[float]] | typing.Sequence[float] | None = None,
+) -> controllers.Controller:
     """Build the law ``spec`` names for a robot of ``dims`` (default: the seed's 2-link robot) with the
     scenario's ``[gains.<law name>]`` applied over its defaults (a per-coordinate gain's list must have
     ``dims.nz`` entries: else a ``ScenarioError`` naming it).
+
+    ``inertia``: the nominal M_L's diagonal at the run's start (nz,), or a function of no argument giving it
+    (``Reduction.inertia_diagonal`` at the start state; called only if a gain needs it), for the gains written
+    ``{ scale_by_inertia = k }`` (``controllers.gains.resolve_inertia_scaled``); such a gain without it is a
+    ``ScenarioError`` naming the gain.
 
     A user's law (``controllers.user``) that fails to build, its ``Gains`` not a ``Gains`` dataclass or any
     exception but a ``MobmanError`` from its ``__init__`` (``SystemExit`` included), raises ``UserLawError``
@@ -263,7 +267,13 @@ def make_controller(scenario: Scenario, spec: str, dims: Dims = TWO_LINK) -> con
             raise ScenarioError(
                 f"{where}.{k}", f"unknown gain; valid for {law.name}: {', '.join(valid)}", scenario.source
             )
+    scaled = [k for k, v in table.items() if isinstance(v, Mapping)]
+    if scaled and inertia is None:
+        raise ScenarioError(f"{where}.{scaled[0]}", f"{SCALE_BY_INERTIA} needs the nominal M_L at the run's start "
+                            "(make_controller(..., inertia=...))", scenario.source)  # fmt: skip
     try:
+        if scaled:
+            table = resolve_inertia_scaled(law.Gains, table, inertia)
         with calling(law, "__init__") if user else contextlib.nullcontext():
             return law(dims=dims, **table)
     except (MobmanError, UserLawError) as exc:
@@ -294,7 +304,9 @@ _CHECKED_GAINS: dict[tuple[Any, str, Dims], None] = {}
 
 
 def _check_gains(scenario: Scenario, spec: str, dims: Dims) -> None:
-    """``make_controller`` for its errors only, once per law, gains table and robot."""
+    """``make_controller`` for its errors only, once per law, gains table and robot (a gain written
+    ``{ scale_by_inertia = k }`` is checked as k times unit inertias: its form and its factor's range; the run
+    scales by the start's)."""
     law = law_of(scenario, spec)
     try:
         memo = (law, json.dumps(scenario.gains.get(law.name, {}), sort_keys=True, default=repr), dims)
@@ -302,7 +314,7 @@ def _check_gains(scenario: Scenario, spec: str, dims: Dims) -> None:
         memo = None
     if memo is not None and memo in _CHECKED_GAINS:
         return
-    make_controller(scenario, spec, dims)
+    make_controller(scenario, spec, dims, inertia=(1.0,) * dims.nz)
     if memo is not None:
         if len(_CHECKED_GAINS) > 4096:
             _CHECKED_GAINS.clear()
@@ -640,14 +652,34 @@ def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
     return sc
 
 
-#: what a per-coordinate vector left out means, for every coordinate of zeta
-_PER_COORDINATE_DEFAULTS = {"offset": 0.0, "rate": 0.0, "sin_amp": 0.0, "cos_amp": 0.0, "omega": 1.0}
+#: what a per-coordinate vector left out means, for every coordinate of zeta (``reference.offset``: the start's,
+#: ``start_zeta``)
+_PER_COORDINATE_DEFAULTS = {"rate": 0.0, "sin_amp": 0.0, "cos_amp": 0.0, "omega": 1.0}
 _SETTLE_BAND_DEFAULT = 0.02
+
+
+def start_zeta(sc: Scenario, dims: Dims) -> tuple[float, ...]:
+    """zeta (nz,) (m, rad) at the scenario's start, as ``[initial]`` gives it: the nominal coordinates
+    ``q = [x, y, theta, wheel_R, wheel_L, arm ...]`` (5 + n,) with the arm at ``theta1`` (the seed's robot) or
+    ``arm`` (a described robot; left out: its press configuration), read at ``dims.zeta_q``. The dependent
+    coordinate, which the run solves onto the constraint, is not in zeta: this is the start the run has."""
+    ini = sc.initial
+    if sc.robot:
+        from mobman_mj.robots import ROBOTS
+
+        arm = ini.arm or ROBOTS[sc.robot].press_configuration
+    else:
+        arm = (ini.theta1,) + (0.0,) * (dims.n_arm - 1)  # (theta2, the dependent one, is not in zeta)
+    q = (ini.x, ini.y, ini.theta, 0.0, 0.0, *arm)
+    return tuple(float(q[i]) for i in dims.zeta_q)
 
 
 def _sized(sc: Scenario) -> Scenario:
     """The per-coordinate vectors left out (empty) filled with their defaults, one per coordinate of zeta (3 for the
-    2-link robot, 1 + n for a described robot of n arm joints)."""
+    2-link robot, 1 + n for a described robot of n arm joints); ``reference.offset`` left out is the start's zeta
+    (``start_zeta``), so that a reference needs only the amplitudes and frequencies of the coordinates it moves.
+    Such an offset is marked as the start's: ``to_dict`` leaves it out again, so a changed ``[initial]`` (an
+    override, a sweep's point) moves it along."""
     nz = 3
     if sc.robot:
         from mobman_mj.robots import ROBOTS
@@ -655,10 +687,14 @@ def _sized(sc: Scenario) -> Scenario:
         if sc.robot not in ROBOTS:
             raise ScenarioError("robot", f"must be one of {', '.join(ROBOTS)}; got {short_repr(sc.robot)}", sc.source)
         nz = 1 + len(ROBOTS[sc.robot].arm_joints)
-    ref = {k: v for k, v in _PER_COORDINATE_DEFAULTS.items() if not getattr(sc.reference, k)}
+    ref = {k: (v,) * nz for k, v in _PER_COORDINATE_DEFAULTS.items() if not getattr(sc.reference, k)}
+    if not sc.reference.offset:
+        ref["offset"] = start_zeta(sc, scenario_dims(sc) if sc.robot else TWO_LINK)
     changes: dict[str, Any] = {}
     if ref:
-        changes["reference"] = dataclasses.replace(sc.reference, **{k: (v,) * nz for k, v in ref.items()})
+        changes["reference"] = dataclasses.replace(sc.reference, **ref)
+        if "offset" in ref:
+            object.__setattr__(changes["reference"], "_offset_from_start", True)
     if not sc.settle_band:
         changes["settle_band"] = (_SETTLE_BAND_DEFAULT,) * nz
     return dataclasses.replace(sc, **changes) if changes else sc
@@ -668,6 +704,8 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
     """The scenario as TOML-ready data (``from_dict(to_dict(sc))`` gives ``sc`` back)."""
     d = dataclasses.asdict(sc)
     d.pop("source")
+    if getattr(sc.reference, "_offset_from_start", False):
+        d["reference"]["offset"] = []  # (the start's: resolved again from [initial] by from_dict)
     d["plant"]["payload_steps"] = [dict(s) for s in d["plant"]["payload_steps"]]
     d["faults"] = [f.to_table() for f in sc.faults]
     return d
