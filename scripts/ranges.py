@@ -1,6 +1,6 @@
 """pyproject.toml's ranges with their upper bounds lifted, and what the registry has beyond them.
 
-    python scripts/ranges.py lifted [PYPROJECT]       the requirements (dependencies and the dev and robots
+    python scripts/ranges.py lifted [PYPROJECT]       the requirements (dependencies and the dev, robots and gym
                                                       extras) with every upper bound (<, <=, ~=, ==X.*) removed,
                                                       one a line: what `make test-next` installs
     python scripts/ranges.py beyond LOCK LIFTED_LOCK [PYPROJECT]
@@ -22,7 +22,7 @@ from packaging.requirements import Requirement
 from packaging.specifiers import SpecifierSet
 from packaging.utils import canonicalize_name
 
-EXTRAS = ("dev", "robots")
+EXTRAS = ("dev", "robots", "gym")
 
 
 def requirements(pyproject: Path) -> list[Requirement]:
