@@ -589,6 +589,25 @@ def _write_text(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
+# --- for a loop driven outside run_scenario (mobman_mj.gym's episodes): the same document and files -------------
+def metrics_document(
+    scenario: Scenario, controller: str, seed: int, sink: MetricsSink, fault_sink: faults.FaultMetrics, steps: int,
+    dt: float, wall_s: float, cpu_s: float, prov: Mapping[str, Any],
+) -> dict[str, Any]:
+    """metrics.json's document of a run that ended as ``sink`` saw it, as ``run_scenario`` makes it (validated)."""
+    return _metrics(scenario, controller, seed, sink, fault_sink, steps, dt, wall_s, cpu_s, prov)
+
+
+def write_json(path: Path, doc: dict[str, Any]) -> None:
+    """Write ``doc`` as ``run_scenario`` writes metrics.json: whole or not at all."""
+    _write_json(path, doc)
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write ``text`` as ``run_scenario`` writes scenario.toml: whole or not at all."""
+    _write_text(path, text)
+
+
 def compare(
     scenario: Scenario,
     names: Sequence[str] | None = None,

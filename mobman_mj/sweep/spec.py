@@ -242,6 +242,12 @@ def _distribution(key: str, v: Any, src: str) -> Distribution:
     return Distribution(kind, (a, b))
 
 
+def distribution(key: str, value: Any, source: str = "") -> Distribution:
+    """One ``[random]`` entry as a sweep file writes it (``{ uniform = [0.0, 1.0] }``, ...), validated: else a
+    ``ScenarioError`` naming ``random.<key>`` (for draws outside a sweep: ``mobman_mj.gym``'s ``randomize``)."""
+    return _distribution(key, value, source)
+
+
 def _check_key(table: str, key: str, src: str) -> None:
     try:
         overrides.parse_key(key)

@@ -1,0 +1,66 @@
+"""The environment's reward: what a step gets, and the default (minus the weighted squared errors and torque rate).
+
+A reward is any callable ``reward(step: RewardInput) -> float``; the default is ``default_reward``::
+
+    r_k = -T (W_E sum_i e_i^2 + W_LAMBDA e_lambda^2 + W_RATE sum_j ((tau_j - tau_prev_j) / T)^2)
+
+with T the environment's step (``control_period_s``), e the tracking error zeta - zeta_ref (nz,) (m, rad) and
+e_lambda = lambda_h - lambda_ref (N) at the step's last plant step, tau the command (law plus residual, ntau,
+N m) at that step and tau_prev the one a step before (the first step: the first command itself, no rate). The
+factor T makes an episode's return an integral over simulated time, the same for any ``control_period_s``.
+
+========== ========= ================================= ==========================================================
+weight     default   unit                              meaning
+========== ========= ================================= ==========================================================
+W_E        100.0     1/(m^2 s) travel, 1/(rad^2 s)     1 cm (or 10 mrad) of error held for 1 s costs 0.01
+W_LAMBDA   0.01      1/(N^2 s)                         1 N of force error held for 1 s costs 0.01
+W_RATE     1e-6      s/(N m)^2                         a torque rate of 100 N m/s held for 1 s costs 0.01
+========== ========= ================================= ==========================================================
+
+The sums run in a fixed order (``fixed_order.dot``): the same reward on every CPU.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from mobman_mj.fixed_order import dot
+
+__all__ = ["WEIGHTS", "W_E", "W_LAMBDA", "W_RATE", "RewardInput", "default_reward"]
+
+W_E = 100.0  # 1/(m^2 s) on the travel coordinate, 1/(rad^2 s) on the angles
+W_LAMBDA = 0.01  # 1/(N^2 s)
+W_RATE = 1e-6  # s/(N m)^2
+#: name -> (value, unit) of the default reward's weights (``spec_table`` prints them)
+WEIGHTS = {
+    "W_E": (W_E, "1/(m^2 s) travel, 1/(rad^2 s) angles"),
+    "W_LAMBDA": (W_LAMBDA, "1/(N^2 s)"),
+    "W_RATE": (W_RATE, "s/(N m)^2"),
+}
+
+
+@dataclass(frozen=True)
+class RewardInput:
+    """What a reward sees after a step. obs: the step's observation (``fields.FIELDS``); action (ntau,) in
+    [-1, 1]; tau_cmd (ntau,) N m: the command at the step's last plant step (the law's plus the residual);
+    tau_cmd_prev (ntau,) N m: a step before (at the first step: tau_cmd); period_s: the step T (s);
+    status: the loop's ("running", "completed", "aborted")."""
+
+    obs: Mapping[str, np.ndarray]
+    action: np.ndarray
+    tau_cmd: np.ndarray
+    tau_cmd_prev: np.ndarray
+    period_s: float
+    status: str
+
+
+def default_reward(step: RewardInput) -> float:
+    """-T (W_E |e|^2 + W_LAMBDA e_lambda^2 + W_RATE |(tau - tau_prev) / T|^2) (module docstring)."""
+    T = step.period_s
+    e = step.obs["e"]
+    el = float(step.obs["e_lambda"][0])
+    rate = (step.tau_cmd - step.tau_cmd_prev) / T
+    return -T * (W_E * dot(e, e) + W_LAMBDA * el * el + W_RATE * dot(rate, rate))
