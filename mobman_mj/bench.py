@@ -464,6 +464,10 @@ def main(args: argparse.Namespace) -> int:
         steps, repeat = (min(args.steps, 300), 1) if args.quick else (args.steps, args.repeat)
         print_scenario_loop(scenario_loop(args.scenario, args.controller, steps=steps, repeat=repeat))
         return 0
+    if args.gym:  # issue 24: the Gymnasium environment's cost per plant step against the closed loop's
+        from mobman_mj.gym import bench as gym_bench
+
+        return gym_bench.main(quick=args.quick)
     if args.sweep:  # issue 14: Dask's speed-up and overhead per run (mobman_mj/sweep/bench.py)
         from mobman_mj.sweep import bench as sweep_bench
 
@@ -661,6 +665,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sweep", action="store_true",
                    help="instead: a sweep on a local Dask cluster, the speed-up of 2 workers over 1 and the overhead "
                         "per run (mobman_mj/sweep/bench.py)")  # fmt: skip
+    p.add_argument("--gym", action="store_true",
+                   help="instead: the Gymnasium environment's cost per plant step against the closed loop's own "
+                        "(mobman_mj/gym/bench.py; needs the gym extra)")  # fmt: skip
     p.add_argument("--scenario", default=None,
                    help="instead: that scenario's closed loop against its robot's raw mj_step "
                         "(mobman_mj/scenario_bench.py), e.g. tiago_table")  # fmt: skip

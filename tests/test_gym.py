@@ -117,7 +117,7 @@ def test_an_aborted_run_terminates_with_its_reason():
     assert info["status"] == "aborted" and "the tip's distance from the surface" in info["reason"]
     assert info["metrics"]["status"] == "aborted" and info["metrics"]["reason"] == info["reason"]
     assert info["t"] < 0.1
-    obs, info = env.reset(seed=0)
+    env.reset(seed=0)
     _, _, term, trunc, _ = env.step(_zeros(env))
     assert not term and not trunc
 
@@ -153,7 +153,7 @@ def test_async_vector_env_of_two_steps_as_one_env_does():
         obs, _ = envs.reset(seed=[1, 2])
         for i in range(2):
             assert obs["zeta"][i].tobytes() == one[i]["zeta"].tobytes()
-        obs, rew, term, trunc, _ = envs.step(np.zeros((2, *single.action_space.shape), dtype=np.float32))
+        obs, rew, _, _, _ = envs.step(np.zeros((2, *single.action_space.shape), dtype=np.float32))
         assert obs["e"].shape == (2, single.unwrapped.dims.nz) and np.isfinite(rew).all()
     finally:
         envs.close()
@@ -197,7 +197,7 @@ def test_an_unknown_plant_or_law_is_refused():
 
 
 def test_a_randomised_key_the_scenario_lacks_is_refused_naming_it():
-    with pytest.raises(ScenarioError, match="nominal.scael"):
+    with pytest.raises(ScenarioError, match=r"nominal\.scael"):
         mgym.make("paper", randomize={"nominal.scael": {"uniform": [0.8, 1.2]}})
 
 

@@ -120,8 +120,10 @@ class MobmanEnv(gymnasium.Env):
         duration = options.get("duration_s")
         self._shortened = duration is not None
         if duration is not None:
-            if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not (
-                math.isfinite(duration) and duration > 0
+            if (
+                isinstance(duration, bool)
+                or not isinstance(duration, (int, float))
+                or not (math.isfinite(duration) and duration > 0)
             ):
                 raise InvalidParameterError("duration_s", duration, "must be a finite number of seconds > 0")
             tail = {} if base.tail_start_s < duration else {"tail_start_s": -1.0}
@@ -137,7 +139,7 @@ class MobmanEnv(gymnasium.Env):
         self._episodes = 0
         self._cache = BuildCache(size=2)
         # the first episode's build: sizes, limits and the timestep (and every input checked before any reset)
-        probe = self._episode(base, base.seed, out_dir=None)
+        probe = self.new_episode(base, base.seed, out_dir=None)
         plant_ = probe.setup.plant
         self.dims = probe.setup.reduction.dims
         self.dt = float(plant_.timestep)
@@ -160,9 +162,8 @@ class MobmanEnv(gymnasium.Env):
         self.observation_space = spaces.Dict(
             {k: spaces.Box(-big, big, shape=(m,), dtype=np.float64) for k, m in n.items()}
         )
-        self._obs = {k: np.zeros(m) for k, m in n.items()}
         self._res = np.zeros(ntau)
-        self._tau_prev = np.zeros(ntau)
+        self._tau_prev, self._first = np.zeros(ntau), True
 
     # --- the options' checks -------------------------------------------------------------------------------------
     @staticmethod
@@ -193,7 +194,9 @@ class MobmanEnv(gymnasium.Env):
         return out
 
     # --- the episode -------------------------------------------------------------------------------------------
-    def _episode(self, sc: Scenario, seed: int, out_dir: Path | None) -> Episode:
+    def new_episode(self, sc: Scenario, seed: int, out_dir: Path | None) -> Episode:
+        """An episode of scenario ``sc`` (this environment's, drawn) with this environment's law and sensor-noise
+        ``seed``, built and reset (what ``reset`` starts; ``mobman bench --gym`` times its loop alone)."""
         call = f"mobman_mj.gym.make({sc.source or sc.name!r}, law={self.law!r}, seed={seed})"
         return Episode(sc, self.law, seed=seed, out_dir=out_dir, shortened=self._shortened, cache=self._cache,
                        call=call)  # fmt: skip
@@ -216,10 +219,10 @@ class MobmanEnv(gymnasium.Env):
         drawn = {k: d.draw(rng, 1)[0] for k, d in self._randomize.items()}
         sc = overrides.apply_to(self.base, drawn) if drawn else self.base
         out = None if self.record_dir is None else self.record_dir / f"episode-{self._episodes:04d}"
-        self._ep = self._episode(sc, loop_seed, out)
+        self._ep = self.new_episode(sc, loop_seed, out)
         self._episodes += 1
         obs = self._first_observation(sc)
-        self._tau_prev[:] = np.nan  # the first step's rate: none (RewardInput.tau_cmd_prev = tau_cmd)
+        self._first = True  # the first step's rate: none (RewardInput.tau_cmd_prev = tau_cmd)
         return obs, {"seed": loop_seed, "scenario": drawn, "episode": self._episodes - 1}
 
     def _first_observation(self, sc: Scenario) -> dict[str, np.ndarray]:
@@ -229,7 +232,7 @@ class MobmanEnv(gymnasium.Env):
         lam_ref = sc.reference.build().evaluate(0.0, zr, zr1, zr2)
         first = type(o)(**{**o.__dict__, "zeta_ref": zr, "zeta_ref_dot": zr1, "lambda_h_measured": 0.0,
                            "lambda_ref": float(lam_ref)})  # fmt: skip
-        return {k: v.copy() for k, v in fields.observation(first, self._obs).items()}
+        return fields.observation(first)
 
     def step(self, action):
         """One environment step: ``substeps`` plant steps with the action's residual held (module docstring).
@@ -239,19 +242,19 @@ class MobmanEnv(gymnasium.Env):
         if ep is None or not ep.loop.running:
             raise InvalidParameterError("step", "the episode ended" if ep is not None else "no episode",
                                         "call reset() first")  # fmt: skip
-        a = np.asarray(action, dtype=float)
-        if a.shape != self._res.shape:
-            raise InvalidParameterError("action", action, f"must be {self._res.shape[0]} numbers in [-1, 1] "
+        res = self._res
+        if np.shape(action) != res.shape:
+            raise InvalidParameterError("action", action, f"must be {res.shape[0]} numbers in [-1, 1] "
                                         f"({', '.join(self.dims.tau_names)})")  # fmt: skip
-        np.clip(a, -1.0, 1.0, out=self._res)
-        np.multiply(self._res, self._res_gain, out=self._res)
-        result = ep.loop.step(self.substeps, self._res)
+        np.clip(action, -1.0, 1.0, out=res)
+        np.multiply(res, self._res_gain, out=res)  # N m (ntau,)
+        result = ep.loop.step(self.substeps, res)
         o = ep.loop.observe()
-        obs = fields.observation(o, self._obs)
-        obs = {k: v.copy() for k, v in obs.items()}
-        prev = o.tau_cmd if np.isnan(self._tau_prev[0]) else self._tau_prev
-        r = float(self._reward(RewardInput(obs, a, o.tau_cmd, prev, self.control_period_s, result.status)))
-        self._tau_prev[:] = o.tau_cmd
+        obs = fields.observation(o)
+        tau = o.tau_cmd
+        prev = tau if self._first else self._tau_prev
+        r = float(self._reward(RewardInput(obs, action, tau, prev, self.control_period_s, result.status)))
+        self._tau_prev, self._first = tau, False
         info: dict[str, Any] = {"t": o.t, "status": result.status, "reason": result.reason}
         terminated = result.status == "aborted"
         truncated = result.status in ("completed", "interrupted")

@@ -84,15 +84,12 @@ def spec_rows(dims: Dims) -> list[tuple[str, str, str, str]]:
     return rows
 
 
-def observation(o: Observation, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Fill ``out`` (the fields' arrays, float64) from the loop's ``Observation``; returns ``out``."""
-    np.copyto(out["zeta"], o.zeta)
-    np.copyto(out["zeta_dot"], o.zeta_dot)
-    np.copyto(out["zeta_ref"], o.zeta_ref)
-    np.copyto(out["zeta_ref_dot"], o.zeta_ref_dot)
-    out["lambda_h"][0] = o.lambda_h_measured
-    out["lambda_ref"][0] = o.lambda_ref
-    np.subtract(o.zeta, o.zeta_ref, out=out["e"])
-    np.subtract(o.zeta_dot, o.zeta_ref_dot, out=out["e_dot"])
-    out["e_lambda"][0] = o.lambda_h_measured - o.lambda_ref
-    return out
+def observation(o: Observation) -> dict[str, np.ndarray]:
+    """The observation dict (float64 arrays of their own) from the loop's ``Observation`` (whose arrays are copies
+    already, kept as they are)."""
+    lam, lam_ref = o.lambda_h_measured, o.lambda_ref
+    return {
+        "zeta": o.zeta, "zeta_dot": o.zeta_dot, "zeta_ref": o.zeta_ref, "zeta_ref_dot": o.zeta_ref_dot,
+        "lambda_h": np.array([lam]), "lambda_ref": np.array([lam_ref]), "e": o.zeta - o.zeta_ref,
+        "e_dot": o.zeta_dot - o.zeta_ref_dot, "e_lambda": np.array([lam - lam_ref]),
+    }  # fmt: skip

@@ -17,17 +17,16 @@ W_LAMBDA   0.01      1/(N^2 s)                         1 N of force error held f
 W_RATE     1e-6      s/(N m)^2                         a torque rate of 100 N m/s held for 1 s costs 0.01
 ========== ========= ================================= ==========================================================
 
-The sums run in a fixed order (``fixed_order.dot``): the same reward on every CPU.
+The sums run in index order in plain Python floats (the order ``fixed_order.dot`` has): the same reward on every
+CPU.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
-
-from mobman_mj.fixed_order import dot
 
 __all__ = ["WEIGHTS", "W_E", "W_LAMBDA", "W_RATE", "RewardInput", "default_reward"]
 
@@ -42,12 +41,11 @@ WEIGHTS = {
 }
 
 
-@dataclass(frozen=True)
-class RewardInput:
-    """What a reward sees after a step. obs: the step's observation (``fields.FIELDS``); action (ntau,) in
-    [-1, 1]; tau_cmd (ntau,) N m: the command at the step's last plant step (the law's plus the residual);
-    tau_cmd_prev (ntau,) N m: a step before (at the first step: tau_cmd); period_s: the step T (s);
-    status: the loop's ("running", "completed", "aborted")."""
+class RewardInput(NamedTuple):
+    """What a reward sees after a step. obs: the step's observation (``fields.FIELDS``); action (ntau,): the
+    action as given (the residual is it clipped to [-1, 1]); tau_cmd (ntau,) N m: the command at the step's last
+    plant step (the law's plus the residual); tau_cmd_prev (ntau,) N m: a step before (at the first step:
+    tau_cmd); period_s: the step T (s); status: the loop's ("running", "completed", "aborted")."""
 
     obs: Mapping[str, np.ndarray]
     action: np.ndarray
@@ -60,7 +58,12 @@ class RewardInput:
 def default_reward(step: RewardInput) -> float:
     """-T (W_E |e|^2 + W_LAMBDA e_lambda^2 + W_RATE |(tau - tau_prev) / T|^2) (module docstring)."""
     T = step.period_s
-    e = step.obs["e"]
+    se = 0.0
+    for x in step.obs["e"].tolist():
+        se += x * x
     el = float(step.obs["e_lambda"][0])
-    rate = (step.tau_cmd - step.tau_cmd_prev) / T
-    return -T * (W_E * dot(e, e) + W_LAMBDA * el * el + W_RATE * dot(rate, rate))
+    sr = 0.0
+    for a, b in zip(step.tau_cmd.tolist(), step.tau_cmd_prev.tolist(), strict=True):
+        d = (a - b) / T
+        sr += d * d
+    return -T * (W_E * se + W_LAMBDA * el * el + W_RATE * sr)
