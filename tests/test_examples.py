@@ -82,3 +82,17 @@ def test_the_example_laws_reports_reach_the_rows_and_the_recording(user_folder, 
     assert reports.shape == (200, 3) and np.isfinite(reports).all() and np.abs(reports).max() > 0
     store = RrdReader(res.files["recording"]).stream().collect()
     assert "/plots/reports/d_hat" in {str(p) for p in store.schema().entity_paths()}
+
+
+def test_the_residual_search_example_runs_at_a_tiny_size(capsys):
+    """examples/residual_search.py (cross-entropy search over a linear residual on the seed's law, environments in
+    parallel) at a tiny size: it prints the law's return and tail RMS, the search's, and the improvement."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("residual_search", EXAMPLES / "residual_search.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--iterations", "1", "--population", "2", "--envs", "2", "--duration", "0.2"]) == 0
+    out = capsys.readouterr().out
+    assert "adaptive_robust alone: return -" in out and "tail RMS y" in out
+    assert "iteration 1/1: best return" in out and "improvement: return" in out
