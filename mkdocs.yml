@@ -66,6 +66,7 @@ nav:
       - Faults and disturbances: faults.md
       - Sweeps: sweeps.md
       - Sweep limits: sweep-limits.md
+      - "Gymnasium environments: residual learning": gym.md
       - Opening a recording: recordings.md
   - Outputs:
       - Metrics and provenance: metrics.md

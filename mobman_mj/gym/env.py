@@ -253,7 +253,8 @@ class MobmanEnv(gymnasium.Env):
         obs = fields.observation(o)
         tau = o.tau_cmd
         prev = tau if self._first else self._tau_prev
-        r = float(self._reward(RewardInput(obs, action, tau, prev, self.control_period_s, result.status)))
+        left = (ep.loop.total_steps - result.steps) * self.dt
+        r = float(self._reward(RewardInput(obs, action, tau, prev, self.control_period_s, result.status, left)))
         self._tau_prev, self._first = tau, False
         info: dict[str, Any] = {"t": o.t, "status": result.status, "reason": result.reason}
         terminated = result.status == "aborted"
