@@ -228,3 +228,15 @@ def test_the_spec_table_names_every_field_with_its_unit(capsys):
         assert f"| obs {f.name} |" in text
     assert "| obs zeta_dot | y, theta, theta1 | m/s, rad/s, rad/s |" in text
     assert "W_E" in text and "1/(N^2 s)" in text
+
+
+def test_the_ideal_plant_option_runs_the_seed_world():
+    env = mgym.make("paper", plant="ideal", duration_s=0.02)
+    _, info = _episode(env, 0)
+    assert info["metrics"]["plant"] == "ideal" and info["status"] == "completed"
+
+
+def test_mobman_bench_gym_prints_the_ratio(capsys):
+    assert main(["bench", "--gym", "--quick"]) == 0
+    out = capsys.readouterr().out
+    assert "environment / closed loop = " in out and "(target <= 1.3)" in out

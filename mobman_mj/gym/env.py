@@ -31,8 +31,8 @@ from gymnasium import spaces
 from mobman_mj import limits, overrides
 from mobman_mj import scenario as scn
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
-from mobman_mj.gym import fields
 from mobman_mj.gym.episode import Episode
+from mobman_mj.gym.fields import observation, sizes, spec_rows
 from mobman_mj.gym.reward import WEIGHTS, RewardInput, default_reward
 from mobman_mj.plant_interface import ENGINES
 from mobman_mj.scenario import Scenario
@@ -157,7 +157,7 @@ class MobmanEnv(gymnasium.Env):
         self._ep: Episode | None = None
         ntau = self.dims.ntau
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ntau,), dtype=np.float32)
-        n = fields.sizes(self.dims)
+        n = sizes(self.dims)
         big = np.finfo(np.float64).max  # every finite value (a non-finite one, a sensor fault's NaN, lies outside)
         self.observation_space = spaces.Dict(
             {k: spaces.Box(-big, big, shape=(m,), dtype=np.float64) for k, m in n.items()}
@@ -232,7 +232,7 @@ class MobmanEnv(gymnasium.Env):
         lam_ref = sc.reference.build().evaluate(0.0, zr, zr1, zr2)
         first = type(o)(**{**o.__dict__, "zeta_ref": zr, "zeta_ref_dot": zr1, "lambda_h_measured": 0.0,
                            "lambda_ref": float(lam_ref)})  # fmt: skip
-        return fields.observation(first)
+        return observation(first)
 
     def step(self, action):
         """One environment step: ``substeps`` plant steps with the action's residual held (module docstring).
@@ -250,7 +250,7 @@ class MobmanEnv(gymnasium.Env):
         np.multiply(res, self._res_gain, out=res)  # N m (ntau,)
         result = ep.loop.step(self.substeps, res)
         o = ep.loop.observe()
-        obs = fields.observation(o)
+        obs = observation(o)
         tau = o.tau_cmd
         prev = tau if self._first else self._tau_prev
         left = (ep.loop.total_steps - result.steps) * self.dt
@@ -277,7 +277,7 @@ class MobmanEnv(gymnasium.Env):
         lines = [f"mobman_mj environment: scenario {self.base.name}, law {self.law or 'none (direct torque)'}, "
                  f"step {self.control_period_s:g} s = {self.substeps} plant steps of {self.dt:g} s", "",
                  "| field | entries | unit | meaning |", "|---|---|---|---|"]  # fmt: skip
-        for name, entries, unit, doc in fields.spec_rows(self.dims):
+        for name, entries, unit, doc in spec_rows(self.dims):
             lines.append(f"| obs {name} | {entries} | {unit} | {doc} |")
         what = "residual added to the law's torque" if self.residual else "the torque"
         lim = ", ".join(f"{v * self.residual_scale:g}" for v in self.tau_limit)

@@ -8,10 +8,10 @@ A reward is any callable ``reward(step: RewardInput) -> float``; the default is 
 with T the environment's step (``control_period_s``), e the tracking error zeta - zeta_ref (nz,) (m, rad) and
 e_lambda = lambda_h - lambda_ref (N) at the step's last plant step, tau the command (law plus residual, ntau,
 N m) at that step and tau_prev the one a step before (the first step: the first command itself, no rate). The
-factor T makes an episode's return an integral over simulated time, the same for any ``control_period_s``. Every term is a cost, so without the abort term an episode that aborts early would
-cost less than one that runs on: the abort term charges the time it did not run at W_ABORT per second, above what
-a law that runs costs (the seed's chattering ``adaptive_robust`` on ``wall_friction`` costs about 19 per second,
-most of it its torque rate).
+factor T makes an episode's return an integral over simulated time, the same for any ``control_period_s``. Every
+term is a cost, so without the abort term an episode that aborts early would cost less than one that runs on: the
+abort term charges the time it did not run at W_ABORT per second, above what a law that runs costs (the seed's
+chattering ``adaptive_robust`` on ``wall_friction`` costs about 19 per second, most of it its torque rate).
 
 ========== ========= ================================= ==========================================================
 weight     default   unit                              meaning
