@@ -8,7 +8,7 @@ to the law's torque (a = 1 is ``residual_scale`` of each actuator's limit). The 
 Gaussian over (W, b), starting at zero (the law alone); each iteration draws ``--population`` candidates,
 evaluates each for one episode of ``--duration`` seconds (``--envs`` environments in parallel,
 ``gymnasium.vector.AsyncVectorEnv``, every episode with the same seed), and refits the Gaussian to the best
-quarter. The default scenario is ``wall_friction``, where the seed's adaptive robust law meets a tip friction its
+quarter (the mean itself is one of the candidates). The default scenario is ``wall_friction``, where the seed's adaptive robust law meets a tip friction its
 model does not have.
 
     python examples/residual_search.py                      # the default search (a few minutes on 2 cores)
@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iterations", type=int, default=6)
     p.add_argument("--population", type=int, default=12)
     p.add_argument("--envs", type=int, default=4, help="environments in parallel (default 4)")
-    p.add_argument("--sigma", type=float, default=0.5, help="the first standard deviation of each weight")
+    p.add_argument("--sigma", type=float, default=0.05, help="the first standard deviation of each weight")
     p.add_argument("--seed", type=int, default=0, help="the search's own generator")
     a = p.parse_args(argv)
     make = functools.partial(_make, a.scenario, a.law, a.duration, a.scale)
@@ -109,11 +109,12 @@ def main(argv: list[str] | None = None) -> int:
     envs = gymnasium.vector.AsyncVectorEnv([make] * a.envs)
     try:
         for it in range(a.iterations):
-            thetas = [mean + std * rng.standard_normal(dim) for _ in range(a.population)]
+            # the mean itself is a candidate (elitism: the search never ends below the law alone)
+            thetas = [mean.copy()] + [mean + std * rng.standard_normal(dim) for _ in range(a.population - 1)]
             rets = evaluate(envs, thetas, ntau)
             order = np.argsort(rets)[::-1]
             elite = np.stack([thetas[i] for i in order[:n_elite]])
-            mean, std = elite.mean(axis=0), elite.std(axis=0) + 0.02
+            mean, std = elite.mean(axis=0), elite.std(axis=0) + 0.1 * a.sigma
             if rets[order[0]] > best_ret:
                 best, best_ret = thetas[order[0]].copy(), rets[order[0]]
             print(f"iteration {it + 1}/{a.iterations}: best return {rets[order[0]]:.4f}, elite mean "
