@@ -2,14 +2,16 @@
 
 The environment is ``mobman_mj/<scenario>-v0`` with the base law underneath (``residual=True``): the policy adds
 
-    a = clip(W f + b, -1, 1),    f = [e (nz), e_dot (nz), e_lambda (1)]  (the observation's errors)
+    a = clip(W f + b, -1, 1),    f = [e (nz), e_lambda (1)]  (the observation's errors, m, rad and N)
 
-to the law's torque (a = 1 is ``residual_scale`` of each actuator's limit). The cross-entropy method keeps a
-Gaussian over (W, b), starting at zero (the law alone); each iteration draws ``--population`` candidates,
-evaluates each for one episode of ``--duration`` seconds (``--envs`` environments in parallel,
-``gymnasium.vector.AsyncVectorEnv``, every episode with the same seed), and refits the Gaussian to the best
-quarter (the mean itself is one of the candidates). The default scenario is ``wall_friction``, where the seed's adaptive robust law meets a tip friction its
-model does not have.
+to the law's torque (a = 1 is ``residual_scale`` of each actuator's limit). The rates e_dot are left out: under the
+seed's law they chatter, and a residual fed from them chatters too (measured on wall_friction: -k e_dot_y on the
+wheels, k = 1 or 3, costs more than the law alone; -e_y improves it). The cross-entropy method keeps a Gaussian
+over (W, b), starting at zero (the law alone); each iteration draws ``--population`` candidates, evaluates each for
+one episode of ``--duration`` seconds (``--envs`` environments in parallel, ``gymnasium.vector.AsyncVectorEnv``,
+every episode with the same seed), and refits the Gaussian to the best quarter (the mean itself is one of the
+candidates). The default scenario is ``wall_friction``, where the seed's adaptive robust law meets a tip friction
+its model does not have.
 
     python examples/residual_search.py                      # the default search (a few minutes on 2 cores)
     python examples/residual_search.py --iterations 1 --population 2 --envs 2 --duration 0.2    # a smoke run
@@ -33,8 +35,8 @@ SEED = 0
 
 
 def features(obs: dict[str, np.ndarray]) -> np.ndarray:
-    """f = [e, e_dot, e_lambda] (2 nz + 1,) (m, rad; m/s, rad/s; N) of one observation."""
-    return np.concatenate([obs["e"], obs["e_dot"], obs["e_lambda"]])
+    """f = [e, e_lambda] (nz + 1,) (m, rad; N) of one observation."""
+    return np.concatenate([obs["e"], obs["e_lambda"]])
 
 
 def action(theta: np.ndarray, f: np.ndarray, ntau: int) -> np.ndarray:
@@ -92,13 +94,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iterations", type=int, default=6)
     p.add_argument("--population", type=int, default=12)
     p.add_argument("--envs", type=int, default=4, help="environments in parallel (default 4)")
-    p.add_argument("--sigma", type=float, default=0.05, help="the first standard deviation of each weight")
+    p.add_argument("--sigma", type=float, default=0.3, help="the first standard deviation of each weight")
     p.add_argument("--seed", type=int, default=0, help="the search's own generator")
     a = p.parse_args(argv)
     make = functools.partial(_make, a.scenario, a.law, a.duration, a.scale)
     env = make()
     ntau = env.action_space.shape[0]
-    nf = sum(env.observation_space[k].shape[0] for k in ("e", "e_dot", "e_lambda"))
+    nf = sum(env.observation_space[k].shape[0] for k in ("e", "e_lambda"))
     dim = ntau * nf + ntau
     rng = np.random.default_rng(a.seed)
     mean, std = np.zeros(dim), np.full(dim, a.sigma)

@@ -174,6 +174,7 @@ def test_make_vec_builds_two_async_envs():
         ({"lwa": "pd"}, "lwa"),
         ({"control_period_s": 0.0105}, "control_period_s"),
         ({"control_period_s": -1.0}, "control_period_s"),
+        ({"control_period_s": "fast"}, "control_period_s"),
         ({"residual_scale": 0.0}, "residual_scale"),
         ({"law": None, "residual": True}, "residual"),
         ({"residual": False}, "residual"),

@@ -143,9 +143,11 @@ class MobmanEnv(gymnasium.Env):
         plant_ = probe.setup.plant
         self.dims = probe.setup.reduction.dims
         self.dt = float(plant_.timestep)
-        period = float(options.get("control_period_s", DEFAULT_PERIOD_S))
-        self.substeps = self._substeps(options.get("control_period_s", DEFAULT_PERIOD_S), self.dt)
-        self.control_period_s = period
+        try:
+            self.substeps = self._substeps(options.get("control_period_s", DEFAULT_PERIOD_S), self.dt)
+        finally:
+            probe.close()
+        self.control_period_s = float(options.get("control_period_s", DEFAULT_PERIOD_S))
         lim = np.maximum(np.abs(plant_.tau_min), np.abs(plant_.tau_max))
         if not np.all(np.isfinite(lim)):
             bad = [n for n, v in zip(self.dims.tau_names, lim, strict=True) if not math.isfinite(v)]
@@ -153,7 +155,6 @@ class MobmanEnv(gymnasium.Env):
                                         "has none (its actuator's ctrlrange)")  # fmt: skip
         self.tau_limit = lim.astype(float)
         self._res_gain = self.residual_scale * self.tau_limit  # N m per unit of action (ntau,)
-        probe.close()
         self._ep: Episode | None = None
         ntau = self.dims.ntau
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ntau,), dtype=np.float32)
