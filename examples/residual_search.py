@@ -2,22 +2,24 @@
 
 The environment is ``mobman_mj/<scenario>-v0`` with the base law underneath (``residual=True``): the policy adds
 
-    a = clip(W f + b, -1, 1),    f = [e (nz), e_lambda (1)]  (the observation's errors, m, rad and N)
+    a = clip(W e + b, -1, 1)     e (nz): the tracking error of the observation (m, rad)
 
-to the law's torque (a = 1 is ``residual_scale`` of each actuator's limit). The rates e_dot are left out: under the
-seed's law they chatter, and a residual fed from them chatters too (measured on wall_friction: -k e_dot_y on the
-wheels, k = 1 or 3, costs more than the law alone; -e_y improves it). The cross-entropy method keeps a Gaussian
-over (W, b), starting at zero (the law alone); each iteration draws ``--population`` candidates, evaluates each for
-one episode of ``--duration`` seconds (``--envs`` environments in parallel, ``gymnasium.vector.AsyncVectorEnv``,
-every episode with the same seed), and refits the Gaussian to the best quarter (the mean itself is one of the
-candidates). The default scenario is ``wall_friction``, where the seed's adaptive robust law meets a tip friction
-its model does not have.
+to the law's torque (a = 1 is ``residual_scale`` of each actuator's limit). The rates e_dot and the force error are
+left out: under the seed's law the rates chatter (measured on wall_friction with the default reward: -k e_dot_y on
+the wheels, k = 1 or 3, costs more than the law alone; -e_y, k = 1, improves it), and the force error starts at -10
+N, where a weight of 0.1 already saturates the action. The cross-entropy method keeps a Gaussian over (W, b),
+starting at zero (the law alone); each iteration draws ``--population`` candidates, evaluates each for one episode
+of ``--duration`` seconds (``--envs`` environments in parallel, ``gymnasium.vector.AsyncVectorEnv``, every episode
+with the same seed), and refits the Gaussian to the best quarter (the mean itself is one of the candidates). The
+default scenario is ``wall_friction``, where the seed's adaptive robust law meets a tip friction its model does not
+have.
 
     python examples/residual_search.py                      # the default search (a few minutes on 2 cores)
     python examples/residual_search.py --iterations 1 --population 2 --envs 2 --duration 0.2    # a smoke run
 
-It prints the episode's return (the default reward: ``mobman_mj.gym.reward``) and tail RMS per coordinate for the
-law alone and for the best policy found, and the improvement. Needs ``pip install 'mobman-mj[gym]'``.
+It prints the episode's return (``objective``: the default reward of ``mobman_mj.gym.reward`` over the tail window,
+the episode's last half) and tail RMS per coordinate for the law alone and for the best policy found, and the
+improvement. Needs ``pip install 'mobman-mj[gym]'``.
 """
 
 from __future__ import annotations
@@ -35,8 +37,8 @@ SEED = 0
 
 
 def features(obs: dict[str, np.ndarray]) -> np.ndarray:
-    """f = [e, e_lambda] (nz + 1,) (m, rad; N) of one observation."""
-    return np.concatenate([obs["e"], obs["e_lambda"]])
+    """f = e (nz,) (m, rad) of one observation."""
+    return obs["e"]
 
 
 def action(theta: np.ndarray, f: np.ndarray, ntau: int) -> np.ndarray:
@@ -48,8 +50,19 @@ def action(theta: np.ndarray, f: np.ndarray, ntau: int) -> np.ndarray:
     return np.clip(y + b, -1.0, 1.0).astype(np.float32)
 
 
+def objective(step: mgym.RewardInput, tail_start_s: float) -> float:
+    """The default reward (``mobman_mj.gym.reward``) over the tail window only, t >= ``tail_start_s`` (what tail
+    RMS measures), and an abort's charge at any time. The whole episode's return is mostly the start-up from the
+    initial error (0.4 m in y on wall_friction), which moves erratically with any residual: measured, a first
+    search on it found no draw better than the law alone."""
+    if step.t >= tail_start_s or step.status == "aborted":
+        return mgym.default_reward(step)
+    return 0.0
+
+
 def _make(scenario: str, law: str | None, duration_s: float, scale: float) -> gymnasium.Env:
-    return mgym.make(scenario, law=law, duration_s=duration_s, residual_scale=scale)
+    reward = functools.partial(objective, tail_start_s=duration_s / 2)
+    return mgym.make(scenario, law=law, duration_s=duration_s, residual_scale=scale, reward=reward)
 
 
 def evaluate(envs: gymnasium.vector.VectorEnv, thetas: list[np.ndarray], ntau: int) -> list[float]:
@@ -100,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     make = functools.partial(_make, a.scenario, a.law, a.duration, a.scale)
     env = make()
     ntau = env.action_space.shape[0]
-    nf = sum(env.observation_space[k].shape[0] for k in ("e", "e_lambda"))
+    nf = env.observation_space["e"].shape[0]
     dim = ntau * nf + ntau
     rng = np.random.default_rng(a.seed)
     mean, std = np.zeros(dim), np.full(dim, a.sigma)

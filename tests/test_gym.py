@@ -207,7 +207,7 @@ def test_the_default_reward_is_minus_the_weighted_squares():
 
     obs = {"e": np.array([0.1, -0.2, 0.0]), "e_lambda": np.array([2.0])}
     tau, prev = np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(4)
-    r = default_reward(RewardInput(obs, np.zeros(4), tau, prev, 0.01, "running", 1.5))
+    r = default_reward(RewardInput(obs, np.zeros(4), tau, prev, 0.01, "running", 1.5, 0.5))
     want = -0.01 * (W_E * (0.01 + 0.04) + W_LAMBDA * 4.0 + W_RATE * (1.0 / 0.01) ** 2)
     assert r == pytest.approx(want, rel=1e-15)
 
@@ -217,8 +217,8 @@ def test_an_abort_costs_the_time_left_at_w_abort():
 
     obs = {"e": np.zeros(3), "e_lambda": np.zeros(1)}
     tau = np.zeros(4)
-    running = default_reward(RewardInput(obs, tau, tau, tau, 0.01, "running", 1.5))
-    aborted = default_reward(RewardInput(obs, tau, tau, tau, 0.01, "aborted", 1.5))
+    running = default_reward(RewardInput(obs, tau, tau, tau, 0.01, "running", 1.5, 0.5))
+    aborted = default_reward(RewardInput(obs, tau, tau, tau, 0.01, "aborted", 1.5, 0.5))
     assert running == 0.0 and aborted == -W_ABORT * 1.5
 
 

@@ -255,7 +255,7 @@ class MobmanEnv(gymnasium.Env):
         tau = o.tau_cmd
         prev = tau if self._first else self._tau_prev
         left = (ep.loop.total_steps - result.steps) * self.dt
-        r = float(self._reward(RewardInput(obs, action, tau, prev, self.control_period_s, result.status, left)))
+        r = float(self._reward(RewardInput(obs, action, tau, prev, self.control_period_s, result.status, left, o.t)))
         self._tau_prev, self._first = tau, False
         info: dict[str, Any] = {"t": o.t, "status": result.status, "reason": result.reason}
         terminated = result.status == "aborted"

@@ -11,7 +11,8 @@ N m) at that step and tau_prev the one a step before (the first step: the first 
 factor T makes an episode's return an integral over simulated time, the same for any ``control_period_s``. Every
 term is a cost, so without the abort term an episode that aborts early would cost less than one that runs on: the
 abort term charges the time it did not run at W_ABORT per second, above what a law that runs costs (the seed's
-chattering ``adaptive_robust`` on ``wall_friction`` costs about 19 per second, most of it its torque rate).
+chattering ``adaptive_robust`` on ``wall_friction`` costs about 19 per second over its first 4 s,
+17.7 of them its tracking and force errors).
 
 ========== ========= ================================= ==========================================================
 weight     default   unit                              meaning
@@ -53,7 +54,7 @@ class RewardInput(NamedTuple):
     action as given (the residual is it clipped to [-1, 1]); tau_cmd (ntau,) N m: the command at the step's last
     plant step (the law's plus the residual); tau_cmd_prev (ntau,) N m: a step before (at the first step:
     tau_cmd); period_s: the step T (s); status: the loop's ("running", "completed", "aborted"); remaining_s: the
-    episode's simulated seconds left after this step (s)."""
+    episode's simulated seconds left after this step (s); t: the time of the step's last plant step (s)."""
 
     obs: Mapping[str, np.ndarray]
     action: np.ndarray
@@ -62,6 +63,7 @@ class RewardInput(NamedTuple):
     period_s: float
     status: str
     remaining_s: float
+    t: float
 
 
 def default_reward(step: RewardInput) -> float:
