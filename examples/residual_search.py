@@ -12,12 +12,12 @@ starting at zero (the law alone); each iteration draws ``--population`` candidat
 of ``--duration`` seconds (``--envs`` environments in parallel, ``gymnasium.vector.AsyncVectorEnv``, every episode
 with the same seed), and refits the Gaussian to the best quarter (the mean itself is one of the candidates). The
 default scenario is ``wall_friction``, where the seed's adaptive robust law meets a tip friction its model does not
-have.
+have (docs/gym.md has what the default search printed).
 
     python examples/residual_search.py                      # the default search (a few minutes on 2 cores)
     python examples/residual_search.py --iterations 1 --population 2 --envs 2 --duration 0.2    # a smoke run
 
-It prints the episode's return (``objective``: the default reward of ``mobman_mj.gym.reward`` over the tail window,
+It prints the episode's return (``objective``: the default reward's tracking and force terms over the tail window,
 the episode's last half) and tail RMS per coordinate for the law alone and for the best policy found, and the
 improvement. Needs ``pip install 'mobman-mj[gym]'``.
 """
@@ -51,12 +51,14 @@ def action(theta: np.ndarray, f: np.ndarray, ntau: int) -> np.ndarray:
 
 
 def objective(step: mgym.RewardInput, tail_start_s: float) -> float:
-    """The default reward (``mobman_mj.gym.reward``) over the tail window only, t >= ``tail_start_s`` (what tail
-    RMS measures), and an abort's charge at any time. The whole episode's return is mostly the start-up from the
-    initial error (0.4 m in y on wall_friction), which moves erratically with any residual: measured, a first
-    search on it found no draw better than the law alone."""
+    """The default reward's tracking and force terms (``mobman_mj.gym.reward``; no torque-rate term: the command's
+    rate taken as zero) over the tail window only, t >= ``tail_start_s`` (what tail RMS measures), and an abort's
+    charge at any time. Measured on wall_friction: the whole episode's return is mostly the start-up from the
+    initial error (0.4 m in y), which moves erratically with any residual (a first search on it found no draw
+    better than the law alone); and with the rate term the search trades tracking for a smoother torque (tail RMS
+    theta 0.0080 -> 0.0453 rad for a return 63 % better)."""
     if step.t >= tail_start_s or step.status == "aborted":
-        return mgym.default_reward(step)
+        return mgym.default_reward(step._replace(tau_cmd_prev=step.tau_cmd))
     return 0.0
 
 
@@ -95,7 +97,9 @@ def episode(env: gymnasium.Env, theta: np.ndarray, ntau: int) -> tuple[float, di
 
 def _line(label: str, ret: float, m: dict) -> str:
     rms = ", ".join(f"{z} {v:.4f}" if v is not None else f"{z} -" for z, v in m["tracking"]["tail_rms"].items())
-    return f"{label}: return {ret:.4f}, status {m['status']}, tail RMS {rms}"
+    f = m["force"]["tail_rms_error"]
+    force = "-" if f is None else f"{f:.3f} N"
+    return f"{label}: return {ret:.4f}, status {m['status']}, tail RMS {rms}, force tail RMS error {force}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,6 +145,9 @@ def main(argv: list[str] | None = None) -> int:
     gain = ret - base_ret
     print(f"improvement: return {base_ret:.4f} -> {ret:.4f} ({gain:+.4f}, {100 * gain / abs(base_ret):+.1f} %)"
           if base_ret else f"improvement: return {base_ret:.4f} -> {ret:.4f}")  # fmt: skip
+    f0, f1 = base_m["force"]["tail_rms_error"], m["force"]["tail_rms_error"]
+    if f0 and f1 is not None:
+        print(f"  force tail RMS error: {f0:.3f} -> {f1:.3f} N ({100 * (f1 - f0) / f0:+.1f} %)")
     for z, v0 in base_m["tracking"]["tail_rms"].items():
         v1 = m["tracking"]["tail_rms"][z]
         if v0 is not None and v1 is not None:

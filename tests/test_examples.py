@@ -94,5 +94,5 @@ def test_the_residual_search_example_runs_at_a_tiny_size(capsys):
     spec.loader.exec_module(mod)
     assert mod.main(["--iterations", "1", "--population", "2", "--envs", "2", "--duration", "0.2"]) == 0
     out = capsys.readouterr().out
-    assert "adaptive_robust alone: return -" in out and "tail RMS y" in out
+    assert "adaptive_robust alone: return -" in out and "tail RMS y" in out and "force tail RMS error" in out
     assert "iteration 1/1: best return" in out and "improvement: return" in out
