@@ -60,8 +60,8 @@ lock:
 	test -x $(TOOLS)/bin/python || $(PY) -m venv $(TOOLS)
 	$(TOOLS)/bin/python -c 'import packaging' 2>/dev/null && test -x $(TOOLS)/bin/uv \
 		|| $(TOOLS)/bin/pip install --quiet uv packaging
-	$(TOOLS)/bin/uv pip compile pyproject.toml --extra dev --extra robots --extra docs --extra gym --universal --generate-hashes \
-		--upgrade --quiet -o $(LOCK)
+	$(TOOLS)/bin/uv pip compile pyproject.toml --extra dev --extra robots --extra docs --extra gym --universal \
+		--generate-hashes --upgrade --quiet -o $(LOCK)
 	$(TOOLS)/bin/python scripts/ranges.py lifted > $(TOOLS)/lifted.in
 	$(TOOLS)/bin/uv pip compile $(TOOLS)/lifted.in --universal --upgrade --quiet -o $(TOOLS)/lifted.lock
 	$(TOOLS)/bin/python scripts/ranges.py beyond $(LOCK) $(TOOLS)/lifted.lock

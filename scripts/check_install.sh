@@ -7,8 +7,8 @@
 # pyproject.toml's ranges allow (latest), the newest releases on the registry with every upper bound lifted (next:
 # scripts/ranges.py lifted), or the locked versions (lock), checks that nothing generic landed in
 # site-packages, runs `mobman list`, `mobman check` and a short `mobman run paper` from a folder outside the
-# checkout, and runs the fast test suite against that install. Both modes install the robots extra (TIAGo) and the gym extra
-# (Gymnasium: its tests are part of the suite).
+# checkout, and runs the fast test suite against that install. Both modes install the robots extra (TIAGo) and the
+# gym extra (Gymnasium: its tests are part of the suite).
 set -euo pipefail
 mode=${1:?usage: check_install.sh latest|next|lock VENV}
 venv=${2:?usage: check_install.sh latest|next|lock VENV}
