@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -83,7 +84,8 @@ class Episode:
         models = self._stack.enter_context(cache.checkout(sc))
         setup = runner.build(sc) if models is None else runner.build(sc, models=models)
         dims = setup.reduction.dims
-        ctrl = DirectTorque(dims=dims) if law is None else scn.make_controller(sc, law, dims)
+        start_inertia = functools.partial(setup.reduction.inertia_diagonal, setup.q0)  # (scale_by_inertia gains)
+        ctrl = DirectTorque(dims=dims) if law is None else scn.make_controller(sc, law, dims, inertia=start_inertia)
         self.controller, self.prov, self.setup = ctrl.name, prov, setup
         self.sink = MetricsSink(tail_start_s=sc.tail_start, settle_band=sc.settle_band, dims=dims)
         self.fault_sink = faults.FaultMetrics(sc.faults, settle_band=sc.settle_band, dims=dims)
