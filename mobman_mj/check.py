@@ -642,7 +642,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     source.add_argument(
         "--robot",
         default=None,
-        help="a real robot of mobman_mj.robots (e.g. tiago), built from its installed URDF (the 'robots' extra)",
+        help="a robot: a registered name (`mobman list --robots`, e.g. tiago) or a robot description file (TOML); "
+        "prints its press configuration (solved from the table's height where the file leaves it out)",
     )
     source.add_argument(
         "--scenario",
@@ -677,12 +678,16 @@ def main(args: argparse.Namespace, file: TextIO | None = None) -> int:
     if getattr(args, "scenario", None) is not None:
         return scenario_main(args, file)
     if getattr(args, "robot", None) is not None:
-        from mobman_mj.robots.engines import robot_pair  # the robots extra's models, only when asked for
+        from mobman_mj.robots import resolve
+        from mobman_mj.robots.engines import RobotPair  # the robots' models, only when asked for
+        from mobman_mj.robots.press import press_line
 
-        pair = robot_pair(args.robot, nominal_scale=args.nominal_scale)
+        desc = resolve(args.robot)
+        pair = RobotPair(desc, nominal_scale=args.nominal_scale)
         ctx, checks = run_checks(pair.source, n_states=args.states, seed=args.seed, pair=pair)
         print(f"mobman check: robot {args.robot}", file=file)
         print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
+        print(f"  {press_line(desc)}", file=file)
         return 0 if print_checks(checks, file) else 1
     pair = build_pair(args.model, generic=args.generic, nominal_scale=args.nominal_scale)
     for what in uncompared_features(pair.mj_model):
@@ -710,13 +715,14 @@ def scenario_main(args: argparse.Namespace, file: TextIO) -> int:
         print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
         return 0 if print_checks(checks, file) else 1
     from mobman_mj.robots.checks import robot_reduction_checks
-    from mobman_mj.robots.engines import robot_pair
+    from mobman_mj.robots.engines import RobotPair
 
-    pair = robot_pair(sc.robot)
+    desc = scn.scenario_robot(sc)
+    pair = RobotPair(desc)
     ctx, checks = run_checks(pair.source, n_states=args.states, seed=args.seed, pair=pair)
     ini = sc.initial
     line, rows = robot_reduction_checks(
-        sc.robot, x=ini.x, y=ini.y, theta=ini.theta, arm=ini.arm or None, dependent=sc.dependent or None
+        desc, x=ini.x, y=ini.y, theta=ini.theta, arm=ini.arm or None, dependent=sc.dependent or None
     )
     checks += [Check(f"reduction: {name}", value, limit, ok) for name, value, limit, ok in rows]
     print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)

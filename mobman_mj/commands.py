@@ -10,7 +10,7 @@ from pathlib import Path
 
 from mobman_mj import argtypes, controllers, overrides
 from mobman_mj import scenario as scn
-from mobman_mj.errors import InvalidParameterError
+from mobman_mj.errors import InvalidParameterError, MobmanError
 from mobman_mj.recording import POSE_EVERY
 
 DEFAULT_OUT = Path("out")
@@ -41,7 +41,31 @@ def _list(args: argparse.Namespace) -> int:
                 print(f"      {line}")
     if not args.faults:
         print("(mobman list --faults shows each kind's keys: key [unit, range, default] meaning)")
+    _list_robots(args.robots)
     return 0
+
+
+def _list_robots(details: bool) -> None:
+    """The registered robots (``robots.registered``), and with ``details`` each one's description, read."""
+    from mobman_mj import robots
+
+    print("robots (robot = NAME or a description file in a scenario; mobman check --robot NAME|FILE):")
+    for name, origin in robots.registered().items():
+        print(f"  {name:<22} {origin}")
+        if not details:
+            continue
+        try:
+            d = robots.get(name)
+        except MobmanError as exc:  # a robot whose models are not installed is listed, with why it cannot load
+            print(f"      (cannot be read: {exc})")
+            continue
+        source = f"{d.urdf_file} of {d.package}" if d.package else d.urdf_path
+        print(f"      urdf {source}; platform {d.platform_body}, wheels {', '.join(d.wheel_joints)}")
+        print(f"      arm ({len(d.arm_joints)} joints) {', '.join(d.arm_joints)}; tool {d.tool_body}")
+        held = ", ".join(f"{j} = {v:g}" for j, v in d.held_joints) or "(none)"
+        print(f"      held {held}; table top at {d.surface.height_m:g} m")
+    if not details:
+        print("(mobman list --robots shows each robot's URDF, arm, held joints and table)")
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -218,9 +242,12 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("list", help="list the shipped scenarios and the controllers", description=_list.__doc__)
+    p = sub.add_parser(
+        "list", help="list the shipped scenarios, the controllers, fault kinds and robots", description=_list.__doc__
+    )
     p.add_argument("--gains", action="store_true", help="also list each law's gains with defaults, units, ranges")
     p.add_argument("--faults", action="store_true", help="also list each fault kind's keys with units, ranges")
+    p.add_argument("--robots", action="store_true", help="also read each robot's description: URDF, arm, table")
     p.set_defaults(func=_list)
 
     p = sub.add_parser(

@@ -203,8 +203,8 @@ def build(scenario: Scenario, *, engine: str | None = None, models: Models | Non
 
 def _build_robot(scenario: Scenario, engine: str) -> Setup:
     """``build`` for a described robot (``robots.setup.build_robot``): MuJoCo's plant only, no payload steps."""
-    from mobman_mj.robots import get
     from mobman_mj.robots.setup import build_robot
+    from mobman_mj.scenario import scenario_robot
 
     src = scenario.source
     if engine != "mujoco":
@@ -212,7 +212,7 @@ def _build_robot(scenario: Scenario, engine: str) -> Setup:
     ini = scenario.initial
     with _naming("robot", src):
         s = build_robot(
-            get(scenario.robot), x=ini.x, y=ini.y, theta=ini.theta, arm=ini.arm or None,
+            scenario_robot(scenario), x=ini.x, y=ini.y, theta=ini.theta, arm=ini.arm or None,
             dependent=scenario.dependent or None, nominal_scale=scenario.nominal.scale,
             plant_scale=scenario.plant.scale, force_sensor=scenario.plant.force_sensor,
             timestep_s=scenario.timestep_s or None,

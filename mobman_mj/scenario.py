@@ -7,9 +7,10 @@ it must be::
 
     name = "paper"                    # required; a word
     description = "..."
-    robot = "tiago"                   # a described robot (mobman_mj.robots) instead of the scene's 2-link robot
+    robot = "tiago"                   # a described robot instead of the scene's 2-link robot: a registered name
+                                      # (`mobman list --robots`) or a description file (relative to this file)
     dependent = "arm_4"               # a described robot's dependent arm joint (default: largest |dh/dq| at start)
-    scene = "surface"                 # "surface", "wall", or an MJCF path (relative to the file)
+    scene = "surface"                 # the 2-link robot's: "surface", "wall", or an MJCF path (relative to the file)
     duration_s = 20.0                 # s, > 0
     timestep_s = 0.001                # s, MuJoCo's dt (default: the scene's)
     seed = 0                          # sensor-noise seed
@@ -21,6 +22,10 @@ it must be::
 
     [initial]      x, y (m), theta, theta1 (rad); theta_2 is solved onto the constraint (note E7); a described
                    robot: x, y, theta and arm (its n joints, rad), the dependent one solved onto the table
+
+A key that does not apply to the scenario's robot is refused, naming it: on a described robot ``scene`` (its
+table comes with its description), ``initial.theta1`` (its arm's start is ``initial.arm``) and an empty
+``dependent`` (leave it out for the default); on the 2-link robot ``initial.arm`` and ``dependent``.
     [reference]    offset, rate, sin_amp, cos_amp, omega: one number per coordinate of zeta each (y, theta,
                    theta1; a described robot: 1 + n, ``dims.Dims.zeta_names``; left out: the default for each);
                    lambda_hd_n (N); lambda_step_n (N), lambda_step_time_s (s)   -> reference.Reference
@@ -194,7 +199,7 @@ class Scenario:
     name: str
     controllers: tuple[str, ...]
     description: str = ""
-    robot: str = ""  # "": the scene's 2-link robot; a name of `mobman check --robot`: that robot (its own table)
+    robot: str = ""  # "": the scene's 2-link robot; a registered name or a description file: that robot (its table)
     dependent: str = ""  # a described robot's dependent arm coordinate ("": the largest |dh/dq| at the start)
     scene: str = "surface"
     duration_s: float = 20.0
@@ -454,13 +459,22 @@ def scene_facts(sc: Scenario) -> tuple[float, tuple[str, ...]]:
         raise ScenarioError("scene", str(exc), sc.source) from None
 
 
+def scenario_robot(sc: Scenario):
+    """The description (``robots.RobotDescription``) of a described robot's scenario: ``robot`` is a registered name
+    or a description file, relative to the scenario file's folder; an error is a ScenarioError on ``robot``."""
+    from mobman_mj.robots import resolve
+
+    try:
+        return resolve(sc.robot, Path(sc.source).parent if sc.source else None)
+    except MobmanError as exc:
+        raise ScenarioError("robot", str(exc), sc.source) from None
+
+
 @functools.lru_cache(maxsize=16)
-def _robot_dims(robot: str, arm: tuple[float, ...], dependent: str) -> Dims:
-    from mobman_mj.robots import get
+def _robot_dims(desc, arm: tuple[float, ...], dependent: str) -> Dims:
     from mobman_mj.robots.pinocchio_model import build_nominal
     from mobman_mj.robots.setup import robot_dims
 
-    desc = get(robot)
     return robot_dims(desc, build_nominal(desc), arm=arm or desc.press_configuration, dependent=dependent or None)
 
 
@@ -468,8 +482,9 @@ def scenario_dims(sc: Scenario) -> Dims:
     """The sizes and coordinate names of the scenario's robot (``dims.TWO_LINK`` for the scenes' 2-link robot)."""
     if not sc.robot:
         return TWO_LINK
+    desc = scenario_robot(sc)
     try:
-        return _robot_dims(sc.robot, sc.initial.arm, sc.dependent)
+        return _robot_dims(desc, sc.initial.arm, sc.dependent)
     except MobmanError as exc:
         name = getattr(exc, "name", "")
         fld = {"dependent": "dependent", "initial.arm": "initial.arm"}.get(name, "robot")
@@ -478,10 +493,7 @@ def scenario_dims(sc: Scenario) -> Dims:
 
 def _check_robot(sc: Scenario, need) -> Dims:
     """What a described robot's scenario may not use, and its sizes."""
-    from mobman_mj.robots import ROBOTS
-
-    need(sc.robot in ROBOTS, "robot", f"must be one of {', '.join(ROBOTS)}; got {short_repr(sc.robot)}")
-    n_arm = len(ROBOTS[sc.robot].arm_joints)
+    n_arm = len(scenario_robot(sc).arm_joints)
     need(len(sc.initial.arm) in (0, n_arm), "initial.arm",
          f"must give the {n_arm} arm joints of {sc.robot} (rad), or be left out")  # fmt: skip
     dims = scenario_dims(sc)
@@ -632,12 +644,34 @@ def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
     if not isinstance(data, Mapping):
         raise ScenarioError("(top level)", "must be a table", source)
     data = {k: v for k, v in data.items() if k != "source"}
+    _refuse_keys_for_robot(data, source)
     faults = _faults(data.pop("faults", ()), source)
     sc = _build(Scenario, data, "", source)
     sc = dataclasses.replace(sc, source=source, faults=faults)
     sc = _sized(sc)
     _check(sc)
     return sc
+
+
+#: the keys a described robot's scenario may not hold (the 2-link robot's), and why
+_NOT_FOR_A_DESCRIBED_ROBOT = {
+    "scene": "is the 2-link robot's MJCF scene; a described robot's table comes with its description",
+    "initial.theta1": "is the 2-link robot's first joint; a described robot's arm starts at initial.arm",
+}
+
+
+def _refuse_keys_for_robot(data: Mapping[str, Any], source: str) -> None:
+    """A key that does not apply to a described robot (``robot = ...``) is an error naming it, never ignored."""
+    if not data.get("robot"):
+        return
+    initial = data.get("initial")
+    present = {"scene": "scene" in data, "initial.theta1": isinstance(initial, Mapping) and "theta1" in initial}
+    for fld, why in _NOT_FOR_A_DESCRIBED_ROBOT.items():
+        if present[fld]:
+            raise ScenarioError(fld, f"does not apply to robot {short_repr(data['robot'])}: it {why}", source)
+    if data.get("dependent", None) == "":
+        raise ScenarioError("dependent", "is empty: name an arm coordinate, or leave the key out for the default "
+                            "(the arm joint with the largest |dh/dq| at the start)", source)  # fmt: skip
 
 
 #: what a per-coordinate vector left out means, for every coordinate of zeta
@@ -648,13 +682,7 @@ _SETTLE_BAND_DEFAULT = 0.02
 def _sized(sc: Scenario) -> Scenario:
     """The per-coordinate vectors left out (empty) filled with their defaults, one per coordinate of zeta (3 for the
     2-link robot, 1 + n for a described robot of n arm joints)."""
-    nz = 3
-    if sc.robot:
-        from mobman_mj.robots import ROBOTS
-
-        if sc.robot not in ROBOTS:
-            raise ScenarioError("robot", f"must be one of {', '.join(ROBOTS)}; got {short_repr(sc.robot)}", sc.source)
-        nz = 1 + len(ROBOTS[sc.robot].arm_joints)
+    nz = 1 + len(scenario_robot(sc).arm_joints) if sc.robot else 3
     ref = {k: v for k, v in _PER_COORDINATE_DEFAULTS.items() if not getattr(sc.reference, k)}
     changes: dict[str, Any] = {}
     if ref:
@@ -668,6 +696,11 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
     """The scenario as TOML-ready data (``from_dict(to_dict(sc))`` gives ``sc`` back)."""
     d = dataclasses.asdict(sc)
     d.pop("source")
+    if sc.robot:  # the 2-link robot's keys, refused on a described robot (``_refuse_keys_for_robot``)
+        d.pop("scene")
+        d["initial"].pop("theta1")
+        if not sc.dependent:
+            d.pop("dependent")
     d["plant"]["payload_steps"] = [dict(s) for s in d["plant"]["payload_steps"]]
     d["faults"] = [f.to_table() for f in sc.faults]
     return d
@@ -678,19 +711,26 @@ WRITTEN_HEADER = "# A resolved mobman-mj scenario (overrides applied, paths abso
 
 
 def with_absolute_paths(sc: Scenario) -> Scenario:
-    """``sc`` with its MJCF scene and its ``file.py:Name`` laws as absolute paths (resolved against its file's folder,
-    as a run resolves them), so that it means the same from any folder; a built-in scene or a named law is kept."""
+    """``sc`` with its MJCF scene, its robot's description file and its ``file.py:Name`` laws as absolute paths
+    (resolved against its file's folder, as a run resolves them), so that it means the same from any folder; a
+    built-in scene, a registered robot or a named law is kept."""
     scene = sc.scene if sc.scene in SCENES else str(sc.scene_path.resolve())
     base = Path(sc.source).parent if sc.source else Path(".")
+    robot = sc.robot
+    if robot:
+        from mobman_mj.robots import is_file_spec
+
+        if is_file_spec(robot) and not Path(robot).is_absolute():
+            robot = str((base / robot).resolve())
     laws = []
     for c in sc.controllers:
         target, sep, attr = c.rpartition(":")
         if sep and target.endswith(".py") and not Path(target).is_absolute():
             c = f"{(base / target).resolve()}:{attr}"
         laws.append(c)
-    if scene == sc.scene and tuple(laws) == sc.controllers:
+    if scene == sc.scene and tuple(laws) == sc.controllers and robot == sc.robot:
         return sc
-    return dataclasses.replace(sc, scene=scene, controllers=tuple(laws))
+    return dataclasses.replace(sc, scene=scene, controllers=tuple(laws), robot=robot)
 
 
 def dumps(sc: Scenario) -> str:

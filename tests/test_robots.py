@@ -17,7 +17,7 @@ import pytest
 
 from mobman_mj import check, cli
 from mobman_mj.errors import RobotDataMissingError
-from mobman_mj.robots import ROBOTS, get, urdf
+from mobman_mj.robots import get, registered, urdf
 from mobman_mj.robots.engines import RobotPair
 from mobman_mj.robots.mujoco_model import (
     FLOOR_GEOM,
@@ -30,7 +30,7 @@ from mobman_mj.robots.mujoco_model import (
 from mobman_mj.robots.pinocchio_model import build_nominal
 from mobman_mj.robots.wrist_force import press_on_table
 
-NAMES = sorted(ROBOTS)
+NAMES = sorted(registered())
 
 
 @pytest.fixture(scope="module", params=NAMES, ids=NAMES)

@@ -1,13 +1,21 @@
 """Real robots, each described once (``description.RobotDescription``) and built in both engines at run time.
 
-``ROBOTS`` maps a name to its description; ``get(name)`` looks one up. The models come from installed
-packages (the ``robots`` extra: ``pip install 'mobman-mj[robots]'``), never from copies in this repository.
+Where a robot comes from (``resolve``): a registered name, or a robot description file (TOML,
+``description_file``). The registered robots (``registered``) are the description files shipped in this
+package's folder (``tiago.toml``) and those installed packages add through the entry-point group
+``mobman_mj.robots`` (in their pyproject.toml: ``[project.entry-points."mobman_mj.robots"] rover =
+"my_package.robots:ROVER"``, an object that is a ``RobotDescription``, a path to a description file, or a function
+of no arguments returning either). A name may be registered once. The models come from installed packages (the
+``robots`` extra: ``pip install 'mobman-mj[robots]'``) or from a user's own URDF, never from copies in this
+repository.
 
 | module | job |
 |---|---|
 | ``description.py`` | the record: platform, wheels, casters, arm, held joints, sensor, tool and tip, table |
-| ``tiago.py`` | TIAGo's record |
-| ``urdf.py`` | find the URDF in its installed package; the text both engines read (with its repairs) |
+| ``description_file.py`` | a description file read and validated against its URDF |
+| ``press.py`` | a left-out press configuration solved from the table's height |
+| ``tiago.toml`` | TIAGo's description |
+| ``urdf.py`` | find the URDF (a file, or in its installed package); the text both engines read (with its repairs) |
 | ``mujoco_model.py`` | the MuJoCo plant (MjSpec from MuJoCo's URDF import) |
 | ``pinocchio_model.py`` | the Pinocchio nominal model (planar root, held joints locked) |
 | ``engines.py`` | both engines and the map between their states (``mobman check --robot``) |
@@ -19,22 +27,89 @@ packages (the ``robots`` extra: ``pip install 'mobman-mj[robots]'``), never from
 
 from __future__ import annotations
 
-from mobman_mj.errors import UnknownNameError
+import functools
+from importlib import metadata
+from pathlib import Path
+
+from mobman_mj.errors import MobmanError, UnknownNameError
+from mobman_mj.robots import description_file
 from mobman_mj.robots.description import RobotDescription, Surface
-from mobman_mj.robots.tiago import TIAGO
+from mobman_mj.robots.description_file import RobotFileError
 
-ROBOTS: dict[str, RobotDescription] = {TIAGO.name: TIAGO}
+ENTRY_POINT_GROUP = "mobman_mj.robots"
+#: the folder of the shipped description files
+SHIPPED_DIR = Path(__file__).parent
 
-__all__ = ["ROBOTS", "RobotDescription", "Surface", "get", "registered"]
+__all__ = [
+    "ENTRY_POINT_GROUP", "RobotDescription", "RobotFileError", "RobotLoadError", "Surface", "get", "is_file_spec",
+    "registered", "resolve",
+]  # fmt: skip
 
 
-def registered() -> tuple[str, ...]:
-    """The names of the described robots."""
-    return tuple(ROBOTS)
+class RobotLoadError(MobmanError):
+    """A robot an installed package registers (entry point ``mobman_mj.robots``) cannot be loaded."""
+
+    def __init__(self, where: str, why: str):
+        super().__init__(f"robot {where}: {why}")
+
+
+@functools.cache
+def _entry_points() -> dict[str, metadata.EntryPoint]:
+    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def registered() -> dict[str, str]:
+    """Every robot known by name, and where its description comes from (a shipped file, an entry point); the
+    descriptions are not read (``get`` reads one)."""
+    out = {p.stem: f"shipped: {p.name}" for p in sorted(SHIPPED_DIR.glob("*.toml"))}
+    for name, ep in _entry_points().items():
+        if name in out:
+            raise RobotLoadError(f"entry point {name} = {ep.value!r}", "takes the name of a shipped robot")
+        out[name] = f"entry point {ep.value} ({ep.dist.name if ep.dist else 'unknown distribution'})"
+    return out
+
+
+def _from_entry_point(ep: metadata.EntryPoint) -> RobotDescription:
+    where = f"entry point {ep.name} = {ep.value!r}"
+    try:
+        obj: object = ep.load()
+        if callable(obj):
+            obj = obj()
+    except MobmanError:
+        raise
+    except Exception as exc:
+        raise RobotLoadError(where, f"failed to load: {type(exc).__name__}: {exc}") from None
+    if isinstance(obj, (str, Path)):
+        obj = description_file.load(obj)
+    if not isinstance(obj, RobotDescription):
+        raise RobotLoadError(where, f"is {obj!r}: not a RobotDescription nor a description file's path")
+    if obj.name != ep.name:
+        raise RobotLoadError(where, f"describes a robot named {obj.name!r}; the entry point's name must match")
+    return obj
 
 
 def get(name: str) -> RobotDescription:
-    """The description of robot ``name``; an unknown name is an ``UnknownNameError`` listing the robots."""
-    if name not in ROBOTS:
-        raise UnknownNameError("robot", name, ROBOTS)
-    return ROBOTS[name]
+    """The description of the registered robot ``name``; an unknown name is an ``UnknownNameError`` listing the
+    robots."""
+    shipped = SHIPPED_DIR / f"{name}.toml"
+    if shipped.is_file():
+        return description_file.load(shipped)
+    if name in _entry_points():
+        return _from_entry_point(_entry_points()[name])
+    raise UnknownNameError("robot", name, registered())
+
+
+def is_file_spec(spec: str) -> bool:
+    """Whether a scenario's ``robot`` (or ``--robot``) names a description file rather than a registered robot."""
+    return spec.endswith(".toml") or "/" in spec or "\\" in spec
+
+
+def resolve(spec: str, base_dir: str | Path | None = None) -> RobotDescription:
+    """The robot ``spec`` names: a registered name, or a description file (``*.toml``, or any path with a folder
+    separator; relative to ``base_dir``, default the current folder)."""
+    if is_file_spec(spec):
+        p = Path(spec)
+        if not p.is_absolute() and base_dir is not None:
+            p = Path(base_dir) / p
+        return description_file.load(p)
+    return get(spec)

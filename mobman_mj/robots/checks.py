@@ -24,6 +24,7 @@ import numpy as np
 from mobman_mj import measurement
 from mobman_mj.reduction import Reduction, manifold_rates, predicted_lambda, predicted_zeta_ddot
 from mobman_mj.reduction_checks import LAMBDA_D, NAMES, SETTLE_S, SINE_AMP, SINE_HZ, Row, checks_at
+from mobman_mj.robots.description import RobotDescription
 from mobman_mj.robots.plant import RobotPlant
 from mobman_mj.robots.setup import build_robot
 
@@ -85,14 +86,12 @@ def prediction_errors(plant: RobotPlant, red: Reduction, q0: np.ndarray) -> tupl
     return lam_err, zdd_err, lost
 
 
-def robot_reduction_checks(robot: str, **build) -> tuple[str, list[Row]]:
-    """(a line naming what was checked, the rows) of the described robot ``robot`` at the start ``build`` gives
+def robot_reduction_checks(desc: RobotDescription, **build) -> tuple[str, list[Row]]:
+    """(a line naming what was checked, the rows) of the described robot ``desc`` at the start ``build`` gives
     (``robots.setup.build_robot``'s x, y, theta, arm, dependent), with the exact nominal model."""
-    from mobman_mj.robots import get
-
-    s = build_robot(get(robot), force_sensor="contact", **build)
+    s = build_robot(desc, force_sensor="contact", **build)
     d = s.dims
-    line = (f"{robot}: zeta = [{', '.join(d.zeta_names)}], dependent {d.dependent_name} "
+    line = (f"{desc.name}: zeta = [{', '.join(d.zeta_names)}], dependent {d.dependent_name} "
             f"(|dh/d{d.dependent_name}| = {abs(s.reduction.constraint(s.q0)[1]):.3f} m/rad)")  # fmt: skip
     names = {**NAMES, "zeta_ddot": "zeta'' prediction error vs MuJoCo (M_L-weighted relative, max)"}
     return line, checks_at(s.reduction, s.q0, lambda: prediction_errors(s.plant, s.reduction, s.q0), names)

@@ -14,6 +14,7 @@ engines (MuJoCo: the joint is removed and its child body placed at that value; P
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from mobman_mj.errors import InvalidParameterError
 
@@ -41,7 +42,8 @@ class RobotDescription:
     """One robot: its source URDF and the role of each of its parts.
 
     name: the registry key (``mobman check --robot NAME``).
-    package, urdf_file: the installed distribution holding the URDF, and the file's name in it.
+    package, urdf_file: the installed distribution holding the URDF, and the file's name in it; or
+    urdf_path: the URDF file itself (absolute; a description file's ``urdf``, relative to that file).
     platform_body: the URDF's root link; it carries MuJoCo's free joint and Pinocchio's planar joint.
     forward_axis: the platform's axis along which positive wheel rates drive it ("x" or "y").
     wheel_joints: (right, left) driven wheel joints.
@@ -59,11 +61,11 @@ class RobotDescription:
         the robot at its start pose (the pose all ``surface`` numbers refer to).
     collision_primitives: (link, "box" | "cylinder" | "capsule" | "ellipsoid") for each link whose
         collision meshes MuJoCo cannot read: one primitive replaces them, fitted to the link's visual mesh.
+    press_seed: where ``press_configuration`` was solved from (``robots.press``), or () where it was given.
+    source: the description file it was read from ("" for one built in code), for messages.
     """
 
     name: str
-    package: str
-    urdf_file: str
     platform_body: str
     forward_axis: str
     wheel_joints: tuple[str, str]
@@ -79,8 +81,18 @@ class RobotDescription:
     surface: Surface
     press_configuration: tuple[float, ...]
     collision_primitives: tuple[tuple[str, str], ...] = ()
+    package: str = ""
+    urdf_file: str = ""
+    urdf_path: str = ""
+    press_seed: tuple[float, ...] = ()
+    source: str = ""
 
     def __post_init__(self) -> None:
+        if bool(self.urdf_path) == bool(self.package or self.urdf_file) or bool(self.package) != bool(self.urdf_file):
+            raise InvalidParameterError(
+                f"{self.name}.urdf", (self.urdf_path, self.package, self.urdf_file),
+                "give either urdf_path, or both package and urdf_file",
+            )  # fmt: skip
         if self.forward_axis not in ("x", "y"):
             raise InvalidParameterError(f"{self.name}.forward_axis", self.forward_axis, "must be 'x' or 'y'")
         for field_name in ("wheel_radius_m", "wheel_track_m", "tip_radius_m"):
@@ -106,6 +118,11 @@ class RobotDescription:
     def actuated_joints(self) -> tuple[str, ...]:
         """The joints with a motor: the wheels (right, left), then the arm's joints."""
         return (*self.wheel_joints, *self.arm_joints)
+
+    @property
+    def urdf_name(self) -> str:
+        """The URDF's file name (for messages)."""
+        return self.urdf_file or Path(self.urdf_path).name
 
     @property
     def held(self) -> dict[str, float]:

@@ -51,9 +51,10 @@ class RobotPair(EnginePair):
         self.pin_model, self.pin_data = model, self.nominal.data
         self.pin_tip = self.nominal.tip_frame
         self.mj_tip = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, TIP_SITE)
+        origin = f"{urdf.path.name} of {desc.package} {urdf.version}" if desc.package else str(urdf.path)
         self.description = (
             f"{desc.name}: Pinocchio (planar root, {len(desc.held_joints)} joints held) vs MuJoCo (free joint, "
-            f"level platform), from {urdf.path.name} of {desc.package} {urdf.version}"
+            f"level platform), from {origin}"
         )
         m = self.mj_model
         root = m.joint(ROOT_JOINT).id

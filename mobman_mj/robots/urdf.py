@@ -1,15 +1,18 @@
-"""A robot's URDF, found in its installed package and read once for both engines.
+"""A robot's URDF, found in its installed package (or given as a file) and read once for both engines.
 
-The file is located through the installed distribution's own record of its files
-(``importlib.metadata``): ``example-robot-data`` 4.4 and newer ships only the models, no Python
-module (its loaders moved to another package), so its metadata is the API it offers. Nothing is
+A description's ``urdf_path`` is read as it is. Otherwise the file is located through the installed
+distribution's own record of its files (``importlib.metadata``): ``example-robot-data`` 4.4 and newer
+ships only the models, no Python module (its loaders moved to another package), so its metadata is the
+API it offers. Nothing is
 copied into this repository; a missing package is a :class:`~mobman_mj.errors.RobotDataMissingError`.
 
 The text both engines parse is the installed file with these changes, made in memory and listed in
 :attr:`RobotURDF.repairs`:
 
 * ``package://NAME/...`` mesh paths become absolute paths (``NAME`` is the ancestor folder of the
-  URDF that holds a ROS ``package.xml``), so MuJoCo finds the meshes;
+  URDF that holds a ROS ``package.xml``; for a URDF outside any such folder, the folder ``NAME`` with a
+  ``package.xml`` that an installed distribution ships, e.g. ``example-robot-data``'s meshes for a
+  user's own URDF), so MuJoCo finds the meshes; a relative mesh path is taken from the URDF's folder;
 * an inertia matrix that is not positive definite (TIAGo's antennas: products of inertia larger
   than the moments, 1e-6 kg) keeps its diagonal, which MuJoCo accepts and Pinocchio reads the same;
 * a link with a mass but a zero inertia matrix (TIAGo's tool flange, F/T sensor and its tool disc:
@@ -20,6 +23,8 @@ The text both engines parse is the installed file with these changes, made in me
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from importlib import metadata
@@ -52,18 +57,30 @@ class RobotURDF:
 
 
 def urdf_path(desc: RobotDescription) -> tuple[Path, str]:
-    """The installed URDF file of ``desc`` and its distribution's version; a clean error if missing."""
+    """The URDF file of ``desc`` and its distribution's version ("file" for a ``urdf_path``); a clean error if
+    missing."""
+    return locate(desc.name, path=desc.urdf_path, package=desc.package, urdf_file=desc.urdf_file)
+
+
+def locate(robot: str, *, path: str = "", package: str = "", urdf_file: str = "") -> tuple[Path, str]:
+    """The URDF of robot ``robot``: the file ``path`` as it is, or the file named ``urdf_file`` that the installed
+    distribution ``package`` lists; with the distribution's version ("file" for a path)."""
+    if path:
+        p = Path(path)
+        if not p.is_file():
+            raise ModelFileError(f"robot {robot!r}: no URDF file {str(p)!r}")
+        return p, "file"
     try:
-        dist = metadata.distribution(desc.package)
+        dist = metadata.distribution(package)
     except metadata.PackageNotFoundError:
-        raise RobotDataMissingError(desc.name, desc.package, "is not installed") from None
-    matches = sorted(str(f) for f in (dist.files or []) if Path(str(f)).name == desc.urdf_file)
+        raise RobotDataMissingError(robot, package, "is not installed") from None
+    matches = sorted(str(f) for f in (dist.files or []) if Path(str(f)).name == urdf_file)
     if not matches:
-        raise RobotDataMissingError(desc.name, desc.package, f"(version {dist.version}) has no file {desc.urdf_file!r}")
-    path = Path(str(dist.locate_file(matches[0])))
-    if not path.is_file():
-        raise RobotDataMissingError(desc.name, desc.package, f"lists {matches[0]} but it is not on disk at {path}")
-    return path, dist.version
+        raise RobotDataMissingError(robot, package, f"(version {dist.version}) has no file {urdf_file!r}")
+    found = Path(str(dist.locate_file(matches[0])))
+    if not found.is_file():
+        raise RobotDataMissingError(robot, package, f"lists {matches[0]} but it is not on disk at {found}")
+    return found, dist.version
 
 
 def load_urdf(desc: RobotDescription) -> RobotURDF:
@@ -89,11 +106,41 @@ def load_urdf(desc: RobotDescription) -> RobotURDF:
 
 
 def _package_root(urdf: Path, name: str) -> Path:
-    """The ROS package folder ``name`` above ``urdf`` (the ancestor named so that holds a package.xml)."""
+    """The ROS package folder ``name``: the ancestor of ``urdf`` named so that holds a package.xml, else the one an
+    installed distribution ships (``installed_package_root``)."""
     for folder in urdf.parents:
         if folder.name == name and (folder / "package.xml").is_file():
             return folder
-    raise ModelFileError(f"{urdf} refers to package://{name}/ but no folder {name!r} with a package.xml is above it")
+    root = installed_package_root(name)
+    if root is None:
+        raise ModelFileError(
+            f"{urdf} refers to package://{name}/ but no folder {name!r} with a package.xml is above it, "
+            "nor in an installed distribution"
+        )
+    return root
+
+
+@functools.lru_cache(maxsize=32)
+def installed_package_root(name: str) -> Path | None:
+    """The folder ``name`` holding a ROS ``package.xml`` that an installed distribution ships (the distribution
+    called ``name`` first, then every other), or None."""
+
+    def root_in(dist: metadata.Distribution) -> Path | None:
+        for f in dist.files or ():
+            parts = Path(str(f)).parts
+            if len(parts) >= 2 and parts[-1] == "package.xml" and parts[-2] == name:
+                folder = Path(str(dist.locate_file(f))).parent
+                if folder.is_dir():
+                    return folder
+        return None
+
+    with contextlib.suppress(metadata.PackageNotFoundError):
+        if (found := root_in(metadata.distribution(name))) is not None:
+            return found
+    for dist in metadata.distributions():
+        if (found := root_in(dist)) is not None:
+            return found
+    return None
 
 
 def _resolve_package_paths(root: ET.Element, urdf: Path) -> list[str]:
