@@ -62,6 +62,7 @@ nav:
       - Running scenarios: running.md
       - Writing a scenario file: scenario-files.md
       - Bringing your own law: own-law.md
+      - Bringing your own robot: robot-files.md
       - "User laws' errors, and what is refused": user-law-errors.md
       - Faults and disturbances: faults.md
       - Sweeps: sweeps.md
@@ -82,3 +83,4 @@ nav:
       - Gains: reference/gains.md
       - Fault kinds: reference/faults.md
       - Sweep keys: reference/sweep.md
+      - Robot description keys: reference/robot.md

@@ -33,6 +33,7 @@ PAGES: dict[str, str] = {
     "reference/gains.md": "gains_reference",
     "reference/faults.md": "faults_reference",
     "reference/sweep.md": "sweep_reference",
+    "reference/robot.md": "robot_reference",
 }
 
 _GENERATED = "<!-- generated at build time by scripts/gen_docs.py from {source}; edit the source, not this page -->\n\n"
@@ -346,6 +347,29 @@ def sweep_reference() -> str:
         "[Sweeps](../sweeps.md).",
         "",
     ]
+    return "\n".join(out).rstrip() + "\n"
+
+
+# --- the robot description file -----------------------------------------------------------------------------------
+def robot_reference() -> str:
+    """The keys of a robot description file, from ``mobman_mj/robots/description_file.py`` (``KEYS``)."""
+    from mobman_mj.robots import description_file as df
+
+    out = [_GENERATED.format(source="mobman_mj/robots/description_file.py (KEYS, SURFACE_KEYS)")]
+    out += [
+        "# Robot description keys", "",
+        "A robot description file (TOML) has these keys; an unknown key is refused. How to write one, with a "
+        "complete example: [Bringing your own robot](../robot-files.md).", "",
+    ]  # fmt: skip
+    for title, keys, prefix in (("Top level", df.KEYS, ""), ("`[surface]`", df.SURFACE_KEYS, "surface.")):
+        out += [f"## {title}", "", "| key | required | value | meaning |", "|---|---|---|---|"]
+        out += [
+            f"| `{prefix}{k}` | {'yes' if v.required else 'no'} | {_cell(v.value)} | {_cell(v.meaning)} |"
+            for k, v in keys.items()
+        ]
+        out.append("")
+    out += ["## Not read yet", "", "| key | what to do instead |", "|---|---|"]
+    out += [f"| `{k}` | {_cell(v)} |" for k, v in df.NOT_YET.items()]
     return "\n".join(out).rstrip() + "\n"
 
 

@@ -411,3 +411,19 @@ def test_a_description_equals_itself_read_twice(rover_dir):
     assert again.surface.height_m == 0.31 and dataclasses.replace(again, surface=first.surface,
         press_configuration=first.press_configuration) == first  # fmt: skip
     assert math.isfinite(again.press_configuration[1])
+
+
+def test_package_meshes_of_a_urdf_outside_installed_packages_resolve_through_installed_ones(rover_dir):
+    """A user's URDF may take its meshes from an installed distribution (``package://example-robot-data/...``)."""
+    from mobman_mj.robots import urdf
+
+    mesh = "package://example-robot-data/robots/tiago_description/meshes/pmb2/base/base.stl"
+    text = ROVER_URDF.replace(
+        '<collision><origin xyz="0 0 0.2"/><geometry><box size="0.5 0.4 0.2"/></geometry></collision>',
+        f'<visual><geometry><mesh filename="{mesh}"/></geometry></visual>'
+        '<collision><origin xyz="0 0 0.2"/><geometry><box size="0.5 0.4 0.2"/></geometry></collision>',
+    )
+    (rover_dir / "rover.urdf").write_text(text)
+    desc = description_file.load(rover_dir / "rover.toml")
+    resolved = urdf.load_urdf(desc).visual_meshes["base_link"]
+    assert resolved.is_file() and resolved.parts[-4:] == ("meshes", "pmb2", "base", "base.stl")

@@ -59,15 +59,89 @@ ARM_TYPES = ("revolute", "prismatic")
 
 _NAME = re.compile(rf"[A-Za-z0-9][A-Za-z0-9_-]{{0,{limits.MAX_NAME_CHARS - 1}}}")
 
-#: the keys of a description file; the value is whether it is required
-KEYS = {
-    "name": True, "urdf": False, "package": False, "urdf_file": False, "platform_body": True,
-    "forward_axis": True, "wheel_joints": True, "wheel_radius_m": True, "wheel_track_m": True,
-    "caster_bodies": True, "arm_joints": True, "held_joints": False, "sensor_body": True, "tool_body": True,
-    "tip_offset_m": True, "tip_radius_m": True, "press_configuration": False, "press_seed": False,
-    "collision_primitives": False, "surface": True,
-}  # fmt: skip
-SURFACE_KEYS = {"height_m": True, "centre_xy_m": True, "half_size_xy_m": True, "thickness_m": False}
+
+@dataclass(frozen=True)
+class Key:
+    """One key of a description file: whether it must be given, what its value is, what it means (the docs'
+    reference is generated from these, ``scripts/gen_docs.py``)."""
+
+    required: bool
+    value: str
+    meaning: str
+
+
+#: the keys of a description file, in the order the reference lists them
+KEYS: dict[str, Key] = {
+    "name": Key(True, "a word", "the robot's name: what a scenario's `robot` and `mobman check --robot` call it"),
+    "urdf": Key(
+        False,
+        "a path",
+        "the URDF file, relative to the description file (or give `package` and "
+        "`urdf_file`); its `package://NAME/` meshes are found above it or in an installed distribution",
+    ),
+    "package": Key(
+        False,
+        "a distribution's name",
+        "the installed distribution that ships the URDF (with `urdf_file`), e.g. `example-robot-data`",
+    ),
+    "urdf_file": Key(False, "a file name", "the URDF's file name in `package`"),
+    "platform_body": Key(
+        True, "a link", "the URDF's root link: the platform (MuJoCo's free joint, Pinocchio's planar joint)"
+    ),
+    "forward_axis": Key(True, '"x" or "y"', "the platform's axis along which positive wheel rates drive it"),
+    "wheel_joints": Key(
+        True, "2 joints", "the driven wheels, right then left (revolute or continuous, with an effort limit)"
+    ),
+    "wheel_radius_m": Key(True, "m, > 0", "the driven wheels' radius"),
+    "wheel_track_m": Key(True, "m, > 0", "the distance between the two wheels' contact points"),
+    "caster_bodies": Key(
+        True, "links", "the passive casters' links, each with one collision sphere (its ball); may be empty"
+    ),
+    "arm_joints": Key(
+        True,
+        "joints",
+        "the arm's joints, base to tip along one chain (revolute or prismatic, with "
+        "an effort limit): the generalised coordinates, one of them dependent",
+    ),
+    "held_joints": Key(
+        False,
+        "a table joint = value",
+        "every other moving joint, welded at the value (rad or m) "
+        "in both engines; a moving joint with no role is an error",
+    ),
+    "sensor_body": Key(True, "a link", "the wrist force/torque sensor's link, beyond the last arm joint"),
+    "tool_body": Key(True, "a link", "the link that carries the tip, at or beyond `sensor_body`"),
+    "tip_offset_m": Key(True, "3 numbers, m", "the tip sphere's centre in `tool_body`'s frame"),
+    "tip_radius_m": Key(True, "m, > 0", "the tip sphere's radius"),
+    "press_configuration": Key(
+        False,
+        "one number per arm joint",
+        "the arm's pose (rad or m) at which the tip "
+        "touches the table with the platform at the origin; left out: solved from the "
+        "table's height (`press_seed`)",
+    ),
+    "press_seed": Key(
+        False,
+        "one number per arm joint",
+        "where the solver of a left-out `press_configuration` starts (default: the URDF's zero pose)",
+    ),
+    "collision_primitives": Key(
+        False,
+        "a table link = kind",
+        "links whose collision meshes MuJoCo cannot read "
+        "(COLLADA): one `box`, `cylinder`, `capsule` or `ellipsoid` fitted to the link's "
+        "visual mesh replaces them",
+    ),
+    "surface": Key(True, "a table", "the table top that only the tip touches (`[surface]`, below)"),
+}
+SURFACE_KEYS: dict[str, Key] = {
+    "height_m": Key(True, "m", "the world height of the table's top"),
+    "centre_xy_m": Key(
+        True, "2 numbers, m", "the table's centre in the world, the robot at the origin facing its forward axis"
+    ),
+    "half_size_xy_m": Key(True, "2 numbers, m, > 0", "half the table's length and depth"),
+    "thickness_m": Key(False, "m, > 0", "the table slab's thickness (default 0.04)"),
+}
 #: keys of the issue's design that this version does not read yet, and what to do instead
 NOT_YET = {
     "mjcf": "robots written in MJCF are not read from description files yet: give `urdf`, or `package` and `urdf_file`",
@@ -201,14 +275,14 @@ class _Reader:
         return out
 
 
-def _refuse_unknown(table: Mapping[str, Any], keys: Mapping[str, bool], source: str, prefix: str = "") -> None:
+def _refuse_unknown(table: Mapping[str, Any], keys: Mapping[str, Key], source: str, prefix: str = "") -> None:
     for k in table:
         if k in NOT_YET and not prefix:
             raise RobotFileError(k, NOT_YET[k], source)
         if k not in keys:
             raise RobotFileError(f"{prefix}{k}", f"unknown key; valid keys: {', '.join(keys)}", source)
-    for k, required in keys.items():
-        if required and k not in table:
+    for k, spec in keys.items():
+        if spec.required and k not in table:
             raise RobotFileError(f"{prefix}{k}", "missing (required)", source)
 
 
