@@ -242,9 +242,9 @@ def build_spec(
 class TorquePlant:
     """The part of the loop's interface (``plant_interface.PlantInterface``) every MuJoCo plant driven by joint
     torque motors shares: the subclass sets ``model``, ``data``, ``actuators`` (the motors in the law's torque
-    order), ``tau_min``/``tau_max`` (N m), and the views ``_ctrl`` (``data.ctrl``), ``_xfrc_platform`` (the
-    platform's row of ``data.xfrc_applied``), ``_qacc``, ``_warnings`` (``data.warning.number``) and
-    ``_tau_applied`` (its own array)."""
+    order), ``tau_min``/``tau_max`` (N m), ``platform_body`` (its body id), and the views ``_ctrl`` (``data.ctrl``),
+    ``_xfrc_platform`` (the platform's row of ``data.xfrc_applied``), ``_qacc``, ``_warnings``
+    (``data.warning.number``) and ``_tau_applied`` (its own array)."""
 
     model: mujoco.MjModel
     data: mujoco.MjData
@@ -279,6 +279,19 @@ class TorquePlant:
     @property
     def timestep(self) -> float:
         return float(self.model.opt.timestep)
+
+    def push_platform(self, force_world: np.ndarray | None) -> None:
+        """A world-frame force (3,) (N) on the platform's centre of mass from now on, on top of the disturbance
+        (``actuate``'s force); None removes it. It goes through ``qfrc_applied`` (MuJoCo's ``mj_applyFT`` at the
+        centre of mass of the last step's kinematics), which nothing else uses: call it every step a push lasts."""
+        d = self.data
+        d.qfrc_applied[:] = 0.0
+        if force_world is not None:
+            f = np.asarray(force_world, dtype=float)
+            if f.shape != (3,) or not np.isfinite(f).all():
+                raise InvalidParameterError("force_world", force_world, "must be 3 finite numbers (N)")
+            b = self.platform_body
+            mujoco.mj_applyFT(self.model, d, f, np.zeros(3), d.xipos[b], b, d.qfrc_applied)
 
     @property
     def time(self) -> float:
@@ -435,19 +448,6 @@ class Plant(TorquePlant):
         mujoco.mj_setConst(m, mujoco.MjData(m))
 
     # --- what plant faults change (faults/world.py) ---------------------------------------
-
-    def push_platform(self, force_world: np.ndarray | None) -> None:
-        """A world-frame force (3,) (N) on the platform's centre of mass from now on, on top of the disturbance
-        (``actuate``'s force); None removes it. It goes through ``qfrc_applied`` (MuJoCo's ``mj_applyFT`` at the
-        centre of mass of the last step's kinematics), which nothing else uses: call it every step a push lasts."""
-        d = self.data
-        d.qfrc_applied[:] = 0.0
-        if force_world is not None:
-            f = np.asarray(force_world, dtype=float)
-            if f.shape != (3,) or not np.isfinite(f).all():
-                raise InvalidParameterError("force_world", force_world, "must be 3 finite numbers (N)")
-            b = self.platform_body
-            mujoco.mj_applyFT(self.model, d, f, np.zeros(3), d.xipos[b], b, d.qfrc_applied)
 
     def wheel_positions(self) -> np.ndarray:
         """World positions (2, 3) (m) of the wheels' centres [wheel_R, wheel_L] (of the last step's kinematics);

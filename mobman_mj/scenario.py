@@ -498,7 +498,6 @@ def _check_robot(sc: Scenario, need) -> Dims:
          f"must give the {n_arm} arm joints of {sc.robot} (rad), or be left out")  # fmt: skip
     dims = scenario_dims(sc)
     need(sc.plant.engine == "mujoco", "plant.engine", f"the ideal plant models the 2-link robot only, not {sc.robot}")
-    need(not sc.faults, "faults", f"the fault kinds act on the 2-link robot's plant; {sc.robot} has none yet")
     for part, spec in (("nominal", sc.nominal), ("plant", sc.plant)):
         need(not spec.body_scales, f"{part}.body_scales", f"not available on {sc.robot} (use {part}.scale)")
         need(spec.payload_kg == 0, f"{part}.payload_kg", f"not available on {sc.robot}")
@@ -615,7 +614,7 @@ def _check(sc: Scenario) -> None:
                               *((f"arm[{i}]", a, A, "rad") for i, a in enumerate(ini.arm))):  # fmt: skip
         need(abs(v) <= lim, f"initial.{fld}", f"must be within +-{lim:g} {unit}, got {v:g}")
     for i, f in enumerate(sc.faults):
-        bad = f.check_scenario(sc)
+        bad = f.check_robot(dims.tau_names, bool(sc.robot)) or f.check_scenario(sc)
         if bad is not None:
             raise ScenarioError(f"faults[{i}].{bad[0]}", bad[1], src)
         need(sc.plant.engine == "mujoco" or not getattr(f, "needs_mujoco", False), f"faults[{i}].kind",

@@ -240,7 +240,9 @@ class ClosedLoop:
         m_inc, m_tilt, m_slip, m_sensed = (mo[k] for k in ("in_contact", "tilt", "slip", "lambda_sensed"))
         seed, faults = a["seed"], a["faults"]
         sens = Sensors(a["sensors"] or SensorModel(), seed, nq)
-        fx = FaultSchedule(faults, plant=plant, dt=dt, seed=seed, law=controller) if faults else None
+        fx = None
+        if faults:
+            fx = FaultSchedule(faults, plant=plant, dt=dt, actuators=dims.tau_names, seed=seed, law=controller)
         ideal = sens.model.is_ideal and not (fx is not None and fx.senses)
         # ideal sensors: the controller reads the measurement itself
         seen = true_m if ideal else Measurement(q=np.zeros(nq), qd=np.zeros(nq), wheel_normal=np.zeros(nf))

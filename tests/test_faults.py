@@ -302,7 +302,7 @@ def test_a_plant_fault_changes_the_world_and_the_law_sees_it_truly(kind, nominal
 def test_actuator_rules():
     def out(kind: str, tau, **p) -> tuple[np.ndarray, bool]:
         f = faults.make({"kind": kind, "start_s": 0.0, "actuator": "theta1", **p})
-        st = faults.FaultState(0, 0.001, 0)
+        st = faults.FaultState(0, 0.001, 0, ACTUATORS)
         plant = type("P", (), {"tau_applied": np.array([1.0, 2.0, 3.5, 4.0])})()
         f.begin(st, plant)
         x = np.array(tau, dtype=float)

@@ -1,6 +1,7 @@
-"""Actuator faults: what the plant receives differs from what the law commanded (tau (4,) N m, in the order
-``base.ACTUATORS``). Each acts on one motor, between ``controller.compute`` and ``plant.actuate``; the rows keep
-the commanded torque (``tau_cmd``) and the applied one (``tau``, after the fault and the actuators' clipping)."""
+"""Actuator faults: what the plant receives differs from what the law commanded (tau (2 + n,) N m, in the order of
+the robot's actuators, ``dims.Dims.tau_names``: ``base.ACTUATORS`` on the 2-link robot). Each acts on one motor,
+between ``controller.compute`` and ``plant.actuate``; the rows keep the commanded torque (``tau_cmd``) and the
+applied one (``tau``, after the fault and the actuators' clipping)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from mobman_mj.faults.base import ACTUATORS, ActuatorFault, FaultState, param
+from mobman_mj.faults.base import ActuatorFault, FaultState, param
 
 
 def _motor(doc: str = "the motor") -> str:
-    return param(unit="", doc=doc, choices=ACTUATORS)
+    return param(unit="", doc=doc, names="actuator")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -27,7 +28,7 @@ class TorqueBias(ActuatorFault):
     bias_nm: float = param(unit="N m", doc="the torque added", minimum=-1000.0, maximum=1000.0)
 
     def actuate(self, st: FaultState, t: float, tau: np.ndarray) -> bool:
-        tau[ACTUATORS.index(self.actuator)] += self.bias_nm
+        tau[self.motor(st)] += self.bias_nm
         return False
 
 
@@ -43,7 +44,7 @@ class LossOfEffectiveness(ActuatorFault):
                         strict_max=True)  # fmt: skip
 
     def actuate(self, st: FaultState, t: float, tau: np.ndarray) -> bool:
-        tau[ACTUATORS.index(self.actuator)] *= self.gain
+        tau[self.motor(st)] *= self.gain
         return False
 
 
@@ -57,7 +58,7 @@ class DeadMotor(ActuatorFault):
     actuator: str = _motor()
 
     def actuate(self, st: FaultState, t: float, tau: np.ndarray) -> bool:
-        tau[ACTUATORS.index(self.actuator)] = 0.0
+        tau[self.motor(st)] = 0.0
         return False
 
 
@@ -71,10 +72,10 @@ class StuckMotor(ActuatorFault):
     actuator: str = _motor()
 
     def begin(self, st: FaultState, plant) -> None:
-        st.held = float(plant.tau_applied[ACTUATORS.index(self.actuator)])
+        st.held = float(plant.tau_applied[self.motor(st)])
 
     def actuate(self, st: FaultState, t: float, tau: np.ndarray) -> bool:
-        tau[ACTUATORS.index(self.actuator)] = st.held
+        tau[self.motor(st)] = st.held
         return False
 
 
@@ -90,7 +91,7 @@ class TorqueLimit(ActuatorFault):
     limit_nm: float = param(unit="N m", doc="the lowered limit |tau| <= limit", minimum=0.0, maximum=1000.0)
 
     def actuate(self, st: FaultState, t: float, tau: np.ndarray) -> bool:
-        i = ACTUATORS.index(self.actuator)
+        i = self.motor(st)
         x = tau[i]
         c = min(max(x, -self.limit_nm), self.limit_nm)
         tau[i] = c

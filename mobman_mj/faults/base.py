@@ -37,7 +37,8 @@ from mobman_mj.errors import InvalidParameterError
 ACTUATOR, SENSOR, PLANT = "actuator", "sensor", "plant"
 #: the latest a fault's window may start or end (s): the longest run there can be
 MAX_TIME_S = limits.MAX_STEPS * limits.MAX_TIMESTEP_S
-#: the actuated joints, in the order of tau (N m)
+#: the seed's 2-link robot's actuated joints, in the order of tau (N m); a described robot's are its
+#: ``dims.Dims.tau_names`` (the wheels, then its arm's coordinates), given to each fault as ``FaultState.actuators``
 ACTUATORS = ("wheel_R", "wheel_L", "theta1", "theta2")
 
 
@@ -52,14 +53,17 @@ def param(
     strict_max: bool = False,
     length: int | None = None,
     choices: tuple[str, ...] | None = None,
+    names: str = "",
     whole: bool = False,
 ) -> Any:
     """A fault parameter: its ``default`` (none: required), ``unit``, a one-line ``doc``; for numbers a range
     (``minimum``/``maximum``, ``strict``/``strict_max`` exclude the bound itself), ``whole`` for a count,
-    ``length`` for a vector of that many; ``choices`` for a string from a fixed set; a bool default: a switch."""
+    ``length`` for a vector of that many; ``choices`` for a string from a fixed set; ``names`` for a string naming one
+of the robot's parts of that kind ("actuator": checked against the robot in ``check_robot``); a bool default: a
+switch."""
     meta = {
         "unit": unit, "doc": doc, "minimum": minimum, "maximum": maximum, "strict": strict, "strict_max": strict_max,
-        "length": length, "choices": choices, "whole": whole,
+        "length": length, "choices": choices, "names": names, "whole": whole,
     }  # fmt: skip
     return field(default=default, metadata={"param": meta})
 
@@ -95,6 +99,10 @@ def _convert(name: str, value: Any, f: dataclasses.Field) -> Any:
         if not isinstance(value, str) or value not in m["choices"]:
             raise InvalidParameterError(name, value, f"must be one of {', '.join(m['choices'])}")
         return value
+    if m["names"]:
+        if not isinstance(value, str) or not value:
+            raise InvalidParameterError(name, value, f"must name one of the robot's {m['names']}s (a string)")
+        return value
     if isinstance(f.default, bool):
         if not isinstance(value, bool):
             raise InvalidParameterError(name, value, "must be true or false")
@@ -113,11 +121,12 @@ def tag(index: int) -> str:
 
 
 class FaultState:
-    """One fault's run-time state in one run: its index in the scenario's list, the plant step ``dt`` (s), its
-    own random generator (seeded from the run's seed and the index), and whatever the fault keeps (attributes)."""
+    """One fault's run-time state in one run: its index in the scenario's list, the plant step ``dt`` (s), the
+    names of the robot's actuators in the order of tau (``dims.Dims.tau_names``), its own random generator (seeded
+    from the run's seed and the index), and whatever the fault keeps (attributes)."""
 
-    def __init__(self, index: int, dt: float, seed: int):
-        self.index, self.dt = index, dt
+    def __init__(self, index: int, dt: float, seed: int, actuators: tuple[str, ...]):
+        self.index, self.dt, self.actuators = index, dt, tuple(actuators)
         self.tag = tag(index)
         self.rng = np.random.Generator(np.random.PCG64([seed, index]))
         self.start_t = 0.0
@@ -138,6 +147,8 @@ class Fault:
     one_step: ClassVar[bool] = False
     #: the fault swaps the surface's geometry in (``Plant.use_surface``): one such fault per scenario
     replaces_surface: ClassVar[bool] = False
+    #: whether a described robot's plant (``robots.plant.RobotPlant``) has what this kind acts through
+    on_described_robots: ClassVar[bool] = True
 
     start_s: float = param(unit="s", doc="when the fault starts", minimum=0.0, maximum=MAX_TIME_S)
     end_s: float | None = field(default=None, metadata={"param": None})
@@ -175,6 +186,8 @@ class Fault:
             rng = []
             if m["choices"]:
                 rng.append(" | ".join(m["choices"]))
+            if m["names"]:
+                rng.append(f"one of the robot's {m['names']}s: {' | '.join(ACTUATORS)} on the 2-link robot")
             if m["minimum"] is not None:
                 rng.append(f"{'>' if m['strict'] else '>='} {m['minimum']:g}")
             if m["maximum"] is not None:
@@ -227,6 +240,14 @@ class Fault:
         """Cross-checks against the scenario (e.g. a payload to drop): ``(parameter, message)`` or None."""
         return None
 
+    def check_robot(self, actuators: tuple[str, ...], described: bool) -> tuple[str, str] | None:
+        """Cross-checks against the scenario's robot: its actuators' names (``dims.Dims.tau_names``) and whether it
+        is a described robot (``robot = ...``) rather than the 2-link robot of the scenes: ``(parameter, message)``
+        or None."""
+        if described and not self.on_described_robots:
+            return "kind", f"{self.kind} is not available on a described robot yet (only on the 2-link robot's scenes)"
+        return None
+
 
 _END_META = {"unit": "s", "minimum": 0.0, "maximum": MAX_TIME_S, "strict": True, "strict_max": False, "whole": False}
 
@@ -249,13 +270,27 @@ def _unit(f: dataclasses.Field) -> str:
 
 @dataclass(frozen=True, kw_only=True)
 class ActuatorFault(Fault):
-    """Changes what the plant receives: ``actuate`` edits the torques (4,) N m after ``controller.compute``."""
+    """Changes what the plant receives: ``actuate`` edits the torques (2 + n,) N m after ``controller.compute``, on
+    the motor its ``actuator`` names (one of ``FaultState.actuators``: the robot's ``dims.Dims.tau_names``)."""
 
     category: ClassVar[str] = ACTUATOR
 
     def actuate(self, st: FaultState, t: float, tau: np.ndarray) -> bool:
-        """Edit ``tau`` (4,) in place; return True if a torque was limited (counted as saturated)."""
+        """Edit ``tau`` (2 + n,) in place; return True if a torque was limited (counted as saturated)."""
         raise NotImplementedError
+
+    def motor(self, st: FaultState) -> int:
+        """The index in tau of the motor this fault acts on."""
+        return st.actuators.index(self.actuator)  # type: ignore[attr-defined] (every kind declares it)
+
+    def check_robot(self, actuators: tuple[str, ...], described: bool) -> tuple[str, str] | None:
+        bad = super().check_robot(actuators, described)
+        if bad is not None:
+            return bad
+        name = self.actuator  # type: ignore[attr-defined]
+        if name not in actuators:
+            return "actuator", f"must be one of the robot's actuators {', '.join(actuators)}; got {name!r}"
+        return None
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -28,14 +28,18 @@ from mobman_mj.guards import Event
 
 
 class FaultSchedule:
-    """The run-time side of ``faults`` on ``plant`` at timestep ``dt`` (s); ``seed``: the run's seed (each fault's
+    """The run-time side of ``faults`` on ``plant`` at timestep ``dt`` (s); ``actuators``: the robot's motors in the
+    order of tau (``dims.Dims.tau_names``, what an actuator fault names); ``seed``: the run's seed (each fault's
     generator is seeded from it and the fault's index); ``law``: the controller, for ``handles_nonfinite`` and
     its name in an abort reason."""
 
-    def __init__(self, faults: Sequence[Fault], *, plant: Any, dt: float, seed: int = 0, law: Any = None):
+    def __init__(
+        self, faults: Sequence[Fault], *, plant: Any, dt: float, actuators: Sequence[str], seed: int = 0,
+        law: Any = None,
+    ):  # fmt: skip
         self.plant = plant
         self.faults = tuple(faults)
-        self.states = [FaultState(i, dt, seed) for i in range(len(self.faults))]
+        self.states = [FaultState(i, dt, seed, tuple(actuators)) for i in range(len(self.faults))]
         self.windows = [f.window_steps(dt) for f in self.faults]
         self.handles_nonfinite = bool(getattr(law, "handles_nonfinite", False))
         self.law_name = getattr(law, "name", "the law")
@@ -46,7 +50,7 @@ class FaultSchedule:
         self._acting: dict[str, list[int]] = {ACTUATOR: [], SENSOR: [], PLANT: []}
         self._every = [i for i, f in enumerate(self.faults) if f.category == SENSOR and getattr(f, "every_step", False)]
         self._sensing = sorted(self._every)
-        self._tau = np.zeros(4)
+        self._tau = np.zeros(len(actuators))
         steps = {s for w in self.windows for s in w if s is not None}
         self._changes = sorted(steps)
         self._next = self._changes[0] if self._changes else math.inf
@@ -81,7 +85,7 @@ class FaultSchedule:
         )
 
     def actuate(self, t: float, tau: np.ndarray) -> np.ndarray:
-        """The torques (4,) N m the plant receives: ``tau`` itself when no actuator fault acts, else a copy the
+        """The torques (2 + n,) N m the plant receives: ``tau`` itself when no actuator fault acts, else a copy the
         active ones edited (``limited``: whether one cut a torque)."""
         acting = self._acting[ACTUATOR]
         if not acting:

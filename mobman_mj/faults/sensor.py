@@ -1,7 +1,7 @@
 """Sensor faults: what the controller sees differs from the plant's true measurement. Each edits the sensed
-``Measurement`` (nominal q (7,), qd (7,), lambda_h N) after the scenario's noise and delay; the plant and the rows'
-true measurement are untouched. Coordinates: q = [x, y, theta, phi_R, phi_L, theta1, theta2]; the encoders are
-on the wheels and the arm joints (q[3:7])."""
+``Measurement`` (nominal q (5 + n,), qd (5 + n,), lambda_h N) after the scenario's noise and delay; the plant and
+the rows' true measurement are untouched. Coordinates (``dims.Dims``): q = [x, y, theta, phi_R, phi_L, the arm's n
+joints] (the seed's robot: theta1, theta2); the encoders are on the wheels and the arm joints (q[3:])."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import numpy as np
 
 from mobman_mj.faults.base import FaultState, SensorFault, param
 
-#: the joints with encoders, as indices into q: phi_R, phi_L, theta1, theta2
-ENCODERS = slice(3, 7)
+#: the joints with encoders, as indices into q: phi_R, phi_L, then the arm's joints
+ENCODERS = slice(3, None)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -56,7 +56,7 @@ class ForceDropout(SensorFault):
 
 @dataclass(frozen=True, kw_only=True)
 class EncoderQuantisation(SensorFault):
-    """The wheel and arm encoders (q[3:7]) read whole counts: q = step round(q / step), step = 2 pi / counts
+    """The wheel and arm encoders (q[3:]) read whole counts: q = step round(q / step), step = 2 pi / counts
     (a coarser encoder, or lost high bits). With ``differentiate`` their rates are the backward difference of
     the quantised angles over the plant step, as a controller without a tachometer computes them."""
 
@@ -82,7 +82,7 @@ class EncoderQuantisation(SensorFault):
 
 @dataclass(frozen=True, kw_only=True)
 class VelocityNoiseBurst(SensorFault):
-    """A burst of white noise on every measured rate qd (7,) (m/s, rad/s): a loose connector, EMI."""
+    """A burst of white noise on every measured rate qd (5 + n,) (m/s, rad/s): a loose connector, EMI."""
 
     kind = "velocity_noise_burst"
     example: ClassVar[dict[str, Any]] = {"std": 0.05}
@@ -90,7 +90,7 @@ class VelocityNoiseBurst(SensorFault):
     std: float = param(unit="m/s, rad/s", doc="standard deviation", minimum=0.0, maximum=1000.0, strict=True)
 
     def sense(self, st: FaultState, t: float, seen: Any, active: bool = True) -> None:
-        seen.qd += self.std * st.rng.standard_normal(7)
+        seen.qd += self.std * st.rng.standard_normal(len(seen.qd))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -107,7 +107,7 @@ class DelayJump(SensorFault):
     def sense(self, st: FaultState, t: float, seen: Any, active: bool = True) -> None:
         n = self.extra_steps + 1
         if not hasattr(st, "q"):
-            st.q, st.qd = np.zeros((n, 7)), np.zeros((n, 7))
+            st.q, st.qd = np.zeros((n, len(seen.q))), np.zeros((n, len(seen.qd)))
             st.lam, st.contact = np.zeros(n), np.zeros(n, dtype=bool)
             st.k = st.filled = 0
         k = st.k

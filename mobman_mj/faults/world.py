@@ -65,6 +65,7 @@ class FrictionPatch(PlantFault):
     parameters win over the floor's), and the wheel slips when its torque exceeds what the grip carries."""
 
     kind = "friction_patch"
+    on_described_robots = False
     example: ClassVar[dict[str, Any]] = {"x_m": [-10.0, 10.0], "y_m": [-10.0, 10.0], "friction": 0.05}
     summary = "a patch of the floor where the wheels' friction is low"
     x_m: tuple[float, float] = param(unit="m", doc="world x range [from, to]", length=2, minimum=-1e3, maximum=1e3)
@@ -110,6 +111,7 @@ class SurfaceStep(PlantFault):
     would put it inside the raised part)."""
 
     kind = "surface_step"
+    on_described_robots = False
     example: ClassVar[dict[str, Any]] = {"edge_axis": "y", "edge_m": 1.5, "height_m": 0.003}
     replaces_surface = True
     summary = "a height step in the surface that the tip must cross"
@@ -138,6 +140,7 @@ class SurfaceGap(PlantFault):
     rho - sqrt(rho^2 - (w/2)^2) into a gap of width w < 2 rho) and loses contact if it is wider."""
 
     kind = "surface_gap"
+    on_described_robots = False
     example: ClassVar[dict[str, Any]] = {"edge_axis": "y", "edge_m": 1.5, "width_m": 0.02}
     replaces_surface = True
     summary = "a gap in the surface that the tip must cross"
@@ -161,6 +164,7 @@ class PayloadDrop(PlantFault):
     whatever payload it was told of. The scenario's plant must carry more than ``remaining_kg`` at start_s."""
 
     kind = "payload_drop"
+    on_described_robots = False
     example: ClassVar[dict[str, Any]] = {"remaining_kg": 0.0}
     summary = "the payload on link 2 falls off (mass change at one step)"
     one_step = True
