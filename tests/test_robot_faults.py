@@ -1,0 +1,156 @@
+"""Faults on every described robot (parameterised over the robot registry and the fault kinds, no list to edit).
+
+Each kind's identity, as tests/test_faults.py has them on the 2-link robot, on a short run of each registered
+robot's shipped scenario: the same commanded torques replayed open loop with and without the fault, so that what
+differs is the fault's doing alone.
+"""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+from mobman_mj import controllers, faults, robots
+from mobman_mj import scenario as scn
+from mobman_mj.loop import run
+from mobman_mj.runner import build, run_scenario
+
+START, END, DURATION = 0.03, 0.06, 0.1
+ROBOTS = sorted(robots.registered())
+ON_ROBOTS = sorted(k for k, c in faults.KINDS.items() if c.on_described_robots)
+NOT_ON_ROBOTS = sorted(k for k, c in faults.KINDS.items() if not c.on_described_robots)
+
+
+def robot_scenario(robot: str) -> dict:
+    """The first shipped scenario of ``robot``, as data, shortened, without its base disturbance."""
+    for path in scn.shipped().values():
+        data = tomllib.loads(path.read_text())
+        if data.get("robot") == robot:
+            data.update(duration_s=DURATION, tail_start_s=0.0, controllers=["pd"])
+            data["disturbance"] = {"sin_amp": [0.0, 0.0], "cos_amp": [0.0, 0.0], "omega": 1.0}
+            return data
+    pytest.skip(f"no shipped scenario for robot {robot}")
+
+
+def table(kind: str, actuators: tuple[str, ...], taus: np.ndarray | None = None) -> dict:
+    """Kind ``kind``'s example in the window [START, END); an actuator fault on the arm's first joint (a torque
+    limit at half what ``taus`` (steps, 2 + n) commands it at most, so that it cuts)."""
+    cls = faults.KINDS[kind]
+    t = {"kind": kind, "start_s": START, **cls.example}
+    if "end_s" in cls.keys():
+        t["end_s"] = END
+    if cls.category == faults.ACTUATOR:
+        t["actuator"] = actuators[2]
+    if "limit_nm" in t and taus is not None:
+        t["limit_nm"] = 0.5 * float(np.max(np.abs(taus[:, 2])))
+    return t
+
+
+class Replay(controllers.Controller):
+    """Open loop: replays a torque sequence, recording what it sees (zeta, zeta', lambda_h)."""
+
+    name = "replay"
+    summary = "replays torques"
+
+    def __init__(self, taus: np.ndarray, dims):
+        super().__init__(dims=dims)
+        self.taus = taus
+        self.seen: list[np.ndarray] = []
+
+    def reset(self) -> None:
+        super().reset()
+        self.seen = []
+
+    def law(self, inp):  # pragma: no cover - compute replays
+        raise NotImplementedError
+
+    def compute(self, inp) -> np.ndarray:
+        self.seen.append(np.array([*inp.zeta, *inp.zeta_dot, inp.lambda_h]))
+        self.tau[:] = self.taus[len(self.seen) - 1]
+        return self.tau
+
+
+def _run(sc: scn.Scenario, taus: np.ndarray):
+    setup = build(sc)
+    law = Replay(taus, scn.scenario_dims(sc))
+    tr = run(plant=setup.plant, reduction=setup.reduction, controller=law, reference=sc.reference.build(),
+             q0=setup.q0, duration_s=sc.duration_s, faults=sc.faults or None)  # fmt: skip
+    return tr, np.array(law.seen), setup
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def clean(request):
+    """(robot, its scenario data, the torques of its fault-free closed-loop run with PD, their open-loop replay)."""
+    data = robot_scenario(request.param)
+    sc = scn.from_dict(data, source=str(scn.shipped()[data["name"]]))
+    closed = run_scenario(sc, "pd", record=False, figures=False)
+    assert closed.traj.status == "completed", closed.traj.status
+    taus = closed.traj.tau_cmd.copy()
+    tr, seen, setup = _run(sc, taus)
+    assert tr.status == "completed" and tr.steps == closed.traj.steps
+    return request.param, data, taus, tr, seen, setup
+
+
+def _with(clean, kind: str):
+    """The scenario with one fault of ``kind``, and the replay of the clean run's torques under it."""
+    _robot, data, taus, _tr, _seen, _setup = clean
+    source = str(scn.shipped()[data["name"]])
+    actuators = scn.scenario_dims(scn.from_dict(data, source=source)).tau_names
+    sc = scn.from_dict({**data, "faults": [table(kind, actuators, taus)]}, source=source)
+    return sc, *_run(sc, taus)
+
+
+@pytest.mark.parametrize("kind", [k for k in ON_ROBOTS if faults.KINDS[k].category == faults.ACTUATOR])
+def test_an_actuator_fault_changes_only_its_motor_on_a_robot(clean, kind):
+    _robot, _data, _taus, tr0, _seen0, setup = clean
+    sc, tr, _seen, _ = _with(clean, kind)
+    f = sc.faults[0]
+    first, stop = f.window_steps(tr.dt)
+    j = scn.scenario_dims(sc).tau_names.index(f.actuator)
+    lo, hi = setup.plant.tau_min, setup.plant.tau_max
+    np.testing.assert_array_equal(tr.tau_cmd, tr0.tau_cmd)  # the rows keep the command
+    others = [i for i in range(tr.tau.shape[1]) if i != j]
+    np.testing.assert_array_equal(tr.tau[:, others], np.clip(tr.tau_cmd, lo, hi)[:, others])
+    assert not np.array_equal(tr.tau[first:stop, j], np.clip(tr.tau_cmd[first:stop, j], lo[j], hi[j]))
+    np.testing.assert_array_equal(tr.tau[:first], tr0.tau[:first])
+
+
+@pytest.mark.parametrize("kind", [k for k in ON_ROBOTS if faults.KINDS[k].category == faults.SENSOR])
+def test_a_sensor_fault_changes_what_the_law_sees_and_nothing_of_a_robot(clean, kind):
+    _robot, _data, _taus, tr0, seen0, _setup = clean
+    sc, tr, seen, _ = _with(clean, kind)
+    first, stop = sc.faults[0].window_steps(tr.dt)
+    for name in ("q", "qd", "lambda_h", "qpos"):
+        np.testing.assert_array_equal(tr.arrays[name], tr0.arrays[name], err_msg=name)
+    np.testing.assert_array_equal(seen[:first], seen0[:first])
+    assert not np.array_equal(seen[first:stop], seen0[first:stop]), "the fault changed nothing the law sees"
+
+
+@pytest.mark.parametrize("kind", [k for k in ON_ROBOTS if faults.KINDS[k].category == faults.PLANT])
+def test_a_plant_fault_moves_a_robot(clean, kind):
+    _robot, _data, _taus, tr0, _seen0, _setup = clean
+    sc, tr, _seen, _ = _with(clean, kind)
+    first, _ = sc.faults[0].window_steps(tr.dt)
+    np.testing.assert_array_equal(tr.q[:first], tr0.q[:first])
+    assert not np.array_equal(tr.q[first:], tr0.q[first:])
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("kind", NOT_ON_ROBOTS)
+def test_a_kind_a_robot_cannot_take_is_refused_naming_it(robot, kind):
+    data = robot_scenario(robot)
+    with pytest.raises(scn.ScenarioError) as info:
+        scn.from_dict({**data, "faults": [table(kind, ())]}, source="robot.toml")
+    assert info.value.field == "faults[0].kind" and "not available on a described robot" in str(info.value)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_an_actuator_fault_naming_no_motor_of_the_robot_lists_its_motors(robot):
+    data = robot_scenario(robot)
+    bad = {"kind": "torque_bias", "start_s": START, "actuator": "theta1", "bias_nm": 1.0}
+    with pytest.raises(scn.ScenarioError) as info:
+        scn.from_dict({**data, "faults": [bad]}, source="robot.toml")
+    names = scn.scenario_dims(scn.from_dict(data, source="robot.toml")).tau_names
+    assert info.value.field == "faults[0].actuator" and all(n in str(info.value) for n in names)
