@@ -186,23 +186,30 @@ def build(scenario: Scenario, *, engine: str | None = None, models: Models | Non
     ini = scenario.initial
     with _naming("initial", src):
         q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
+    return Setup(plant, red, q0, _payload_events(scenario, plant, "link 2"))
+
+
+def _payload_events(scenario: Scenario, plant: PlantInterface, where: str):
+    """The run's ``events_at`` for the ``[[plant.payload_steps]]`` of ``scenario`` (the payload on ``where``), or
+    None without steps."""
     steps = sorted(scenario.plant.payload_steps, key=lambda s: s.time_s)
-    events_at = None
-    if steps:
-        pending = list(steps)
+    if not steps:
+        return None
+    pending = list(steps)
 
-        def events_at(t: float) -> str | None:
-            if pending and t >= pending[0].time_s:
-                s = pending.pop(0)
-                plant.set_payload_mass(s.mass_kg)
-                return f"payload on link 2 set to {s.mass_kg:g} kg (the nominal model does not know)"
-            return None
+    def events_at(t: float) -> str | None:
+        if pending and t >= pending[0].time_s:
+            s = pending.pop(0)
+            plant.set_payload_mass(s.mass_kg)
+            return f"payload on {where} set to {s.mass_kg:g} kg (the nominal model does not know)"
+        return None
 
-    return Setup(plant, red, q0, events_at)
+    return events_at
 
 
 def _build_robot(scenario: Scenario, engine: str) -> Setup:
-    """``build`` for a described robot (``robots.setup.build_robot``): MuJoCo's plant only, no payload steps."""
+    """``build`` for a described robot (``robots.setup.build_robot``): MuJoCo's plant only; a payload at the tip
+    where the scenario has one, steps of it, or a fault that drops it."""
     from mobman_mj.robots.setup import build_robot
     from mobman_mj.scenario import scenario_robot
 
@@ -210,14 +217,17 @@ def _build_robot(scenario: Scenario, engine: str) -> Setup:
     if engine != "mujoco":
         raise ScenarioError("plant.engine", f"the ideal plant models the 2-link robot only, not {scenario.robot}", src)
     ini = scenario.initial
+    carries = scenario.plant.payload_kg > 0 or bool(scenario.plant.payload_steps) or any(
+        f.kind == "payload_drop" for f in scenario.faults)  # fmt: skip
     with _naming("robot", src):
         s = build_robot(
             scenario_robot(scenario), x=ini.x, y=ini.y, theta=ini.theta, arm=ini.arm or None,
             dependent=scenario.dependent or None, nominal_scale=scenario.nominal.scale,
             plant_scale=scenario.plant.scale, force_sensor=scenario.plant.force_sensor,
-            timestep_s=scenario.timestep_s or None,
+            timestep_s=scenario.timestep_s or None, nominal_payload_kg=scenario.nominal.payload_kg,
+            plant_payload_kg=scenario.plant.payload_kg if carries else None,
         )  # fmt: skip
-    return Setup(s.plant, s.reduction, s.q0, None)
+    return Setup(s.plant, s.reduction, s.q0, _payload_events(scenario, s.plant, f"{s.plant.description.tool_body}"))
 
 
 def with_engine(scenario: Scenario, engine: str) -> Scenario:

@@ -29,7 +29,8 @@ table comes with its description), ``initial.theta1`` (its arm's start is ``init
     [reference]    offset, rate, sin_amp, cos_amp, omega: one number per coordinate of zeta each (y, theta,
                    theta1; a described robot: 1 + n, ``dims.Dims.zeta_names``; left out: the default for each);
                    lambda_hd_n (N); lambda_step_n (N), lambda_step_time_s (s)   -> reference.Reference
-    [nominal]      scale, body_scales = {link2 = 0.9}, payload_kg   (the controller's model error)
+    [nominal]      scale, body_scales = {link2 = 0.9}, payload_kg   (the controller's model error; the payload is
+                   on link 2, on a described robot at its tip)
     [plant]        engine ("mujoco" or "ideal"), force_sensor ("contact" or, on a described robot, "wrist"),
                    scale, body_scales, payload_kg, tip_friction, and
                    [[plant.payload_steps]] time_s, mass_kg            (the true robot)
@@ -500,8 +501,6 @@ def _check_robot(sc: Scenario, need) -> Dims:
     need(sc.plant.engine == "mujoco", "plant.engine", f"the ideal plant models the 2-link robot only, not {sc.robot}")
     for part, spec in (("nominal", sc.nominal), ("plant", sc.plant)):
         need(not spec.body_scales, f"{part}.body_scales", f"not available on {sc.robot} (use {part}.scale)")
-        need(spec.payload_kg == 0, f"{part}.payload_kg", f"not available on {sc.robot}")
-    need(not sc.plant.payload_steps, "plant.payload_steps", f"not available on {sc.robot}")
     need(sc.plant.tip_friction == 0, "plant.tip_friction", f"not available on {sc.robot} (its tip is frictionless)")
     return dims
 

@@ -24,12 +24,15 @@ NOT_ON_ROBOTS = sorted(k for k, c in faults.KINDS.items() if not c.on_described_
 
 
 def robot_scenario(robot: str) -> dict:
-    """The first shipped scenario of ``robot``, as data, shortened, without its base disturbance."""
+    """The first shipped scenario of ``robot``, as data, shortened, without its base disturbance, with a 0.2 kg
+    payload at the tip that the nominal model knows (so that a payload can drop)."""
     for path in scn.shipped().values():
         data = tomllib.loads(path.read_text())
         if data.get("robot") == robot:
             data.update(duration_s=DURATION, tail_start_s=0.0, controllers=["pd"])
             data["disturbance"] = {"sin_amp": [0.0, 0.0], "cos_amp": [0.0, 0.0], "omega": 1.0}
+            data["nominal"] = {**data.get("nominal", {}), "payload_kg": 0.2}
+            data["plant"] = {**data.get("plant", {}), "payload_kg": 0.2}
             return data
     pytest.skip(f"no shipped scenario for robot {robot}")
 
@@ -154,3 +157,34 @@ def test_an_actuator_fault_naming_no_motor_of_the_robot_lists_its_motors(robot):
         scn.from_dict({**data, "faults": [bad]}, source="robot.toml")
     names = scn.scenario_dims(scn.from_dict(data, source="robot.toml")).tau_names
     assert info.value.field == "faults[0].actuator" and all(n in str(info.value) for n in names)
+
+
+# -- a payload at the tip: the plant's (its steps, its drop) and the one the nominal model assumes ---------------------
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_payload_at_the_tip_weighs_on_both_engines(robot):
+    import pinocchio as pin
+
+    data = robot_scenario(robot)
+    unloaded = {**data, "nominal": {**data["nominal"], "payload_kg": 0.0},
+                "plant": {**data["plant"], "payload_kg": 0.0}}  # fmt: skip
+    bare = build(scn.from_dict(unloaded, source="robot.toml"))
+    loaded = build(scn.from_dict(data, source="robot.toml"))
+    mass = [pin.computeTotalMass(s.reduction.nominal.model) for s in (bare, loaded)]
+    assert mass[1] - mass[0] == pytest.approx(0.2, abs=1e-12)
+    sensor = [s.plant.model.site_bodyid[s.plant.model.site("wrist_ft").id] for s in (bare, loaded)]
+    beyond = [s.plant.model.body_subtreemass[b] for s, b in zip((bare, loaded), sensor, strict=True)]
+    assert beyond[1] - beyond[0] == pytest.approx(0.2, abs=1e-12)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_payload_step_on_a_robot_changes_its_motion_from_the_step_on(robot):
+    data = robot_scenario(robot)
+    steps = {**data, "plant": {**data["plant"], "payload_steps": [{"time_s": START, "mass_kg": 2.0}]}}
+    runs = {name: run_scenario(scn.from_dict(d, source="robot.toml"), "pd", record=False, figures=False)
+            for name, d in (("clean", data), ("steps", steps))}  # fmt: skip
+    k = round(START / runs["clean"].traj.dt)
+    assert all(r.traj.status == "completed" for r in runs.values())
+    q0, q1 = runs["clean"].traj.q, runs["steps"].traj.q
+    np.testing.assert_array_equal(q1[: k - 1], q0[: k - 1])  # the same plant until the step
+    assert not np.array_equal(q1[k + 1 :], q0[k + 1 :])
+    assert any("payload on" in e.message for e in runs["steps"].traj.events)

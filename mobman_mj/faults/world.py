@@ -160,11 +160,10 @@ class SurfaceGap(PlantFault):
 
 @dataclass(frozen=True, kw_only=True)
 class PayloadDrop(PlantFault):
-    """The payload on link 2 falls off (its mass becomes ``remaining_kg`` at one step); the nominal model keeps
-    whatever payload it was told of. The scenario's plant must carry more than ``remaining_kg`` at start_s."""
+    """The payload on link 2 (on a described robot: at its tip) falls off (its mass becomes ``remaining_kg`` at one
+    step); the nominal model keeps whatever payload it was told of. The scenario's plant must carry more than ``remaining_kg`` at start_s."""
 
     kind = "payload_drop"
-    on_described_robots = False
     example: ClassVar[dict[str, Any]] = {"remaining_kg": 0.0}
     summary = "the payload on link 2 falls off (mass change at one step)"
     one_step = True

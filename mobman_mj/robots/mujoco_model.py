@@ -48,6 +48,7 @@ FLOOR_GEOM = "floor"
 SENSOR_SITE = "wrist_ft"
 FORCE_SENSOR = "wrist_force"
 TORQUE_SENSOR = "wrist_torque"
+PAYLOAD_BODY = "payload"
 FLOOR_BIT, TIP_BIT, LINK_BIT = 1, 2, 4
 #: the same solver settings as the testbed's own scenes (models/scene_surface.xml)
 TIMESTEP_S = 0.001
@@ -211,12 +212,27 @@ def build_spec(desc: RobotDescription, *, urdf: RobotURDF | None = None, link_co
     return spec
 
 
+def add_payload(spec: mujoco.MjSpec, desc: RobotDescription, mass_kg: float, radius_m: float) -> None:
+    """A body ``PAYLOAD_BODY`` welded to the tool at the tip's centre: a solid sphere of ``mass_kg`` (kg) and radius
+    ``radius_m`` (m) as inertia, no geometry (it touches nothing); beyond the wrist sensor, which weighs it."""
+    body = _body(spec, desc.tool_body).add_body(name=PAYLOAD_BODY, pos=list(desc.tip_offset_m))
+    body.mass = mass_kg
+    body.inertia = [0.4 * mass_kg * radius_m * radius_m] * 3
+    body.explicitinertial = True
+
+
 def build_model(
-    desc: RobotDescription, *, urdf: RobotURDF | None = None, link_contacts: bool = False
+    desc: RobotDescription, *, urdf: RobotURDF | None = None, link_contacts: bool = False,
+    payload: tuple[float, float] | None = None,
 ) -> mujoco.MjModel:
-    """The compiled plant of ``desc`` (see ``build_spec``)."""
+    """The compiled plant of ``desc`` (see ``build_spec``); ``payload``: (mass kg, radius m) of a payload body at the
+    tip (``add_payload``), or None for none (the model then has no such body at all)."""
     urdf = urdf or load_urdf(desc)
-    return compile_spec(build_spec(desc, urdf=urdf, link_contacts=link_contacts), urdf.path)
+    spec = build_spec(desc, urdf=urdf, link_contacts=link_contacts)
+    if payload is not None:
+        add_payload(spec, desc, *payload)
+        spec.compiler.fusestatic = False  # the payload stays a body of its own (its mass changes during a run)
+    return compile_spec(spec, urdf.path)
 
 
 def arm_qpos_addresses(model: mujoco.MjModel, desc: RobotDescription) -> np.ndarray:

@@ -38,6 +38,7 @@ from mobman_mj.plant import TorquePlant
 from mobman_mj.robots.description import RobotDescription
 from mobman_mj.robots.mujoco_model import (
     FORCE_SENSOR,
+    PAYLOAD_BODY,
     ROOT_JOINT,
     SENSOR_SITE,
     SURFACE_GEOM,
@@ -130,7 +131,9 @@ class RobotPlant(TorquePlant):
 
     desc: the robot; dims: its reduction's sizes (``robots.setup``); force_sensor: "wrist" or "contact";
     inertia_scale: every body's mass and inertia times this (the true robot's deviation from its URDF, 1);
-    timestep_s: MuJoCo's dt (None: the model's).
+    timestep_s: MuJoCo's dt (None: the model's); payload: (mass kg, radius m) of a payload at the tip whose mass
+    may change during the run (``set_payload_mass``; the wrist sensor's weight compensation stays the one at the
+    start, as a sensor tared once), or None for none.
     """
 
     def __init__(
@@ -142,17 +145,23 @@ class RobotPlant(TorquePlant):
         force_sensor: str = "wrist",
         inertia_scale: float = 1.0,
         timestep_s: float | None = None,
+        payload: tuple[float, float] | None = None,
     ):
         if force_sensor not in FORCE_SENSORS:
             raise InvalidParameterError("force_sensor", force_sensor, f"must be one of {', '.join(FORCE_SENSORS)}")
         if not (math.isfinite(inertia_scale) and inertia_scale > 0):
             raise InvalidParameterError("plant.scale", inertia_scale, "must be a positive finite number")
-        m = build_model(desc, urdf=urdf)
+        m = build_model(desc, urdf=urdf, payload=payload)
+        self.payload_body = m.body(PAYLOAD_BODY).id if payload is not None else -1
+        self._payload_radius_m = payload[1] if payload is not None else 0.0
         if timestep_s:
             m.opt.timestep = timestep_s
         if inertia_scale != 1.0:
             m.body_mass[1:] *= inertia_scale
             m.body_inertia[1:] *= inertia_scale
+            if payload is not None:  # the payload is as given, not scaled with the robot
+                m.body_mass[self.payload_body] = payload[0]
+                m.body_inertia[self.payload_body] = 0.4 * payload[0] * payload[1] ** 2
         self.model, self.data = m, mujoco.MjData(m)
         mujoco.mj_setConst(m, mujoco.MjData(m))
         self.description, self.dims, self.force_sensor = desc, dims, force_sensor
@@ -244,6 +253,15 @@ class RobotPlant(TorquePlant):
         return mb
 
     def set_payload_mass(self, mass_kg: float) -> None:
-        raise InvalidParameterError(
-            "plant.payload_steps", mass_kg, f"payload steps are not available on {self.description.name}"
-        )
+        """Change the payload's mass during a run (its inertia follows as a solid sphere); the plant must have been
+        built with a ``payload``."""
+        if self.payload_body < 0:
+            raise InvalidParameterError("payload mass_kg", mass_kg, f"this plant of {self.description.name} was "
+                                        "built without a payload body (payload=None)")  # fmt: skip
+        if not (math.isfinite(mass_kg) and mass_kg >= 0):
+            raise InvalidParameterError("payload mass_kg", mass_kg, "must be a finite number >= 0")
+        m, b, r = self.model, self.payload_body, self._payload_radius_m
+        m.body_mass[b] = mass_kg
+        m.body_inertia[b] = 0.4 * mass_kg * r * r
+        # mj_setConst works in (and overwrites the state of) the MjData it is given: a scratch one
+        mujoco.mj_setConst(m, mujoco.MjData(m))

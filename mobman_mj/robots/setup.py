@@ -26,6 +26,7 @@ from mobman_mj.robots.description import RobotDescription
 from mobman_mj.robots.pinocchio_model import NominalRobot, build_nominal
 from mobman_mj.robots.plant import RobotPlant
 from mobman_mj.robots.urdf import RobotURDF, load_urdf
+from mobman_mj.variation import Payload
 
 
 def arm_names(desc: RobotDescription) -> tuple[str, ...]:
@@ -42,6 +43,15 @@ def table_plane(desc: RobotDescription) -> PlaneSurface:
     """The table's top as the constraint's plane: normal +z, the tip sphere's radius (eq. (8))."""
     s = desc.surface
     return PlaneSurface(normal=(0.0, 0.0, 1.0), point_m=(*s.centre_xy_m, s.height_m), tip_radius_m=desc.tip_radius_m)
+
+
+def add_payload(nominal: NominalRobot, mass_kg: float, radius_m: float) -> None:
+    """A payload the nominal model assumes: a solid sphere of ``mass_kg`` (kg), radius ``radius_m`` (m), at the tip's
+    centre, rigidly on the tool's joint (the same body the plant's ``mujoco_model.add_payload`` adds)."""
+    model = nominal.model
+    tip = model.frames[nominal.tip_frame]
+    model.appendBodyToJoint(tip.parentJoint, pin.Inertia.FromSphere(mass_kg, radius_m), tip.placement)
+    nominal.data = model.createData()
 
 
 def scale_inertias(model: pin.Model, factor: float) -> None:
@@ -101,13 +111,17 @@ def build_robot(
     force_sensor: str = "wrist",
     timestep_s: float | None = None,
     urdf: RobotURDF | None = None,
+    nominal_payload_kg: float = 0.0,
+    plant_payload_kg: float | None = None,
 ) -> RobotSetup:
     """The robot's plant, nominal reduction and initial state (see the module docstring).
 
     x, y (m), theta (rad): the platform's start; arm (n,) rad: the arm's start (default: the description's
     ``press_configuration``; the dependent coordinate is solved onto the table); nominal_scale: the nominal
     model's inertias times this (0.7: 30 % model error); plant_scale: the plant's; force_sensor: what
-    lambda_sensed reads ("wrist" or "contact", ``robots.plant``)."""
+    lambda_sensed reads ("wrist" or "contact", ``robots.plant``); nominal_payload_kg: the payload at the tip the
+    nominal model assumes (kg); plant_payload_kg: the plant's payload at the tip (kg; None: the plant has no payload
+    body, 0: one of no mass now, for payload steps). Both payloads are spheres of ``variation.Payload``'s radius."""
     urdf = urdf or load_urdf(desc)
     arm = desc.press_configuration if arm is None else tuple(arm)
     if len(arm) != len(desc.arm_joints):
@@ -115,8 +129,12 @@ def build_robot(
     nominal = build_nominal(desc, urdf=urdf)
     dims = robot_dims(desc, nominal, arm=arm, dependent=dependent)
     scale_inertias(nominal.model, nominal_scale)
+    radius = Payload().radius_m
+    if nominal_payload_kg > 0:
+        add_payload(nominal, nominal_payload_kg, radius)
     red = Reduction(nominal, drive_geometry(desc), table_plane(desc), dims=dims, joints=desc.actuated_joints)
     q0 = initial_state(red, x=x, y=y, theta=theta, arm=arm)
     plant = RobotPlant(desc, dims, urdf=urdf, force_sensor=force_sensor, inertia_scale=plant_scale,
-                       timestep_s=timestep_s)  # fmt: skip
+                       timestep_s=timestep_s,
+                       payload=None if plant_payload_kg is None else (plant_payload_kg, radius))  # fmt: skip
     return RobotSetup(plant, red, q0, dims, nominal)
