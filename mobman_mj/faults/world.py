@@ -161,7 +161,8 @@ class SurfaceGap(PlantFault):
 @dataclass(frozen=True, kw_only=True)
 class PayloadDrop(PlantFault):
     """The payload on link 2 (on a described robot: at its tip) falls off (its mass becomes ``remaining_kg`` at one
-    step); the nominal model keeps whatever payload it was told of. The scenario's plant must carry more than ``remaining_kg`` at start_s."""
+    step); the nominal model keeps whatever payload it was told of. The scenario's plant must carry more than
+    ``remaining_kg`` at start_s."""
 
     kind = "payload_drop"
     example: ClassVar[dict[str, Any]] = {"remaining_kg": 0.0}
