@@ -86,7 +86,8 @@ def test_each_kind_is_one_described_class_whose_table_round_trips(kind):
 @pytest.mark.parametrize("kind", KINDS)
 def test_every_parameter_refuses_a_wrong_type_naming_itself(kind):
     for p in faults.KINDS[kind].params():
-        bad = 1.0 if p.metadata["param"]["choices"] else "a string"
+        m = p.metadata["param"]
+        bad = 1.0 if m["choices"] or m["names"] else "a string"
         with pytest.raises(InvalidParameterError) as exc:
             faults.make(table(kind, **{p.name: bad}))
         assert exc.value.name == p.name, (p.name, str(exc.value))
@@ -97,7 +98,7 @@ def test_numbers_must_be_finite_and_required_keys_present(kind):
     cls = faults.KINDS[kind]
     for p in cls.params():
         m = p.metadata["param"]
-        if m["choices"] or isinstance(p.default, bool):
+        if m["choices"] or m["names"] or isinstance(p.default, bool):
             continue
         value = [math.nan] * m["length"] if m["length"] else math.inf
         with pytest.raises(InvalidParameterError, match="finite") as exc:
