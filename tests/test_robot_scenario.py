@@ -82,9 +82,10 @@ def _tiago(**changes) -> dict:
     [
         ({"robot": "wall-e"}, "robot"),
         ({"dependent": "arm_9"}, "dependent"),
-        ({"faults": [{"kind": "impulse", "start_s": 1.0, "impulse_ns": [5.0, 0.0]}]}, "faults"),
+        ({"faults": [{"kind": "surface_gap", "start_s": 1.0, "end_s": 2.0, "edge_axis": "y", "edge_m": 1.5,
+                      "width_m": 0.02}]}, "faults[0].kind"),
         ({"plant": {"engine": "ideal"}}, "plant.engine"),
-        ({"plant": {"payload_steps": [{"time_s": 1.0, "mass_kg": 0.5}]}}, "plant.payload_steps"),
+        ({"plant": {"body_scales": {"arm_1_link": 0.9}}}, "plant.body_scales"),
         ({"plant": {"force_sensor": "knee"}}, "plant.force_sensor"),
         ({"settle_band": [0.02, 0.02, 0.02]}, "settle_band"),
         ({"initial": {"arm": [0.1, 0.2]}}, "initial.arm"),
