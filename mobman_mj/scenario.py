@@ -7,9 +7,10 @@ it must be::
 
     name = "paper"                    # required; a word
     description = "..."
-    robot = "tiago"                   # a described robot (mobman_mj.robots) instead of the scene's 2-link robot
+    robot = "tiago"                   # a described robot instead of the scene's 2-link robot: a registered name
+                                      # (`mobman list --robots`) or a description file (relative to this file)
     dependent = "arm_4"               # a described robot's dependent arm joint (default: largest |dh/dq| at start)
-    scene = "surface"                 # "surface", "wall", or an MJCF path (relative to the file)
+    scene = "surface"                 # the 2-link robot's: "surface", "wall", or an MJCF path (relative to the file)
     duration_s = 20.0                 # s, > 0
     timestep_s = 0.001                # s, MuJoCo's dt (default: the scene's)
     seed = 0                          # sensor-noise seed
@@ -21,11 +22,16 @@ it must be::
 
     [initial]      x, y (m), theta, theta1 (rad); theta_2 is solved onto the constraint (note E7); a described
                    robot: x, y, theta and arm (its n joints, rad), the dependent one solved onto the table
+
+A key that does not apply to the scenario's robot is refused, naming it: on a described robot ``scene`` (its
+table comes with its description), ``initial.theta1`` (its arm's start is ``initial.arm``) and an empty
+``dependent`` (leave it out for the default); on the 2-link robot ``initial.arm`` and ``dependent``.
     [reference]    offset, rate, sin_amp, cos_amp, omega: one number per coordinate of zeta each (y, theta,
                    theta1; a described robot: 1 + n, ``dims.Dims.zeta_names``; left out: the default for each,
                    the offset's the start configuration's zeta, ``start_zeta``);
                    lambda_hd_n (N); lambda_step_n (N), lambda_step_time_s (s)   -> reference.Reference
-    [nominal]      scale, body_scales = {link2 = 0.9}, payload_kg   (the controller's model error)
+    [nominal]      scale, body_scales = {link2 = 0.9}, payload_kg   (the controller's model error; the payload is
+                   on link 2, on a described robot at its tip)
     [plant]        engine ("mujoco" or "ideal"), force_sensor ("contact" or, on a described robot, "wrist"),
                    scale, body_scales, payload_kg, tip_friction, and
                    [[plant.payload_steps]] time_s, mass_kg            (the true robot)
@@ -187,7 +193,7 @@ class Scenario:
     name: str
     controllers: tuple[str, ...]
     description: str = ""
-    robot: str = ""  # "": the scene's 2-link robot; a name of `mobman check --robot`: that robot (its own table)
+    robot: str = ""  # "": the scene's 2-link robot; a registered name or a description file: that robot (its table)
     dependent: str = ""  # a described robot's dependent arm coordinate ("": the largest |dh/dq| at the start)
     scene: str = "surface"
     duration_s: float = 20.0
@@ -466,13 +472,22 @@ def scene_facts(sc: Scenario) -> tuple[float, tuple[str, ...]]:
         raise ScenarioError("scene", str(exc), sc.source) from None
 
 
+def scenario_robot(sc: Scenario):
+    """The description (``robots.RobotDescription``) of a described robot's scenario: ``robot`` is a registered name
+    or a description file, relative to the scenario file's folder; an error is a ScenarioError on ``robot``."""
+    from mobman_mj.robots import resolve
+
+    try:
+        return resolve(sc.robot, Path(sc.source).parent if sc.source else None)
+    except MobmanError as exc:
+        raise ScenarioError("robot", str(exc), sc.source) from None
+
+
 @functools.lru_cache(maxsize=16)
-def _robot_dims(robot: str, arm: tuple[float, ...], dependent: str) -> Dims:
-    from mobman_mj.robots import get
+def _robot_dims(desc, arm: tuple[float, ...], dependent: str) -> Dims:
     from mobman_mj.robots.pinocchio_model import build_nominal
     from mobman_mj.robots.setup import robot_dims
 
-    desc = get(robot)
     return robot_dims(desc, build_nominal(desc), arm=arm or desc.press_configuration, dependent=dependent or None)
 
 
@@ -480,8 +495,9 @@ def scenario_dims(sc: Scenario) -> Dims:
     """The sizes and coordinate names of the scenario's robot (``dims.TWO_LINK`` for the scenes' 2-link robot)."""
     if not sc.robot:
         return TWO_LINK
+    desc = scenario_robot(sc)
     try:
-        return _robot_dims(sc.robot, sc.initial.arm, sc.dependent)
+        return _robot_dims(desc, sc.initial.arm, sc.dependent)
     except MobmanError as exc:
         name = getattr(exc, "name", "")
         fld = {"dependent": "dependent", "initial.arm": "initial.arm"}.get(name, "robot")
@@ -490,19 +506,13 @@ def scenario_dims(sc: Scenario) -> Dims:
 
 def _check_robot(sc: Scenario, need) -> Dims:
     """What a described robot's scenario may not use, and its sizes."""
-    from mobman_mj.robots import ROBOTS
-
-    need(sc.robot in ROBOTS, "robot", f"must be one of {', '.join(ROBOTS)}; got {short_repr(sc.robot)}")
-    n_arm = len(ROBOTS[sc.robot].arm_joints)
+    n_arm = len(scenario_robot(sc).arm_joints)
     need(len(sc.initial.arm) in (0, n_arm), "initial.arm",
          f"must give the {n_arm} arm joints of {sc.robot} (rad), or be left out")  # fmt: skip
     dims = scenario_dims(sc)
     need(sc.plant.engine == "mujoco", "plant.engine", f"the ideal plant models the 2-link robot only, not {sc.robot}")
-    need(not sc.faults, "faults", f"the fault kinds act on the 2-link robot's plant; {sc.robot} has none yet")
     for part, spec in (("nominal", sc.nominal), ("plant", sc.plant)):
         need(not spec.body_scales, f"{part}.body_scales", f"not available on {sc.robot} (use {part}.scale)")
-        need(spec.payload_kg == 0, f"{part}.payload_kg", f"not available on {sc.robot}")
-    need(not sc.plant.payload_steps, "plant.payload_steps", f"not available on {sc.robot}")
     need(sc.plant.tip_friction == 0, "plant.tip_friction", f"not available on {sc.robot} (its tip is frictionless)")
     return dims
 
@@ -615,7 +625,7 @@ def _check(sc: Scenario) -> None:
                               *((f"arm[{i}]", a, A, "rad") for i, a in enumerate(ini.arm))):  # fmt: skip
         need(abs(v) <= lim, f"initial.{fld}", f"must be within +-{lim:g} {unit}, got {v:g}")
     for i, f in enumerate(sc.faults):
-        bad = f.check_scenario(sc)
+        bad = f.check_robot(dims.tau_names, bool(sc.robot)) or f.check_scenario(sc)
         if bad is not None:
             raise ScenarioError(f"faults[{i}].{bad[0]}", bad[1], src)
         need(sc.plant.engine == "mujoco" or not getattr(f, "needs_mujoco", False), f"faults[{i}].kind",
@@ -644,12 +654,34 @@ def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
     if not isinstance(data, Mapping):
         raise ScenarioError("(top level)", "must be a table", source)
     data = {k: v for k, v in data.items() if k != "source"}
+    _refuse_keys_for_robot(data, source)
     faults = _faults(data.pop("faults", ()), source)
     sc = _build(Scenario, data, "", source)
     sc = dataclasses.replace(sc, source=source, faults=faults)
     sc = _sized(sc)
     _check(sc)
     return sc
+
+
+#: the keys a described robot's scenario may not hold (the 2-link robot's), and why
+_NOT_FOR_A_DESCRIBED_ROBOT = {
+    "scene": "is the 2-link robot's MJCF scene; a described robot's table comes with its description",
+    "initial.theta1": "is the 2-link robot's first joint; a described robot's arm starts at initial.arm",
+}
+
+
+def _refuse_keys_for_robot(data: Mapping[str, Any], source: str) -> None:
+    """A key that does not apply to a described robot (``robot = ...``) is an error naming it, never ignored."""
+    if not data.get("robot"):
+        return
+    initial = data.get("initial")
+    present = {"scene": "scene" in data, "initial.theta1": isinstance(initial, Mapping) and "theta1" in initial}
+    for fld, why in _NOT_FOR_A_DESCRIBED_ROBOT.items():
+        if present[fld]:
+            raise ScenarioError(fld, f"does not apply to robot {short_repr(data['robot'])}: it {why}", source)
+    if data.get("dependent", None) == "":
+        raise ScenarioError("dependent", "is empty: name an arm coordinate, or leave the key out for the default "
+                            "(the arm joint with the largest |dh/dq| at the start)", source)  # fmt: skip
 
 
 #: what a per-coordinate vector left out means, for every coordinate of zeta (``reference.offset``: the start's,
@@ -665,9 +697,7 @@ def start_zeta(sc: Scenario, dims: Dims) -> tuple[float, ...]:
     coordinate, which the run solves onto the constraint, is not in zeta: this is the start the run has."""
     ini = sc.initial
     if sc.robot:
-        from mobman_mj.robots import ROBOTS
-
-        arm = ini.arm or ROBOTS[sc.robot].press_configuration
+        arm = ini.arm or scenario_robot(sc).press_configuration
     else:
         arm = (ini.theta1,) + (0.0,) * (dims.n_arm - 1)  # (theta2, the dependent one, is not in zeta)
     q = (ini.x, ini.y, ini.theta, 0.0, 0.0, *arm)
@@ -680,13 +710,7 @@ def _sized(sc: Scenario) -> Scenario:
     (``start_zeta``), so that a reference needs only the amplitudes and frequencies of the coordinates it moves.
     Such an offset is marked as the start's: ``to_dict`` leaves it out again, so a changed ``[initial]`` (an
     override, a sweep's point) moves it along."""
-    nz = 3
-    if sc.robot:
-        from mobman_mj.robots import ROBOTS
-
-        if sc.robot not in ROBOTS:
-            raise ScenarioError("robot", f"must be one of {', '.join(ROBOTS)}; got {short_repr(sc.robot)}", sc.source)
-        nz = 1 + len(ROBOTS[sc.robot].arm_joints)
+    nz = 1 + len(scenario_robot(sc).arm_joints) if sc.robot else 3
     ref = {k: (v,) * nz for k, v in _PER_COORDINATE_DEFAULTS.items() if not getattr(sc.reference, k)}
     if not sc.reference.offset:
         ref["offset"] = start_zeta(sc, scenario_dims(sc) if sc.robot else TWO_LINK)
@@ -706,6 +730,11 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
     d.pop("source")
     if getattr(sc.reference, "_offset_from_start", False):
         d["reference"]["offset"] = []  # (the start's: resolved again from [initial] by from_dict)
+    if sc.robot:  # the 2-link robot's keys, refused on a described robot (``_refuse_keys_for_robot``)
+        d.pop("scene")
+        d["initial"].pop("theta1")
+        if not sc.dependent:
+            d.pop("dependent")
     d["plant"]["payload_steps"] = [dict(s) for s in d["plant"]["payload_steps"]]
     d["faults"] = [f.to_table() for f in sc.faults]
     return d
@@ -716,19 +745,26 @@ WRITTEN_HEADER = "# A resolved mobman-mj scenario (overrides applied, paths abso
 
 
 def with_absolute_paths(sc: Scenario) -> Scenario:
-    """``sc`` with its MJCF scene and its ``file.py:Name`` laws as absolute paths (resolved against its file's folder,
-    as a run resolves them), so that it means the same from any folder; a built-in scene or a named law is kept."""
+    """``sc`` with its MJCF scene, its robot's description file and its ``file.py:Name`` laws as absolute paths
+    (resolved against its file's folder, as a run resolves them), so that it means the same from any folder; a
+    built-in scene, a registered robot or a named law is kept."""
     scene = sc.scene if sc.scene in SCENES else str(sc.scene_path.resolve())
     base = Path(sc.source).parent if sc.source else Path(".")
+    robot = sc.robot
+    if robot:
+        from mobman_mj.robots import is_file_spec
+
+        if is_file_spec(robot) and not Path(robot).is_absolute():
+            robot = str((base / robot).resolve())
     laws = []
     for c in sc.controllers:
         target, sep, attr = c.rpartition(":")
         if sep and target.endswith(".py") and not Path(target).is_absolute():
             c = f"{(base / target).resolve()}:{attr}"
         laws.append(c)
-    if scene == sc.scene and tuple(laws) == sc.controllers:
+    if scene == sc.scene and tuple(laws) == sc.controllers and robot == sc.robot:
         return sc
-    return dataclasses.replace(sc, scene=scene, controllers=tuple(laws))
+    return dataclasses.replace(sc, scene=scene, controllers=tuple(laws), robot=robot)
 
 
 def dumps(sc: Scenario) -> str:
