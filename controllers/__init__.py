@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from mobman_mj.controllers.adaptive_robust import AdaptiveRobust, AdaptiveRobustGains
 from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlus, AdaptiveRobustPlusGains
+from mobman_mj.controllers.adaptive_robust_soft import AdaptiveRobustSoft, AdaptiveRobustSoftGains
 from mobman_mj.controllers.base import CompiledLaw, ControlInput, Controller, Diagnostics, Vanishing
 from mobman_mj.controllers.gains import Gains, MotionForceGains, format_gains, gain
 from mobman_mj.controllers.model_based import ModelBased
@@ -27,6 +28,8 @@ __all__ = [
     "AdaptiveRobustGains",
     "AdaptiveRobustPlus",
     "AdaptiveRobustPlusGains",
+    "AdaptiveRobustSoft",
+    "AdaptiveRobustSoftGains",
     "CompiledLaw",
     "ControlInput",
     "Controller",

@@ -30,6 +30,7 @@ from pathlib import Path
 
 from mobman_mj.controllers.adaptive_robust import AdaptiveRobust
 from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlus
+from mobman_mj.controllers.adaptive_robust_soft import AdaptiveRobustSoft
 from mobman_mj.controllers.base import Controller
 from mobman_mj.controllers.model_based import ModelBased
 from mobman_mj.controllers.pd import PD
@@ -39,7 +40,7 @@ from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import ControllerLoadError, UnknownNameError
 
 #: the built-in laws, in the order `mobman list` shows them (a new built-in law: its file, and one entry here)
-BUILTIN: tuple[type[Controller], ...] = (ModelBased, Robust, AdaptiveRobust, AdaptiveRobustPlus, PD)
+BUILTIN: tuple[type[Controller], ...] = (ModelBased, Robust, AdaptiveRobust, AdaptiveRobustPlus, AdaptiveRobustSoft, PD)
 ENTRY_POINT_GROUP = "mobman_mj.controllers"
 
 

@@ -1,0 +1,270 @@
+"""A law that survives the robustness map: the adaptive robust law (38)-(41) with a soft start, a robust term of
+bounded gain and filtered rates.
+
+``adaptive_robust_plus`` (nominal feed-forward Phi^ of (26), delta/omega floors, force-bias compensation, an
+integral of e_lambda) with three changes, each chosen by measurement (the numbers below, and the `survival`
+sweep's, in the README):
+
+1. **Soft start.** The law tracks an internal reference ``zeta_s = zeta_ref + o(t)`` whose offset ``o`` starts at
+   the measured error and fades to zero over ``startup_s``: the quintic Hermite blend
+   ``o(t) = H0(s) p0 + T H1(s) v0 + T^2 H2(s) a0``, ``s = (t - t0) / T``, ``T = startup_s``, with
+   ``p0 = zeta(t0) - zeta_ref(t0)``, ``v0 = zeta'(t0) - zeta_ref'(t0)``, ``a0 = -zeta_ref''(t0)`` (nz,), so that
+   ``o, o', o''`` equal ``p0, v0, a0`` at ``s = 0`` and vanish at ``s = 1`` (``startup_offset``). At the first
+   step ``e = e' = r = 0`` and the internal reference's acceleration is zero: the start-up asks for no step in
+   torque. The force set-point ramps likewise from the measured force ``lambda(t0)`` to ``lambda_ref`` with the
+   quintic smoothstep ``S(s) = 10 s^3 - 15 s^4 + 6 s^5``. After ``T`` the law is plus's (with the gains below).
+   Why: from E7's state the paper reference asks for ``zeta_r''(0) = K_zeta v0 = 3 m/s^2`` on y; with a nominal
+   model 30-40 % heavier than the plant, ``M^_L zeta_r''`` commands 47 N m per wheel at t = 0 (25 N m at scale
+   0.7), the wheels lift and the tip loses the surface at t = 0.3 s: the 8 points of `robustness` plus fails.
+2. **A robust term of bounded gain.** The boundary layer of estimate i is
+   ``delta_i = max(delta(t), N c_i Psi_i^2 / k_max)`` (N = 5 estimates, ``k_max = robust_gain_max``), so that
+   each ``c_i w_i = c_i Psi_i^2 / (||r|| Psi_i + delta_i) <= k_max / N`` and the robust term's gain
+   ``sum_i c_i w_i`` (the factor of ``-r`` in (38)) never exceeds ``k_max`` (N s/m on y, N m s/rad on the
+   angles), whatever the estimates. Plus's gain ``c_i Psi_i / ||r||`` grows without bound as ``r -> 0`` (down to
+   its floor ``delta_floor``: about 2000 N s/m at the paper's c), which a 30 ms delay or 512-count encoder
+   quantisation turns into a limit cycle that bounces the tip off the surface (`fault_delay`,
+   `fault_encoder`). The layer does not vanish, so the torque stays continuous.
+3. **Filtered rates.** ``zeta'`` enters r, Psi_r and the adaptation through a first-order low-pass of time
+   constant ``velocity_filter_s`` (5 ms: about 5 control steps), ``zf_{k+1} = zf_k + dt / (tau + dt)
+   (zeta'_k - zf_k)``: differentiated quantised angles otherwise drive the robust term at the plant's rate.
+
+Gains (measured on the seed's robot; one set for every scenario on it): K_zeta = 3, K_p = 20, Gamma = 25,
+``robust_gain_max`` = 1000, ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1 s.
+
+**The closed loop's argument** (Theorem 3.3 of the seed, extended; notation of adaptive_robust.py). With the
+force loop decoupled by (21) and Phi^ in the motion law, (16) reads ``M_L r' + C_L r = L^T u_a - Phi^ - mu~``,
+``mu~`` the model's error and the disturbance, ``||mu~|| <= c*^T Psi_r`` (Assumption 3.2, note E2). Take
+
+    V = r^T M_L r / 2 + sum_i (c_i - c*_i)^2 / (2 gamma_i).
+
+By Property 2.4 (``M_L' - 2 C_L`` skew), (38) and (40) with E3:
+
+    V' = -r^T K_p r - r^T mu~ - ||r||^2 sum_i c*_i w_i - sum_i (omega / gamma_i) (c_i - c*_i) c_i
+       <= -r^T K_p r + sum_i c*_i delta_i - sum_i (omega / (2 gamma_i)) (c_i - c*_i)^2 + sum_i omega c*_i^2 / (2 gamma_i)
+
+since ``||r|| Psi_i - ||r||^2 w_i = ||r|| Psi_i delta_i / (||r|| Psi_i + delta_i) <= delta_i``. This is the
+seed's bound with ``delta_i`` in place of its vanishing ``delta``: the floors (E12) keep ``omega`` and ``delta``
+positive, so r and the estimates are uniformly ultimately bounded rather than convergent. The gain bound adds
+``c*_i N c_i Psi_i^2 / k_max`` to the residual: the set where V' < 0 shrinks as ``k_max`` falls (the accuracy the
+bound costs), and it stays bounded while Psi_r is (a bounded reference and bounded rates). The soft start changes
+only the reference: the argument holds for any reference with bounded ``zeta_s, zeta_s', zeta_s''``, and the
+blend is one (``o`` is C^2 and zero after T). With the exact model and no disturbance (c* = 0) the bound is the
+identity ``V(t) - V(0) + int (r^T K_p r + omega sum_i c_i^2 / gamma_i) dt = 0``; tests/test_soft_law.py checks it
+along an ideal-world run, to order dt, as test_ideal.py checks Theorem 3.1.
+
+**Where the argument stops.** It assumes the measured state is the state. With a measurement delay tau_d or
+quantised angles (and the rate filter, a lag of its own) V' picks up ``r^T (K_p + sum c_i w_i) (r - r_measured)``,
+which no Lyapunov bound here covers; what the law offers there is the bounded loop gain (``K_p + k_max`` over the
+smallest inertia sets the loop's bandwidth) and the filter, and what holds is measured (`fault_delay`,
+`fault_encoder`, the `survival` sweep), not proved. Nor does it cover a lost contact (the reduction assumes the
+constraint): `fault_step` (the tip bounces 1 cm off a 2 mm step) and `fault_slippery` (the wheels spin on a
+friction-0.15 patch and the platform chatters) still abort with this law.
+
+Compiled; its plain NumPy reference is ``tests/reference_laws.py`` (``RefAdaptiveRobustSoft``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from mobman_mj.controllers.adaptive_robust import PF_FF, PF_GAMMA, PF_METRIC, AdaptiveRobust
+from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlusGains
+from mobman_mj.controllers.base import (
+    N_ESTIMATES,
+    PF_COMP,
+    SF_CHAT,
+    SF_PHI,
+    SF_PSI,
+    SF_R,
+    SF_REP_C,
+    SF_REP_DELTA,
+    SF_REP_LTUA,
+    SF_TMP_XI,
+    SF_TMP_Z,
+    SF_TMP_Z2,
+    SF_W,
+    ControlInput,
+    k_feedback,
+    k_finish,
+    k_force_feedback,
+    k_force_feedforward,
+    k_phi_m,
+    k_psi_r,
+    k_signals,
+)
+from mobman_mj.controllers.gains import gain
+from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.fixed_order import dot, matvec
+from mobman_mj.layout import offsets
+from mobman_mj.reduction import R_ML, field_mat, field_vec
+
+
+@dataclass(frozen=True)
+class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
+    K_zeta: float | tuple[float, ...] = gain(3.0, per_coordinate=True, unit="1/s", minimum=0.0, strict=True,
+                                             doc="zeta_r' = zeta_s' - K_zeta e")  # fmt: skip
+    startup_s: float = gain(1.0, unit="s", minimum=0.0, doc="the soft start: the internal reference and the force "
+                            "set-point blend from the measured state into the reference over this time (0: off)")  # fmt: skip
+    robust_gain_max: float = gain(1000.0, unit="N s/m, N m s/rad", minimum=0.0, strict=True,
+                                  doc="bound on the robust term's gain sum_i c_i w_i (per-estimate boundary "
+                                  "layers delta_i = max(delta, 5 c_i Psi_i^2 / robust_gain_max))")  # fmt: skip
+    velocity_filter_s: float = gain(0.005, unit="s", minimum=0.0, doc="time constant of the first-order low-pass "
+                                    "on zeta' in r, Psi_r and the adaptation (0: off)")  # fmt: skip
+
+
+def own_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
+    """The law's own state (name, length) for a robot of ``dims``: the soft start's p0, v0, a0 (nz each), the
+    filtered rates zf (nz,), the internal reference zeta_s, zeta_s', zeta_s'' (nz each), lambda(t0), t0 and
+    whether the start was taken (1.0 once the first step ran)."""
+    nz = dims.nz
+    return (("p0", nz), ("v0", nz), ("a0", nz), ("zf", nz), ("zs", nz), ("zs1", nz), ("zs2", nz), ("lam0", 1),
+            ("t0", 1), ("started", 1))  # fmt: skip
+
+
+OWN_NAMES = tuple(name for name, _ in own_fields(TWO_LINK))
+OF_P0, OF_V0, OF_A0, OF_ZF, OF_ZS, OF_ZS1, OF_ZS2, OF_LAM0, OF_T0, OF_STARTED = (
+    OWN_NAMES.index(n) for n in ("p0", "v0", "a0", "zf", "zs", "zs1", "zs2", "lam0", "t0", "started"))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def startup_offset(s):
+    """The quintic Hermite basis at ``s`` in [0, 1): (H0, H0', H0'', H1, H1', H1'', H2, H2', H2'') (derivatives
+    in s), with H0 = 1, H1' = 1, H2'' = 1 and every other value and derivative 0 at s = 0, all zero at s = 1."""
+    s2 = s * s
+    s3 = s2 * s
+    s4 = s3 * s
+    s5 = s4 * s
+    return (1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5, -30.0 * s2 + 60.0 * s3 - 30.0 * s4,
+            -60.0 * s + 180.0 * s2 - 120.0 * s3,
+            s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5, 1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4,
+            -36.0 * s + 96.0 * s2 - 60.0 * s3,
+            0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5, s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4,
+            1.0 - 9.0 * s + 18.0 * s2 - 10.0 * s3)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def smoothstep(s):
+    """S(s) = 10 s^3 - 15 s^4 + 6 s^5 on [0, 1] (S(0) = 0, S(1) = 1, S' = S'' = 0 at both ends)."""
+    s3 = s * s * s
+    return s3 * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+class AdaptiveRobustSoft(AdaptiveRobust):
+    name = "adaptive_robust_soft"
+    summary = "adaptive robust plus with a soft start, a robust term of bounded gain and filtered rates"
+    Gains = AdaptiveRobustSoftGains
+    param_names = ("gamma", "feedforward", "inertia_metric", "startup_s", "robust_gain_max", "velocity_filter_s")
+
+    def __init__(self, gains=None, **overrides):
+        super().__init__(gains, **overrides)
+        lay, size = offsets(own_fields(self.dims))
+        self._own = np.zeros(size)
+        self._oix = np.array([lay[n] for n in OWN_NAMES], dtype=np.int64)
+
+    def reset(self) -> None:
+        super().reset()
+        self._own[:] = 0.0
+
+    def kernel_step(self, inp: ControlInput) -> None:
+        t, red = inp.t, inp.red
+        _step(inp.dt, t, inp.lambda_h, inp.lambda_ref, inp.zeta, inp.zeta_dot, inp.zeta_ref, inp.zeta_ref_dot,
+              inp.zeta_ref_ddot, red.w, red.o, self._p, self._s, self._ix, self._own, self._oix, self.delta(t),
+              self.omega(t))  # fmt: skip
+
+
+PF_TS = AdaptiveRobustSoft.param_index("startup_s")
+PF_KMAX = AdaptiveRobustSoft.param_index("robust_gain_max")
+PF_VF = AdaptiveRobustSoft.param_index("velocity_filter_s")
+# the inherited parameters sit at the same indices as in adaptive_robust (its param_names come first)
+assert (PF_GAMMA, PF_FF, PF_METRIC) == tuple(AdaptiveRobustSoft.param_index(n)
+                                             for n in ("gamma", "feedforward", "inertia_metric"))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, oix, delta, omega):
+    nz = zeta.shape[0]
+    op0, ov0, oa0, ozf = oix[OF_P0], oix[OF_V0], oix[OF_A0], oix[OF_ZF]
+    ozs, ozs1, ozs2 = oix[OF_ZS], oix[OF_ZS1], oix[OF_ZS2]
+    if own[oix[OF_STARTED]] == 0.0:  # the first step: the soft start's state (p0, v0, a0, lambda(t0), t0)
+        for i in range(nz):
+            own[op0 + i] = zeta[i] - zd[i]
+            own[ov0 + i] = zetad[i] - zd1[i]
+            own[oa0 + i] = -zd2[i]
+            own[ozf + i] = zetad[i]
+        own[oix[OF_LAM0]] = lam
+        own[oix[OF_T0]] = t
+        own[oix[OF_STARTED]] = 1.0
+    # the rates' low-pass
+    tv = p[ix[PF_VF]]
+    if tv > 0.0:
+        a = dt / (tv + dt)
+        for i in range(nz):
+            own[ozf + i] = own[ozf + i] + a * (zetad[i] - own[ozf + i])
+    else:
+        for i in range(nz):
+            own[ozf + i] = zetad[i]
+    # the internal reference zeta_s = zeta_ref + o(t) and the force set-point
+    T = p[ix[PF_TS]]
+    sg = (t - own[oix[OF_T0]]) / T if T > 0.0 else 1.0
+    if sg < 1.0:
+        h0, h0d, h0dd, h1, h1d, h1dd, h2, h2d, h2dd = startup_offset(sg)
+        for i in range(nz):
+            p0, v0, a0 = own[op0 + i], own[ov0 + i], own[oa0 + i]
+            own[ozs + i] = zd[i] + (h0 * p0 + T * h1 * v0 + T * T * h2 * a0)
+            own[ozs1 + i] = zd1[i] + (h0d * p0 + T * h1d * v0 + T * T * h2d * a0) / T
+            own[ozs2 + i] = zd2[i] + (h0dd * p0 + T * h1dd * v0 + T * T * h2dd * a0) / (T * T)
+        lam0 = own[oix[OF_LAM0]]
+        lams = lam0 + (lamd - lam0) * smoothstep(sg)
+    else:
+        for i in range(nz):
+            own[ozs + i] = zd[i]
+            own[ozs1 + i] = zd1[i]
+            own[ozs2 + i] = zd2[i]
+        lams = lamd
+    zf = own[ozf : ozf + nz]
+    zs2 = own[ozs2 : ozs2 + nz]
+    k_signals(zeta, zf, own[ozs : ozs + nz], own[ozs1 : ozs1 + nz], zs2, redw, ro, p, s, ix)
+    k_psi_r(s, ix, zf)
+    psi = field_vec(s, ix, SF_PSI, N_ESTIMATES)
+    w = field_vec(s, ix, SF_W, N_ESTIMATES)
+    r = field_vec(s, ix, SF_R, nz)
+    c = field_vec(s, ix, SF_CHAT, N_ESTIMATES)
+    if p[ix[PF_METRIC]] != 0.0:  # ||r||_M and the robust term's direction M^_L r (adaptive_robust.py)
+        Mr = field_vec(s, ix, SF_TMP_Z2, nz)
+        matvec(field_mat(redw, ro, R_ML, nz, nz), r, Mr)
+        nr = math.sqrt(dot(r, Mr))
+    else:
+        Mr = r
+        nr = math.sqrt(dot(r, r))
+    # w_i = Psi_i^2 / (||r|| Psi_i + delta_i), delta_i = max(delta, N c_i Psi_i^2 / k_max)
+    kmax = p[ix[PF_KMAX]]
+    for i in range(N_ESTIMATES):
+        pp = psi[i] * psi[i]
+        w[i] = pp / (nr * psi[i] + max(delta, N_ESTIMATES * c[i] * pp / kmax))
+    cw = dot(c, w)
+    LTua = field_vec(s, ix, SF_REP_LTUA, nz)
+    for i in range(nz):
+        LTua[i] = k_feedback(p, s, ix, i) - Mr[i] * cw
+    if p[ix[PF_FF]] != 0.0:
+        phi = field_vec(s, ix, SF_PHI, nz)
+        k_phi_m(redw, ro, s, ix, phi)
+        for i in range(nz):
+            LTua[i] += phi[i]
+    ub = k_force_feedback(lam, lams, redw, ro, p, s, ix, LTua, field_vec(s, ix, SF_TMP_XI, nz + 1))
+    if p[ix[PF_COMP]] == 0.0:
+        ub += k_force_feedforward(redw, ro, zs2, c[0], delta, field_vec(s, ix, SF_TMP_Z, nz))
+    rc = field_vec(s, ix, SF_REP_C, N_ESTIMATES)
+    for i in range(N_ESTIMATES):
+        rc[i] = c[i]
+    s[ix[SF_REP_DELTA]] = delta
+    # (40) with E3, integrated over dt as in adaptive_robust.py
+    nr2 = nr * nr
+    den = 1.0 + dt * omega
+    og = ix[PF_GAMMA]
+    for i in range(N_ESTIMATES):
+        c[i] = (c[i] + dt * p[og + i] * w[i] * nr2) / den
+    k_finish(dt, lam, lams, redw, ro, s, ix, ub, nz)
