@@ -150,6 +150,119 @@ class RefAdaptiveRobustPlus(RefAdaptiveRobust):
     Gains = controllers.AdaptiveRobustPlus.Gains
 
 
+def quintic_basis(s: float) -> tuple[float, ...]:
+    """The quintic Hermite basis (H0, H0', H0'', H1, H1', H1'', H2, H2', H2'') at s (derivatives in s)."""
+    s2 = s * s
+    s3 = s2 * s
+    s4 = s3 * s
+    s5 = s4 * s
+    return (1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5, -30.0 * s2 + 60.0 * s3 - 30.0 * s4,
+            -60.0 * s + 180.0 * s2 - 120.0 * s3,
+            s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5, 1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4,
+            -36.0 * s + 96.0 * s2 - 60.0 * s3,
+            0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5, s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4,
+            1.0 - 9.0 * s + 18.0 * s2 - 10.0 * s3)  # fmt: skip
+
+
+class RefAdaptiveRobustSoft(RefAdaptiveRobust):
+    """adaptive_robust_soft.py's law: the soft start (the internal reference zeta_s = zeta_ref + o(t) and the
+    force set-point ramp), the rates' low-pass, the per-estimate boundary layers of bounded gain."""
+
+    name = "ref_adaptive_robust_soft"
+    Gains = controllers.AdaptiveRobustSoft.Gains
+
+    def __init__(self, gains=None, **overrides):
+        super().__init__(gains, **overrides)
+        self._start = None
+        self.zf = None
+
+    def reset(self):
+        super().reset()
+        self._start = None  # (p0, v0, a0, lambda(t0), t0), taken at the first step
+        self.zf = None
+
+    def signals(self, inp):
+        g, nz = self.gains, self.dims.nz
+        if self._start is None:
+            self._start = (inp.zeta - inp.zeta_ref, inp.zeta_dot - inp.zeta_ref_dot, -inp.zeta_ref_ddot,
+                           inp.lambda_h, inp.t)  # fmt: skip
+            self.zf = inp.zeta_dot.copy()
+        if g.velocity_filter_s > 0.0:
+            a = inp.dt / (g.velocity_filter_s + inp.dt)
+            self.zf = self.zf + a * (inp.zeta_dot - self.zf)
+        else:
+            self.zf = inp.zeta_dot.copy()
+        p0, v0, a0, lam0, t0 = self._start
+        T = g.startup_s
+        sg = (inp.t - t0) / T if T > 0.0 else 1.0
+        zs, zs1, zs2 = inp.zeta_ref.copy(), inp.zeta_ref_dot.copy(), inp.zeta_ref_ddot.copy()
+        self.lambda_s = inp.lambda_ref
+        if sg < 1.0:
+            h0, h0d, h0dd, h1, h1d, h1dd, h2, h2d, h2dd = quintic_basis(sg)
+            for i in range(nz):
+                zs[i] += h0 * p0[i] + T * h1 * v0[i] + T * T * h2 * a0[i]
+                zs1[i] += (h0d * p0[i] + T * h1d * v0[i] + T * T * h2d * a0[i]) / T
+                zs2[i] += (h0dd * p0[i] + T * h1dd * v0[i] + T * T * h2dd * a0[i]) / (T * T)
+            s3 = sg * sg * sg
+            self.lambda_s = lam0 + (inp.lambda_ref - lam0) * (s3 * (10.0 - 15.0 * sg + 6.0 * sg * sg))
+        self.zeta_s_ddot = zs2
+        Kz = self._Kz
+        for i in range(nz):
+            self.e[i] = inp.zeta[i] - zs[i]
+            self.e_dot[i] = self.zf[i] - zs1[i]
+            self.zeta_r_dot[i] = zs1[i] - Kz[i] * self.e[i]
+            self.zeta_r_ddot[i] = zs2[i] - Kz[i] * self.e_dot[i]
+            self.r[i] = self.zf[i] - self.zeta_r_dot[i]
+
+    def law(self, inp):
+        g = self.gains
+        delta, omega = self.delta(inp.t), self.omega(inp.t)
+        psi = psi_r(self.zeta_r_ddot, self.zeta_r_dot, self.zf, self.psi)
+        Mr = mv(inp.red.ML, self.r) if g.inertia_metric else self.r
+        nr = math.sqrt(dot(self.r, Mr))
+        c = self.c_hat
+        for i in range(5):
+            pp = psi[i] * psi[i]
+            self._w[i] = pp / (nr * psi[i] + max(delta, 5 * c[i] * pp / g.robust_gain_max))
+        LTua = self.feedback() - Mr * dot(c, self._w)
+        if g.feedforward:
+            red = inp.red
+            LTua += mv(red.ML, self.zeta_r_ddot) + mv(red.CL, self.zeta_r_dot) + red.GL
+        # the force loop against the ramped set-point (force_feedback with lambda_ref -> lambda_s)
+        e_l = inp.lambda_h - self.lambda_s
+        ub = self.lambda_s - g.K_f * e_l - g.K_fi * self.int_e_lambda
+        if g.compensate_bias:
+            red = inp.red
+            ub -= dot(red.Z, red.h1 - mv(red.Lpt, LTua))
+        else:
+            zl = vm(inp.red.Z, inp.red.Lpt)
+            chi = float(c[0]) * math.sqrt(dot(zl, zl))
+            ub += float(c[0]) * chi / (chi + delta) * dot(zl, self.zeta_s_ddot)
+        self.diag.c_hat[:] = c
+        self.diag.delta = delta
+        c += inp.dt * self._gamma * self._w * (nr * nr)  # (40) with E3
+        c /= 1.0 + inp.dt * omega
+        return LTua, ub
+
+    def compute(self, inp):
+        """As ``Controller.compute``, with e_lambda reported and integrated against the ramped set-point."""
+        self.signals(inp)
+        LTua, ub = self._checked(self.law(inp))
+        red = inp.red
+        self.u[:] = mv(red.Lpt, LTua)  # (21)
+        self.u -= red.J1 * ub
+        self.tau[:] = mv(red.B1inv, self.u)
+        d = self.diag
+        d.r[:] = self.r
+        d.e[:] = self.e
+        d.e_lambda = inp.lambda_h - self.lambda_s
+        d.LTua[:] = LTua
+        d.u_b = ub
+        self.int_r += inp.dt * self.r
+        self.int_e_lambda += inp.dt * d.e_lambda
+        return self.tau
+
+
 class RefPD(Controller):
     name = "ref_pd"
     Gains = controllers.PD.Gains
@@ -166,6 +279,7 @@ REFERENCES: dict[str, type[Controller]] = {
     "robust": RefRobust,
     "adaptive_robust": RefAdaptiveRobust,
     "adaptive_robust_plus": RefAdaptiveRobustPlus,
+    "adaptive_robust_soft": RefAdaptiveRobustSoft,
     "pd": RefPD,
 }
 
