@@ -1,0 +1,127 @@
+"""adaptive_robust_soft's claims (its module docstring), one identity per test: the soft start begins at the
+measured state and ends on the reference, the blend's end conditions, the robust term's gain bound, and the
+Lyapunov identity along an ideal-world run (as test_ideal.py checks Theorem 3.1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mobman_mj import controllers
+from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.controllers.adaptive_robust_soft import smoothstep, startup_offset
+from mobman_mj.ideal import IdealPlant
+from mobman_mj.loop import initial_state, run
+from mobman_mj.nominal import NominalModel
+from mobman_mj.paper import SURFACE_SCENE
+from mobman_mj.plant import Plant
+from mobman_mj.reduction import Reduction
+from mobman_mj.reference import SEED
+from reference_laws import SEVEN, random_input
+
+SOFT = "adaptive_robust_soft"
+
+
+@pytest.mark.parametrize("dims", [controllers.AdaptiveRobustSoft().dims, SEVEN], ids=["two_link", "seven"])
+def test_the_soft_start_begins_at_the_measured_state(dims):
+    """At the first step the internal reference is the measured state: e = e' = r = 0, and the force set-point is
+    the measured force (e_lambda = 0), whatever the reference there."""
+    law = controllers.make(SOFT, dims=dims)
+    inp = random_input(dims, np.random.default_rng(3), t=0.0)
+    law.compute(inp)
+    for name in ("e", "e_dot", "r"):
+        np.testing.assert_array_equal(getattr(law, name), 0.0, err_msg=name)
+    assert law.diag.e_lambda == 0.0
+
+
+def test_after_the_soft_start_the_signals_are_the_references():
+    """Once t - t0 >= startup_s (and with the filter off) the law's signals are plus's: e = zeta - zeta_ref,
+    r = e' + K_zeta e, and e_lambda = lambda_h - lambda_ref."""
+    dims = SEVEN
+    soft = controllers.make(SOFT, dims=dims, startup_s=0.5, velocity_filter_s=0.0)
+    plus = controllers.make("adaptive_robust_plus", dims=dims, K_zeta=soft.gains.K_zeta)
+    rng = np.random.default_rng(4)
+    soft.compute(random_input(dims, rng, t=0.0))  # t0 = 0
+    inp = random_input(dims, rng, t=0.5)
+    soft.compute(inp)
+    plus.compute(inp)
+    for name in ("e", "e_dot", "zeta_r_dot", "zeta_r_ddot", "r"):
+        np.testing.assert_array_equal(getattr(soft, name), getattr(plus, name), err_msg=name)
+    assert soft.diag.e_lambda == inp.lambda_h - inp.lambda_ref
+
+
+def test_the_blend_meets_its_end_conditions():
+    """The quintic Hermite basis: H0 = H1' = H2'' = 1 and every other value and s-derivative 0 at s = 0; all 0 at
+    s = 1; the derivatives are those of the values (central differences); the smoothstep goes 0 -> 1 flat."""
+    np.testing.assert_allclose(startup_offset(0.0), [1, 0, 0, 0, 1, 0, 0, 0, 1], atol=0.0)
+    np.testing.assert_allclose(startup_offset(1.0), np.zeros(9), atol=1e-12)
+    h = 1e-6
+    for s in (0.1, 0.37, 0.8):
+        lo, mid, hi = (np.array(startup_offset(x)) for x in (s - h, s, s + h))
+        for k in range(3):  # H_k, H_k', H_k''
+            np.testing.assert_allclose((hi[3 * k] - lo[3 * k]) / (2 * h), mid[3 * k + 1], rtol=1e-7, atol=1e-7)
+            np.testing.assert_allclose((hi[3 * k + 1] - lo[3 * k + 1]) / (2 * h), mid[3 * k + 2], rtol=1e-7,
+                                       atol=1e-7)  # fmt: skip
+    assert smoothstep(0.0) == 0.0 and smoothstep(1.0) == 1.0
+    assert (smoothstep(h) - smoothstep(0.0)) / h < 1e-9
+
+
+@pytest.mark.parametrize("k_max", [1.0, 50.0, 500.0])
+def test_the_robust_terms_gain_never_exceeds_its_bound(k_max):
+    """With K_p = K_i = 0 and no feed-forward L^T u_a = -r sum_i c_i w_i: the factor is at most robust_gain_max,
+    over random inputs with large estimates and small r (where plus's gain c_i Psi_i / ||r|| is unbounded)."""
+    dims = SEVEN
+    law = controllers.make(SOFT, dims=dims, K_p=1e-12, K_i=0.0, feedforward=False, startup_s=0.0,
+                           velocity_filter_s=0.0, robust_gain_max=k_max, c0=(50.0,) * 5)  # fmt: skip
+    plus = controllers.make("adaptive_robust_plus", dims=dims, K_p=1e-12, feedforward=False, c0=(50.0,) * 5)
+    rng = np.random.default_rng(5)
+    worst = plus_worst = 0.0
+    for k in range(40):
+        inp = random_input(dims, rng, t=0.01 * k)
+        inp.zeta_dot[:] = inp.zeta_ref_dot + rng.uniform(-1e-3, 1e-3, dims.nz)  # r small
+        inp.zeta[:] = inp.zeta_ref + rng.uniform(-1e-4, 1e-4, dims.nz)
+        for ctrl in (law, plus):
+            ctrl.compute(inp)
+        g = -law.diag.LTua / law.r
+        gp = -plus.diag.LTua / plus.r
+        worst, plus_worst = max(worst, float(g.max())), max(plus_worst, float(gp.max()))
+    assert worst <= k_max * (1 + 1e-9), worst
+    assert plus_worst > 2 * k_max  # the bound is what holds it, not the inputs
+
+
+def _lyapunov_residual(timestep: float, startup_s: float) -> tuple[float, float]:
+    """The module docstring's identity with the exact model (c* = 0), K_i = 0, the filter off:
+    V = r^T M_L r / 2 + sum_i c_i^2 / (2 gamma_i), V(t) - V(0) + int (r^T K_p r + omega sum_i c_i^2 / gamma_i) dt
+    = 0, in the ideal world, from E7's state (the torques unclipped: the identity is the law's, not the
+    actuators'). Returns (max |residual|, the integral)."""
+    scene = Plant.from_mjcf(SURFACE_SCENE)
+    scene.model.opt.timestep = timestep
+    geo, surf = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
+    plant = IdealPlant(scene, NominalModel.from_mjcf(SURFACE_SCENE), geometry=geo, surface=surf)
+    red = Reduction(NominalModel.from_mjcf(SURFACE_SCENE), geo, surf)
+    ctrl = controllers.make(SOFT, velocity_filter_s=0.0, startup_s=startup_s, gamma=2.5, c0=(1.0,) * 5)
+    q0 = initial_state(red, x=0.0, y=0.4, theta=0.785, theta1=0.1, preload_m=0.0)
+    tr = run(plant=plant, reduction=red, controller=ctrl, reference=SEED, q0=q0, duration_s=1.5)
+    assert tr.status == "completed", tr.reason
+    assert not tr.saturated.any()
+    K_p, gamma = np.array(ctrl.gains.K_p), np.array(ctrl.gains.gamma)
+    V = np.empty(tr.steps)
+    for k in range(tr.steps):
+        o = red.evaluate(tr.q[k], tr.zetad[k], check_manifold=False)
+        V[k] = 0.5 * tr.r[k] @ o.ML @ tr.r[k] + 0.5 * np.sum(tr.c_hat[k] ** 2 / gamma)
+    omega = np.array([ctrl.omega(t) for t in tr.t])
+    p = np.einsum("ki,i,ki->k", tr.r, K_p, tr.r) + omega * np.sum(tr.c_hat**2 / gamma, axis=1)
+    dissipated = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * tr.dt)])  # trapezoid
+    residual = V - V[0] + dissipated
+    return float(np.abs(residual).max()), float(dissipated[-1])
+
+
+@pytest.mark.parametrize("startup_s", [0.0, 1.0], ids=["from_the_error", "soft_start"])
+def test_the_lyapunov_identity_holds_to_order_dt(startup_s):
+    """Without the soft start r(0) = -0.7 m/s on y: the identity holds through the robust term and the
+    adaptation at large r; with it r stays near 0 and the identity holds along the internal reference."""
+    r1, total = _lyapunov_residual(1e-3, startup_s)
+    r2, _ = _lyapunov_residual(5e-4, startup_s)
+    assert total > 0.5  # the estimates' leakage and the tracking dissipate a real amount
+    assert r1 / total < 0.02, (r1, total)
+    assert 1.6 < r1 / r2 < 2.4, (r1, r2)
