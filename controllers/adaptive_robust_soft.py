@@ -40,7 +40,8 @@ force loop decoupled by (21) and Phi^ in the motion law, (16) reads ``M_L r' + C
 By Property 2.4 (``M_L' - 2 C_L`` skew), (38) and (40) with E3:
 
     V' = -r^T K_p r - r^T mu~ - ||r||^2 sum_i c*_i w_i - sum_i (omega / gamma_i) (c_i - c*_i) c_i
-       <= -r^T K_p r + sum_i c*_i delta_i - sum_i (omega / (2 gamma_i)) (c_i - c*_i)^2 + sum_i omega c*_i^2 / (2 gamma_i)
+       <= -r^T K_p r + sum_i c*_i delta_i - sum_i (omega / (2 gamma_i)) (c_i - c*_i)^2
+          + sum_i omega c*_i^2 / (2 gamma_i)
 
 since ``||r|| Psi_i - ||r||^2 w_i = ||r|| Psi_i delta_i / (||r|| Psi_i + delta_i) <= delta_i``. This is the
 seed's bound with ``delta_i`` in place of its vanishing ``delta``: the floors (E12) keep ``omega`` and ``delta``
@@ -108,7 +109,8 @@ class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
     K_zeta: float | tuple[float, ...] = gain(3.0, per_coordinate=True, unit="1/s", minimum=0.0, strict=True,
                                              doc="zeta_r' = zeta_s' - K_zeta e")  # fmt: skip
     startup_s: float = gain(1.0, unit="s", minimum=0.0, doc="the soft start: the internal reference and the force "
-                            "set-point blend from the measured state into the reference over this time (0: off)")  # fmt: skip
+                            "set-point blend from the measured state into the reference over this time "
+                            "(0: off)")  # fmt: skip
     robust_gain_max: float = gain(1000.0, unit="N s/m, N m s/rad", minimum=0.0, strict=True,
                                   doc="bound on the robust term's gain sum_i c_i w_i (per-estimate boundary "
                                   "layers delta_i = max(delta, 5 c_i Psi_i^2 / robust_gain_max))")  # fmt: skip

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference_laws import SEVEN, random_input
 
 from mobman_mj import controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
@@ -17,7 +18,6 @@ from mobman_mj.paper import SURFACE_SCENE
 from mobman_mj.plant import Plant
 from mobman_mj.reduction import Reduction
 from mobman_mj.reference import SEED
-from reference_laws import SEVEN, random_input
 
 SOFT = "adaptive_robust_soft"
 
