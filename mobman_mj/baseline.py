@@ -311,13 +311,26 @@ def update(
     names: Sequence[str] | None = None,
     duration_s: float | None = None,
 ) -> list[str]:
-    """Regenerate the baselines in ``directory``; returns the lines of the diff (empty: nothing changed)."""
+    """Regenerate the baselines in ``directory``; returns the lines of the diff (empty: nothing changed).
+
+    With ``names`` only those controllers are rerun: their entries are replaced or added, and the other
+    controllers' entries of an existing file are kept as they are (a new law gets its baselines without
+    rewriting the others'), which needs the file's settings and engine to be the run's; else
+    ``InvalidParameterError`` (regenerate every controller then)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     lines: list[str] = []
     for sc in scenarios:
         old = load(directory, sc.name)
         new = measure(sc, names, duration_s=duration_s)
+        if names and old is not None:
+            for section in ("settings", "engine", "versions", "determinism", "tolerances", "spread"):
+                if old.get(section) != new.get(section):
+                    raise InvalidParameterError(
+                        "--controllers", ",".join(names), f"{path_for(directory, sc.name)} was written with other "
+                        f"{section} ({old.get(section)} against {new.get(section)}): update every controller",
+                    )  # fmt: skip
+            new["runs"] = {**old["runs"], **new["runs"]}
         changes = diff(old, new)
         text = dumps(new)
         p = path_for(directory, sc.name)

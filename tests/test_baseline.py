@@ -144,3 +144,17 @@ def test_a_baseline_from_before_the_engine_was_recorded_is_checked_by_its_versio
         pytest.skip("this machine runs the old engine")
     with pytest.raises(EngineMismatchError, match=re.escape("mujoco 4.0.1")):
         baseline.check_engine(doc, "the old baseline")
+
+
+def test_an_update_of_some_controllers_keeps_the_others_entries(tmp_path):
+    """``--update --controllers`` adds or replaces only the named controllers' entries: the others stay byte for
+    byte; a file written with other settings is refused, naming it."""
+    sc = scn.resolve("paper")
+    baseline.update([sc], tmp_path, names=["pd", "model_based"], duration_s=0.3)
+    before = baseline.load(tmp_path, "paper")
+    assert baseline.update([sc], tmp_path, names=["robust"], duration_s=0.3) == ["paper/robust: added"]
+    after = baseline.load(tmp_path, "paper")
+    assert set(after["runs"]) == {"pd", "model_based", "robust"}
+    assert {k: after["runs"][k] for k in ("pd", "model_based")} == before["runs"]
+    with pytest.raises(InvalidParameterError, match=r"paper\.json was written with other settings"):
+        baseline.update([sc], tmp_path, names=["robust"], duration_s=0.2)
