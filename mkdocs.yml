@@ -64,6 +64,7 @@ nav:
       - Bringing your own law: own-law.md
       - "User laws' errors, and what is refused": user-law-errors.md
       - Faults and disturbances: faults.md
+      - A law that survives the map: soft-law.md
       - Sweeps: sweeps.md
       - Sweep limits: sweep-limits.md
       - Opening a recording: recordings.md
