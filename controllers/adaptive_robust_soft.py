@@ -20,8 +20,9 @@ sweep's, in the README):
    ``delta_i = max(delta(t), N c_i Psi_i^2 / k_max)`` (N = 5 estimates, ``k_max = robust_gain_max``), so that
    each ``c_i w_i = c_i Psi_i^2 / (||r|| Psi_i + delta_i) <= k_max / N`` and the robust term's gain
    ``sum_i c_i w_i`` (the factor of ``-r`` in (38)) never exceeds ``k_max`` (N s/m on y, N m s/rad on the
-   angles), whatever the estimates. Plus's gain ``c_i Psi_i / ||r||`` grows without bound as ``r -> 0`` (down to
-   its floor ``delta_floor``: about 2000 N s/m at the paper's c), which a 30 ms delay or 512-count encoder
+   angles), whatever the estimates. Plus's gain ``c_i Psi_i / ||r||`` grows as ``r -> 0`` up to
+   ``sum_i c_i Psi_i^2 / delta_floor`` (over 1000 N s/m with the estimates it ends the paper run with,
+   c = (11.2, 4.6, 3.6, 4.2, 4.2), and Psi_i of order 1-2), which a 30 ms delay or 512-count encoder
    quantisation turns into a limit cycle that bounces the tip off the surface (`fault_delay`,
    `fault_encoder`). The layer does not vanish, so the torque stays continuous.
 3. **Filtered rates.** ``zeta'`` enters r, Psi_r and the adaptation through a first-order low-pass of time
