@@ -62,6 +62,10 @@ smallest inertia sets the loop's bandwidth) and the filter, and what holds is me
 constraint): `fault_step` (the tip bounces 1 cm off a 2 mm step) and `fault_slippery` (the wheels spin on a
 friction-0.15 patch and the platform chatters) still abort with this law.
 
+Each claim's test, in tests/test_soft_law.py: the soft start's first step (e = e' = r = 0, e_lambda = 0) and
+its end (the signals are plus's), the blend's end conditions, the gain bound ``sum_i c_i w_i <= k_max``, the
+Lyapunov identity (with and without the soft start).
+
 Compiled; its plain NumPy reference is ``tests/reference_laws.py`` (``RefAdaptiveRobustSoft``).
 """
 
