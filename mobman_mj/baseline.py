@@ -316,14 +316,16 @@ def update(
     With ``names`` only those controllers are rerun: their entries are replaced or added, and the other
     controllers' entries of an existing file are kept as they are (a new law gets its baselines without
     rewriting the others'), which needs the file's settings and engine to be the run's; else
-    ``InvalidParameterError`` (regenerate every controller then)."""
+    ``InvalidParameterError`` (regenerate every controller then). A file with no other controllers' entries is
+    rewritten whatever its settings."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     lines: list[str] = []
     for sc in scenarios:
         old = load(directory, sc.name)
         new = measure(sc, names, duration_s=duration_s)
-        if names and old is not None:
+        others = [c for c in (old or {}).get("runs", {}) if c not in new["runs"]]
+        if names and others:
             for section in ("settings", "engine", "versions", "determinism", "tolerances", "spread"):
                 if old.get(section) != new.get(section):
                     raise InvalidParameterError(

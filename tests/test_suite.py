@@ -44,7 +44,7 @@ def test_scenario_runs_finite_valid_and_deterministic(tmp_path, scenario, contro
             continue
         assert np.isfinite(arr[: tr.steps]).all(), name
     # estimates: finite for the laws that have them, all NaN for the others
-    has = controller in ("robust", "adaptive_robust", "adaptive_robust_plus")
+    has = issubclass(controllers.registered()[controller], (controllers.Robust, controllers.AdaptiveRobust))
     assert a.metrics["plant"] == sc.plant.engine
     assert np.isfinite(tr.c_hat).all() if has else np.isnan(tr.c_hat).all()
     validate(json.loads((tmp_path / "metrics.json").read_text()), scn.scenario_dims(sc))
