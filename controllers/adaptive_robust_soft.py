@@ -11,8 +11,10 @@ sweep's, in the README):
    ``p0 = zeta(t0) - zeta_ref(t0)``, ``v0 = zeta'(t0) - zeta_ref'(t0)``, ``a0 = -zeta_ref''(t0)`` (nz,), so that
    ``o, o', o''`` equal ``p0, v0, a0`` at ``s = 0`` and vanish at ``s = 1`` (``startup_offset``). At the first
    step ``e = e' = r = 0`` and the internal reference's acceleration is zero: the start-up asks for no step in
-   torque. The force set-point ramps likewise from the measured force ``lambda(t0)`` to ``lambda_ref`` with the
-   quintic smoothstep ``S(s) = 10 s^3 - 15 s^4 + 6 s^5``. After ``T`` the law is plus's (with the gains below).
+   torque. The force set-point ramps likewise from the measured force ``lambda(t0)`` (at least
+   ``startup_force_fraction`` of ``lambda_ref(t0)``, so that a start out of contact still presses, as on
+   `wall`) to ``lambda_ref`` with the quintic smoothstep ``S(s) = 10 s^3 - 15 s^4 + 6 s^5``.
+   After ``T`` the law is plus's (with the gains below).
    Why: from E7's state the paper reference asks for ``zeta_r''(0) = K_zeta v0 = 3 m/s^2`` on y; with a nominal
    model 30-40 % heavier than the plant, ``M^_L zeta_r''`` commands 47 N m per wheel at t = 0 (25 N m at scale
    0.7), the wheels lift and the tip loses the surface at t = 0.3 s: the 8 points of `robustness` plus fails.
@@ -119,6 +121,9 @@ class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
     robust_gain_max: float = gain(1000.0, unit="N s/m, N m s/rad", minimum=0.0, strict=True,
                                   doc="bound on the robust term's gain sum_i c_i w_i (per-estimate boundary "
                                   "layers delta_i = max(delta, 5 c_i Psi_i^2 / robust_gain_max))")  # fmt: skip
+    startup_force_fraction: float = gain(0.25, unit="1", minimum=0.0, maximum=1.0,
+                                         doc="the force set-point's ramp starts at max(lambda(t0), this x "
+                                         "lambda_ref(t0)): a start out of contact still presses")  # fmt: skip
     velocity_filter_s: float = gain(0.005, unit="s", minimum=0.0, doc="time constant of the first-order low-pass "
                                     "on zeta' in r, Psi_r and the adaptation (0: off)")  # fmt: skip
 
@@ -164,7 +169,15 @@ class AdaptiveRobustSoft(AdaptiveRobust):
     name = "adaptive_robust_soft"
     summary = "adaptive robust plus with a soft start, a robust term of bounded gain and filtered rates"
     Gains = AdaptiveRobustSoftGains
-    param_names = ("gamma", "feedforward", "inertia_metric", "startup_s", "robust_gain_max", "velocity_filter_s")
+    param_names = (
+        "gamma",
+        "feedforward",
+        "inertia_metric",
+        "startup_s",
+        "robust_gain_max",
+        "velocity_filter_s",
+        "startup_force_fraction",
+    )
 
     def __init__(self, gains=None, **overrides):
         super().__init__(gains, **overrides)
@@ -186,6 +199,7 @@ class AdaptiveRobustSoft(AdaptiveRobust):
 PF_TS = AdaptiveRobustSoft.param_index("startup_s")
 PF_KMAX = AdaptiveRobustSoft.param_index("robust_gain_max")
 PF_VF = AdaptiveRobustSoft.param_index("velocity_filter_s")
+PF_FF0 = AdaptiveRobustSoft.param_index("startup_force_fraction")
 # the inherited parameters sit at the same indices as in adaptive_robust (its param_names come first)
 assert (PF_GAMMA, PF_FF, PF_METRIC) == tuple(AdaptiveRobustSoft.param_index(n)
                                              for n in ("gamma", "feedforward", "inertia_metric"))  # fmt: skip
@@ -202,7 +216,7 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
             own[ov0 + i] = zetad[i] - zd1[i]
             own[oa0 + i] = -zd2[i]
             own[ozf + i] = zetad[i]
-        own[oix[OF_LAM0]] = lam
+        own[oix[OF_LAM0]] = max(lam, p[ix[PF_FF0]] * lamd)
         own[oix[OF_T0]] = t
         own[oix[OF_STARTED]] = 1.0
     # the rates' low-pass

@@ -185,7 +185,7 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
         g, nz = self.gains, self.dims.nz
         if self._start is None:
             self._start = (inp.zeta - inp.zeta_ref, inp.zeta_dot - inp.zeta_ref_dot, -inp.zeta_ref_ddot,
-                           inp.lambda_h, inp.t)  # fmt: skip
+                           max(inp.lambda_h, g.startup_force_fraction * inp.lambda_ref), inp.t)  # fmt: skip
             self.zf = inp.zeta_dot.copy()
         if g.velocity_filter_s > 0.0:
             a = inp.dt / (g.velocity_filter_s + inp.dt)

@@ -25,7 +25,8 @@ SOFT = "adaptive_robust_soft"
 @pytest.mark.parametrize("dims", [controllers.AdaptiveRobustSoft().dims, SEVEN], ids=["two_link", "seven"])
 def test_the_soft_start_begins_at_the_measured_state(dims):
     """At the first step the internal reference is the measured state: e = e' = r = 0, and the force set-point is
-    the measured force (e_lambda = 0), whatever the reference there."""
+    the measured force (e_lambda = 0, the measured force being above startup_force_fraction x lambda_ref),
+    whatever the reference there."""
     law = controllers.make(SOFT, dims=dims)
     inp = random_input(dims, np.random.default_rng(3), t=0.0)
     law.compute(inp)

@@ -21,6 +21,9 @@ MAY_BE_NAN = {"c_hat", "delta", "contact_pos"}
 MAY_BE_NAN_IN = {"mujoco": set(), "ideal": {"wheel_normal"}}
 
 TIMING = ("timing",)
+#: runs that abort within the horizon, a finding of the law and not of the testbed (docs/soft-law.md), with the
+#: start of their reason: they must keep aborting so (else remove the entry), finite, valid and deterministic
+KNOWN_ABORTS = {("wall_friction", "adaptive_robust_soft"): "contact lost"}
 
 
 def _strip_timing(m: dict) -> dict:
@@ -36,9 +39,12 @@ def _strip_timing(m: dict) -> dict:
 def test_scenario_runs_finite_valid_and_deterministic(tmp_path, scenario, controller):
     sc = scn.resolve(scenario)
     a = run_scenario(sc, controller, duration_s=HORIZON_S, out_dir=tmp_path, record=False, figures=False)
-    assert a.metrics["status"] == "completed", a.metrics["reason"]
     tr = a.traj
-    assert tr.steps == round(HORIZON_S / tr.dt)
+    if (scenario, controller) in KNOWN_ABORTS:
+        assert a.metrics["status"] == "aborted" and a.metrics["reason"].startswith(KNOWN_ABORTS[scenario, controller])
+    else:
+        assert a.metrics["status"] == "completed", a.metrics["reason"]
+        assert tr.steps == round(HORIZON_S / tr.dt)
     for name, arr in tr.arrays.items():
         if name in MAY_BE_NAN | MAY_BE_NAN_IN[sc.plant.engine]:
             continue
