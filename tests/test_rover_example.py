@@ -1,15 +1,14 @@
 """The example robot of ``examples/rover/``: a URDF made for the example (a differential-drive base carrying a
 UR5 arm in primitives), its description file ``rover.toml`` and its drive-and-press scenario.
 
-What holds without loading the description through the package: the URDF loads in both engines with the same
-masses; its arm is example-robot-data's UR5 (joint origins, axes, limits, efforts, inertial parameters); the
-description's keys are ``RobotDescription``'s (``urdf`` for ``package`` and ``urdf_file``); its press
-configuration puts the tip sphere on the table top with the tool pointing down; the scenario's gains are given
-only as ``scale_by_inertia``."""
+What holds: the URDF loads in both engines with the same masses; its arm is example-robot-data's UR5 (joint
+origins, axes, limits, efforts, inertial parameters); the description's keys are a description file's
+(``description_file.KEYS``) and the package's loader reads it; its press configuration puts the tip sphere on the
+table top with the tool pointing down; the scenario's gains are given only as ``scale_by_inertia``; copied to a
+folder of its own, ``mobman check --scenario`` passes and adaptive_robust_plus completes a run."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 import xml.etree.ElementTree as ET
@@ -20,9 +19,9 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
-from helpers import REPO
+from helpers import REPO, cli
 
-from mobman_mj.robots.description import RobotDescription, Surface
+from mobman_mj.robots.description_file import KEYS, SURFACE_KEYS, load
 
 ROVER = REPO / "examples" / "rover"
 URDF = ROVER / "rover.urdf"
@@ -88,13 +87,16 @@ def test_the_arm_is_example_robot_datas_ur5(name):
         assert float(lb.find("inertia").get(k)) == float(la.find("inertia").get(k))
 
 
-def test_the_description_has_robot_descriptions_keys():
-    """rover.toml writes every field of ``RobotDescription`` (``urdf`` standing for ``package`` and ``urdf_file``,
-    ``[surface]`` for ``surface``) and nothing else."""
-    fields = {f.name for f in dataclasses.fields(RobotDescription)} - {"package", "urdf_file"}
-    assert set(DESC) == fields | {"urdf"}
-    assert set(DESC["surface"]) == {f.name for f in dataclasses.fields(Surface)}
+def test_the_description_writes_the_files_keys_and_the_loader_reads_it():
+    """rover.toml writes only keys of a description file (``description_file.KEYS``, ``[surface]``'s
+    ``SURFACE_KEYS``), every required one, and the loader reads it into the roles it names."""
+    assert set(DESC) <= set(KEYS), set(DESC) - set(KEYS)
+    assert {k for k, key in KEYS.items() if key.required} <= set(DESC)
+    assert set(DESC["surface"]) <= set(SURFACE_KEYS)
     assert len(DESC["press_configuration"]) == len(DESC["arm_joints"])
+    desc = load(ROVER / "rover.toml")
+    assert desc.arm_joints == tuple(DESC["arm_joints"]) and desc.wheel_joints == tuple(DESC["wheel_joints"])
+    assert desc.press_configuration == tuple(DESC["press_configuration"]) and desc.press_seed == ()  # given
 
 
 def _press_state() -> tuple[pin.Model, pin.Data, np.ndarray]:
@@ -135,3 +137,27 @@ def test_the_scenario_gives_its_gains_only_as_scale_by_inertia():
     gains = [v for table in sc["gains"].values() for v in table.values()]
     assert gains and all(isinstance(v, dict) and set(v) == {"scale_by_inertia"} for v in gains)
     assert all(math.isfinite(v["scale_by_inertia"]) and v["scale_by_inertia"] > 0 for v in gains)
+
+
+def test_mobman_check_scenario_passes_on_the_rover_from_a_folder_of_its_own(tmp_path, capsys, monkeypatch):
+    """Tried as a new user would: the three files copied to a folder outside the project, the scenario named by
+    its path; every check of ``mobman check --scenario`` passes."""
+    import shutil
+
+    for name in ("rover.urdf", "rover.toml", "rover_press.toml"):
+        shutil.copy(ROVER / name, tmp_path / name)
+    monkeypatch.chdir(tmp_path)
+    rc, out, _ = cli(["check", "--scenario", "rover_press.toml", "--states", "8"], capsys)
+    assert rc == 0 and "all 14 checks ok" in out, out
+
+
+def test_adaptive_robust_plus_drives_and_presses_on_the_rover():
+    """A short run of the scenario: adaptive_robust_plus completes with the tip on the table (the full run's
+    figures are in docs/tiago.md)."""
+    from mobman_mj import scenario as scn
+    from mobman_mj.runner import run_scenario
+
+    res = run_scenario(scn.resolve(str(ROVER / "rover_press.toml")), "adaptive_robust_plus", duration_s=1.0,
+                       record=False, figures=False)  # fmt: skip
+    assert res.metrics["status"] == "completed", res.metrics.get("reason")
+    assert res.metrics["contact"] == {"losses": 0, "lost_time_s": 0.0}

@@ -72,9 +72,13 @@ def test_the_robust_terms_gain_never_exceeds_its_bound(k_max):
     """With K_p = K_i = 0 and no feed-forward L^T u_a = -r sum_i c_i w_i: the factor is at most robust_gain_max,
     over random inputs with large estimates and small r (where plus's gain c_i Psi_i / ||r|| is unbounded)."""
     dims = SEVEN
+    # the Euclidean metric, where the robust term is -r sum_i c_i w_i (inertia_metric is on by default for arms of
+    # more than two joints: the term is then along M^_L r, and the bound reads per unit of inertia)
     law = controllers.make(SOFT, dims=dims, K_p=1e-12, K_i=0.0, feedforward=False, startup_s=0.0,
-                           velocity_filter_s=0.0, robust_gain_max=k_max, c0=(50.0,) * 5)  # fmt: skip
-    plus = controllers.make("adaptive_robust_plus", dims=dims, K_p=1e-12, feedforward=False, c0=(50.0,) * 5)
+                           velocity_filter_s=0.0, robust_gain_max=k_max, c0=(50.0,) * 5,
+                           inertia_metric=False)  # fmt: skip
+    plus = controllers.make("adaptive_robust_plus", dims=dims, K_p=1e-12, feedforward=False, c0=(50.0,) * 5,
+                            inertia_metric=False)  # fmt: skip
     rng = np.random.default_rng(5)
     worst = plus_worst = 0.0
     for k in range(40):
