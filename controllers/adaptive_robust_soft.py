@@ -79,28 +79,16 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from mobman_mj.controllers.adaptive_robust import PF_FF, PF_GAMMA, PF_METRIC, AdaptiveRobust
+from mobman_mj.controllers.adaptive_robust import PF_FF, PF_GAMMA, PF_METRIC, AdaptiveRobust, k_robust_and_adapt
 from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlusGains
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
-    PF_COMP,
     SF_CHAT,
-    SF_PHI,
     SF_PSI,
     SF_R,
-    SF_REP_C,
-    SF_REP_DELTA,
-    SF_REP_LTUA,
-    SF_TMP_XI,
-    SF_TMP_Z,
     SF_TMP_Z2,
     SF_W,
     ControlInput,
-    k_feedback,
-    k_finish,
-    k_force_feedback,
-    k_force_feedforward,
-    k_phi_m,
     k_psi_r,
     k_signals,
 )
@@ -266,26 +254,4 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
     for i in range(N_ESTIMATES):
         pp = psi[i] * psi[i]
         w[i] = pp / (nr * psi[i] + max(delta, N_ESTIMATES * c[i] * pp / kmax))
-    cw = dot(c, w)
-    LTua = field_vec(s, ix, SF_REP_LTUA, nz)
-    for i in range(nz):
-        LTua[i] = k_feedback(p, s, ix, i) - Mr[i] * cw
-    if p[ix[PF_FF]] != 0.0:
-        phi = field_vec(s, ix, SF_PHI, nz)
-        k_phi_m(redw, ro, s, ix, phi)
-        for i in range(nz):
-            LTua[i] += phi[i]
-    ub = k_force_feedback(lam, lams, redw, ro, p, s, ix, LTua, field_vec(s, ix, SF_TMP_XI, nz + 1))
-    if p[ix[PF_COMP]] == 0.0:
-        ub += k_force_feedforward(redw, ro, zs2, c[0], delta, field_vec(s, ix, SF_TMP_Z, nz))
-    rc = field_vec(s, ix, SF_REP_C, N_ESTIMATES)
-    for i in range(N_ESTIMATES):
-        rc[i] = c[i]
-    s[ix[SF_REP_DELTA]] = delta
-    # (40) with E3, integrated over dt as in adaptive_robust.py
-    nr2 = nr * nr
-    den = 1.0 + dt * omega
-    og = ix[PF_GAMMA]
-    for i in range(N_ESTIMATES):
-        c[i] = (c[i] + dt * p[og + i] * w[i] * nr2) / den
-    k_finish(dt, lam, lams, redw, ro, s, ix, ub, nz)
+    k_robust_and_adapt(dt, lam, lams, zs2, redw, ro, p, s, ix, w, Mr, nr, delta, omega)
