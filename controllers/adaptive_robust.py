@@ -153,14 +153,14 @@ def _step(dt, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, delta, o
 
 
 @numba.njit(cache=True)
-def k_robust_and_adapt(dt, lam, lam_ref, z_ref_ddot, redw, ro, p, s, ix, w, Mr, nr, delta, omega):
+def k_robust_and_adapt(dt, lam, lam_ref, zeta_ref_acc, redw, ro, p, s, ix, w, Mr, nr, delta, omega):
     """(38)-(41) from the weights on, shared by every law of this family: L^T u_a = feedback - Mr (c^T w)
     (+ Phi_m with ``feedforward``), u_b from the force loop (+ the c_1 feed-forward unless compensated), the
     reports, c's update (40) with E3 over dt, and ``k_finish``.
 
     w (5,): the weights Psi_i^2 / (||r|| Psi_i + delta_i); Mr (nz,): the robust term's direction (r, or M^_L r
     with ``inertia_metric``); nr: ||r|| in that metric; lam, lam_ref: the sensed force and its set-point (N);
-    z_ref_ddot (nz,): the acceleration of the reference the signals were formed on; delta, omega: (41)'s."""
+    zeta_ref_acc (nz,): the acceleration of the reference the signals were formed on; delta, omega: (41)'s."""
     nz = Mr.shape[0]
     c = field_vec(s, ix, SF_CHAT, N_ESTIMATES)
     cw = dot(c, w)
@@ -174,7 +174,7 @@ def k_robust_and_adapt(dt, lam, lam_ref, z_ref_ddot, redw, ro, p, s, ix, w, Mr, 
             LTua[i] += phi[i]
     ub = k_force_feedback(lam, lam_ref, redw, ro, p, s, ix, LTua, field_vec(s, ix, SF_TMP_XI, nz + 1))
     if p[ix[PF_COMP]] == 0.0:
-        ub += k_force_feedforward(redw, ro, z_ref_ddot, c[0], delta, field_vec(s, ix, SF_TMP_Z, nz))
+        ub += k_force_feedforward(redw, ro, zeta_ref_acc, c[0], delta, field_vec(s, ix, SF_TMP_Z, nz))
     rc = field_vec(s, ix, SF_REP_C, N_ESTIMATES)
     for i in range(N_ESTIMATES):
         rc[i] = c[i]

@@ -102,6 +102,7 @@ _SCAN = textwrap.dedent(
                       ("paper", "robust"), ("paper", "pd"), ("paper_ideal", "adaptive_robust"),
                       ("noisy", "adaptive_robust_plus"), ("tiago_table", "adaptive_robust_plus")):
         run_scenario(scn.resolve(name), law, duration_s=0.05, record=False, figures=False)
+    # substrings, on purpose: a kernel's variable named like a BLAS routine (z_ddot) matches too; name it otherwise
     bad = re.compile(
         r"llvm\\.fma|llvm\\.fmuladd|\\bcontract\\b|\\bfast\\b|reassoc|numba_x+\\w*|cblas|gemv|gemm|ddot|lapack", re.I
     )
