@@ -103,3 +103,32 @@ def cli(argv: list[str], capsys) -> tuple[int, str, str]:
     out = capsys.readouterr()
     assert "Traceback" not in out.err, out.err
     return rc, out.out, out.err
+
+
+def replay_law(taus: np.ndarray, dims):
+    """An open-loop law for ``dims``' robot that replays ``taus`` (steps, ntau) (N m), one row per control step,
+    and records what it sees each step in ``.seen``: [zeta, zeta', lambda_h] (2 nz + 1,)."""
+    from mobman_mj import controllers
+
+    class Replay(controllers.Controller):
+        name = "replay"
+        summary = "replays torques"
+
+        def __init__(self):
+            super().__init__(dims=dims)
+            self.taus = taus
+            self.seen: list[np.ndarray] = []
+
+        def reset(self) -> None:
+            super().reset()
+            self.seen = []
+
+        def law(self, inp):  # pragma: no cover - compute replays
+            raise NotImplementedError
+
+        def compute(self, inp) -> np.ndarray:
+            self.seen.append(np.array([*inp.zeta, *inp.zeta_dot, inp.lambda_h]))
+            self.tau[:] = self.taus[len(self.seen) - 1]
+            return self.tau
+
+    return Replay()

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import shipped_case, shipped_run
+from helpers import replay_law, shipped_case, shipped_run
 
 from mobman_mj import controllers, faults
 from mobman_mj import scenario as scn
@@ -220,34 +220,10 @@ def test_a_fault_acts_from_its_start_with_events_and_streamed_metrics(kind, nomi
     assert got[0]["start_s"] == pytest.approx(START)
 
 
-class Replay(controllers.Controller):
-    """Open loop: replays a torque sequence and records what it sees (zeta, zeta', lambda_h) at each step."""
-
-    name = "replay"
-    summary = "replays torques"
-
-    def __init__(self, taus: np.ndarray):
-        super().__init__()
-        self.taus = taus
-        self.seen: list[np.ndarray] = []
-
-    def reset(self) -> None:
-        super().reset()
-        self.seen = []
-
-    def law(self, inp):  # pragma: no cover - compute replays
-        raise NotImplementedError
-
-    def compute(self, inp) -> np.ndarray:
-        self.seen.append(np.array([*inp.zeta, *inp.zeta_dot, inp.lambda_h]))
-        self.tau[:] = self.taus[len(self.seen) - 1]
-        return self.tau
-
-
 def replay(nominal, *tables: dict):
     sc = scenario_with(*tables)
     setup = build(sc)
-    law = Replay(nominal.traj.tau_cmd.copy())
+    law = replay_law(nominal.traj.tau_cmd.copy(), setup.reduction.dims)
     tr = run(
         plant=setup.plant, reduction=setup.reduction, controller=law, reference=sc.reference.build(),
         q0=setup.q0, duration_s=sc.duration_s, faults=sc.faults or None,

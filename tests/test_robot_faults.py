@@ -11,8 +11,9 @@ import tomllib
 
 import numpy as np
 import pytest
+from helpers import replay_law
 
-from mobman_mj import controllers, faults, robots
+from mobman_mj import faults, robots
 from mobman_mj import scenario as scn
 from mobman_mj.loop import run
 from mobman_mj.runner import build, run_scenario
@@ -51,33 +52,9 @@ def table(kind: str, actuators: tuple[str, ...], taus: np.ndarray | None = None)
     return t
 
 
-class Replay(controllers.Controller):
-    """Open loop: replays a torque sequence, recording what it sees (zeta, zeta', lambda_h)."""
-
-    name = "replay"
-    summary = "replays torques"
-
-    def __init__(self, taus: np.ndarray, dims):
-        super().__init__(dims=dims)
-        self.taus = taus
-        self.seen: list[np.ndarray] = []
-
-    def reset(self) -> None:
-        super().reset()
-        self.seen = []
-
-    def law(self, inp):  # pragma: no cover - compute replays
-        raise NotImplementedError
-
-    def compute(self, inp) -> np.ndarray:
-        self.seen.append(np.array([*inp.zeta, *inp.zeta_dot, inp.lambda_h]))
-        self.tau[:] = self.taus[len(self.seen) - 1]
-        return self.tau
-
-
 def _run(sc: scn.Scenario, taus: np.ndarray):
     setup = build(sc)
-    law = Replay(taus, scn.scenario_dims(sc))
+    law = replay_law(taus, scn.scenario_dims(sc))
     tr = run(plant=setup.plant, reduction=setup.reduction, controller=law, reference=sc.reference.build(),
              q0=setup.q0, duration_s=sc.duration_s, faults=sc.faults or None)  # fmt: skip
     return tr, np.array(law.seen), setup
