@@ -138,18 +138,23 @@ def _step(dt, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, delta, o
     psi = field_vec(s, ix, SF_PSI, N_ESTIMATES)
     w = field_vec(s, ix, SF_W, N_ESTIMATES)
     r = field_vec(s, ix, SF_R, nz)
-    metric = p[ix[PF_METRIC]] != 0.0
-    if metric:  # ||r||_M and the robust term's direction M^_L r (see the module docstring)
-        Mr = field_vec(s, ix, SF_TMP_Z2, nz)
-        matvec(field_mat(redw, ro, R_ML, nz, nz), r, Mr)
-        nr = math.sqrt(dot(r, Mr))
-    else:
-        Mr = r
-        nr = math.sqrt(dot(r, r))
+    Mr, nr = k_robust_direction(redw, ro, p, s, ix, r)
     # w_i = Psi_i^2 / (||r|| Psi_i + delta_i)
     for i in range(N_ESTIMATES):
         w[i] = psi[i] * psi[i] / (nr * psi[i] + delta)
     k_robust_and_adapt(dt, lam, lamd, zd2, redw, ro, p, s, ix, w, Mr, nr, delta, omega)
+
+
+@numba.njit(cache=True)
+def k_robust_direction(redw, ro, p, s, ix, r):
+    """The robust term's direction and the norm of r it is weighted by: (M^_L r, ||r||_M = sqrt(r^T M^_L r)) with
+    ``inertia_metric`` (see the module docstring), else (r, ||r||). r (nz,); the direction (nz,) is a view."""
+    nz = r.shape[0]
+    if p[ix[PF_METRIC]] != 0.0:
+        Mr = field_vec(s, ix, SF_TMP_Z2, nz)
+        matvec(field_mat(redw, ro, R_ML, nz, nz), r, Mr)
+        return Mr, math.sqrt(dot(r, Mr))
+    return r, math.sqrt(dot(r, r))
 
 
 @numba.njit(cache=True)

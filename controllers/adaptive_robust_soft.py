@@ -73,20 +73,25 @@ Compiled; its plain NumPy reference is ``tests/reference_laws.py`` (``RefAdaptiv
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from mobman_mj.controllers.adaptive_robust import PF_FF, PF_GAMMA, PF_METRIC, AdaptiveRobust, k_robust_and_adapt
+from mobman_mj.controllers.adaptive_robust import (
+    PF_FF,
+    PF_GAMMA,
+    PF_METRIC,
+    AdaptiveRobust,
+    k_robust_and_adapt,
+    k_robust_direction,
+)
 from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlusGains
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
     SF_CHAT,
     SF_PSI,
     SF_R,
-    SF_TMP_Z2,
     SF_W,
     ControlInput,
     k_psi_r,
@@ -94,9 +99,8 @@ from mobman_mj.controllers.base import (
 )
 from mobman_mj.controllers.gains import gain
 from mobman_mj.dims import TWO_LINK, Dims
-from mobman_mj.fixed_order import dot, matvec
 from mobman_mj.layout import offsets
-from mobman_mj.reduction import R_ML, field_mat, field_vec
+from mobman_mj.reduction import field_vec
 
 
 @dataclass(frozen=True)
@@ -242,13 +246,7 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
     w = field_vec(s, ix, SF_W, N_ESTIMATES)
     r = field_vec(s, ix, SF_R, nz)
     c = field_vec(s, ix, SF_CHAT, N_ESTIMATES)
-    if p[ix[PF_METRIC]] != 0.0:  # ||r||_M and the robust term's direction M^_L r (adaptive_robust.py)
-        Mr = field_vec(s, ix, SF_TMP_Z2, nz)
-        matvec(field_mat(redw, ro, R_ML, nz, nz), r, Mr)
-        nr = math.sqrt(dot(r, Mr))
-    else:
-        Mr = r
-        nr = math.sqrt(dot(r, r))
+    Mr, nr = k_robust_direction(redw, ro, p, s, ix, r)  # M^_L r and ||r||_M with inertia_metric, else r, ||r||
     # w_i = Psi_i^2 / (||r|| Psi_i + delta_i), delta_i = max(delta, N c_i Psi_i^2 / k_max)
     kmax = p[ix[PF_KMAX]]
     for i in range(N_ESTIMATES):
