@@ -12,12 +12,22 @@ from typing import Protocol
 
 import numpy as np
 
-from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.dims import Dims
 from mobman_mj.guards import Event
 from mobman_mj.layout import offsets
 
+#: the row's fields: name and what its per-row length is, "" for a scalar, a ``Dims`` size ("nq", "nz", "ntau",
+#: "n_floor") or a fixed length (``columns`` gives the shapes for a robot)
+_COLUMN_TABLE: tuple[tuple[str, str | int], ...] = (
+    ("t", ""), ("q", "nq"), ("qd", "nq"), ("zeta", "nz"), ("zetad", "nz"), ("zeta_d", "nz"), ("zeta_d1", "nz"),
+    ("lambda_h", ""), ("lambda_hd", ""), ("e_lambda", ""), ("tau", "ntau"), ("tau_cmd", "ntau"), ("saturated", ""),
+    ("c_hat", 5), ("delta", ""), ("r", "nz"), ("slip", ""), ("tilt", ""), ("wheel_normal", "n_floor"),
+    ("in_contact", ""), ("contact_pos", 3), ("lambda_sensed", ""), ("lambda_h_measured", ""),
+    ("zeta_measured", "nz"), ("zetad_measured", "nz"),
+)  # fmt: skip
 
-def columns(dims: Dims = TWO_LINK) -> dict[str, tuple[int, ...]]:
+
+def columns(dims: Dims) -> dict[str, tuple[int, ...]]:
     """The columns of a row and their per-row shapes for a robot of ``dims`` (n arm joints, nq = 5 + n,
     nz = 1 + n, ntau = 2 + n, nf floor contacts).
 
@@ -32,39 +42,38 @@ def columns(dims: Dims = TWO_LINK) -> dict[str, tuple[int, ...]]:
     when ``decimation`` > 1); then per run: qpos (nq_mujoco,) the plant's configuration, reports (n,) the law's
     declared reports.
     """
-    nq, nz, nt = (dims.nq,), (dims.nz,), (dims.ntau,)
+    if not isinstance(dims, Dims):
+        raise TypeError(f"columns: dims must be a mobman_mj.dims.Dims, got {type(dims).__name__}")
     return {
-        "t": (), "q": nq, "qd": nq, "zeta": nz, "zetad": nz, "zeta_d": nz, "zeta_d1": nz,
-        "lambda_h": (), "lambda_hd": (), "e_lambda": (), "tau": nt, "tau_cmd": nt, "saturated": (),
-        "c_hat": (5,), "delta": (), "r": nz, "slip": (), "tilt": (), "wheel_normal": (dims.n_floor,),
-        "in_contact": (), "contact_pos": (3,), "lambda_sensed": (), "lambda_h_measured": (), "zeta_measured": nz,
-        "zetad_measured": nz,
-    }  # fmt: skip
+        name: () if size == "" else (size,) if isinstance(size, int) else (getattr(dims, size),)
+        for name, size in _COLUMN_TABLE
+    }
 
 
-#: the seed's 2-link robot's columns
-COLUMNS: dict[str, tuple[int, ...]] = columns(TWO_LINK)
+#: the row's column names, in order (every robot's; their shapes: ``columns(dims)``)
+COLUMN_NAMES: tuple[str, ...] = tuple(name for name, _ in _COLUMN_TABLE)
 BOOL_COLUMNS = ("saturated", "in_contact")
 
 
-def _fields(nq: int, n_reports: int, dims: Dims = TWO_LINK) -> tuple[tuple[str, tuple[int, ...]], ...]:
+def _fields(nq: int, n_reports: int, dims: Dims) -> tuple[tuple[str, tuple[int, ...]], ...]:
     """``columns(dims)``, then the run's own: qpos (nq,) of the plant, reports (n_reports,) of the law."""
     return (*columns(dims).items(), ("qpos", (nq,)), ("reports", (n_reports,)))
 
 
-def layout(nq: int, n_reports: int = 0, dims: Dims = TWO_LINK) -> dict[str, tuple[int, tuple[int, ...]]]:
-    """Column offsets and per-row shapes of the flat chunk."""
+def layout(nq: int, n_reports: int, dims: Dims) -> dict[str, tuple[int, tuple[int, ...]]]:
+    """Column offsets and per-row shapes of the flat chunk of a robot of ``dims`` (a plant configuration of ``nq``,
+    a law reporting ``n_reports`` values)."""
     fields = _fields(nq, n_reports, dims)
     off, _ = offsets(fields)
     return {name: (off[name], shape) for name, shape in fields}
 
 
-def row_size(nq: int, n_reports: int = 0, dims: Dims = TWO_LINK) -> int:
+def row_size(nq: int, n_reports: int, dims: Dims) -> int:
     """Floats in one flat row."""
     return offsets(_fields(nq, n_reports, dims))[1]
 
 
-def allocate(rows: int, nq: int, n_reports: int = 0, dims: Dims = TWO_LINK) -> dict[str, np.ndarray]:
+def allocate(rows: int, nq: int, n_reports: int, dims: Dims) -> dict[str, np.ndarray]:
     """Arrays for ``rows`` rows of every column."""
     return {
         name: np.zeros((rows, *shape), dtype=bool if name in BOOL_COLUMNS else float)
@@ -83,7 +92,7 @@ class Sink(Protocol):
 
 
 class ChunkBuffer:
-    """The flat chunk ``F`` (rows, row_size(nq)) and the sinks it feeds.
+    """The flat chunk ``F`` (rows, row_size(nq, n_reports, dims)) of a robot of ``dims`` and the sinks it feeds.
 
     The loop writes row ``j`` of ``F`` and calls ``advance``; a full chunk is flushed to every sink (and
     ``progress(steps, total)`` is called). ``begin``/``end`` open and close every sink; ``end`` flushes first
@@ -96,9 +105,9 @@ class ChunkBuffer:
         rows: int,
         sinks: Sequence[Sink],
         total_steps: int,
+        dims: Dims,
         progress: Callable | None = None,
         n_reports: int = 0,
-        dims: Dims = TWO_LINK,
     ):
         self.layout = layout(nq, n_reports, dims)
         self.F = np.zeros((rows, row_size(nq, n_reports, dims)))

@@ -32,9 +32,9 @@ import numba
 import numpy as np
 
 from mobman_mj import measurement
-from mobman_mj.chunks import BOOL_COLUMNS, COLUMNS, Sink, allocate, columns, layout
+from mobman_mj.chunks import BOOL_COLUMNS, COLUMN_NAMES, Sink, allocate, layout
 from mobman_mj.controllers.base import Controller
-from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.dims import Dims
 from mobman_mj.errors import InvalidParameterError, UserLawError
 from mobman_mj.faults.base import Fault
 from mobman_mj.guards import EVENT_KINDS, F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Event
@@ -49,7 +49,7 @@ from mobman_mj.stop import StopRequest
 from mobman_mj.validation import finite_tuple
 
 __all__ = [
-    "BOOL_COLUMNS", "COLUMNS", "EVENT_KINDS", "SEED_DISTURBANCE", "Disturbance", "Event", "Sink", "Trajectory",
+    "BOOL_COLUMNS", "COLUMN_NAMES", "EVENT_KINDS", "SEED_DISTURBANCE", "Disturbance", "Event", "Sink", "Trajectory",
     "allocate", "initial_state", "run",
 ]  # fmt: skip
 
@@ -81,19 +81,22 @@ SEED_DISTURBANCE = Disturbance(sin_amp=(0.1, 0.0), cos_amp=(0.0, 0.1))
 
 
 # --- the flat layouts the compiled pieces share, each from one field table -------------------------------------
+#: the controller's input's fields: name and length, 1 or "nz" (``input_fields`` sizes them for a robot)
+_INPUT_TABLE = (
+    ("lambda_h", 1), ("lambda_ref", 1), ("zeta", "nz"), ("zeta_dot", "nz"), ("zeta_ref", "nz"),
+    ("zeta_ref_dot", "nz"), ("zeta_ref_ddot", "nz"),
+)  # fmt: skip
+
+
 def input_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
-    """The controller's input, flat (ControlInput's arrays are views into it)."""
-    nz = dims.nz
-    return (
-        ("lambda_h", 1), ("lambda_ref", 1), ("zeta", nz), ("zeta_dot", nz), ("zeta_ref", nz), ("zeta_ref_dot", nz),
-        ("zeta_ref_ddot", nz),
-    )  # fmt: skip
+    """The controller's input, flat, for a robot of ``dims`` (ControlInput's arrays are views into it)."""
+    return tuple((name, dims.nz if n == "nz" else n) for name, n in _INPUT_TABLE)
 
 
-INPUT_NAMES = tuple(name for name, _ in input_fields(TWO_LINK))
+INPUT_NAMES = tuple(name for name, _ in _INPUT_TABLE)
 #: the report block's entries the rows copy (``Controller.report_layout``)
 REPORT_NAMES = ("r", "c_hat", "delta")
-ROW_NAMES = (*columns(TWO_LINK), "qpos", "reports")
+ROW_NAMES = (*COLUMN_NAMES, "qpos", "reports")
 #: the compiled step's integer table (``index_table``): the measurement's offsets, the input's, the row's, the
 #: report block's, the sizes; then zeta's nominal coordinates (nz,)
 INDEX_NAMES = (
@@ -264,7 +267,8 @@ class Trajectory:
     cpu_s: float = 0.0
     events_dropped: int = 0
     grow: bool = False
-    dims: Dims = TWO_LINK
+    #: the robot the rows are sized by (required, keyword only)
+    dims: Dims = field(kw_only=True)
     #: what ended the run if a user's law failed (``controllers.user``; its ``__cause__`` is the law's exception)
     law_error: UserLawError | None = None
 
@@ -277,7 +281,7 @@ class Trajectory:
         arrays = self.__dict__.get("arrays", {})
         if name in arrays:
             return arrays[name][: self.__dict__["steps"]]
-        if name in COLUMNS or name in ("qpos", "reports"):
+        if name in COLUMN_NAMES or name in ("qpos", "reports"):
             raise AttributeError(f"{name}: this run did not keep its rows (keep_rows=False)")
         raise AttributeError(name)
 

@@ -21,6 +21,7 @@ from helpers import cli, toml_text
 from mobman_mj import limits, runner
 from mobman_mj import scenario as scn
 from mobman_mj.cli import EXIT, main
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import InvalidParameterError, OutputFolderError
 from mobman_mj.loop import Event, Trajectory
 from mobman_mj.metrics import finalize, validate
@@ -341,7 +342,7 @@ def test_a_run_that_raises_still_writes_its_metrics(tmp_path, capsys, monkeypatc
 
 # --- sizes: nothing allocated in proportion to the duration ----------------------------------------------
 def test_a_trajectory_allocates_as_rows_arrive():
-    tr = Trajectory(capacity=limits.MAX_STEPS, nq=13, dt=1e-3, grow=True)  # as the loop makes it
+    tr = Trajectory(capacity=limits.MAX_STEPS, nq=13, dt=1e-3, grow=True, dims=TWO_LINK)  # as the loop makes it
     assert len(tr.arrays["t"]) == 1 << 16  # not 1e8 rows (57 GB)
     rows = {k: np.repeat(np.arange(70_000.0).reshape(-1, *([1] * (v.ndim - 1))), 1, axis=0) * np.ones(v.shape[1:])
             for k, v in tr.arrays.items()}  # fmt: skip
@@ -353,7 +354,7 @@ def test_a_trajectory_allocates_as_rows_arrive():
 
 
 def test_a_trajectory_keeps_a_bounded_number_of_events():
-    tr = Trajectory(capacity=10, nq=1, dt=1e-3, keep_rows=False)
+    tr = Trajectory(capacity=10, nq=1, dt=1e-3, keep_rows=False, dims=TWO_LINK)
     for k in range(limits.MAX_KEPT_EVENTS + 5):
         tr.event(Event(0.0, k, "saturation_start", ""))
     assert len(tr.events) == limits.MAX_KEPT_EVENTS and tr.events_dropped == 5

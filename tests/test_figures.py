@@ -36,7 +36,7 @@ def synthetic(
 ) -> Trajectory:
     """A Trajectory filled by hand (no simulation): smooth signals, NaN estimates unless ``estimates``; an aborted
     one has an abort event at ``abort_step`` (default the last row)."""
-    tr = Trajectory(capacity=n, nq=9, dt=dt)
+    tr = Trajectory(capacity=n, nq=9, dt=dt, dims=TWO_LINK)
     t = np.arange(n) * dt
     a = tr.arrays
     a["t"][:] = t
@@ -180,7 +180,7 @@ def test_missing_parent_dirs_are_created(tmp_path):
         ([synthetic(estimates=False)], "runs[0]"),
         ([("", synthetic(estimates=False))], "runs[0] label"),
         ([("ok", synthetic(estimates=False)), ("bad", np.zeros(3))], "runs[1] trajectory"),
-        ([("empty", Trajectory(capacity=5, nq=9, dt=1e-3))], "runs[0] trajectory"),
+        ([("empty", Trajectory(capacity=5, nq=9, dt=1e-3, dims=TWO_LINK))], "runs[0] trajectory"),
     ],
 )
 def test_bad_runs(runs, name, tmp_path):
@@ -260,7 +260,7 @@ def rough_cached(n: int) -> Trajectory:
 def rough(n: int, seed: int = 0) -> Trajectory:
     """A Trajectory with every column random-walk noise, spikes, repeated values and NaN gaps: the hard cases."""
     rng = np.random.default_rng(seed)
-    tr = Trajectory(capacity=n, nq=9, dt=1e-3)
+    tr = Trajectory(capacity=n, nq=9, dt=1e-3, dims=TWO_LINK)
     tr.arrays["t"][:] = np.cumsum(np.full(n, 1e-3)) - 1e-3  # MuJoCo's accumulated time, not k dt
     for name, a in tr.arrays.items():
         if name == "t":

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mobman_mj.chunks import COLUMNS, ChunkBuffer, layout, row_size
+from mobman_mj.chunks import COLUMN_NAMES, ChunkBuffer, layout, row_size
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.guards import F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Guards
 
 DT = 0.001
@@ -79,8 +80,8 @@ class _Sink:
 def test_chunks_hand_every_row_to_every_sink_once(rows):
     nq = 2
     a, b = _Sink(), _Sink()
-    buf = ChunkBuffer(nq=nq, rows=rows, sinks=(a, b), total_steps=10)
-    lay = layout(nq)
+    buf = ChunkBuffer(nq=nq, rows=rows, sinks=(a, b), total_steps=10, dims=TWO_LINK)
+    lay = layout(nq, 0, TWO_LINK)
     for k in range(10):
         buf.F[buf.j, lay["t"][0]] = k
         buf.F[buf.j, lay["saturated"][0]] = k % 2
@@ -94,13 +95,13 @@ def test_chunks_hand_every_row_to_every_sink_once(rows):
         sat = np.concatenate([r["saturated"] for r in s.rows])
         assert sat.dtype == bool and sat.tolist() == [bool(k % 2) for k in range(10)]
         np.testing.assert_array_equal(np.concatenate([r["qpos"] for r in s.rows])[:, 1], -np.arange(10.0))
-        assert set(s.rows[0]) == {*COLUMNS, "qpos", "reports"} and s.ended == "completed"
-    assert buf.F.shape[1] == row_size(nq)
+        assert set(s.rows[0]) == {*COLUMN_NAMES, "qpos", "reports"} and s.ended == "completed"
+    assert buf.F.shape[1] == row_size(nq, 0, TWO_LINK)
 
 
 def test_every_sink_ends_even_when_one_raises():
     a, b = _Sink(fail=True), _Sink()
-    buf = ChunkBuffer(nq=1, rows=4, sinks=(a, b), total_steps=4)
+    buf = ChunkBuffer(nq=1, rows=4, sinks=(a, b), total_steps=4, dims=TWO_LINK)
     with pytest.raises(RuntimeError, match="sink failed"):
         buf.end("aborted", "x")
     assert a.ended == b.ended == "aborted"

@@ -172,7 +172,7 @@ def test_a_run_that_raises_in_a_sink_still_closes_the_file(tmp_path):
     sink = RowsSink(tmp_path / FILE_NAME, dims=TWO_LINK)
     from mobman_mj.chunks import ChunkBuffer
 
-    buf = ChunkBuffer(nq=7, rows=100, sinks=[sink, Boom()], total_steps=1000)
+    buf = ChunkBuffer(nq=7, rows=100, sinks=[sink, Boom()], total_steps=1000, dims=TWO_LINK)
     buf.begin(0.001)
     t_col = buf.layout["t"][0]
     with pytest.raises(RuntimeError, match="boom"):
