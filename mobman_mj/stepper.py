@@ -61,6 +61,10 @@ __all__ = ["ClosedLoop", "Observation", "StepResult"]
 
 # the loop's states: built; reset and stepping; ended (its status decided, the sinks not yet ended); finished
 _NEW, _RUNNING, _ENDED, _FINISHED = "not reset", "running", "ended", "finished"
+#: whether ``step`` takes the lean loop where it applies (``_lean_steps``); the tests turn it off to compare it with
+#: the full loop, its plain reference
+LEAN_LOOP = True
+_DIVERGED = "the simulation diverged at t = {t:.4f} s (non-finite or unstable acceleration)"
 
 
 class StepResult(NamedTuple):
@@ -269,6 +273,7 @@ class ClosedLoop:
             seen, m_sensed, m_inc, m_tilt, m_slip, zq, X_LAM, X_LAMD, evaluate, compute, dp, disturbance, f_dist,
             force, controller, tau_applied, qpos, F, rep, reports, chunks, guards, emit, mj_warnings,
         )  # fmt: skip
+        self._which = (plant, a["events_at"], fx, decimation, refp, ideal, emit, mj_warnings)  # what ``step`` reads
         self._traj, self._chunks, self._fx, self._lx, self._zq = traj, chunks, fx, lx, zq
         self._law_error = law_error
 
@@ -313,90 +318,26 @@ class ClosedLoop:
             res = np.asarray(residual, dtype=float)
             if res.shape != tau_cmd.shape:
                 raise InvalidParameterError("residual", residual, f"must be {tau_cmd.shape[0]} torques (N m)")
-        (
-            plant, stop, events_at, fx, decimation, mb, x, lx, refp, ideal, reference, inp, true_m, sens, seen,
-            m_sensed, m_inc, m_tilt, m_slip, zq, X_LAM, X_LAMD, evaluate, compute, dp, disturbance, f_dist, force,
-            controller, tau_applied, qpos, F, rep, reports, chunks, guards, emit, mj_warnings,
-        ) = self._bound  # fmt: skip
+        plant, events_at, fx, decimation, refp, ideal, emit, mj_warnings = self._which
         tau, law_error, why = self._tau, None, None
         k0 = self._k
         end = min(k0 + n, self.total_steps)
         k, t = k0, plant.time
+        # the lean loop: the same data flow with every branch that cannot fire in this run taken out (no faults,
+        # ideal sensors, no mid-run events, no residual, control at every step); its bits are the full loop's
+        # (tests/test_stepper.py compares them)
+        lean = LEAN_LOOP and fx is None and ideal and events_at is None and res is None
+        lean = lean and decimation == 1 and refp.shape[0] > 0
         try:
             with mj_warnings:
-                for k in range(k0, end):
-                    t = plant.time
-                    if stop.requested:
-                        self._status, self._reason = "interrupted", stop.reason
-                        emit(Event(t, k, "interrupt", stop.reason))
-                        break
-                    if events_at is not None and (msg := events_at(t)):
-                        emit(Event(t, k, "payload_change", msg))
-                    if fx is not None:
-                        for ev in fx.world(t, k):
-                            emit(ev)
-                    control = k % decimation == 0
-                    # measure; what the controller sees; the reference
-                    plant.measure_flat(mb)
-                    reference_and_input(t, refp, mb, x, ideal and control, lx)
-                    if not refp.shape[0]:
-                        x[X_LAMD] = reference.evaluate(t, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot)
-                    if not ideal:  # the sensors see the force sensor's reading
-                        true_m.lambda_h, true_m.in_contact = float(mb[m_sensed]), bool(mb[m_inc])
-                        true_m.tilt, true_m.slip = float(mb[m_tilt]), float(mb[m_slip])
-                        sens.sense(true_m, seen)
-                        if fx is not None and (msg := fx.sense(t, seen)):
-                            why = msg
-                            break
-                        if control:
-                            inp.zeta[:] = seen.q[zq]
-                            inp.zeta_dot[:] = seen.qd[zq]
-                            x[X_LAM] = seen.lambda_h
-                    # the law, on the nominal reduced dynamics at the sensed state
-                    if control:
-                        inp.t, inp.lambda_h, inp.lambda_ref = t, float(x[X_LAM]), float(x[X_LAMD])
-                        try:
-                            inp.red = evaluate(seen.q, inp.zeta_dot)
-                            tau = compute(inp)
-                        except (MobmanError, ArithmeticError) as exc:  # a guard, or arithmetic on a wild state
-                            why = str(exc) if isinstance(exc, MobmanError) else f"{exc!r} at t = {t:g} s"
-                            if isinstance(exc, UserLawError):
-                                law_error = exc
-                            break
-                    # the disturbance and the actuators (the law's torque, plus the residual); the row
-                    if dp[0] == DIST_GIVEN:
-                        disturbance.force(t, f_dist)
-                    cmd = tau if res is None else np.add(tau, res, out=tau_cmd)
-                    if not command_ok(cmd, dp, f_dist, t):
-                        plus = "" if res is None else " plus the residual"
-                        why = f"non-finite torque {cmd.tolist()} from {controller.name}{plus} at t = {t:.4f} s"
-                        break
-                    tau_plant = cmd if fx is None else fx.actuate(t, cmd)  # the actuator faults
-                    clipped = plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
-                    flags = write_row(F, chunks.j, t, mb, x, cmd, tau_applied, clipped, rep, qpos, reports, lx)
-                    # events and guards (nothing to do while all is quiet: nothing clipped, in contact, wheels down)
-                    if flags or not guards.quiet:
-                        events, tripped = guards.update(t, k, flags, true_m.wheel_normal)
-                        for ev in events:
-                            emit(ev)
-                        if tripped is not None:
-                            chunks.advance()  # this step's row is written
-                            why = tripped
-                            break
-                    ok = plant.advance()
-                    if mj_warnings.messages:
-                        for msg in mj_warnings.drain():
-                            emit(Event(t, k, "mujoco_warning", msg))
-                    if not ok:
-                        chunks.advance()
-                        why = f"the simulation diverged at t = {t:.4f} s (non-finite or unstable acceleration)"
-                        break
-                    chunks.advance()
+                if lean:
+                    k, t, tau, why, law_error = self._lean_steps(k0, end, tau)
                 else:
-                    k = end  # every step of this call taken
-                    if end == self.total_steps:
+                    k, t, tau, why, law_error = self._full_steps(k0, end, tau, res)
+                if why is None and k == end:
+                    if end == self.total_steps and self._status == "running":
                         self._status = "completed"
-                if why is not None:
+                elif why is not None:
                     self._status, self._reason = "aborted", why
                     emit(Event(t, k, "abort", why))
                     self._law_error = law_error
@@ -407,6 +348,130 @@ class ClosedLoop:
         if self._status != "running":
             self._state = _ENDED
         return self._result()
+
+    def _lean_steps(self, k0: int, end: int, tau: np.ndarray):
+        """Steps k0 .. end - 1 of a run without faults, sensor model, events, residual or decimation (see ``step``):
+        ``_full_steps``'s body without its branches, each call's bound method and array looked up once. Returns
+        (the next step, its time, the law's torque, an abort reason or None, the user law's error or None); a
+        stop request sets the status itself."""
+        (
+            plant, stop, _, _, _, mb, x, lx, refp, _, _, inp, true_m, _, seen, _, _, _, _, _, X_LAM, X_LAMD, evaluate,
+            compute, dp, disturbance, f_dist, force, controller, tau_applied, qpos, F, rep, reports, chunks, guards,
+            emit, mj_warnings,
+        ) = self._bound  # fmt: skip
+        measure_flat, actuate, advance = plant.measure_flat, plant.actuate, plant.advance
+        q_seen, zeta_dot, wheel_normal, item = seen.q, inp.zeta_dot, true_m.wheel_normal, x.item
+        dist_given = dp[0] == DIST_GIVEN
+        k, t = k0, plant.time
+        for k in range(k0, end):
+            t = plant.time
+            if stop.requested:
+                self._status, self._reason = "interrupted", stop.reason
+                emit(Event(t, k, "interrupt", stop.reason))
+                return k, t, tau, None, None
+            measure_flat(mb)
+            reference_and_input(t, refp, mb, x, True, lx)
+            inp.t, inp.lambda_h, inp.lambda_ref = t, item(X_LAM), item(X_LAMD)
+            try:
+                inp.red = evaluate(q_seen, zeta_dot)
+                tau = compute(inp)
+            except (MobmanError, ArithmeticError) as exc:  # a guard, or arithmetic on a wild state
+                why = str(exc) if isinstance(exc, MobmanError) else f"{exc!r} at t = {t:g} s"
+                return k, t, tau, why, exc if isinstance(exc, UserLawError) else None
+            if dist_given:
+                disturbance.force(t, f_dist)
+            if not command_ok(tau, dp, f_dist, t):
+                return k, t, tau, f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s", None
+            clipped = actuate(tau, force)
+            flags = write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports, lx)
+            if flags or not guards.quiet:
+                events, tripped = guards.update(t, k, flags, wheel_normal)
+                for ev in events:
+                    emit(ev)
+                if tripped is not None:
+                    chunks.advance()  # this step's row is written
+                    return k, t, tau, tripped, None
+            ok = advance()
+            if mj_warnings.messages:
+                for msg in mj_warnings.drain():
+                    emit(Event(t, k, "mujoco_warning", msg))
+            chunks.advance()
+            if not ok:
+                return k, t, tau, _DIVERGED.format(t=t), None
+        return end, t, tau, None, None
+
+    def _full_steps(self, k0: int, end: int, tau: np.ndarray, res: np.ndarray | None):
+        """Steps k0 .. end - 1, every branch of the loop's data flow (see ``step``); returns as ``_lean_steps``."""
+        (
+            plant, stop, events_at, fx, decimation, mb, x, lx, refp, ideal, reference, inp, true_m, sens, seen,
+            m_sensed, m_inc, m_tilt, m_slip, zq, X_LAM, X_LAMD, evaluate, compute, dp, disturbance, f_dist, force,
+            controller, tau_applied, qpos, F, rep, reports, chunks, guards, emit, mj_warnings,
+        ) = self._bound  # fmt: skip
+        tau_cmd = self._tau_cmd
+        k, t = k0, plant.time
+        for k in range(k0, end):
+            t = plant.time
+            if stop.requested:
+                self._status, self._reason = "interrupted", stop.reason
+                emit(Event(t, k, "interrupt", stop.reason))
+                return k, t, tau, None, None
+            if events_at is not None and (msg := events_at(t)):
+                emit(Event(t, k, "payload_change", msg))
+            if fx is not None:
+                for ev in fx.world(t, k):
+                    emit(ev)
+            control = k % decimation == 0
+            # measure; what the controller sees; the reference
+            plant.measure_flat(mb)
+            reference_and_input(t, refp, mb, x, ideal and control, lx)
+            if not refp.shape[0]:
+                x[X_LAMD] = reference.evaluate(t, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot)
+            if not ideal:  # the sensors see the force sensor's reading
+                true_m.lambda_h, true_m.in_contact = float(mb[m_sensed]), bool(mb[m_inc])
+                true_m.tilt, true_m.slip = float(mb[m_tilt]), float(mb[m_slip])
+                sens.sense(true_m, seen)
+                if fx is not None and (msg := fx.sense(t, seen)):
+                    return k, t, tau, msg, None
+                if control:
+                    inp.zeta[:] = seen.q[zq]
+                    inp.zeta_dot[:] = seen.qd[zq]
+                    x[X_LAM] = seen.lambda_h
+            # the law, on the nominal reduced dynamics at the sensed state
+            if control:
+                inp.t, inp.lambda_h, inp.lambda_ref = t, float(x[X_LAM]), float(x[X_LAMD])
+                try:
+                    inp.red = evaluate(seen.q, inp.zeta_dot)
+                    tau = compute(inp)
+                except (MobmanError, ArithmeticError) as exc:  # a guard, or arithmetic on a wild state
+                    why = str(exc) if isinstance(exc, MobmanError) else f"{exc!r} at t = {t:g} s"
+                    return k, t, tau, why, exc if isinstance(exc, UserLawError) else None
+            # the disturbance and the actuators (the law's torque, plus the residual); the row
+            if dp[0] == DIST_GIVEN:
+                disturbance.force(t, f_dist)
+            cmd = tau if res is None else np.add(tau, res, out=tau_cmd)
+            if not command_ok(cmd, dp, f_dist, t):
+                plus = "" if res is None else " plus the residual"
+                why = f"non-finite torque {cmd.tolist()} from {controller.name}{plus} at t = {t:.4f} s"
+                return k, t, tau, why, None
+            tau_plant = cmd if fx is None else fx.actuate(t, cmd)  # the actuator faults
+            clipped = plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
+            flags = write_row(F, chunks.j, t, mb, x, cmd, tau_applied, clipped, rep, qpos, reports, lx)
+            # events and guards (nothing to do while all is quiet: nothing clipped, in contact, wheels down)
+            if flags or not guards.quiet:
+                events, tripped = guards.update(t, k, flags, true_m.wheel_normal)
+                for ev in events:
+                    emit(ev)
+                if tripped is not None:
+                    chunks.advance()  # this step's row is written
+                    return k, t, tau, tripped, None
+            ok = plant.advance()
+            if mj_warnings.messages:
+                for msg in mj_warnings.drain():
+                    emit(Event(t, k, "mujoco_warning", msg))
+            chunks.advance()
+            if not ok:
+                return k, t, tau, _DIVERGED.format(t=t), None
+        return end, t, tau, None, None
 
     def _raised(self, exc: BaseException) -> None:
         """An exception inside the run: it ends as ``loop.run``'s did, the sinks ended (the caller re-raises)."""

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mobman_mj import overrides, runner
+from mobman_mj import controllers, overrides, runner, stepper
 from mobman_mj import scenario as scn
 from mobman_mj.errors import InvalidParameterError, LoopStateError
 from mobman_mj.loop import Trajectory, run
@@ -290,3 +290,22 @@ def test_the_docs_example_runs():
     exec(code, names)
     assert names["traj"].status == "completed" and names["traj"].steps == 2000
     assert names["obs"].steps == 1990  # observed while running: before the last call's 10 steps
+
+
+LEAN_CASES = [("paper", 0.3), ("paper_ideal", 0.05), ("tiago_table", 0.1)]
+
+
+@pytest.mark.parametrize("law", sorted(controllers.CONTROLLERS))
+@pytest.mark.parametrize(("name", "duration_s"), LEAN_CASES, ids=[s for s, _ in LEAN_CASES])
+def test_the_lean_loop_gives_the_full_loops_bits(monkeypatch, name, duration_s, law):
+    """``step``'s lean loop (no faults, ideal sensors, no events, no residual) against the full loop it trims."""
+    calls = []
+    with monkeypatch.context() as m:  # (counting that the lean loop ran)
+        lean_steps = stepper.ClosedLoop._lean_steps
+        m.setattr(stepper.ClosedLoop, "_lean_steps", lambda self, *a: calls.append(a) or lean_steps(self, *a))
+        lean = _run(monkeypatch, name, law, duration_s)
+    assert calls, "the lean loop did not run"
+    with monkeypatch.context() as m:
+        m.setattr(stepper, "LEAN_LOOP", False)
+        full = _run(monkeypatch, name, law, duration_s)
+    _assert_same_bits(lean, full)
