@@ -120,6 +120,10 @@ def _cli_law(spec: str) -> str:
     return spec
 
 
+#: a run that compiled kernels for at least this long (s) says so in its summary line
+COMPILE_NOTE_S = 0.05
+
+
 def _summary(res) -> str:
     m = res.metrics
     tr = m["tracking"]["tail_rms"]
@@ -127,7 +131,11 @@ def _summary(res) -> str:
     status = m["status"]
     if status != "completed":
         status = f"{status.upper()} at {m['run']['simulated_s']:.3f} s: {m['reason']}"
-    line = f"{res.controller}: {status}; tail RMS {cells}; real-time factor {m['timing']['real_time_factor']:.2f}"
+    timing = m["timing"]
+    line = f"{res.controller}: {status}; tail RMS {cells}; real-time factor {timing['real_time_factor']:.2f}"
+    if timing.get("compile_s", 0.0) >= COMPILE_NOTE_S:  # a fresh install's first run: say so, apart
+        line += (f" (compiled kernels in {timing['compile_s']:.1f} s, once per install: not counted; "
+                 "`mobman warmup` compiles them all)")  # fmt: skip
     warnings = getattr(res, "warnings", None) or []
     if warnings:
         line += f"; {len(warnings)} warning{'s' if len(warnings) > 1 else ''}: " + "; ".join(warnings)

@@ -269,6 +269,9 @@ class Trajectory:
     grow: bool = False
     #: the robot the rows are sized by (required, keyword only)
     dims: Dims = field(kw_only=True)
+    #: the part of ``wall_s`` (s) numba spent compiling kernels during the run (its first call of each; 0 when its
+    #: cache held them all), measured by numba's compile events (``stepper.ClosedLoop``)
+    compile_s: float = 0.0
     #: what ended the run if a user's law failed (``controllers.user``; its ``__cause__`` is the law's exception)
     law_error: UserLawError | None = None
 

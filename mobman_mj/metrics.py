@@ -26,8 +26,9 @@ default the last half; dt is the plant's timestep):
 - adaptation: final c_hat (null for laws without estimates) and delta.
 - faults: one entry per fault of the scenario (kind, window, peak error, recovery time, survival), computed by
   its own sink, ``faults.FaultMetrics`` (definitions in ``faults/metrics.py``); empty without faults.
-- timing: wall_s of the loop (its sinks included), cpu_s (every thread of the process), real_time_factor =
-  simulated s / wall s.
+- timing: wall_s of the loop (its sinks included), cpu_s (every thread of the process), compile_s the part of
+  wall_s numba spent compiling kernels (a fresh install's first run; 0 once its cache holds them: ``mobman warmup``),
+  real_time_factor = simulated s / (wall s - compile s), us_per_step = (wall s - compile s) / steps.
 - provenance: what replays the run and what it ran with (the saved scenario and its hash, the law's source and
   hash, versions, git commit, CPU, seed, command line): ``PROVENANCE_SCHEMA``, gathered by ``provenance.gather``
   (whose docstring defines each field). Not a metric: the baselines ignore it.
@@ -195,7 +196,10 @@ def _schema(dims: Dims) -> dict[str, Any]:
                         }
                     ),
                 },
-                "timing": _obj({"wall_s": _REQ, "cpu_s": _REQ, "real_time_factor": _REQ, "us_per_step": _REQ}),
+                "timing": _obj(
+                    {"wall_s": _REQ, "cpu_s": _REQ, "compile_s": _REQ, "real_time_factor": _REQ, "us_per_step": _REQ},
+                    required=("wall_s", "cpu_s", "real_time_factor", "us_per_step"),  # compile_s since issue 23
+                ),
                 "nonfinite": {"type": "object", "additionalProperties": {"enum": ["+inf", "-inf", "nan"]}},
             },
             required=[

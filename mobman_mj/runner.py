@@ -476,7 +476,7 @@ def run_scenario(
         tm["loop"] = time.perf_counter() - clock - in_sinks
         clock = time.perf_counter()
         metrics = _metrics(scenario, controller, seed, sink, fault_sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s,
-                           prov)  # fmt: skip
+                           prov, compile_s=traj.compile_s)  # fmt: skip
         res = RunResult(scenario, controller, traj, metrics, out_dir, files, fig_sink, scenario_toml, warnings)
         if out_dir is not None:
             files["metrics"] = out_dir / "metrics.json"
@@ -553,10 +553,14 @@ def _metrics(
     wall_s: float,
     cpu_s: float,
     prov: Mapping[str, Any],
+    *,
+    compile_s: float = 0.0,
 ) -> dict[str, Any]:
     """metrics.json of a run that ended as ``sink`` saw it (non-finite numbers as null, ``metrics.finalize``);
-    ``prov``: its provenance (``provenance.gather``)."""
+    ``prov``: its provenance (``provenance.gather``); ``compile_s``: the part of ``wall_s`` numba spent compiling
+    kernels (``Trajectory.compile_s``), left out of the real-time factor and the time per step."""
     simulated = steps * dt
+    run_s = wall_s - compile_s
     metrics = finalize({
         "schema_version": SCHEMA_VERSION,
         "status": sink.status,
@@ -581,8 +585,9 @@ def _metrics(
         "timing": {
             "wall_s": wall_s,
             "cpu_s": cpu_s,
-            "real_time_factor": simulated / wall_s if wall_s > 0 else 0.0,
-            "us_per_step": wall_s / max(steps, 1) * 1e6,
+            "compile_s": compile_s,
+            "real_time_factor": simulated / run_s if run_s > 0 else 0.0,
+            "us_per_step": run_s / max(steps, 1) * 1e6,
         },
     })  # fmt: skip
     validate(metrics, sink.dims)

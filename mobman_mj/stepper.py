@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numba.core import event as numba_event
 
 from mobman_mj import measurement
 from mobman_mj.chunks import ChunkBuffer, Sink
@@ -278,6 +279,9 @@ class ClosedLoop:
         self._law_error = law_error
 
         chunks.begin(dt)
+        # numba's compiles of the kernels' first calls, timed apart (a fresh cache's first run: seconds)
+        self._compiling = numba_event.TimingListener()
+        numba_event.register("numba:compile", self._compiling)
         self._t0, self._c0 = time.perf_counter(), time.process_time()  # CPU of every thread (a recorder's too)
         self._state = _RUNNING
         try:
@@ -526,5 +530,7 @@ class ClosedLoop:
             # the sinks' last writes and ends (a recorder's final send) are part of the run's cost
             traj.wall_s = time.perf_counter() - self._t0
             traj.cpu_s = time.process_time() - self._c0
+            numba_event.unregister("numba:compile", self._compiling)
+            traj.compile_s = self._compiling.duration if self._compiling.done else 0.0
             traj.law_error = self._law_error
         return traj

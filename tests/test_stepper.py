@@ -309,3 +309,32 @@ def test_the_lean_loop_gives_the_full_loops_bits(monkeypatch, name, duration_s, 
         m.setattr(stepper, "LEAN_LOOP", False)
         full = _run(monkeypatch, name, law, duration_s)
     _assert_same_bits(lean, full)
+
+
+def test_compiling_during_a_run_is_timed_apart_from_it():
+    """A kernel compiled inside the loop (here a law's first call of a fresh numba function) is counted in
+    ``Trajectory.compile_s``, part of the wall time; a second run, with it compiled, counts none."""
+    import numba
+
+    from controllers.pd import PD
+
+    @numba.njit  # a new function: no cache holds it
+    def doubled(tau):
+        return tau * 2.0 * 0.5
+
+    class Compiling(PD):
+        def compute(self, inp):
+            return doubled(super().compute(inp))
+
+    trajs = []
+    for _ in range(2):
+        sc = _scenario("paper")
+        setup = runner.build(sc)
+        trajs.append(run(
+            plant=setup.plant, reduction=setup.reduction, controller=Compiling(dims=setup.reduction.dims),
+            reference=sc.reference.build(), q0=setup.q0, duration_s=0.01, keep_rows=False,
+        ))  # fmt: skip
+    first, second = trajs
+    assert first.status == second.status == "completed"
+    assert 0.0 < first.compile_s < first.wall_s
+    assert second.compile_s == 0.0
