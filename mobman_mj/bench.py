@@ -57,7 +57,10 @@ import numpy as np
 from mobman_mj import argtypes
 from mobman_mj.recording import POSE_EVERY
 
-TARGET_LOOP = 3.0  # closed loop (adaptive robust, recording off) / raw mj_step
+TARGET_LOOP = 2.3  # closed loop of every built-in law (recording off) / its paired raw mj_step (issue 23)
+CEILING_LOOP = 2.6  # the same, the hard ceiling
+#: issue 23: TIAGo's closed loop / its own raw mj_step, and its "rest" no larger than the 2-link robot's
+TIAGO_SCENARIO, TIAGO_CONTROLLER, TARGET_TIAGO = "tiago_table", "adaptive_robust_plus", 3.0
 TARGET_RECORDING = 1.25  # recording on / off
 TARGET_MEMORY = 1.2  # peak memory, long run / short run
 SETTLE_S = 1.0
@@ -296,7 +299,7 @@ def memory(duration_s: float) -> dict:
 #: the command whose start-up the targets are about (a warm start without figures at most TARGET_START_S)
 START_ARGS = ("run", SCENARIO, "--duration", "0.1", "--no-record", "--quiet")
 TARGET_START_S = 1.0
-TARGET_FIGURES_S = 1.0
+TARGET_FIGURES_S = 0.8
 STARTUP_CONTROLLER = "adaptive_robust"  # the paper scenario's first law: what `mobman run paper` runs
 PARTS = ("build", "kernels", "loop", "metrics", "recording", "figures")
 
@@ -392,16 +395,18 @@ def _child_cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def start_command(extra: tuple[str, ...], cold: bool) -> tuple[float, float]:
-    """(wall s, CPU s of all its threads) of ``mobman`` + START_ARGS + ``extra`` in a fresh process (exit 0)."""
+def start_command(extra: tuple[str, ...], cold: bool) -> tuple[float, float, dict]:
+    """(wall s, CPU s of all its threads, its metrics.json's timing) of ``mobman`` + START_ARGS + ``extra`` in a
+    fresh process (exit 0)."""
     with tempfile.TemporaryDirectory(prefix="mobman-bench-") as tmp:
         argv = [*_mobman(), *START_ARGS, "--out", str(Path(tmp) / "out"), *extra]
         c0, t0 = _child_cpu_s(), time.perf_counter()
         out = subprocess.run(argv, capture_output=True, text=True, check=False, env=_fresh_env(cold, tmp))
         wall, cpu = time.perf_counter() - t0, _child_cpu_s() - c0
-    if out.returncode != 0:
-        raise RuntimeError(f"{' '.join(argv)} exited {out.returncode}: {out.stderr.strip()[-2000:]}")
-    return wall, cpu
+        if out.returncode != 0:
+            raise RuntimeError(f"{' '.join(argv)} exited {out.returncode}: {out.stderr.strip()[-2000:]}")
+        timing = json.loads((Path(tmp) / "out" / "metrics.json").read_text())["timing"]
+    return wall, cpu, timing
 
 
 # -- memory on the user's path: `mobman run` with recording and figures -------------------------------------------
@@ -484,7 +489,7 @@ def main(args: argparse.Namespace) -> int:
           f"python {platform.python_version()}, mujoco {mujoco.__version__}; {_load()}")  # fmt: skip
     targets = []
     if "loop" in args.only:
-        targets += ["targets (issue 6; not assertions):", *_loop_sections(steps, repeat, short_s, long_s)]
+        targets += ["targets (issues 6 and 23; not assertions):", *_loop_sections(steps, repeat, short_s, long_s)]
     late = []
     if "start-up" in args.only:
         start = startup(start_repeat, cold_commands=not args.quick)
@@ -495,12 +500,20 @@ def main(args: argparse.Namespace) -> int:
         fw, fc = start["warm"]["figures"], start["warm"]["figures cpu"]
         late.append(f"  the six figures, first in a process (matplotlib's import included) = {fw:.2f} s, CPU "
                     f"{fc:.2f} s  (target <= {TARGET_FIGURES_S:g} s): {_verdict(fw, TARGET_FIGURES_S)}")  # fmt: skip
+        fr = start["first_run"]
+        if fr is None:
+            late.append("  the first run's real-time factor without its compile: not measured (--quick)")
+        else:
+            late.append(f"  the first run after an install (an empty numba cache): compiled kernels in "
+                        f"{fr.get('compile_s', 0.0):.1f} s, printed apart; its real-time factor without them "
+                        f"{fr['real_time_factor']:.2f} (target: the compile not counted): "
+                        f"{'ok' if fr.get('compile_s', 0.0) > 0 else 'MISSED (no compile measured)'}")  # fmt: skip
     if "user-memory" in args.only:
         user = user_path_memory(user_short_s, user_long_s)
         late.append(f"  memory on the user's path {user_long_s:g} s / {user_short_s:g} s = {user['ratio']:.3f}  "
                     f"(target <= {TARGET_MEMORY:g}): {_verdict(user['ratio'], TARGET_MEMORY)}")  # fmt: skip
     if late:
-        targets += ["targets (issues 10 and 12; not assertions):", *late]
+        targets += ["targets (issues 10, 12 and 23; not assertions):", *late]
     print("\n".join(targets))
     print(f"({_load()}: wall times carry the machine's other work; compare ratios and CPU times within one run)")
     return 0
@@ -536,6 +549,11 @@ def _loop_sections(steps: int, repeat: int, short_s: float, long_s: float) -> li
     print("  (x mj_step: against the raw mj_step above; paired: median of each run over a raw mj_step batch timed")
     print("  just before it; rest: loop - paired mj_step - measure_flat - evaluate - compute: reference, row,")
     print("  guards, apply, the Python between)")
+    from mobman_mj.scenario_bench import print_scenario_loop, scenario_loop
+
+    tiago = scenario_loop(TIAGO_SCENARIO, TIAGO_CONTROLLER, steps=steps, repeat=repeat)
+    print_scenario_loop(tiago)
+    two_rest = loop[TIAGO_CONTROLLER][0] - loop[TIAGO_CONTROLLER][4] - base - by[f"{TIAGO_CONTROLLER}.compute"]
     ideal_us = ideal_step(steps, repeat)
     print(f"ideal plant (mobman_mj/ideal.py, RK4 of the reduced dynamics, zero torque): {ideal_us:.2f} us/step "
           f"= {_ratio(ideal_us, step_us).strip()} mj_step")  # fmt: skip
@@ -560,9 +578,16 @@ def _loop_sections(steps: int, repeat: int, short_s: float, long_s: float) -> li
         print(f"  {dur:g} s: peak {m['peak_kib'] / 1024:.1f} MiB, raised by the run {rise:.1f} MiB, "
               f"{m['status']} ({m['simulated_s']:g} s simulated in {m['wall_s']:.1f} s)")  # fmt: skip
     print(f"  {long_s:g} s / {short_s:g} s = {mem_ratio:.3f}")
-    ar = loop[LOOP_CONTROLLER][3]
-    out = [f"  closed loop {LOOP_CONTROLLER} / mj_step (paired) = {ar:.2f}  (target <= {TARGET_LOOP:g}): "
-           f"{_verdict(ar, TARGET_LOOP)}"]  # fmt: skip
+    out = []
+    for n, (*_, paired, _raw) in loop.items():
+        out.append(f"  closed loop {n} / mj_step (paired) = {paired:.2f}  (target <= {TARGET_LOOP:g}, ceiling "
+                   f"{CEILING_LOOP:g}): {_verdict(paired, TARGET_LOOP)}")  # fmt: skip
+    ratio = tiago["ratio"]
+    out.append(f"  TIAGo ({TIAGO_SCENARIO}, {TIAGO_CONTROLLER}) closed loop / its mj_step (paired) = {ratio:.2f}  "
+               f"(target <= {TARGET_TIAGO:g}): {_verdict(ratio, TARGET_TIAGO)}")  # fmt: skip
+    rest_verdict = "ok" if tiago["rest_us"] <= two_rest else f"MISSED by {tiago['rest_us'] - two_rest:.2f} us"
+    out.append(f"  TIAGo's rest = {tiago['rest_us']:.2f} us, the 2-link robot's ({TIAGO_CONTROLLER}) "
+               f"{two_rest:.2f} us  (target: no larger): {rest_verdict}")  # fmt: skip
     if rec_ratio is None:
         out.append(f"  recording on / off: not measured  (target <= {TARGET_RECORDING:g})")
     else:
@@ -598,9 +623,14 @@ def startup(repeat: int, cold_commands: bool = True) -> dict:
           f"kernel compiled; warm figures are medians of {repeat}, cold of 1):")  # fmt: skip
     start_command((), cold=False)  # fills the cache (a no-op when it is full)
     rows = {}
+    first_run = None  # the timing of a run in an empty cache: its compile apart from its real-time factor
     for label, extra in ((cmd, nofig), ("mobman " + " ".join(START_ARGS), ())):
-        warm = np.median([start_command(extra, cold=False) for _ in range(repeat)], axis=0)
-        rows[label] = (*warm, *(start_command(extra, cold=True) if cold_commands else (math.nan, math.nan)))
+        warm = np.median([start_command(extra, cold=False)[:2] for _ in range(repeat)], axis=0)
+        cold = (math.nan, math.nan)
+        if cold_commands:
+            *cold, timing = start_command(extra, cold=True)
+            first_run = first_run or timing
+        rows[label] = (*warm, *cold)
     print(f"  {'command':<66} {'warm':>6} {'(CPU)':>7} {'cold':>6} {'(CPU)':>7}")
     for label, (warm, warm_cpu, cold, cold_cpu) in rows.items():
         print(f"  {label:<66} {warm:6.2f} {warm_cpu:7.2f} {cold:6.2f} {cold_cpu:7.2f}  s")
@@ -626,7 +656,7 @@ def startup(repeat: int, cold_commands: bool = True) -> dict:
           f"compiles every law's); numba's part of a warm start: its import {warm['numba import']:.2f} s and "
           f"loading the kernels {warm['kernels']:.2f} s (numba {_numba_version()})")  # fmt: skip
     return {"no_figures_cmd": cmd, "no_figures_warm": rows[cmd][0], "no_figures_warm_cpu": rows[cmd][1], "warm": warm,
-            "cold": cold}  # fmt: skip
+            "cold": cold, "first_run": first_run}  # fmt: skip
 
 
 def _numba_version() -> str:

@@ -93,6 +93,9 @@ def scenario_loop(name: str, controller: str, *, steps: int, repeat: int) -> dic
         "ncon": int(d.ncon), "nz": dims.nz, "raw_us": float(np.median(raws)), "loop_us": float(np.median(loops)),
         "ratio": float(np.median(ratios)), "ratios": ratios,
         "parts_us": {k: float(np.median(v)) for k, v in part_us.items()},
+        # the loop less the raw mj_step and its timed parts: the reference, the row, the guards, the Python between
+        "rest_us": float(np.median([lo - r - sum(v[i] for v in part_us.values())
+                                    for i, (lo, r) in enumerate(zip(loops, raws, strict=True))])),
     }  # fmt: skip
 
 
@@ -104,5 +107,6 @@ def print_scenario_loop(r: dict) -> None:
         print(f"  {k:<33} {us:8.2f} us  {us / r['raw_us']:5.2f}x mj_step")
     lo, hi = min(r["ratios"]), max(r["ratios"])
     print(f"  closed loop (recording off)       {r['loop_us']:8.2f} us  {r['loop_us'] / r['raw_us']:5.2f}x mj_step")
+    print(f"  rest (loop - mj_step - the parts) {r['rest_us']:8.2f} us")
     verdict = "met" if r["ratio"] <= TARGET else "MISSED"
     print(f"  closed loop / mj_step, paired = {r['ratio']:.2f} ({lo:.2f}..{hi:.2f})  (target <= {TARGET:g}): {verdict}")

@@ -31,8 +31,14 @@ def test_bench_quick_prints_every_row(quick_out):
     for name in controllers.CONTROLLERS:
         assert f"{name}.compute" in out, name
         assert any(line.split()[:1] == [name] and "x" in line for line in out.splitlines()), name
-    for target in ("target <= 3", "target <= 1.25", "target <= 1.2)"):
+    for target in ("target <= 1.25", "target <= 1.2)"):
         assert target in out, target
+    for name in controllers.CONTROLLERS:  # issue 23: every built-in law's paired ratio against its target
+        assert re.search(rf"closed loop {name} / mj_step \(paired\) = \d+\.\d+  \(target <= 2\.3, ceiling 2\.6\)", out)
+    assert re.search(r"TIAGo \(tiago_table, adaptive_robust_plus\) closed loop / its mj_step \(paired\) = "
+                     r"\d+\.\d+  \(target <= 3\): (ok|MISSED)", out)  # fmt: skip
+    assert re.search(r"TIAGo's rest = -?\d+\.\d+ us, the 2-link robot's \(adaptive_robust_plus\) -?\d+\.\d+ us  "
+                     r"\(target: no larger\): (ok|MISSED)", out)  # fmt: skip
 
 
 def test_bench_quick_prints_start_up_and_user_memory(quick_out):
@@ -45,7 +51,8 @@ def test_bench_quick_prints_start_up_and_user_memory(quick_out):
         assert re.search(re.escape(label) + number * 2, out), label
     assert "memory on the user's path" in out and "MB per simulated s" in out and "--scene-every 100" in out
     for target in ("warm start without figures", "the six figures", "memory on the user's path 2 s / 0.5 s"):
-        assert re.search(re.escape(target) + r".*\(target <= 1(\.2)?( s)?\): (ok|MISSED)", out), target
+        assert re.search(re.escape(target) + r".*\(target <= (0\.8|1(\.2)?)( s)?\): (ok|MISSED)", out), target
+    assert "the first run's real-time factor without its compile: not measured (--quick)" in out
 
 
 def test_startup_parts_add_up_to_the_process():
