@@ -12,6 +12,10 @@ from mobman_mj import scenario as scn
 from mobman_mj.bench import _PART_LABELS, startup_parts, user_memory
 from mobman_mj.cli import main
 
+# the benchmark itself: fresh processes, a cold numba cache, memory runs (the largest part of the fast suite's time,
+# measured with --durations): in `make test`, not in `make test-fast`
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def quick_out():

@@ -292,7 +292,7 @@ def test_the_docs_example_runs():
     assert names["obs"].steps == 1990  # observed while running: before the last call's 10 steps
 
 
-LEAN_CASES = [("paper", 0.3), ("paper_ideal", 0.05), ("tiago_table", 0.1)]
+LEAN_CASES = [("paper", 0.15), ("paper_ideal", 0.05), ("tiago_table", 0.05)]
 
 
 @pytest.mark.parametrize("law", sorted(controllers.CONTROLLERS))
