@@ -29,8 +29,10 @@ def columns(dims: Dims = TWO_LINK) -> dict[str, tuple[int, ...]]:
     in_contact bool; contact_pos (3,) m (NaN without contact); lambda_sensed N (what the force sensor read,
     ``measurement``); lambda_h_measured N, zeta_measured, zetad_measured (nz,) what the controller received
     (``ControlInput``: after the sensor model's noise and delay and the sensor faults; held between control steps
-    when ``decimation`` > 1); then per run: qpos (nq_mujoco,) the plant's configuration, reports (n,) the law's
-    declared reports.
+    when ``decimation`` > 1); q_measured, qd_measured (nq,) the sensors' output of every nominal coordinate at
+    this step (after the noise, the delay, the encoders and the sensor faults: what the law reads at a control
+    step; the truth with ideal sensors); then per run: qpos (nq_mujoco,) the plant's configuration, reports (n,)
+    the law's declared reports.
     """
     nq, nz, nt = (dims.nq,), (dims.nz,), (dims.ntau,)
     return {
@@ -38,7 +40,7 @@ def columns(dims: Dims = TWO_LINK) -> dict[str, tuple[int, ...]]:
         "lambda_h": (), "lambda_hd": (), "e_lambda": (), "tau": nt, "tau_cmd": nt, "saturated": (),
         "c_hat": (5,), "delta": (), "r": nz, "slip": (), "tilt": (), "wheel_normal": (dims.n_floor,),
         "in_contact": (), "contact_pos": (3,), "lambda_sensed": (), "lambda_h_measured": (), "zeta_measured": nz,
-        "zetad_measured": nz,
+        "zetad_measured": nz, "q_measured": nq, "qd_measured": nq,
     }  # fmt: skip
 
 

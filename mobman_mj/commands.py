@@ -202,7 +202,7 @@ def _view(sc, name: str, args: argparse.Namespace) -> int:
             plant=setup.plant, reduction=setup.reduction, controller=law,
             reference=sc.reference.build(), q0=setup.q0, duration_s=args.duration or sc.duration_s,
             disturbance=sc.disturbance.build(), sensors=sc.sensors.build(), events_at=setup.events_at,
-            progress=sync, chunk_rows=20, keep_rows=False, faults=sc.faults or None,
+            progress=sync, chunk_rows=20, keep_rows=False, faults=sc.faults or None, hardware=sc.hardware,
         )  # fmt: skip
     print(f"{name}: {tr.status} {tr.reason}")
     return 0

@@ -38,6 +38,7 @@ from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import InvalidParameterError, UserLawError
 from mobman_mj.faults.base import Fault
 from mobman_mj.guards import EVENT_KINDS, F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF, Event
+from mobman_mj.hardware import Hardware
 from mobman_mj.layout import offsets
 from mobman_mj.limits import MAX_KEPT_EVENTS
 from mobman_mj.measurement import MEASUREMENT_NAMES
@@ -110,8 +111,8 @@ LI_NQ, LI_NZ, LI_NTAU, LI_NF = (LI[n] for n in ("nq", "nz", "ntau", "n_floor"))
 LI_ZQ = len(INDEX_NAMES)
 _ROW = {n: LI[f"row_{n}"] for n in ROW_NAMES}
 (LI_T, LI_Q, LI_QD, LI_ZETA, LI_ZETAD, LI_ZD, LI_ZD1, LI_LAM, LI_LAMD, LI_EL, LI_TAU, LI_TAUC, LI_SAT, LI_C,
- LI_DELTA, LI_R, LI_SLIP, LI_TILT, LI_WN, LI_INC, LI_CP, LI_LSENS, LI_LMEAS, LI_ZMEAS, LI_ZDMEAS, LI_QPOS,
- LI_REPORTS) = (
+ LI_DELTA, LI_R, LI_SLIP, LI_TILT, LI_WN, LI_INC, LI_CP, LI_LSENS, LI_LMEAS, LI_ZMEAS, LI_ZDMEAS, LI_QMEAS,
+ LI_QDMEAS, LI_QPOS, LI_REPORTS) = (
     _ROW[n] for n in ROW_NAMES
 )  # fmt: skip
 
@@ -394,6 +395,7 @@ def run(
     faults: Sequence[Fault] | None = None,
     stop: StopRequest | None = None,
     warnings: Sequence[str] = (),
+    hardware: Hardware | None = None,
 ) -> Trajectory:
     """Run the closed loop from nominal state ``q0`` (5 + n,) for ``duration_s`` (s); the robot's sizes are the
     reduction's (``reduction.dims``).
@@ -415,6 +417,8 @@ def run(
         (``stop.StopRequest``; read once per step).
     warnings: messages logged as "warning" events at the first step (what the run accepted but a user should
         know: ``runner.run_scenario``'s).
+    hardware: the motors, encoders and force/torque sensor (``hardware.Hardware``, a scenario's ``hardware``);
+        None, or every model at its default: the loop as without, bit for bit.
 
     A user's law (``controllers.user``: not built in) is called through a guard: an exception in its ``reset``
     or ``law``, ``SystemExit`` included, or a ``law`` output of the wrong kind, ends the run as aborted with a
@@ -427,7 +431,7 @@ def run(
         qd0=qd0, disturbance=disturbance, sensors=sensors, seed=seed, decimation=decimation,
         lost_contact_timeout_s=lost_contact_timeout_s, events_at=events_at, progress=progress, sinks=sinks,
         keep_rows=keep_rows, chunk_rows=chunk_rows, saturation_hold_s=saturation_hold_s, faults=faults, stop=stop,
-        warnings=warnings,
+        warnings=warnings, hardware=hardware,
     )  # fmt: skip
     if loop.reset().running:
         loop.step(loop.total_steps)  # every step in one call: its locals bound once

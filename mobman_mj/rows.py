@@ -124,6 +124,7 @@ def row_columns(
         "tau": (tau, ("N m",) * dims.ntau), "tau_cmd": (tau, ("N m",) * dims.ntau),
         "c_hat": (C_NAMES, ("",) * 5), "r": (zeta, _rates(zu)), "wheel_normal": (floor, ("N",) * dims.n_floor),
         "contact_pos": (CONTACT_AXES, ("m",) * 3), "zeta_measured": (zeta, zu), "zetad_measured": (zeta, _rates(zu)),
+        "q_measured": (dims.coordinates, dims.units), "qd_measured": (dims.coordinates, _rates(dims.units)),
     }  # fmt: skip
     scalar_units = {
         "t": "s", "lambda_h": "N", "lambda_hd": "N", "e_lambda": "N", "saturated": "bool", "delta": "",

@@ -459,7 +459,7 @@ def run_scenario(
                 sensors=scenario.sensors.build(), seed=seed, decimation=scenario.decimation,
                 lost_contact_timeout_s=scenario.lost_contact_timeout_s, events_at=setup.events_at,
                 progress=bar, sinks=sinks, keep_rows=keep_rows, stop=stop, faults=scenario.faults or None,
-                warnings=warnings,
+                warnings=warnings, hardware=scenario.hardware,
             )  # fmt: skip
         except BaseException:
             # the run started if the sinks saw its end: its metrics.json is written (status aborted or interrupted)

@@ -37,6 +37,12 @@ table comes with its description), ``initial.theta1`` (its arm's start is ``init
                    [[plant.payload_steps]] time_s, mass_kg            (the true robot)
     [disturbance]  sin_amp, cos_amp (N, x and y), omega (rad/s)      -> loop.Disturbance
     [sensors]      force_noise_std_n, position_noise_std, velocity_noise_std, delay_steps
+    [sensors.encoder]  counts_per_rev, per_joint = {wheel_R = 2048}, velocity ("difference" or "filter"),
+                   window, cutoff_hz                                  -> hardware.config.EncoderSpec
+    [sensors.force]    cutoff_hz, order, delay_s, noise_n, bias_drift_n_per_s, rate_hz
+                                                                      -> hardware.config.ForceSensorSpec
+    [actuators]    model ("ideal" or "dc_motor") and the dc_motor's parameters, for every motor; and
+                   [actuators.<joint>] for one (``dims.Dims.tau_names``)  -> hardware.config.MotorSpec
     [gains.<law>]  that law's gains by key (its ``Gains`` dataclass: `mobman list --gains`); the rest stay defaults
     [[faults]]     kind, start_s (s), end_s (s, optional), the kind's parameters (`mobman list --faults`;
                    mobman_mj.faults): an actuator, sensor or plant fault in its window
@@ -72,6 +78,8 @@ from mobman_mj.controllers.gains import SCALE_BY_INERTIA, resolve_inertia_scaled
 from mobman_mj.controllers.user import calling, check_gains_class, is_builtin
 from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import MobmanError, ScenarioError, UnknownNameError, UserLawError, short_repr
+from mobman_mj.hardware import ActuatorsSpec, EncoderSpec, ForceSensorSpec, Hardware, MotorSpec
+from mobman_mj.hardware.config import motor_tables
 from mobman_mj.loop import Disturbance
 from mobman_mj.plant_interface import ENGINES
 from mobman_mj.reference import Reference
@@ -175,15 +183,19 @@ class DisturbanceSpec:
 
 @dataclass(frozen=True)
 class SensorSpec:
-    """See ``sensors.SensorModel``."""
+    """See ``sensors.SensorModel``; ``encoder`` and ``force``: the encoders and the force/torque sensor
+    (``hardware.config``)."""
 
     force_noise_std_n: float = 0.0
     position_noise_std: float = 0.0
     velocity_noise_std: float = 0.0
     delay_steps: int = 0
+    encoder: EncoderSpec = field(default_factory=EncoderSpec)
+    force: ForceSensorSpec = field(default_factory=ForceSensorSpec)
 
     def build(self) -> SensorModel:
-        return SensorModel(**dataclasses.asdict(self))
+        return SensorModel(self.force_noise_std_n, self.position_noise_std, self.velocity_noise_std,
+                           self.delay_steps)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -211,7 +223,13 @@ class Scenario:
     sensors: SensorSpec = field(default_factory=SensorSpec)
     gains: dict[str, dict[str, Any]] = field(default_factory=dict)
     faults: tuple[fault_kinds.Fault, ...] = ()
+    actuators: ActuatorsSpec = field(default_factory=ActuatorsSpec)
     source: str = ""
+
+    @property
+    def hardware(self) -> Hardware:
+        """The motors, encoders and force/torque sensor the run's loop applies (``hardware``)."""
+        return Hardware(actuators=self.actuators, encoder=self.sensors.encoder, force=self.sensors.force)
 
     @property
     def tail_start(self) -> float:
@@ -624,6 +642,13 @@ def _check(sc: Scenario) -> None:
                               ("theta1", ini.theta1, A, "rad"),
                               *((f"arm[{i}]", a, A, "rad") for i, a in enumerate(ini.arm))):  # fmt: skip
         need(abs(v) <= lim, f"initial.{fld}", f"must be within +-{lim:g} {unit}, got {v:g}")
+    for part, bad in (
+        ("actuators", sc.actuators.problem(dims.tau_names, sc.plant.engine)),
+        ("sensors.encoder", sc.sensors.encoder.problem(dims.tau_names, dt)),
+        ("sensors.force", sc.sensors.force.problem(dt)),
+    ):  # fmt: skip
+        if bad is not None:
+            raise ScenarioError(f"{part}.{bad[0]}", bad[1], src)
     for i, f in enumerate(sc.faults):
         bad = f.check_robot(dims.tau_names, bool(sc.robot)) or f.check_scenario(sc)
         if bad is not None:
@@ -649,6 +674,23 @@ def _faults(tables: Any, source: str) -> tuple[fault_kinds.Fault, ...]:
     return tuple(out)
 
 
+def _actuators(table: Any, source: str) -> ActuatorsSpec:
+    """``[actuators]`` (its keys: a ``MotorSpec`` for every motor) and its ``[actuators.<joint>]`` sub-tables
+    (one motor's), typed as ``MotorSpec``'s fields; the joints' names and the values are checked in ``_check``."""
+    if not isinstance(table, Mapping):
+        raise ScenarioError("actuators", "must be a table ([actuators], [actuators.<joint>])", source)
+    common, joints = motor_tables(table)
+    _build(MotorSpec, common, "actuators", source)
+    for j, t in joints.items():
+        _build(MotorSpec, t, f"actuators.{key(j)}", source)
+    typed = {k: _convert(v, _hints(MotorSpec)[k], f"actuators.{k}", source) for k, v in common.items()}
+    return ActuatorsSpec(
+        common=typed,
+        joints={j: {k: _convert(v, _hints(MotorSpec)[k], f"actuators.{key(j)}.{k}", source) for k, v in t.items()}
+                for j, t in joints.items()},
+    )  # fmt: skip
+
+
 def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
     """Validate a scenario table (as parsed from TOML) and build the Scenario."""
     if not isinstance(data, Mapping):
@@ -656,8 +698,9 @@ def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
     data = {k: v for k, v in data.items() if k != "source"}
     _refuse_keys_for_robot(data, source)
     faults = _faults(data.pop("faults", ()), source)
+    actuators = _actuators(data.pop("actuators", {}), source)
     sc = _build(Scenario, data, "", source)
-    sc = dataclasses.replace(sc, source=source, faults=faults)
+    sc = dataclasses.replace(sc, source=source, faults=faults, actuators=actuators)
     sc = _sized(sc)
     _check(sc)
     return sc
@@ -737,6 +780,13 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
             d.pop("dependent")
     d["plant"]["payload_steps"] = [dict(s) for s in d["plant"]["payload_steps"]]
     d["faults"] = [f.to_table() for f in sc.faults]
+    # the hardware's tables only where a model is set (a scenario without them writes the same text as before)
+    d.pop("actuators")
+    if not sc.actuators.is_default:
+        d["actuators"] = sc.actuators.to_table()
+    for part, spec in (("encoder", sc.sensors.encoder), ("force", sc.sensors.force)):
+        if spec == type(spec)():
+            d["sensors"].pop(part)
     return d
 
 

@@ -33,6 +33,7 @@ from mobman_mj.errors import InvalidParameterError, LoopStateError, MobmanError,
 from mobman_mj.faults.base import Fault
 from mobman_mj.faults.schedule import FaultSchedule
 from mobman_mj.guards import Event, Guards
+from mobman_mj.hardware import Hardware
 from mobman_mj.layout import offsets
 from mobman_mj.limits import MAX_STEPS
 from mobman_mj.loop import (
@@ -151,6 +152,7 @@ class ClosedLoop:
         faults: Sequence[Fault] | None = None,
         stop: StopRequest | None = None,
         warnings: Sequence[str] = (),
+        hardware: Hardware | None = None,
     ):
         dims = reduction.dims
         q0, qd0 = check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0, dims.nq)
@@ -164,7 +166,7 @@ class ClosedLoop:
             disturbance=disturbance, sensors=sensors, seed=seed, decimation=decimation,
             lost_contact_timeout_s=lost_contact_timeout_s, events_at=events_at, progress=progress,
             sinks=tuple(sinks), keep_rows=keep_rows, chunk_rows=chunk_rows, saturation_hold_s=saturation_hold_s,
-            faults=faults, warnings=tuple(warnings),
+            faults=faults, warnings=tuple(warnings), hardware=hardware,
         )  # fmt: skip
         self.stop = stop if stop is not None else StopRequest()
         self._state = _NEW
@@ -243,7 +245,13 @@ class ClosedLoop:
         fx = None
         if faults:
             fx = FaultSchedule(faults, plant=plant, dt=dt, actuators=dims.tau_names, seed=seed, law=controller)
-        ideal = sens.model.is_ideal and not (fx is not None and fx.senses)
+        # the motors, encoders and force sensor (``hardware``); None with every model at its default
+        hardware = a["hardware"]
+        hw = None
+        if hardware is not None and not hardware.is_ideal:
+            hw = hardware.start(plant=plant, dims=dims, dt=dt, seed=seed, qd_offset=mo["qd"])
+        self._hw = hw
+        ideal = sens.model.is_ideal and not (fx is not None and fx.senses) and not (hw is not None and hw.senses)
         # ideal sensors: the controller reads the measurement itself
         seen = true_m if ideal else Measurement(q=np.zeros(nq), qd=np.zeros(nq), wheel_normal=np.zeros(nf))
         xo, x_size = offsets(input_fields(dims))
@@ -270,6 +278,9 @@ class ClosedLoop:
             force, controller, tau_applied, qpos, F, rep, reports, chunks, guards, emit, mj_warnings,
         )  # fmt: skip
         self._traj, self._chunks, self._fx, self._lx, self._zq = traj, chunks, fx, lx, zq
+        # the sensors' output of every coordinate (``chunks.columns``: q_measured, qd_measured), beside the truth
+        oq, oqd = chunks.layout["q_measured"][0], chunks.layout["qd_measured"][0]
+        self._measured = (seen, oq, oq + nq, oqd, oqd + nq)
         self._law_error = law_error
 
         chunks.begin(dt)
@@ -319,6 +330,8 @@ class ClosedLoop:
             controller, tau_applied, qpos, F, rep, reports, chunks, guards, emit, mj_warnings,
         ) = self._bound  # fmt: skip
         tau, law_error, why = self._tau, None, None
+        hw = self._hw
+        seen_all, oq0, oq1, oqd0, oqd1 = self._measured
         k0 = self._k
         end = min(k0 + n, self.total_steps)
         k, t = k0, plant.time
@@ -345,6 +358,8 @@ class ClosedLoop:
                         true_m.lambda_h, true_m.in_contact = float(mb[m_sensed]), bool(mb[m_inc])
                         true_m.tilt, true_m.slip = float(mb[m_tilt]), float(mb[m_slip])
                         sens.sense(true_m, seen)
+                        if hw is not None and hw.senses:
+                            hw.sense(k, t, seen)
                         if fx is not None and (msg := fx.sense(t, seen)):
                             why = msg
                             break
@@ -372,8 +387,14 @@ class ClosedLoop:
                         why = f"non-finite torque {cmd.tolist()} from {controller.name}{plus} at t = {t:.4f} s"
                         break
                     tau_plant = cmd if fx is None else fx.actuate(t, cmd)  # the actuator faults
-                    clipped = plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
+                    if hw is not None:  # the motors (``hardware.motor``)
+                        tau_plant = hw.actuate(tau_plant, mb)
+                    clipped = (plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
+                               or (hw is not None and hw.limited))  # fmt: skip
                     flags = write_row(F, chunks.j, t, mb, x, cmd, tau_applied, clipped, rep, qpos, reports, lx)
+                    row = F[chunks.j]
+                    row[oq0:oq1] = seen_all.q
+                    row[oqd0:oqd1] = seen_all.qd
                     # events and guards (nothing to do while all is quiet: nothing clipped, in contact, wheels down)
                     if flags or not guards.quiet:
                         events, tripped = guards.update(t, k, flags, true_m.wheel_normal)
@@ -457,6 +478,8 @@ class ClosedLoop:
         finally:
             if self._fx is not None:
                 self._fx.close()
+            if self._hw is not None:
+                self._hw.close()
             self._chunks.end(self._status, self._reason)
             # the sinks' last writes and ends (a recorder's final send) are part of the run's cost
             traj.wall_s = time.perf_counter() - self._t0

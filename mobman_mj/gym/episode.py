@@ -108,6 +108,7 @@ class Episode:
             q0=setup.q0, duration_s=sc.duration_s, disturbance=sc.disturbance.build(), sensors=sc.sensors.build(),
             seed=seed, decimation=sc.decimation, lost_contact_timeout_s=sc.lost_contact_timeout_s,
             events_at=setup.events_at, sinks=sinks, keep_rows=False, faults=sc.faults or None, warnings=warnings,
+            hardware=sc.hardware,
         )  # fmt: skip
         self.loop.reset()
 
