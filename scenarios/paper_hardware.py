@@ -1,4 +1,5 @@
-"""Scenario `paper_hardware`: paper scenario with geared DC motors, motor encoders and a filtered, delayed, noisy F/T sensor.
+"""Scenario `paper_hardware`: paper scenario with geared DC motors, motor encoders and a filtered, delayed, noisy
+F/T sensor.
 
 Runs every controller the scenario file lists, headless, and writes each run's
 metrics.json, recording.rrd and figures, the overlay figures and comparison.md

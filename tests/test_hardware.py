@@ -209,8 +209,9 @@ def _foh_lowpass(u: np.ndarray, fc: float, dt: float) -> np.ndarray:
 def test_rows_show_the_force_delayed_and_low_passed(tmp_path):
     """Done-when: [sensors.force] cutoff_hz = 20, delay_s = 0.005; lambda_h_measured fitted from rows.parquet as
     lambda_h through a continuous first-order low-pass and a delay finds both within 5 %."""
-    r = _run(tmp_path, "ft", {"sensors.force.cutoff_hz": 20.0, "sensors.force.delay_s": 0.005,
-                              "reference.lambda_step_n": 5.0, "reference.lambda_step_time_s": 0.3}, duration=0.8)  # fmt: skip
+    sets = {"sensors.force.cutoff_hz": 20.0, "sensors.force.delay_s": 0.005, "reference.lambda_step_n": 5.0,
+            "reference.lambda_step_time_s": 0.3}  # fmt: skip
+    r = _run(tmp_path, "ft", sets, duration=0.8)
     t, u, y = (np.array(r[c]) for c in ("t", "lambda_h", "lambda_h_measured"))
 
     def residual(fc, d):
