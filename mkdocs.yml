@@ -65,6 +65,7 @@ nav:
       - Bringing your own robot: robot-files.md
       - "User laws' errors, and what is refused": user-law-errors.md
       - Faults and disturbances: faults.md
+      - Sensors and actuators as they are: hardware.md
       - A law that survives the map: soft-law.md
       - Sweeps: sweeps.md
       - Sweep limits: sweep-limits.md

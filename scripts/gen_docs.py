@@ -253,13 +253,22 @@ def scenario_reference() -> str:
         *_table_rows(scn.Scenario, top_notes),
         "",
     ]
+    from mobman_mj.hardware import ActuatorsSpec, MotorSpec
+
     for name, cls in tables.items():
         out += [f"## `[{name}]` {{#{name}}}", "", _docstring(cls), ""]
+        if cls is ActuatorsSpec:  # its tables' keys are a motor's: [actuators] and [actuators.<joint>]
+            cls = MotorSpec
+            out += [_docstring(cls), ""]
         out += _table_rows(cls, {})
         out.append("")
         for f in dataclasses.fields(cls):
             sub = typing.get_type_hints(cls)[f.name]
             args = typing.get_args(sub)
+            if dataclasses.is_dataclass(sub):
+                out += [f"### `[{name}.{f.name}]`", "", _docstring(sub), ""]
+                out += _table_rows(sub, {})
+                out.append("")
             if typing.get_origin(sub) is tuple and args and dataclasses.is_dataclass(args[0]):
                 out += [f"### `[[{name}.{f.name}]]`", "", _docstring(args[0]), ""]
                 out += _table_rows(args[0], {})

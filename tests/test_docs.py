@@ -81,6 +81,7 @@ def test_scenario_reference_names_every_key():
     import typing
 
     from mobman_mj import scenario as scn
+    from mobman_mj.hardware import ActuatorsSpec, MotorSpec
 
     page = pages()["reference/scenario.md"]
     todo = [scn.Scenario]
@@ -93,6 +94,8 @@ def test_scenario_reference_names_every_key():
             assert f"| `{f.name}` |" in page, f"{cls.__name__}.{f.name} is missing from the scenario reference"
             tp = hints[f.name]
             inner = typing.get_args(tp)[0] if typing.get_origin(tp) is tuple and typing.get_args(tp) else tp
+            if inner is ActuatorsSpec:  # [actuators] and [actuators.<joint>] hold a motor's keys
+                inner = MotorSpec
             if dataclasses.is_dataclass(inner) and not issubclass(inner, faults.Fault):  # faults: their own page
                 todo.append(inner)
 

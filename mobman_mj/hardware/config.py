@@ -31,7 +31,7 @@ MAX_COUNTS_PER_REV = 2**32
 class MotorSpec:
     """One joint's motor. ``model = "ideal"``: the law's torque, clipped to the actuator's range (MJCF
     ``ctrlrange``). ``model = "dc_motor"``: a brushed DC motor behind a gear and a current-controlled driver
-    (``motor.DcMotor``):
+    (``hardware.motor.Motors``):
 
     torque_constant_nm_per_a  k_t (N m/A; also the back-EMF constant, V s/rad, in SI units)
     resistance_ohm            R (ohm), the winding's
