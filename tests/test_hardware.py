@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from helpers import REPO
 
 from mobman_mj import scenario as scn
 from mobman_mj.hardware import Hardware, MotorSpec
@@ -18,10 +19,12 @@ from mobman_mj.hardware.config import EncoderSpec, ForceSensorSpec
 from mobman_mj.hardware.encoder import Encoders
 from mobman_mj.hardware.force_sensor import ForceSensor
 from mobman_mj.hardware.motor import Motors, apply_to_model, joint_dofs, restore
+from mobman_mj.loop import run as loop_run
 from mobman_mj.overrides import apply_to
-from mobman_mj.runner import run_scenario
+from mobman_mj.runner import build, run_scenario
 
 DT = 1e-3
+ROVER_PRESS = REPO / "examples" / "rover" / "rover_press.toml"
 
 
 # --- the force/torque sensor ---------------------------------------------------------------------------------------
@@ -259,6 +262,38 @@ def test_dc_motor_in_the_loop_limits_the_torque_and_restores_the_plant(tmp_path)
     for j in ("wheel_R", "wheel_L", "theta1", "theta2"):
         assert np.abs(np.array(r[f"tau/{j}"])).max() <= stall * (1 + 1e-12)
     assert np.abs(np.array(r["tau/theta1"]) - np.array(r["tau_cmd/theta1"])).max() > 0  # the motor is in the loop
+
+
+#: a scenario of each kind of robot: the seed's 2-link robot, TIAGo (its wrist sensor), a described robot's file
+ROBOT_SCENARIOS = {"two_link": "paper", "tiago": "tiago_table", "rover": str(ROVER_PRESS)}
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOT_SCENARIOS))
+def test_every_robot_runs_its_hardware_and_gets_its_model_back(robot):
+    """A dc_motor on every joint, encoders and the force sensor on any robot: the encoders' readings within half a
+    count of each actuated joint, the torques within the motors' stall torque, the force measured apart from the
+    truth, and the plant's armature as built after the run."""
+    sets = {"duration_s": 0.1, "actuators.model": "dc_motor", "actuators.torque_constant_nm_per_a": 0.05,
+            "actuators.resistance_ohm": 1.0, "actuators.supply_v": 24.0, "actuators.gear_ratio": 50.0,
+            "actuators.rotor_inertia_kgm2": 1e-5, "sensors.encoder.counts_per_rev": 4096,
+            "sensors.force.cutoff_hz": 30.0, "sensors.force.delay_s": 0.002}  # fmt: skip
+    sc = apply_to(scn.resolve(ROBOT_SCENARIOS[robot]), sets)
+    setup = build(sc)
+    model = setup.plant.model
+    armature = model.dof_armature.copy()
+    dims = setup.reduction.dims
+    ctrl = scn.make_controller(sc, "pd", dims, inertia=(1.0,) * dims.nz)
+    traj = loop_run(
+        plant=setup.plant, reduction=setup.reduction, controller=ctrl, reference=sc.reference.build(), q0=setup.q0,
+        duration_s=sc.duration_s, sensors=sc.sensors.build(), hardware=sc.hardware,
+    )  # fmt: skip
+    assert traj.status == "completed", traj.reason
+    assert np.array_equal(model.dof_armature, armature)
+    r = 2 * math.pi / 4096
+    joints = np.arange(3, 3 + dims.ntau)
+    assert np.abs(traj.q_measured[:, joints] - traj.q[:, joints]).max() <= r / 2 * (1 + 1e-9)
+    assert np.abs(traj.tau).max() <= 50 * 0.05 * 24.0 * (1 + 1e-12)
+    assert not np.array_equal(traj.lambda_h_measured, traj.lambda_sensed)
 
 
 def test_hardware_defaults_are_ideal():

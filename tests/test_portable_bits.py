@@ -3,7 +3,8 @@ baseline, and numba's code generated for a generic x86-64 write the very rows an
 
 Each path is a subprocess running ``tests/portable_probe.py`` on the chattering seed law (paper scenario, where
 a last-bit difference grows into a different run within a second), ``adaptive_robust_plus``, the noisy sensors,
-a surface-step fault, the ideal world and TIAGo. The loop's own arithmetic is the project's fixed-order loops
+a surface-step fault, the ideal world, TIAGo and the hardware models (paper_hardware: DC motors, encoders, a
+filtered, delayed and noisy force sensor). The loop's own arithmetic is the project's fixed-order loops
 (``mobman_mj.fixed_order``); MuJoCo and Pinocchio are compiled once for x86-64 and dispatch nothing at run time.
 What is left platform-dependent (glibc's libm picks FMA variants of sin/cos/exp on CPUs with FMA) is in the
 docs/portable.md, "Same numbers on every CPU".
@@ -31,6 +32,7 @@ RUNS = (
     "surface_step:fault_step:adaptive_robust:2",
     "ideal:paper_ideal:adaptive_robust:1",
     "tiago:tiago_table:adaptive_robust:1",
+    "hardware:paper_hardware:adaptive_robust_plus:1",
 )
 
 
