@@ -97,7 +97,9 @@ MOTOR_PARAMETERS = tuple(f.name for f in dataclasses.fields(MotorSpec) if f.name
 class ActuatorsSpec:
     """``[actuators]`` (every motor) and ``[actuators.<joint>]`` (one motor, a name of ``dims.tau_names``): each
     table's own keys as written. A joint's motor is the ``[actuators]`` table updated by its own table
-    (``motor``). A motor parameter written in a table whose model is "ideal" does not apply and is refused."""
+    (``motor``). A motor parameter written in a table whose model is "ideal" does not apply and is refused (a
+    joint that sets ``model = "ideal"`` under a dc_motor ``[actuators]`` is ideal: the table's parameters are
+    the other joints')."""
 
     common: dict[str, Any] = field(default_factory=dict)
     joints: dict[str, dict[str, Any]] = field(default_factory=dict)
