@@ -4,10 +4,11 @@ One step (see docs/control-step.md)::
 
     faults.world              fault starts and ends (events); the plant faults change the world
     plant.measure_flat        the true measurement (plant_interface.PlantInterface)
-    sensors, faults.sense     what the controller sees (noise, delay, sensor faults); the reference at t
+    sensors, faults.sense     what the controller sees (noise, delay, the hardware's sensors, sensor faults); the
+                              reference at t
     reduction.evaluate        the nominal reduced dynamics at the sensed state
     controller.compute        tau (4,) N m
-    faults.actuate            what the plant receives (actuator faults)
+    faults.actuate, hardware  what the plant receives (actuator faults, the hardware's motors)
     disturbance, actuate      the base force; tau clipped to the actuators' ranges
     row                       one row into the chunk (chunks.ChunkBuffer), flags for the guards
     guards.update             events and timeouts (guards.Guards)
