@@ -245,13 +245,11 @@ class ClosedLoop:
         fx = None
         if faults:
             fx = FaultSchedule(faults, plant=plant, dt=dt, actuators=dims.tau_names, seed=seed, law=controller)
-        # the motors, encoders and force sensor (``hardware``); None with every model at its default
+        # the motors, encoders and force sensor (``hardware``), started below; with every model at its default none
         hardware = a["hardware"]
-        hw = None
-        if hardware is not None and not hardware.is_ideal:
-            hw = hardware.start(plant=plant, dims=dims, dt=dt, seed=seed, qd_offset=mo["qd"])
-        self._hw = hw
-        ideal = sens.model.is_ideal and not (fx is not None and fx.senses) and not (hw is not None and hw.senses)
+        hw_on = hardware is not None and not hardware.is_ideal
+        self._hw = None
+        ideal = sens.model.is_ideal and not (fx is not None and fx.senses) and not (hw_on and hardware.senses)
         # ideal sensors: the controller reads the measurement itself
         seen = true_m if ideal else Measurement(q=np.zeros(nq), qd=np.zeros(nq), wheel_normal=np.zeros(nf))
         xo, x_size = offsets(input_fields(dims))
@@ -287,6 +285,8 @@ class ClosedLoop:
         self._t0, self._c0 = time.perf_counter(), time.process_time()  # CPU of every thread (a recorder's too)
         self._state = _RUNNING
         try:
+            if hw_on:  # (inside: an exception from here on ends the run, finish() giving the plant's model back)
+                self._hw = hardware.start(plant=plant, dims=dims, dt=dt, seed=seed, qd_offset=mo["qd"])
             for msg in a["warnings"]:
                 emit(Event(plant.time, 0, "warning", msg))
             if law_error is not None:  # its reset failed: the run ends before its first step
