@@ -5,6 +5,7 @@ every model at its default (or written as its default) running bit for bit as wi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -14,6 +15,7 @@ import pytest
 from helpers import REPO
 
 from mobman_mj import scenario as scn
+from mobman_mj.errors import InvalidParameterError
 from mobman_mj.hardware import Hardware, MotorSpec
 from mobman_mj.hardware.config import EncoderSpec, ForceSensorSpec
 from mobman_mj.hardware.encoder import Encoders
@@ -180,12 +182,42 @@ def test_dc_motor_stall_torque_is_kt_v_over_r_through_the_gear():
     assert motors.limited
 
 
-def test_dc_motor_rotor_inertia_is_the_joints_armature_and_restored():
+def test_dc_motor_that_rings_on_its_joint_is_refused():
+    """Without its rotor the bare hinge (2.5e-4 kg m^2) gives the back-EMF loop a gain of 2: driven, its speed
+    alternates between 0 and twice the no-load speed instead of settling; the check refuses it, and passes the
+    hinge with its rotor."""
+    bare = dataclasses.replace(MOTOR, rotor_inertia_kgm2=0.0)
     m = mujoco.MjModel.from_xml_string(ONE_JOINT.format(limit=""))
+    d = mujoco.MjData(m)
+    motors = Motors([bare], float(m.opt.timestep))
+    speeds = []
+    for _ in range(200):
+        d.ctrl[0] = motors.actuate(np.array([100.0]), np.array([d.qvel[0]]))[0]
+        mujoco.mj_step(m, d)
+        speeds.append(float(d.qvel[0]))
+    assert max(speeds[-20:]) - min(speeds[-20:]) > bare.no_load_speed_rad_s  # it rings
+    with pytest.raises(InvalidParameterError, match=r"actuators\.j"):
+        motors.check_timestep(["j"], m.dof_M0)
+    apply_to_model(m, [0], [MOTOR])
+    Motors([MOTOR], float(m.opt.timestep)).check_timestep(["j"], m.dof_M0)
+
+
+def _inertia(m: mujoco.MjModel) -> float:
+    """The joint's inertia as MuJoCo's dynamics see it: torque over the acceleration it gives (kg m^2)."""
+    d = mujoco.MjData(m)
+    d.ctrl[0] = 1.0
+    mujoco.mj_forward(m, d)
+    return 1.0 / float(d.qacc[0])
+
+
+def test_dc_motor_rotor_inertia_is_in_the_joints_dynamics_and_restored():
+    """The rotor's G^2 J adds to the inertia the dynamics see (not only to the model's field), and goes away."""
+    m = mujoco.MjModel.from_xml_string(ONE_JOINT.format(limit=""))
+    link = _inertia(m)
     before = apply_to_model(m, [0], [MOTOR])
-    assert m.dof_armature[0] == pytest.approx(MOTOR.gear_ratio**2 * MOTOR.rotor_inertia_kgm2)
+    assert _inertia(m) - link == pytest.approx(MOTOR.gear_ratio**2 * MOTOR.rotor_inertia_kgm2, rel=1e-9)
     restore(m, [0], before)
-    assert m.dof_armature[0] == 0.0
+    assert _inertia(m) == link
 
 
 # --- the closed loop -----------------------------------------------------------------------------------------------

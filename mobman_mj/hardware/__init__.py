@@ -71,6 +71,11 @@ class HardwareRun:
                 raise InvalidParameterError("actuators.model", "dc_motor", f"needs a MuJoCo plant, not {type(plant)}")
             dofs = joint_dofs(model, actuators)
             self._model_edit = (model, dofs, apply_to_model(model, dofs, specs))
+            try:
+                self.motors.check_timestep(joints, model.dof_M0[list(dofs)])
+            except InvalidParameterError:
+                self.close()
+                raise
         j0 = FIRST_JOINT_COORDINATE
         self._qd = np.arange(qd_offset + j0, qd_offset + j0 + dims.ntau)  # the joints' true rates in mb
         self._qd_joint = np.zeros(dims.ntau)

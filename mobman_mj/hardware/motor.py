@@ -19,6 +19,10 @@ rotor's inertia seen through the gear, G^2 J, is the joint's ``dof_armature``, a
 Coulomb friction are its ``dof_damping`` and ``dof_frictionloss`` (``apply_to_model``), in the plant only: the
 nominal model does not know them.
 
+The speed in the supply's limit is the step's start's (the loop's measurement), so the limit is a discrete loop of
+gain dt (G k_t)^2 / (R J) on a joint of inertia J (its armature included): it rings at 1 and oscillates beyond 2.
+``Motors.check_timestep`` refuses a motor whose joint is that light for the timestep.
+
 The arithmetic is plain scalar Python (IEEE doubles, ``math.exp`` once at the start): the same bits on every CPU.
 """
 
@@ -27,8 +31,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import mujoco
 import numpy as np
 
+from mobman_mj.errors import InvalidParameterError
 from mobman_mj.hardware.config import MotorSpec
 
 
@@ -41,6 +47,7 @@ class Motors:
         self.specs = tuple(motors)
         self.dc = tuple(i for i, m in enumerate(self.specs) if not m.is_ideal)
         n = len(self.specs)
+        self.dt = dt
         self.current = [0.0] * n  # A, the motors' currents
         self.out = np.zeros(n)
         self.limited = False  # whether a current or voltage limit held the last step's current
@@ -52,6 +59,19 @@ class Motors:
             imax = m.current_limit_a if m.current_limit_a > 0 else math.inf
             gk = m.gear_ratio * m.torque_constant_nm_per_a
             self._p[i] = (a, imax, gk, m.resistance_ohm, m.supply_v)
+
+    def check_timestep(self, joints, inertia) -> None:
+        """``InvalidParameterError`` naming ``actuators.<joint>`` for a dc_motor whose back-EMF loop
+        dt (G k_t)^2 / (R J) is 1 or more on its joint of inertia ``inertia[i]`` (kg m^2, the mass matrix's
+        diagonal at the start, armature included: ``dof_M0``)."""
+        for i in self.dc:
+            _, _, gk, R, _ = self._p[i]
+            g = self.dt * gk * gk / (R * float(inertia[i]))
+            if g >= 1.0:
+                raise InvalidParameterError(
+                    f"actuators.{joints[i]}", self.specs[i].model, f"its back-EMF loop dt (G k_t)^2 / (R J) = {g:.3g}"
+                    f" on a joint of {float(inertia[i]):.3g} kg m^2 rings at this timestep ({self.dt:g} s): needs < 1"
+                    " (a smaller timestep_s, a larger rotor_inertia_kgm2 or resistance)")  # fmt: skip
 
     def reset(self) -> None:
         self.current = [0.0] * len(self.specs)
@@ -103,7 +123,8 @@ def joint_dofs(model, actuators: Sequence[int]) -> tuple[int, ...]:
 def apply_to_model(model, dofs: Sequence[int], motors: Sequence[MotorSpec]) -> dict[str, np.ndarray]:
     """Add the motors' rotor inertia and friction (``model_edits``) to the MjModel ``model`` at the dofs ``dofs``
     (one per motor); returns the values these dofs had, for ``restore`` (a model reused by the next run of a sweep
-    gets them back). An ideal motor's dof is not touched."""
+    gets them back). An ideal motor's dof is not touched. MuJoCo keeps the mass matrix's armature among its derived
+    constants (``dof_M0``): they are recomputed (``mj_setConst``, in a scratch MjData, as the plant's own edits do)."""
     idx = np.asarray(dofs, dtype=np.int64)
     before = {name: getattr(model, name)[idx].copy() for name in ("dof_armature", "dof_damping", "dof_frictionloss")}
     for name, add in model_edits(motors).items():
@@ -111,11 +132,13 @@ def apply_to_model(model, dofs: Sequence[int], motors: Sequence[MotorSpec]) -> d
         for d, v in zip(dofs, add, strict=True):
             if v != 0.0:
                 arr[d] += v
+    mujoco.mj_setConst(model, mujoco.MjData(model))
     return before
 
 
 def restore(model, dofs: Sequence[int], before: dict[str, np.ndarray]) -> None:
-    """Put back what ``apply_to_model`` returned."""
+    """Put back what ``apply_to_model`` returned (and the derived constants)."""
     idx = np.asarray(dofs, dtype=np.int64)
     for name, values in before.items():
         getattr(model, name)[idx] = values
+    mujoco.mj_setConst(model, mujoco.MjData(model))
