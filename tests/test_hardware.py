@@ -331,3 +331,27 @@ def test_every_robot_runs_its_hardware_and_gets_its_model_back(robot):
 def test_hardware_defaults_are_ideal():
     assert Hardware().is_ideal and scn.resolve("paper").hardware.is_ideal
     assert EncoderSpec().is_ideal and ForceSensorSpec().is_ideal and MotorSpec().is_ideal
+
+
+@pytest.mark.parametrize(
+    ("sets", "field"),
+    [
+        ({"actuators.model": "servo"}, "actuators.model"),
+        ({"actuators.supply_v": 24.0}, "actuators.supply_v"),  # a dc_motor's key on an ideal motor
+        ({"actuators.model": "dc_motor"}, "actuators.torque_constant_nm_per_a"),
+        ({"actuators.elbow.model": "dc_motor"}, "actuators.elbow"),
+        ({"actuators.theta1.gear": 3.0}, "actuators.theta1.gear"),
+        ({"sensors.force.cutoff_hz": 500.0}, "sensors.force.cutoff_hz"),  # Nyquist at 1 ms
+        ({"sensors.force.order": 3, "sensors.force.cutoff_hz": 10.0}, "sensors.force.order"),
+        ({"sensors.force.delay_s": -0.001}, "sensors.force.delay_s"),
+        ({"sensors.encoder.counts_per_rev": 1024, "sensors.encoder.cutoff_hz": 5.0}, "sensors.encoder.cutoff_hz"),
+        ({"sensors.encoder.per_joint": {"elbow": 100}}, "sensors.encoder.per_joint.elbow"),
+        ({"sensors.encoder.velocity": "kalman"}, "sensors.encoder.velocity"),
+        ({"plant.engine": "ideal", "actuators.model": "dc_motor", "actuators.torque_constant_nm_per_a": 0.1,
+          "actuators.resistance_ohm": 1.0, "actuators.supply_v": 24.0}, "actuators.model"),
+    ],
+)  # fmt: skip
+def test_a_bad_hardware_key_is_refused_naming_it(sets, field):
+    with pytest.raises(scn.ScenarioError) as err:
+        apply_to(scn.resolve("paper"), sets)
+    assert err.value.field == field, str(err.value)
