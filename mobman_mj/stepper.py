@@ -34,6 +34,7 @@ from mobman_mj.errors import InvalidParameterError, LoopStateError, MobmanError,
 from mobman_mj.faults.base import Fault
 from mobman_mj.faults.schedule import FaultSchedule
 from mobman_mj.guards import Event, Guards
+from mobman_mj.hardware import Hardware
 from mobman_mj.layout import offsets
 from mobman_mj.limits import MAX_STEPS
 from mobman_mj.loop import (
@@ -156,6 +157,7 @@ class ClosedLoop:
         faults: Sequence[Fault] | None = None,
         stop: StopRequest | None = None,
         warnings: Sequence[str] = (),
+        hardware: Hardware | None = None,
     ):
         dims = reduction.dims
         q0, qd0 = check_arguments(duration_s, decimation, lost_contact_timeout_s, chunk_rows, q0, qd0, dims.nq)
@@ -169,7 +171,7 @@ class ClosedLoop:
             disturbance=disturbance, sensors=sensors, seed=seed, decimation=decimation,
             lost_contact_timeout_s=lost_contact_timeout_s, events_at=events_at, progress=progress,
             sinks=tuple(sinks), keep_rows=keep_rows, chunk_rows=chunk_rows, saturation_hold_s=saturation_hold_s,
-            faults=faults, warnings=tuple(warnings),
+            faults=faults, warnings=tuple(warnings), hardware=hardware,
         )  # fmt: skip
         self.stop = stop if stop is not None else StopRequest()
         self._state = _NEW
@@ -248,7 +250,11 @@ class ClosedLoop:
         fx = None
         if faults:
             fx = FaultSchedule(faults, plant=plant, dt=dt, actuators=dims.tau_names, seed=seed, law=controller)
-        ideal = sens.model.is_ideal and not (fx is not None and fx.senses)
+        # the motors, encoders and force sensor (``hardware``), started below; with every model at its default none
+        hardware = a["hardware"]
+        hw_on = hardware is not None and not hardware.is_ideal
+        self._hw = None
+        ideal = sens.model.is_ideal and not (fx is not None and fx.senses) and not (hw_on and hardware.senses)
         # ideal sensors: the controller reads the measurement itself
         seen = true_m if ideal else Measurement(q=np.zeros(nq), qd=np.zeros(nq), wheel_normal=np.zeros(nf))
         xo, x_size = offsets(input_fields(dims))
@@ -276,6 +282,9 @@ class ClosedLoop:
         )  # fmt: skip
         self._which = (plant, a["events_at"], fx, decimation, refp, ideal, emit, mj_warnings)  # what ``step`` reads
         self._traj, self._chunks, self._fx, self._lx, self._zq = traj, chunks, fx, lx, zq
+        # the sensors' output of every coordinate (``chunks.columns``: q_measured, qd_measured), beside the truth
+        oq, oqd = chunks.layout["q_measured"][0], chunks.layout["qd_measured"][0]
+        self._measured = (seen, oq, oq + nq, oqd, oqd + nq)
         self._law_error = law_error
 
         chunks.begin(dt)
@@ -285,6 +294,8 @@ class ClosedLoop:
         self._t0, self._c0 = time.perf_counter(), time.process_time()  # CPU of every thread (a recorder's too)
         self._state = _RUNNING
         try:
+            if hw_on:  # (inside: an exception from here on ends the run, finish() giving the plant's model back)
+                self._hw = hardware.start(plant=plant, dims=dims, dt=dt, seed=seed, qd_offset=mo["qd"])
             for msg in a["warnings"]:
                 emit(Event(plant.time, 0, "warning", msg))
             if law_error is not None:  # its reset failed: the run ends before its first step
@@ -324,6 +335,7 @@ class ClosedLoop:
                 raise InvalidParameterError("residual", residual, f"must be {tau_cmd.shape[0]} torques (N m)")
         plant, events_at, fx, decimation, refp, ideal, emit, mj_warnings = self._which
         tau, law_error, why = self._tau, None, None
+        hw = self._hw
         k0 = self._k
         end = min(k0 + n, self.total_steps)
         k, t = k0, plant.time
@@ -331,7 +343,7 @@ class ClosedLoop:
         # ideal sensors, no mid-run events, no residual, control at every step); its bits are the full loop's
         # (tests/test_stepper.py compares them)
         lean = LEAN_LOOP and fx is None and ideal and events_at is None and res is None
-        lean = lean and decimation == 1 and refp.shape[0] > 0
+        lean = lean and decimation == 1 and refp.shape[0] > 0 and hw is None
         try:
             with mj_warnings:
                 if lean:
@@ -365,6 +377,8 @@ class ClosedLoop:
         ) = self._bound  # fmt: skip
         measure_flat, actuate, advance = plant.measure_flat, plant.actuate, plant.advance
         q_seen, zeta_dot, wheel_normal, item = seen.q, inp.zeta_dot, true_m.wheel_normal, x.item
+        qd_seen = seen.qd
+        _, oq0, oq1, oqd0, oqd1 = self._measured
         dist_given = dp[0] == DIST_GIVEN
         k, t = k0, plant.time
         for k in range(k0, end):
@@ -388,6 +402,9 @@ class ClosedLoop:
                 return k, t, tau, f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s", None
             clipped = actuate(tau, force)
             flags = write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports, lx)
+            row = F[chunks.j]  # ideal sensors: what the law read is the truth
+            row[oq0:oq1] = q_seen
+            row[oqd0:oqd1] = qd_seen
             if flags or not guards.quiet:
                 events, tripped = guards.update(t, k, flags, wheel_normal)
                 for ev in events:
@@ -411,7 +428,8 @@ class ClosedLoop:
             m_sensed, m_inc, m_tilt, m_slip, zq, X_LAM, X_LAMD, evaluate, compute, dp, disturbance, f_dist, force,
             controller, tau_applied, qpos, F, rep, reports, chunks, guards, emit, mj_warnings,
         ) = self._bound  # fmt: skip
-        tau_cmd = self._tau_cmd
+        tau_cmd, hw = self._tau_cmd, self._hw
+        _, oq0, oq1, oqd0, oqd1 = self._measured
         k, t = k0, plant.time
         for k in range(k0, end):
             t = plant.time
@@ -434,6 +452,8 @@ class ClosedLoop:
                 true_m.lambda_h, true_m.in_contact = float(mb[m_sensed]), bool(mb[m_inc])
                 true_m.tilt, true_m.slip = float(mb[m_tilt]), float(mb[m_slip])
                 sens.sense(true_m, seen)
+                if hw is not None and hw.senses:
+                    hw.sense(k, t, seen)
                 if fx is not None and (msg := fx.sense(t, seen)):
                     return k, t, tau, msg, None
                 if control:
@@ -458,8 +478,14 @@ class ClosedLoop:
                 why = f"non-finite torque {cmd.tolist()} from {controller.name}{plus} at t = {t:.4f} s"
                 return k, t, tau, why, None
             tau_plant = cmd if fx is None else fx.actuate(t, cmd)  # the actuator faults
-            clipped = plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
+            if hw is not None:  # the motors (``hardware.motor``)
+                tau_plant = hw.actuate(tau_plant, mb)
+            clipped = (plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
+                       or (hw is not None and hw.limited))  # fmt: skip
             flags = write_row(F, chunks.j, t, mb, x, cmd, tau_applied, clipped, rep, qpos, reports, lx)
+            row = F[chunks.j]  # the sensors' output beside the truth
+            row[oq0:oq1] = seen.q
+            row[oqd0:oqd1] = seen.qd
             # events and guards (nothing to do while all is quiet: nothing clipped, in contact, wheels down)
             if flags or not guards.quiet:
                 events, tripped = guards.update(t, k, flags, true_m.wheel_normal)
@@ -526,6 +552,8 @@ class ClosedLoop:
         finally:
             if self._fx is not None:
                 self._fx.close()
+            if self._hw is not None:
+                self._hw.close()
             self._chunks.end(self._status, self._reason)
             # the sinks' last writes and ends (a recorder's final send) are part of the run's cost
             traj.wall_s = time.perf_counter() - self._t0
