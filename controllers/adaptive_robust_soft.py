@@ -116,6 +116,9 @@ class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
     startup_force_fraction: float = gain(0.25, unit="1", minimum=0.0, maximum=1.0,
                                          doc="the force set-point's ramp starts at max(lambda(t0), this x "
                                          "lambda_ref(t0)): a start out of contact still presses")  # fmt: skip
+    force_error_max: float = gain(1.0, unit="1", minimum=0.0, doc="the force error e_lambda the force loop acts on "
+                                  "and integrates is clipped to +-(this x the set-point): an impact's spike or a "
+                                  "bounce's does not wind the integral up into pulling the tip off (0: off)")  # fmt: skip
     velocity_filter_s: float = gain(0.005, unit="s", minimum=0.0, doc="time constant of the first-order low-pass "
                                     "on zeta' in r, Psi_r and the adaptation (0: off)")  # fmt: skip
 
@@ -169,6 +172,7 @@ class AdaptiveRobustSoft(AdaptiveRobust):
         "robust_gain_max",
         "velocity_filter_s",
         "startup_force_fraction",
+        "force_error_max",
     )
 
     def __init__(self, gains=None, **overrides):
@@ -192,6 +196,7 @@ PF_TS = AdaptiveRobustSoft.param_index("startup_s")
 PF_KMAX = AdaptiveRobustSoft.param_index("robust_gain_max")
 PF_VF = AdaptiveRobustSoft.param_index("velocity_filter_s")
 PF_FF0 = AdaptiveRobustSoft.param_index("startup_force_fraction")
+PF_EMAX = AdaptiveRobustSoft.param_index("force_error_max")
 # the inherited parameters sit at the same indices as in adaptive_robust (its param_names come first)
 assert (PF_GAMMA, PF_FF, PF_METRIC) == tuple(AdaptiveRobustSoft.param_index(n)
                                              for n in ("gamma", "feedforward", "inertia_metric"))  # fmt: skip
@@ -252,4 +257,12 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
     for i in range(N_ESTIMATES):
         pp = psi[i] * psi[i]
         w[i] = pp / (nr * psi[i] + max(delta, N_ESTIMATES * c[i] * pp / kmax))
-    k_robust_and_adapt(dt, lam, lams, zs2, redw, ro, p, s, ix, w, Mr, nr, delta, omega)
+    # the force error the loop sees, clipped to +-force_error_max x the set-point
+    emax = p[ix[PF_EMAX]] * lams
+    lamc = lam
+    if emax > 0.0:
+        if lam - lams > emax:
+            lamc = lams + emax
+        elif lam - lams < -emax:
+            lamc = lams - emax
+    k_robust_and_adapt(dt, lamc, lams, zs2, redw, ro, p, s, ix, w, Mr, nr, delta, omega)

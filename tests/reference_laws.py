@@ -229,7 +229,14 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
             red = inp.red
             LTua += mv(red.ML, self.zeta_r_ddot) + mv(red.CL, self.zeta_r_dot) + red.GL
         # the force loop against the ramped set-point (force_feedback with lambda_ref -> lambda_s)
-        e_l = inp.lambda_h - self.lambda_s
+        self.lambda_c = inp.lambda_h  # the sensed force, its error clipped to +-force_error_max x the set-point
+        emax = g.force_error_max * self.lambda_s
+        if emax > 0.0:
+            if inp.lambda_h - self.lambda_s > emax:
+                self.lambda_c = self.lambda_s + emax
+            elif inp.lambda_h - self.lambda_s < -emax:
+                self.lambda_c = self.lambda_s - emax
+        e_l = self.lambda_c - self.lambda_s
         ub = self.lambda_s - g.K_f * e_l - g.K_fi * self.int_e_lambda
         if g.compensate_bias:
             red = inp.red
@@ -255,7 +262,7 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
         d = self.diag
         d.r[:] = self.r
         d.e[:] = self.e
-        d.e_lambda = inp.lambda_h - self.lambda_s
+        d.e_lambda = self.lambda_c - self.lambda_s
         d.LTua[:] = LTua
         d.u_b = ub
         self.int_r += inp.dt * self.r
