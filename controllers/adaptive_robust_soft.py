@@ -89,7 +89,9 @@ from mobman_mj.controllers.adaptive_robust import (
 from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlusGains
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
+    PF_KFI,
     SF_CHAT,
+    SF_INT_EL,
     SF_PSI,
     SF_R,
     SF_W,
@@ -105,7 +107,7 @@ from mobman_mj.reduction import field_vec
 
 @dataclass(frozen=True)
 class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
-    K_zeta: float | tuple[float, ...] = gain(3.0, per_coordinate=True, unit="1/s", minimum=0.0, strict=True,
+    K_zeta: float | tuple[float, ...] = gain(4.0, per_coordinate=True, unit="1/s", minimum=0.0, strict=True,
                                              doc="zeta_r' = zeta_s' - K_zeta e")  # fmt: skip
     startup_s: float = gain(1.0, unit="s", minimum=0.0, doc="the soft start: the internal reference and the force "
                             "set-point blend from the measured state into the reference over this time "
@@ -116,9 +118,15 @@ class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
     startup_force_fraction: float = gain(0.25, unit="1", minimum=0.0, maximum=1.0,
                                          doc="the force set-point's ramp starts at max(lambda(t0), this x "
                                          "lambda_ref(t0)): a start out of contact still presses")  # fmt: skip
-    force_error_max: float = gain(1.0, unit="1", minimum=0.0, doc="the force error e_lambda the force loop acts on "
-                                  "and integrates is clipped to +-(this x the set-point): an impact's spike or a "
-                                  "bounce's does not wind the integral up into pulling the tip off (0: off)")  # fmt: skip
+    force_error_max: float = gain(1.0, unit="1", minimum=0.0,
+                                  doc="the force error the force loop acts on and integrates is clipped to "
+                                  "+-(this x the set-point): an impact's spike does not wind the integral up into "
+                                  "pulling the tip off (0: off)")  # fmt: skip
+    force_filter_s: float = gain(0.01, unit="s", minimum=0.0, doc="time constant of the first-order low-pass on "
+                                 "the clipped sensed force the force loop acts on (0: off)")  # fmt: skip
+    force_integral_max: float = gain(1.0, unit="1", minimum=0.0,
+                                     doc="anti-windup: the force loop's integral term K_fi int(e_lambda) is "
+                                     "clamped to +-(this x the set-point) (0: off)")  # fmt: skip
     velocity_filter_s: float = gain(0.005, unit="s", minimum=0.0, doc="time constant of the first-order low-pass "
                                     "on zeta' in r, Psi_r and the adaptation (0: off)")  # fmt: skip
 
@@ -129,12 +137,13 @@ def own_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
     whether the start was taken (1.0 once the first step ran)."""
     nz = dims.nz
     return (("p0", nz), ("v0", nz), ("a0", nz), ("zf", nz), ("zs", nz), ("zs1", nz), ("zs2", nz), ("lam0", 1),
-            ("t0", 1), ("started", 1))  # fmt: skip
+            ("lamf", 1), ("t0", 1), ("started", 1))  # fmt: skip
 
 
 OWN_NAMES = tuple(name for name, _ in own_fields(TWO_LINK))
 OF_P0, OF_V0, OF_A0, OF_ZF, OF_ZS, OF_ZS1, OF_ZS2, OF_LAM0, OF_T0, OF_STARTED = (
-    OWN_NAMES.index(n) for n in ("p0", "v0", "a0", "zf", "zs", "zs1", "zs2", "lam0", "t0", "started"))  # fmt: skip
+    OWN_NAMES.index(n) for n in ("p0", "v0", "a0", "zf", "zs", "zs1", "zs2", "lam0", "t0", "started"))
+OF_LAMF = OWN_NAMES.index("lamf")  # fmt: skip
 
 
 @numba.njit(cache=True)
@@ -173,6 +182,8 @@ class AdaptiveRobustSoft(AdaptiveRobust):
         "velocity_filter_s",
         "startup_force_fraction",
         "force_error_max",
+        "force_filter_s",
+        "force_integral_max",
     )
 
     def __init__(self, gains=None, **overrides):
@@ -197,6 +208,8 @@ PF_KMAX = AdaptiveRobustSoft.param_index("robust_gain_max")
 PF_VF = AdaptiveRobustSoft.param_index("velocity_filter_s")
 PF_FF0 = AdaptiveRobustSoft.param_index("startup_force_fraction")
 PF_EMAX = AdaptiveRobustSoft.param_index("force_error_max")
+PF_FFL = AdaptiveRobustSoft.param_index("force_filter_s")
+PF_IMAX = AdaptiveRobustSoft.param_index("force_integral_max")
 # the inherited parameters sit at the same indices as in adaptive_robust (its param_names come first)
 assert (PF_GAMMA, PF_FF, PF_METRIC) == tuple(AdaptiveRobustSoft.param_index(n)
                                              for n in ("gamma", "feedforward", "inertia_metric"))  # fmt: skip
@@ -207,7 +220,8 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
     nz = zeta.shape[0]
     op0, ov0, oa0, ozf = oix[OF_P0], oix[OF_V0], oix[OF_A0], oix[OF_ZF]
     ozs, ozs1, ozs2 = oix[OF_ZS], oix[OF_ZS1], oix[OF_ZS2]
-    if own[oix[OF_STARTED]] == 0.0:  # the first step: the soft start's state (p0, v0, a0, lambda(t0), t0)
+    first = own[oix[OF_STARTED]] == 0.0
+    if first:  # the first step: the soft start's state (p0, v0, a0, lambda(t0), t0)
         for i in range(nz):
             own[op0 + i] = zeta[i] - zd[i]
             own[ov0 + i] = zetad[i] - zd1[i]
@@ -265,4 +279,20 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
             lamc = lams + emax
         elif lam - lams < -emax:
             lamc = lams - emax
+    # the force's low-pass (from the first step's clipped force)
+    tf = p[ix[PF_FFL]]
+    olf = oix[OF_LAMF]
+    if first or tf <= 0.0:
+        own[olf] = lamc
+    else:
+        own[olf] = own[olf] + dt / (tf + dt) * (lamc - own[olf])
+    lamc = own[olf]
+    oint = ix[SF_INT_EL]
     k_robust_and_adapt(dt, lamc, lams, zs2, redw, ro, p, s, ix, w, Mr, nr, delta, omega)
+    imax = p[ix[PF_IMAX]] * lams
+    kfi = p[ix[PF_KFI]]
+    if imax > 0.0 and kfi > 0.0:
+        if kfi * s[oint] > imax:
+            s[oint] = imax / kfi
+        elif kfi * s[oint] < -imax:
+            s[oint] = -imax / kfi

@@ -175,11 +175,13 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
         super().__init__(gains, **overrides)
         self._start = None
         self.zf = None
+        self.lambda_f = None
 
     def reset(self):
         super().reset()
         self._start = None  # (p0, v0, a0, lambda(t0), t0), taken at the first step
         self.zf = None
+        self.lambda_f = None  # the filtered clipped force
 
     def signals(self, inp):
         g, nz = self.gains, self.dims.nz
@@ -236,6 +238,11 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
                 self.lambda_c = self.lambda_s + emax
             elif inp.lambda_h - self.lambda_s < -emax:
                 self.lambda_c = self.lambda_s - emax
+        if self.lambda_f is None or g.force_filter_s <= 0.0:  # the force's low-pass, from the first step's force
+            self.lambda_f = self.lambda_c
+        else:
+            self.lambda_f = self.lambda_f + inp.dt / (g.force_filter_s + inp.dt) * (self.lambda_c - self.lambda_f)
+        self.lambda_c = self.lambda_f
         e_l = self.lambda_c - self.lambda_s
         ub = self.lambda_s - g.K_f * e_l - g.K_fi * self.int_e_lambda
         if g.compensate_bias:
@@ -267,6 +274,13 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
         d.u_b = ub
         self.int_r += inp.dt * self.r
         self.int_e_lambda += inp.dt * d.e_lambda
+        # anti-windup: K_fi int(e_lambda) within +-force_integral_max x the set-point
+        imax, kfi = self.gains.force_integral_max * self.lambda_s, self.gains.K_fi
+        if imax > 0.0 and kfi > 0.0:
+            if kfi * self.int_e_lambda > imax:
+                self.int_e_lambda = imax / kfi
+            elif kfi * self.int_e_lambda < -imax:
+                self.int_e_lambda = -imax / kfi
         return self.tau
 
 

@@ -180,9 +180,13 @@ VARIANTS = [
     ("adaptive_robust_plus", {"inertia_metric": True, "K_p": "ramp", "K_i": "ramp"}),
     # the soft start reaches past the 30 steps (t up to 1.45 s) and ends inside them; the filter off; the gain
     # bound tight (the per-estimate boundary layers active); the printed force feed-forward; the metric
-    ("adaptive_robust_soft", {"startup_s": 2.0, "velocity_filter_s": 0.0, "robust_gain_max": 1.0}),
+    ("adaptive_robust_soft", {"startup_s": 2.0, "velocity_filter_s": 0.0, "robust_gain_max": 1.0,
+                              "force_filter_s": 0.0}),
     ("adaptive_robust_soft", {"startup_s": 0.5, "compensate_bias": False, "inertia_metric": True, "K_i": "ramp"}),
     ("adaptive_robust_soft", {"startup_s": 0.0, "velocity_filter_s": 0.02, "K_zeta": "ramp"}),
+    # the force error clipped on both sides (|e_lambda| up to 2 N against a 0.5 N band), the force's integral
+    # clamped (at +-0.01 N of K_fi int(e_lambda))
+    ("adaptive_robust_soft", {"force_error_max": 0.05, "force_integral_max": 0.001, "startup_s": 0.3}),
 ]
 #: the robots the kernels are checked on: the seed's, with its nominal model's reduction or random numbers, and
 #: a 7-joint arm with random numbers (``reference_laws.random_reduced``)

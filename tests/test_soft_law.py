@@ -36,10 +36,10 @@ def test_the_soft_start_begins_at_the_measured_state(dims):
 
 
 def test_after_the_soft_start_the_signals_are_the_references():
-    """Once t - t0 >= startup_s (and with the filter off) the law's signals are plus's: e = zeta - zeta_ref,
+    """Once t - t0 >= startup_s (and with the filters off) the law's signals are plus's: e = zeta - zeta_ref,
     r = e' + K_zeta e, and e_lambda = lambda_h - lambda_ref."""
     dims = SEVEN
-    soft = controllers.make(SOFT, dims=dims, startup_s=0.5, velocity_filter_s=0.0)
+    soft = controllers.make(SOFT, dims=dims, startup_s=0.5, velocity_filter_s=0.0, force_filter_s=0.0)
     plus = controllers.make("adaptive_robust_plus", dims=dims, K_zeta=soft.gains.K_zeta)
     rng = np.random.default_rng(4)
     soft.compute(random_input(dims, rng, t=0.0))  # t0 = 0
@@ -130,3 +130,26 @@ def test_the_lyapunov_identity_holds_to_order_dt(startup_s):
     assert total > 0.5  # the estimates' leakage and the tracking dissipate a real amount
     assert r1 / total < 0.02, (r1, total)
     assert 1.6 < r1 / r2 < 2.4, (r1, r2)
+
+
+@pytest.mark.parametrize("spike", [25.0, 900.0])
+def test_the_force_loop_sees_the_error_clipped_to_its_band(spike):
+    """A sensed force above lambda_s (1 + force_error_max) gives the torques, u_b and e_lambda of a force exactly
+    at that bound: an impact's spike (fault_step's edge: 900 N) winds the force integral no further than the
+    band's edge. With the band off the two differ."""
+    dims = controllers.AdaptiveRobustSoft().dims
+    rng = np.random.default_rng(7)
+    inp = random_input(dims, rng, t=0.3)
+    inp.lambda_ref = 10.0
+    taus, reports = {}, {}
+    for band in (1.0, 0.0):
+        for lam in (spike, 20.0):
+            law = controllers.make(SOFT, dims=dims, startup_s=0.0, force_error_max=band)
+            inp.lambda_h = lam
+            for _ in range(3):  # the integral of e_lambda enters from the second step on
+                tau = law.compute(inp).copy()
+            taus[band, lam], reports[band, lam] = tau, (law.diag.e_lambda, law.diag.u_b, law.int_e_lambda)
+    np.testing.assert_array_equal(taus[1.0, spike], taus[1.0, 20.0])
+    assert reports[1.0, spike] == reports[1.0, 20.0]
+    assert reports[1.0, spike][0] == 10.0  # e_lambda at the band's edge, force_error_max x lambda_ref
+    assert not np.array_equal(taus[0.0, spike], taus[0.0, 20.0])
