@@ -2,7 +2,7 @@
 bounded gain and filtered rates.
 
 ``adaptive_robust_plus`` (nominal feed-forward Phi^ of (26), delta/omega floors, force-bias compensation, an
-integral of e_lambda) with three changes, each chosen by measurement (the numbers below, and the `survival`
+integral of e_lambda) with four changes, each chosen by measurement (the numbers below, and the `survival`
 sweep's, in the README):
 
 1. **Soft start.** The law tracks an internal reference ``zeta_s = zeta_ref + o(t)`` whose offset ``o`` starts at
@@ -31,8 +31,23 @@ sweep's, in the README):
    constant ``velocity_filter_s`` (5 ms: about 5 control steps), ``zf_{k+1} = zf_k + dt / (tau + dt)
    (zeta'_k - zf_k)``: differentiated quantised angles otherwise drive the robust term at the plant's rate.
 
-Gains (measured on the seed's robot; one set for every scenario on it): K_zeta = 3, K_p = 20, Gamma = 25,
-``robust_gain_max`` = 1000, ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1 s.
+4. **A force loop that survives a lost or slammed contact.** The sensed force enters the force loop (its
+   proportional term and its integral, note E5) as ``lambda_c = lambda_s + sat(lambda_h - lambda_s)``, the
+   error clipped to ``+-force_error_max lambda_s``; ``K_fi int(e_lambda)`` is clamped to
+   ``+-force_integral_max lambda_s`` (anti-windup); and ``lambda_c`` passes a first-order low-pass of time
+   constant ``force_filter_s`` (``lf_{k+1} = lf_k + dt / (tau_f + dt) (lambda_c,k - lf_k)``).
+   Why: at `fault_step`'s edge the tip meets a 900 N impact for 3 ms; unclipped, the integral takes 1.3 N s
+   from it, ``u_b`` falls to about -11 N, the arm pulls the tip 1 cm off the surface and the run aborts (with the
+   clip it completes). At `wall_friction`'s start the tip bounces off the wall; each loss adds
+   ``K_fi lambda_s dt`` per step to the integral, which then slams the tip into the wall harder each time
+   (with the clamp it completes). The low-pass: `noisy`'s 1 N force noise reaches the arm's torque through
+   ``K_f``; at 10 ms the force tail RMS there falls from 0.24 to 0.064 N, the variation of theta2's torque
+   from 158 to 20 N m/s.
+
+Gains (measured on the seed's robot; one set for every scenario on it): K_zeta = 4, K_p = 20, Gamma = 25,
+``robust_gain_max`` = 1000, ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1 s, ``force_error_max`` =
+``force_integral_max`` = 1 (in units of the set-point), ``force_filter_s`` = 0.01 s. K_zeta = 4 (3 before):
+over `robustness` the tail RMS of y at the light models (scale 0.4, A = 2 N) falls from 0.0109 to 0.0088 m.
 
 **The closed loop's argument** (Theorem 3.3 of the seed, extended; notation of adaptive_robust.py). With the
 force loop decoupled by (21) and Phi^ in the motion law, (16) reads ``M_L r' + C_L r = L^T u_a - Phi^ - mu~``,
@@ -61,12 +76,18 @@ quantised angles (and the rate filter, a lag of its own) V' picks up ``r^T (K_p 
 which no Lyapunov bound here covers; what the law offers there is the bounded loop gain (``K_p + k_max`` over the
 smallest inertia sets the loop's bandwidth) and the filter, and what holds is measured (`fault_delay`,
 `fault_encoder`, the `survival` sweep), not proved. Nor does it cover a lost contact (the reduction assumes the
-constraint): `fault_step` (the tip bounces 1 cm off a 2 mm step) and `fault_slippery` (the wheels spin on a
-friction-0.15 patch and the platform chatters) still abort with this law.
+constraint), nor the force loop (decoupled by (21), it is a saturated, filtered PI on the force error, outside
+V): the clip and the clamp bound what an impact or a loss can do to ``u_b`` (``|u_b - lambda_s - bias| <=
+(K_f force_error_max + force_integral_max) lambda_s``), which is measured (`fault_step`, `fault_gap`,
+`wall_friction`), not proved. `fault_slippery` still aborts: the tip hammers the surface while the wheels
+slip, its force spikes (up to 140 N) exceed the 90 N the floor carries and lift the platform off its wheels, and a
+loss outlasts 50 ms (the force loop's clip and clamp, its gains, the adaptation's and the robust term's
+gains all measured without a change of outcome: see docs/soft-law.md).
 
 Each claim's test, in tests/test_soft_law.py: the soft start's first step (e = e' = r = 0, e_lambda = 0) and
 its end (the signals are plus's), the blend's end conditions, the gain bound ``sum_i c_i w_i <= k_max``, the
-Lyapunov identity (with and without the soft start).
+Lyapunov identity (with and without the soft start), the force error's band (a spike acts as the band's edge)
+and the force integral's clamp.
 
 Compiled; its plain NumPy reference is ``tests/reference_laws.py`` (``RefAdaptiveRobustSoft``).
 """

@@ -153,3 +153,24 @@ def test_the_force_loop_sees_the_error_clipped_to_its_band(spike):
     assert reports[1.0, spike] == reports[1.0, 20.0]
     assert reports[1.0, spike][0] == 10.0  # e_lambda at the band's edge, force_error_max x lambda_ref
     assert not np.array_equal(taus[0.0, spike], taus[0.0, 20.0])
+
+
+@pytest.mark.parametrize("lam", [0.0, 900.0])
+def test_the_force_integral_stays_in_its_band(lam):
+    """Anti-windup: however long the contact is lost (lambda_h = 0) or an impact lasts, K_fi int(e_lambda) stays
+    within +-force_integral_max x the set-point, and reaches that edge; with the clamp off it passes it."""
+    dims = controllers.AdaptiveRobustSoft().dims
+    inp = random_input(dims, np.random.default_rng(8), t=0.3)
+    inp.lambda_ref, inp.lambda_h = 10.0, lam
+    ends = {}
+    for band in (0.5, 0.0):
+        law = controllers.make(SOFT, dims=dims, startup_s=0.0, force_integral_max=band, force_error_max=1.0)
+        k_fi = law.gains.K_fi
+        worst = 0.0
+        for _ in range(200):  # 0.2 s: unclamped, K_fi int reaches 20 x 10 N x 0.2 s = 40 N
+            law.compute(inp)
+            worst = max(worst, abs(k_fi * law.int_e_lambda))
+        ends[band] = worst
+    assert ends[0.5] <= 0.5 * 10.0 * (1 + 1e-12)
+    assert ends[0.5] >= 0.5 * 10.0 * (1 - 1e-12)
+    assert ends[0.0] > 2 * 0.5 * 10.0

@@ -23,7 +23,7 @@ MAY_BE_NAN_IN = {"mujoco": set(), "ideal": {"wheel_normal"}}
 TIMING = ("timing",)
 #: runs that abort within the horizon, a finding of the law and not of the testbed (docs/soft-law.md), with the
 #: start of their reason: they must keep aborting so (else remove the entry), finite, valid and deterministic
-KNOWN_ABORTS = {("wall_friction", "adaptive_robust_soft"): "contact lost"}
+KNOWN_ABORTS: dict[tuple[str, str], str] = {}  # (wall_friction, adaptive_robust_soft) completes since its force clamp
 
 
 def _strip_timing(m: dict) -> dict:
