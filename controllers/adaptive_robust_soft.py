@@ -40,13 +40,16 @@ sweep's, in the README):
    from it, ``u_b`` falls to about -11 N, the arm pulls the tip 1 cm off the surface and the run aborts (with the
    clip it completes). At `wall_friction`'s start the tip bounces off the wall; each loss adds
    ``K_fi lambda_s dt`` per step to the integral, which then slams the tip into the wall harder each time
-   (with the clamp it completes). The low-pass: `noisy`'s 1 N force noise reaches the arm's torque through
+   (with the clamp at 1.5 x the set-point it completes, though its force error stays large: the wall's
+   friction is outside the model). The low-pass: `noisy`'s 1 N force noise reaches the arm's torque through
    ``K_f``; at 10 ms the force tail RMS there falls from 0.24 to 0.064 N, the variation of theta2's torque
    from 158 to 20 N m/s.
 
 Gains (measured on the seed's robot; one set for every scenario on it): K_zeta = 4, K_p = 20, Gamma = 25,
-``robust_gain_max`` = 1000, ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1 s, ``force_error_max`` =
-``force_integral_max`` = 1 (in units of the set-point), ``force_filter_s`` = 0.01 s. K_zeta = 4 (3 before):
+``robust_gain_max`` = 1000, ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1 s, ``force_error_max`` = 1,
+``force_integral_max`` = 1.5 (in units of the set-point), ``force_filter_s`` = 0.01 s. The clamp's 1.5: at 1
+`payload` (whose force bias the integral carries) holds its force to 3.2 N tail RMS, at 1.5 to 0.65 N, at 2 to
+0.47 N, but `wall_friction` then aborts (at 7.1 s; at 3, at 5.3 s). K_zeta = 4 (3 before):
 over `robustness` the tail RMS of y at the light models (scale 0.4, A = 2 N) falls from 0.0109 to 0.0088 m.
 
 **The closed loop's argument** (Theorem 3.3 of the seed, extended; notation of adaptive_robust.py). With the
@@ -145,7 +148,7 @@ class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
                                   "pulling the tip off (0: off)")  # fmt: skip
     force_filter_s: float = gain(0.01, unit="s", minimum=0.0, doc="time constant of the first-order low-pass on "
                                  "the clipped sensed force the force loop acts on (0: off)")  # fmt: skip
-    force_integral_max: float = gain(1.0, unit="1", minimum=0.0,
+    force_integral_max: float = gain(1.5, unit="1", minimum=0.0,
                                      doc="anti-windup: the force loop's integral term K_fi int(e_lambda) is "
                                      "clamped to +-(this x the set-point) (0: off)")  # fmt: skip
     velocity_filter_s: float = gain(0.005, unit="s", minimum=0.0, doc="time constant of the first-order low-pass "
