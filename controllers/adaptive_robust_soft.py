@@ -2,7 +2,7 @@
 bounded gain and filtered rates.
 
 ``adaptive_robust_plus`` (nominal feed-forward Phi^ of (26), delta/omega floors, force-bias compensation, an
-integral of e_lambda) with three changes, each chosen by measurement (the numbers below, and the `survival`
+integral of e_lambda) with four changes, each chosen by measurement (the numbers below, and the `survival`
 sweep's, in the README):
 
 1. **Soft start.** The law tracks an internal reference ``zeta_s = zeta_ref + o(t)`` whose offset ``o`` starts at
@@ -31,8 +31,26 @@ sweep's, in the README):
    constant ``velocity_filter_s`` (5 ms: about 5 control steps), ``zf_{k+1} = zf_k + dt / (tau + dt)
    (zeta'_k - zf_k)``: differentiated quantised angles otherwise drive the robust term at the plant's rate.
 
-Gains (measured on the seed's robot; one set for every scenario on it): K_zeta = 3, K_p = 20, Gamma = 25,
-``robust_gain_max`` = 1000, ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1 s.
+4. **A force loop that survives a lost or slammed contact.** The sensed force enters the force loop (its
+   proportional term and its integral, note E5) as ``lambda_c = lambda_s + sat(lambda_h - lambda_s)``, the
+   error clipped to ``+-force_error_max lambda_s``; ``K_fi int(e_lambda)`` is clamped to
+   ``+-force_integral_max lambda_s`` (anti-windup); and ``lambda_c`` passes a first-order low-pass of time
+   constant ``force_filter_s`` (``lf_{k+1} = lf_k + dt / (tau_f + dt) (lambda_c,k - lf_k)``).
+   Why: at `fault_step`'s edge the tip meets a 900 N impact for 3 ms; unclipped, the integral takes 1.3 N s
+   from it, ``u_b`` falls to about -11 N, the arm pulls the tip 1 cm off the surface and the run aborts (with the
+   clip it completes). At `wall_friction`'s start the tip bounces off the wall; each loss adds
+   ``K_fi lambda_s dt`` per step to the integral, which then slams the tip into the wall harder each time
+   (with the clamp at 1.5 x the set-point it completes, though its force error stays large: the wall's
+   friction is outside the model). The low-pass: `noisy`'s 1 N force noise reaches the arm's torque through
+   ``K_f``; at 10 ms the force tail RMS there falls from 0.24 to 0.064 N, the variation of theta2's torque
+   from 158 to 20 N m/s.
+
+Gains (measured on the seed's robot; one set for every scenario on it): K_zeta = 4, K_p = 20, Gamma = 25,
+``robust_gain_max`` = 1000, ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1 s, ``force_error_max`` = 1,
+``force_integral_max`` = 1.5 (in units of the set-point), ``force_filter_s`` = 0.01 s. The clamp's 1.5: at 1
+`payload` (whose force bias the integral carries) holds its force to 3.2 N tail RMS, at 1.5 to 0.65 N, at 2 to
+0.47 N, but `wall_friction` then aborts (at 7.1 s; at 3, at 5.3 s). K_zeta = 4 (3 before):
+over `robustness` the tail RMS of y at the light models (scale 0.4, A = 2 N) falls from 0.0109 to 0.0088 m.
 
 **The closed loop's argument** (Theorem 3.3 of the seed, extended; notation of adaptive_robust.py). With the
 force loop decoupled by (21) and Phi^ in the motion law, (16) reads ``M_L r' + C_L r = L^T u_a - Phi^ - mu~``,
@@ -61,12 +79,18 @@ quantised angles (and the rate filter, a lag of its own) V' picks up ``r^T (K_p 
 which no Lyapunov bound here covers; what the law offers there is the bounded loop gain (``K_p + k_max`` over the
 smallest inertia sets the loop's bandwidth) and the filter, and what holds is measured (`fault_delay`,
 `fault_encoder`, the `survival` sweep), not proved. Nor does it cover a lost contact (the reduction assumes the
-constraint): `fault_step` (the tip bounces 1 cm off a 2 mm step) and `fault_slippery` (the wheels spin on a
-friction-0.15 patch and the platform chatters) still abort with this law.
+constraint), nor the force loop (decoupled by (21), it is a saturated, filtered PI on the force error, outside
+V): the clip and the clamp bound what an impact or a loss can do to ``u_b`` (``|u_b - lambda_s - bias| <=
+(K_f force_error_max + force_integral_max) lambda_s``), which is measured (`fault_step`, `fault_gap`,
+`wall_friction`), not proved. `fault_slippery` still aborts: the tip hammers the surface while the wheels
+slip, its force spikes (up to 140 N) exceed the 90 N the floor carries and lift the platform off its wheels, and a
+loss outlasts 50 ms (the force loop's clip and clamp, its gains, the adaptation's and the robust term's
+gains all measured without a change of outcome: see docs/soft-law.md).
 
 Each claim's test, in tests/test_soft_law.py: the soft start's first step (e = e' = r = 0, e_lambda = 0) and
 its end (the signals are plus's), the blend's end conditions, the gain bound ``sum_i c_i w_i <= k_max``, the
-Lyapunov identity (with and without the soft start).
+Lyapunov identity (with and without the soft start), the force error's band (a spike acts as the band's edge)
+and the force integral's clamp.
 
 Compiled; its plain NumPy reference is ``tests/reference_laws.py`` (``RefAdaptiveRobustSoft``).
 """
@@ -89,7 +113,9 @@ from mobman_mj.controllers.adaptive_robust import (
 from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlusGains
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
+    PF_KFI,
     SF_CHAT,
+    SF_INT_EL,
     SF_PSI,
     SF_R,
     SF_W,
@@ -105,7 +131,7 @@ from mobman_mj.reduction import field_vec
 
 @dataclass(frozen=True)
 class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
-    K_zeta: float | tuple[float, ...] = gain(3.0, per_coordinate=True, unit="1/s", minimum=0.0, strict=True,
+    K_zeta: float | tuple[float, ...] = gain(4.0, per_coordinate=True, unit="1/s", minimum=0.0, strict=True,
                                              doc="zeta_r' = zeta_s' - K_zeta e")  # fmt: skip
     startup_s: float = gain(1.0, unit="s", minimum=0.0, doc="the soft start: the internal reference and the force "
                             "set-point blend from the measured state into the reference over this time "
@@ -116,6 +142,15 @@ class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
     startup_force_fraction: float = gain(0.25, unit="1", minimum=0.0, maximum=1.0,
                                          doc="the force set-point's ramp starts at max(lambda(t0), this x "
                                          "lambda_ref(t0)): a start out of contact still presses")  # fmt: skip
+    force_error_max: float = gain(1.0, unit="1", minimum=0.0,
+                                  doc="the force error the force loop acts on and integrates is clipped to "
+                                  "+-(this x the set-point): an impact's spike does not wind the integral up into "
+                                  "pulling the tip off (0: off)")  # fmt: skip
+    force_filter_s: float = gain(0.01, unit="s", minimum=0.0, doc="time constant of the first-order low-pass on "
+                                 "the clipped sensed force the force loop acts on (0: off)")  # fmt: skip
+    force_integral_max: float = gain(1.5, unit="1", minimum=0.0,
+                                     doc="anti-windup: the force loop's integral term K_fi int(e_lambda) is "
+                                     "clamped to +-(this x the set-point) (0: off)")  # fmt: skip
     velocity_filter_s: float = gain(0.005, unit="s", minimum=0.0, doc="time constant of the first-order low-pass "
                                     "on zeta' in r, Psi_r and the adaptation (0: off)")  # fmt: skip
 
@@ -126,12 +161,13 @@ def own_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
     whether the start was taken (1.0 once the first step ran)."""
     nz = dims.nz
     return (("p0", nz), ("v0", nz), ("a0", nz), ("zf", nz), ("zs", nz), ("zs1", nz), ("zs2", nz), ("lam0", 1),
-            ("t0", 1), ("started", 1))  # fmt: skip
+            ("lamf", 1), ("t0", 1), ("started", 1))  # fmt: skip
 
 
 OWN_NAMES = tuple(name for name, _ in own_fields(TWO_LINK))
 OF_P0, OF_V0, OF_A0, OF_ZF, OF_ZS, OF_ZS1, OF_ZS2, OF_LAM0, OF_T0, OF_STARTED = (
-    OWN_NAMES.index(n) for n in ("p0", "v0", "a0", "zf", "zs", "zs1", "zs2", "lam0", "t0", "started"))  # fmt: skip
+    OWN_NAMES.index(n) for n in ("p0", "v0", "a0", "zf", "zs", "zs1", "zs2", "lam0", "t0", "started"))
+OF_LAMF = OWN_NAMES.index("lamf")  # fmt: skip
 
 
 @numba.njit(cache=True)
@@ -169,6 +205,9 @@ class AdaptiveRobustSoft(AdaptiveRobust):
         "robust_gain_max",
         "velocity_filter_s",
         "startup_force_fraction",
+        "force_error_max",
+        "force_filter_s",
+        "force_integral_max",
     )
 
     def __init__(self, gains=None, **overrides):
@@ -192,6 +231,9 @@ PF_TS = AdaptiveRobustSoft.param_index("startup_s")
 PF_KMAX = AdaptiveRobustSoft.param_index("robust_gain_max")
 PF_VF = AdaptiveRobustSoft.param_index("velocity_filter_s")
 PF_FF0 = AdaptiveRobustSoft.param_index("startup_force_fraction")
+PF_EMAX = AdaptiveRobustSoft.param_index("force_error_max")
+PF_FFL = AdaptiveRobustSoft.param_index("force_filter_s")
+PF_IMAX = AdaptiveRobustSoft.param_index("force_integral_max")
 # the inherited parameters sit at the same indices as in adaptive_robust (its param_names come first)
 assert (PF_GAMMA, PF_FF, PF_METRIC) == tuple(AdaptiveRobustSoft.param_index(n)
                                              for n in ("gamma", "feedforward", "inertia_metric"))  # fmt: skip
@@ -202,7 +244,8 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
     nz = zeta.shape[0]
     op0, ov0, oa0, ozf = oix[OF_P0], oix[OF_V0], oix[OF_A0], oix[OF_ZF]
     ozs, ozs1, ozs2 = oix[OF_ZS], oix[OF_ZS1], oix[OF_ZS2]
-    if own[oix[OF_STARTED]] == 0.0:  # the first step: the soft start's state (p0, v0, a0, lambda(t0), t0)
+    first = own[oix[OF_STARTED]] == 0.0
+    if first:  # the first step: the soft start's state (p0, v0, a0, lambda(t0), t0)
         for i in range(nz):
             own[op0 + i] = zeta[i] - zd[i]
             own[ov0 + i] = zetad[i] - zd1[i]
@@ -252,4 +295,28 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
     for i in range(N_ESTIMATES):
         pp = psi[i] * psi[i]
         w[i] = pp / (nr * psi[i] + max(delta, N_ESTIMATES * c[i] * pp / kmax))
-    k_robust_and_adapt(dt, lam, lams, zs2, redw, ro, p, s, ix, w, Mr, nr, delta, omega)
+    # the force error the loop sees, clipped to +-force_error_max x the set-point
+    emax = p[ix[PF_EMAX]] * lams
+    lamc = lam
+    if emax > 0.0:
+        if lam - lams > emax:
+            lamc = lams + emax
+        elif lam - lams < -emax:
+            lamc = lams - emax
+    # the force's low-pass (from the first step's clipped force)
+    tf = p[ix[PF_FFL]]
+    olf = oix[OF_LAMF]
+    if first or tf <= 0.0:
+        own[olf] = lamc
+    else:
+        own[olf] = own[olf] + dt / (tf + dt) * (lamc - own[olf])
+    lamc = own[olf]
+    oint = ix[SF_INT_EL]
+    k_robust_and_adapt(dt, lamc, lams, zs2, redw, ro, p, s, ix, w, Mr, nr, delta, omega)
+    imax = p[ix[PF_IMAX]] * lams
+    kfi = p[ix[PF_KFI]]
+    if imax > 0.0 and kfi > 0.0:
+        if kfi * s[oint] > imax:
+            s[oint] = imax / kfi
+        elif kfi * s[oint] < -imax:
+            s[oint] = -imax / kfi

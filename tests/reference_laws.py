@@ -175,11 +175,13 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
         super().__init__(gains, **overrides)
         self._start = None
         self.zf = None
+        self.lambda_f = None
 
     def reset(self):
         super().reset()
         self._start = None  # (p0, v0, a0, lambda(t0), t0), taken at the first step
         self.zf = None
+        self.lambda_f = None  # the filtered clipped force
 
     def signals(self, inp):
         g, nz = self.gains, self.dims.nz
@@ -229,7 +231,19 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
             red = inp.red
             LTua += mv(red.ML, self.zeta_r_ddot) + mv(red.CL, self.zeta_r_dot) + red.GL
         # the force loop against the ramped set-point (force_feedback with lambda_ref -> lambda_s)
-        e_l = inp.lambda_h - self.lambda_s
+        self.lambda_c = inp.lambda_h  # the sensed force, its error clipped to +-force_error_max x the set-point
+        emax = g.force_error_max * self.lambda_s
+        if emax > 0.0:
+            if inp.lambda_h - self.lambda_s > emax:
+                self.lambda_c = self.lambda_s + emax
+            elif inp.lambda_h - self.lambda_s < -emax:
+                self.lambda_c = self.lambda_s - emax
+        if self.lambda_f is None or g.force_filter_s <= 0.0:  # the force's low-pass, from the first step's force
+            self.lambda_f = self.lambda_c
+        else:
+            self.lambda_f = self.lambda_f + inp.dt / (g.force_filter_s + inp.dt) * (self.lambda_c - self.lambda_f)
+        self.lambda_c = self.lambda_f
+        e_l = self.lambda_c - self.lambda_s
         ub = self.lambda_s - g.K_f * e_l - g.K_fi * self.int_e_lambda
         if g.compensate_bias:
             red = inp.red
@@ -255,11 +269,18 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
         d = self.diag
         d.r[:] = self.r
         d.e[:] = self.e
-        d.e_lambda = inp.lambda_h - self.lambda_s
+        d.e_lambda = self.lambda_c - self.lambda_s
         d.LTua[:] = LTua
         d.u_b = ub
         self.int_r += inp.dt * self.r
         self.int_e_lambda += inp.dt * d.e_lambda
+        # anti-windup: K_fi int(e_lambda) within +-force_integral_max x the set-point
+        imax, kfi = self.gains.force_integral_max * self.lambda_s, self.gains.K_fi
+        if imax > 0.0 and kfi > 0.0:
+            if kfi * self.int_e_lambda > imax:
+                self.int_e_lambda = imax / kfi
+            elif kfi * self.int_e_lambda < -imax:
+                self.int_e_lambda = -imax / kfi
         return self.tau
 
 
