@@ -41,12 +41,16 @@ class MjLayout:
 
     root_qpos: int  # address of the free joint's 7 qpos entries
     root_qvel: int  # address of its 6 qvel entries
-    hinge_qpos: np.ndarray  # (4,) qpos addresses of JOINTS
-    hinge_qvel: np.ndarray  # (4,) qvel addresses of JOINTS
+    hinge_qpos: np.ndarray  # (2 + n,) qpos addresses of the actuated joints (JOINTS for the seed's robot)
+    hinge_qvel: np.ndarray  # (2 + n,) their qvel addresses
     root_body: int
 
     @classmethod
-    def from_model(cls, m: mujoco.MjModel) -> MjLayout:
+    def from_model(
+        cls, m: mujoco.MjModel, *, joints: tuple[str, ...] = JOINTS, root_joint: str = ROOT_JOINT
+    ) -> MjLayout:
+        """The addresses of the free joint ``root_joint`` and of ``joints`` (the actuated joints: the wheels, then
+        the arm's, in the nominal coordinates' order) in ``m``."""
         names = [m.joint(i).name for i in range(m.njnt)]
 
         def jid(name: str) -> int:
@@ -55,10 +59,10 @@ class MjLayout:
                 raise UnknownNameError("joint", name, names)
             return i
 
-        root = jid(ROOT_JOINT)
+        root = jid(root_joint)
         if m.jnt_type[root] != mujoco.mjtJoint.mjJNT_FREE:
-            raise UnknownNameError("free joint", ROOT_JOINT, [n for i, n in enumerate(names) if m.jnt_type[i] == 0])
-        hinges = [jid(n) for n in JOINTS]
+            raise UnknownNameError("free joint", root_joint, [n for i, n in enumerate(names) if m.jnt_type[i] == 0])
+        hinges = [jid(n) for n in joints]
         return cls(
             root_qpos=int(m.jnt_qposadr[root]),
             root_qvel=int(m.jnt_dofadr[root]),
@@ -110,7 +114,9 @@ def coords_to_mj(
     *,
     height_m: float,
 ) -> None:
-    """Write a level platform state at ``height_m`` (m) from nominal ``q`` (7,), ``q'`` (7,) into MuJoCo's arrays."""
+    """Write a level platform state at ``height_m`` (m) from nominal ``q`` (5 + n,), ``q'`` (5 + n,) into MuJoCo's
+    arrays (the platform facing +y at theta = 0 for the seed's robot; the quaternion is a turn by theta about z
+    either way)."""
     a, b = layout.root_qpos, layout.root_qvel
     th = float(q[2])
     qpos[a : a + 3] = (q[0], q[1], height_m)

@@ -13,11 +13,15 @@ Fields, in order (``measurement_fields``; nq = 5 + n nominal coordinates, ``dims
     lambda_sensed        the force the robot's sensor reads (N): ``lambda_h`` itself for a contact sensor, the
                          wrist force/torque sensor's reading along the surface normal for a wrist sensor
 
-``MF`` names each field's offset for a given robot; the ``MF_*`` constants are the seed's 2-link robot's
-(``dims.TWO_LINK``), for the compiled kernels that only serve it.
+``layout`` gives each field's offset for a given robot; ``Measurement`` is the same numbers as named arrays. The
+``MF_*`` constants are the seed's 2-link robot's (``dims.TWO_LINK``), for the ideal plant's compiled kernels that
+only serve it.
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,15 +29,56 @@ from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.layout import offsets
 
 
-def measurement_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
-    """The measurement's field table for a robot of ``dims``."""
+def fields(nq: int, n_floor: int) -> tuple[tuple[str, int], ...]:
+    """The measurement's field table for ``nq`` nominal coordinates and ``n_floor`` floor contacts."""
     return (
-        ("q", dims.nq), ("qd", dims.nq), ("wheel_normal", dims.n_floor), ("contact_pos", 3), ("tilt", 1),
+        ("q", nq), ("qd", nq), ("wheel_normal", n_floor), ("contact_pos", 3), ("tilt", 1),
         ("slip", 1), ("lambda_h", 1), ("in_contact", 1), ("lambda_sensed", 1),
     )  # fmt: skip
 
 
-MEASUREMENT_NAMES = tuple(name for name, _ in measurement_fields(TWO_LINK))
+def measurement_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
+    """The measurement's field table for a robot of ``dims``."""
+    return fields(dims.nq, dims.n_floor)
+
+
+MEASUREMENT_NAMES = tuple(name for name, _ in fields(0, 0))
+
+
+@dataclass
+class Measurement:
+    """What the plant reports at one instant, as named arrays (filled in place by ``Plant.measure``; the loop uses
+    the flat layout above, the same numbers).
+
+    q, qd: nominal coordinates (5 + n,) and their rates (5 + n,) (``dims.Dims.coordinates``), m, rad, m/s, rad/s.
+    wheel_normal: normal forces of the floor on the driven wheels (R, L), then the casters (n_floor,) (N).
+    lambda_h: normal force of the tip on the surface (N), >= 0.
+    in_contact: whether the tip touches the surface.
+    contact_pos: world position of the tip-surface contact (3,) (m); NaN without contact.
+    slip: lateral speed of the axle centre along the axle (m/s), signed.
+    tilt: angle of the platform's z axis from the vertical (rad).
+    lambda_sensed: what the robot's force sensor reads (N).
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    wheel_normal: np.ndarray
+    lambda_h: float = 0.0
+    in_contact: bool = False
+    contact_pos: np.ndarray = field(default_factory=lambda: np.full(3, math.nan))
+    slip: float = 0.0
+    tilt: float = 0.0
+    lambda_sensed: float = 0.0
+
+    @classmethod
+    def zeros(cls, nq: int, n_floor: int) -> Measurement:
+        """A measurement of ``nq`` coordinates and ``n_floor`` floor contacts, zero (contact_pos NaN)."""
+        return cls(q=np.zeros(nq), qd=np.zeros(nq), wheel_normal=np.zeros(n_floor))
+
+    @classmethod
+    def of(cls, dims: Dims) -> Measurement:
+        """``zeros`` sized for a robot of ``dims``."""
+        return cls.zeros(dims.nq, dims.n_floor)
 
 
 def layout(dims: Dims) -> tuple[dict[str, int], int]:

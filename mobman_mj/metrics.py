@@ -16,7 +16,7 @@ default the last half; dt is the plant's timestep):
 - force: e_lambda = lambda_h - lambda_hd (N): tail_rms_error, tail_mean_error, tail_max_abs_error,
   max_abs_error (whole run, start-up included); sensor_rms_error, sensor_max_abs_error: of what the force
   sensor read against the contact force MuJoCo computes, lambda_sensed - lambda_h, over the run (N; 0 for the
-  seed's robot, whose sensor is the contact itself; a wrist sensor's inertial term, ``robots.plant``).
+  seed's robot, whose sensor is the contact itself; a wrist sensor's inertial term, ``plant.py``).
 - slip.max_lateral_speed: max |lateral speed of the axle centre| (m/s).
 - contact.losses: times the tip left the surface; lost_time_s: rows out of contact times dt.
 - effort: integral_tau_sq: sum over actuators of the integral of tau^2 dt (N^2 m^2 s), also per

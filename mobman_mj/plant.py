@@ -1,33 +1,57 @@
-"""MuJoCo side: compile the scene, apply plant variations, measure, apply torques, step.
+"""MuJoCo side: the one plant of every robot (the seed's 2-link robot and described ones): measure, actuate, step.
 
-The plant is the true system. Its measurements are expressed in the nominal
-model's coordinates (``coordinates.py``). Measurement timing: after
-``mj_step`` the state ``(qpos, qvel)`` is the new one, while the contact
-forces are those of the step just taken (the forces that produced the
-current velocity), as a force sensor sampled at the step would read them.
+The plant is the true system. Its measurement is written in the nominal coordinates of ``dims.Dims``
+(``measurement.fields``)::
+
+    q  = [x, y, theta, phi_R, phi_L, q_a1 .. q_an]    theta: the heading of the platform's forward axis
+    q' = world-frame rates                           (theta' the world z rate of the platform)
+
+The floor contacts are the driven wheels (R, L), then the casters; the slip is the axle centre's (the
+platform body's origin) speed along the axle. ``lambda_h`` is MuJoCo's normal force of the tip on the surface
+(the truth). ``lambda_sensed`` is what the robot's force sensor reads:
+
+* ``"contact"``: ``lambda_h`` itself (an ideal force sensor at the tip; the seed's robot);
+* ``"wrist"``: a wrist force/torque sensor (a robot built with one, ``PlantParts.force_site``). MuJoCo's
+  ``force`` sensor reads the force ``F_p`` the sensor body's parent exerts on the subtree beyond the sensor (mass
+  ``m_s``, in the site's frame); the contact force it implies along the table's normal ``n`` is ``n . (-R F_p)``,
+  less the subtree's weight ``m_s g`` along ``n``, which a real sensor's driver removes with the tool's known mass
+  (here the plant's own mass beyond the sensor at the start). What remains of the difference to ``lambda_h`` is
+  the inertial term ``-m_s a`` (``robots/wrist_force.py`` measures both terms).
+
+Measurement timing: after ``mj_step`` the state ``(qpos, qvel)`` is the new one, while the contact and sensor
+forces are those of the step just taken (the forces that produced the current velocity), as a sensor sampled at
+the step would read them.
+
+One class (``Plant``) and one compiled kernel (``measure_kernel``) serve every robot; what differs between robots
+is which of the compiled model's parts play which role (``PlantParts``): ``Plant.from_mjcf`` builds the seed's
+scenes, ``robots.setup.build_plant`` a described robot from its URDF.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numba
 import numpy as np
 
+from mobman_mj import measurement
 from mobman_mj.contact import CASTER, STIFF, TIP, ContactParams
-from mobman_mj.coordinates import JOINTS, MjLayout, coords_to_mj
+from mobman_mj.coordinates import JOINTS, ROOT_JOINT, MjLayout, coords_to_mj
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
-from mobman_mj.measurement import MF_CP, MF_INC, MF_LAM, MF_LSENS, MF_Q, MF_QD, MF_TILT, MF_WN
+from mobman_mj.fixed_order import dot, matvec
+from mobman_mj.layout import offsets
+from mobman_mj.measurement import Measurement
 from mobman_mj.mjcf import compile_spec, load_spec
 from mobman_mj.variation import InertialVariation
 
 WHEEL_GEOMS = ("wheel_R_contact", "wheel_L_contact")
 CASTER_GEOMS = ("caster_R", "caster_L", "caster_BR", "caster_BL")
-#: the floor contacts, in the order of Measurement.wheel_normal
+#: the seed's scenes' floor contacts, in the order of Measurement.wheel_normal
 FLOOR_CONTACTS = (*WHEEL_GEOMS, *CASTER_GEOMS)
 TIP_GEOM = "tip"
 SURFACE_GEOM = "surface"
@@ -35,74 +59,68 @@ SURFACE_GEOM = "surface"
 #: surface fault builds (faults/geometry.py), swapped in for the plane by ``Plant.use_surface``
 SURFACE_PART_PREFIX = "surface_part_"
 PAYLOAD_BODY = "payload"
+#: what ``lambda_sensed`` may read (see the module docstring)
+FORCE_SENSORS = ("contact", "wrist")
 
-# contact roles in the lookup table
-_NONE, _TIP, _WHEEL_R, _WHEEL_L, _CASTER_R, _CASTER_L, _CASTER_BR, _CASTER_BL, _SURFACE = range(9)
-_N_FLOOR = len(FLOOR_CONTACTS)
+# contact roles in the lookup table: none, the tip, floor contact k as _FLOOR + k, the surface above them all
+_NONE, _TIP, _FLOOR = 0, 1, 2
+_SURFACE = 1 << 30
 
+# the measurement's offsets, by the index of measurement.offset_table
+_MQ, _MQD, _MWN, _MCP, _MTILT, _MSLIP, _MLAM, _MINC, _MLS = (
+    measurement.M_Q, measurement.M_QD, measurement.M_WN, measurement.M_CP, measurement.M_TILT, measurement.M_SLIP,
+    measurement.M_LAM, measurement.M_INC, measurement.M_LSENS,
+)  # fmt: skip
 
-@dataclass
-class Measurement:
-    """What the plant reports at one instant (preallocated, filled in place by ``Plant.measure``).
-
-    q, qd: nominal coordinates (7,) and their rates (7,) (see ``coordinates.py``).
-    lambda_h: normal force of the tip on the surface (N), >= 0.
-    in_contact: whether the tip touches the surface.
-    contact_pos: world position of the tip-surface contact (3,) (m); NaN without contact.
-    slip: lateral speed of the axle centre along the axle (m/s), signed.
-    tilt: angle of the platform's z axis from the vertical (rad).
-    wheel_normal: normal forces of the floor on FLOOR_CONTACTS (wheel_R, wheel_L, front casters R, L,
-        back casters R, L) (N), shape (6,).
-    """
-
-    q: np.ndarray = field(default_factory=lambda: np.zeros(7))
-    qd: np.ndarray = field(default_factory=lambda: np.zeros(7))
-    lambda_h: float = 0.0
-    in_contact: bool = False
-    contact_pos: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    slip: float = 0.0
-    tilt: float = 0.0
-    wheel_normal: np.ndarray = field(default_factory=lambda: np.zeros(_N_FLOOR))
+__all__ = ["FORCE_SENSORS", "Measurement", "Plant", "PlantParts", "measure_kernel"]
 
 
 @numba.njit(cache=True)
-def _measure_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, q, qd, wheel_normal, scalars):
-    """``Plant.measure``'s arithmetic, in place; returns the index of the first tip contact, or -1.
+def measure_kernel(qpos, qvel, root, qadr, dadr, forward_x, roles, geom, efc_address, efc_force, cpos, wrist,
+                   xmat, sdata, f_adr, normal, weight_n, f_world, mb, mo):  # fmt: skip
+    """The measurement into ``mb`` (offsets ``mo``, ``measurement.offset_table``); returns the tip contact's index
+    in ``geom`` or -1.
 
-    addr: (10,) [root qpos address, root qvel address, 4 hinge qpos addresses, 4 hinge qvel addresses].
-    roles: (ngeom,) contact role of each geom. geom (ncon, 2), efc_address (ncon,): MuJoCo's contacts.
-    efc_force: where ``efc_address`` points, the contacts' normal forces.
-    Writes q (7,), qd (7,), wheel_normal (6,) and scalars = (tilt, slip, lambda_h).
-    The expressions are those of coordinates.mj_to_coords, heading_from_quat and tilt_from_quat, in the
+    root: (qpos address, dof address) of the free joint; qadr, dadr: (2 + n,) the wheels' and the arm's qpos and
+    dof addresses; forward_x: the platform faces its local +x (else +y, the seed's robot); roles (ngeom,): contact
+    role of each geom; geom (ncon, 2), efc_address (ncon,), efc_force: MuJoCo's contacts and their normal forces
+    (``efc_force[efc_address[i]]``); cpos (ncon, 3): their positions. wrist: lambda_sensed from the wrist sensor,
+    ``-n . (R F) + weight_n`` with R = ``xmat`` (9,) the site's frame, F = ``sdata[f_adr:f_adr + 3]`` MuJoCo's
+    force sensor, n = ``normal`` (3,) and ``f_world`` (3,) a buffer; else lambda_sensed = lambda_h.
+    The expressions are those of ``coordinates.mj_to_coords`` (heading, yaw rate) and ``tilt_from_quat``, in the
     same order, so the results are the same to the last bit.
     """
-    a = addr[0]
-    b = addr[1]
-    w = qpos[a + 3]
-    x = qpos[a + 4]
-    y = qpos[a + 5]
-    z = qpos[a + 6]
-    q[0] = qpos[a]
-    q[1] = qpos[a + 1]
-    q[2] = math.atan2(-(2.0 * (x * y - w * z)), 1.0 - 2.0 * (x * x + z * z))
-    qd[0] = qvel[b]
-    qd[1] = qvel[b + 1]
+    a, b = root[0], root[1]
+    w, x, y, z = qpos[a + 3], qpos[a + 4], qpos[a + 5], qpos[a + 6]
+    q0, qd0 = mo[_MQ], mo[_MQD]
+    mb[q0] = qpos[a]
+    mb[q0 + 1] = qpos[a + 1]
+    r00 = 1.0 - 2.0 * (y * y + z * z)
+    r10 = 2.0 * (x * y + w * z)
+    r01 = 2.0 * (x * y - w * z)
+    r11 = 1.0 - 2.0 * (x * x + z * z)
     r20 = 2.0 * (x * z - w * y)
     r21 = 2.0 * (y * z + w * x)
     r22 = 1.0 - 2.0 * (x * x + y * y)
-    qd[2] = r20 * qvel[b + 3] + r21 * qvel[b + 4] + r22 * qvel[b + 5]
-    for k in range(4):
-        q[3 + k] = qpos[addr[2 + k]]
-        qd[3 + k] = qvel[addr[6 + k]]
-    scalars[0] = math.acos(max(-1.0, min(1.0, r22)))
-    # lateral slip: velocity of the axle centre along the body x axis (first column of R)
-    vx = qvel[b]
-    vy = qvel[b + 1]
-    vz = qvel[b + 2]
-    scalars[1] = (1.0 - 2.0 * (y * y + z * z)) * vx + 2.0 * (x * y + w * z) * vy + 2.0 * (x * z - w * y) * vz
+    if forward_x:
+        mb[q0 + 2] = math.atan2(r10, r00)
+        ax, ay, az = r01, r11, r21  # the axle: the body's y axis
+    else:
+        mb[q0 + 2] = math.atan2(-r01, r11)
+        ax, ay, az = r00, r10, r20  # the axle: the body's x axis
+    mb[qd0] = qvel[b]
+    mb[qd0 + 1] = qvel[b + 1]
+    mb[qd0 + 2] = r20 * qvel[b + 3] + r21 * qvel[b + 4] + r22 * qvel[b + 5]
+    for k in range(qadr.shape[0]):
+        mb[q0 + 3 + k] = qpos[qadr[k]]
+        mb[qd0 + 3 + k] = qvel[dadr[k]]
+    mb[mo[_MTILT]] = math.acos(max(-1.0, min(1.0, r22)))
+    mb[mo[_MSLIP]] = ax * qvel[b] + ay * qvel[b + 1] + az * qvel[b + 2]
+    wn = mo[_MWN]
+    nf = mo[_MCP] - wn
+    for k in range(nf):
+        mb[wn + k] = 0.0
     lam = 0.0
-    for k in range(wheel_normal.shape[0]):
-        wheel_normal[k] = 0.0
     tip = -1
     for i in range(geom.shape[0]):
         r1 = roles[geom[i, 0]]
@@ -110,40 +128,29 @@ def _measure_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, q, qd
         if r1 < r2:
             r1, r2 = r2, r1
         f = efc_force[efc_address[i]] if efc_address[i] >= 0 else 0.0
-        if _WHEEL_R <= r1 <= _CASTER_BL:
-            # the floor's contacts: wheel_normal is ordered as the roles _WHEEL_R .. _CASTER_BL
-            wheel_normal[r1 - _WHEEL_R] += f
-        elif r1 == _SURFACE and r2 == _TIP:
-            lam += f
-            if tip < 0:
-                tip = i
-    scalars[2] = lam
-    return tip
-
-
-@numba.njit(cache=True, inline="always")
-def measure_flat_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, cpos, mb):
-    """``_measure_kernel`` into the flat measurement ``mb`` (``measurement.MF_*``), with the tip contact's position
-    (``cpos`` (ncon, 3): MuJoCo's contact positions) and in_contact; returns the tip contact's index or -1."""
-    tip = _measure_kernel(
-        qpos, qvel, addr, roles, geom, efc_address, efc_force,
-        mb[MF_Q : MF_Q + 7], mb[MF_QD : MF_QD + 7], mb[MF_WN : MF_WN + _N_FLOOR], mb[MF_TILT : MF_TILT + 3],
-    )  # fmt: skip
+        if r1 == _SURFACE:
+            if r2 == _TIP:
+                lam += f
+                if tip < 0:
+                    tip = i
+        elif r1 >= _FLOOR:
+            mb[wn + r1 - _FLOOR] += f
+    mb[mo[_MLAM]] = lam
+    cp = mo[_MCP]
     if tip >= 0:
-        mb[MF_INC] = 1.0
+        mb[mo[_MINC]] = 1.0
         for i in range(3):
-            mb[MF_CP + i] = cpos[tip, i]
+            mb[cp + i] = cpos[tip, i]
     else:
-        mb[MF_INC] = 0.0
+        mb[mo[_MINC]] = 0.0
         for i in range(3):
-            mb[MF_CP + i] = math.nan
-    mb[MF_LSENS] = mb[MF_LAM]  # the seed's robot senses the contact force itself
+            mb[cp + i] = math.nan
+    if wrist:
+        matvec(xmat.reshape(3, 3), sdata[f_adr : f_adr + 3], f_world)  # fixed order (fixed_order)
+        mb[mo[_MLS]] = -dot(normal, f_world) + weight_n
+    else:
+        mb[mo[_MLS]] = lam
     return tip
-
-
-@numba.njit(cache=True)
-def _measure_flat(qpos, qvel, addr, roles, geom, efc_address, efc_force, cpos, mb):
-    return measure_flat_kernel(qpos, qvel, addr, roles, geom, efc_address, efc_force, cpos, mb)
 
 
 @numba.njit(cache=True, inline="always")
@@ -208,6 +215,7 @@ def build_spec(
     variation: InertialVariation | None = None,
     tip_friction: float = 0.0,
     spec_edits: Sequence[Callable[[mujoco.MjSpec], None]] = (),
+    tip_geom: str = TIP_GEOM,
 ) -> mujoco.MjSpec:
     """The scene's ``MjSpec`` with a payload body (possibly massless) and the tip's friction set.
 
@@ -228,9 +236,9 @@ def build_spec(
     body.mass = p.mass_kg
     body.ipos = [0.0, 0.0, 0.0]
     body.inertia = list(p.inertia_diag)
-    tip = spec.geom(TIP_GEOM)
+    tip = spec.geom(tip_geom)
     if tip is None:
-        raise UnknownNameError("geom", TIP_GEOM, [g.name for g in spec.geoms if g.name])
+        raise UnknownNameError("geom", tip_geom, [g.name for g in spec.geoms if g.name])
     if tip_friction > 0:
         tip.condim = 3
         tip.friction = [tip_friction, 0.0, 0.0]
@@ -239,83 +247,86 @@ def build_spec(
     return spec
 
 
-class TorquePlant:
-    """The part of the loop's interface (``plant_interface.PlantInterface``) every MuJoCo plant driven by joint
-    torque motors shares: the subclass sets ``model``, ``data``, ``actuators`` (the motors in the law's torque
-    order), ``tau_min``/``tau_max`` (N m), ``platform_body`` (its body id), and the views ``_ctrl`` (``data.ctrl``),
-    ``_xfrc_platform`` (the platform's row of ``data.xfrc_applied``), ``_qacc``, ``_warnings``
-    (``data.warning.number``) and ``_tau_applied`` (its own array)."""
+@dataclass(frozen=True)
+class PlantParts:
+    """Which parts of a compiled MuJoCo model play which role in the plant (names in the model).
 
-    model: mujoco.MjModel
-    data: mujoco.MjData
-
-    @property
-    def nq(self) -> int:
-        """Width of ``qpos``, the MuJoCo configuration the rows keep for the 3D scene."""
-        return int(self.model.nq)
-
-    @property
-    def qpos(self) -> np.ndarray:
-        """MuJoCo's configuration (nq,), a view (the recording poses the bodies from it)."""
-        return self.data.qpos
-
-    @property
-    def tau_applied(self) -> np.ndarray:
-        """The torques applied over the current step (ntau,) (N m, the law's joint order), after clipping."""
-        return self._tau_applied
-
-    def actuate(self, tau: np.ndarray, force_world: np.ndarray) -> bool:
-        """Torques ``tau`` (ntau,) float64 clipped to the motors' ranges, for the loop (no argument checks);
-        ``force_world`` (3,) (N, on the platform) or (0,); returns whether a torque was clipped."""
-        return actuate_kernel(tau, self.tau_min, self.tau_max, self.actuators, self._ctrl, force_world,
-                              self._xfrc_platform, self._tau_applied)  # fmt: skip
-
-    def advance(self) -> bool:
-        """``mj_step``; False if the simulation became unstable (a non-finite acceleration, or MuJoCo's
-        bad-acceleration warning)."""
-        mujoco.mj_step(self.model, self.data)
-        return stepped_ok(self._qacc, self._warnings, BAD_QACC)
-
-    @property
-    def timestep(self) -> float:
-        return float(self.model.opt.timestep)
-
-    def push_platform(self, force_world: np.ndarray | None) -> None:
-        """A world-frame force (3,) (N) on the platform's centre of mass from now on, on top of the disturbance
-        (``actuate``'s force); None removes it. It goes through ``qfrc_applied`` (MuJoCo's ``mj_applyFT`` at the
-        centre of mass of the last step's kinematics), which nothing else uses: call it every step a push lasts."""
-        d = self.data
-        d.qfrc_applied[:] = 0.0
-        if force_world is not None:
-            f = np.asarray(force_world, dtype=float)
-            if f.shape != (3,) or not np.isfinite(f).all():
-                raise InvalidParameterError("force_world", force_world, "must be 3 finite numbers (N)")
-            b = self.platform_body
-            mujoco.mj_applyFT(self.model, d, f, np.zeros(3), d.xipos[b], b, d.qfrc_applied)
-
-    @property
-    def time(self) -> float:
-        return float(self.data.time)
-
-
-class Plant(TorquePlant):
-    """The MuJoCo plant: model, data, and the addresses measurement needs.
-
-    Build with ``Plant.from_mjcf``; the plant's variations (payload, scaled
-    bodies) are not known to the nominal model unless it is given the same.
+    root_joint: the platform's free joint. forward_axis: "x" or "y", the platform's axis along which positive
+    wheel rates drive it. actuated_joints: the joints with a torque motor, in the law's torque order (the right
+    and left wheels, then the arm base to tip); each is driven by one joint actuator of gear 1, and the motors are
+    named by these names. floor_geoms: the floor contacts in the measurement's order (the right and left wheels'
+    contact geoms, then the casters'). tip_geom, surface_geom: the tip and the surface it presses. payload_body:
+    a body whose mass may change during a run (``set_payload_mass``), "" for none; payload_radius_m: the radius of
+    the solid sphere whose inertia it has (m). force_site, force_sensor: the wrist force/torque sensor's site and
+    its MuJoCo ``force`` sensor, "" for none.
     """
 
-    def __init__(self, model: mujoco.MjModel, *, variation: InertialVariation, source: Path):
-        self.model = model
-        self.data = mujoco.MjData(model)
-        self.variation = variation
-        self.source = source
-        self.layout = MjLayout.from_model(model)
+    root_joint: str
+    forward_axis: str
+    actuated_joints: tuple[str, ...]
+    floor_geoms: tuple[str, ...]
+    tip_geom: str = TIP_GEOM
+    surface_geom: str = SURFACE_GEOM
+    payload_body: str = ""
+    payload_radius_m: float = 0.0
+    force_site: str = ""
+    force_sensor: str = ""
+
+    def __post_init__(self) -> None:
+        if self.forward_axis not in ("x", "y"):
+            raise InvalidParameterError("forward_axis", self.forward_axis, "must be 'x' or 'y'")
+        if len(self.actuated_joints) < 3:
+            raise InvalidParameterError("actuated_joints", self.actuated_joints, "needs the two wheels and an arm")
+        if len(self.floor_geoms) < 2:
+            raise InvalidParameterError("floor_geoms", self.floor_geoms, "needs at least the two driven wheels")
+
+
+#: the seed's 2-link robot's parts in its scenes (models/robot.xml): it faces +y, its payload rides on link 2
+SEED_PARTS = PlantParts(
+    root_joint=ROOT_JOINT, forward_axis="y", actuated_joints=JOINTS, floor_geoms=FLOOR_CONTACTS,
+    payload_body=PAYLOAD_BODY,
+)  # fmt: skip
+
+
+class Plant:
+    """The MuJoCo plant of a robot: model, data, and the addresses measurement and actuation need.
+
+    Build with ``Plant.from_mjcf`` (the seed's scenes) or ``robots.setup.build_plant`` (a described robot); the
+    plant's variations (payload, scaled bodies) are not known to the nominal model unless it is given the same.
+
+    model: the compiled model (its timestep is the run's); parts: the roles of its parts (``PlantParts``);
+    force_sensor: what lambda_sensed reads ("contact", or "wrist" where ``parts`` has a wrist sensor);
+    variation: the inertial variation it was built with (for messages); source: the file it was built from.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        parts: PlantParts,
+        *,
+        force_sensor: str = "contact",
+        variation: InertialVariation | None = None,
+        source: Path | str = "",
+    ):
+        if force_sensor not in FORCE_SENSORS:
+            raise InvalidParameterError("force_sensor", force_sensor, f"must be one of {', '.join(FORCE_SENSORS)}")
+        if force_sensor == "wrist" and not parts.force_site:
+            raise InvalidParameterError("force_sensor", force_sensor, "this robot has no wrist force/torque sensor")
         m = model
-        self.tip_geom = _geom_id(m, TIP_GEOM)
-        self.surface_geom = _geom_id(m, SURFACE_GEOM)
-        self.payload_body = _body_id(m, PAYLOAD_BODY)
-        self.platform_body = self.layout.root_body
+        self.model = m
+        self.data = mujoco.MjData(m)
+        self.parts = parts
+        self.force_sensor = force_sensor
+        self.variation = variation or InertialVariation()
+        self.source = Path(source) if source else Path()
+        self.layout = MjLayout.from_model(m, joints=parts.actuated_joints, root_joint=parts.root_joint)
+        lay = self.layout
+        self.platform_body = lay.root_body
+        self.nq_nominal = 3 + len(parts.actuated_joints)
+        self.n_floor = len(parts.floor_geoms)
+        self.tip_geom = _geom_id(m, parts.tip_geom)
+        self.surface_geom = _geom_id(m, parts.surface_geom)
+        self.payload_body = _body_id(m, parts.payload_body) if parts.payload_body else -1
         roles = np.zeros(m.ngeom, dtype=np.int64)
         roles[self.tip_geom] = _TIP
         roles[self.surface_geom] = _SURFACE
@@ -329,30 +340,51 @@ class Plant(TorquePlant):
         self._surface_affinity = int(m.geom_conaffinity[self.surface_geom])
         if self.surface_parts:
             self.use_surface(None)  # the plane until a fault swaps its parts in
-        for role, name in zip((_WHEEL_R, _WHEEL_L), WHEEL_GEOMS, strict=True):
-            roles[_geom_id(m, name)] = role
-        for role, name in zip((_CASTER_R, _CASTER_L, _CASTER_BR, _CASTER_BL), CASTER_GEOMS, strict=True):
-            roles[_geom_id(m, name)] = role
+        self.floor_geoms = np.array([_geom_id(m, name) for name in parts.floor_geoms], dtype=np.int64)
+        roles[self.floor_geoms] = _FLOOR + np.arange(self.n_floor)
         self._roles = roles
         self._elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
-        # measure()'s buffers: the kernel's addresses, its scalar outputs, the pyramidal-cone forces
-        lay = self.layout
-        self._addr = np.array([lay.root_qpos, lay.root_qvel, *lay.hinge_qpos, *lay.hinge_qvel], dtype=np.int64)
-        self._scalars = np.zeros(3)
+        # measure_flat's arguments: addresses, the layout's offsets, the pyramidal-cone forces' buffers
+        self._root = np.array([lay.root_qpos, lay.root_qvel], dtype=np.int64)
+        self._qadr = np.asarray(lay.hinge_qpos, dtype=np.int64)
+        self._dadr = np.asarray(lay.hinge_qvel, dtype=np.int64)
+        self._forward_x = parts.forward_axis == "x"
+        off, self.measurement_size = offsets(measurement.fields(self.nq_nominal, self.n_floor))
+        self._off = off
+        self._mo = np.array([off[name] for name in measurement.MEASUREMENT_NAMES], dtype=np.int64)
+        self._mb = np.zeros(self.measurement_size)
         self._force6 = np.zeros(6)
         self._fn = np.zeros(16)  # grown on demand
         self._arange = np.arange(16, dtype=np.int32)
-        # actuators in nominal joint order, and their ranges (N m)
+        # the wrist sensor: its reading's address, its site, the weight beyond it along the surface's normal (up)
+        self._wrist = force_sensor == "wrist"
+        self._normal = np.array([0.0, 0.0, 1.0])
+        self._f_world = np.zeros(3)
+        self.mass_beyond_sensor_kg = 0.0
+        self._weight_n = 0.0
+        self._site, self._f_adr = -1, 0
+        if parts.force_site:
+            self._site = _site_id(m, parts.force_site)
+            sensor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, parts.force_sensor)
+            if sensor < 0:
+                raise UnknownNameError("sensor", parts.force_sensor, [m.sensor(i).name for i in range(m.nsensor)])
+            self._f_adr = int(m.sensor_adr[sensor])
+            self.mass_beyond_sensor_kg = float(m.body_subtreemass[int(m.site_bodyid[self._site])])
+            self._weight_n = self.mass_beyond_sensor_kg * -dot(np.asarray(m.opt.gravity, dtype=float), self._normal)
+        self._no_xmat = np.zeros(9)
+        self._no_sdata = np.zeros(3)
+        # actuators in the law's torque order, and their ranges (N m)
         act_for_joint = {}
         for a in range(m.nu):
             if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
                 act_for_joint[m.joint(m.actuator_trnid[a, 0]).name] = a
-        missing = [j for j in JOINTS if j not in act_for_joint]
+        missing = [j for j in parts.actuated_joints if j not in act_for_joint]
         if missing:
             raise UnknownNameError("actuated joint", missing[0], act_for_joint)
-        self.actuators = np.array([act_for_joint[j] for j in JOINTS])
-        lo = np.full(len(JOINTS), -np.inf)
-        hi = np.full(len(JOINTS), np.inf)
+        self.actuators = np.array([act_for_joint[j] for j in parts.actuated_joints], dtype=np.int64)
+        n = len(self.actuators)
+        lo = np.full(n, -np.inf)
+        hi = np.full(n, np.inf)
         for k, a in enumerate(self.actuators):
             if m.actuator_ctrllimited[a]:
                 lo[k], hi[k] = m.actuator_ctrlrange[a]
@@ -360,18 +392,23 @@ class Plant(TorquePlant):
                 raise InvalidParameterError(f"actuator {m.actuator(a).name} gear", m.actuator_gear[a, 0], "must be 1")
         self.tau_min, self.tau_max = lo, hi
         # the wheels: their contact geoms (whose friction wins over the floor's) and bodies
-        self.wheel_geoms = np.array([_geom_id(m, name) for name in WHEEL_GEOMS])
+        self.wheel_geoms = self.floor_geoms[:2].copy()
         self._wheel_bodies = m.geom_bodyid[self.wheel_geoms].copy()
-        # views into MjData (its buffers do not move) for apply()
-        self._ctrl = self.data.ctrl
-        self._xfrc_platform = self.data.xfrc_applied[self.platform_body]
+        # views into MjData (its buffers do not move) for actuate()
+        d = self.data
+        self._ctrl = d.ctrl
+        self._xfrc_platform = d.xfrc_applied[self.platform_body]
         self._no_force = np.zeros(0)
-        self._tau_applied = np.zeros(len(JOINTS))
-        self._qacc = self.data.qacc
-        self._warnings = self.data.warning.number
+        self._tau_applied = np.zeros(n)
+        self._qacc = d.qacc
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._warnings = d.warning.number
+        self._site_xmat = d.site_xmat[self._site] if self._site >= 0 else self._no_xmat
+        self._sensordata = d.sensordata if m.nsensordata else self._no_sdata
         self.rest_height = float(m.body_pos[self.platform_body][2])
         # what a run may change in the model through this class's methods, as built (``rewind`` restores it)
-        self._built_payload = (float(m.body_mass[self.payload_body]), m.body_inertia[self.payload_body].copy())
+        b = self.payload_body
+        self._built_payload = (float(m.body_mass[b]), m.body_inertia[b].copy()) if b >= 0 else (0.0, np.zeros(3))
         self._built_wheel_friction = m.geom_friction[self.wheel_geoms].copy()
 
     @classmethod
@@ -385,17 +422,21 @@ class Plant(TorquePlant):
         tip_contact: ContactParams | None = TIP,
         tip_friction: float = 0.0,
         spec_edits: Sequence[Callable[[mujoco.MjSpec], None]] = (),
+        parts: PlantParts = SEED_PARTS,
     ) -> Plant:
-        """Compile the scene ``path`` with a plant ``variation`` and the contact parameters.
+        """Compile the scene ``path`` (an MJCF robot with its floor and surface) with a plant ``variation`` and the
+        contact parameters; ``parts``: the roles of its parts (the seed's robot's names by default).
 
         ``contact``: parameters set on the wheel contact geoms; ``caster_contact``: on the caster
         geoms; ``tip_contact``: on the tip (contact.TIP says why it is softer); None keeps the file's values.
         ``spec_edits``: changes to the scene's spec before compiling (``build_spec``), e.g. a fault's geometry.
         """
         variation = variation or InertialVariation()
-        spec = build_spec(path, variation=variation, tip_friction=tip_friction, spec_edits=spec_edits)
+        spec = build_spec(path, variation=variation, tip_friction=tip_friction, spec_edits=spec_edits,
+                          tip_geom=parts.tip_geom)  # fmt: skip
         m = compile_spec(spec, path)
-        for names, params in ((WHEEL_GEOMS, contact), (CASTER_GEOMS, caster_contact), ((TIP_GEOM,), tip_contact)):
+        wheels, casters = parts.floor_geoms[:2], parts.floor_geoms[2:]
+        for names, params in ((wheels, contact), (casters, caster_contact), ((parts.tip_geom,), tip_contact)):
             for name in names:
                 g = _geom_id(m, name)
                 if params is not None:
@@ -423,29 +464,70 @@ class Plant(TorquePlant):
             f = variation.factor(m.body(b).name)
             m.body_mass[b] *= f
             m.body_inertia[b] *= f
-        plant = cls(m, variation=variation, source=Path(path))
+        parts = dataclasses.replace(parts, payload_body=PAYLOAD_BODY, payload_radius_m=variation.payload.radius_m)
+        plant = cls(m, parts, variation=variation, source=Path(path))
         mujoco.mj_setConst(m, plant.data)
         return plant
+
+    # --- sizes and views ------------------------------------------------------------
+
+    @property
+    def nq(self) -> int:
+        """Width of ``qpos``, the MuJoCo configuration the rows keep for the 3D scene."""
+        return int(self.model.nq)
+
+    @property
+    def qpos(self) -> np.ndarray:
+        """MuJoCo's configuration (nq,), a view (the recording poses the bodies from it)."""
+        return self.data.qpos
+
+    @property
+    def tau_applied(self) -> np.ndarray:
+        """The torques applied over the current step (ntau,) (N m, the law's joint order), after clipping."""
+        return self._tau_applied
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
 
     # --- state ---------------------------------------------------------------------
 
     def set_state(self, q: np.ndarray, qd: np.ndarray, *, height_m: float | None = None) -> None:
-        """Set a level platform state from nominal coordinates ``q`` (7,) and rates ``qd`` (7,), then ``mj_forward``."""
+        """Set a level platform state from nominal coordinates ``q`` (5 + n,) and rates ``qd`` (5 + n,) (the
+        platform's origin at ``height_m``, default its rest height), then ``mj_forward``."""
         d = self.data
         coords_to_mj(self.layout, q, qd, d.qpos, d.qvel, height_m=self.rest_height if height_m is None else height_m)
         d.qacc_warmstart[:] = 0.0
         mujoco.mj_forward(self.model, d)
 
+    def pose(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """The bodies posed at nominal ``q`` (5 + n,), ``qd`` (5 + n,), the platform level at its rest height
+        (``mj_forward``, no step): for drawing a state the plant did not step to (the ideal plant's)."""
+        self.set_state(q, qd)
+
     def set_payload_mass(self, mass_kg: float) -> None:
-        """Change the payload's mass during a run (its inertia follows as a solid sphere)."""
+        """Change the payload's mass during a run (its inertia follows as a solid sphere); the plant must have been
+        built with a payload body (``PlantParts.payload_body``)."""
+        if self.payload_body < 0:
+            raise InvalidParameterError("payload mass_kg", mass_kg, "this plant was built without a payload body "
+                                        "(its scenario has no payload, payload steps or payload_drop)")  # fmt: skip
         if not (math.isfinite(mass_kg) and mass_kg >= 0):
             raise InvalidParameterError("payload mass_kg", mass_kg, "must be a finite number >= 0")
         m, b = self.model, self.payload_body
-        r = self.variation.payload.radius_m
+        r = self.parts.payload_radius_m
         m.body_mass[b] = mass_kg
         m.body_inertia[b] = 0.4 * mass_kg * r * r
         # mj_setConst works in (and overwrites the state of) the MjData it is given: a scratch one
         mujoco.mj_setConst(m, mujoco.MjData(m))
+
+    @property
+    def payload_mass(self) -> float:
+        """The payload's mass now (kg; 0 without a payload body)."""
+        return float(self.model.body_mass[self.payload_body]) if self.payload_body >= 0 else 0.0
 
     # --- what plant faults change (faults/world.py) ---------------------------------------
 
@@ -460,10 +542,10 @@ class Plant(TorquePlant):
         return self.model.geom_friction[self.wheel_geoms, 0].copy()
 
     def set_wheel_friction(self, wheel: int, friction: float) -> None:
-        """Set wheel ``wheel``'s (0: wheel_R, 1: wheel_L) sliding friction (>= 0); its contact uses it (the wheel
+        """Set wheel ``wheel``'s (0: right, 1: left) sliding friction (>= 0); its contact uses it (the wheel
         geoms have priority over the floor)."""
         if wheel not in (0, 1):
-            raise InvalidParameterError("wheel", wheel, "must be 0 (wheel_R) or 1 (wheel_L)")
+            raise InvalidParameterError("wheel", wheel, "must be 0 (the right wheel) or 1 (the left)")
         if not (math.isfinite(friction) and friction >= 0):
             raise InvalidParameterError("friction", friction, "must be a finite number >= 0")
         self.model.geom_friction[self.wheel_geoms[wheel], 0] = friction
@@ -478,17 +560,25 @@ class Plant(TorquePlant):
             aff[geoms] = self._surface_affinity if t == tag else 0
         aff[self.surface_geom] = self._surface_affinity if tag is None else 0
 
-    @property
-    def payload_mass(self) -> float:
-        """The payload's mass now (kg)."""
-        return float(self.model.body_mass[self.payload_body])
+    def push_platform(self, force_world: np.ndarray | None) -> None:
+        """A world-frame force (3,) (N) on the platform's centre of mass from now on, on top of the disturbance
+        (``actuate``'s force); None removes it. It goes through ``qfrc_applied`` (MuJoCo's ``mj_applyFT`` at the
+        centre of mass of the last step's kinematics), which nothing else uses: call it every step a push lasts."""
+        d = self.data
+        d.qfrc_applied[:] = 0.0
+        if force_world is not None:
+            f = np.asarray(force_world, dtype=float)
+            if f.shape != (3,) or not np.isfinite(f).all():
+                raise InvalidParameterError("force_world", force_world, "must be 3 finite numbers (N)")
+            b = self.platform_body
+            mujoco.mj_applyFT(self.model, d, f, np.zeros(3), d.xipos[b], b, d.qfrc_applied)
 
     def rewind(self) -> None:
-        """The plant as built (``from_mjcf``), for another run on the same compiled model: MuJoCo's data reset
+        """The plant as built, for another run on the same compiled model: MuJoCo's data reset
         (``mj_resetData``: time 0, ``qpos0``, zero rates, controls, applied forces (a push), warm start and warning
         counters), no torque applied, and what a run changes in the model through this class's methods back to
         the built bits: the surface in use (the plane), the wheels' friction, the payload's mass and inertia
-        (then the model's derived constants, ``mj_setConst``, as ``from_mjcf`` left them). The data's buffers stay
+        (then the model's derived constants, ``mj_setConst``, as they were built). The data's buffers stay
         where they are (the views this class keeps into them stay valid)."""
         m = self.model
         mujoco.mj_resetData(m, self.data)
@@ -496,66 +586,64 @@ class Plant(TorquePlant):
         self.use_surface(None)
         m.geom_friction[self.wheel_geoms] = self._built_wheel_friction
         b, (mass_kg, inertia) = self.payload_body, self._built_payload
-        if m.body_mass[b] != mass_kg or not np.array_equal(m.body_inertia[b], inertia):
+        if b >= 0 and (m.body_mass[b] != mass_kg or not np.array_equal(m.body_inertia[b], inertia)):
             m.body_mass[b] = mass_kg
             m.body_inertia[b] = inertia
             mujoco.mj_setConst(m, mujoco.MjData(m))  # in a scratch data, as set_payload_mass
 
     # --- measure, apply, step ------------------------------------------------------
 
-    def measure(self, out: Measurement) -> Measurement:
-        """Fill ``out`` with the current measurement (see the module docstring for timing).
-
-        The work is done by ``_measure_kernel`` (compiled); the result equals
-        ``coordinates.mj_to_coords`` and a per-contact ``mujoco.mj_contactForce``
-        sum bit for bit (tests/test_plant.py checks it).
-        """
+    def measure_flat(self, mb: np.ndarray) -> np.ndarray:
+        """The measurement into one flat array ``mb`` (``measurement_size``,) (``measurement.layout`` of the robot's
+        sizes; in_contact as 1.0 or 0.0), by the compiled ``measure_kernel``."""
         d = self.data
         con = d.contact
-        force, adr = self.normal_forces(con)
-        s = self._scalars
-        tip = _measure_kernel(
-            d.qpos, d.qvel, self._addr, self._roles, con.geom, adr, force, out.q, out.qd, out.wheel_normal, s
-        )
-        out.tilt, out.slip, out.lambda_h = s.tolist()
-        if tip >= 0:
-            out.in_contact = True
-            out.contact_pos[:] = con.pos[tip]
+        if self._elliptic:  # a contact's normal force is its first efc row
+            force, adr = d.efc_force, con.efc_address
         else:
-            out.in_contact = False
-            out.contact_pos.fill(math.nan)
+            force, adr = self._pyramidal_normal_forces(d.ncon)
+        measure_kernel(self._qpos, self._qvel, self._root, self._qadr, self._dadr, self._forward_x, self._roles,
+                       con.geom, adr, force, con.pos, self._wrist, self._site_xmat, self._sensordata, self._f_adr,
+                       self._normal, self._weight_n, self._f_world, mb, self._mo)  # fmt: skip
+        return mb
+
+    def measure(self, out: Measurement) -> Measurement:
+        """Fill ``out`` (sized for this robot: ``Measurement.zeros``) with the current measurement: ``measure_flat``'s
+        numbers as named arrays (see the module docstring for timing)."""
+        mb, o = self.measure_flat(self._mb), self._off
+        nq, nf = self.nq_nominal, self.n_floor
+        if out.q.shape != (nq,) or out.wheel_normal.shape != (nf,):
+            raise InvalidParameterError("measurement", (out.q.shape, out.wheel_normal.shape),
+                                        f"this plant measures {nq} coordinates and {nf} floor contacts")  # fmt: skip
+        out.q[:] = mb[o["q"] : o["q"] + nq]
+        out.qd[:] = mb[o["qd"] : o["qd"] + nq]
+        out.wheel_normal[:] = mb[o["wheel_normal"] : o["wheel_normal"] + nf]
+        out.contact_pos[:] = mb[o["contact_pos"] : o["contact_pos"] + 3]
+        out.tilt, out.slip, out.lambda_h = float(mb[o["tilt"]]), float(mb[o["slip"]]), float(mb[o["lambda_h"]])
+        out.in_contact = bool(mb[o["in_contact"]] == 1.0)
+        out.lambda_sensed = float(mb[o["lambda_sensed"]])
         return out
 
     def normal_forces(self, con) -> tuple[np.ndarray, np.ndarray]:
         """``(force, adr)``: the normal force of contact i (< ncon) of ``con`` (``data.contact``) is
         ``force[adr[i]]``; MuJoCo's own arrays for elliptic cones, for pyramidal ones a sum over the pyramid's
         edges (``mj_contactForce``)."""
-        d = self.data
         if self._elliptic:
-            # elliptic cones: a contact's normal force is its first efc row
-            return d.efc_force, con.efc_address
-        # pyramidal cones: the normal force is a sum over the pyramid's edges
-        ncon = d.ncon
+            return self.data.efc_force, con.efc_address
+        return self._pyramidal_normal_forces(self.data.ncon)
+
+    def _pyramidal_normal_forces(self, ncon: int) -> tuple[np.ndarray, np.ndarray]:
         if ncon > self._fn.size:
             self._fn = np.zeros(2 * ncon)
             self._arange = np.arange(2 * ncon, dtype=np.int32)
         force, adr, f6 = self._fn, self._arange[:ncon], self._force6
         for i in range(ncon):
-            mujoco.mj_contactForce(self.model, d, i, f6)
+            mujoco.mj_contactForce(self.model, self.data, i, f6)
             force[i] = f6[0]
         return force, adr
 
-    def measure_flat(self, mb: np.ndarray) -> np.ndarray:
-        """``measure`` into one flat array ``mb`` (MEASUREMENT_SIZE,) (offsets MF_*; in_contact as 1.0 or 0.0),
-        the same numbers bit for bit."""
-        d = self.data
-        con = d.contact
-        force, adr = self.normal_forces(con)
-        _measure_flat(d.qpos, d.qvel, self._addr, self._roles, con.geom, adr, force, con.pos, mb)
-        return mb
-
     def apply(self, tau: np.ndarray, *, force_world: np.ndarray | None = None) -> bool:
-        """Set the joint torques ``tau`` (4,) (N m, nominal joint order), clipped to the actuators' ranges.
+        """Set the joint torques ``tau`` (2 + n,) (N m, the law's joint order), clipped to the actuators' ranges.
 
         ``force_world``: a world-frame force (3,) (N) on the platform's centre of mass.
         Returns whether any torque was clipped.
@@ -575,6 +663,47 @@ class Plant(TorquePlant):
     # --- the loop's interface (plant_interface.PlantInterface) --------------------------
 
     def reset(self, q: np.ndarray, qd: np.ndarray) -> None:
-        """The run's initial state: nominal ``q`` (7,), ``qd`` (7,), the platform 1 um into the floor so that
-        every wheel and caster touches at t = 0."""
+        """The run's initial state: nominal ``q`` (5 + n,), ``qd`` (5 + n,), the platform level, its origin 1 um
+        below its rest height so that every wheel and caster touches at t = 0."""
         self.set_state(q, qd, height_m=self.rest_height - 1e-6)
+
+    def actuate(self, tau: np.ndarray, force_world: np.ndarray) -> bool:
+        """Torques ``tau`` (ntau,) float64 clipped to the motors' ranges, for the loop (no argument checks);
+        ``force_world`` (3,) (N, on the platform) or (0,); returns whether a torque was clipped."""
+        return actuate_kernel(tau, self.tau_min, self.tau_max, self.actuators, self._ctrl, force_world,
+                              self._xfrc_platform, self._tau_applied)  # fmt: skip
+
+    def advance(self) -> bool:
+        """``mj_step``; False if the simulation became unstable (a non-finite acceleration, or MuJoCo's
+        bad-acceleration warning)."""
+        mujoco.mj_step(self.model, self.data)
+        return stepped_ok(self._qacc, self._warnings, BAD_QACC)
+
+    # --- MuJoCo's dynamics in nominal coordinates (mobman check) -------------------------
+
+    def nominal_acceleration(self) -> np.ndarray:
+        """MuJoCo's acceleration ``qacc`` of the current step in nominal coordinates q'' (5 + n,): the platform's
+        world x'', y'', its world z angular acceleration, the joints' (a new array; call after ``mj_forward``)."""
+        d = self.data
+        a, b = self._root
+        w, x, y, z = d.qpos[a + 3 : a + 7]
+        r2 = np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)])
+        return np.array([d.qacc[b], d.qacc[b + 1], dot(r2, d.qacc[b + 3 : b + 6]), *d.qacc[self._dadr]])
+
+    def joint_resistance(self) -> np.ndarray:
+        """The joints' damping and dry friction of the current step as the seed's disturbance d (5 + n,) in the
+        nominal coordinates' generalised forces (N m, on the wheels and the arm; MuJoCo's ``qfrc_passive`` and the
+        dof friction constraints' forces, with the sign of d in eq. (1): the plant is M q'' + ... + d = B tau)."""
+        d = self.data
+        f = d.qfrc_passive.copy()
+        for i in range(d.nefc):
+            if d.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF:
+                f[d.efc_id[i]] += d.efc_force[i]
+        return np.concatenate([np.zeros(3), -f[self._dadr]])
+
+
+def _site_id(m: mujoco.MjModel, name: str) -> int:
+    i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
+    if i < 0:
+        raise UnknownNameError("site", name, [m.site(s).name for s in range(m.nsite)])
+    return i

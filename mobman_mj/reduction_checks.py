@@ -189,7 +189,7 @@ def mujoco_prediction_errors(plant: Plant, red: Reduction, q0: np.ndarray) -> tu
     base = o.B1inv @ (o.M1 @ o.L @ ZETA_DD0 + o.h1 - o.J1 * LAMBDA_D)
     w = 2.0 * math.pi * SINE_HZ
     profiles = [lambda t: base] + [lambda t, e=e: base + SINE_AMP * e * math.sin(w * t) for e in np.eye(4)]
-    meas = Measurement()
+    meas = Measurement.zeros(plant.nq_nominal, plant.n_floor)
     f6 = np.zeros(6)
     qa, wa = plant.layout.root_qpos + 3, plant.layout.root_qvel + 3
     th1 = int(plant.layout.hinge_qvel[2])

@@ -228,7 +228,7 @@ def _build_robot(scenario: Scenario, engine: str) -> Setup:
             timestep_s=scenario.timestep_s or None, nominal_payload_kg=scenario.nominal.payload_kg,
             plant_payload_kg=scenario.plant.payload_kg if carries else None,
         )  # fmt: skip
-    return Setup(s.plant, s.reduction, s.q0, _payload_events(scenario, s.plant, f"{s.plant.description.tool_body}"))
+    return Setup(s.plant, s.reduction, s.q0, _payload_events(scenario, s.plant, scenario_robot(scenario).tool_body))
 
 
 def with_engine(scenario: Scenario, engine: str) -> Scenario:

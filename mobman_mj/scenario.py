@@ -145,7 +145,7 @@ class PlantSpec:
     """The true robot: inertial scale, per-body scales, payload on link 2 (kg), its steps, tip friction (1),
     the engine that simulates it: "mujoco" (physics) or "ideal" (the seed's ideal world, ``ideal.py``), and the
     force sensor the controller reads: "contact" (the tip's contact force) or, on a described robot, "wrist" (its
-    wrist force/torque sensor, ``robots.plant``)."""
+    wrist force/torque sensor, ``plant.py``)."""
 
     engine: str = "mujoco"
     force_sensor: str = "contact"

@@ -16,7 +16,7 @@ import numpy as np
 
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.limits import MAX_DELAY_STEPS
-from mobman_mj.plant import Measurement
+from mobman_mj.measurement import Measurement
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Measurement, Plant
 from mobman_mj.reduction import Reduction
@@ -59,7 +60,7 @@ def main() -> None:
     red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
     m, d = plant.model, plant.data
     moving_contact_state(plant, red)
-    meas = Measurement()
+    meas = Measurement.of(TWO_LINK)
     mujoco.mj_forward(m, d)
     plant.measure(meas)
     q = meas.q.copy()

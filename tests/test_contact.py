@@ -11,6 +11,7 @@ import pytest
 from helpers import SCENES, SURFACE, WALL
 
 from mobman_mj.contact import CASTER, STIFF, TIP, ContactParams
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.plant import CASTER_GEOMS, TIP_GEOM, WHEEL_GEOMS, Measurement, Plant
 
 # --- the helper against a free sphere on a plane ------------------------------------------------
@@ -130,7 +131,7 @@ def _settle_pressing(path, q0: np.ndarray, tau2: float, *, hold_wheels: bool, du
     plant = Plant.from_mjcf(path)
     assert -plant.model.opt.gravity[2] == G
     plant.set_state(q0, np.zeros(7))
-    m = Measurement()
+    m = Measurement.of(TWO_LINK)
     n = round(duration_s / plant.timestep)
     tail = []
     for k in range(n):

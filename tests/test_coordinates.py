@@ -19,6 +19,7 @@ from mobman_mj.coordinates import (
     pin_velocity_map,
     tilt_from_quat,
 )
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Measurement, Plant
 
@@ -31,7 +32,7 @@ def plant() -> Plant:
 
 
 def test_set_state_then_measure_round_trip(plant):
-    out = Measurement()
+    out = Measurement.of(TWO_LINK)
     for q, qd in STATES:
         assert -math.pi < q[2] < math.pi
         plant.set_state(q, qd)

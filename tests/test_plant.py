@@ -10,11 +10,13 @@ import pytest
 from helpers import SURFACE, WALL, random_robot_states
 
 from mobman_mj.coordinates import mj_to_coords, tilt_from_quat
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
 from mobman_mj.measurement import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN
 from mobman_mj.mjcf import compile_spec
 from mobman_mj.plant import (
     FLOOR_CONTACTS,
+    SEED_PARTS,
     SURFACE_GEOM,
     TIP_GEOM,
     Measurement,
@@ -44,7 +46,7 @@ def drive(tau_r: float, tau_l: float, duration_s: float = 2.0, settle_s: float =
     q0 = np.zeros(7)
     q0[6] = THETA2_UP
     plant.set_state(q0, np.zeros(7))
-    m = Measurement()
+    m = Measurement.of(TWO_LINK)
     for _ in range(round(settle_s / plant.timestep)):
         plant.measure(m)
         plant.apply(np.array([0.0, 0.0, *_arm_hold(m, THETA2_UP)]))
@@ -207,7 +209,7 @@ def assert_flat_same(plant: Plant, out: Measurement) -> None:
 
 def _press(plant: Plant, q0: np.ndarray, tau2: float, steps: int, hold_wheels: bool) -> None:
     plant.set_state(q0, np.zeros(7))
-    m = Measurement()
+    m = Measurement.of(TWO_LINK)
     for _ in range(steps):
         plant.measure(m)
         tw = 2000.0 * (q0[3:5] - m.q[3:5]) - 200.0 * m.qd[3:5] if hold_wheels else np.zeros(2)
@@ -255,8 +257,8 @@ def test_measure_equals_the_reference_bit_for_bit(scene, cone):
     else:
         spec = build_spec(scene)
         spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
-        plant = Plant(compile_spec(spec, scene), variation=InertialVariation(), source=scene)
-    out = Measurement()
+        plant = Plant(compile_spec(spec, scene), SEED_PARTS, variation=InertialVariation(), source=scene)
+    out = Measurement.of(TWO_LINK)
     seen = set()
     for label in _states(plant, wall=scene == WALL):
         plant.measure(out)
@@ -272,7 +274,7 @@ def test_measure_equals_the_reference_bit_for_bit(scene, cone):
     assert in_contact == {True, False}, seen
     assert any(not has_contacts for *_, has_contacts in seen)
     if scene == SURFACE:
-        pressed = Measurement()
+        pressed = Measurement.of(TWO_LINK)
         _press(plant, np.array([0, 0, 0, 0, 0, 0, -math.radians(30)]), -3.0, 300, hold_wheels=False)
         plant.measure(pressed)
         assert pressed.lambda_h > 5.0 and np.all(pressed.wheel_normal[:2] > 0.0)
@@ -280,7 +282,7 @@ def test_measure_equals_the_reference_bit_for_bit(scene, cone):
 
 def test_measure_overwrites_a_reused_measurement():
     plant = Plant.from_mjcf(SURFACE)
-    out = Measurement()
+    out = Measurement.of(TWO_LINK)
     _press(plant, np.array([0, 0, 0, 0, 0, 0, -math.radians(30)]), -3.0, 300, hold_wheels=False)
     plant.measure(out)
     assert out.in_contact and out.lambda_h > 5.0 and np.isfinite(out.contact_pos).all()

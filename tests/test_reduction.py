@@ -38,6 +38,7 @@ from trajectories import Trajectory
 
 from mobman_mj import resources
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import ConstraintViolationError, SingularConfigurationError
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Measurement, Plant
@@ -501,7 +502,7 @@ def mujoco_comparison(sc: Scene, tau_fn, case) -> dict[str, np.ndarray]:
     q0[6] = red.solve_dependent(q0)
     mujoco.mj_resetData(m, d)
     plant.set_state(q0, manifold_rates(red, q0, zd0))
-    meas = Measurement()
+    meas = Measurement.of(TWO_LINK)
     quat_adr = plant.layout.root_qpos + 3
     rot_adr = plant.layout.root_qvel + 3
     theta1_dof = int(plant.layout.hinge_qvel[2])

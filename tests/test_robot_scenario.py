@@ -1,6 +1,6 @@
 """A described robot (TIAGo) as a scenario's plant: its measurement, its wrist sensor, its sizes, its errors.
 
-* ``RobotPlant.reset`` then ``measure_flat`` gives back the nominal state it was given;
+* ``Plant.reset`` then ``measure_flat`` gives back the nominal state it was given;
 * pressing still on the table, the wrist sensor's reading (gravity of the parts beyond it removed) equals MuJoCo's
   contact force (the inertial term vanishes at rest), and the reduction's eq. (18) predicts both;
 * the dependent coordinate is the arm joint with the largest |dh/dq| at the start, or the one declared;

@@ -147,7 +147,7 @@ class Fault:
     one_step: ClassVar[bool] = False
     #: the fault swaps the surface's geometry in (``Plant.use_surface``): one such fault per scenario
     replaces_surface: ClassVar[bool] = False
-    #: whether a described robot's plant (``robots.plant.RobotPlant``) has what this kind acts through
+    #: whether a described robot's plant (``plant.Plant``) has what this kind acts through
     on_described_robots: ClassVar[bool] = True
 
     start_s: float = param(unit="s", doc="when the fault starts", minimum=0.0, maximum=MAX_TIME_S)

@@ -20,8 +20,7 @@ repository.
 | ``pinocchio_model.py`` | the Pinocchio nominal model (planar root, held joints locked) |
 | ``engines.py`` | both engines and the map between their states (``mobman check --robot``) |
 | ``wrist_force.py`` | the wrist force/torque sensor against the tip's contact force, pressing on the table |
-| ``plant.py`` | the MuJoCo plant behind the loop's interface: measurement (wrist sensor), torques, steps |
-| ``setup.py`` | the robot as the seed's Section II: its sizes, the dependent joint, the nominal reduction, q0 |
+| ``setup.py`` | the robot as the seed's Section II: its plant, sizes, dependent joint, nominal reduction, q0 |
 | ``bench.py`` | one ``mj_step`` of a robot against the testbed's 2-link robot |
 """
 

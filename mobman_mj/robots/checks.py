@@ -22,10 +22,10 @@ import mujoco
 import numpy as np
 
 from mobman_mj import measurement
+from mobman_mj.plant import Plant
 from mobman_mj.reduction import Reduction, manifold_rates, predicted_lambda, predicted_zeta_ddot
 from mobman_mj.reduction_checks import LAMBDA_D, NAMES, SETTLE_S, SINE_AMP, SINE_HZ, Row, checks_at
 from mobman_mj.robots.description import RobotDescription
-from mobman_mj.robots.plant import RobotPlant
 from mobman_mj.robots.setup import build_robot
 
 DURATION_S = 0.4  # s of each open-loop run
@@ -34,8 +34,8 @@ ZETA_DD0 = 0.05  # the initial zeta'' of the balanced torque, each coordinate (m
 ZETA_D0 = 0.05  # the initial zeta', each coordinate (m/s, rad/s)
 
 
-def resistance(plant: RobotPlant, red: Reduction) -> np.ndarray:
-    """The plant's joint damping and friction (``RobotPlant.joint_resistance``) in Pinocchio's velocity
+def resistance(plant: Plant, red: Reduction) -> np.ndarray:
+    """The plant's joint damping and friction (``Plant.joint_resistance``) in Pinocchio's velocity
     coordinates (nv,): the known part of d in eq. (16), d^1 = S^T d."""
     d_nominal = plant.joint_resistance()
     out = np.zeros(red.nominal.model.nv)
@@ -44,7 +44,7 @@ def resistance(plant: RobotPlant, red: Reduction) -> np.ndarray:
     return out
 
 
-def prediction_errors(plant: RobotPlant, red: Reduction, q0: np.ndarray) -> tuple[float, float, int]:
+def prediction_errors(plant: Plant, red: Reduction, q0: np.ndarray) -> tuple[float, float, int]:
     """(max lambda_h relative error, max zeta'' relative error, samples without tip contact) in open loop."""
     m, d, dims = plant.model, plant.data, red.dims
     nz = dims.nz

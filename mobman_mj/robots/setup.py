@@ -3,8 +3,8 @@
 ``robot_dims`` names the coordinates (the arm's joints without their ``_joint`` suffix) and picks the dependent
 coordinate: the arm joint with the largest ``|dh/dq|`` at the start (the one the constraint is best solved for;
 eq. (14) needs ``J^1_dep != 0``), unless one is declared. ``build_robot`` gives what ``runner.build`` gives for the
-2-link scenes: the MuJoCo plant (``robots.plant.RobotPlant``), the reduction of the Pinocchio nominal model
-(with its inertial error) and the initial state on the table.
+2-link scenes: the MuJoCo plant (``plant.Plant``, built by ``build_plant`` from the URDF), the reduction of the
+Pinocchio nominal model (with its inertial error) and the initial state on the table.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -21,10 +22,20 @@ from mobman_mj.dims import Dims
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.fixed_order import dot
 from mobman_mj.loop import initial_state
+from mobman_mj.plant import Plant, PlantParts
 from mobman_mj.reduction import Reduction
 from mobman_mj.robots.description import RobotDescription
+from mobman_mj.robots.mujoco_model import (
+    FORCE_SENSOR,
+    PAYLOAD_BODY,
+    ROOT_JOINT,
+    SENSOR_SITE,
+    SURFACE_GEOM,
+    TIP_GEOM,
+    build_model,
+    wheel_geom,
+)
 from mobman_mj.robots.pinocchio_model import NominalRobot, build_nominal
-from mobman_mj.robots.plant import RobotPlant
 from mobman_mj.robots.urdf import RobotURDF, load_urdf
 from mobman_mj.variation import Payload
 
@@ -87,11 +98,60 @@ def robot_dims(
     return Dims(arm=names, dependent=k, along=desc.forward_axis, n_floor=2 + len(desc.caster_bodies))
 
 
+def plant_parts(desc: RobotDescription, model: mujoco.MjModel, *, payload_radius_m: float | None) -> PlantParts:
+    """The roles of the parts of ``model`` (``mujoco_model.build_model`` of ``desc``): the free joint, the wheels'
+    and the casters' contact spheres, the tip, the table, the wrist sensor, the payload body (where
+    ``payload_radius_m`` is not None)."""
+    wheel_bodies = [model.body(model.jnt_bodyid[model.joint(j).id]).name for j in desc.wheel_joints]
+    return PlantParts(
+        root_joint=ROOT_JOINT, forward_axis=desc.forward_axis, actuated_joints=desc.actuated_joints,
+        floor_geoms=tuple(wheel_geom(b) for b in (*wheel_bodies, *desc.caster_bodies)), tip_geom=TIP_GEOM,
+        surface_geom=SURFACE_GEOM, payload_body=PAYLOAD_BODY if payload_radius_m is not None else "",
+        payload_radius_m=payload_radius_m or 0.0, force_site=SENSOR_SITE, force_sensor=FORCE_SENSOR,
+    )  # fmt: skip
+
+
+def build_plant(
+    desc: RobotDescription,
+    *,
+    urdf: RobotURDF | None = None,
+    force_sensor: str = "wrist",
+    inertia_scale: float = 1.0,
+    timestep_s: float | None = None,
+    payload: tuple[float, float] | None = None,
+) -> Plant:
+    """The MuJoCo plant of a described robot (``mujoco_model.build_model``) behind the loop's interface.
+
+    force_sensor: "wrist" or "contact" (``plant.FORCE_SENSORS``); inertia_scale: every body's mass and inertia
+    times this (the true robot's deviation from its URDF, 1); timestep_s: MuJoCo's dt (None: the model's);
+    payload: (mass kg, radius m) of a payload at the tip whose mass may change during the run
+    (``Plant.set_payload_mass``; the wrist sensor's weight compensation stays the one at the start, as a sensor
+    tared once), or None for none.
+    """
+    if not (math.isfinite(inertia_scale) and inertia_scale > 0):
+        raise InvalidParameterError("plant.scale", inertia_scale, "must be a positive finite number")
+    m = build_model(desc, urdf=urdf, payload=payload)
+    if timestep_s:
+        m.opt.timestep = timestep_s
+    if inertia_scale != 1.0:
+        m.body_mass[1:] *= inertia_scale
+        m.body_inertia[1:] *= inertia_scale
+        if payload is not None:  # the payload is as given, not scaled with the robot
+            b = m.body(PAYLOAD_BODY).id
+            m.body_mass[b] = payload[0]
+            m.body_inertia[b] = 0.4 * payload[0] * payload[1] ** 2
+    mujoco.mj_setConst(m, mujoco.MjData(m))
+    if m.opt.cone != mujoco.mjtCone.mjCONE_ELLIPTIC:
+        raise InvalidParameterError("cone", int(m.opt.cone), "the robot plant needs MuJoCo's elliptic cones")
+    parts = plant_parts(desc, m, payload_radius_m=None if payload is None else payload[1])
+    return Plant(m, parts, force_sensor=force_sensor, source=str(desc.urdf_path or desc.urdf_file))
+
+
 @dataclass
 class RobotSetup:
     """What a run needs of a robot: its plant, the nominal reduction, the initial state q0 (5 + n,), the sizes."""
 
-    plant: RobotPlant
+    plant: Plant
     reduction: Reduction
     q0: np.ndarray
     dims: Dims
@@ -119,7 +179,7 @@ def build_robot(
     x, y (m), theta (rad): the platform's start; arm (n,) rad: the arm's start (default: the description's
     ``press_configuration``; the dependent coordinate is solved onto the table); nominal_scale: the nominal
     model's inertias times this (0.7: 30 % model error); plant_scale: the plant's; force_sensor: what
-    lambda_sensed reads ("wrist" or "contact", ``robots.plant``); nominal_payload_kg: the payload at the tip the
+    lambda_sensed reads ("wrist" or "contact", ``plant.FORCE_SENSORS``); nominal_payload_kg: the payload at the tip the
     nominal model assumes (kg); plant_payload_kg: the plant's payload at the tip (kg; None: the plant has no payload
     body, 0: one of no mass now, for payload steps). Both payloads are spheres of ``variation.Payload``'s radius."""
     urdf = urdf or load_urdf(desc)
@@ -134,7 +194,8 @@ def build_robot(
         add_payload(nominal, nominal_payload_kg, radius)
     red = Reduction(nominal, drive_geometry(desc), table_plane(desc), dims=dims, joints=desc.actuated_joints)
     q0 = initial_state(red, x=x, y=y, theta=theta, arm=arm)
-    plant = RobotPlant(desc, dims, urdf=urdf, force_sensor=force_sensor, inertia_scale=plant_scale,
-                       timestep_s=timestep_s,
-                       payload=None if plant_payload_kg is None else (plant_payload_kg, radius))  # fmt: skip
+    plant = build_plant(desc, urdf=urdf, force_sensor=force_sensor, inertia_scale=plant_scale, timestep_s=timestep_s,
+                        payload=None if plant_payload_kg is None else (plant_payload_kg, radius))  # fmt: skip
+    if plant.n_floor != dims.n_floor:
+        raise InvalidParameterError("dims.n_floor", dims.n_floor, f"the robot has {plant.n_floor} floor contacts")
     return RobotSetup(plant, red, q0, dims, nominal)
