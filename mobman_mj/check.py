@@ -643,6 +643,15 @@ def main(args: argparse.Namespace, file: TextIO | None = None) -> int:
         return scenario_main(args, file)
     if getattr(args, "robot", None) is not None:
         desc = resolve(args.robot)
+        if desc.is_mjcf:  # a robot written in MJCF: the checks of each of its scenes
+            ok = True
+            for name, path in desc.scenes:
+                pair = build_pair(Path(path), nominal_scale=args.nominal_scale)
+                ctx, checks = run_checks(Path(path), n_states=args.states, seed=args.seed, pair=pair)
+                print(f"mobman check: robot {args.robot}, scene {name} ({Path(path).name})", file=file)
+                print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
+                ok = print_checks(checks, file) and ok
+            return 0 if ok else 1
         pair = RobotPair(desc, nominal_scale=args.nominal_scale)
         ctx, checks = run_checks(pair.source, n_states=args.states, seed=args.seed, pair=pair)
         print(f"mobman check: robot {args.robot}", file=file)
@@ -670,7 +679,7 @@ def scenario_main(args: argparse.Namespace, file: TextIO) -> int:
 
     sc = scn.resolve(args.scenario)
     print(f"mobman check: scenario {sc.name} ({sc.source})", file=file)
-    if not sc.robot:
+    if scn.written_in_mjcf(sc):
         ctx, checks = run_checks(sc.scene_path, n_states=args.states, seed=args.seed)
         print(f"  {ctx.pair.description}; {len(ctx.states)} random states, seed {ctx.seed}", file=file)
         return 0 if print_checks(checks, file) else 1

@@ -59,13 +59,17 @@ def _list_robots(details: bool) -> None:
         except MobmanError as exc:  # a robot whose models are not installed is listed, with why it cannot load
             print(f"      (cannot be read: {exc})")
             continue
-        source = f"{d.urdf_file} of {d.package}" if d.package else d.urdf_path
-        print(f"      urdf {source}; platform {d.platform_body}, wheels {', '.join(d.wheel_joints)}")
+        source = f"mjcf {d.mjcf_path}" if d.is_mjcf else (
+            f"urdf {d.urdf_file} of {d.package}" if d.package else f"urdf {d.urdf_path}")  # fmt: skip
+        print(f"      {source}; platform {d.platform_body}, wheels {', '.join(d.wheel_joints)}")
         print(f"      arm ({len(d.arm_joints)} joints) {', '.join(d.arm_joints)}; tool {d.tool_body}")
-        held = ", ".join(f"{j} = {v:g}" for j, v in d.held_joints) or "(none)"
-        print(f"      held {held}; table top at {d.surface.height_m:g} m")
+        if d.is_mjcf:
+            print(f"      scenes {', '.join(n for n, _ in d.scenes)} (a scenario's scene)")
+        else:
+            held = ", ".join(f"{j} = {v:g}" for j, v in d.held_joints) or "(none)"
+            print(f"      held {held}; table top at {d.surface.height_m:g} m")
     if not details:
-        print("(mobman list --robots shows each robot's URDF, arm, held joints and table)")
+        print("(mobman list --robots shows each robot's model file, arm, held joints and table or scenes)")
 
 
 def _common(p: argparse.ArgumentParser) -> None:

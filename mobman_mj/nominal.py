@@ -1,4 +1,9 @@
-"""Pinocchio side: the nominal model built from the same MJCF as the plant, its error knobs, dynamics terms.
+"""Pinocchio side: the nominal model of any robot, built from the same file as the plant, its error knobs, dynamics.
+
+``robots.pinocchio_model.build_nominal`` is the one builder of a robot's nominal model: from a robot written in
+MJCF (the seed's 2-link robot; ``NominalModel.from_mjcf`` of one of its scenes, Pinocchio's MJCF parser with a planar
+root joint) or read from a URDF (``robots.pinocchio_model.urdf_model``: the URDF parser with a planar root joint,
+the held joints locked, a tip frame added). Both give a ``NominalModel``.
 
 The free functions take ``(model, data, q, v)`` like Pinocchio's own API and
 return arrays in Pinocchio's coordinates (see ``coordinates.py``):
@@ -10,16 +15,18 @@ constraint forces): ``M(q) v' + C(q, v) v + G(q) = tau``.
 
 from __future__ import annotations
 
+import math
 import tempfile
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 import pinocchio as pin
 
-from mobman_mj.errors import ModelFileError, UnknownNameError
+from mobman_mj.errors import InvalidParameterError, ModelFileError, UnknownNameError
 from mobman_mj.fixed_order import matmul_t
 from mobman_mj.mjcf import compile_spec, flattened_xml, load_spec
 from mobman_mj.variation import InertialVariation
@@ -129,13 +136,43 @@ def _scaled_sum(J: pin.Inertia, I_b: pin.Inertia, factor: float) -> pin.Inertia:
 
 @dataclass
 class NominalModel:
-    """The nominal model: Pinocchio's model and data, and the frames the reduction uses."""
+    """The nominal model: Pinocchio's model and data, and the frames the reduction uses.
+
+    tip_frame: the tip's frame id (at the tip sphere's centre). variation: the inertial variation applied (a URDF
+    robot's error is applied by ``robots.setup`` instead). source: the file it was built from. sensor_frame: the
+    wrist sensor's link's frame, -1 for none. description: the robot's record (``robots.RobotDescription``), None
+    for a bare MJCF scene.
+    """
 
     model: pin.Model
     data: pin.Data
     tip_frame: int
-    variation: InertialVariation
-    source: Path
+    variation: InertialVariation = field(default_factory=InertialVariation)
+    source: Path = field(default_factory=Path)
+    sensor_frame: int = -1
+    description: Any = None
+
+    def joint_slices(self, name: str) -> tuple[slice, slice]:
+        """``(q slice, v slice)`` of joint ``name`` in this model."""
+        if not self.model.existJointName(name):
+            raise UnknownNameError("joint", name, list(self.model.names)[1:])
+        j = self.model.joints[self.model.getJointId(name)]
+        return slice(j.idx_q, j.idx_q + j.nq), slice(j.idx_v, j.idx_v + j.nv)
+
+    def neutral(self) -> np.ndarray:
+        """Pinocchio's neutral configuration (q,)."""
+        return pin.neutral(self.model)
+
+    def configuration(self, arm: np.ndarray, *, x: float = 0.0, y: float = 0.0, theta: float = 0.0) -> np.ndarray:
+        """``q`` with the platform at ``(x, y, theta)``, the arm at ``arm`` (rad), the wheels at 0 (needs the
+        ``description``: the arm's joint names)."""
+        if self.description is None:
+            raise InvalidParameterError("description", None, "configuration needs the robot's description")
+        q = self.neutral()
+        q[:4] = (x, y, math.cos(theta), math.sin(theta))
+        for name, value in zip(self.description.arm_joints, np.asarray(arm, dtype=float), strict=True):
+            q[self.joint_slices(name)[0]] = value
+        return q
 
     @classmethod
     def from_mjcf(

@@ -41,7 +41,7 @@ import numpy as np
 
 from mobman_mj import measurement
 from mobman_mj.contact import CASTER, STIFF, TIP, ContactParams
-from mobman_mj.coordinates import JOINTS, ROOT_JOINT, MjLayout, coords_to_mj
+from mobman_mj.coordinates import MjLayout, coords_to_mj
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
 from mobman_mj.fixed_order import dot, matvec
 from mobman_mj.layout import offsets
@@ -281,11 +281,25 @@ class PlantParts:
             raise InvalidParameterError("floor_geoms", self.floor_geoms, "needs at least the two driven wheels")
 
 
-#: the seed's 2-link robot's parts in its scenes (models/robot.xml): it faces +y, its payload rides on link 2
-SEED_PARTS = PlantParts(
-    root_joint=ROOT_JOINT, forward_axis="y", actuated_joints=JOINTS, floor_geoms=FLOOR_CONTACTS,
-    payload_body=PAYLOAD_BODY,
-)  # fmt: skip
+def mjcf_parts(desc, model: mujoco.MjModel) -> PlantParts:
+    """The roles of the parts of a robot written in MJCF (``desc``: a ``robots.RobotDescription`` with ``mjcf``) in
+    ``model``, a scene of it compiled by ``build_spec`` (with its payload body ``PAYLOAD_BODY``)."""
+    pb = _body_id(model, desc.platform_body)
+    free = [model.joint(j).name for j in range(model.njnt)
+            if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE and model.jnt_bodyid[j] == pb]  # fmt: skip
+    if not free:
+        raise UnknownNameError("free joint of body", desc.platform_body, [])
+    return PlantParts(
+        root_joint=free[0], forward_axis=desc.forward_axis, actuated_joints=desc.actuated_joints,
+        floor_geoms=(*desc.wheel_geoms, *desc.caster_geoms), tip_geom=desc.tip_geom, payload_body=PAYLOAD_BODY,
+    )  # fmt: skip
+
+
+def seed_description():
+    """The seed's 2-link robot's description (``models/two_link.toml``), the robot of a bare MJCF scene."""
+    from mobman_mj import robots
+
+    return robots.get(robots.SEED_ROBOT)
 
 
 class Plant:
@@ -422,19 +436,22 @@ class Plant:
         tip_contact: ContactParams | None = TIP,
         tip_friction: float = 0.0,
         spec_edits: Sequence[Callable[[mujoco.MjSpec], None]] = (),
-        parts: PlantParts = SEED_PARTS,
+        description=None,
     ) -> Plant:
-        """Compile the scene ``path`` (an MJCF robot with its floor and surface) with a plant ``variation`` and the
-        contact parameters; ``parts``: the roles of its parts (the seed's robot's names by default).
+        """Compile the scene ``path`` (a robot written in MJCF with its floor and surface) with a plant
+        ``variation`` and the contact parameters; ``description``: the robot's (``robots.RobotDescription`` with
+        ``mjcf``: the roles of its parts), default the seed's 2-link robot's.
 
         ``contact``: parameters set on the wheel contact geoms; ``caster_contact``: on the caster
         geoms; ``tip_contact``: on the tip (contact.TIP says why it is softer); None keeps the file's values.
         ``spec_edits``: changes to the scene's spec before compiling (``build_spec``), e.g. a fault's geometry.
         """
         variation = variation or InertialVariation()
+        desc = description or seed_description()
         spec = build_spec(path, variation=variation, tip_friction=tip_friction, spec_edits=spec_edits,
-                          tip_geom=parts.tip_geom)  # fmt: skip
+                          tip_geom=desc.tip_geom)  # fmt: skip
         m = compile_spec(spec, path)
+        parts = mjcf_parts(desc, m)
         wheels, casters = parts.floor_geoms[:2], parts.floor_geoms[2:]
         for names, params in ((wheels, contact), (casters, caster_contact), ((parts.tip_geom,), tip_contact)):
             for name in names:
@@ -464,7 +481,7 @@ class Plant:
             f = variation.factor(m.body(b).name)
             m.body_mass[b] *= f
             m.body_inertia[b] *= f
-        parts = dataclasses.replace(parts, payload_body=PAYLOAD_BODY, payload_radius_m=variation.payload.radius_m)
+        parts = dataclasses.replace(parts, payload_radius_m=variation.payload.radius_m)
         plant = cls(m, parts, variation=variation, source=Path(path))
         mujoco.mj_setConst(m, plant.data)
         return plant
@@ -663,8 +680,10 @@ class Plant:
     # --- the loop's interface (plant_interface.PlantInterface) --------------------------
 
     def reset(self, q: np.ndarray, qd: np.ndarray) -> None:
-        """The run's initial state: nominal ``q`` (5 + n,), ``qd`` (5 + n,), the platform level, its origin 1 um
-        below its rest height so that every wheel and caster touches at t = 0."""
+        """The run's initial state: MuJoCo's data reset (``mj_resetData``: time 0, no control, no applied force),
+        then nominal ``q`` (5 + n,), ``qd`` (5 + n,), the platform level, its origin 1 um below its rest height so
+        that every wheel and caster touches at t = 0."""
+        mujoco.mj_resetData(self.model, self.data)
         self.set_state(q, qd, height_m=self.rest_height - 1e-6)
 
     def actuate(self, tau: np.ndarray, force_world: np.ndarray) -> bool:

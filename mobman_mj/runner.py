@@ -45,6 +45,8 @@ from mobman_mj.outputs import OutputFolder
 from mobman_mj.plant import Plant
 from mobman_mj.plant_interface import ENGINES, PlantInterface
 from mobman_mj.reduction import Reduction
+from mobman_mj.robots.pinocchio_model import build_nominal
+from mobman_mj.robots.setup import drive_geometry
 from mobman_mj.scenario import Scenario, ScenarioError, law_of, make_controller, to_dict
 from mobman_mj.stop import StopRequest
 
@@ -121,27 +123,29 @@ class Models:
 
 
 def compile_plant(scenario: Scenario) -> tuple[Plant, DriveGeometry, PlaneSurface]:
-    """The MuJoCo plant of ``scenario`` (scene, ``[plant]`` variation, tip friction, the plant faults' scene
-    geometry, the timestep) and the drive geometry and surface read from its model."""
+    """The MuJoCo plant of ``scenario``'s robot written in MJCF (its scene, ``[plant]`` variation, tip friction, the
+    plant faults' scene geometry, the timestep), its drive geometry (its description's) and the surface read from
+    the scene."""
     path, src = scenario.scene_path, scenario.source
+    desc = scn.scenario_description(scenario)
     with _naming("plant", src):
         scene = Plant.from_mjcf(
             path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction,
-            spec_edits=faults.scene_edits(scenario.faults, source=src),
+            spec_edits=faults.scene_edits(scenario.faults, source=src), description=desc,
         )  # fmt: skip
     if scenario.timestep_s:
         scene.model.opt.timestep = scenario.timestep_s
     with _naming("scene", src):
-        geometry, surface = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
-    return scene, geometry, surface
+        surface = PlaneSurface.from_model(scene.model, tip=desc.tip_geom)
+    return scene, drive_geometry(desc), surface
 
 
 def compile_model(scenario: Scenario, part: str) -> NominalModel:
-    """The Pinocchio model of ``scenario``'s scene with the variation of ``part``: "nominal" (the controller's
-    model, with its error) or "plant" (the true robot, for the ideal engine)."""
+    """The Pinocchio model of ``scenario``'s scene (``nominal.build_nominal``) with the variation of ``part``:
+    "nominal" (the controller's model, with its error) or "plant" (the true robot, for the ideal engine)."""
     spec = {"nominal": scenario.nominal, "plant": scenario.plant}[part]
     with _naming(part, scenario.source):
-        return NominalModel.from_mjcf(scenario.scene_path, variation=spec.build())
+        return build_nominal(scn.scenario_description(scenario), scene=scenario.scene_path, variation=spec.build())
 
 
 def compile_models(scenario: Scenario, *, engine: str | None = None) -> Models:
@@ -164,10 +168,10 @@ def build(scenario: Scenario, *, engine: str | None = None, models: Models | Non
     engine = scenario.plant.engine if engine is None else engine
     if engine not in ENGINES:
         raise UnknownNameError("plant", engine, ENGINES)
-    if scenario.robot:
+    if not scn.written_in_mjcf(scenario):
         if models is not None:
-            raise InvalidParameterError("models", models.engine, f"are the 2-link scenes'; {scenario.robot} is built "
-                                        "afresh (robots.setup)")  # fmt: skip
+            raise InvalidParameterError("models", models.engine, f"are a scene's; {scenario.robot} (a URDF robot) is "
+                                        "built afresh (robots.setup)")  # fmt: skip
         return _build_robot(scenario, engine)
     if models is None:
         models = compile_models(scenario, engine=engine)
@@ -182,12 +186,14 @@ def build(scenario: Scenario, *, engine: str | None = None, models: Models | Non
     if models.true_model is not None:
         with _naming("plant", src):
             plant = IdealPlant(models.scene, models.true_model, geometry=geometry, surface=surface)
+    desc = scn.scenario_description(scenario)
     with _naming("scene", src):
-        red = Reduction(models.nominal, geometry, surface)
+        red = Reduction(models.nominal, geometry, surface, dims=scn.scenario_dims(scenario),
+                        joints=desc.actuated_joints)  # fmt: skip
     ini = scenario.initial
     with _naming("initial", src):
         q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
-    return Setup(plant, red, q0, _payload_events(scenario, plant, "link 2"))
+    return Setup(plant, red, q0, _payload_events(scenario, plant, scenario.plant.build().payload.body))
 
 
 def _payload_events(scenario: Scenario, plant: PlantInterface, where: str):

@@ -70,7 +70,7 @@ from mobman_mj import controllers, limits, resources
 from mobman_mj import faults as fault_kinds
 from mobman_mj.controllers.gains import SCALE_BY_INERTIA, resolve_inertia_scaled
 from mobman_mj.controllers.user import calling, check_gains_class, is_builtin
-from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.dims import Dims
 from mobman_mj.errors import MobmanError, ScenarioError, UnknownNameError, UserLawError, short_repr
 from mobman_mj.loop import Disturbance
 from mobman_mj.plant_interface import ENGINES
@@ -80,7 +80,25 @@ from mobman_mj.variation import InertialVariation, Payload
 
 MODELS = resources.models_dir()
 SCENARIO_DIR = resources.scenarios_dir()
-SCENES = {"surface": MODELS / "scene_surface.xml", "wall": MODELS / "scene_wall.xml"}
+
+
+@functools.cache
+def seed_description():
+    """The seed's 2-link robot's description (``models/two_link.toml``): the robot of a scenario that names none."""
+    from mobman_mj import robots
+
+    return robots.get(robots.SEED_ROBOT)
+
+
+def seed_scenes() -> dict[str, Path]:
+    """The seed's robot's scenes by name ("surface", "wall"): its description's ``[scenes]``."""
+    return {name: Path(path) for name, path in seed_description().scenes}
+
+
+def __getattr__(name: str) -> Any:
+    if name == "SCENES":  # the seed's scenes, read from its description when first asked for
+        return seed_scenes()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # --- the schema ---------------------------------------------------------------------------------
@@ -220,8 +238,11 @@ class Scenario:
 
     @property
     def scene_path(self) -> Path:
-        if self.scene in SCENES:
-            return SCENES[self.scene]
+        """The MJCF world of a robot written in MJCF: its description's scene ``scene``, or an MJCF file (relative
+        to the scenario file)."""
+        scenes = dict(scenario_description(self).scenes) if self.robot else seed_scenes()
+        if self.scene in scenes:
+            return Path(scenes[self.scene])
         p = Path(self.scene)
         if not p.is_absolute() and self.source:
             p = Path(self.source).parent / p
@@ -244,11 +265,11 @@ def law_of(scenario: Scenario, spec: str) -> type[controllers.Controller]:
 def make_controller(
     scenario: Scenario,
     spec: str,
-    dims: Dims = TWO_LINK,
+    dims: Dims | None = None,
     *,
     inertia: typing.Callable[[], typing.Sequence[float]] | typing.Sequence[float] | None = None,
 ) -> controllers.Controller:
-    """Build the law ``spec`` names for a robot of ``dims`` (default: the seed's 2-link robot) with the
+    """Build the law ``spec`` names for a robot of ``dims`` (None: the scenario's robot's, ``scenario_dims``) with the
     scenario's ``[gains.<law name>]`` applied over its defaults (a per-coordinate gain's list must have
     ``dims.nz`` entries: else a ``ScenarioError`` naming it).
 
@@ -261,6 +282,7 @@ def make_controller(
     exception but a ``MobmanError`` from its ``__init__`` (``SystemExit`` included), raises ``UserLawError``
     naming its file and line; a ``MobmanError`` (a gain out of range) is bad input, as for a built-in."""
     law = law_of(scenario, spec)
+    dims = scenario_dims(scenario) if dims is None else dims
     user = not is_builtin(law)
     if user:
         check_gains_class(law)
@@ -472,6 +494,28 @@ def scene_facts(sc: Scenario) -> tuple[float, tuple[str, ...]]:
         raise ScenarioError("scene", str(exc), sc.source) from None
 
 
+def scenario_description(sc: Scenario):
+    """The description of the scenario's robot: ``robot``'s (``scenario_robot``), or the seed's 2-link robot's for a
+    scenario that names none."""
+    return scenario_robot(sc) if sc.robot else seed_description()
+
+
+def written_in_mjcf(sc: Scenario) -> bool:
+    """Whether the scenario's robot is written in MJCF (the seed's, or a description with ``mjcf``): its world is a
+    scene (``scene``), its arm starts at ``initial.theta1`` or ``initial.arm``; else it is read from a URDF (its
+    table comes with its description)."""
+    return not sc.robot or scenario_robot(sc).is_mjcf
+
+
+def mjcf_dims(desc) -> Dims:
+    """The sizes of a robot written in MJCF: its arm's coordinates named by its joints, the last one dependent (the
+    seed's theta_2: J^1 = [0 0 0 *], note E6), its casters' contacts after the two wheels'."""
+    from mobman_mj.robots.setup import arm_names
+
+    return Dims(arm=arm_names(desc), dependent=len(desc.arm_joints) - 1, along=desc.forward_axis,
+                n_floor=2 + len(desc.caster_geoms))  # fmt: skip
+
+
 def scenario_robot(sc: Scenario):
     """The description (``robots.RobotDescription``) of a described robot's scenario: ``robot`` is a registered name
     or a description file, relative to the scenario file's folder; an error is a ScenarioError on ``robot``."""
@@ -492,9 +536,9 @@ def _robot_dims(desc, arm: tuple[float, ...], dependent: str) -> Dims:
 
 
 def scenario_dims(sc: Scenario) -> Dims:
-    """The sizes and coordinate names of the scenario's robot (``dims.TWO_LINK`` for the scenes' 2-link robot)."""
-    if not sc.robot:
-        return TWO_LINK
+    """The sizes and coordinate names of the scenario's robot (for the seed's, ``dims.TWO_LINK``)."""
+    if written_in_mjcf(sc):
+        return mjcf_dims(scenario_description(sc))
     desc = scenario_robot(sc)
     try:
         return _robot_dims(desc, sc.initial.arm, sc.dependent)
@@ -526,16 +570,20 @@ def _check(sc: Scenario) -> None:
         if not ok:
             raise ScenarioError(fld, msg, src)
 
-    if sc.robot:
+    mjcf = written_in_mjcf(sc)
+    if not mjcf:
         dims = _check_robot(sc, need)
     else:
-        dims = TWO_LINK
-        need(not sc.initial.arm, "initial.arm", "is for a described robot (robot = ...); the 2-link robot's is theta1")
-        need(not sc.dependent, "dependent", "is for a described robot (robot = ...); the 2-link robot's is theta2")
+        dims = scenario_dims(sc)
+        who = f"robot {sc.robot}" if sc.robot else "the seed's 2-link robot"
+        need(not sc.initial.arm, "initial.arm", f"does not apply to {who}, written in MJCF: its arm starts at "
+             "initial.theta1")  # fmt: skip
+        need(not sc.dependent, "dependent", f"does not apply to {who}, written in MJCF: its last arm joint "
+             f"({dims.dependent_name}) is the dependent one")  # fmt: skip
     need(sc.plant.force_sensor in ("contact", "wrist"), "plant.force_sensor",
          f"must be \"contact\" or \"wrist\"; got {short_repr(sc.plant.force_sensor)}")  # fmt: skip
-    need(sc.plant.force_sensor == "contact" or bool(sc.robot), "plant.force_sensor",
-         "the 2-link robot has no wrist sensor: \"contact\" only")  # fmt: skip
+    need(sc.plant.force_sensor == "contact" or not mjcf, "plant.force_sensor",
+         "the robot has no wrist sensor (a robot written in MJCF senses the contact): \"contact\" only")  # fmt: skip
     nz, names = dims.nz, ", ".join(dims.zeta_names)
     for vec in ("offset", "rate", "sin_amp", "cos_amp", "omega"):
         n = len(getattr(sc.reference, vec))
@@ -559,11 +607,13 @@ def _check(sc: Scenario) -> None:
             raise ScenarioError(f"gains.{key(c)}", f"unknown controller; valid: {', '.join(sorted(names))}", src)
         if not isinstance(table, Mapping):
             raise ScenarioError(f"gains.{c}", "must be a table of gains", src)
-    need(sc.scene in SCENES or sc.scene_path.is_file(), "scene",
-         f"must be one of {', '.join(SCENES)} or an MJCF file that exists; got {short_repr(sc.scene)}")  # fmt: skip
+    if mjcf:
+        scenes = dict(scenario_description(sc).scenes)
+        need(sc.scene in scenes or sc.scene_path.is_file(), "scene",
+             f"must be one of {', '.join(scenes)} or an MJCF file that exists; got {short_repr(sc.scene)}")  # fmt: skip
     need(sc.plant.engine in ENGINES, "plant.engine",
          f"must be one of {', '.join(ENGINES)}; got {short_repr(sc.plant.engine)}")  # fmt: skip
-    if sc.robot:
+    if not mjcf:
         from mobman_mj.robots.mujoco_model import TIMESTEP_S
 
         scene_dt, bodies = TIMESTEP_S, ()
@@ -625,7 +675,7 @@ def _check(sc: Scenario) -> None:
                               *((f"arm[{i}]", a, A, "rad") for i, a in enumerate(ini.arm))):  # fmt: skip
         need(abs(v) <= lim, f"initial.{fld}", f"must be within +-{lim:g} {unit}, got {v:g}")
     for i, f in enumerate(sc.faults):
-        bad = f.check_robot(dims.tau_names, bool(sc.robot)) or f.check_scenario(sc)
+        bad = f.check_robot(dims.tau_names, not mjcf) or f.check_scenario(sc)
         if bad is not None:
             raise ScenarioError(f"faults[{i}].{bad[0]}", bad[1], src)
         need(sc.plant.engine == "mujoco" or not getattr(f, "needs_mujoco", False), f"faults[{i}].kind",
@@ -663,17 +713,26 @@ def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
     return sc
 
 
-#: the keys a described robot's scenario may not hold (the 2-link robot's), and why
+#: the keys a scenario of a robot read from a URDF may not hold (those of a robot written in MJCF), and why
 _NOT_FOR_A_DESCRIBED_ROBOT = {
-    "scene": "is the 2-link robot's MJCF scene; a described robot's table comes with its description",
-    "initial.theta1": "is the 2-link robot's first joint; a described robot's arm starts at initial.arm",
+    "scene": "selects a scene of a robot written in MJCF; a URDF robot's table comes with its description",
+    "initial.theta1": "is the first joint of a robot written in MJCF (the seed's); a URDF robot's arm starts at "
+                      "initial.arm",
 }
 
 
 def _refuse_keys_for_robot(data: Mapping[str, Any], source: str) -> None:
-    """A key that does not apply to a described robot (``robot = ...``) is an error naming it, never ignored."""
-    if not data.get("robot"):
+    """A key that does not apply to the scenario's robot read from a URDF (``robot = ...``) is an error naming it,
+    never ignored; a robot written in MJCF takes them (and refuses ``initial.arm`` and ``dependent``, ``_check``)."""
+    if not data.get("robot") or not isinstance(data["robot"], str):
         return
+    from mobman_mj.robots import resolve
+
+    try:
+        if resolve(data["robot"], Path(source).parent if source else None).is_mjcf:
+            return
+    except MobmanError:
+        pass  # ``robot`` itself is refused later (``scenario_robot``), naming it
     initial = data.get("initial")
     present = {"scene": "scene" in data, "initial.theta1": isinstance(initial, Mapping) and "theta1" in initial}
     for fld, why in _NOT_FOR_A_DESCRIBED_ROBOT.items():
@@ -696,7 +755,7 @@ def start_zeta(sc: Scenario, dims: Dims) -> tuple[float, ...]:
     ``arm`` (a described robot; left out: its press configuration), read at ``dims.zeta_q``. The dependent
     coordinate, which the run solves onto the constraint, is not in zeta: this is the start the run has."""
     ini = sc.initial
-    if sc.robot:
+    if not written_in_mjcf(sc):
         arm = ini.arm or scenario_robot(sc).press_configuration
     else:
         arm = (ini.theta1,) + (0.0,) * (dims.n_arm - 1)  # (theta2, the dependent one, is not in zeta)
@@ -710,10 +769,10 @@ def _sized(sc: Scenario) -> Scenario:
     (``start_zeta``), so that a reference needs only the amplitudes and frequencies of the coordinates it moves.
     Such an offset is marked as the start's: ``to_dict`` leaves it out again, so a changed ``[initial]`` (an
     override, a sweep's point) moves it along."""
-    nz = 1 + len(scenario_robot(sc).arm_joints) if sc.robot else 3
+    nz = 1 + len(scenario_description(sc).arm_joints)
     ref = {k: (v,) * nz for k, v in _PER_COORDINATE_DEFAULTS.items() if not getattr(sc.reference, k)}
     if not sc.reference.offset:
-        ref["offset"] = start_zeta(sc, scenario_dims(sc) if sc.robot else TWO_LINK)
+        ref["offset"] = start_zeta(sc, scenario_dims(sc))
     changes: dict[str, Any] = {}
     if ref:
         changes["reference"] = dataclasses.replace(sc.reference, **ref)
@@ -730,7 +789,7 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
     d.pop("source")
     if getattr(sc.reference, "_offset_from_start", False):
         d["reference"]["offset"] = []  # (the start's: resolved again from [initial] by from_dict)
-    if sc.robot:  # the 2-link robot's keys, refused on a described robot (``_refuse_keys_for_robot``)
+    if not written_in_mjcf(sc):  # the keys of a robot written in MJCF, refused on a URDF's (``_refuse_keys_for_robot``)
         d.pop("scene")
         d["initial"].pop("theta1")
         if not sc.dependent:
@@ -748,7 +807,8 @@ def with_absolute_paths(sc: Scenario) -> Scenario:
     """``sc`` with its MJCF scene, its robot's description file and its ``file.py:Name`` laws as absolute paths
     (resolved against its file's folder, as a run resolves them), so that it means the same from any folder; a
     built-in scene, a registered robot or a named law is kept."""
-    scene = sc.scene if sc.scene in SCENES else str(sc.scene_path.resolve())
+    scenes = dict(scenario_description(sc).scenes) if written_in_mjcf(sc) else {sc.scene: ""}
+    scene = sc.scene if sc.scene in scenes else str(sc.scene_path.resolve())
     base = Path(sc.source).parent if sc.source else Path(".")
     robot = sc.robot
     if robot:

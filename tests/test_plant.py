@@ -16,12 +16,13 @@ from mobman_mj.measurement import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q,
 from mobman_mj.mjcf import compile_spec
 from mobman_mj.plant import (
     FLOOR_CONTACTS,
-    SEED_PARTS,
     SURFACE_GEOM,
     TIP_GEOM,
     Measurement,
     Plant,
     build_spec,
+    mjcf_parts,
+    seed_description,
 )
 from mobman_mj.variation import InertialVariation
 
@@ -257,7 +258,8 @@ def test_measure_equals_the_reference_bit_for_bit(scene, cone):
     else:
         spec = build_spec(scene)
         spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
-        plant = Plant(compile_spec(spec, scene), SEED_PARTS, variation=InertialVariation(), source=scene)
+        m = compile_spec(spec, scene)
+        plant = Plant(m, mjcf_parts(seed_description(), m), variation=InertialVariation(), source=scene)
     out = Measurement.of(TWO_LINK)
     seen = set()
     for label in _states(plant, wall=scene == WALL):

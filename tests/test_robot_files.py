@@ -20,6 +20,7 @@ from helpers import cli
 
 from mobman_mj import robots
 from mobman_mj import scenario as scn
+from mobman_mj.plant import Plant
 from mobman_mj.robots import description_file
 from mobman_mj.robots.description_file import RobotFileError
 from mobman_mj.robots.mujoco_model import TIP_SITE, build_model
@@ -147,8 +148,19 @@ def test_a_registered_robot_loads_under_its_name(name):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_a_registered_robots_press_configuration_touches_its_table(name):
-    """The tip sphere's lowest point is on the table top (to the 6 digits a given configuration is written with)."""
+    """The tip sphere's lowest point is on the table top (to the 6 digits a given configuration is written with);
+    a robot written in MJCF: on the plane of its first scene."""
     desc = robots.get(name)
+    if desc.is_mjcf:
+        from mobman_mj.constraints import PlaneSurface
+
+        plant = Plant.from_mjcf(desc.scenes[0][1], description=desc)
+        plant.pose(np.array([0.0, 0.0, 0.0, 0.0, 0.0, *desc.press_configuration]), np.zeros(5 + len(desc.arm_joints)))
+        plane = PlaneSurface.from_model(plant.model, tip=desc.tip_geom)
+        centre = plant.data.geom(desc.tip_geom).xpos
+        gap = float(np.dot(plane.normal, centre - np.array(plane.point_m))) - desc.tip_radius_m
+        assert abs(gap) < 1e-5, gap
+        return
     tip = _mujoco_tip(desc)
     assert abs(tip[2] - desc.tip_radius_m - desc.surface.height_m) < 1e-5
     offset = np.abs(tip[:2] - np.array(desc.surface.centre_xy_m))
@@ -247,8 +259,8 @@ BAD = [
     ("urdf", "missing.urdf", "urdf", "no file"),
     ("urdf", None, "urdf", "give either `urdf`"),
     ("package", "example-robot-data", "urdf", "not both"),
-    ("mjcf", "robot.xml", "mjcf", "not read from description files yet"),
-    ("wall", {"height_m": 1.0}, "wall", "not available on a described robot yet"),
+    ("mjcf", "robot.xml", "urdf", "does not apply to a robot written in MJCF (`mjcf`)"),
+    ("wall", {"height_m": 1.0}, "wall", "not available on a robot read from a URDF yet"),
     ("surface.height_m", None, "surface.height_m", "missing (required)"),
     ("surface.depth_m", 1.0, "surface.depth_m", "unknown key"),
     ("surface.half_size_xy_m", [0.3, -0.5], "surface.half_size_xy_m[1]", "must be > 0"),
@@ -427,3 +439,91 @@ def test_package_meshes_of_a_urdf_outside_installed_packages_resolve_through_ins
     desc = description_file.load(rover_dir / "rover.toml")
     resolved = urdf.load_urdf(desc).visual_meshes["base_link"]
     assert resolved.is_file() and resolved.parts[-4:] == ("meshes", "pmb2", "base", "base.stl")
+
+
+# --- a robot written in MJCF (the seed's 2-link robot's description, models/two_link.toml) ---------------------
+def _seed_table() -> dict:
+    """The seed's description as data, its paths absolute (so that a copy elsewhere reads the same files)."""
+    from mobman_mj.resources import models_dir
+
+    table = tomllib.loads((models_dir() / "two_link.toml").read_text())
+    table["mjcf"] = str(models_dir() / table["mjcf"])
+    table["scenes"] = {k: str(models_dir() / v) for k, v in table["scenes"].items()}
+    return table
+
+
+def test_the_seed_robot_is_a_registered_description_written_in_mjcf():
+    d = robots.get("two_link")
+    assert d.is_mjcf and robots.written_in_mjcf("two_link") and not robots.written_in_mjcf("tiago")
+    assert [n for n, _ in d.scenes] == ["surface", "wall"] and d.surface is None
+    assert d.actuated_joints == ("wheel_R", "wheel_L", "theta1", "theta2")  # the seed's motors keep their names
+    assert (d.tool_body, d.tip_offset_m, d.tip_radius_m) == ("link2", (0.0, 0.6, 0.0), 0.02)  # read from the MJCF
+
+
+def test_the_seed_robot_is_the_robot_of_a_scenario_that_names_none():
+    from mobman_mj.dims import TWO_LINK
+
+    sc = scn.resolve("paper")
+    assert scn.scenario_description(sc) is robots.get("two_link") and scn.scenario_dims(sc) == TWO_LINK
+    assert scn.resolve("wall").scene_path == Path(dict(robots.get("two_link").scenes)["wall"])
+
+
+BAD_MJCF = [
+    ("urdf", "rover.urdf", "urdf", "does not apply to a robot written in MJCF"),
+    ("surface", {"height_m": 1.0}, "surface", "does not apply to a robot written in MJCF"),
+    ("colour", "red", "colour", "unknown key; valid keys: name, mjcf"),
+    ("mjcf", "missing.xml", "mjcf", "no file"),
+    ("platform_body", "link1", "platform_body", "body 'link1' has no free joint in robot.xml"),
+    ("wheel_joints", ["wheel_R", "x"], "wheel_joints[1]", "no joint 'x' in robot.xml; its joints: root, wheel_R"),
+    ("wheel_geoms", ["wheel_L_contact", "wheel_R_contact"], "wheel_geoms[0]", "is not on the body of 'wheel_R'"),
+    ("wheel_geoms", ["wheel_R_tire", "wheel_L_contact"], "wheel_geoms[0]", "geom 'wheel_R_tire' is not a sphere"),
+    ("wheel_radius_m", 0.9, "wheel_radius_m", "0.9 m, but wheel_geoms[0] 'wheel_R_contact' has radius 1.0 m"),
+    ("wheel_track_m", 1.5, "wheel_track_m", "1.5 m, but the wheels' bodies are 2.0 m apart"),
+    ("arm_joints", ["theta2", "theta1"], "arm_joints[1]", "'theta1' is not beyond 'theta2'"),
+    ("arm_joints", ["theta1"], "arm_joints", "joint 'theta2' in robot.xml has no role"),
+    ("tip_geom", "link1", "tip_geom", "geom 'link1' is not a sphere"),
+    ("press_configuration", [0.0], "press_configuration", "must have 2 numbers"),
+    ("scenes", {}, "scenes", "must name at least one scene"),
+    ("scenes", {"surface": "robot.xml"}, "scenes.surface", "has no geom 'surface'"),
+    ("scenes", {"bad name": "scene_surface.xml"}, "scenes.bad name", "must be a word"),
+]
+
+
+@pytest.mark.parametrize(("key", "value", "field", "fragment"), BAD_MJCF,
+                         ids=[f"{b[0]}-{i}" for i, b in enumerate(BAD_MJCF)])  # fmt: skip
+def test_a_bad_mjcf_description_names_the_key_and_what_the_mjcf_has(tmp_path, key, value, field, fragment):
+    from mobman_mj.resources import models_dir
+
+    table = _seed_table()
+    if key == "scenes" and value:
+        value = {k: str(models_dir() / v) for k, v in value.items()}
+    if key in ("mjcf", "urdf"):
+        value = str(tmp_path / value) if key == "mjcf" else value
+    path = _write(tmp_path, _replace(table, key, value))
+    with pytest.raises(RobotFileError) as info:
+        description_file.load(path)
+    assert info.value.field == field and info.value.source == str(path)
+    assert fragment in str(info.value), str(info.value)
+
+
+def test_a_users_copy_of_the_seed_description_runs_its_scenes(tmp_path):
+    """A description file written in MJCF outside the package (relative paths from its own folder) names the
+    scenes a scenario chooses with ``scene``; the run is the seed's own, to the bit."""
+    import shutil
+
+    from mobman_mj.resources import models_dir
+    from mobman_mj.runner import run_scenario
+
+    for f in ("robot.xml", "scene_surface.xml", "scene_wall.xml", "two_link.toml"):
+        shutil.copy(models_dir() / f, tmp_path / f)
+    text = (tmp_path / "two_link.toml").read_text().replace('name = "two_link"', 'name = "my_two_link"')
+    (tmp_path / "two_link.toml").write_text(text)
+    base = tomllib.loads(scn.shipped()["wall"].read_text())
+    mine = {**base, "robot": "two_link.toml", "duration_s": 0.05}
+    (tmp_path / "wall.toml").write_text(__import__("tomli_w").dumps(mine))
+    sc = scn.load(tmp_path / "wall.toml")
+    assert scn.scenario_robot(sc).name == "my_two_link" and sc.scene_path == (tmp_path / "scene_wall.xml").resolve()
+    ours = scn.resolve("wall").with_overrides(duration_s=0.05)
+    a = run_scenario(sc, "pd", record=False, figures=False, keep_rows=False).metrics
+    b = run_scenario(ours, "pd", record=False, figures=False, keep_rows=False).metrics
+    assert a["tracking"] == b["tracking"] and a["force"] == b["force"]

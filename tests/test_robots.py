@@ -17,7 +17,7 @@ import pytest
 
 from mobman_mj import check, cli
 from mobman_mj.errors import RobotDataMissingError
-from mobman_mj.robots import get, registered, urdf
+from mobman_mj.robots import get, registered, urdf, written_in_mjcf
 from mobman_mj.robots.engines import RobotPair
 from mobman_mj.robots.mujoco_model import (
     FLOOR_GEOM,
@@ -30,12 +30,14 @@ from mobman_mj.robots.mujoco_model import (
 from mobman_mj.robots.pinocchio_model import build_nominal
 from mobman_mj.robots.wrist_force import press_on_table
 
-NAMES = sorted(registered())
+#: the robots read from a URDF (these tests compare the engines' readings of one); the seed's, written in MJCF, has
+#: its own (tests/test_plant.py, tests/test_nominal.py, mobman check)
+NAMES = sorted(n for n in registered() if not written_in_mjcf(n))
 
 
 @pytest.fixture(scope="module", params=NAMES, ids=NAMES)
 def robot(request):
-    """(description, MuJoCo model, NominalRobot, the raw installed URDF's root element)."""
+    """(description, MuJoCo model, NominalModel, the raw installed URDF's root element)."""
     desc = get(request.param)
     path, _version = urdf.urdf_path(desc)
     return desc, build_model(desc), build_nominal(desc), ET.parse(path).getroot()

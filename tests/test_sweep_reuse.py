@@ -58,7 +58,7 @@ def _differing(a: dict[str, bytes], b: dict[str, bytes]) -> list[str]:
 
 
 #: the plant's buffers that each call writes before it reads them (their sizes or contents carry nothing over)
-SCRATCH = {"_fn", "_arange", "_scalars", "_force6"}
+SCRATCH = {"_fn", "_arange", "_force6", "_mb", "_f_world"}
 
 
 def _plant_arrays(p: Plant) -> dict[str, bytes]:
@@ -66,9 +66,10 @@ def _plant_arrays(p: Plant) -> dict[str, bytes]:
 
 
 #: what Plant's public methods do to it: change what a run leaves behind (each exercised below) or only read
-CHANGES = {"set_state", "reset", "set_payload_mass", "push_platform", "set_wheel_friction", "use_surface", "apply",
-           "actuate", "step", "advance", "rewind"}  # fmt: skip
-READS = {"from_mjcf", "measure", "measure_flat", "normal_forces", "wheel_positions"}
+CHANGES = {"set_state", "pose", "reset", "set_payload_mass", "push_platform", "set_wheel_friction", "use_surface",
+           "apply", "actuate", "step", "advance", "rewind"}  # fmt: skip
+READS = {"from_mjcf", "measure", "measure_flat", "normal_forces", "wheel_positions", "nominal_acceleration",
+         "joint_resistance"}  # fmt: skip
 
 
 def test_every_public_method_of_the_plant_is_classified():
@@ -93,6 +94,7 @@ def test_a_rewound_plant_is_the_built_plant_array_for_array(step_scenario):
     q0 = runner.build(sc, models=fresh).q0
     qd0 = np.zeros(7)
     tau = np.array([3.0, -2.0, 5.0, -1.0])
+    b.pose(q0, qd0)
     b.set_state(q0, qd0, height_m=b.rest_height + 0.01)
     b.reset(q0, qd0)
     for _ in range(50):

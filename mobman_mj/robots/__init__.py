@@ -36,12 +36,14 @@ from mobman_mj.robots.description import RobotDescription, Surface
 from mobman_mj.robots.description_file import RobotFileError
 
 ENTRY_POINT_GROUP = "mobman_mj.robots"
-#: the folder of the shipped description files
+#: the folder of the shipped description files of robots read from URDF (the seed's robot's is in ``models/``)
 SHIPPED_DIR = Path(__file__).parent
+#: the seed's 2-link robot: the robot of a scenario that names none
+SEED_ROBOT = "two_link"
 
 __all__ = [
     "ENTRY_POINT_GROUP", "RobotDescription", "RobotFileError", "RobotLoadError", "Surface", "get", "is_file_spec",
-    "registered", "resolve",
+    "registered", "resolve", "written_in_mjcf",
 ]  # fmt: skip
 
 
@@ -57,15 +59,32 @@ def _entry_points() -> dict[str, metadata.EntryPoint]:
     return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
 
 
+def _shipped() -> dict[str, Path]:
+    """The shipped description files by robot name: the seed's robot beside its MJCF (``models/``), then this
+    package's folder (TIAGo)."""
+    from mobman_mj.resources import models_dir
+
+    return {p.stem: p for folder in (models_dir(), SHIPPED_DIR) for p in sorted(folder.glob("*.toml"))}
+
+
 def registered() -> dict[str, str]:
     """Every robot known by name, and where its description comes from (a shipped file, an entry point); the
     descriptions are not read (``get`` reads one)."""
-    out = {p.stem: f"shipped: {p.name}" for p in sorted(SHIPPED_DIR.glob("*.toml"))}
+    out = {name: f"shipped: {p.name}" for name, p in _shipped().items()}
     for name, ep in _entry_points().items():
         if name in out:
             raise RobotLoadError(f"entry point {name} = {ep.value!r}", "takes the name of a shipped robot")
         out[name] = f"entry point {ep.value} ({ep.dist.name if ep.dist else 'unknown distribution'})"
     return out
+
+
+def written_in_mjcf(name: str) -> bool:
+    """Whether the registered robot ``name`` is written in MJCF (its file has ``mjcf``), without reading its model
+    files for a shipped one."""
+    shipped = _shipped().get(name)
+    if shipped is not None:
+        return "mjcf" in description_file.read_table(shipped)
+    return get(name).is_mjcf
 
 
 def _from_entry_point(ep: metadata.EntryPoint) -> RobotDescription:
@@ -90,8 +109,8 @@ def _from_entry_point(ep: metadata.EntryPoint) -> RobotDescription:
 def get(name: str) -> RobotDescription:
     """The description of the registered robot ``name``; an unknown name is an ``UnknownNameError`` listing the
     robots."""
-    shipped = SHIPPED_DIR / f"{name}.toml"
-    if shipped.is_file():
+    shipped = _shipped().get(name)
+    if shipped is not None:
         return description_file.load(shipped)
     if name in _entry_points():
         return _from_entry_point(_entry_points()[name])

@@ -1,4 +1,4 @@
-"""A real robot described once: where its URDF comes from, and which of its parts play which role.
+"""A robot described once: where its URDF (or MJCF) comes from, and which of its parts play which role.
 
 Both engines are built from this record (``mujoco_model.py``, ``pinocchio_model.py``); nothing about
 the robot is typed anywhere else. Units: m, rad, kg, N.
@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from mobman_mj.errors import InvalidParameterError
+from mobman_mj.errors import InvalidParameterError, UnknownNameError
 
 #: the primitive shapes a link's unreadable collision mesh may become
 PRIMITIVES = ("box", "cylinder", "capsule", "ellipsoid")
@@ -63,6 +63,12 @@ class RobotDescription:
         collision meshes MuJoCo cannot read: one primitive replaces them, fitted to the link's visual mesh.
     press_seed: where ``press_configuration`` was solved from (``robots.press``), or () where it was given.
     source: the description file it was read from ("" for one built in code), for messages.
+    mjcf_path: a robot written in MJCF (the seed's 2-link robot): its MJCF file (absolute), instead of a URDF. Its
+        scenes hold its floor and surface; such a robot has no ``surface`` (None) and these fields instead:
+    scenes: (name, MJCF file) pairs: the worlds a scenario's ``scene`` chooses from, each the robot with its floor
+        and a geom ``surface`` (a plane: the table or the wall it presses).
+    wheel_geoms, caster_geoms: the driven wheels' (right, left) and the casters' contact geoms.
+    tip_geom: the tip sphere (on ``tool_body``; its centre and radius are ``tip_offset_m`` and ``tip_radius_m``).
     """
 
     name: str
@@ -78,7 +84,7 @@ class RobotDescription:
     tool_body: str
     tip_offset_m: tuple[float, float, float]
     tip_radius_m: float
-    surface: Surface
+    surface: Surface | None
     press_configuration: tuple[float, ...]
     collision_primitives: tuple[tuple[str, str], ...] = ()
     package: str = ""
@@ -86,13 +92,25 @@ class RobotDescription:
     urdf_path: str = ""
     press_seed: tuple[float, ...] = ()
     source: str = ""
+    mjcf_path: str = ""
+    scenes: tuple[tuple[str, str], ...] = ()
+    wheel_geoms: tuple[str, ...] = ()
+    caster_geoms: tuple[str, ...] = ()
+    tip_geom: str = ""
 
     def __post_init__(self) -> None:
-        if bool(self.urdf_path) == bool(self.package or self.urdf_file) or bool(self.package) != bool(self.urdf_file):
+        given = [bool(self.urdf_path), bool(self.package or self.urdf_file), bool(self.mjcf_path)]
+        if sum(given) != 1 or bool(self.package) != bool(self.urdf_file):
             raise InvalidParameterError(
-                f"{self.name}.urdf", (self.urdf_path, self.package, self.urdf_file),
-                "give either urdf_path, or both package and urdf_file",
+                f"{self.name}.urdf", (self.urdf_path, self.package, self.urdf_file, self.mjcf_path),
+                "give one of urdf_path, both package and urdf_file, or mjcf_path",
             )  # fmt: skip
+        if self.mjcf_path:
+            if not self.scenes or len(self.wheel_geoms) != 2 or not self.tip_geom or self.surface is not None:
+                raise InvalidParameterError(f"{self.name}.mjcf_path", self.mjcf_path, "a robot written in MJCF "
+                                            "needs scenes, two wheel_geoms and a tip_geom, and no surface")  # fmt: skip
+        elif self.surface is None:
+            raise InvalidParameterError(f"{self.name}.surface", None, "a robot read from a URDF needs its table")
         if self.forward_axis not in ("x", "y"):
             raise InvalidParameterError(f"{self.name}.forward_axis", self.forward_axis, "must be 'x' or 'y'")
         for field_name in ("wheel_radius_m", "wheel_track_m", "tip_radius_m"):
@@ -121,8 +139,20 @@ class RobotDescription:
 
     @property
     def urdf_name(self) -> str:
-        """The URDF's file name (for messages)."""
-        return self.urdf_file or Path(self.urdf_path).name
+        """The model file's name (for messages)."""
+        return self.urdf_file or Path(self.urdf_path or self.mjcf_path).name
+
+    @property
+    def is_mjcf(self) -> bool:
+        """Whether the robot is written in MJCF (its scenes hold the floor and the surface)."""
+        return bool(self.mjcf_path)
+
+    def scene(self, name: str) -> Path:
+        """The MJCF file of scene ``name`` of a robot written in MJCF; an unknown name lists its scenes."""
+        scenes = dict(self.scenes)
+        if name not in scenes:
+            raise UnknownNameError(f"scene of {self.name}", name, scenes)
+        return Path(scenes[name])
 
     @property
     def held(self) -> dict[str, float]:

@@ -142,10 +142,30 @@ SURFACE_KEYS: dict[str, Key] = {
     "half_size_xy_m": Key(True, "2 numbers, m, > 0", "half the table's length and depth"),
     "thickness_m": Key(False, "m, > 0", "the table slab's thickness (default 0.04)"),
 }
-#: keys of the issue's design that this version does not read yet, and what to do instead
+#: the keys of a description file of a robot written in MJCF (``mjcf`` instead of ``urdf``), in the reference's order
+MJCF_KEYS: dict[str, Key] = {
+    "name": KEYS["name"],
+    "mjcf": Key(True, "a path", "the robot's MJCF file, relative to the description file (the seed's robot.xml): "
+                "a body with a free joint, joint torque motors of gear 1 on the wheels and the arm"),
+    "platform_body": Key(True, "a body", "the body that carries the MJCF's free joint: the platform"),
+    "forward_axis": KEYS["forward_axis"],
+    "wheel_joints": Key(True, "2 joints", "the driven wheels' hinge joints, right then left, each with a motor"),
+    "wheel_geoms": Key(True, "2 geoms", "the driven wheels' contact spheres, right then left, on their bodies"),
+    "wheel_radius_m": Key(True, "m, > 0", "the driven wheels' radius: their contact spheres' radius"),
+    "wheel_track_m": Key(True, "m, > 0", "the distance between the two wheels' contact points (their bodies)"),
+    "caster_geoms": Key(True, "geoms", "the passive casters' contact spheres; may be empty"),
+    "arm_joints": Key(True, "joints", "the arm's hinge joints, base to tip along one chain, each with a motor"),
+    "tip_geom": Key(True, "a geom", "the tip sphere (its body is the tool, its position and size the tip's)"),
+    "press_configuration": Key(True, "one number per arm joint", "the arm's pose (rad) at which the tip touches the "
+                               "surface of the first scene with the platform at the origin"),
+    "scenes": Key(True, "a table name = path", "the worlds a scenario's `scene` chooses from (the first is the "
+                  "default), each an MJCF file relative to the description file: the robot, a floor, and a plane "
+                  "geom `surface` the tip presses (a table top, a wall)"),
+}
+#: keys of a URDF robot's file that this version does not read yet, and what to do instead
 NOT_YET = {
-    "mjcf": "robots written in MJCF are not read from description files yet: give `urdf`, or `package` and `urdf_file`",
-    "wall": "a [wall] is not available on a described robot yet: its tip presses the [surface] table",
+    "wall": "a [wall] is not available on a robot read from a URDF yet: its tip presses the [surface] table "
+            "(a robot written in MJCF names its wall scene in [scenes])",
 }
 
 
@@ -293,9 +313,12 @@ def _listing(names: tuple[str, ...] | list[str]) -> str:
 def from_table(table: Mapping[str, Any], *, source: str = "", base_dir: Path | None = None) -> RobotDescription:
     """Validate a description table (as parsed from TOML; ``source``: its file, for messages and for ``urdf``
     relative to ``base_dir``, default that file's folder) against its URDF, and build the description; a left-out
-    ``press_configuration`` is solved (``robots.press.solve_press_configuration``)."""
+    ``press_configuration`` is solved (``robots.press.solve_press_configuration``). A table with ``mjcf`` is a
+    robot written in MJCF (``from_mjcf_table``)."""
     if not isinstance(table, Mapping):
         raise RobotFileError("(top level)", "must be a table", source)
+    if "mjcf" in table:
+        return from_mjcf_table(table, source=source, base_dir=base_dir)
     _refuse_unknown(table, KEYS, source)
     r = _Reader(table, source)
     name = r.string("name")
@@ -427,6 +450,157 @@ def from_table(table: Mapping[str, Any], *, source: str = "", base_dir: Path | N
         return replace(desc, press_configuration=solve_press_configuration(desc), press_seed=press)
     except MobmanError as exc:
         raise r.fail("press_configuration", f"left out, and not solved from the table's height: {exc}") from None
+
+
+def _refuse_for_mjcf(table: Mapping[str, Any], source: str) -> None:
+    for k in table:
+        if k in KEYS and k not in MJCF_KEYS:
+            raise RobotFileError(k, "does not apply to a robot written in MJCF (`mjcf`); its keys: "
+                                 f"{', '.join(MJCF_KEYS)}", source)  # fmt: skip
+    _refuse_unknown(table, MJCF_KEYS, source)
+
+
+def _compile_mjcf(path: Path, key: str, r: _Reader):
+
+    from mobman_mj.mjcf import compile_spec, load_spec
+
+    try:
+        return compile_spec(load_spec(path), path)
+    except MobmanError as exc:
+        raise r.fail(key, str(exc)) from None
+
+
+def from_mjcf_table(table: Mapping[str, Any], *, source: str = "", base_dir: Path | None = None) -> RobotDescription:
+    """``from_table`` for a robot written in MJCF (``MJCF_KEYS``): every name checked against the compiled MJCF
+    (and each scene against its own file), the wheels' radius and track against their contact spheres and bodies."""
+    import mujoco
+
+    _refuse_for_mjcf(table, source)
+    r = _Reader(table, source)
+    name = r.string("name")
+    if _NAME.fullmatch(name) is None:
+        raise r.fail("name", f"must be a word of ASCII letters, digits, _ and -, got {short_repr(name)}")
+    base = base_dir if base_dir is not None else (Path(source).parent if source else Path("."))
+
+    def path_of(key: str, value: str) -> Path:
+        p = Path(value)
+        p = p if p.is_absolute() else base / p
+        if not p.is_file():
+            raise r.fail(key, f"no file {str(p)!r}")
+        return p.resolve()
+
+    mjcf = path_of("mjcf", r.string("mjcf"))
+    m = _compile_mjcf(mjcf, "mjcf", r)
+    in_file = f"in {mjcf.name}"
+    obj = mujoco.mjtObj
+
+    def names(kind, n: int) -> list[str]:
+        return [mujoco.mj_id2name(m, kind, i) or "" for i in range(n)]
+
+    def find(key: str, kind, what: str, value: str, n: int) -> int:
+        i = mujoco.mj_name2id(m, kind, value)
+        if i < 0:
+            listing = _listing([x for x in names(kind, n) if x])
+            raise r.fail(key, f"no {what} {value!r} {in_file}; its {what}s: {listing}")
+        return i
+
+    platform = r.string("platform_body")
+    pb = find("platform_body", obj.mjOBJ_BODY, "body", platform, m.nbody)
+    free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE and m.jnt_bodyid[j] == pb]
+    if not free:
+        raise r.fail("platform_body", f"body {platform!r} has no free joint {in_file}")
+    forward = r.string("forward_axis")
+    if forward not in ("x", "y"):
+        raise r.fail("forward_axis", f'must be "x" or "y", got {short_repr(forward)}')
+    motors = {int(m.actuator_trnid[a, 0]) for a in range(m.nu) if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
+
+    def hinge(key: str, value: str) -> int:
+        j = find(key, obj.mjOBJ_JOINT, "joint", value, m.njnt)
+        if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
+            raise r.fail(key, f"joint {value!r} is not a hinge {in_file}")
+        if j not in motors:
+            raise r.fail(key, f"joint {value!r} has no joint motor {in_file}: its torque")
+        return j
+
+    def sphere(key: str, value: str) -> int:
+        g = find(key, obj.mjOBJ_GEOM, "geom", value, m.ngeom)
+        if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_SPHERE:
+            raise r.fail(key, f"geom {value!r} is not a sphere {in_file}")
+        return g
+
+    wheels = r.strings("wheel_joints", 2)
+    wheel_joint_ids = [hinge(f"wheel_joints[{i}]", w) for i, w in enumerate(wheels)]
+    wheel_geoms = r.strings("wheel_geoms", 2)
+    for i, g in enumerate(wheel_geoms):
+        gid = sphere(f"wheel_geoms[{i}]", g)
+        if m.geom_bodyid[gid] != m.jnt_bodyid[wheel_joint_ids[i]]:
+            raise r.fail(f"wheel_geoms[{i}]", f"geom {g!r} is not on the body of {wheels[i]!r} {in_file}")
+    radius = r.number("wheel_radius_m", positive=True)
+    track = r.number("wheel_track_m", positive=True)
+    for i, g in enumerate(wheel_geoms):
+        size = float(m.geom_size[m.geom(g).id][0])
+        if size != radius:
+            raise r.fail("wheel_radius_m", f"{radius} m, but wheel_geoms[{i}] {g!r} has radius {size} m {in_file}")
+    bodies = [int(m.jnt_bodyid[j]) for j in wheel_joint_ids]
+    apart = float(abs(m.body_pos[bodies[0]][0] - m.body_pos[bodies[1]][0]))
+    if apart != track:
+        raise r.fail("wheel_track_m", f"{track} m, but the wheels' bodies are {apart} m apart {in_file}")
+    casters = r.strings("caster_geoms", allow_empty=True)
+    for i, c in enumerate(casters):
+        sphere(f"caster_geoms[{i}]", c)
+    arm = r.strings("arm_joints")
+    arm_ids = [hinge(f"arm_joints[{i}]", a) for i, a in enumerate(arm)]
+
+    def beyond(body: int, ancestor: int) -> bool:
+        while body > 0:
+            if body == ancestor:
+                return True
+            body = int(m.body_parentid[body])
+        return False
+
+    for i in range(1, len(arm)):
+        if not beyond(int(m.jnt_bodyid[arm_ids[i]]), int(m.jnt_bodyid[arm_ids[i - 1]])):
+            raise r.fail(f"arm_joints[{i}]", f"{arm[i]!r} is not beyond {arm[i - 1]!r} {in_file}: list the arm's "
+                         "joints base to tip, along one chain")  # fmt: skip
+    roles = [*wheels, *arm]
+    if len(set(roles)) != len(roles):
+        raise r.fail("arm_joints", "a joint has two roles (a wheel and an arm joint, or listed twice)")
+    for j in range(m.njnt):
+        jn = mujoco.mj_id2name(m, obj.mjOBJ_JOINT, j) or f"#{j}"
+        if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE and jn not in roles:
+            raise r.fail("arm_joints", f"joint {jn!r} {in_file} has no role: name it in wheel_joints or arm_joints")
+    tip = r.string("tip_geom")
+    tg = sphere("tip_geom", tip)
+    tool = int(m.geom_bodyid[tg])
+    if not beyond(tool, int(m.jnt_bodyid[arm_ids[-1]])):
+        raise r.fail("tip_geom", f"geom {tip!r} is not beyond the last arm joint {arm[-1]!r} {in_file}")
+    press = r.numbers("press_configuration", len(arm), f" (rad), one per arm joint ({len(arm)})")
+    scenes_table = r.names_to("scenes", str)
+    if not scenes_table:
+        raise r.fail("scenes", "must name at least one scene (name = \"scene.xml\")")
+    scenes = []
+    for sname, file in scenes_table.items():
+        key = f"scenes.{sname}"
+        if _NAME.fullmatch(sname) is None:
+            raise r.fail(key, "a scene's name must be a word of ASCII letters, digits, _ and -")
+        p = path_of(key, file)
+        sm = _compile_mjcf(p, key, r)
+        for kind, what, value in ((obj.mjOBJ_BODY, "body", platform), (obj.mjOBJ_GEOM, "geom", "surface"),
+                                  (obj.mjOBJ_GEOM, "geom", tip)):  # fmt: skip
+            if mujoco.mj_name2id(sm, kind, value) < 0:
+                raise r.fail(key, f"{p.name} has no {what} {value!r}: a scene holds the robot and a plane geom "
+                             "'surface'")  # fmt: skip
+        if sm.geom_type[sm.geom("surface").id] != mujoco.mjtGeom.mjGEOM_PLANE:
+            raise r.fail(key, f"geom 'surface' of {p.name} is not a plane")
+        scenes.append((sname, str(p)))
+    return RobotDescription(
+        name=name, platform_body=platform, forward_axis=forward, wheel_joints=wheels, wheel_radius_m=radius,
+        wheel_track_m=track, caster_bodies=(), arm_joints=arm, held_joints=(), sensor_body="",
+        tool_body=mujoco.mj_id2name(m, obj.mjOBJ_BODY, tool) or "",
+        tip_offset_m=tuple(float(x) for x in m.geom_pos[tg]),
+        tip_radius_m=float(m.geom_size[tg][0]), surface=None, press_configuration=press, source=source,
+        mjcf_path=str(mjcf), scenes=tuple(scenes), wheel_geoms=wheel_geoms, caster_geoms=casters, tip_geom=tip,
+    )  # fmt: skip
 
 
 def read_table(path: Path) -> dict[str, Any]:

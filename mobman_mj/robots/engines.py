@@ -26,7 +26,7 @@ from mobman_mj.robots.urdf import load_urdf
 
 
 class RobotPair(EnginePair):
-    """A described robot in both engines: ``NominalRobot`` (Pinocchio) against its MuJoCo plant.
+    """A described robot in both engines: ``nominal.NominalModel`` (Pinocchio) against its MuJoCo plant.
 
     ``nominal_scale`` multiplies every Pinocchio joint inertia (mass and rotational inertia) to inject a
     known model error (the checks must then fail).

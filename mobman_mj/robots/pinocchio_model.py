@@ -1,4 +1,7 @@
-"""The Pinocchio nominal model of a described robot, from the same URDF text as the MuJoCo plant.
+"""The nominal model of any described robot (``build_nominal``, the one builder), and a URDF robot's.
+
+``build_nominal`` builds a robot written in MJCF (the seed's) with ``nominal.NominalModel.from_mjcf`` of its scene,
+and a robot read from a URDF with ``urdf_model``:
 
 ``pinocchio.buildModelFromXML`` (the URDF parser of ``buildModelFromUrdf``, given the repaired text of
 ``urdf.load_urdf``, so that both engines read the same numbers) with a planar root joint ``root`` on the
@@ -8,62 +11,30 @@ added at the tip sphere's centre (``tip_offset_m`` in the tool link's frame).
 Coordinates (Pinocchio's): ``q = [x, y, cos theta, sin theta, ...]``, ``v = [v_x, v_y, omega, ...]``
 with the planar velocity in the platform's frame. The remaining joints follow in the URDF's tree
 order; a URDF ``continuous`` joint (the wheels) is Pinocchio's unbounded revolute joint, two entries
-``(cos phi, sin phi)`` in ``q`` and one in ``v``. Use ``joint_slices`` rather than offsets.
+``(cos phi, sin phi)`` in ``q`` and one in ``v``. Use ``NominalModel.joint_slices`` rather than offsets.
 Units: SI.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from mobman_mj.errors import ModelFileError, UnknownNameError
+from mobman_mj.errors import InvalidParameterError, ModelFileError, UnknownNameError
+from mobman_mj.nominal import NominalModel
 from mobman_mj.robots.description import RobotDescription
 from mobman_mj.robots.urdf import RobotURDF, load_urdf
+from mobman_mj.variation import InertialVariation
 
 ROOT_JOINT = "root"
 TIP_FRAME = "tip"
 
 
-@dataclass
-class NominalRobot:
-    """Pinocchio's reduced model of a robot and the frames the testbed uses.
-
-    model, data: the reduced model (held joints locked). tip_frame, sensor_frame: frame ids of the tip
-    and of the wrist sensor's link. description: the robot's record.
-    """
-
-    model: pin.Model
-    data: pin.Data
-    tip_frame: int
-    sensor_frame: int
-    description: RobotDescription
-
-    def joint_slices(self, name: str) -> tuple[slice, slice]:
-        """``(q slice, v slice)`` of joint ``name`` in this model."""
-        if not self.model.existJointName(name):
-            raise UnknownNameError("joint", name, list(self.model.names)[1:])
-        j = self.model.joints[self.model.getJointId(name)]
-        return slice(j.idx_q, j.idx_q + j.nq), slice(j.idx_v, j.idx_v + j.nv)
-
-    def neutral(self) -> np.ndarray:
-        """Pinocchio's neutral configuration of the reduced model (q,)."""
-        return pin.neutral(self.model)
-
-    def configuration(self, arm: np.ndarray, *, x: float = 0.0, y: float = 0.0, theta: float = 0.0) -> np.ndarray:
-        """``q`` with the platform at ``(x, y, theta)``, the arm at ``arm`` (rad), the wheels at 0."""
-        q = self.neutral()
-        q[:4] = (x, y, math.cos(theta), math.sin(theta))
-        for name, value in zip(self.description.arm_joints, np.asarray(arm, dtype=float), strict=True):
-            q[self.joint_slices(name)[0]] = value
-        return q
-
-
-def build_nominal(desc: RobotDescription, *, urdf: RobotURDF | None = None) -> NominalRobot:
-    """The nominal model of ``desc`` (see the module docstring)."""
+def urdf_model(desc: RobotDescription, *, urdf: RobotURDF | None = None) -> NominalModel:
+    """The nominal model of ``desc``, read from its URDF (see the module docstring); ``build_nominal`` calls it for
+    a robot read from a URDF."""
     urdf = urdf or load_urdf(desc)
     try:
         full = pin.buildModelFromXML(urdf.text, pin.JointModelPlanar(), ROOT_JOINT)
@@ -94,4 +65,31 @@ def build_nominal(desc: RobotDescription, *, urdf: RobotURDF | None = None) -> N
     tip = model.addFrame(
         pin.Frame(TIP_FRAME, tool.parentJoint, tool_id, tool.placement * offset, pin.FrameType.OP_FRAME)
     )
-    return NominalRobot(model, model.createData(), tip, model.getFrameId(desc.sensor_body), desc)
+    sensor = model.getFrameId(desc.sensor_body)
+    return NominalModel(model, model.createData(), tip, source=urdf.path, sensor_frame=sensor, description=desc)
+
+
+def build_nominal(
+    desc: RobotDescription,
+    *,
+    scene: str | Path | None = None,
+    variation: InertialVariation | None = None,
+    urdf: RobotURDF | None = None,
+) -> NominalModel:
+    """The nominal model of the robot ``desc`` (``robots.RobotDescription``), the one builder for every robot.
+
+    A robot written in MJCF: Pinocchio's model of its scene ``scene`` (a name of its ``scenes`` or an MJCF file;
+    default its first) with the inertial ``variation``, the tip frame its site named as its ``tip_geom``. A robot
+    read from a URDF (``urdf_model``; ``urdf``: its loaded text to reuse): the held joints locked, the tip frame at
+    ``tip_offset_m`` in the tool's frame; ``variation`` must be None there (``robots.setup`` scales it).
+    """
+    if desc.is_mjcf:
+        scenes = dict(desc.scenes)
+        path = Path(scenes.get(str(scene), scene)) if scene else Path(desc.scenes[0][1])
+        nominal = NominalModel.from_mjcf(path, variation=variation, tip=desc.tip_geom)
+        nominal.description = desc
+        return nominal
+    if variation is not None or scene is not None:
+        raise InvalidParameterError("variation, scene", (variation, scene), f"do not apply to {desc.name}, read from "
+                                    "a URDF (its table comes with its description)")  # fmt: skip
+    return urdf_model(desc, urdf=urdf)

@@ -22,6 +22,7 @@ from mobman_mj.dims import Dims
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.fixed_order import dot
 from mobman_mj.loop import initial_state
+from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Plant, PlantParts
 from mobman_mj.reduction import Reduction
 from mobman_mj.robots.description import RobotDescription
@@ -35,7 +36,7 @@ from mobman_mj.robots.mujoco_model import (
     build_model,
     wheel_geom,
 )
-from mobman_mj.robots.pinocchio_model import NominalRobot, build_nominal
+from mobman_mj.robots.pinocchio_model import build_nominal
 from mobman_mj.robots.urdf import RobotURDF, load_urdf
 from mobman_mj.variation import Payload
 
@@ -56,7 +57,7 @@ def table_plane(desc: RobotDescription) -> PlaneSurface:
     return PlaneSurface(normal=(0.0, 0.0, 1.0), point_m=(*s.centre_xy_m, s.height_m), tip_radius_m=desc.tip_radius_m)
 
 
-def add_payload(nominal: NominalRobot, mass_kg: float, radius_m: float) -> None:
+def add_payload(nominal: NominalModel, mass_kg: float, radius_m: float) -> None:
     """A payload the nominal model assumes: a solid sphere of ``mass_kg`` (kg), radius ``radius_m`` (m), at the tip's
     centre, rigidly on the tool's joint (the same body the plant's ``mujoco_model.add_payload`` adds)."""
     model = nominal.model
@@ -74,7 +75,7 @@ def scale_inertias(model: pin.Model, factor: float) -> None:
         model.inertias[j] = pin.Inertia(factor * J.mass, J.lever.copy(), factor * J.inertia)
 
 
-def constraint_levers(nominal: NominalRobot, desc: RobotDescription, arm: Sequence[float]) -> np.ndarray:
+def constraint_levers(nominal: NominalModel, desc: RobotDescription, arm: Sequence[float]) -> np.ndarray:
     """``dh/dq_a`` (n,) (m/rad) of each arm joint with the platform at the origin and the arm at ``arm``."""
     model, data = nominal.model, nominal.data
     q = nominal.configuration(np.asarray(arm, dtype=float))
@@ -84,7 +85,7 @@ def constraint_levers(nominal: NominalRobot, desc: RobotDescription, arm: Sequen
 
 
 def robot_dims(
-    desc: RobotDescription, nominal: NominalRobot, *, arm: Sequence[float], dependent: str | None = None
+    desc: RobotDescription, nominal: NominalModel, *, arm: Sequence[float], dependent: str | None = None
 ) -> Dims:
     """The robot's ``Dims``: the dependent coordinate ``dependent`` (a coordinate name of ``arm_names``), or the
     arm joint with the largest ``|dh/dq|`` at ``arm``."""
@@ -155,7 +156,7 @@ class RobotSetup:
     reduction: Reduction
     q0: np.ndarray
     dims: Dims
-    nominal: NominalRobot
+    nominal: NominalModel
 
 
 def build_robot(
