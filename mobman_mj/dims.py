@@ -37,12 +37,15 @@ class Dims:
     dependent: the index in ``arm`` of the dependent coordinate (the one the constraint h = 0 is solved for).
     along: "x" or "y", the world coordinate eta_1 the platform drives along at theta = 0.
     n_floor: the floor contacts the measurement reports (driven wheels, then casters).
+    actuators: the motors' names in the order of tau, their joints' names (the right and left wheels', then the
+        arm's; what an actuator fault names); () for ``wheel_R, wheel_L`` and the arm's coordinate names.
     """
 
     arm: tuple[str, ...]
     dependent: int
     along: str = "y"
     n_floor: int = 6
+    actuators: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "arm", tuple(self.arm))
@@ -57,6 +60,11 @@ class Dims:
             raise InvalidParameterError("along", self.along, "must be 'x' or 'y'")
         if not (isinstance(self.n_floor, int) and self.n_floor >= 2):
             raise InvalidParameterError("n_floor", self.n_floor, "must count at least the two driven wheels")
+        acts = tuple(self.actuators)
+        object.__setattr__(self, "actuators", () if acts == ("wheel_R", "wheel_L", *self.arm) else acts)
+        if self.actuators and (len(acts) != 2 + len(self.arm) or len(set(acts)) != len(acts)):
+            raise InvalidParameterError("actuators", self.actuators, f"must be {2 + len(self.arm)} distinct names: "
+                                        "the two wheels' joints, then the arm's")  # fmt: skip
 
     # --- sizes -----------------------------------------------------------------------------
     @property
@@ -128,7 +136,8 @@ class Dims:
 
     @property
     def tau_names(self) -> tuple[str, ...]:
-        return ("wheel_R", "wheel_L", *self.arm)
+        """The motors' names in the order of tau: their joints' names (``actuators``)."""
+        return self.actuators or ("wheel_R", "wheel_L", *self.arm)
 
     @property
     def dependent_name(self) -> str:

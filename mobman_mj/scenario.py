@@ -513,7 +513,7 @@ def mjcf_dims(desc) -> Dims:
     from mobman_mj.robots.setup import arm_names
 
     return Dims(arm=arm_names(desc), dependent=len(desc.arm_joints) - 1, along=desc.forward_axis,
-                n_floor=2 + len(desc.caster_geoms))  # fmt: skip
+                n_floor=2 + len(desc.caster_geoms), actuators=desc.actuated_joints)  # fmt: skip
 
 
 def scenario_robot(sc: Scenario):

@@ -96,7 +96,8 @@ def robot_dims(
         k = names.index(dependent)
     else:
         raise InvalidParameterError("dependent", dependent, f"must be an arm coordinate: {', '.join(names)}")
-    return Dims(arm=names, dependent=k, along=desc.forward_axis, n_floor=2 + len(desc.caster_bodies))
+    return Dims(arm=names, dependent=k, along=desc.forward_axis, n_floor=2 + len(desc.caster_bodies),
+                actuators=desc.actuated_joints)  # fmt: skip
 
 
 def plant_parts(desc: RobotDescription, model: mujoco.MjModel, *, payload_radius_m: float | None) -> PlantParts:
