@@ -146,3 +146,12 @@ class Dims:
 
 #: The seed's robot: a 2-link arm, theta_2 dependent (J^1 = [0 0 0 *], note E6), facing +y (note E10).
 TWO_LINK = Dims(arm=("theta1", "theta2"), dependent=1, along="y")
+
+
+def mjcf_dims(desc) -> Dims:
+    """The sizes of a robot written in MJCF (``desc``: a ``robots.RobotDescription`` with ``mjcf``): its arm's
+    coordinates named by its joints (a ``_joint`` suffix dropped), the last one dependent (the seed's theta_2:
+    J^1 = [0 0 0 *], note E6), its casters' contacts after the two wheels', its motors named by their joints."""
+    arm = tuple(j.removesuffix("_joint") for j in desc.arm_joints)
+    return Dims(arm=arm, dependent=len(arm) - 1, along=desc.forward_axis, n_floor=2 + len(desc.caster_geoms),
+                actuators=desc.actuated_joints)  # fmt: skip

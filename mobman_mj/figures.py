@@ -19,7 +19,7 @@ parents if missing), the files of :data:`FIGURE_NAMES`:
 ``build_figures(runs)`` returns the same figures as :class:`matplotlib.figure.Figure` objects, unsaved,
 for a caller (or a test) to inspect.
 
-The robot (``dims.Dims``, default ``TWO_LINK``) is the sink's (``FigureSink(dims=...)``); the runs of one call
+The robot (``dims.Dims``) is the sink's (``FigureSink(dims=...)``); the runs of one call
 must share it. Its coordinates are drawn with the seed's symbols: the travel coordinate ``y`` or ``x``,
 ``theta``, and arm joint k as ``theta_k`` (torque ``tau_k``; the wheels' ``tau_R``, ``tau_L``), the joint's
 name under the symbol where it is not the seed's ``theta<k>``. A figure of up to four panels is
@@ -59,7 +59,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mobman_mj.chunks import columns
-from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.dims import Dims
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.loop import Event, Trajectory
 
@@ -76,8 +76,6 @@ FIGURE_NAMES = (
     "force.png",
     "estimates.png",
 )
-#: the seed's robot's actuators (``TWO_LINK.tau_names``); other robots: ``dims.tau_names``
-ACTUATORS = TWO_LINK.tau_names
 FIGSIZE = (8.0, 7.0)  # inches, up to four panels
 PANEL_IN = 1.4  # inches of height each panel beyond four adds
 DPI = 100  # 800 x 700 pixels
@@ -220,7 +218,7 @@ class FigureSink:
     the seed's 2-link robot by default.
     """
 
-    def __init__(self, *, max_points: int = MAX_POINTS, dims: Dims = TWO_LINK) -> None:
+    def __init__(self, *, max_points: int = MAX_POINTS, dims: Dims) -> None:
         if not isinstance(dims, Dims):
             raise InvalidParameterError("dims", dims, "must be a dims.Dims")
         self.max_points = _check_max_points(max_points)
@@ -243,10 +241,10 @@ class FigureSink:
         cls, traj: Trajectory, *, max_points: int = MAX_POINTS, chunk_rows: int = 100_000, dims: Dims | None = None
     ):
         """The sink fed with a Trajectory's kept rows (in chunks of ``chunk_rows``), events and status. dims: the
-        robot that ran (default: the trajectory's ``dims`` where it has one, else the seed's 2-link robot); its
+        robot that ran (default: the trajectory's ``dims``); its
         zeta and tau columns must have the robot's widths."""
         if dims is None:
-            dims = getattr(traj, "dims", None) or TWO_LINK
+            dims = traj.dims
         if traj.steps:
             for c, w in (("zeta", dims.nz), ("tau", dims.ntau)):
                 if traj.arrays[c].shape[1:] != (w,):

@@ -3,7 +3,7 @@
 ``MetricsSink`` is a loop sink: it folds each chunk of rows into running sums,
 maxima and last values, so memory does not grow with the run. ``from_trajectory``
 is the plain reference the tests compare it with. Everything sized by the robot comes from a
-``dims.Dims`` (default ``TWO_LINK``, the seed's robot): the per-coordinate entries are keyed by
+``dims.Dims`` (the run's robot's): the per-coordinate entries are keyed by
 ``dims.zeta_names`` (nz = 1 + n of them: the travel coordinate in m, then theta and the independent
 arm joints in rad; ``y, theta, theta1`` on the seed's robot), the per-actuator ones by
 ``dims.tau_names`` (ntau = 2 + n: ``wheel_R, wheel_L`` and the arm's joints). Definitions
@@ -37,8 +37,8 @@ reason says which. Every number in the file is finite: a metric that came out in
 set-point or payload can overflow a sum) is written as null, and ``nonfinite`` maps its dotted path to
 the reason ("+inf", "-inf", "nan"); ``finalize`` does that, so writing never fails on a number.
 
-The JSON schema is built per robot (``schema(dims)``, once per ``Dims``; ``SCHEMA`` is the seed's robot's), and so
-is its validator (``validate(metrics, dims)``).
+The JSON schema is built per robot (``schema(dims)``, once per ``Dims``; ``GENERIC_SCHEMA`` is the shape every
+robot's shares), and so is its validator (``validate(metrics, dims)``).
 """
 
 from __future__ import annotations
@@ -50,12 +50,9 @@ from typing import Any
 
 import numpy as np
 
-from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.dims import Dims
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.plant_interface import ENGINES
-
-#: the seed's robot's actuators (``TWO_LINK.tau_names``); other robots: ``dims.tau_names``
-ACTUATORS = TWO_LINK.tau_names
 
 #: a run's outcome in metrics.json
 STATUSES = ("completed", "aborted", "interrupted")
@@ -118,7 +115,7 @@ PROVENANCE_SCHEMA: dict[str, Any] = _obj(
 )
 
 
-def schema(dims: Dims = TWO_LINK) -> dict[str, Any]:
+def schema(dims: Dims) -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of metrics.json for a robot of ``dims``: its per-coordinate objects take
     exactly ``dims.zeta_names``, its per-actuator ones exactly ``dims.tau_names``. Built once per ``dims`` (the
     same object on every call: do not modify it)."""
@@ -226,7 +223,9 @@ def _schema(dims: Dims) -> dict[str, Any]:
 
 
 #: JSON Schema of metrics.json for the seed's 2-link robot
-SCHEMA: dict[str, Any] = schema(TWO_LINK)
+#: the schema's shape that every robot's shares (which entries are lists, tables, numbers), keyed for a robot of one
+#: arm joint: what reading a document needs without knowing its robot (``sweep.results.flatten``)
+GENERIC_SCHEMA: dict[str, Any] = schema(Dims(arm=("a1",), dependent=0))
 
 
 def _num(x: float) -> float | None:
@@ -254,7 +253,7 @@ def units_note(names: Sequence[str], units: Sequence[str] | None = None) -> str:
     return ", ".join(f"{listed(ns)} in {u}" for u, ns in groups.items())
 
 
-def settle_band_of(settle_band: Any, dims: Dims = TWO_LINK) -> np.ndarray:
+def settle_band_of(settle_band: Any, dims: Dims) -> np.ndarray:
     """``settle_band`` as a float array (nz,), one entry per zeta coordinate of ``dims`` (m, rad); an
     ``InvalidParameterError`` for another length."""
     band = np.asarray(settle_band, dtype=float)
@@ -273,7 +272,7 @@ class MetricsSink:
     (m, ntau)); the seed's 2-link robot by default.
     """
 
-    def __init__(self, *, tail_start_s: float, settle_band: Any, dims: Dims = TWO_LINK):
+    def __init__(self, *, tail_start_s: float, settle_band: Any, dims: Dims):
         nz, nt = dims.nz, dims.ntau
         self.dims = dims
         self._widths = (("zeta", dims.zeta_names), ("zeta_d", dims.zeta_names), ("tau", dims.tau_names))
@@ -426,7 +425,7 @@ class MetricsSink:
         }
 
 
-def from_trajectory(traj, *, tail_start_s: float, settle_band, dims: Dims = TWO_LINK) -> dict[str, Any]:
+def from_trajectory(traj, *, tail_start_s: float, settle_band, dims: Dims) -> dict[str, Any]:
     """The same sections from a whole Trajectory (its columns over every row, shapes of ``chunks.columns(dims)``),
     written plainly (the reference for the tests)."""
     zeta, actuators = dims.zeta_names, dims.tau_names
@@ -534,7 +533,7 @@ def _validator(dims: Dims) -> Any:
     return cls(sch)
 
 
-def validate(metrics: Mapping[str, Any], dims: Dims = TWO_LINK) -> None:
+def validate(metrics: Mapping[str, Any], dims: Dims) -> None:
     """Raise ``jsonschema.ValidationError`` if ``metrics`` does not follow ``schema(dims)`` (the robot's zeta and
     actuator names, exactly; numbers must be finite, and each path in ``nonfinite`` must hold null)."""
     import jsonschema

@@ -31,7 +31,7 @@ What the file holds (entity paths in :func:`entity_paths`, per robot; ``{body}``
   or a box's top face; +z without one), ``FORCE_SCALE_M_PER_N`` metres per newton;
   both empty on steps without contact; at the pose rate, like the bodies.
 * ``plots/...``: ``Scalars`` entities, each holding a group of series (see :func:`plots`, per robot: its
-  ``dims.Dims``; :data:`PLOTS` is the seed's 2-link robot's): ``plots/zeta/{c}`` = [c, c_d] for each c of
+  ``dims.Dims``): ``plots/zeta/{c}`` = [c, c_d] for each c of
   ``dims.zeta_names`` (m for the travel coordinate, rad for the rest: y, theta, theta1 on the seed's robot),
   ``plots/e_zeta`` = zeta - zeta_d (nz series), ``plots/force`` = [lambda_h, lambda_hd, e_lambda] (N),
   ``plots/torque`` = the applied torque of each of ``dims.tau_names`` (wheel_R, wheel_L, then the arm's
@@ -74,15 +74,12 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.dims import Dims
 from mobman_mj.fixed_order import matmul_t
 
 if TYPE_CHECKING:
     from mobman_mj.plant import Plant
 
-#: the seed's 2-link robot's names (``TWO_LINK``); other robots: ``dims.zeta_names``, ``dims.tau_names``
-ZETA_NAMES = TWO_LINK.zeta_names
-TORQUE_NAMES = TWO_LINK.tau_names
 C_NAMES = ("c1", "c2", "c3", "c4", "c5")
 
 # series styling
@@ -96,7 +93,7 @@ _PALETTE10 = (*_PALETTE, (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 
 Entry = tuple[str, int | None, str, tuple[int, int, int], float]
 
 
-def entity_paths(dims: Dims = TWO_LINK) -> dict[str, str]:
+def entity_paths(dims: Dims) -> dict[str, str]:
     """The entity paths of a recording of a robot of ``dims`` (its zeta coordinates' own plot entities).
     Templates take MuJoCo's body and geom names. The same object on every call: do not modify it."""
     return _entity_paths(dims)
@@ -122,7 +119,7 @@ def _entity_paths(dims: Dims) -> dict[str, str]:
     }
 
 
-def plots(dims: Dims = TWO_LINK) -> dict[str, tuple[Entry, ...]]:
+def plots(dims: Dims) -> dict[str, tuple[Entry, ...]]:
     """The plotted series of a robot of ``dims``, grouped by entity (one ``Scalars`` entity holds several series,
     one per entry, so that the time columns are sent once per group: a third of the cost of one entity per
     series). Each entry: (row column, index within the row or None for a scalar column, legend name, colour,
@@ -151,16 +148,13 @@ def _plots(dims: Dims) -> dict[str, tuple[Entry, ...]]:
     }
 
 
-def series(dims: Dims = TWO_LINK) -> dict[tuple[str, int], tuple[str, int | None]]:
+def series(dims: Dims) -> dict[tuple[str, int], tuple[str, int | None]]:
     """Every series of ``plots(dims)``, flat: (entity path, index of the series in that entity) -> (row column,
     index or None)."""
     return {(path, k): (e[0], e[1]) for path, entries in plots(dims).items() for k, e in enumerate(entries)}
 
 
 #: The seed's 2-link robot's entity paths, plotted series and series flat (``entity_paths``, ``plots``, ``series``)
-ENTITY_PATHS: dict[str, str] = entity_paths(TWO_LINK)
-PLOTS: dict[str, tuple[Entry, ...]] = plots(TWO_LINK)
-SERIES: dict[tuple[str, int], tuple[str, int | None]] = series(TWO_LINK)
 
 TIMELINES = ("sim_time", "step")
 #: the 3D scene (body poses, contact point and force arrow) is logged every this many steps (10 ms at
@@ -297,7 +291,7 @@ class Recorder:
         send_rows: int = 10_000,
         pose_every: int = POSE_EVERY,
         reports: Mapping[str, int] | None = None,
-        dims: Dims = TWO_LINK,
+        dims: Dims,
         properties: Mapping[str, Mapping[str, str]] | None = None,
     ) -> None:
         if not isinstance(dims, Dims):

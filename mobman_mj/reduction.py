@@ -40,8 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.coordinates import JOINTS
-from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.dims import TWO_LINK, Dims, mjcf_dims
 from mobman_mj.errors import ConstraintViolationError, InvalidParameterError, ModelFileError, SingularConfigurationError
 from mobman_mj.fixed_order import dot, spd_inverse
 from mobman_mj.layout import offsets
@@ -61,13 +60,15 @@ def reduced_fields(dims: Dims, nv: int) -> tuple[tuple[str, tuple[int, ...]], ..
     )  # fmt: skip
 
 
+#: a robot of one arm joint: the field names and the fixed-size offsets below are the same for every robot
+_ANY = Dims(arm=("a1",), dependent=0)
 #: the workspace's field names, in the table's order; ``R[name]`` indexes ``Reduced.o``
-REDUCED_NAMES = tuple(name for name, _ in reduced_fields(TWO_LINK, 7))
+REDUCED_NAMES = tuple(name for name, _ in reduced_fields(_ANY, 6))
 R = {name: i for i, name in enumerate(REDUCED_NAMES)}
 (R_S, R_Sd, R_Jh, R_dJh, R_J1, R_J1d, R_L, R_Ld, R_Lpt, R_W, R_Wd, R_v, R_xid, R_M, R_M1, R_M1inv, R_C1, R_G1,
  R_h1, R_ML, R_CL, R_GL, R_B1, R_B1inv, R_Z, R_zetad) = (R[n] for n in REDUCED_NAMES)  # fmt: skip
 
-#: the 2-link robot's workspace offsets (the ideal plant's compiled rates use them)
+#: the seed's 2-link robot's workspace offsets (what serves the ideal plant's compiled rates, for that robot only)
 _OFFSET2, _ = offsets(reduced_fields(TWO_LINK, 7))
 O_B1, O_CL, O_GL, O_L, O_ML, O_Z, O_h1, O_v, O_xid = (
     _OFFSET2[n] for n in ("B1", "CL", "GL", "L", "ML", "Z", "h1", "v", "xid")
@@ -86,7 +87,7 @@ def index_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
 
 
 #: where the fixed-size part of ``index_fields`` ends; the maps after it are sized by n_arm (see ``_maps``)
-_IX = offsets(index_fields(TWO_LINK))[0]
+_IX = offsets(index_fields(_ANY))[0]
 IX_NARM, IX_DEP, IX_VIDX = _IX["n_arm"], _IX["dep"], _IX["vidx"]
 
 
@@ -412,7 +413,7 @@ class Reduced:
     Z: np.ndarray
     zetad: np.ndarray
 
-    def __init__(self, dims: Dims = TWO_LINK, nv: int = 7) -> None:
+    def __init__(self, dims: Dims, nv: int) -> None:
         self.dims = dims
         self.nv = nv
         fields = reduced_fields(dims, nv)
@@ -476,8 +477,9 @@ class Reduction:
 
     Usage: ``red = Reduction(nominal, geometry, surface); out = red.evaluate(q, zetad)`` with nominal
     coordinates ``q`` (5 + n,) and ``zeta'`` (1 + n,) (m/s, rad/s). ``nominal`` has Pinocchio's ``model``
-    (planar root first), ``data`` and ``tip_frame``; ``dims`` the robot's sizes (default: the seed's
-    2-link robot); ``joints`` the nominal model's joints (wheel_R, wheel_L, then the arm's, as ``dims.arm``).
+    (planar root first), ``data`` and ``tip_frame``; ``dims`` the robot's sizes and ``joints`` the nominal model's
+    joints (the wheels, then the arm's, as ``dims.arm``); either left out is read from the nominal model's
+    ``description`` (a robot written in MJCF: ``dims.mjcf_dims``; a URDF robot's come from ``robots.setup``).
     """
 
     def __init__(
@@ -487,9 +489,16 @@ class Reduction:
         surface: PlaneSurface,
         *,
         guards: Guards | None = None,
-        dims: Dims = TWO_LINK,
-        joints: tuple[str, ...] = JOINTS,
+        dims: Dims | None = None,
+        joints: tuple[str, ...] | None = None,
     ):
+        desc = getattr(nominal, "description", None)
+        if dims is None or joints is None:
+            if desc is None or not desc.is_mjcf:
+                raise InvalidParameterError("dims, joints", (dims, joints), "give the robot's sizes and joints (the "
+                                            "nominal model of a robot written in MJCF has them)")  # fmt: skip
+            dims = mjcf_dims(desc) if dims is None else dims
+            joints = desc.actuated_joints if joints is None else joints
         self.nominal = nominal
         self.geometry = geometry
         self.surface = surface

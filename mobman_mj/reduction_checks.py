@@ -30,6 +30,8 @@ import numpy as np
 
 from mobman_mj import resources
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.coordinates import JOINTS
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import MobmanError
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Measurement, Plant
@@ -269,7 +271,8 @@ def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None
     """
     plant = Plant.from_mjcf(scene_path)
     nominal = nominal or NominalModel.from_mjcf(scene_path)
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK, joints=JOINTS)
     try:
         q0 = contact_state(red)
     except MobmanError as exc:

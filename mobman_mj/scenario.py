@@ -70,7 +70,7 @@ from mobman_mj import controllers, limits, resources
 from mobman_mj import faults as fault_kinds
 from mobman_mj.controllers.gains import SCALE_BY_INERTIA, resolve_inertia_scaled
 from mobman_mj.controllers.user import calling, check_gains_class, is_builtin
-from mobman_mj.dims import Dims
+from mobman_mj.dims import Dims, mjcf_dims
 from mobman_mj.errors import MobmanError, ScenarioError, UnknownNameError, UserLawError, short_repr
 from mobman_mj.loop import Disturbance
 from mobman_mj.plant_interface import ENGINES
@@ -505,15 +505,6 @@ def written_in_mjcf(sc: Scenario) -> bool:
     scene (``scene``), its arm starts at ``initial.theta1`` or ``initial.arm``; else it is read from a URDF (its
     table comes with its description)."""
     return not sc.robot or scenario_robot(sc).is_mjcf
-
-
-def mjcf_dims(desc) -> Dims:
-    """The sizes of a robot written in MJCF: its arm's coordinates named by its joints, the last one dependent (the
-    seed's theta_2: J^1 = [0 0 0 *], note E6), its casters' contacts after the two wheels'."""
-    from mobman_mj.robots.setup import arm_names
-
-    return Dims(arm=arm_names(desc), dependent=len(desc.arm_joints) - 1, along=desc.forward_axis,
-                n_floor=2 + len(desc.caster_geoms), actuators=desc.actuated_joints)  # fmt: skip
 
 
 def scenario_robot(sc: Scenario):

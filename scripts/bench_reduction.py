@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.coordinates import JOINTS
 from mobman_mj.dims import TWO_LINK
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Measurement, Plant
@@ -57,7 +58,8 @@ def main() -> None:
 
     plant = Plant.from_mjcf(SCENE)
     nominal = NominalModel.from_mjcf(SCENE)
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK, joints=JOINTS)
     m, d = plant.model, plant.data
     moving_contact_state(plant, red)
     meas = Measurement.of(TWO_LINK)

@@ -359,13 +359,16 @@ def robot_reference() -> str:
     """The keys of a robot description file, from ``mobman_mj/robots/description_file.py`` (``KEYS``)."""
     from mobman_mj.robots import description_file as df
 
-    out = [_GENERATED.format(source="mobman_mj/robots/description_file.py (KEYS, SURFACE_KEYS)")]
+    out = [_GENERATED.format(source="mobman_mj/robots/description_file.py (KEYS, SURFACE_KEYS, MJCF_KEYS)")]
     out += [
         "# Robot description keys", "",
         "A robot description file (TOML) has these keys; an unknown key is refused. How to write one, with a "
-        "complete example: [Bringing your own robot](../robot-files.md).", "",
+        "complete example: [Bringing your own robot](../robot-files.md). A robot written in MJCF (a file with "
+        "`mjcf`, like the seed's `models/two_link.toml`) has the keys of the last table instead.", "",
     ]  # fmt: skip
-    for title, keys, prefix in (("Top level", df.KEYS, ""), ("`[surface]`", df.SURFACE_KEYS, "surface.")):
+    tables = (("Top level (a URDF robot)", df.KEYS, ""), ("`[surface]`", df.SURFACE_KEYS, "surface."),
+              ("A robot written in MJCF", df.MJCF_KEYS, ""))  # fmt: skip
+    for title, keys, prefix in tables:
         out += [f"## {title}", "", "| key | required | value | meaning |", "|---|---|---|---|"]
         out += [
             f"| `{prefix}{k}` | {'yes' if v.required else 'no'} | {_cell(v.value)} | {_cell(v.meaning)} |"

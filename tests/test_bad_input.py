@@ -21,6 +21,7 @@ from helpers import cli, toml_text
 from mobman_mj import limits, runner
 from mobman_mj import scenario as scn
 from mobman_mj.cli import EXIT, main
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import InvalidParameterError, OutputFolderError
 from mobman_mj.loop import Event, Trajectory
 from mobman_mj.metrics import finalize, validate
@@ -305,7 +306,7 @@ def test_a_non_finite_metric_is_null_with_its_reason(tmp_path):
     assert m == res.metrics
     assert m["force"]["tail_rms_error"] is None and m["nonfinite"] == {"force.tail_rms_error": "+inf"}
     assert m["force"]["max_abs_error"] == 1e160
-    validate(m)
+    validate(m, TWO_LINK)
 
 
 def test_finalize_never_fails_on_a_number():
@@ -336,7 +337,7 @@ def test_a_run_that_raises_still_writes_its_metrics(tmp_path, capsys, monkeypatc
     m = json.loads((out / "metrics.json").read_text())
     assert m["status"] == "aborted" and m["reason"] == "RuntimeError: the plant change failed"
     assert m["run"]["steps"] == 20
-    validate(m)
+    validate(m, TWO_LINK)
 
 
 # --- sizes: nothing allocated in proportion to the duration ----------------------------------------------

@@ -11,6 +11,7 @@ from reference_laws import REFERENCES, SEVEN, random_input
 from mobman_mj import controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.controllers.base import ControlInput, Vanishing
+from mobman_mj.coordinates import JOINTS
 from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import ControllerLoadError, InvalidParameterError, UnknownNameError
 from mobman_mj.nominal import NominalModel
@@ -24,7 +25,8 @@ from mobman_mj.reference import SEED
 def reduction() -> Reduction:
     plant = Plant.from_mjcf(SURFACE_SCENE)
     nominal = NominalModel.from_mjcf(SURFACE_SCENE)
-    return Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+    return Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK, joints=JOINTS)
 
 
 def _input(reduction: Reduction, rng: np.random.Generator, t: float = 0.7) -> ControlInput:

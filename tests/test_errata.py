@@ -15,6 +15,8 @@ from mobman_mj import controllers
 from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.controllers.base import ControlInput
+from mobman_mj.coordinates import JOINTS
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import SingularConfigurationError
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import SEED_DISTURBANCE, initial_state, run
@@ -23,6 +25,8 @@ from mobman_mj.paper import SURFACE_SCENE
 from mobman_mj.plant import Plant
 from mobman_mj.reduction import Reduction, manifold_rates
 from mobman_mj.reference import SEED
+from mobman_mj.robots import SEED_ROBOT, get
+from mobman_mj.robots.pinocchio_model import build_nominal
 from mobman_mj.runner import run_scenario
 from mobman_mj.variation import InertialVariation
 
@@ -30,8 +34,8 @@ from mobman_mj.variation import InertialVariation
 def _ideal_pair():
     scene = Plant.from_mjcf(SURFACE_SCENE)
     geo, surf = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
-    plant = IdealPlant(scene, NominalModel.from_mjcf(SURFACE_SCENE), geometry=geo, surface=surf)
-    return plant, Reduction(NominalModel.from_mjcf(SURFACE_SCENE), geo, surf)
+    plant = IdealPlant(scene, build_nominal(get(SEED_ROBOT), scene=SURFACE_SCENE), geometry=geo, surface=surf)
+    return plant, Reduction(NominalModel.from_mjcf(SURFACE_SCENE), geo, surf, dims=TWO_LINK, joints=JOINTS)
 
 
 def _on_reference(red: Reduction) -> tuple[np.ndarray, np.ndarray]:

@@ -18,6 +18,7 @@ from mobman_mj import controllers, faults
 from mobman_mj import scenario as scn
 from mobman_mj.cli import main
 from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlus
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.faults.base import ACTUATORS
 from mobman_mj.guards import EVENT_KINDS
@@ -191,7 +192,7 @@ def test_a_scenario_with_faults_round_trips():
 def test_a_fault_acts_from_its_start_with_events_and_streamed_metrics(kind, nominal):
     sc = scenario_with(table(kind))
     setup = build(sc)
-    sink = faults.FaultMetrics(sc.faults, settle_band=sc.settle_band)
+    sink = faults.FaultMetrics(sc.faults, settle_band=sc.settle_band, dims=TWO_LINK)
     tr = run(
         plant=setup.plant, reduction=setup.reduction, controller=scn.make_controller(sc, LAW),
         reference=sc.reference.build(), q0=setup.q0, duration_s=sc.duration_s, sensors=sc.sensors.build(),
@@ -215,7 +216,7 @@ def test_a_fault_acts_from_its_start_with_events_and_streamed_metrics(kind, nomi
     assert all(e.message.startswith(f"faults[0] {kind}") for e in tr.events if e.kind.startswith("fault"))
     # the streamed metrics equal the plain reference and follow the schema
     got = sink.result()
-    assert got == faults.from_trajectory(tr, sc.faults, settle_band=sc.settle_band)
+    assert got == faults.from_trajectory(tr, sc.faults, settle_band=sc.settle_band, dims=TWO_LINK)
     assert got[0]["kind"] == kind and got[0]["started"] and got[0]["survived"] == (tr.status == "completed")
     assert got[0]["start_s"] == pytest.approx(START)
 
@@ -356,7 +357,7 @@ def test_fault_metrics_on_a_hand_made_error():
     el = np.zeros(n)
     el[12] = -4.0
     rows = {"t": t, "zeta": zeta, "zeta_d": np.zeros((n, 3)), "e_lambda": el}
-    sink = faults.FaultMetrics([f], settle_band=(0.02, 0.02, 0.02))
+    sink = faults.FaultMetrics([f], settle_band=(0.02, 0.02, 0.02), dims=TWO_LINK)
     sink.begin(dt=0.1, total_steps=n)
     for s in range(0, n, 7):
         sink.write({k: v[s : s + 7] for k, v in rows.items()}, s)
@@ -398,7 +399,7 @@ def test_metrics_json_has_the_faults_list_and_the_recording_its_events(tmp_path)
 
     res = run_scenario(scenario_with(table("impulse")), LAW, out_dir=tmp_path, figures=False)
     m = json.loads((tmp_path / "metrics.json").read_text())
-    validate(m)
+    validate(m, TWO_LINK)
     assert [f["kind"] for f in m["faults"]] == ["impulse"] and m["events"]["fault_start"] == 1
     texts = []
     for chunk in RrdReader(res.files["recording"]).stream().collect().stream():
@@ -443,7 +444,7 @@ def test_the_shipped_fault_scenarios_cover_five_kinds_of_every_category():
 def test_every_fault_scenario_with_every_law_writes_its_faults_list(scenario, law):
     res = shipped_run(scenario, law)  # the regression test's run, simulated once (helpers.shipped_run)
     m = res.metrics
-    validate(m)
+    validate(m, TWO_LINK)
     assert [f["kind"] for f in m["faults"]] == [f.kind for f in res.scenario.faults]
     assert all(f["survived"] == (m["status"] == "completed") for f in m["faults"])
 

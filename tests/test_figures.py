@@ -286,7 +286,7 @@ def _full(tr: Trajectory, name: str) -> np.ndarray:
 
 
 def _streamed(tr: Trajectory, chunks: list[int], total_steps: int | None = None) -> FigureSink:
-    sink = FigureSink()
+    sink = FigureSink(dims=TWO_LINK)
     sink.begin(dt=tr.dt, total_steps=tr.steps if total_steps is None else total_steps)
     start = 0
     for m in chunks:
@@ -341,7 +341,7 @@ def test_streamed_envelope_is_the_full_rows_min_max_per_bin(n, chunks, series):
 def test_sink_state_does_not_grow_with_the_run():
     sizes = {}
     for n in (20_000, 600_000):
-        sink = FigureSink()
+        sink = FigureSink(dims=TWO_LINK)
         sink.begin(dt=1e-3, total_steps=n)
         sizes[n] = sum(v.nbytes for v in vars(sink).values() if isinstance(v, np.ndarray))
     assert sizes[600_000] == sizes[20_000] < 4e6
@@ -366,7 +366,7 @@ def test_aborted_run_keeps_the_bins_of_its_plan():
 
 
 def test_sink_rejects_rows_beyond_its_plan_and_unknown_series():
-    sink = FigureSink()
+    sink = FigureSink(dims=TWO_LINK)
     sink.begin(dt=1e-3, total_steps=10)
     tr = rough(20)
     with pytest.raises(InvalidParameterError):
@@ -376,7 +376,7 @@ def test_sink_rejects_rows_beyond_its_plan_and_unknown_series():
     with pytest.raises(InvalidParameterError):
         sink.line("zeta", 3)
     with pytest.raises(InvalidParameterError):
-        FigureSink(max_points=1)
+        FigureSink(max_points=1, dims=TWO_LINK)
 
 
 # -- the user's path: figures from the loop's sink, no rows kept ---------------------------------------------------
@@ -543,7 +543,7 @@ def test_runs_of_different_robots_do_not_mix_and_rows_must_fit_the_sink(tmp_path
         build_figures([("a", two), ("b", seven)])
     with pytest.raises(InvalidParameterError, match="robot asked for"):
         write_figures([("a", two)], out_dir=tmp_path, dims=SEVEN)
-    sink = FigureSink()  # the seed's robot
+    sink = FigureSink(dims=TWO_LINK)  # the seed's robot
     sink.begin(dt=1e-3, total_steps=500)
     with pytest.raises(InvalidParameterError, match="zeta"):
         sink.write(rows7, 0)

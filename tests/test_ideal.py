@@ -10,6 +10,8 @@ from helpers import shipped_group, shipped_run
 from mobman_mj import controllers
 from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.coordinates import JOINTS
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import initial_state, run
 from mobman_mj.measurement import MEASUREMENT_SIZE, MF_LAM, MF_Q, MF_QD
@@ -19,6 +21,8 @@ from mobman_mj.plant import Plant
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import Reduction, manifold_rates
 from mobman_mj.reference import SEED
+from mobman_mj.robots import SEED_ROBOT, get
+from mobman_mj.robots.pinocchio_model import build_nominal
 
 
 def _ideal(timestep: float = 1e-3) -> tuple[IdealPlant, Reduction]:
@@ -26,8 +30,8 @@ def _ideal(timestep: float = 1e-3) -> tuple[IdealPlant, Reduction]:
     scene = Plant.from_mjcf(SURFACE_SCENE)
     scene.model.opt.timestep = timestep
     geo, surf = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
-    plant = IdealPlant(scene, NominalModel.from_mjcf(SURFACE_SCENE), geometry=geo, surface=surf)
-    return plant, Reduction(NominalModel.from_mjcf(SURFACE_SCENE), geo, surf)
+    plant = IdealPlant(scene, build_nominal(get(SEED_ROBOT), scene=SURFACE_SCENE), geometry=geo, surface=surf)
+    return plant, Reduction(NominalModel.from_mjcf(SURFACE_SCENE), geo, surf, dims=TWO_LINK, joints=JOINTS)
 
 
 def test_the_ideal_plant_implements_the_loop_interface():

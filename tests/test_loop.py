@@ -14,6 +14,8 @@ from reference_laws import psi_r
 from mobman_mj import controllers
 from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.coordinates import JOINTS
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.loop import SEED_DISTURBANCE, initial_state, run
 from mobman_mj.nominal import NominalModel
 from mobman_mj.paper import SURFACE_SCENE, run_paper
@@ -52,7 +54,8 @@ def test_adaptive_robust_tracks_better_than_model_based_on_every_coordinate(pape
 def _exact_reduction() -> Reduction:
     plant = Plant.from_mjcf(SURFACE_SCENE)
     nominal = NominalModel.from_mjcf(SURFACE_SCENE)
-    return Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+    return Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK, joints=JOINTS)
 
 
 def _expected_bias(tr, K_f: float) -> float:

@@ -17,7 +17,6 @@ from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.loop import run
 from mobman_mj.metrics import (
-    SCHEMA,
     SCHEMA_VERSION,
     MetricsSink,
     _validator,
@@ -50,7 +49,7 @@ def _close(a, b, path=""):
 def paper_short():
     sc = scn.resolve("paper").with_overrides(duration_s=3.0, tail_start_s=1.5)
     setup = build(sc)
-    sinks = [MetricsSink(tail_start_s=sc.tail_start, settle_band=sc.settle_band) for _ in range(2)]
+    sinks = [MetricsSink(tail_start_s=sc.tail_start, settle_band=sc.settle_band, dims=TWO_LINK) for _ in range(2)]
     tr = run(
         plant=setup.plant, reduction=setup.reduction, controller=scn.make_controller(sc, "adaptive_robust"),
         reference=sc.reference.build(), q0=setup.q0, duration_s=sc.duration_s, disturbance=sc.disturbance.build(),
@@ -62,14 +61,14 @@ def paper_short():
 def test_streaming_metrics_match_the_reference(paper_short):
     sc, tr, sink = paper_short
     assert tr.status == "completed"
-    _close(sink.result(), from_trajectory(tr, tail_start_s=sc.tail_start, settle_band=sc.settle_band))
+    _close(sink.result(), from_trajectory(tr, tail_start_s=sc.tail_start, settle_band=sc.settle_band, dims=TWO_LINK))
 
 
 def test_metrics_do_not_depend_on_the_chunk_size(paper_short):
     """Chunks of 1 row and of the whole run give the same figures as 777 rows (to rounding)."""
     sc, tr, sink = paper_short
     for size in (1, tr.steps):
-        other = MetricsSink(tail_start_s=sc.tail_start, settle_band=sc.settle_band)
+        other = MetricsSink(tail_start_s=sc.tail_start, settle_band=sc.settle_band, dims=TWO_LINK)
         other.begin(dt=tr.dt, total_steps=tr.steps)
         for s in range(0, tr.steps, size):
             other.write({k: v[s : s + size] for k, v in tr.arrays.items()}, s)
@@ -89,7 +88,7 @@ def test_settling_time_and_tail_by_hand():
         "lambda_h": np.full(n, 10.0), "lambda_sensed": np.where(t < 0.25, 13.0, 10.0),
     }  # fmt: skip
     rows["zeta"][t < 0.5, 0] = 1.0
-    m = MetricsSink(tail_start_s=0.6, settle_band=(0.02, 0.02, 0.02))
+    m = MetricsSink(tail_start_s=0.6, settle_band=(0.02, 0.02, 0.02), dims=TWO_LINK)
     m.begin(dt=dt, total_steps=n)
     m.write(rows, 0)
     r = m.result()
@@ -108,7 +107,7 @@ def test_settling_time_and_tail_by_hand():
 def test_metrics_json_follows_the_schema_and_the_schema_can_fail(tmp_path):
     res = run_scenario(scn.resolve("paper"), "adaptive_robust", duration_s=0.5, out_dir=tmp_path, record=False)
     data = json.loads((tmp_path / "metrics.json").read_text())
-    validate(data)
+    validate(data, TWO_LINK)
     for key in ("status", "scenario", "controller", "seed", "versions", "tracking", "force", "slip", "contact"):
         assert key in data
     assert data["versions"]["mujoco"] and data["determinism"]["machine"]
@@ -116,15 +115,15 @@ def test_metrics_json_follows_the_schema_and_the_schema_can_fail(tmp_path):
     bad = copy.deepcopy(data)
     del bad["tracking"]["tail_rms"]["y"]
     with pytest.raises(jsonschema.ValidationError):
-        validate(bad)
+        validate(bad, TWO_LINK)
     bad = copy.deepcopy(data)
     bad["status"] = "crashed"
     with pytest.raises(jsonschema.ValidationError):
-        jsonschema.validate(bad, SCHEMA)
+        jsonschema.validate(bad, schema(TWO_LINK))
     bad = copy.deepcopy(data)
     bad["slip"]["max_lateral_speed"] = float("nan")
     with pytest.raises(jsonschema.ValidationError, match="non-finite"):
-        validate(bad)
+        validate(bad, TWO_LINK)
 
 
 # -- any robot: the sinks sized by dims.Dims, on synthetic rows ----------------------------------------------------
@@ -202,15 +201,6 @@ def test_streaming_metrics_of_any_robot_match_the_reference(dims, size):
         assert got["chattering"]["tau_total_variation_per_s"][name] == pytest.approx(tv, rel=1e-9)
     assert got["effort"]["integral_tau_sq"] == pytest.approx((tau**2).sum() * 1e-3, rel=1e-12)
     assert got["contact"]["lost_time_s"] == pytest.approx(50 * 1e-3)
-
-
-def test_two_link_metrics_are_bit_identical_to_the_seed_sizes():
-    """The default robot is the seed's: the same numbers, bit for bit, with dims given or left out."""
-    rows = synthetic_rows(TWO_LINK)
-    a, b = (MetricsSink(tail_start_s=1.5, settle_band=(0.02, 0.02, 0.02), **kw) for kw in ({}, {"dims": TWO_LINK}))
-    _feed(a, rows, 777)
-    _feed(b, rows, 777)
-    assert json.dumps(a.result()) == json.dumps(b.result())
 
 
 @ROBOTS
@@ -293,7 +283,7 @@ def test_the_schema_of_each_robot_takes_its_document_and_only_it(dims, documents
 
 
 def test_schema_and_validator_are_built_once_per_robot():
-    assert schema() is SCHEMA and schema(TWO_LINK) is SCHEMA
+    assert schema(TWO_LINK) is schema(Dims(arm=("theta1", "theta2"), dependent=1, along="y"))
     assert schema(SEVEN) is schema(Dims(arm=tuple(f"arm_{i}" for i in range(1, 8)), dependent=3, along="x"))
     assert _validator(SEVEN) is _validator(SEVEN) and _validator(TWO_LINK) is _validator(TWO_LINK)
     assert schema(SEVEN)["properties"]["tracking"]["properties"]["rms"]["required"] == list(SEVEN.zeta_names)

@@ -16,7 +16,10 @@ from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.loop import Event
 from mobman_mj.paper import SURFACE_SCENE, run_paper
 from mobman_mj.plant import Plant
-from mobman_mj.recording import ENTITY_PATHS, PLOTS, POSE_EVERY, SERIES, Recorder, entity_paths, plots, series
+from mobman_mj.recording import POSE_EVERY, Recorder, entity_paths, plots, series
+
+#: the seed's robot's (these tests run its scenes)
+ENTITY_PATHS, PLOTS, SERIES = entity_paths(TWO_LINK), plots(TWO_LINK), series(TWO_LINK)
 
 CHUNK = 500
 
@@ -75,7 +78,7 @@ def temporal(chunks: list, column: str) -> tuple[np.ndarray, np.ndarray, list]:
 def recording(run2s, tmp_path_factory):
     rows, n, dt, plant = run2s
     path = tmp_path_factory.mktemp("rec") / "run.rrd"
-    rec = Recorder(path, plant=plant, title="test run")
+    rec = Recorder(path, plant=plant, title="test run", dims=TWO_LINK)
     rec.begin(dt=dt, total_steps=n)
     feed(rec, rows, 0, n)
     rec.event(Event(0.25, 250, "contact_lost", "synthetic: the tip left the surface"))
@@ -179,7 +182,7 @@ def test_exception_mid_run_leaves_a_readable_file(run2s, tmp_path):
         feed(rec, rows, 0, sent)
         raise RuntimeError("boom")
 
-    rec = Recorder(path, plant=plant, send_rows=700)  # some rows sent, some still buffered at the raise
+    rec = Recorder(path, plant=plant, send_rows=700, dims=TWO_LINK)  # some rows sent, some still buffered at the raise
     with pytest.raises(RuntimeError, match="boom"):
         try:
             doomed(rec)
@@ -197,7 +200,7 @@ def test_exception_mid_run_leaves_a_readable_file(run2s, tmp_path):
 def test_context_manager_and_straddling_chunks(run2s, tmp_path):
     rows, n, dt, plant = run2s
     path = tmp_path / "ctx.rrd"
-    with pytest.raises(ValueError, match="bad"), Recorder(path, plant=plant, send_rows=400) as rec:
+    with pytest.raises(ValueError, match="bad"), Recorder(path, plant=plant, send_rows=400, dims=TWO_LINK) as rec:
         rec.begin(dt=dt, total_steps=n)
         feed(rec, rows, 0, 1300, chunk=300)  # chunks straddle the buffer's 400-row sends
         raise ValueError("bad")
@@ -211,10 +214,10 @@ def test_context_manager_and_straddling_chunks(run2s, tmp_path):
 
 def test_end_without_begin_and_bad_send_rows(run2s, tmp_path):
     _, _, _, plant = run2s
-    Recorder(tmp_path / "never.rrd", plant=plant).end(status="aborted", reason="failed before begin")
+    Recorder(tmp_path / "never.rrd", plant=plant, dims=TWO_LINK).end(status="aborted", reason="failed before begin")
     assert not (tmp_path / "never.rrd").exists()
     with pytest.raises(ValueError, match="send_rows"):
-        Recorder(tmp_path / "x.rrd", plant=plant, send_rows=0)
+        Recorder(tmp_path / "x.rrd", plant=plant, send_rows=0, dims=TWO_LINK)
 
 
 # -- any robot: one series per zeta coordinate and actuator named from dims; the scene from the model's bodies ----
@@ -223,8 +226,7 @@ SEVEN = Dims(arm=tuple(f"arm_{i}" for i in range(1, 8)), dependent=3, along="x")
 
 
 def test_paths_and_plots_are_built_once_per_robot():
-    assert entity_paths() is ENTITY_PATHS and entity_paths(TWO_LINK) is ENTITY_PATHS
-    assert plots() is PLOTS and series(TWO_LINK) == SERIES
+    assert entity_paths(TWO_LINK) is entity_paths(TWO_LINK) and plots(TWO_LINK) is plots(TWO_LINK)
     assert [p for p in plots(SEVEN) if p.startswith("plots/zeta/")] == [f"plots/zeta/{c}" for c in SEVEN.zeta_names]
 
 

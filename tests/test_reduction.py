@@ -38,6 +38,7 @@ from trajectories import Trajectory
 
 from mobman_mj import resources
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.coordinates import JOINTS
 from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import ConstraintViolationError, SingularConfigurationError
 from mobman_mj.nominal import NominalModel
@@ -75,7 +76,8 @@ def _scene(name: str) -> Scene:
     path = SCENE_FILES[name]
     plant = Plant.from_mjcf(path)
     nominal = NominalModel.from_mjcf(path)
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK, joints=JOINTS)
     return Scene(name, path, plant, nominal, red)
 
 
@@ -392,7 +394,7 @@ def test_wheel_inertia_folds_into_platform_terms(sc):
         I = model2.inertias[jid]
         model2.inertias[jid] = pin.Inertia(I.mass, I.lever.copy(), I.inertia + dI * np.outer(axis, axis))
     nominal2.data = model2.createData()
-    red2 = Reduction(nominal2, sc.red.geometry, sc.red.surface)
+    red2 = Reduction(nominal2, sc.red.geometry, sc.red.surface, dims=TWO_LINK, joints=JOINTS)
     l, r = sc.red.geometry.half_axle_m, sc.red.geometry.wheel_radius_m
     assert (l, r) == (1.0, 1.0)
     rng = np.random.default_rng(3)
@@ -647,7 +649,7 @@ def test_guard_lever_on_the_surface():
     sc2 = sc.red.surface
     h, _ = sc.red.constraint(q)
     low = PlaneSurface(sc2.normal, (0.0, 0.0, sc2.point_m[2] + h), sc2.tip_radius_m)
-    red_low = Reduction(sc.nominal, sc.red.geometry, low)
+    red_low = Reduction(sc.nominal, sc.red.geometry, low, dims=TWO_LINK, joints=JOINTS)
     assert abs(red_low.constraint(q)[0]) < 1e-12
     with pytest.raises(SingularConfigurationError, match="dh/dtheta2"):
         red_low.evaluate(q, np.zeros(3))
@@ -673,7 +675,8 @@ def test_guard_off_the_manifold():
             o = sc.red.evaluate(qq, np.zeros(3))
             assert o.h == pytest.approx(h, rel=1e-12)
     # a tighter guard moves the boundary
-    strict = Reduction(sc.nominal, sc.red.geometry, sc.red.surface, guards=Guards(manifold_tol_m=1e-4))
+    strict = Reduction(sc.nominal, sc.red.geometry, sc.red.surface, guards=Guards(manifold_tol_m=1e-4),
+        dims=TWO_LINK, joints=JOINTS)
     qq = q.copy()
     qq[6] += 2e-4 / lever
     with pytest.raises(ConstraintViolationError):
@@ -685,7 +688,7 @@ def test_solve_dependent_without_solution():
     sc = _scene("surface")
     s = sc.red.surface
     high = PlaneSurface(s.normal, (0.0, 0.0, 3.0), s.tip_radius_m)  # joint 2 at 2.05 m, reach 0.62 m
-    red_high = Reduction(sc.nominal, sc.red.geometry, high)
+    red_high = Reduction(sc.nominal, sc.red.geometry, high, dims=TWO_LINK, joints=JOINTS)
     q = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5])
     with pytest.raises((SingularConfigurationError, ConstraintViolationError)):
         red_high.solve_dependent(q)

@@ -28,7 +28,8 @@ from trajectories import Trajectory
 
 from mobman_mj import resources
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.dims import Dims
+from mobman_mj.coordinates import JOINTS
+from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Plant
 from mobman_mj.reduction import Reduction
@@ -49,7 +50,7 @@ def _two_link() -> Robot:
     scene = resources.scene_file("scene_surface.xml")
     plant = Plant.from_mjcf(scene)
     red = Reduction(NominalModel.from_mjcf(scene), DriveGeometry.from_model(plant.model),
-                    PlaneSurface.from_model(plant.model))  # fmt: skip
+                    PlaneSurface.from_model(plant.model), dims=TWO_LINK, joints=JOINTS)  # fmt: skip
     return Robot("two_link", red, red.dims, np.array([0.0, -0.5]), 1.0)
 
 

@@ -11,6 +11,8 @@ from reference_laws import SEVEN, random_input
 from mobman_mj import controllers
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.controllers.adaptive_robust_soft import smoothstep, startup_offset
+from mobman_mj.coordinates import JOINTS
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import initial_state, run
 from mobman_mj.nominal import NominalModel
@@ -18,6 +20,8 @@ from mobman_mj.paper import SURFACE_SCENE
 from mobman_mj.plant import Plant
 from mobman_mj.reduction import Reduction
 from mobman_mj.reference import SEED
+from mobman_mj.robots import SEED_ROBOT, get
+from mobman_mj.robots.pinocchio_model import build_nominal
 
 SOFT = "adaptive_robust_soft"
 
@@ -102,8 +106,8 @@ def _lyapunov_residual(timestep: float, startup_s: float) -> tuple[float, float]
     scene = Plant.from_mjcf(SURFACE_SCENE)
     scene.model.opt.timestep = timestep
     geo, surf = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
-    plant = IdealPlant(scene, NominalModel.from_mjcf(SURFACE_SCENE), geometry=geo, surface=surf)
-    red = Reduction(NominalModel.from_mjcf(SURFACE_SCENE), geo, surf)
+    plant = IdealPlant(scene, build_nominal(get(SEED_ROBOT), scene=SURFACE_SCENE), geometry=geo, surface=surf)
+    red = Reduction(NominalModel.from_mjcf(SURFACE_SCENE), geo, surf, dims=TWO_LINK, joints=JOINTS)
     ctrl = controllers.make(SOFT, velocity_filter_s=0.0, startup_s=startup_s, gamma=2.5, c0=(1.0,) * 5)
     q0 = initial_state(red, x=0.0, y=0.4, theta=0.785, theta1=0.1, preload_m=0.0)
     tr = run(plant=plant, reduction=red, controller=ctrl, reference=SEED, q0=q0, duration_s=1.5)

@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 from mobman_mj import resources
 from mobman_mj import scenario as scn
 from mobman_mj.cli import main
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.scenario import ScenarioError
 from mobman_mj.sweep import execute, report, results, spec
 from mobman_mj.sweep.execute import connect, run_sweep
@@ -446,7 +447,7 @@ def test_a_run_that_raises_is_an_error_row_and_the_sweep_goes_on(tmp_path):
     assert len(bad) == 4 and all(r["scene"] == str(scene) for r in bad)
     assert all(r["reason"].startswith("ScenarioError: scene: must be") and r["tracking.rms.y"] is None for r in bad)
     assert sum(r["status"] == "completed" for r in out.rows) == 4
-    text = report.summary(sweep, out.rows)
+    text = report.summary(sweep, out.rows, dims=TWO_LINK)
     assert text.count("- 2 error: ScenarioError: scene") == 2
     assert f"at (nominal.scale, scene) = (0.7, {scene}), (1, {scene})" in text
 
@@ -461,7 +462,7 @@ def test_the_summary_gives_fractions_quantiles_and_abort_points(tiny):
                      "run.simulated_s": 0.3 if ok else 0.12, "tracking.tail_rms.y": float(i),
                      "tracking.tail_rms.theta": 1.0, "tracking.tail_rms.theta1": None,
                      "force.tail_rms_error": 2.0})  # fmt: skip
-    text = report.summary(tiny, rows)
+    text = report.summary(tiny, rows, dims=TWO_LINK)
     plus = next(line for line in text.splitlines() if line.startswith("| adaptive_robust_plus |"))
     # plus completed runs 0 and 4 (theta 0.785): y median 2, p90 3.6, max 4; theta1 has no finite value
     assert plus.split(" | ")[1:7] == ["4", "50%", "2", "0", "0", "2"]
@@ -474,9 +475,9 @@ def test_the_summary_gives_fractions_quantiles_and_abort_points(tiny):
 
 
 def test_the_report_writes_the_summary_heatmaps_and_survival_map(tiny, serial, tmp_path):
-    files = report.write(tiny, serial, tmp_path)
+    files = report.write(tiny, serial, tmp_path, dims=TWO_LINK)
     names = {p.name for p in (tmp_path / "figures").iterdir()}
-    assert names == set(report.figure_names(tiny))
+    assert names == set(report.figure_names(tiny, dims=TWO_LINK))
     assert {"survival.png", "heatmap_tracking.tail_rms.y.png", "heatmap_force.tail_rms_error.png"} <= names
     assert all(p.stat().st_size > 5000 for p in (tmp_path / "figures").iterdir())
     assert "| model_based | 4 | 50% | 2 |" in files["summary"].read_text()
@@ -484,7 +485,7 @@ def test_the_report_writes_the_summary_heatmaps_and_survival_map(tiny, serial, t
 
 def test_seeds_give_box_plots(tmp_path):
     sweep = spec.load(_write(tmp_path, TINY.replace("[set]", "seeds = 2\n[set]")))
-    names = report.figure_names(sweep)
+    names = report.figure_names(sweep, dims=TWO_LINK)
     assert "box_tracking.tail_rms.y.png" in names and "heatmap_tracking.tail_rms.y.png" in names
 
 

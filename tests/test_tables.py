@@ -79,7 +79,7 @@ def test_the_two_link_tables_read_as_before():
         "| controller | status | tail RMS y | tail RMS theta | tail RMS theta1 | tail max y | tail max theta | "
         "tail max theta1 | force tail mean err (N) |"
     )
-    assert report.KEY_METRICS == (
+    assert report.key_metrics(TWO_LINK) == (
         ("tracking.tail_rms.y", "tail RMS y (m)"), ("tracking.tail_rms.theta", "tail RMS theta (rad)"),
         ("tracking.tail_rms.theta1", "tail RMS theta1 (rad)"), ("force.tail_rms_error", "force tail RMS error (N)"),
     )  # fmt: skip

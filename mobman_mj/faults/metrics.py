@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.dims import Dims
 from mobman_mj.faults.base import Fault
 from mobman_mj.metrics import settle_band_of
 
@@ -63,7 +63,7 @@ class FaultMetrics:
     ``result()`` gives the list. dims: the robot (the rows' zeta columns are (m, nz)); the seed's 2-link robot by
     default."""
 
-    def __init__(self, faults: Sequence[Fault], *, settle_band: Sequence[float], dims: Dims = TWO_LINK):
+    def __init__(self, faults: Sequence[Fault], *, settle_band: Sequence[float], dims: Dims):
         self.faults = tuple(faults)
         self.dims = dims
         self.band = settle_band_of(settle_band, dims)
@@ -128,7 +128,7 @@ class FaultMetrics:
 
 
 def from_trajectory(
-    traj: Any, faults: Sequence[Fault], *, settle_band: Sequence[float], dims: Dims = TWO_LINK
+    traj: Any, faults: Sequence[Fault], *, settle_band: Sequence[float], dims: Dims
 ) -> list[dict[str, Any]]:
     """The same list from a whole Trajectory (columns of ``chunks.columns(dims)``), written plainly (the reference
     for the tests)."""

@@ -29,13 +29,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 
-from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.dims import Dims
 from mobman_mj.metrics import units_note
 from mobman_mj.sweep.results import STATUSES
 from mobman_mj.sweep.spec import Sweep, canonical_json
 
 
-def key_metrics(dims: Dims = TWO_LINK) -> tuple[tuple[str, str], ...]:
+def key_metrics(dims: Dims) -> tuple[tuple[str, str], ...]:
     """The key metrics of a robot of ``dims``: (column, label with unit), each zeta coordinate's tail RMS
     (``dims.zeta_names``, m or rad), then the force's tail RMS error (N)."""
     return (
@@ -48,7 +48,6 @@ def key_metrics(dims: Dims = TWO_LINK) -> tuple[tuple[str, str], ...]:
 
 
 #: the key metrics of the seed's 2-link robot
-KEY_METRICS: tuple[tuple[str, str], ...] = key_metrics(TWO_LINK)
 MAX_POINTS = 60
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d*)?(?:e[-+]?\d+)?")
 
@@ -103,7 +102,7 @@ def _points(rows: Sequence[Mapping[str, Any]], sweep: Sweep) -> str:
     return f"at {head} = {', '.join(pts[:MAX_POINTS])}{more}"
 
 
-def summary(sweep: Sweep, rows: Sequence[Mapping[str, Any]], *, dims: Dims = TWO_LINK) -> str:
+def summary(sweep: Sweep, rows: Sequence[Mapping[str, Any]], *, dims: Dims) -> str:
     """The Markdown summary of ``rows`` (this sweep's rows of its table); dims: the robot the runs drove (its zeta
     coordinates' columns)."""
     keys = key_metrics(dims)
@@ -327,7 +326,7 @@ def _box(sweep: Sweep, rows, col: str, title: str) -> Figure:
     return fig
 
 
-def figure_names(sweep: Sweep, *, dims: Dims = TWO_LINK) -> list[str]:
+def figure_names(sweep: Sweep, *, dims: Dims) -> list[str]:
     """The figure files ``write`` produces for ``sweep`` (on a robot of ``dims``)."""
     keys = key_metrics(dims)
     names = ["survival.png"]
@@ -338,7 +337,7 @@ def figure_names(sweep: Sweep, *, dims: Dims = TWO_LINK) -> list[str]:
     return names
 
 
-def write(sweep: Sweep, rows: Sequence[Mapping[str, Any]], out_dir: Path, *, dims: Dims = TWO_LINK) -> dict[str, Path]:
+def write(sweep: Sweep, rows: Sequence[Mapping[str, Any]], out_dir: Path, *, dims: Dims) -> dict[str, Path]:
     """Write ``summary.md`` and the figures (``figure_names``) into ``out_dir``; returns them by stem. dims: the
     robot the runs drove (its zeta coordinates' metrics)."""
     keys = key_metrics(dims)

@@ -73,9 +73,9 @@ def flatten(metrics: Mapping[str, Any], prefix: str = "", schema: Mapping[str, A
     """metrics.json -> {dotted name: value}; lists become ``name[i]`` entries (a list entry that is null, as
     ``adaptation.c_hat`` of a law without estimates, gives no entry: its ``name[i]`` columns are null)."""
     if schema is None and not prefix:
-        from mobman_mj.metrics import SCHEMA
+        from mobman_mj.metrics import GENERIC_SCHEMA
 
-        schema = SCHEMA
+        schema = GENERIC_SCHEMA
     props = (schema or {}).get("properties", {})
     out: dict[str, Any] = {}
     for k, v in metrics.items():
