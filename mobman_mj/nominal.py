@@ -134,6 +134,12 @@ def _scaled_sum(J: pin.Inertia, I_b: pin.Inertia, factor: float) -> pin.Inertia:
     return pin.Inertia.FromDynamicParameters(J.toDynamicParameters() + (factor - 1.0) * I_b.toDynamicParameters())
 
 
+#: the description of each MJCF scene whose robot ``robots.pinocchio_model.build_nominal`` has built (resolved path
+#: -> ``robots.RobotDescription``): a later ``NominalModel.from_mjcf`` of the same scene (a payload step's rebuild)
+#: knows its robot too
+SCENE_ROBOTS: dict[str, Any] = {}
+
+
 @dataclass
 class NominalModel:
     """The nominal model: Pinocchio's model and data, and the frames the reduction uses.
@@ -189,7 +195,8 @@ class NominalModel:
         frames = [f.name for f in model.frames]
         if tip not in frames:
             raise UnknownNameError("frame", tip, frames)
-        return cls(model, model.createData(), model.getFrameId(tip), variation, Path(path))
+        return cls(model, model.createData(), model.getFrameId(tip), variation, Path(path),
+                   description=SCENE_ROBOTS.get(str(Path(path).resolve())))  # fmt: skip
 
     def reset_data(self) -> None:
         """A fresh Pinocchio data (``model.createData()``), so that nothing an earlier evaluation left in the old

@@ -75,22 +75,41 @@ _MQ, _MQD, _MWN, _MCP, _MTILT, _MSLIP, _MLAM, _MINC, _MLS = (
 __all__ = ["FORCE_SENSORS", "Measurement", "Plant", "PlantParts", "measure_kernel"]
 
 
-@numba.njit(cache=True)
-def measure_kernel(qpos, qvel, root, qadr, dadr, forward_x, roles, geom, efc_address, efc_force, cpos, wrist,
-                   xmat, sdata, f_adr, normal, weight_n, f_world, mb, mo):  # fmt: skip
-    """The measurement into ``mb`` (offsets ``mo``, ``measurement.offset_table``); returns the tip contact's index
-    in ``geom`` or -1.
+def kernel_int_fields(n_joints: int) -> tuple[tuple[str, int], ...]:
+    """``measure_kernel``'s integer table: the free joint's (qpos, dof) addresses, whether the platform faces +x,
+    whether lambda_sensed is the wrist sensor's, the force sensor's address in ``sensordata``, the measurement's
+    offsets (``measurement.offset_table``), then the actuated joints' qpos and dof addresses."""
+    return (("root", 2), ("forward_x", 1), ("wrist", 1), ("f_adr", 1), ("mo", len(measurement.MEASUREMENT_NAMES)),
+            ("qadr", n_joints), ("dadr", n_joints))  # fmt: skip
 
-    root: (qpos address, dof address) of the free joint; qadr, dadr: (2 + n,) the wheels' and the arm's qpos and
-    dof addresses; forward_x: the platform faces its local +x (else +y, the seed's robot); roles (ngeom,): contact
+
+#: ``measure_kernel``'s float table: the surface's normal (3,), the weight beyond the wrist sensor along it (N), and
+#: the sensor's force in the world frame (3,) (the kernel's scratch)
+KERNEL_FLOAT_FIELDS = (("normal", 3), ("weight_n", 1), ("f_world", 3))
+_KI = offsets(kernel_int_fields(0))[0]
+_KI_ROOT, _KI_FX, _KI_WRIST, _KI_FADR, _KI_MO, _KI_Q = (
+    _KI[n] for n in ("root", "forward_x", "wrist", "f_adr", "mo", "qadr"))  # fmt: skip
+_KF = offsets(KERNEL_FLOAT_FIELDS)[0]
+_KF_N, _KF_W, _KF_F = _KF["normal"], _KF["weight_n"], _KF["f_world"]
+
+
+@numba.njit(cache=True)
+def measure_kernel(qpos, qvel, ix, roles, geom, efc_address, efc_force, cpos, xmat, sdata, fx, mb):
+    """The measurement into ``mb``; returns the tip contact's index in ``geom`` or -1.
+
+    ix: the integer table (``kernel_int_fields``: the free joint's addresses, the platform's forward axis (+x, else
+    +y: the seed's robot), whether the wrist sensor is read, its address in ``sdata``, the measurement's offsets
+    ``mo`` (``measurement.offset_table``), the wheels' and the arm's qpos and dof addresses); roles (ngeom,): contact
     role of each geom; geom (ncon, 2), efc_address (ncon,), efc_force: MuJoCo's contacts and their normal forces
-    (``efc_force[efc_address[i]]``); cpos (ncon, 3): their positions. wrist: lambda_sensed from the wrist sensor,
-    ``-n . (R F) + weight_n`` with R = ``xmat`` (9,) the site's frame, F = ``sdata[f_adr:f_adr + 3]`` MuJoCo's
-    force sensor, n = ``normal`` (3,) and ``f_world`` (3,) a buffer; else lambda_sensed = lambda_h.
+    (``efc_force[efc_address[i]]``); cpos (ncon, 3): their positions; xmat (9,): the wrist sensor site's frame R;
+    sdata: MuJoCo's ``sensordata``; fx: the float table (``KERNEL_FLOAT_FIELDS``). With the wrist sensor,
+    lambda_sensed = ``-n . (R F) + weight_n`` (F its force sensor's reading), else lambda_h.
     The expressions are those of ``coordinates.mj_to_coords`` (heading, yaw rate) and ``tilt_from_quat``, in the
     same order, so the results are the same to the last bit.
     """
-    a, b = root[0], root[1]
+    mo = ix[_KI_MO : _KI_MO + 9]
+    nj = (ix.shape[0] - _KI_Q) // 2
+    a, b = ix[_KI_ROOT], ix[_KI_ROOT + 1]
     w, x, y, z = qpos[a + 3], qpos[a + 4], qpos[a + 5], qpos[a + 6]
     q0, qd0 = mo[_MQ], mo[_MQD]
     mb[q0] = qpos[a]
@@ -102,7 +121,7 @@ def measure_kernel(qpos, qvel, root, qadr, dadr, forward_x, roles, geom, efc_add
     r20 = 2.0 * (x * z - w * y)
     r21 = 2.0 * (y * z + w * x)
     r22 = 1.0 - 2.0 * (x * x + y * y)
-    if forward_x:
+    if ix[_KI_FX] != 0:
         mb[q0 + 2] = math.atan2(r10, r00)
         ax, ay, az = r01, r11, r21  # the axle: the body's y axis
     else:
@@ -111,9 +130,9 @@ def measure_kernel(qpos, qvel, root, qadr, dadr, forward_x, roles, geom, efc_add
     mb[qd0] = qvel[b]
     mb[qd0 + 1] = qvel[b + 1]
     mb[qd0 + 2] = r20 * qvel[b + 3] + r21 * qvel[b + 4] + r22 * qvel[b + 5]
-    for k in range(qadr.shape[0]):
-        mb[q0 + 3 + k] = qpos[qadr[k]]
-        mb[qd0 + 3 + k] = qvel[dadr[k]]
+    for k in range(nj):
+        mb[q0 + 3 + k] = qpos[ix[_KI_Q + k]]
+        mb[qd0 + 3 + k] = qvel[ix[_KI_Q + nj + k]]
     mb[mo[_MTILT]] = math.acos(max(-1.0, min(1.0, r22)))
     mb[mo[_MSLIP]] = ax * qvel[b] + ay * qvel[b + 1] + az * qvel[b + 2]
     wn = mo[_MWN]
@@ -145,9 +164,11 @@ def measure_kernel(qpos, qvel, root, qadr, dadr, forward_x, roles, geom, efc_add
         mb[mo[_MINC]] = 0.0
         for i in range(3):
             mb[cp + i] = math.nan
-    if wrist:
-        matvec(xmat.reshape(3, 3), sdata[f_adr : f_adr + 3], f_world)  # fixed order (fixed_order)
-        mb[mo[_MLS]] = -dot(normal, f_world) + weight_n
+    if ix[_KI_WRIST] != 0:
+        fa = ix[_KI_FADR]
+        f_world = fx[_KF_F : _KF_F + 3]
+        matvec(xmat.reshape(3, 3), sdata[fa : fa + 3], f_world)  # fixed order (fixed_order)
+        mb[mo[_MLS]] = -dot(fx[_KF_N : _KF_N + 3], f_world) + fx[_KF_W]
     else:
         mb[mo[_MLS]] = lam
     return tip
@@ -373,7 +394,6 @@ class Plant:
         # the wrist sensor: its reading's address, its site, the weight beyond it along the surface's normal (up)
         self._wrist = force_sensor == "wrist"
         self._normal = np.array([0.0, 0.0, 1.0])
-        self._f_world = np.zeros(3)
         self.mass_beyond_sensor_kg = 0.0
         self._weight_n = 0.0
         self._site, self._f_adr = -1, 0
@@ -387,6 +407,20 @@ class Plant:
             self._weight_n = self.mass_beyond_sensor_kg * -dot(np.asarray(m.opt.gravity, dtype=float), self._normal)
         self._no_xmat = np.zeros(9)
         self._no_sdata = np.zeros(3)
+        # measure_kernel's tables (kernel_int_fields, KERNEL_FLOAT_FIELDS)
+        ki, ki_size = offsets(kernel_int_fields(len(self._qadr)))
+        ix = np.zeros(ki_size, dtype=np.int64)
+        ix[ki["root"] : ki["root"] + 2] = self._root
+        ix[ki["forward_x"]], ix[ki["wrist"]], ix[ki["f_adr"]] = int(self._forward_x), int(self._wrist), self._f_adr
+        ix[ki["mo"] : ki["mo"] + len(self._mo)] = self._mo
+        ix[ki["qadr"] : ki["qadr"] + len(self._qadr)] = self._qadr
+        ix[ki["dadr"] : ki["dadr"] + len(self._dadr)] = self._dadr
+        self._kernel_ix = ix
+        kf, kf_size = offsets(KERNEL_FLOAT_FIELDS)
+        fx = np.zeros(kf_size)
+        fx[kf["normal"] : kf["normal"] + 3] = self._normal
+        fx[kf["weight_n"]] = self._weight_n
+        self._kernel_fx = fx
         # actuators in the law's torque order, and their ranges (N m)
         act_for_joint = {}
         for a in range(m.nu):
@@ -619,9 +653,8 @@ class Plant:
             force, adr = d.efc_force, con.efc_address
         else:
             force, adr = self._pyramidal_normal_forces(d.ncon)
-        measure_kernel(self._qpos, self._qvel, self._root, self._qadr, self._dadr, self._forward_x, self._roles,
-                       con.geom, adr, force, con.pos, self._wrist, self._site_xmat, self._sensordata, self._f_adr,
-                       self._normal, self._weight_n, self._f_world, mb, self._mo)  # fmt: skip
+        measure_kernel(self._qpos, self._qvel, self._kernel_ix, self._roles, con.geom, adr, force, con.pos,
+                       self._site_xmat, self._sensordata, self._kernel_fx, mb)  # fmt: skip
         return mb
 
     def measure(self, out: Measurement) -> Measurement:

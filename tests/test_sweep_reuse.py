@@ -58,7 +58,7 @@ def _differing(a: dict[str, bytes], b: dict[str, bytes]) -> list[str]:
 
 
 #: the plant's buffers that each call writes before it reads them (their sizes or contents carry nothing over)
-SCRATCH = {"_fn", "_arange", "_force6", "_mb", "_f_world"}
+SCRATCH = {"_fn", "_arange", "_force6", "_mb"}
 
 
 def _plant_arrays(p: Plant) -> dict[str, bytes]:

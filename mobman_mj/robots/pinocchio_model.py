@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from mobman_mj.errors import InvalidParameterError, ModelFileError, UnknownNameError
-from mobman_mj.nominal import NominalModel
+from mobman_mj.nominal import SCENE_ROBOTS, NominalModel
 from mobman_mj.robots.description import RobotDescription
 from mobman_mj.robots.urdf import RobotURDF, load_urdf
 from mobman_mj.variation import InertialVariation
@@ -86,9 +86,8 @@ def build_nominal(
     if desc.is_mjcf:
         scenes = dict(desc.scenes)
         path = Path(scenes.get(str(scene), scene)) if scene else Path(desc.scenes[0][1])
-        nominal = NominalModel.from_mjcf(path, variation=variation, tip=desc.tip_geom)
-        nominal.description = desc
-        return nominal
+        SCENE_ROBOTS[str(path.resolve())] = desc
+        return NominalModel.from_mjcf(path, variation=variation, tip=desc.tip_geom)
     if variation is not None or scene is not None:
         raise InvalidParameterError("variation, scene", (variation, scene), f"do not apply to {desc.name}, read from "
                                     "a URDF (its table comes with its description)")  # fmt: skip
