@@ -80,12 +80,12 @@ def test_model_without_the_robots_parts(tmp_path):
     with pytest.raises(UnknownNameError, match="unknown geom 'tip'") as info:
         Plant.from_mjcf(path)
     assert "valid geom names: ball" in str(info.value)
-    # with a tip and a surface, but no wheels
+    # with a tip and a surface, but no platform (the seed's description's first part the plant looks up)
     text = path.read_text().replace('name="ball"', 'name="tip"')
     path.write_text(text.replace("</worldbody>", '<geom name="surface" type="plane" size="1 1 1"/></worldbody>'))
-    with pytest.raises(UnknownNameError, match="unknown geom 'wheel_R_contact'") as info:
+    with pytest.raises(UnknownNameError, match="unknown body 'platform'") as info:
         Plant.from_mjcf(path)
-    assert "valid geom names: surface, tip" in str(info.value)
+    assert "valid body names: link2, payload, world" in str(info.value)
     with pytest.raises(UnknownNameError, match="frame 'tip'"):
         NominalModel.from_mjcf(path)
 
