@@ -20,6 +20,8 @@ from mobman_mj.runner import build, run_scenario
 
 START, END, DURATION = 0.03, 0.06, 0.1
 ROBOTS = sorted(robots.registered())
+#: the robots read from a URDF: the kinds that edit the seed's scenes are refused on them
+URDF_ROBOTS = [r for r in ROBOTS if not robots.written_in_mjcf(r)]
 ON_ROBOTS = sorted(k for k, c in faults.KINDS.items() if c.on_described_robots)
 NOT_ON_ROBOTS = sorted(k for k, c in faults.KINDS.items() if not c.on_described_robots)
 
@@ -29,7 +31,7 @@ def robot_scenario(robot: str) -> dict:
     payload at the tip that the nominal model knows (so that a payload can drop)."""
     for path in scn.shipped().values():
         data = tomllib.loads(path.read_text())
-        if data.get("robot") == robot:
+        if data.get("robot", robots.SEED_ROBOT) == robot and not data.get("faults"):
             data.update(duration_s=DURATION, tail_start_s=0.0, controllers=["pd"])
             data["disturbance"] = {"sin_amp": [0.0, 0.0], "cos_amp": [0.0, 0.0], "omega": 1.0}
             data["nominal"] = {**data.get("nominal", {}), "payload_kg": 0.2}
@@ -40,15 +42,16 @@ def robot_scenario(robot: str) -> dict:
 
 def table(kind: str, actuators: tuple[str, ...], taus: np.ndarray | None = None) -> dict:
     """Kind ``kind``'s example in the window [START, END); an actuator fault on the arm's first joint (a torque
-    limit at half what ``taus`` (steps, 2 + n) commands it at most, so that it cuts)."""
+    limit at half what ``taus`` (steps, 2 + n) commands it at most in the window, so that it cuts)."""
     cls = faults.KINDS[kind]
     t = {"kind": kind, "start_s": START, **cls.example}
     if "end_s" in cls.keys():
         t["end_s"] = END
     if cls.category == faults.ACTUATOR:
         t["actuator"] = actuators[2]
-    if "limit_nm" in t and taus is not None:
-        t["limit_nm"] = 0.5 * float(np.max(np.abs(taus[:, 2])))
+    if "limit_nm" in t and taus is not None:  # half the most it commands in the fault's window
+        k0, k1 = (round(len(taus) * s / DURATION) for s in (START, END))
+        t["limit_nm"] = 0.5 * float(np.max(np.abs(taus[k0:k1, 2])))
     return t
 
 
@@ -117,7 +120,7 @@ def test_a_plant_fault_moves_a_robot(clean, kind):
     assert not np.array_equal(tr.q[first:], tr0.q[first:])
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", URDF_ROBOTS)
 @pytest.mark.parametrize("kind", NOT_ON_ROBOTS)
 def test_a_kind_a_robot_cannot_take_is_refused_naming_it(robot, kind):
     data = robot_scenario(robot)
@@ -129,7 +132,7 @@ def test_a_kind_a_robot_cannot_take_is_refused_naming_it(robot, kind):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_an_actuator_fault_naming_no_motor_of_the_robot_lists_its_motors(robot):
     data = robot_scenario(robot)
-    bad = {"kind": "torque_bias", "start_s": START, "actuator": "theta1", "bias_nm": 1.0}
+    bad = {"kind": "torque_bias", "start_s": START, "actuator": "no_such_joint", "bias_nm": 1.0}
     with pytest.raises(scn.ScenarioError) as info:
         scn.from_dict({**data, "faults": [bad]}, source="robot.toml")
     names = scn.scenario_dims(scn.from_dict(data, source="robot.toml")).tau_names
@@ -148,6 +151,8 @@ def test_a_payload_at_the_tip_weighs_on_both_engines(robot):
     loaded = build(scn.from_dict(data, source="robot.toml"))
     mass = [pin.computeTotalMass(s.reduction.nominal.model) for s in (bare, loaded)]
     assert mass[1] - mass[0] == pytest.approx(0.2, abs=1e-12)
+    if robots.written_in_mjcf(robot):
+        return  # (no wrist sensor: it senses the contact itself)
     sensor = [s.plant.model.site_bodyid[s.plant.model.site("wrist_ft").id] for s in (bare, loaded)]
     beyond = [s.plant.model.body_subtreemass[b] for s, b in zip((bare, loaded), sensor, strict=True)]
     assert beyond[1] - beyond[0] == pytest.approx(0.2, abs=1e-12)
