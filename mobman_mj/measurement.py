@@ -58,11 +58,13 @@ class Measurement:
     slip: lateral speed of the axle centre along the axle (m/s), signed.
     tilt: angle of the platform's z axis from the vertical (rad).
     lambda_sensed: what the robot's force sensor reads (N).
+
+    q, qd, wheel_normal left out (None): sized by the plant that first fills it (``Plant.measure``), its robot's.
     """
 
-    q: np.ndarray
-    qd: np.ndarray
-    wheel_normal: np.ndarray
+    q: np.ndarray | None = None
+    qd: np.ndarray | None = None
+    wheel_normal: np.ndarray | None = None
     lambda_h: float = 0.0
     in_contact: bool = False
     contact_pos: np.ndarray = field(default_factory=lambda: np.full(3, math.nan))

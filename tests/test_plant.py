@@ -321,3 +321,11 @@ def test_body_scales_scale_the_named_body():
     for b in range(base.model.nbody):
         f = 2.0 if base.model.body(b).name == "link2" else 1.0
         assert scaled.model.body_mass[b] == base.model.body_mass[b] * f
+
+
+def test_an_unsized_measurement_takes_the_plants_sizes_and_a_wrong_one_is_refused():
+    plant = Plant.from_mjcf(SURFACE)
+    out = plant.measure(Measurement())
+    assert out.q.shape == (TWO_LINK.nq,) and out.wheel_normal.shape == (TWO_LINK.n_floor,)
+    with pytest.raises(InvalidParameterError, match="measurement"):
+        plant.measure(Measurement.zeros(TWO_LINK.nq + 1, TWO_LINK.n_floor))
