@@ -30,6 +30,8 @@ import numpy as np
 
 from mobman_mj import resources
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.coordinates import JOINTS
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import MobmanError
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Measurement, Plant
@@ -189,7 +191,7 @@ def mujoco_prediction_errors(plant: Plant, red: Reduction, q0: np.ndarray) -> tu
     base = o.B1inv @ (o.M1 @ o.L @ ZETA_DD0 + o.h1 - o.J1 * LAMBDA_D)
     w = 2.0 * math.pi * SINE_HZ
     profiles = [lambda t: base] + [lambda t, e=e: base + SINE_AMP * e * math.sin(w * t) for e in np.eye(4)]
-    meas = Measurement()
+    meas = Measurement.zeros(plant.nq_nominal, plant.n_floor)
     f6 = np.zeros(6)
     qa, wa = plant.layout.root_qpos + 3, plant.layout.root_qvel + 3
     th1 = int(plant.layout.hinge_qvel[2])
@@ -269,7 +271,8 @@ def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None
     """
     plant = Plant.from_mjcf(scene_path)
     nominal = nominal or NominalModel.from_mjcf(scene_path)
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK, joints=JOINTS)
     try:
         q0 = contact_state(red)
     except MobmanError as exc:

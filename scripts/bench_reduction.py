@@ -23,6 +23,8 @@ import mujoco
 import numpy as np
 
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.coordinates import JOINTS
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Measurement, Plant
 from mobman_mj.reduction import Reduction
@@ -56,10 +58,11 @@ def main() -> None:
 
     plant = Plant.from_mjcf(SCENE)
     nominal = NominalModel.from_mjcf(SCENE)
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model))
+    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK, joints=JOINTS)
     m, d = plant.model, plant.data
     moving_contact_state(plant, red)
-    meas = Measurement()
+    meas = Measurement.of(TWO_LINK)
     mujoco.mj_forward(m, d)
     plant.measure(meas)
     q = meas.q.copy()

@@ -10,6 +10,7 @@ import pytest
 from helpers import SURFACE, WALL, random_robot_states
 
 from mobman_mj.coordinates import mj_to_coords, tilt_from_quat
+from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
 from mobman_mj.measurement import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN
 from mobman_mj.mjcf import compile_spec
@@ -20,6 +21,8 @@ from mobman_mj.plant import (
     Measurement,
     Plant,
     build_spec,
+    mjcf_parts,
+    seed_description,
 )
 from mobman_mj.variation import InertialVariation
 
@@ -44,7 +47,7 @@ def drive(tau_r: float, tau_l: float, duration_s: float = 2.0, settle_s: float =
     q0 = np.zeros(7)
     q0[6] = THETA2_UP
     plant.set_state(q0, np.zeros(7))
-    m = Measurement()
+    m = Measurement.of(TWO_LINK)
     for _ in range(round(settle_s / plant.timestep)):
         plant.measure(m)
         plant.apply(np.array([0.0, 0.0, *_arm_hold(m, THETA2_UP)]))
@@ -207,7 +210,7 @@ def assert_flat_same(plant: Plant, out: Measurement) -> None:
 
 def _press(plant: Plant, q0: np.ndarray, tau2: float, steps: int, hold_wheels: bool) -> None:
     plant.set_state(q0, np.zeros(7))
-    m = Measurement()
+    m = Measurement.of(TWO_LINK)
     for _ in range(steps):
         plant.measure(m)
         tw = 2000.0 * (q0[3:5] - m.q[3:5]) - 200.0 * m.qd[3:5] if hold_wheels else np.zeros(2)
@@ -255,8 +258,9 @@ def test_measure_equals_the_reference_bit_for_bit(scene, cone):
     else:
         spec = build_spec(scene)
         spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
-        plant = Plant(compile_spec(spec, scene), variation=InertialVariation(), source=scene)
-    out = Measurement()
+        m = compile_spec(spec, scene)
+        plant = Plant(m, mjcf_parts(seed_description(), m), variation=InertialVariation(), source=scene)
+    out = Measurement.of(TWO_LINK)
     seen = set()
     for label in _states(plant, wall=scene == WALL):
         plant.measure(out)
@@ -272,7 +276,7 @@ def test_measure_equals_the_reference_bit_for_bit(scene, cone):
     assert in_contact == {True, False}, seen
     assert any(not has_contacts for *_, has_contacts in seen)
     if scene == SURFACE:
-        pressed = Measurement()
+        pressed = Measurement.of(TWO_LINK)
         _press(plant, np.array([0, 0, 0, 0, 0, 0, -math.radians(30)]), -3.0, 300, hold_wheels=False)
         plant.measure(pressed)
         assert pressed.lambda_h > 5.0 and np.all(pressed.wheel_normal[:2] > 0.0)
@@ -280,7 +284,7 @@ def test_measure_equals_the_reference_bit_for_bit(scene, cone):
 
 def test_measure_overwrites_a_reused_measurement():
     plant = Plant.from_mjcf(SURFACE)
-    out = Measurement()
+    out = Measurement.of(TWO_LINK)
     _press(plant, np.array([0, 0, 0, 0, 0, 0, -math.radians(30)]), -3.0, 300, hold_wheels=False)
     plant.measure(out)
     assert out.in_contact and out.lambda_h > 5.0 and np.isfinite(out.contact_pos).all()
@@ -317,3 +321,11 @@ def test_body_scales_scale_the_named_body():
     for b in range(base.model.nbody):
         f = 2.0 if base.model.body(b).name == "link2" else 1.0
         assert scaled.model.body_mass[b] == base.model.body_mass[b] * f
+
+
+def test_an_unsized_measurement_takes_the_plants_sizes_and_a_wrong_one_is_refused():
+    plant = Plant.from_mjcf(SURFACE)
+    out = plant.measure(Measurement())
+    assert out.q.shape == (TWO_LINK.nq,) and out.wheel_normal.shape == (TWO_LINK.n_floor,)
+    with pytest.raises(InvalidParameterError, match="measurement"):
+        plant.measure(Measurement.zeros(TWO_LINK.nq + 1, TWO_LINK.n_floor))
