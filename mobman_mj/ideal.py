@@ -1,152 +1,288 @@
 """The seed's ideal world as a plant: the exact constrained reduced dynamics of the true robot, integrated.
 
-The state is the nominal configuration ``q`` (7,) = [x, y, theta, phi_R, phi_L, theta_1, theta_2] and the
-reduced velocity ``zeta'`` (3,) = [y', theta', theta_1']. Both constraints hold exactly: the wheels roll without
-slipping (eq. (6): ``x' = -tan(theta) y'``, the wheel rates from ``S``), and the tip stays on the surface (eq.
-(14): ``theta_2' = l(zeta) zeta'``, and after each step theta_2 is solved back onto ``h(q) = 0``). The contact
-is bilateral: it pulls as well as pushes, and is never lost.
+For any robot of ``dims.Dims`` (the seed's 2-link robot, a described robot: TIAGo, a user's URDF), n arm joints.
+The state is the nominal configuration ``q`` (5 + n,) = [x, y, theta, phi_R, phi_L, q_a1 .. q_an] and the
+reduced velocity ``zeta'`` (1 + n,). Both constraints hold exactly: the wheels roll without slipping (eq. (6):
+the platform moves along its heading only, ``x' = -tan(theta) y'`` facing +y, ``y' = tan(theta) x'`` facing +x,
+the wheel rates from ``S``), and the tip stays on the surface (eq. (14): the dependent coordinate's rate is
+``l(zeta) zeta'``, and after each step the dependent coordinate is solved back onto ``h(q) = 0``,
+``Reduction.solve_dependent``). The contact is bilateral: it pulls as well as pushes, and is never lost.
 
-Dynamics, eq. (17) on the TRUE model (Pinocchio, with the scenario's ``[plant]`` variations: scale, body
-scales, payload, payload steps)::
+Dynamics, eq. (17) on the TRUE model (Pinocchio, with the scenario's ``[plant]`` variations: scale, body scales
+(the 2-link robot), payload, payload steps)::
 
     M_L zeta'' + C_L zeta' + G_L + d_L = L^T u,      u = B^1 tau,   d_L = L^T S^T d
 
-with ``d`` the base disturbance mapped as MuJoCo applies it (``xfrc_applied``: a world force at the platform
-body's centre of mass), in Pinocchio's velocity coordinates ``d = -[(R^T F)_x, (R^T F)_y, (r x F)_z, 0, ...]``.
+with ``d`` the base disturbance mapped as MuJoCo applies it (``xfrc_applied``: a world force F at the platform
+body's centre of mass r, in the platform's frame), in Pinocchio's velocity coordinates (the planar root's
+velocity [v_x, v_y, omega] in the platform's frame, first): ``d = -[(R^T F)_x, (R^T F)_y, (R r x F)_z, 0, ...]``.
 The constraint force is eq. (18), ``lambda_h = Z (C^1 zeta' + G^1 + d^1 - u)`` (``reduction.predicted_lambda``).
 
-Integration: classical RK4 over the timestep ``dt`` of (q, zeta'), the torque and the disturbance held over
-the step (as the MuJoCo loop holds them), ``q' = (x', y', theta', phi_R', phi_L', theta_1', theta_2')`` from
-``zeta'`` on both manifolds. What the controller sees is what it sees on MuJoCo: the state at the step's
-start and ``lambda_h`` from the previous step (MuJoCo's contact force is the one solved in the last step).
-There is no floor contact: the wheels' normal forces are NaN (not modelled), tilt and slip are 0 exactly.
-For the recording's 3D scene the bodies are posed through MuJoCo's kinematics of the same model.
+Integration: classical RK4 over the timestep ``dt`` of (q, zeta'), the torque and the disturbance held over the
+step (as the MuJoCo loop holds them), ``q'`` from ``zeta'`` on both manifolds. One compiled kernel per RK4 stage
+(``_rates_kernel``) reads the reduction's workspace through its offsets (``Reduction.ix``, ``reduced_fields``),
+sized by the robot; the stages' sums run in compiled loops too (``_rk4_stage``, ``_rk4_finish``), each in a fixed
+order. What the controller sees is what it sees on MuJoCo: the state at the step's start and ``lambda_h`` from
+the previous step (MuJoCo's contact force is the one solved in the last step); ``lambda_sensed`` is ``lambda_h``
+(an ideal force sensor; a described robot's wrist sensor is not modelled). There is no floor contact: the floor
+contacts' normal forces are NaN (not modelled), tilt and slip are 0 exactly. For the recording's 3D scene the
+MuJoCo model of the same robot is posed (``scene.pose``) at the nominal state after each step.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numba
 import numpy as np
 import pinocchio as pin
 
-from mobman_mj.coordinates import coords_to_mj, coords_to_pin
+from mobman_mj import measurement
+from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.dims import Dims
 from mobman_mj.errors import InvalidParameterError
-from mobman_mj.fixed_order import vecmat
-from mobman_mj.measurement import (
-    MEASUREMENT_SIZE,
-    MF_CP,
-    MF_INC,
-    MF_LAM,
-    MF_LSENS,
-    MF_Q,
-    MF_QD,
-    MF_SLIP,
-    MF_TILT,
-    MF_WN,
-)
 from mobman_mj.nominal import NominalModel
-from mobman_mj.plant import Plant
 from mobman_mj.plant_interface import ENGINES
-from mobman_mj.reduction import O_B1, O_CL, O_GL, O_L, O_ML, O_Z, Guards, O_h1, O_v, O_xid, Reduction
+from mobman_mj.reduction import (
+    R_B1,
+    R_CL,
+    R_GL,
+    R_L,
+    R_ML,
+    R_S,
+    R_Z,
+    Guards,
+    R_dJh,
+    R_h1,
+    R_Jh,
+    R_v,
+    R_xid,
+    Reduction,
+    field_mat,
+    field_vec,
+    index_maps,
+)
 from mobman_mj.variation import InertialVariation
 
 #: the ideal plant's own domain: wider than a controller's (reduction.Guards), so that a law's guard trips first
 PLANT_GUARDS = Guards(theta_max_rad=1.55, min_lever_m=1e-3, manifold_tol_m=1.0)
 
+# the measurement's fields, by the index of measurement.offset_table
+_MQ, _MQD, _MWN, _MCP, _MTILT, _MSLIP, _MLAM, _MINC, _MLS = (
+    measurement.M_Q, measurement.M_QD, measurement.M_WN, measurement.M_CP, measurement.M_TILT, measurement.M_SLIP,
+    measurement.M_LAM, measurement.M_INC, measurement.M_LSENS,
+)  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def _manifold_rates(w, ix, theta, qd):
+    """q' (5 + n,) on both manifolds from the workspace's xi' = L zeta' and v = S xi' (eqs. (6), (14)): xi's
+    coordinates (eta_1, theta, the arm), the other planar coordinate from the heading (x' = -tan(theta) y' when
+    eta_1 is y, y' = tan(theta) x' when it is x), the wheel rates from v."""
+    _dep, vidx, _xz, _qadr, _qnq = index_maps(ix)
+    nxi = vidx.shape[0] - 1
+    nv = ix[R_dJh] - ix[R_Jh]
+    xid = field_vec(w, ix, R_xid, nxi)
+    v = field_vec(w, ix, R_v, nv)
+    qd[vidx[0]] = xid[0]  # vidx[0]: Pinocchio's forward velocity entry, 0 (v_x) or 1 (v_y), also eta_1's index in q
+    qd[2] = xid[1]
+    for i in range(nxi - 2):
+        qd[5 + i] = xid[2 + i]
+    if vidx[0] == 1:
+        qd[0] = -math.tan(theta) * xid[0]
+    else:
+        qd[1] = math.tan(theta) * xid[0]
+    qd[3], qd[4] = v[vidx[1]], v[vidx[2]]
+
 
 @numba.njit(cache=True)
-def _rates_kernel(w, theta, tau, d1, zd, qd, zdd):
-    """The rates of one RK4 stage from the reduction's workspace ``w`` (reduction.O_*): with u = B^1 tau,
-    zeta'' = M_L^-1 (L^T (u - d^1) - C_L zeta' - G_L) into ``zdd`` (17); q' (7,) on both manifolds into ``qd``
-    (x' = -tan(theta) y', wheel rates from v, theta_2' from xi' = L zeta'); returns lambda_h of (18),
-    Z (C^1 zeta' + G^1 + d^1 - u)."""
-    B1 = w[O_B1 : O_B1 + 16].reshape(4, 4)
-    L = w[O_L : O_L + 12].reshape(4, 3)
-    ML = w[O_ML : O_ML + 9].reshape(3, 3)
-    CL = w[O_CL : O_CL + 9].reshape(3, 3)
-    u = np.empty(4)
-    lam = 0.0
-    for i in range(4):
+def _rates_kernel(w, ix, q, zd, tau, has_force, force, r_com, qd, zdd):
+    """The rates of one RK4 stage at (q, zeta') from the reduction's workspace ``w`` (offsets and maps ``ix``,
+    ``Reduction.ix``): with d^1 = S^T d of the held platform force ``force`` (3,) N at the platform's centre of
+    mass ``r_com`` (2,) m (its frame; d = 0 unless ``has_force``) and u = B^1 tau, zeta'' = M_L^-1 (L^T (u - d^1)
+    - C_L zeta' - G_L) into ``zdd`` (nz,) (17); q' (5 + n,) on both manifolds into ``qd`` (``_manifold_rates``);
+    returns lambda_h of (18), Z (C^1 zeta' + G^1 + d^1 - u). Every sum runs in a fixed order."""
+    _dep, vidx, xz, _qadr, _qnq = index_maps(ix)
+    nxi = vidx.shape[0] - 1
+    nz = xz.shape[0]
+    ntau = nxi
+    nv = ix[R_dJh] - ix[R_Jh]
+    theta = q[2]
+    S = field_mat(w, ix, R_S, nv, nxi)
+    B1 = field_mat(w, ix, R_B1, nxi, ntau)
+    L = field_mat(w, ix, R_L, nxi, nz)
+    ML = field_mat(w, ix, R_ML, nz, nz)
+    CL = field_mat(w, ix, R_CL, nz, nz)
+    GL = field_vec(w, ix, R_GL, nz)
+    h1 = field_vec(w, ix, R_h1, nxi)
+    Z = field_vec(w, ix, R_Z, nxi)
+    # d in Pinocchio's velocity coordinates: minus the generalised force of a world force at the centre of mass
+    d = np.zeros(nv)
+    if has_force:
+        c, s = math.cos(theta), math.sin(theta)
+        rx = c * r_com[0] - s * r_com[1]
+        ry = s * r_com[0] + c * r_com[1]
+        d[0] = -(c * force[0] + s * force[1])
+        d[1] = -(-s * force[0] + c * force[1])
+        d[2] = -(rx * force[1] - ry * force[0])
+    d1 = np.empty(nxi)
+    for j in range(nxi):  # d^1 = S^T d
         acc = 0.0
-        for j in range(4):
+        for i in range(nv):
+            acc += d[i] * S[i, j]
+        d1[j] = acc
+    u = np.empty(nxi)
+    lam = 0.0
+    for i in range(nxi):
+        acc = 0.0
+        for j in range(ntau):
             acc += B1[i, j] * tau[j]
         u[i] = acc
-        lam += w[O_Z + i] * (w[O_h1 + i] + d1[i] - acc)
-    rhs = np.empty(3)
-    for i in range(3):
-        acc = -w[O_GL + i]
-        for j in range(4):
+        lam += Z[i] * (h1[i] + d1[i] - acc)
+    rhs = np.empty(nz)
+    for i in range(nz):
+        acc = -GL[i]
+        for j in range(nxi):
             acc += L[j, i] * (u[j] - d1[j])
-        for j in range(3):
+        for j in range(nz):
             acc -= CL[i, j] * zd[j]
         rhs[i] = acc
     # M_L is symmetric positive definite (Property 2.1): Cholesky
-    c = np.zeros((3, 3))
-    for j in range(3):
+    c = np.zeros((nz, nz))
+    for j in range(nz):
         dsum = ML[j, j]
         for k in range(j):
             dsum -= c[j, k] * c[j, k]
         c[j, j] = math.sqrt(dsum)
-        for i in range(j + 1, 3):
+        for i in range(j + 1, nz):
             acc = ML[i, j]
             for k in range(j):
                 acc -= c[i, k] * c[j, k]
             c[i, j] = acc / c[j, j]
-    y = np.empty(3)
-    for i in range(3):
+    y = np.empty(nz)
+    for i in range(nz):
         acc = rhs[i]
         for k in range(i):
             acc -= c[i, k] * y[k]
         y[i] = acc / c[i, i]
-    for i in range(2, -1, -1):
+    for i in range(nz - 1, -1, -1):
         acc = y[i]
-        for k in range(i + 1, 3):
+        for k in range(i + 1, nz):
             acc -= c[k, i] * zdd[k]
         zdd[i] = acc / c[i, i]
-    xid = w[O_xid : O_xid + 4]
-    qd[1], qd[2], qd[5], qd[6] = xid[0], xid[1], xid[2], xid[3]
-    qd[0] = -math.tan(theta) * xid[0]
-    qd[3], qd[4] = w[O_v + 3], w[O_v + 4]
+    _manifold_rates(w, ix, theta, qd)
     return lam
+
+
+@numba.njit(cache=True)
+def _rk4_stage(q0, z0, kq, kz, h, q, z):
+    """An RK4 stage's state: q = q0 + h kq, z = z0 + h kz."""
+    for i in range(q0.shape[0]):
+        q[i] = q0[i] + h * kq[i]
+    for i in range(z0.shape[0]):
+        z[i] = z0[i] + h * kz[i]
+
+
+@numba.njit(cache=True)
+def _rk4_finish(q0, z0, kq, kz, dt, q, z):
+    """RK4's step: q = q0 + dt/6 (k1 + 2 k2 + 2 k3 + k4) for the stages' rates ``kq`` (4, nq), ``kz`` (4, nz);
+    returns whether the new state is finite."""
+    c = dt / 6.0
+    ok = True
+    for i in range(q0.shape[0]):
+        q[i] = q0[i] + c * (kq[0, i] + 2.0 * kq[1, i] + 2.0 * kq[2, i] + kq[3, i])
+        ok = ok and math.isfinite(q[i])
+    for i in range(z0.shape[0]):
+        z[i] = z0[i] + c * (kz[0, i] + 2.0 * kz[1, i] + 2.0 * kz[2, i] + kz[3, i])
+        ok = ok and math.isfinite(z[i])
+    return ok
+
+
+@numba.njit(cache=True)
+def _measure_kernel(q, qd, tip, lam, mo, mb):
+    """The ideal world's measurement into ``mb`` (offsets ``mo``, ``measurement.offset_table``): q, q', the tip
+    position as the contact point, lambda_h as the truth and the sensed force, in contact; the floor contacts'
+    normal forces NaN (not modelled), tilt and slip 0."""
+    for i in range(q.shape[0]):
+        mb[mo[_MQ] + i] = q[i]
+        mb[mo[_MQD] + i] = qd[i]
+    for k in range(mo[_MWN], mo[_MCP]):
+        mb[k] = math.nan
+    for i in range(3):
+        mb[mo[_MCP] + i] = tip[i]
+    mb[mo[_MTILT]] = 0.0
+    mb[mo[_MSLIP]] = 0.0
+    mb[mo[_MLAM]] = lam
+    mb[mo[_MLS]] = lam
+    mb[mo[_MINC]] = 1.0
+
+
+def mjcf_payload_step(true_model: NominalModel, mass_kg: float) -> NominalModel:
+    """The 2-link robot's true model with its payload (on link 2) of ``mass_kg`` (kg): rebuilt from its MJCF
+    with the same variation but the payload's mass (its inertia a solid sphere)."""
+    v = true_model.variation
+    variation = InertialVariation(
+        scale=v.scale, body_scales=v.body_scales, payload=dataclasses.replace(v.payload, mass_kg=mass_kg)
+    )
+    return NominalModel.from_mjcf(true_model.source, variation=variation)
 
 
 class IdealPlant:
     """The ideal-constraint plant (see the module docstring); implements ``plant_interface.PlantInterface``.
 
-    scene: the MuJoCo plant of the same scene (its actuator ranges, timestep, and the model the recording draws);
-    true_model: the true robot's Pinocchio model (``NominalModel`` built with the ``[plant]`` variation).
+    scene: the MuJoCo plant of the same robot (it provides ``model``, ``data`` (the model the recording draws),
+    ``tau_min``/``tau_max``, ``timestep``, ``nq``, ``qpos``, ``platform_body``, ``set_payload_mass`` and
+    ``pose(q, qd)``); true_model: the true robot's Pinocchio model (``model``, ``data``, ``tip_frame``: the
+    ``[plant]`` variation's); geometry, surface: the drive and the constraint's plane; dims, joints: the robot's
+    sizes and its actuated joints (wheel_R, wheel_L, the arm's) as the nominal reduction has them;
+    payload_step: ``(true_model, mass_kg) -> true_model`` with the payload's new mass, for payload steps
+    (``mjcf_payload_step``, ``robot_payload_step``), or None where the robot carries no payload.
     """
 
     engine = "ideal"
 
-    def __init__(self, scene: Plant, true_model: NominalModel, *, geometry, surface):
+    def __init__(
+        self,
+        scene: Any,
+        true_model: Any,
+        *,
+        geometry: DriveGeometry,
+        surface: PlaneSurface,
+        dims: Dims,
+        joints: tuple[str, ...],
+        payload_step: Callable[[Any, float], Any] | None = None,
+    ):
         self.scene = scene
         self.model, self.data = scene.model, scene.data  # what the recorder draws
         self.tau_min, self.tau_max = scene.tau_min, scene.tau_max
-        self.variation = true_model.variation
+        self.dims, self.joints = dims, tuple(joints)
         self._geometry, self._surface = geometry, surface
+        self._payload_step = payload_step
         self._set_true_model(true_model)
         # the platform body's centre of mass in its frame (MuJoCo applies xfrc_applied there), m
         self._r_com = np.array(scene.model.body_ipos[scene.platform_body][:2], dtype=float)
-        self._q = np.zeros(7)
-        self._zd = np.zeros(3)
+        nq, nz = dims.nq, dims.nz
+        self._mo = measurement.offset_table(dims)
+        self._q, self._zd, self._qd = np.zeros(nq), np.zeros(nz), np.zeros(nq)
+        self._q0, self._z0, self._qs, self._zs = np.zeros(nq), np.zeros(nz), np.zeros(nq), np.zeros(nz)
+        self._kq, self._kz = np.zeros((4, nq)), np.zeros((4, nz))
+        self._v = np.zeros(true_model.model.nv)
         self._t = 0.0
         self._lam = 0.0
-        self._tau = np.zeros(4)
-        self._tau_applied = np.zeros(4)
+        self._tau_applied = np.zeros(dims.ntau)
         self._force = np.zeros(3)
         self._has_force = False
-        self._qd = np.zeros(7)
         self._tip = np.zeros(3)
 
-    def _set_true_model(self, true_model: NominalModel) -> None:
+    def _set_true_model(self, true_model: Any) -> None:
         self._fresh = False  # a new model: the next step evaluates anew
         self.true_model = true_model
         # the controller's reduction trips its guards (|theta| 1.3 rad, ...) before the plant's looser ones
-        self.reduction = Reduction(true_model, self._geometry, self._surface, guards=PLANT_GUARDS)
+        self.reduction = Reduction(true_model, self._geometry, self._surface, guards=PLANT_GUARDS, dims=self.dims,
+                                   joints=self.joints)  # fmt: skip
 
     # --- the loop's interface --------------------------------------------------------------------------------
     @property
@@ -170,33 +306,26 @@ class IdealPlant:
         return self._tau_applied
 
     def reset(self, q: np.ndarray, qd: np.ndarray) -> None:
-        """Start at nominal ``q`` (7,) with ``zeta' = qd[[1, 2, 5]]`` (the other rates follow from the constraints);
-        theta_2 is solved onto the surface; ``lambda_h(0) = 0`` (note E7)."""
+        """Start at nominal ``q`` (5 + n,) with zeta' the rates ``qd`` (5 + n,) of zeta's coordinates (the other rates
+        follow from the constraints); the dependent coordinate is solved onto the surface; ``lambda_h(0) = 0``
+        (note E7)."""
         self._q[:] = q
-        self._q[6] = self.reduction.solve_dependent(self._q)
-        self._zd[:] = (qd[1], qd[2], qd[5])
+        self._q[self.reduction.dependent_index] = self.reduction.solve_dependent(self._q)
+        self._zd[:] = np.asarray(qd, dtype=float)[self.dims.zeta_q]
         self._t = 0.0
         self._lam = 0.0
-        self._tau[:] = 0.0
         self._tau_applied[:] = 0.0
+        self._has_force = False
         self._update_outputs()
 
     def measure_flat(self, mb: np.ndarray) -> np.ndarray:
-        """The state at the step's start into ``mb`` (measurement.MF_*): q, q' on both manifolds, lambda_h of the last
-        step, the tip position as the contact point; wheel forces NaN (no floor contact is modelled)."""
-        mb[MF_Q : MF_Q + 7] = self._q
-        mb[MF_QD : MF_QD + 7] = self._qd
-        mb[MF_WN : MF_WN + 6] = math.nan
-        mb[MF_CP : MF_CP + 3] = self._tip
-        mb[MF_TILT] = 0.0
-        mb[MF_SLIP] = 0.0
-        mb[MF_LAM] = self._lam
-        mb[MF_LSENS] = self._lam
-        mb[MF_INC] = 1.0
+        """The state at the step's start into ``mb`` (``measurement.layout(dims)``): q, q' on both manifolds,
+        lambda_h of the last step, the tip position as the contact point; floor forces NaN (not modelled)."""
+        _measure_kernel(self._q, self._qd, self._tip, self._lam, self._mo, mb)
         return mb
 
     def actuate(self, tau: np.ndarray, force_world: np.ndarray) -> bool:
-        """Hold ``tau`` (4,) N m, clipped to the actuators' ranges (as MuJoCo's ctrlrange), and the platform
+        """Hold ``tau`` (ntau,) N m, clipped to the actuators' ranges (as MuJoCo's ctrlrange), and the platform
         force ``force_world`` (3,) N or none (0,) over the next step; returns whether a torque was clipped."""
         np.clip(tau, self.tau_min, self.tau_max, out=self._tau_applied)
         self._has_force = force_world.shape[0] == 3
@@ -208,95 +337,129 @@ class IdealPlant:
         """One RK4 step of (q, zeta'); lambda_h of eq. (18) at the step's start for the next measurement.
         False if the state became non-finite or left the reduction's domain."""
         dt = self.timestep
-        q0, z0 = self._q.copy(), self._zd.copy()
+        q0, z0, qs, zs, kq, kz = self._q0, self._z0, self._qs, self._zs, self._kq, self._kz
+        q0[:] = self._q
+        z0[:] = self._zd
+        red, ix = self.reduction, self.reduction.ix
+        w = red.out.w
+        tau, hf, F, r = self._tau_applied, self._has_force, self._force, self._r_com
         try:
-            k1q, k1z, lam = self._rates(q0, z0, evaluated=self._fresh)
-            k2q, k2z, _ = self._rates(q0 + 0.5 * dt * k1q, z0 + 0.5 * dt * k1z)
-            k3q, k3z, _ = self._rates(q0 + 0.5 * dt * k2q, z0 + 0.5 * dt * k2z)
-            k4q, k4z, _ = self._rates(q0 + dt * k3q, z0 + dt * k3z)
+            if not self._fresh:  # else the workspace holds (q0, z0) from _update_outputs
+                red.evaluate(q0, z0, check_manifold=False)
+            lam = _rates_kernel(w, ix, q0, z0, tau, hf, F, r, kq[0], kz[0])
+            _rk4_stage(q0, z0, kq[0], kz[0], 0.5 * dt, qs, zs)
+            red.evaluate(qs, zs, check_manifold=False)
+            _rates_kernel(w, ix, qs, zs, tau, hf, F, r, kq[1], kz[1])
+            _rk4_stage(q0, z0, kq[1], kz[1], 0.5 * dt, qs, zs)
+            red.evaluate(qs, zs, check_manifold=False)
+            _rates_kernel(w, ix, qs, zs, tau, hf, F, r, kq[2], kz[2])
+            _rk4_stage(q0, z0, kq[2], kz[2], dt, qs, zs)
+            red.evaluate(qs, zs, check_manifold=False)
+            _rates_kernel(w, ix, qs, zs, tau, hf, F, r, kq[3], kz[3])
         except ArithmeticError:
             return False
         self._fresh = False
-        self._q[:] = q0 + dt / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
-        self._zd[:] = z0 + dt / 6.0 * (k1z + 2.0 * k2z + 2.0 * k3z + k4z)
+        finite = _rk4_finish(q0, z0, kq, kz, dt, self._q, self._zd)
         self._lam = lam
         self._t += dt
-        if not (np.isfinite(self._q).all() and np.isfinite(self._zd).all()):
+        if not finite:
             return False
         try:
-            self._q[6] = self.reduction.solve_dependent(self._q)  # back onto h(q) = 0 (RK4 leaves O(dt^5))
+            k = red.dependent_index
+            self._q[k] = red.solve_dependent(self._q)  # back onto h(q) = 0 (RK4 leaves O(dt^5))
             self._update_outputs()
         except ArithmeticError:
             return False
         return True
 
     def set_payload_mass(self, mass_kg: float) -> None:
-        """A payload step: the true model's payload becomes ``mass_kg`` (kg) (its inertia a solid sphere)."""
+        """A payload step: the true model's payload (and the scene's) becomes ``mass_kg`` (kg) (a solid sphere)."""
         if not (math.isfinite(mass_kg) and mass_kg >= 0):
             raise InvalidParameterError("payload mass_kg", mass_kg, "must be a finite number >= 0")
-        v = self.variation
-        variation = InertialVariation(
-            scale=v.scale, body_scales=v.body_scales, payload=dataclasses.replace(v.payload, mass_kg=mass_kg)
-        )
-        self.variation = variation
-        self._set_true_model(NominalModel.from_mjcf(self.true_model.source, variation=variation))
+        if self._payload_step is None:
+            raise InvalidParameterError("payload mass_kg", mass_kg, "this ideal plant was built without a payload")
         self.scene.set_payload_mass(mass_kg)
+        self._set_true_model(self._payload_step(self.true_model, mass_kg))
 
     # --- the dynamics ------------------------------------------------------------------------------------------
-    def disturbance_d1(self, theta: float, S: np.ndarray) -> np.ndarray:
-        """The held platform force as ``d^1 = S^T d`` (4,) (N, N m): ``d`` in Pinocchio's velocity coordinates is
-        minus the generalised force of a world force F at the platform's centre of mass."""
-        d = np.zeros(7)
-        if self._has_force:
-            F = self._force
-            c, s = math.cos(theta), math.sin(theta)
-            rx = c * self._r_com[0] - s * self._r_com[1]
-            ry = s * self._r_com[0] + c * self._r_com[1]
-            d[0] = -(c * F[0] + s * F[1])
-            d[1] = -(-s * F[0] + c * F[1])
-            d[2] = -(rx * F[1] - ry * F[0])
-        d1 = np.empty(S.shape[1])
-        vecmat(d, np.ascontiguousarray(S), d1)  # S^T d in a fixed order (fixed_order)
-        return d1
-
-    def _rates(self, q: np.ndarray, zd: np.ndarray, *, evaluated: bool = False):
-        """(q' (7,), zeta'' (3,), lambda_h) at (q, zeta') with the held torque and force (eqs. (6), (14), (17),
-        (18) on the true model); ``evaluated``: the reduction's workspace already holds (q, zeta')."""
-        red = self._red_out if evaluated else self.reduction.evaluate(q, zd, check_manifold=False)
-        d1 = self.disturbance_d1(float(q[2]), red.S)
-        qd, zdd = np.empty(7), np.empty(3)
-        lam = _rates_kernel(red.w, float(q[2]), self._tau_applied, d1, zd, qd, zdd)
+    def rates(self, q: np.ndarray, zd: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """(q' (5 + n,), zeta'' (1 + n,), lambda_h (N)) at (q, zeta') with the held torque and force (eqs. (6),
+        (14), (17), (18) on the true model): one RK4 stage, new arrays (for checks; overwrites the workspace)."""
+        red = self.reduction
+        red.evaluate(np.asarray(q, dtype=float), np.asarray(zd, dtype=float), check_manifold=False)
+        qd, zdd = np.zeros(self.dims.nq), np.zeros(self.dims.nz)
+        lam = _rates_kernel(red.out.w, red.ix, np.asarray(q, dtype=float), np.asarray(zd, dtype=float),
+                            self._tau_applied, self._has_force, self._force, self._r_com, qd, zdd)  # fmt: skip
+        self._fresh = False
         return qd, zdd, lam
 
     def _update_outputs(self) -> None:
-        """q' at the current state (for the measurement), the tip position, and MuJoCo's qpos for the scene."""
-        red = self.reduction.evaluate(self._q, self._zd, check_manifold=False)
-        self._red_out, self._fresh = red, True  # the next step's first RK4 stage is at this state
-        qd = self._qd
-        qd[1], qd[2], qd[5], qd[6] = red.xid
-        qd[0] = -math.tan(self._q[2]) * qd[1]
-        qd[3], qd[4] = red.v[3], red.v[4]
-        self._tip[:] = self.reduction.tip_position
-        sc = self.scene
-        coords_to_mj(sc.layout, self._q, qd, sc.data.qpos, sc.data.qvel, height_m=sc.rest_height)
+        """q' and Pinocchio's v at the current state (for the measurement and the energy), the tip position, and
+        the scene posed for the drawing."""
+        red = self.reduction
+        o = red.evaluate(self._q, self._zd, check_manifold=False)
+        self._fresh = True  # the next step's first RK4 stage is at this state
+        _manifold_rates(o.w, red.ix, self._q[2], self._qd)
+        self._v[:] = o.v
+        self._tip[:] = red.tip_position
+        self.scene.pose(self._q, self._qd)
 
     # --- checks ---------------------------------------------------------------------------------------------
     def energy(self) -> float:
         """Kinetic plus gravitational energy of the true model at the current state (J)."""
         tm = self.true_model
-        qp, vp = coords_to_pin(self._q, self._qd)
-        return float(pin.computeKineticEnergy(tm.model, tm.data, qp, vp) + pin.computePotentialEnergy(
+        qp = self.reduction.pinocchio_configuration(self._q)
+        return float(pin.computeKineticEnergy(tm.model, tm.data, qp, self._v) + pin.computePotentialEnergy(
             tm.model, tm.data, qp))  # fmt: skip
 
     def kinetic_energy(self) -> float:
         """Kinetic energy of the true model at the current state (J)."""
         tm = self.true_model
-        qp, vp = coords_to_pin(self._q, self._qd)
-        return float(pin.computeKineticEnergy(tm.model, tm.data, qp, vp))
+        return float(pin.computeKineticEnergy(tm.model, tm.data, self.reduction.pinocchio_configuration(self._q),
+                                              self._v))  # fmt: skip
+
+    def velocity(self) -> np.ndarray:
+        """Pinocchio's velocity v (nv,) of the true model at the current state, on both manifolds (a copy)."""
+        return self._v.copy()
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Copies of (q (7,), zeta' (3,))."""
+        """Copies of (q (5 + n,), zeta' (1 + n,))."""
         return self._q.copy(), self._zd.copy()
 
 
-__all__ = ["ENGINES", "MEASUREMENT_SIZE", "IdealPlant"]
+# --- described robots (robots/) ---------------------------------------------------------------------------------
+
+
+def robot_true_model(desc: Any, *, urdf: Any, scale: float, payload_kg: float | None) -> Any:
+    """A described robot's true model for the ideal world (``robots.pinocchio_model.NominalRobot``): its URDF's
+    Pinocchio model with every inertia times ``scale`` (``[plant] scale``, as the MuJoCo plant scales its bodies)
+    and a payload of ``payload_kg`` (kg) at the tip (``robots.setup.add_payload``; None: none), not scaled."""
+    from mobman_mj.robots.pinocchio_model import build_nominal
+    from mobman_mj.robots.setup import add_payload, scale_inertias
+    from mobman_mj.variation import Payload
+
+    true = build_nominal(desc, urdf=urdf)
+    scale_inertias(true.model, scale)
+    if payload_kg is not None:
+        add_payload(true, payload_kg, Payload().radius_m)
+    return true
+
+
+def robot_ideal_plant(setup: Any, *, scale: float, payload_kg: float | None) -> IdealPlant:
+    """The ideal plant of a described robot's ``robots.setup.RobotSetup``: its MuJoCo plant as the scene, the true
+    model of ``robot_true_model`` (the plant's ``scale`` and ``payload_kg``; payload steps rebuild it with the new
+    mass), reduced as the nominal model is (the same sizes, joints, drive and table)."""
+    from mobman_mj.robots.urdf import load_urdf
+
+    desc, red = setup.plant.description, setup.reduction
+    urdf = load_urdf(desc)
+
+    def payload_step(_true_model: Any, mass_kg: float) -> Any:
+        return robot_true_model(desc, urdf=urdf, scale=scale, payload_kg=mass_kg)
+
+    true = robot_true_model(desc, urdf=urdf, scale=scale, payload_kg=payload_kg)
+    return IdealPlant(setup.plant, true, geometry=red.geometry, surface=red.surface, dims=red.dims, joints=red.joints,
+                      payload_step=None if payload_kg is None else payload_step)  # fmt: skip
+
+
+__all__ = ["ENGINES", "PLANT_GUARDS", "IdealPlant", "mjcf_payload_step", "robot_ideal_plant", "robot_true_model"]

@@ -436,6 +436,11 @@ class Plant(TorquePlant):
         d.qacc_warmstart[:] = 0.0
         mujoco.mj_forward(self.model, d)
 
+    def pose(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Pose the scene at nominal ``q`` (7,), ``qd`` (7,), the platform level at its rest height (``set_state``;
+        ``mj_forward``, no step): how the ideal world draws its state."""
+        self.set_state(q, qd, height_m=self.rest_height)
+
     def set_payload_mass(self, mass_kg: float) -> None:
         """Change the payload's mass during a run (its inertia follows as a solid sphere)."""
         if not (math.isfinite(mass_kg) and mass_kg >= 0):

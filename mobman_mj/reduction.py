@@ -67,13 +67,6 @@ R = {name: i for i, name in enumerate(REDUCED_NAMES)}
 (R_S, R_Sd, R_Jh, R_dJh, R_J1, R_J1d, R_L, R_Ld, R_Lpt, R_W, R_Wd, R_v, R_xid, R_M, R_M1, R_M1inv, R_C1, R_G1,
  R_h1, R_ML, R_CL, R_GL, R_B1, R_B1inv, R_Z, R_zetad) = (R[n] for n in REDUCED_NAMES)  # fmt: skip
 
-#: the 2-link robot's workspace offsets (the ideal plant's compiled rates use them)
-_OFFSET2, _ = offsets(reduced_fields(TWO_LINK, 7))
-O_B1, O_CL, O_GL, O_L, O_ML, O_Z, O_h1, O_v, O_xid = (
-    _OFFSET2[n] for n in ("B1", "CL", "GL", "L", "ML", "Z", "h1", "v", "xid")
-)
-
-
 def index_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
     """The kernels' integer table ``Reduction.ix``: the workspace's offsets (``o``, indexed by ``R``), then the
     robot's maps: n_arm, the dependent coordinate's index in xi (``dep``), Pinocchio's velocity index of
@@ -85,13 +78,13 @@ def index_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
             ("qnq", 2 + n))  # fmt: skip
 
 
-#: where the fixed-size part of ``index_fields`` ends; the maps after it are sized by n_arm (see ``_maps``)
+#: where the fixed-size part of ``index_fields`` ends; the maps after it are sized by n_arm (see ``index_maps``)
 _IX = offsets(index_fields(TWO_LINK))[0]
 IX_NARM, IX_DEP, IX_VIDX = _IX["n_arm"], _IX["dep"], _IX["vidx"]
 
 
 @numba.njit(cache=True, inline="always")
-def _maps(ix):
+def index_maps(ix):
     """The robot's maps from the integer table ``ix`` (``index_fields``, in its order): dep, vidx, xz, qadr, qnq."""
     n = ix[IX_NARM]
     a = IX_VIDX
@@ -156,7 +149,7 @@ def _to_pinocchio(q, qadr, qnq, qp):
 @numba.njit(cache=True)
 def _prepare(q, zetad, ix, qp, w):
     """``_to_pinocchio``, and the workspace's zeta' (nz,)."""
-    _dep, _vidx, _xz, qadr, qnq = _maps(ix)
+    _dep, _vidx, _xz, qadr, qnq = index_maps(ix)
     _to_pinocchio(q, qadr, qnq, qp)
     zw = w[ix[R_zetad] : ix[R_zetad] + zetad.shape[0]]
     for i in range(zetad.shape[0]):
@@ -170,7 +163,7 @@ def _phase1(theta, l, r, n, c, tip, Jtip, w, ix):
     Returns (h, J^1_dep): the constraint h = n . tip - c (m) at the tip position ``tip`` (3,), as NumPy's
     ``n . tip - c`` (``fixed_order.dot``), and the lever dh/dq_dep (m/rad)."""
     o = ix
-    dep, vidx, xz, _qadr, _qnq = _maps(ix)
+    dep, vidx, xz, _qadr, _qnq = index_maps(ix)
     nv = Jtip.shape[1]
     nxi = vidx.shape[0] - 1
     nz = xz.shape[0]
@@ -210,7 +203,7 @@ def _phase1(theta, l, r, n, c, tip, Jtip, w, ix):
 def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w, ix):
     """Everything of eqs. (16)-(18) given Pinocchio's M (upper triangle), C, G and J_tip'."""
     o = ix
-    dep, vidx, xz, _qadr, _qnq = _maps(ix)
+    dep, vidx, xz, _qadr, _qnq = index_maps(ix)
     nv = M_upper.shape[0]
     nxi = vidx.shape[0] - 1
     nz = xz.shape[0]

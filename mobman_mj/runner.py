@@ -37,7 +37,7 @@ from mobman_mj import __version__, controllers, faults, limits, provenance
 from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError, UserLawError
-from mobman_mj.ideal import IdealPlant
+from mobman_mj.ideal import IdealPlant, mjcf_payload_step, robot_ideal_plant
 from mobman_mj.loop import Trajectory, initial_state, run
 from mobman_mj.metrics import SCHEMA_VERSION, MetricsSink, finalize, units_note, validate, zeta_names_of
 from mobman_mj.nominal import NominalModel
@@ -179,11 +179,12 @@ def build(scenario: Scenario, *, engine: str | None = None, models: Models | Non
     src = scenario.source
     geometry, surface = models.geometry, models.surface
     plant: PlantInterface = models.scene
-    if models.true_model is not None:
-        with _naming("plant", src):
-            plant = IdealPlant(models.scene, models.true_model, geometry=geometry, surface=surface)
     with _naming("scene", src):
         red = Reduction(models.nominal, geometry, surface)
+    if models.true_model is not None:
+        with _naming("plant", src):
+            plant = IdealPlant(models.scene, models.true_model, geometry=geometry, surface=surface, dims=red.dims,
+                               joints=red.joints, payload_step=mjcf_payload_step)  # fmt: skip
     ini = scenario.initial
     with _naming("initial", src):
         q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
@@ -209,14 +210,13 @@ def _payload_events(scenario: Scenario, plant: PlantInterface, where: str):
 
 
 def _build_robot(scenario: Scenario, engine: str) -> Setup:
-    """``build`` for a described robot (``robots.setup.build_robot``): MuJoCo's plant only; a payload at the tip
-    where the scenario has one, steps of it, or a fault that drops it."""
+    """``build`` for a described robot (``robots.setup.build_robot``): MuJoCo's plant, or the ideal world on the
+    true Pinocchio model (``ideal.robot_ideal_plant``); a payload at the tip where the scenario has one, steps of
+    it, or a fault that drops it."""
     from mobman_mj.robots.setup import build_robot
     from mobman_mj.scenario import scenario_robot
 
     src = scenario.source
-    if engine != "mujoco":
-        raise ScenarioError("plant.engine", f"the ideal plant models the 2-link robot only, not {scenario.robot}", src)
     ini = scenario.initial
     carries = scenario.plant.payload_kg > 0 or bool(scenario.plant.payload_steps) or any(
         f.kind == "payload_drop" for f in scenario.faults)  # fmt: skip
@@ -228,7 +228,11 @@ def _build_robot(scenario: Scenario, engine: str) -> Setup:
             timestep_s=scenario.timestep_s or None, nominal_payload_kg=scenario.nominal.payload_kg,
             plant_payload_kg=scenario.plant.payload_kg if carries else None,
         )  # fmt: skip
-    return Setup(s.plant, s.reduction, s.q0, _payload_events(scenario, s.plant, f"{s.plant.description.tool_body}"))
+        plant: PlantInterface = s.plant
+        if engine == "ideal":
+            plant = robot_ideal_plant(s, scale=scenario.plant.scale,
+                                      payload_kg=scenario.plant.payload_kg if carries else None)  # fmt: skip
+    return Setup(plant, s.reduction, s.q0, _payload_events(scenario, plant, f"{s.plant.description.tool_body}"))
 
 
 def with_engine(scenario: Scenario, engine: str) -> Scenario:

@@ -510,7 +510,6 @@ def _check_robot(sc: Scenario, need) -> Dims:
     need(len(sc.initial.arm) in (0, n_arm), "initial.arm",
          f"must give the {n_arm} arm joints of {sc.robot} (rad), or be left out")  # fmt: skip
     dims = scenario_dims(sc)
-    need(sc.plant.engine == "mujoco", "plant.engine", f"the ideal plant models the 2-link robot only, not {sc.robot}")
     for part, spec in (("nominal", sc.nominal), ("plant", sc.plant)):
         need(not spec.body_scales, f"{part}.body_scales", f"not available on {sc.robot} (use {part}.scale)")
     need(sc.plant.tip_friction == 0, "plant.tip_friction", f"not available on {sc.robot} (its tip is frictionless)")

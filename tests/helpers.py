@@ -132,3 +132,22 @@ def replay_law(taus: np.ndarray, dims):
             return self.tau
 
     return Replay()
+
+
+def ideal_two_link(timestep: float | None = None):
+    """The ideal plant of the 2-link surface scene with the exact model, and an exact nominal reduction:
+    ``(ideal.IdealPlant, reduction.Reduction)``; ``timestep`` (s): the scene's, else the model's."""
+    from mobman_mj.constraints import DriveGeometry, PlaneSurface
+    from mobman_mj.ideal import IdealPlant, mjcf_payload_step
+    from mobman_mj.nominal import NominalModel
+    from mobman_mj.plant import Plant
+    from mobman_mj.reduction import Reduction
+
+    scene = Plant.from_mjcf(SURFACE)
+    if timestep is not None:
+        scene.model.opt.timestep = timestep
+    geo, surf = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
+    red = Reduction(NominalModel.from_mjcf(SURFACE), geo, surf)
+    plant = IdealPlant(scene, NominalModel.from_mjcf(SURFACE), geometry=geo, surface=surf, dims=red.dims,
+                       joints=red.joints, payload_step=mjcf_payload_step)  # fmt: skip
+    return plant, red

@@ -9,18 +9,16 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from helpers import ideal_two_link
 from reference_laws import RefModelBased, force_feedforward, psi_r
 
 from mobman_mj import controllers
 from mobman_mj import scenario as scn
-from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.controllers.base import ControlInput
 from mobman_mj.errors import SingularConfigurationError
-from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import SEED_DISTURBANCE, initial_state, run
 from mobman_mj.nominal import NominalModel, mass_matrix
 from mobman_mj.paper import SURFACE_SCENE
-from mobman_mj.plant import Plant
 from mobman_mj.reduction import Reduction, manifold_rates
 from mobman_mj.reference import SEED
 from mobman_mj.runner import run_scenario
@@ -28,10 +26,7 @@ from mobman_mj.variation import InertialVariation
 
 
 def _ideal_pair():
-    scene = Plant.from_mjcf(SURFACE_SCENE)
-    geo, surf = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
-    plant = IdealPlant(scene, NominalModel.from_mjcf(SURFACE_SCENE), geometry=geo, surface=surf)
-    return plant, Reduction(NominalModel.from_mjcf(SURFACE_SCENE), geo, surf)
+    return ideal_two_link()
 
 
 def _on_reference(red: Reduction) -> tuple[np.ndarray, np.ndarray]:

@@ -5,17 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import shipped_group, shipped_run
+from helpers import ideal_two_link, shipped_group, shipped_run
 
 from mobman_mj import controllers
 from mobman_mj import scenario as scn
-from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import initial_state, run
 from mobman_mj.measurement import MEASUREMENT_SIZE, MF_LAM, MF_Q, MF_QD
-from mobman_mj.nominal import NominalModel
-from mobman_mj.paper import SURFACE_SCENE
-from mobman_mj.plant import Plant
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import Reduction, manifold_rates
 from mobman_mj.reference import SEED
@@ -23,11 +19,7 @@ from mobman_mj.reference import SEED
 
 def _ideal(timestep: float = 1e-3) -> tuple[IdealPlant, Reduction]:
     """The ideal plant of the surface scene with the exact model, and an exact nominal reduction."""
-    scene = Plant.from_mjcf(SURFACE_SCENE)
-    scene.model.opt.timestep = timestep
-    geo, surf = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
-    plant = IdealPlant(scene, NominalModel.from_mjcf(SURFACE_SCENE), geometry=geo, surface=surf)
-    return plant, Reduction(NominalModel.from_mjcf(SURFACE_SCENE), geo, surf)
+    return ideal_two_link(timestep)
 
 
 def test_the_ideal_plant_implements_the_loop_interface():

@@ -6,17 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import ideal_two_link
 from reference_laws import SEVEN, random_input
 
 from mobman_mj import controllers
-from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.controllers.adaptive_robust_soft import smoothstep, startup_offset
-from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import initial_state, run
-from mobman_mj.nominal import NominalModel
-from mobman_mj.paper import SURFACE_SCENE
-from mobman_mj.plant import Plant
-from mobman_mj.reduction import Reduction
 from mobman_mj.reference import SEED
 
 SOFT = "adaptive_robust_soft"
@@ -99,11 +94,7 @@ def _lyapunov_residual(timestep: float, startup_s: float) -> tuple[float, float]
     V = r^T M_L r / 2 + sum_i c_i^2 / (2 gamma_i), V(t) - V(0) + int (r^T K_p r + omega sum_i c_i^2 / gamma_i) dt
     = 0, in the ideal world, from E7's state (the torques unclipped: the identity is the law's, not the
     actuators'). Returns (max |residual|, the integral)."""
-    scene = Plant.from_mjcf(SURFACE_SCENE)
-    scene.model.opt.timestep = timestep
-    geo, surf = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
-    plant = IdealPlant(scene, NominalModel.from_mjcf(SURFACE_SCENE), geometry=geo, surface=surf)
-    red = Reduction(NominalModel.from_mjcf(SURFACE_SCENE), geo, surf)
+    plant, red = ideal_two_link(timestep)
     ctrl = controllers.make(SOFT, velocity_filter_s=0.0, startup_s=startup_s, gamma=2.5, c0=(1.0,) * 5)
     q0 = initial_state(red, x=0.0, y=0.4, theta=0.785, theta1=0.1, preload_m=0.0)
     tr = run(plant=plant, reduction=red, controller=ctrl, reference=SEED, q0=q0, duration_s=1.5)

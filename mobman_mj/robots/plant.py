@@ -210,11 +210,16 @@ class RobotPlant(TorquePlant):
     def reset(self, q: np.ndarray, qd: np.ndarray) -> None:
         """The run's initial state from nominal ``q`` (5 + n,) and ``qd`` (5 + n,): the platform level, its origin
         1 um into the floor so that every wheel and caster touches at t = 0."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.pose(q, qd, height_m=-1e-6)
+
+    def pose(self, q: np.ndarray, qd: np.ndarray, *, height_m: float = 0.0) -> None:
+        """Pose the robot at nominal ``q`` (5 + n,), ``qd`` (5 + n,), the platform level with its origin at
+        ``height_m`` (m; 0: on the floor), then ``mj_forward`` (no step): how the ideal world draws its state."""
         m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
         a, b = self._root
         half = 0.5 * float(q[2])
-        d.qpos[a : a + 7] = (q[0], q[1], -1e-6, math.cos(half), 0.0, 0.0, math.sin(half))
+        d.qpos[a : a + 7] = (q[0], q[1], height_m, math.cos(half), 0.0, 0.0, math.sin(half))
         d.qvel[b : b + 6] = (qd[0], qd[1], 0.0, 0.0, 0.0, qd[2])
         d.qpos[self._qadr] = q[3:]
         d.qvel[self._dadr] = qd[3:]
