@@ -1,0 +1,255 @@
+"""The ideal world (ideal.py) on every described robot: the registered robots and the example robots under
+``examples/`` (parameterised over both, no list to edit), each through its first scenario in the ideal engine.
+
+Identities, one per test, on the true Pinocchio model: the tip stays on the table and the wheels roll along an
+ideal run; the applied torques' power equals dE/dt (energy balance, the constraint forces do no work); the
+base force's power too (its map d of eq. (17)); lambda_h of eq. (18) is the reduction's ``predicted_lambda``;
+payload steps change the true model; and a short ``--plant ideal`` run of each robot's scenario completes.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from helpers import REPO
+
+from mobman_mj import faults, robots
+from mobman_mj import scenario as scn
+from mobman_mj.ideal import IdealPlant
+from mobman_mj.measurement import M_LAM, M_Q, M_QD, layout, offset_table
+from mobman_mj.reduction import manifold_rates, predicted_lambda
+from mobman_mj.runner import build, run_scenario, with_engine
+
+STEPS = 150  # each TIAGo step evaluates the reduction of its Pinocchio model five times: keep runs short
+NO_FORCE = np.zeros(0)
+
+
+def _robot_scenarios() -> dict[str, str]:
+    """Each described robot's first scenario file, by robot: the registered robots' shipped scenarios, then the
+    examples' scenario files (``examples/*/*.toml`` with a ``robot`` key, one per robot)."""
+    out: dict[str, str] = {}
+    registered = set(robots.registered())
+    for path in scn.shipped().values():
+        robot = tomllib.loads(path.read_text()).get("robot")
+        if robot in registered:
+            out.setdefault(robot, str(path))
+    for path in sorted((REPO / "examples").glob("*/*.toml")):
+        robot = tomllib.loads(path.read_text()).get("robot")
+        if robot:
+            out.setdefault(str((path.parent / robot).resolve()), str(path))
+    return out
+
+
+SCENARIOS = _robot_scenarios()
+IDS = [k if "/" not in k else k.rsplit("/", 2)[-2] for k in SCENARIOS]
+
+
+@pytest.fixture(scope="module", params=list(SCENARIOS.values()), ids=IDS)
+def ideal(request):
+    """(the scenario in the ideal engine, its ``runner.Setup``) with no base disturbance."""
+    data = tomllib.loads(open(request.param).read())
+    data["disturbance"] = {"sin_amp": [0.0, 0.0], "cos_amp": [0.0, 0.0], "omega": 1.0}
+    sc = with_engine(scn.from_dict(data, source=request.param), "ideal")
+    setup = build(sc)
+    assert isinstance(setup.plant, IdealPlant)
+    return sc, setup
+
+
+def _start(setup, seed: int = 0):
+    """Reset the ideal plant at the scenario's q0, moving: zeta' of 0.1 per coordinate with random signs;
+    returns the holding torque at q0 (B^1^-1 G^1 of the true model, so that the arm neither falls nor flails) plus
+    a random 5 % of each actuator's range."""
+    plant = setup.plant
+    red = plant.reduction
+    rng = np.random.default_rng(seed)
+    zd0 = 0.1 * rng.choice([-1.0, 1.0], size=red.dims.nz)
+    plant.reset(setup.q0, manifold_rates(red, setup.q0, zd0))
+    q, zd = plant.state()
+    o = red.evaluate(q, zd)
+    hold = o.B1inv @ o.G1
+    return np.clip(hold + 0.05 * rng.uniform(-1, 1, hold.shape) * plant.tau_max, plant.tau_min, plant.tau_max)
+
+
+def _run(plant, tau, steps: int, force: np.ndarray | None = None):
+    """``steps`` steps with ``tau`` and ``force`` held; the measured (q, q', lambda_h) and the energy per step,
+    from the state at t = 0 to the last."""
+    mo = offset_table(plant.dims)
+    mb = np.zeros(layout(plant.dims)[1])
+    nq = plant.dims.nq
+    Q, QD, LAM, E, V = [], [], [], [], []
+    for k in range(steps + 1):
+        plant.measure_flat(mb)
+        Q.append(mb[mo[M_Q] : mo[M_Q] + nq].copy())
+        QD.append(mb[mo[M_QD] : mo[M_QD] + nq].copy())
+        LAM.append(mb[mo[M_LAM]])
+        E.append(plant.energy())
+        V.append(plant.velocity())
+        if k < steps:
+            plant.actuate(tau, NO_FORCE if force is None else force)
+            assert plant.advance(), f"step {k}"
+    return np.array(Q), np.array(QD), np.array(LAM), np.array(E), np.array(V)
+
+
+def test_the_tip_stays_on_the_table_and_moves_as_eq_14_says(ideal):
+    """h(q) of the true model stays at 0 to 1e-10 m along the run, while the dependent coordinate really moves,
+    and its rate is the one eq. (14) gives (its central difference matches the measured rate to O(dt^2))."""
+    _sc, setup = ideal
+    plant = setup.plant
+    red = plant.reduction
+    Q, QD, *_ = _run(plant, _start(setup), STEPS)
+    h = np.array([red.constraint(q)[0] for q in Q])
+    assert np.abs(h).max() < 1e-10, np.abs(h).max()
+    k = red.dependent_index
+    dt = plant.timestep
+    assert np.ptp(Q[:, k]) > 1e-3  # the dependent coordinate moved
+    fd = (Q[2:, k] - Q[:-2, k]) / (2 * dt)
+    err = np.abs(fd - QD[1:-1, k]).max()
+    assert err < 1e-3 * np.abs(QD[:, k]).max() + 1e-9, err
+
+
+def test_the_wheels_roll_without_slipping(ideal):
+    """Eq. (6) at position level: the heading turned by r/(2l) times the wheels' angle difference, the path's
+    length r/2 times their sum (to 1e-9); and the platform never moves along its axle (the lateral speed from
+    the positions' central differences at the mid heading is O(dt^2) of the speed)."""
+    _sc, setup = ideal
+    plant = setup.plant
+    geo = plant.reduction.geometry
+    r, l = geo.wheel_radius_m, geo.half_axle_m
+    Q, _QD, *_ = _run(plant, _start(setup, 1), STEPS)
+    dR, dL = Q[:, 3] - Q[0, 3], Q[:, 4] - Q[0, 4]
+    assert np.abs(Q[-1, 2] - Q[0, 2]) > 1e-3  # it turned
+    assert np.abs(Q[:, 2] - Q[0, 2] - r / (2 * l) * (dR - dL)).max() < 1e-9
+    step = np.hypot(np.diff(Q[:, 0]), np.diff(Q[:, 1]))
+    assert np.abs(np.cumsum(step) - np.abs(r / 2 * (dR + dL))[1:]).max() < 1e-9
+    dt = plant.timestep
+    vx, vy = (Q[2:, 0] - Q[:-2, 0]) / (2 * dt), (Q[2:, 1] - Q[:-2, 1]) / (2 * dt)
+    th = Q[1:-1, 2]
+    # the axle: the platform's y axis when it faces +x, its x axis when it faces +y
+    ax, ay = (-np.sin(th), np.cos(th)) if plant.dims.along == "x" else (np.cos(th), np.sin(th))
+    lateral = np.abs(vx * ax + vy * ay).max()
+    assert lateral < 1e-4 * np.hypot(vx, vy).max(), lateral
+
+
+def _work(plant, V, power_of) -> np.ndarray:
+    """The trapezoid integral over the run of ``power_of(v)`` (W) at each step's velocity ``V[k]`` (J)."""
+    p = np.array([power_of(v) for v in V])
+    return np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * plant.timestep)])
+
+
+def test_the_torques_power_is_the_energys_rate(ideal):
+    """Energy balance on the true model: E(t) - E(0) = int tau^T (B^T v) dt, the torques' work (the rolling and
+    the table's constraint forces do no work), to 1e-4 of the work done; torques held over each step, so the
+    trapezoid leaves O(dt^2)."""
+    _sc, setup = ideal
+    plant = setup.plant
+    tau = _start(setup, 2)
+    *_, E, V = _run(plant, tau, STEPS)
+    act = plant.reduction.velocity_indices()[1:]  # the actuated joints' velocities
+    W = _work(plant, V, lambda v: float(np.dot(tau, v[act])))
+    assert np.abs(W).max() > 1e-3  # the torques did work
+    residual = np.abs(E - E[0] - W).max()
+    assert residual < 1e-4 * np.abs(W).max(), (residual, np.abs(W).max())
+
+
+def test_the_base_forces_power_is_the_energys_rate(ideal):
+    """The base force F (world, at the platform body's centre of mass, as MuJoCo applies it) does the work
+    int F . p_com' dt, with p_com' from Pinocchio's root joint Jacobian: the map d of eq. (17) is the right one.
+    Zero torque but the holding torque; the torques' own work is subtracted."""
+    _sc, setup = ideal
+    plant = setup.plant
+    tau = _start(setup, 3)
+    F = np.array([30.0, -20.0, 0.0])
+    tm = plant.true_model
+    r_com = np.array([*plant.scene.model.body_ipos[plant.scene.platform_body][:2], 0.0])
+    Q, _QD, _L, E, V = _run(plant, tau, STEPS, force=F)
+    act = plant.reduction.velocity_indices()[1:]
+    red = plant.reduction
+
+    def com_velocity(q, v):
+        qp = red.pinocchio_configuration(q)
+        pin.computeJointJacobians(tm.model, tm.data, qp)
+        J = pin.getJointJacobian(tm.model, tm.data, 1, pin.LOCAL_WORLD_ALIGNED)  # the planar root's
+        c, s = math.cos(q[2]), math.sin(q[2])
+        arm = np.array([c * r_com[0] - s * r_com[1], s * r_com[0] + c * r_com[1], 0.0])
+        return J[:3] @ v + np.cross(J[3:] @ v, arm)
+
+    p = np.array([float(np.dot(tau, v[act]) + F @ com_velocity(q, v)) for q, v in zip(Q, V, strict=True)])
+    W = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * plant.timestep)])
+    W_force = W - _work(plant, V, lambda v: float(np.dot(tau, v[act])))
+    assert np.abs(W_force).max() > 1e-3  # the force did work
+    residual = np.abs(E - E[0] - W).max()
+    assert residual < 1e-4 * np.abs(W_force).max(), (residual, np.abs(W_force).max())
+
+
+def test_lambda_is_eq_18_of_the_true_model(ideal):
+    """What the plant reports after a step is lambda_h of eq. (18) at the step's start, the reduction's NumPy
+    ``predicted_lambda`` with u = B^1 tau and d^1 = S^T d of the base force (to 1e-9 relative)."""
+    _sc, setup = ideal
+    plant = setup.plant
+    tau = _start(setup, 4)
+    F = np.array([10.0, 5.0, 0.0])
+    q, zd = plant.state()
+    o = plant.reduction.evaluate(q, zd)
+    c, s = math.cos(q[2]), math.sin(q[2])
+    rc = plant.scene.model.body_ipos[plant.scene.platform_body]
+    rx, ry = c * rc[0] - s * rc[1], s * rc[0] + c * rc[1]
+    d = np.zeros(o.S.shape[0])
+    d[:3] = -np.array([c * F[0] + s * F[1], -s * F[0] + c * F[1], rx * F[1] - ry * F[0]])
+    expected = predicted_lambda(o, o.B1 @ tau, o.S.T @ d)
+    mo = offset_table(plant.dims)
+    mb = np.zeros(layout(plant.dims)[1])
+    plant.actuate(tau, F)
+    assert plant.advance()
+    assert abs(expected) > 1.0  # the table really pushes (or pulls)
+    assert plant.measure_flat(mb)[mo[M_LAM]] == pytest.approx(expected, rel=1e-9)
+
+
+def test_a_payload_step_changes_the_true_model(ideal):
+    """A payload step of the scenario (``[[plant.payload_steps]]``) adds its mass to the true model the ideal world
+    integrates (Pinocchio's total mass), at the tip."""
+    sc, _setup = ideal
+    data = tomllib.loads(open(sc.source).read())
+    data["plant"] = {**data.get("plant", {}), "engine": "ideal", "payload_kg": 0.0,
+                     "payload_steps": [{"time_s": 0.0, "mass_kg": 1.5}]}  # fmt: skip
+    setup = build(scn.from_dict(data, source=sc.source))
+    m0 = pin.computeTotalMass(setup.plant.true_model.model)
+    assert setup.events_at is not None and "1.5 kg" in setup.events_at(0.0)
+    assert pin.computeTotalMass(setup.plant.true_model.model) - m0 == pytest.approx(1.5, rel=1e-12)
+
+
+@pytest.mark.parametrize("path", list(SCENARIOS.values()), ids=IDS)
+def test_a_short_ideal_run_of_each_robots_scenario_completes(path):
+    """``mobman run SCENARIO --plant ideal`` for 0.5 s with the scenario's first law: completed, every step, in
+    the ideal world, with the table's force reported at every step (the contact is never lost)."""
+    sc = scn.resolve(path)
+    res = run_scenario(sc, sc.controllers[0], duration_s=0.5, plant="ideal", record=False, figures=False)
+    assert res.metrics["status"] == "completed", res.metrics.get("abort")
+    assert res.metrics["plant"] == "ideal"
+    assert res.traj.steps == round(0.5 / res.traj.dt)
+    assert res.metrics["contact"]["losses"] == 0
+
+
+@pytest.mark.parametrize("kind", sorted(k for k, c in faults.KINDS.items() if c.on_described_robots))
+def test_a_robots_ideal_world_takes_the_faults_the_2_link_ideal_world_takes(kind):
+    """A fault kind that acts through MuJoCo's contacts and geometry (``needs_mujoco``: impulse, friction patch,
+    surface step ...) is refused in the ideal world, naming ``faults[0].kind``, on a described robot as on the
+    2-link robot; every other (actuator, sensor faults, payload drop) is accepted."""
+    path = next(iter(SCENARIOS.values()))
+    data = tomllib.loads(open(path).read())
+    cls = faults.KINDS[kind]
+    table = {"kind": kind, "start_s": 0.1, **cls.example}
+    if "end_s" in cls.keys():
+        table["end_s"] = 0.2
+    if cls.category == faults.ACTUATOR:
+        table["actuator"] = scn.scenario_dims(scn.from_dict(data, source=path)).tau_names[2]
+    data["plant"] = {**data.get("plant", {}), "engine": "ideal", "payload_kg": 1.0}
+    data["faults"] = [table]
+    if getattr(cls, "needs_mujoco", False):
+        with pytest.raises(scn.ScenarioError, match=r"faults\[0\]\.kind.*needs plant.engine"):
+            scn.from_dict(data, source=path)
+    else:
+        assert scn.from_dict(data, source=path).plant.engine == "ideal"
