@@ -202,6 +202,26 @@ def _rk4_finish(q0, z0, kq, kz, dt, q, z):
 
 
 @numba.njit(cache=True)
+def _actuate_kernel(tau, lo, hi, applied, force_world, force):
+    """``applied`` = ``tau`` clipped to [lo, hi] (as ``np.clip``: NaN passes); ``force`` = ``force_world`` where it
+    has 3 entries. Returns (whether a torque was clipped, whether a force is held)."""
+    clipped = False
+    for i in range(tau.shape[0]):
+        v = tau[i]
+        if v < lo[i]:
+            v = lo[i]
+        if v > hi[i]:
+            v = hi[i]
+        applied[i] = v
+        clipped = clipped or v != tau[i]
+    has_force = force_world.shape[0] == 3
+    if has_force:
+        for i in range(3):
+            force[i] = force_world[i]
+    return clipped, has_force
+
+
+@numba.njit(cache=True)
 def _measure_kernel(q, qd, tip, lam, mo, mb):
     """The ideal world's measurement into ``mb`` (offsets ``mo``, ``measurement.offset_table``): q, q', the tip
     position as the contact point, lambda_h as the truth and the sensed force, in contact; the floor contacts'
@@ -327,11 +347,9 @@ class IdealPlant:
     def actuate(self, tau: np.ndarray, force_world: np.ndarray) -> bool:
         """Hold ``tau`` (ntau,) N m, clipped to the actuators' ranges (as MuJoCo's ctrlrange), and the platform
         force ``force_world`` (3,) N or none (0,) over the next step; returns whether a torque was clipped."""
-        np.clip(tau, self.tau_min, self.tau_max, out=self._tau_applied)
-        self._has_force = force_world.shape[0] == 3
-        if self._has_force:
-            self._force[:] = force_world
-        return bool(np.any(self._tau_applied != tau))
+        clipped, self._has_force = _actuate_kernel(tau, self.tau_min, self.tau_max, self._tau_applied, force_world,
+                                                   self._force)  # fmt: skip
+        return clipped
 
     def advance(self) -> bool:
         """One RK4 step of (q, zeta'); lambda_h of eq. (18) at the step's start for the next measurement.
