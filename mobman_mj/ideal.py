@@ -23,7 +23,8 @@ step (as the MuJoCo loop holds them), ``q'`` from ``zeta'`` on both manifolds. O
 (``_rates_kernel``) reads the reduction's workspace through its offsets (``Reduction.ix``, ``reduced_fields``),
 sized by the robot; the stages' sums run in compiled loops too (``_rk4_stage``, ``_rk4_finish``), each in a fixed
 order. What the controller sees is what it sees on MuJoCo: the state at the step's start and ``lambda_h`` from
-the previous step (MuJoCo's contact force is the one solved in the last step); ``lambda_sensed`` is ``lambda_h``
+the previous step (MuJoCo's contact force is the one solved in the last step); a push (``push_platform``, the
+faults ``impulse`` and ``step_force``) adds to the base force; ``lambda_sensed`` is ``lambda_h``
 (an ideal force sensor; a described robot's wrist sensor is not modelled). There is no floor contact: the floor
 contacts' normal forces are NaN (not modelled), tilt and slip are 0 exactly. For the recording's 3D scene the
 MuJoCo model of the same robot is posed (``scene.pose``) at the nominal state after each step.
@@ -295,6 +296,8 @@ class IdealPlant:
         self._tau_applied = np.zeros(dims.ntau)
         self._force = np.zeros(3)
         self._has_force = False
+        self._push = np.zeros(3)
+        self._has_push = False
         self._tip = np.zeros(3)
 
     def _set_true_model(self, true_model: Any) -> None:
@@ -335,7 +338,7 @@ class IdealPlant:
         self._t = 0.0
         self._lam = 0.0
         self._tau_applied[:] = 0.0
-        self._has_force = False
+        self._has_force = self._has_push = False
         self._update_outputs()
 
     def measure_flat(self, mb: np.ndarray) -> np.ndarray:
@@ -349,7 +352,26 @@ class IdealPlant:
         force ``force_world`` (3,) N or none (0,) over the next step; returns whether a torque was clipped."""
         clipped, self._has_force = _actuate_kernel(tau, self.tau_min, self.tau_max, self._tau_applied, force_world,
                                                    self._force)  # fmt: skip
+        if self._has_push:  # a push (push_platform) on top: one world force at the centre of mass
+            if self._has_force:
+                self._force += self._push
+            else:
+                self._force[:] = self._push
+                self._has_force = True
         return clipped
+
+    def push_platform(self, force_world: np.ndarray | None) -> None:
+        """A world-frame force (3,) (N) on the platform's centre of mass from the next step on, on top of the
+        disturbance (``actuate``'s force), as MuJoCo's plant applies it (``plant.TorquePlant.push_platform``); None
+        removes it. The plant faults ``impulse`` and ``step_force`` push through it."""
+        if force_world is None:
+            self._has_push = False
+            return
+        f = np.asarray(force_world, dtype=float)
+        if f.shape != (3,) or not np.isfinite(f).all():
+            raise InvalidParameterError("force_world", force_world, "must be 3 finite numbers (N)")
+        self._push[:] = f
+        self._has_push = True
 
     def advance(self) -> bool:
         """One RK4 step of (q, zeta'); lambda_h of eq. (18) at the step's start for the next measurement.

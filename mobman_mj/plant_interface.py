@@ -13,7 +13,8 @@ The loop never touches a plant's private fields; per step it calls, in order::
 and once per run ``plant.reset(q0, qd0)`` (nominal coordinates (7,), rates (7,)); ``timestep`` (s), ``nq``,
 ``tau_min``/``tau_max`` (4,) N m, and ``set_payload_mass(kg)`` for payload steps. Plant faults (``faults/world.py``)
 need more of a plant: MuJoCo's ``Plant`` has them (``push_platform``, ``wheel_positions``, ``wheel_friction``,
-``set_wheel_friction``, ``use_surface``); the actuator and sensor faults need nothing more.
+``set_wheel_friction``, ``use_surface``; the ideal plant ``push_platform``); the actuator and sensor faults need
+nothing more.
 """
 
 from __future__ import annotations

@@ -175,7 +175,7 @@ def test_scenario_errors_name_the_fault_field():
     assert exc.value.field == "faults[0].edge_axis"
     ideal = {**base_data(), "plant": {**base_data()["plant"], "engine": "ideal"}}
     with pytest.raises(scn.ScenarioError, match="mujoco") as exc:
-        scn.from_dict({**ideal, "faults": [table("dead_motor"), table("impulse")]})
+        scn.from_dict({**ideal, "faults": [table("dead_motor"), table("friction_patch")]})
     assert exc.value.field == "faults[1].kind"
     assert scn.from_dict({**ideal, "faults": [table("payload_drop")]}).faults[0].kind == "payload_drop"
 

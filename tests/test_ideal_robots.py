@@ -208,6 +208,33 @@ def test_lambda_is_eq_18_of_the_true_model(ideal):
     assert plant.measure_flat(mb)[mo[M_LAM]] == pytest.approx(expected, rel=1e-9)
 
 
+def test_a_push_is_a_base_force_on_top_of_the_disturbance(ideal):
+    """``push_platform`` (the faults impulse and step_force) adds its force to the held base force: a step with
+    F held and a push P ends where a step with F + P held does, and removing the push restores F alone."""
+    _sc, setup = ideal
+    plant = setup.plant
+    tau = _start(setup, 5)
+    F, P = np.array([10.0, -4.0, 0.0]), np.array([-3.0, 7.0, 0.0])
+    start = plant.state()
+    ends = []
+    for held, push in ((F, P), (F + P, None), (F, None)):
+        plant.reset(start[0], _rates_of(plant, *start))
+        plant.push_platform(P)
+        plant.push_platform(push)
+        plant.actuate(tau, held)
+        assert plant.advance()
+        ends.append(np.concatenate(plant.state()))
+    assert np.allclose(ends[0], ends[1], rtol=0, atol=1e-12)
+    assert np.abs(ends[0] - ends[2]).max() > 1e-9  # the push moved it
+
+
+def _rates_of(plant, q, zd):
+    """Nominal rates (5 + n,) whose zeta' is ``zd`` (for ``reset``)."""
+    qd = np.zeros(plant.dims.nq)
+    qd[plant.dims.zeta_q] = zd
+    return qd
+
+
 def test_a_payload_step_changes_the_true_model(ideal):
     """A payload step of the scenario (``[[plant.payload_steps]]``) adds its mass to the true model the ideal world
     integrates (Pinocchio's total mass), at the tip."""
@@ -235,9 +262,9 @@ def test_a_short_ideal_run_of_each_robots_scenario_completes(path):
 
 @pytest.mark.parametrize("kind", sorted(k for k, c in faults.KINDS.items() if c.on_described_robots))
 def test_a_robots_ideal_world_takes_the_faults_the_2_link_ideal_world_takes(kind):
-    """A fault kind that acts through MuJoCo's contacts and geometry (``needs_mujoco``: impulse, friction patch,
-    surface step ...) is refused in the ideal world, naming ``faults[0].kind``, on a described robot as on the
-    2-link robot; every other (actuator, sensor faults, payload drop) is accepted."""
+    """A fault kind that acts through MuJoCo's contacts and geometry (``needs_mujoco``: friction patch, surface
+    step ...) is refused in the ideal world, naming ``faults[0].kind``, on a described robot as on the 2-link
+    robot; every other (actuator, sensor faults, impulse, step force, payload drop) is accepted."""
     path = next(iter(SCENARIOS.values()))
     data = tomllib.loads(open(path).read())
     cls = faults.KINDS[kind]

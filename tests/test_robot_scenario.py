@@ -84,7 +84,7 @@ def _tiago(**changes) -> dict:
         ({"dependent": "arm_9"}, "dependent"),
         ({"faults": [{"kind": "surface_gap", "start_s": 1.0, "end_s": 2.0, "edge_axis": "y", "edge_m": 1.5,
                       "width_m": 0.02}]}, "faults[0].kind"),
-        ({"plant": {"engine": "ideal"}}, "plant.engine"),
+        ({"plant": {"engine": "warp"}}, "plant.engine"),
         ({"plant": {"body_scales": {"arm_1_link": 0.9}}}, "plant.body_scales"),
         ({"plant": {"force_sensor": "knee"}}, "plant.force_sensor"),
         ({"settle_band": [0.02, 0.02, 0.02]}, "settle_band"),

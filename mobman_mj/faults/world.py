@@ -1,7 +1,8 @@
 """Plant faults: the world changes. Each acts through the MuJoCo plant's public methods (``plant.Plant``):
 ``push_platform`` (a force on the platform's centre of mass, on top of the scenario's disturbance),
 ``wheel_positions`` and ``set_wheel_friction`` (the wheels' grip), ``use_surface`` (the surface's geometry, built
-by ``geometry.py``), ``set_payload_mass``. Forces are in the world frame (x, y; N), positions in m."""
+by ``geometry.py``), ``set_payload_mass``; the ideal world's plant (``ideal.IdealPlant``) has ``push_platform`` and
+``set_payload_mass`` too. Forces are in the world frame (x, y; N), positions in m."""
 
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ class Impulse(PlantFault):
     kind = "impulse"
     example: ClassVar[dict[str, Any]] = {"impulse_ns": [5.0, 0.0], "duration_s": 0.02}
     summary = "a push on the platform (N s) over a short time"
+    needs_mujoco = False  # push_platform: the ideal world has it too
     duration_param = "duration_s"
     impulse_ns: tuple[float, float] = param(unit="N s", doc="world x, y", length=2, minimum=-1e4, maximum=1e4)
     duration_s: float = param(0.02, unit="s", doc="how long the push lasts", minimum=0.0, maximum=1.0, strict=True)
@@ -46,6 +48,7 @@ class StepForce(PlantFault):
     kind = "step_force"
     example: ClassVar[dict[str, Any]] = {"force_n": [20.0, 0.0]}
     summary = "a constant force on the platform"
+    needs_mujoco = False  # push_platform: the ideal world has it too
     force_n: tuple[float, float] = param(unit="N", doc="world x, y", length=2, minimum=-1e4, maximum=1e4)
 
     def begin(self, st: FaultState, plant: Any) -> None:
