@@ -421,18 +421,6 @@ class IdealPlant:
         self.scene.set_payload_mass(mass_kg)
         self._set_true_model(self._payload_step(self.true_model, mass_kg))
 
-    # --- the dynamics ------------------------------------------------------------------------------------------
-    def rates(self, q: np.ndarray, zd: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """(q' (5 + n,), zeta'' (1 + n,), lambda_h (N)) at (q, zeta') with the held torque and force (eqs. (6),
-        (14), (17), (18) on the true model): one RK4 stage, new arrays (for checks; overwrites the workspace)."""
-        red = self.reduction
-        red.evaluate(np.asarray(q, dtype=float), np.asarray(zd, dtype=float), check_manifold=False)
-        qd, zdd = np.zeros(self.dims.nq), np.zeros(self.dims.nz)
-        lam = _rates_kernel(red.out.w, red.ix, np.asarray(q, dtype=float), np.asarray(zd, dtype=float),
-                            self._tau_applied, self._has_force, self._force, self._r_com, qd, zdd)  # fmt: skip
-        self._fresh = False
-        return qd, zdd, lam
-
     def _update_outputs(self) -> None:
         """q' and Pinocchio's v at the current state (for the measurement and the energy), the tip position, and
         the scene posed for the drawing."""

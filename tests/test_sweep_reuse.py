@@ -66,8 +66,8 @@ def _plant_arrays(p: Plant) -> dict[str, bytes]:
 
 
 #: what Plant's public methods do to it: change what a run leaves behind (each exercised below) or only read
-CHANGES = {"set_state", "reset", "set_payload_mass", "push_platform", "set_wheel_friction", "use_surface", "apply",
-           "actuate", "step", "advance", "rewind"}  # fmt: skip
+CHANGES = {"set_state", "pose", "reset", "set_payload_mass", "push_platform", "set_wheel_friction", "use_surface",
+           "apply", "actuate", "step", "advance", "rewind"}  # fmt: skip
 READS = {"from_mjcf", "measure", "measure_flat", "normal_forces", "wheel_positions"}
 
 
@@ -94,6 +94,7 @@ def test_a_rewound_plant_is_the_built_plant_array_for_array(step_scenario):
     qd0 = np.zeros(7)
     tau = np.array([3.0, -2.0, 5.0, -1.0])
     b.set_state(q0, qd0, height_m=b.rest_height + 0.01)
+    b.pose(q0, qd0)
     b.reset(q0, qd0)
     for _ in range(50):
         b.actuate(tau, np.array([1.0, 2.0, 0.0]))
