@@ -280,3 +280,22 @@ def test_a_robots_ideal_world_takes_the_faults_the_2_link_ideal_world_takes(kind
             scn.from_dict(data, source=path)
     else:
         assert scn.from_dict(data, source=path).plant.engine == "ideal"
+
+
+def test_the_scene_is_posed_at_the_ideal_state(ideal):
+    """After each step the MuJoCo scene the recording draws (the rows' qpos) holds the ideal state: the platform's
+    x, y and heading, each actuated joint's angle (``scene.pose``)."""
+    _sc, setup = ideal
+    plant = setup.plant
+    tau = _start(setup, 6)
+    for _ in range(5):
+        plant.actuate(tau, NO_FORCE)
+        assert plant.advance()
+    q, _zd = plant.state()
+    m, qpos = plant.scene.model, plant.qpos
+    root = m.jnt_qposadr[m.body_jntadr[plant.scene.platform_body]]
+    assert qpos[root : root + 2] == pytest.approx(q[:2], abs=1e-15)
+    w, z = qpos[root + 3], qpos[root + 6]
+    assert 2.0 * math.atan2(z, w) == pytest.approx(q[2], abs=1e-14)
+    for i, name in enumerate(plant.joints):
+        assert qpos[m.jnt_qposadr[m.joint(name).id]] == q[3 + i], name
