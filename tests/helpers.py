@@ -132,3 +132,26 @@ def replay_law(taus: np.ndarray, dims):
             return self.tau
 
     return Replay()
+
+
+def ideal_two_link(timestep: float | None = None):
+    """The ideal plant of the 2-link surface scene with the exact model, and an exact nominal reduction:
+    ``(ideal.IdealPlant, reduction.Reduction)``; ``timestep`` (s): the scene's, else the model's."""
+    from mobman_mj.constraints import DriveGeometry, PlaneSurface
+    from mobman_mj.coordinates import JOINTS
+    from mobman_mj.dims import TWO_LINK
+    from mobman_mj.ideal import IdealPlant, mjcf_payload_step
+    from mobman_mj.plant import Plant
+    from mobman_mj.reduction import Reduction
+    from mobman_mj.robots import SEED_ROBOT, get
+    from mobman_mj.robots.pinocchio_model import build_nominal
+
+    scene = Plant.from_mjcf(SURFACE)
+    if timestep is not None:
+        scene.model.opt.timestep = timestep
+    geo, surf = DriveGeometry.from_model(scene.model), PlaneSurface.from_model(scene.model)
+    seed = get(SEED_ROBOT)
+    red = Reduction(build_nominal(seed, scene=SURFACE), geo, surf, dims=TWO_LINK, joints=JOINTS)
+    plant = IdealPlant(scene, build_nominal(seed, scene=SURFACE), geometry=geo, surface=surf, dims=red.dims,
+                       joints=red.joints, payload_step=mjcf_payload_step)  # fmt: skip
+    return plant, red
