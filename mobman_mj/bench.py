@@ -99,7 +99,7 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
     from mobman_mj import scenario as scn
     from mobman_mj.controllers.base import ControlInput
     from mobman_mj.loop import run
-    from mobman_mj.measurement import MEASUREMENT_SIZE
+    from mobman_mj.measurement import layout
     from mobman_mj.plant import Measurement
     from mobman_mj.runner import build
 
@@ -118,11 +118,12 @@ def pieces(steps: int, repeat: int, names: list[str]) -> tuple[list[Row], dict]:
     mujoco.mj_getState(m, d, state, spec)
     meas = Measurement()
     plant.measure(meas)
-    mb = np.zeros(MEASUREMENT_SIZE)
-    q, zd = meas.q.copy(), meas.qd[[1, 2, 5]].copy()
+    mb = np.zeros(layout(red.dims)[1])
+    zq = red.dims.zeta_q
+    q, zd = meas.q.copy(), meas.qd[zq].copy()
     inp = ControlInput()
     inp.t = d.time
-    inp.zeta[:] = q[[1, 2, 5]]
+    inp.zeta[:] = q[zq]
     inp.zeta_dot[:] = zd
     inp.lambda_h = meas.lambda_h
     inp.lambda_ref = ref.evaluate(d.time, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot)

@@ -13,9 +13,7 @@ Fields, in order (``measurement_fields``; nq = 5 + n nominal coordinates, ``dims
     lambda_sensed        the force the robot's sensor reads (N): ``lambda_h`` itself for a contact sensor, the
                          wrist force/torque sensor's reading along the surface normal for a wrist sensor
 
-``layout`` gives each field's offset for a given robot; ``Measurement`` is the same numbers as named arrays. The
-``MF_*`` constants are the seed's 2-link robot's (``dims.TWO_LINK``), for the ideal plant's compiled kernels that
-only serve it.
+``layout`` gives each field's offset for a given robot; ``Measurement`` is the same numbers as named arrays.
 """
 
 from __future__ import annotations
@@ -25,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.dims import Dims
 from mobman_mj.layout import offsets
 
 
@@ -97,5 +95,3 @@ def offset_table(dims: Dims) -> np.ndarray:
 #: indices into ``offset_table``
 M_Q, M_QD, M_WN, M_CP, M_TILT, M_SLIP, M_LAM, M_INC, M_LSENS = range(len(MEASUREMENT_NAMES))
 
-_TWO, MEASUREMENT_SIZE = layout(TWO_LINK)
-MF_Q, MF_QD, MF_WN, MF_CP, MF_TILT, MF_SLIP, MF_LAM, MF_INC, MF_LSENS = (_TWO[n] for n in MEASUREMENT_NAMES)

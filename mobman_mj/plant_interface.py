@@ -3,7 +3,7 @@
 The loop never touches a plant's private fields; per step it calls, in order::
 
     plant.time                       # s
-    plant.measure_flat(mb)           # the true measurement into mb (MEASUREMENT_SIZE,), layout measurement.MF_*
+    plant.measure_flat(mb)           # the true measurement into mb, laid out by measurement.layout(dims)
     plant.actuate(tau, force_world)  # torques (4,) N m clipped to the actuators' ranges; a world force (3,) N on
                                      # the platform, or (0,) for none; returns whether a torque was clipped
     plant.tau_applied                # (4,) N m, the clipped torques of this step

@@ -30,11 +30,10 @@ import numpy as np
 
 from mobman_mj import resources
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.coordinates import JOINTS
-from mobman_mj.dims import TWO_LINK
+from mobman_mj.dims import mjcf_dims
 from mobman_mj.errors import MobmanError
 from mobman_mj.nominal import NominalModel
-from mobman_mj.plant import Measurement, Plant
+from mobman_mj.plant import Measurement, Plant, seed_description
 from mobman_mj.reduction import Reduction, manifold_rates, predicted_lambda, predicted_zeta_ddot
 
 Row = tuple[str, float, float, bool]
@@ -271,8 +270,9 @@ def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None
     """
     plant = Plant.from_mjcf(scene_path)
     nominal = nominal or NominalModel.from_mjcf(scene_path)
+    seed = seed_description()
     red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
-        dims=TWO_LINK, joints=JOINTS)
+        dims=mjcf_dims(seed), joints=seed.actuated_joints)
     try:
         q0 = contact_state(red)
     except MobmanError as exc:

@@ -155,3 +155,15 @@ def ideal_two_link(timestep: float | None = None):
     plant = IdealPlant(scene, build_nominal(seed, scene=SURFACE), geometry=geo, surface=surf, dims=red.dims,
                        joints=red.joints, payload_step=mjcf_payload_step)  # fmt: skip
     return plant, red
+
+
+def _two_link_measurement():
+    from mobman_mj.dims import TWO_LINK
+    from mobman_mj.measurement import MEASUREMENT_NAMES, layout
+
+    off, size = layout(TWO_LINK)
+    return (size, *(off[n] for n in MEASUREMENT_NAMES))
+
+
+#: the seed's 2-link robot's flat measurement: its size and each field's offset (``measurement.layout``)
+MEASUREMENT_SIZE, MF_Q, MF_QD, MF_WN, MF_CP, MF_TILT, MF_SLIP, MF_LAM, MF_INC, MF_LSENS = _two_link_measurement()

@@ -160,7 +160,7 @@ def test_E7_the_initial_state():
     q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
     assert abs(red.constraint(q0)[0]) <= 1.1e-7  # on the surface, 0.1 um preload
     plant.reset(q0, np.zeros(7))
-    from mobman_mj.measurement import MEASUREMENT_SIZE, MF_LAM
+    from helpers import MEASUREMENT_SIZE, MF_LAM
 
     assert plant.measure_flat(np.zeros(MEASUREMENT_SIZE))[MF_LAM] == 0.0
 

@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import ideal_two_link, shipped_group, shipped_run
+from helpers import MEASUREMENT_SIZE, MF_LAM, MF_Q, MF_QD, ideal_two_link, shipped_group, shipped_run
 
 from mobman_mj import controllers
 from mobman_mj import scenario as scn
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.loop import initial_state, run
-from mobman_mj.measurement import MEASUREMENT_SIZE, MF_LAM, MF_Q, MF_QD
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import Reduction, manifold_rates
 from mobman_mj.reference import SEED

@@ -7,12 +7,24 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from helpers import SURFACE, WALL, random_robot_states
+from helpers import (
+    MEASUREMENT_SIZE,
+    MF_CP,
+    MF_INC,
+    MF_LAM,
+    MF_Q,
+    MF_QD,
+    MF_SLIP,
+    MF_TILT,
+    MF_WN,
+    SURFACE,
+    WALL,
+    random_robot_states,
+)
 
 from mobman_mj.coordinates import mj_to_coords, tilt_from_quat
 from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import InvalidParameterError, UnknownNameError
-from mobman_mj.measurement import MEASUREMENT_SIZE, MF_CP, MF_INC, MF_LAM, MF_Q, MF_QD, MF_SLIP, MF_TILT, MF_WN
 from mobman_mj.mjcf import compile_spec
 from mobman_mj.plant import (
     FLOOR_CONTACTS,
