@@ -316,7 +316,7 @@ def test_compiling_during_a_run_is_timed_apart_from_it():
     ``Trajectory.compile_s``, part of the wall time; a second run, with it compiled, counts none."""
     import numba
 
-    from controllers.pd import PD
+    from mobman_mj.controllers.pd import PD
 
     @numba.njit  # a new function: no cache holds it
     def doubled(tau):
