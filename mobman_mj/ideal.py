@@ -260,7 +260,8 @@ class IdealPlant:
     ``[plant]`` variation's); geometry, surface: the drive and the constraint's plane; dims, joints: the robot's
     sizes and its actuated joints (wheel_R, wheel_L, the arm's) as the nominal reduction has them;
     payload_step: ``(true_model, mass_kg) -> true_model`` with the payload's new mass, for payload steps
-    (``mjcf_payload_step``, ``robot_payload_step``), or None where the robot carries no payload.
+    (``mjcf_payload_step``; ``runner.true_payload_step`` gives a scenario's), or None where the robot carries no
+    payload.
     """
 
     engine = "ideal"
@@ -455,39 +456,4 @@ class IdealPlant:
         return self._q.copy(), self._zd.copy()
 
 
-# --- described robots (robots/) ---------------------------------------------------------------------------------
-
-
-def robot_true_model(desc: Any, *, urdf: Any, scale: float, payload_kg: float | None) -> Any:
-    """A described robot's true model for the ideal world (``nominal.NominalModel``): its URDF's
-    Pinocchio model with every inertia times ``scale`` (``[plant] scale``, as the MuJoCo plant scales its bodies)
-    and a payload of ``payload_kg`` (kg) at the tip (``robots.setup.add_payload``; None: none), not scaled."""
-    from mobman_mj.robots.pinocchio_model import build_nominal
-    from mobman_mj.robots.setup import add_payload, scale_inertias
-    from mobman_mj.variation import Payload
-
-    true = build_nominal(desc, urdf=urdf)
-    scale_inertias(true.model, scale)
-    if payload_kg is not None:
-        add_payload(true, payload_kg, Payload().radius_m)
-    return true
-
-
-def robot_ideal_plant(setup: Any, desc: Any, *, scale: float, payload_kg: float | None) -> IdealPlant:
-    """The ideal plant of the URDF robot ``desc``'s ``robots.setup.RobotSetup``: its MuJoCo plant as the scene, the true
-    model of ``robot_true_model`` (the plant's ``scale`` and ``payload_kg``; payload steps rebuild it with the new
-    mass), reduced as the nominal model is (the same sizes, joints, drive and table)."""
-    from mobman_mj.robots.urdf import load_urdf
-
-    red = setup.reduction
-    urdf = load_urdf(desc)
-
-    def payload_step(_true_model: Any, mass_kg: float) -> Any:
-        return robot_true_model(desc, urdf=urdf, scale=scale, payload_kg=mass_kg)
-
-    true = robot_true_model(desc, urdf=urdf, scale=scale, payload_kg=payload_kg)
-    return IdealPlant(setup.plant, true, geometry=red.geometry, surface=red.surface, dims=red.dims, joints=red.joints,
-                      payload_step=None if payload_kg is None else payload_step)  # fmt: skip
-
-
-__all__ = ["ENGINES", "PLANT_GUARDS", "IdealPlant", "mjcf_payload_step", "robot_ideal_plant", "robot_true_model"]
+__all__ = ["ENGINES", "PLANT_GUARDS", "IdealPlant", "mjcf_payload_step"]

@@ -317,6 +317,12 @@ class Trajectory:
         self.status, self.reason = status, reason
 
 
+def seed_arm(theta1: float) -> tuple[float, float]:
+    """The seed's robot's arm (2,) rad at the start, from its first joint ``theta1``: theta_2 (the dependent
+    coordinate) at -0.5 rad, only Newton's start (``initial_state`` solves it onto the surface)."""
+    return (theta1, -0.5)
+
+
 def initial_state(
     reduction: Reduction,
     *,
@@ -330,7 +336,7 @@ def initial_state(
     """Nominal coordinates (5 + n,) with the wheels at 0 and the dependent coordinate on the constraint (note E7).
 
     arm: the arm's n joint values (rad); the dependent coordinate's is only Newton's start. theta1: the seed's
-    robot's shorthand, ``arm = (theta1, -0.5)``.
+    robot's shorthand, ``arm = seed_arm(theta1)``.
     preload_m: the tip starts this far (m) into the surface, so that the contact exists at
     t = 0 (with a force of nearly zero, lambda_h(0) = 0 as in E7) instead of a hair away.
     """
@@ -338,7 +344,7 @@ def initial_state(
     if (theta1 is None) == (arm is None):
         raise InvalidParameterError("initial", (theta1, arm), "give the arm's joints, or theta1 for the 2-link robot")
     if arm is None:
-        arm = (theta1, -0.5)
+        arm = seed_arm(theta1)
     arm = np.asarray(arm, dtype=float)
     if arm.shape != (dims.n_arm,) or not np.isfinite(arm).all():
         raise InvalidParameterError("initial.arm", arm.tolist(), f"must be {dims.n_arm} finite joint values (rad)")

@@ -37,7 +37,7 @@ from mobman_mj import __version__, controllers, faults, limits, provenance
 from mobman_mj import scenario as scn
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.errors import InvalidParameterError, MobmanError, UnknownNameError, UserLawError
-from mobman_mj.ideal import IdealPlant, mjcf_payload_step, robot_ideal_plant
+from mobman_mj.ideal import IdealPlant, mjcf_payload_step
 from mobman_mj.loop import Trajectory, initial_state, run
 from mobman_mj.metrics import SCHEMA_VERSION, MetricsSink, finalize, units_note, validate, zeta_names_of
 from mobman_mj.nominal import NominalModel
@@ -123,11 +123,16 @@ class Models:
 
 
 def compile_plant(scenario: Scenario) -> tuple[Plant, DriveGeometry, PlaneSurface]:
-    """The MuJoCo plant of ``scenario``'s robot written in MJCF (its scene, ``[plant]`` variation, tip friction, the
-    plant faults' scene geometry, the timestep), its drive geometry (its description's) and the surface read from
-    the scene."""
-    path, src = scenario.scene_path, scenario.source
+    """The MuJoCo plant of ``scenario``'s robot, its drive geometry (its description's) and the surface its tip
+    presses. A robot written in MJCF: its scene with the ``[plant]`` variation, the tip friction, the plant faults'
+    scene geometry and the timestep, the surface read from the scene. A robot read from a URDF
+    (``robots.setup.build_plant``): its model with every body's inertia times ``[plant] scale``, the force sensor
+    ``[plant] force_sensor``, the timestep, a payload body at the tip where the run carries one
+    (``urdf_payload_kg``), and its description's table."""
     desc = scn.scenario_description(scenario)
+    if not desc.is_mjcf:
+        return _compile_urdf_plant(scenario, desc)
+    path, src = scenario.scene_path, scenario.source
     with _naming("plant", src):
         scene = Plant.from_mjcf(
             path, variation=scenario.plant.build(), tip_friction=scenario.plant.tip_friction,
@@ -140,16 +145,75 @@ def compile_plant(scenario: Scenario) -> tuple[Plant, DriveGeometry, PlaneSurfac
     return scene, drive_geometry(desc), surface
 
 
+def urdf_payload_kg(scenario: Scenario) -> float | None:
+    """The payload (kg) at the tip of a robot read from a URDF at the start of a run of ``scenario`` (``[plant]
+    payload_kg``), or None where the run never carries one (no payload, payload steps or ``payload_drop``): then
+    its plant and its true model have no payload body."""
+    carries = scenario.plant.payload_kg > 0 or bool(scenario.plant.payload_steps) or any(
+        f.kind == "payload_drop" for f in scenario.faults)  # fmt: skip
+    return scenario.plant.payload_kg if carries else None
+
+
+def _compile_urdf_plant(scenario: Scenario, desc: Any) -> tuple[Plant, DriveGeometry, PlaneSurface]:
+    """``compile_plant`` of a robot read from a URDF (``desc``)."""
+    from mobman_mj.robots.setup import build_plant, table_plane
+    from mobman_mj.variation import Payload
+
+    payload_kg = urdf_payload_kg(scenario)
+    with _naming("robot", scenario.source):
+        scene = build_plant(desc, force_sensor=scenario.plant.force_sensor, inertia_scale=scenario.plant.scale,
+                            timestep_s=scenario.timestep_s or None,
+                            payload=None if payload_kg is None else (payload_kg, Payload().radius_m))  # fmt: skip
+    return scene, drive_geometry(desc), table_plane(desc)
+
+
 def compile_model(scenario: Scenario, part: str) -> NominalModel:
-    """The Pinocchio model of ``scenario``'s scene (``nominal.build_nominal``) with the variation of ``part``:
-    "nominal" (the controller's model, with its error) or "plant" (the true robot, for the ideal engine)."""
-    spec = {"nominal": scenario.nominal, "plant": scenario.plant}[part]
+    """The Pinocchio model (``robots.pinocchio_model.build_nominal``) of ``scenario``'s robot with the variation of
+    ``part``: "nominal" (the controller's model, with its error) or "plant" (the true robot, for the ideal engine).
+    A robot written in MJCF: its scene's model with the part's inertial variation. A robot read from a URDF
+    (``robots.setup.robot_model``): every inertia times the part's ``scale``, and a payload at the tip: the
+    nominal model's ``[nominal] payload_kg`` where it is above 0, the true model's where the run carries one
+    (``urdf_payload_kg``)."""
+    if part not in ("nominal", "plant"):
+        raise InvalidParameterError("part", part, "must be 'nominal' or 'plant'")
+    spec = scenario.nominal if part == "nominal" else scenario.plant
+    desc = scn.scenario_description(scenario)
+    if not desc.is_mjcf:
+        from mobman_mj.robots.setup import robot_model
+
+        if part == "nominal":
+            payload_kg = scenario.nominal.payload_kg if scenario.nominal.payload_kg > 0 else None
+        else:
+            payload_kg = urdf_payload_kg(scenario)
+        with _naming("robot", scenario.source):
+            return robot_model(desc, scale=spec.scale, payload_kg=payload_kg)
     with _naming(part, scenario.source):
-        return build_nominal(scn.scenario_description(scenario), scene=scenario.scene_path, variation=spec.build())
+        return build_nominal(desc, scene=scenario.scene_path, variation=spec.build())
+
+
+def true_payload_step(scenario: Scenario) -> Callable[[NominalModel, float], NominalModel] | None:
+    """How the ideal engine's true model of ``scenario``'s robot takes a payload step, ``(true_model, mass_kg) ->
+    true_model`` (``ideal.IdealPlant``'s ``payload_step``): a robot written in MJCF rebuilds it from its scene
+    with the new payload (``ideal.mjcf_payload_step``); a robot read from a URDF as ``compile_model`` builds it
+    with the new mass at the tip, or None where the run carries no payload (``urdf_payload_kg``)."""
+    if scn.written_in_mjcf(scenario):
+        return mjcf_payload_step
+    if urdf_payload_kg(scenario) is None:
+        return None
+    from mobman_mj.robots.setup import robot_model
+    from mobman_mj.robots.urdf import load_urdf
+
+    desc, scale = scn.scenario_robot(scenario), scenario.plant.scale
+    urdf = load_urdf(desc)
+
+    def payload_step(_true_model: NominalModel, mass_kg: float) -> NominalModel:
+        return robot_model(desc, urdf=urdf, scale=scale, payload_kg=mass_kg)
+
+    return payload_step
 
 
 def compile_models(scenario: Scenario, *, engine: str | None = None) -> Models:
-    """``Models`` of ``scenario`` in ``engine`` (default: the scenario's ``[plant] engine``)."""
+    """``Models`` of ``scenario`` in ``engine`` (default: the scenario's ``[plant] engine``), for any robot."""
     engine = scenario.plant.engine if engine is None else engine
     if engine not in ENGINES:
         raise UnknownNameError("plant", engine, ENGINES)
@@ -160,7 +224,10 @@ def compile_models(scenario: Scenario, *, engine: str | None = None) -> Models:
 
 def build(scenario: Scenario, *, engine: str | None = None, models: Models | None = None) -> Setup:
     """The plant (true robot) in ``engine`` (default: the scenario's ``[plant] engine``), the nominal reduction
-    (with the model error) and the initial state.
+    (with the model error) and the initial state, the same way for every robot: the reduction of the nominal
+    model with the scenario's sizes (``scenario.scenario_dims``) and joints, MuJoCo's plant or the ideal world on
+    the true model (``ideal.IdealPlant``), the start from ``[initial]`` (``scenario.start_arm``), the payload
+    steps on the payload's body (``scenario.payload_body``).
 
     ``models``: compiled already (``compile_models`` of a scenario with the same build inputs, as
     ``sweep.reuse.BuildCache`` keeps them), rewound here and used instead of compiling anew; their engine must
@@ -168,11 +235,6 @@ def build(scenario: Scenario, *, engine: str | None = None, models: Models | Non
     engine = scenario.plant.engine if engine is None else engine
     if engine not in ENGINES:
         raise UnknownNameError("plant", engine, ENGINES)
-    if not scn.written_in_mjcf(scenario):
-        if models is not None:
-            raise InvalidParameterError("models", models.engine, f"are a scene's; {scenario.robot} (a URDF robot) is "
-                                        "built afresh (robots.setup)")  # fmt: skip
-        return _build_robot(scenario, engine)
     if models is None:
         models = compile_models(scenario, engine=engine)
     elif models.engine != engine:
@@ -187,14 +249,17 @@ def build(scenario: Scenario, *, engine: str | None = None, models: Models | Non
     with _naming("scene", src):
         red = Reduction(models.nominal, geometry, surface, dims=scn.scenario_dims(scenario),
                         joints=desc.actuated_joints)  # fmt: skip
+    if models.scene.n_floor != red.dims.n_floor:
+        raise InvalidParameterError("dims.n_floor", red.dims.n_floor,
+                                    f"the robot has {models.scene.n_floor} floor contacts")  # fmt: skip
     if models.true_model is not None:
         with _naming("plant", src):
             plant = IdealPlant(models.scene, models.true_model, geometry=geometry, surface=surface, dims=red.dims,
-                               joints=red.joints, payload_step=mjcf_payload_step)  # fmt: skip
+                               joints=red.joints, payload_step=true_payload_step(scenario))  # fmt: skip
     ini = scenario.initial
     with _naming("initial", src):
-        q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, theta1=ini.theta1)
-    return Setup(plant, red, q0, _payload_events(scenario, plant, scenario.plant.build().payload.body))
+        q0 = initial_state(red, x=ini.x, y=ini.y, theta=ini.theta, arm=scn.start_arm(scenario))
+    return Setup(plant, red, q0, _payload_events(scenario, plant, scn.payload_body(scenario)))
 
 
 def _payload_events(scenario: Scenario, plant: PlantInterface, where: str):
@@ -213,32 +278,6 @@ def _payload_events(scenario: Scenario, plant: PlantInterface, where: str):
         return None
 
     return events_at
-
-
-def _build_robot(scenario: Scenario, engine: str) -> Setup:
-    """``build`` for a described robot (``robots.setup.build_robot``): MuJoCo's plant, or the ideal world on the
-    true Pinocchio model (``ideal.robot_ideal_plant``); a payload at the tip where the scenario has one, steps of
-    it, or a fault that drops it."""
-    from mobman_mj.robots.setup import build_robot
-    from mobman_mj.scenario import scenario_robot
-
-    src = scenario.source
-    ini = scenario.initial
-    carries = scenario.plant.payload_kg > 0 or bool(scenario.plant.payload_steps) or any(
-        f.kind == "payload_drop" for f in scenario.faults)  # fmt: skip
-    with _naming("robot", src):
-        s = build_robot(
-            scenario_robot(scenario), x=ini.x, y=ini.y, theta=ini.theta, arm=ini.arm or None,
-            dependent=scenario.dependent or None, nominal_scale=scenario.nominal.scale,
-            plant_scale=scenario.plant.scale, force_sensor=scenario.plant.force_sensor,
-            timestep_s=scenario.timestep_s or None, nominal_payload_kg=scenario.nominal.payload_kg,
-            plant_payload_kg=scenario.plant.payload_kg if carries else None,
-        )  # fmt: skip
-        plant: PlantInterface = s.plant
-        if engine == "ideal":
-            plant = robot_ideal_plant(s, scenario_robot(scenario), scale=scenario.plant.scale,
-                                      payload_kg=scenario.plant.payload_kg if carries else None)  # fmt: skip
-    return Setup(plant, s.reduction, s.q0, _payload_events(scenario, plant, scenario_robot(scenario).tool_body))
 
 
 def with_engine(scenario: Scenario, engine: str) -> Scenario:

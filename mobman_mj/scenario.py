@@ -80,7 +80,7 @@ from mobman_mj.dims import Dims, mjcf_dims
 from mobman_mj.errors import MobmanError, ScenarioError, UnknownNameError, UserLawError, short_repr
 from mobman_mj.hardware import ActuatorsSpec, EncoderSpec, ForceSensorSpec, Hardware, MotorSpec
 from mobman_mj.hardware.config import motor_tables
-from mobman_mj.loop import Disturbance
+from mobman_mj.loop import Disturbance, seed_arm
 from mobman_mj.plant_interface import ENGINES
 from mobman_mj.reference import Reference
 from mobman_mj.sensors import SensorModel
@@ -523,6 +523,23 @@ def written_in_mjcf(sc: Scenario) -> bool:
     scene (``scene``), its arm starts at ``initial.theta1`` or ``initial.arm``; else it is read from a URDF (its
     table comes with its description)."""
     return not sc.robot or scenario_robot(sc).is_mjcf
+
+
+def start_arm(sc: Scenario) -> tuple[float, ...]:
+    """The arm's n joint values (rad) a run of the scenario starts from, the dependent one only Newton's start
+    (``loop.initial_state`` solves it onto the surface): ``initial.arm`` of a robot read from a URDF (left out: its
+    description's ``press_configuration``); ``loop.seed_arm(initial.theta1)`` for a robot written in MJCF."""
+    ini = sc.initial
+    if written_in_mjcf(sc):
+        return seed_arm(ini.theta1)
+    return tuple(ini.arm or scenario_robot(sc).press_configuration)
+
+
+def payload_body(sc: Scenario) -> str:
+    """The body the plant's payload is on, as the run's payload events name it: the ``[plant]`` variation's
+    payload body (a robot written in MJCF), or the description's ``tool_body`` (a robot read from a URDF: the
+    payload sits at its tip)."""
+    return sc.plant.build().payload.body if written_in_mjcf(sc) else scenario_robot(sc).tool_body
 
 
 def scenario_robot(sc: Scenario):

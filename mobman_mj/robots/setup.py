@@ -4,7 +4,9 @@
 coordinate: the arm joint with the largest ``|dh/dq|`` at the start (the one the constraint is best solved for;
 eq. (14) needs ``J^1_dep != 0``), unless one is declared. ``build_robot`` gives what ``runner.build`` gives for the
 2-link scenes: the MuJoCo plant (``plant.Plant``, built by ``build_plant`` from the URDF), the reduction of the
-Pinocchio nominal model (with its inertial error) and the initial state on the table.
+Pinocchio nominal model (``robot_model``: with its inertial error) and the initial state on the table, for a
+description without a scenario (``robots.checks``, ``robots.bench``). A scenario's run is built by
+``runner.build`` from the same parts (``runner.compile_plant``, ``runner.compile_model``), for every robot.
 """
 
 from __future__ import annotations
@@ -73,6 +75,20 @@ def scale_inertias(model: pin.Model, factor: float) -> None:
     for j in range(1, model.njoints):
         J = model.inertias[j]
         model.inertias[j] = pin.Inertia(factor * J.mass, J.lever.copy(), factor * J.inertia)
+
+
+def robot_model(
+    desc: RobotDescription, *, urdf: RobotURDF | None = None, scale: float = 1.0, payload_kg: float | None = None
+) -> NominalModel:
+    """A Pinocchio model of the URDF robot ``desc`` (``pinocchio_model.build_nominal``) with every joint inertia
+    times ``scale`` (``scale_inertias``: the nominal model's error, or ``[plant] scale`` for the ideal engine's
+    true robot, as the MuJoCo plant scales its bodies) and a payload of ``payload_kg`` (kg) at the tip
+    (``add_payload``, a sphere of ``variation.Payload``'s radius, not scaled; None: no payload body)."""
+    model = build_nominal(desc, urdf=urdf)
+    scale_inertias(model.model, scale)
+    if payload_kg is not None:
+        add_payload(model, payload_kg, Payload().radius_m)
+    return model
 
 
 def constraint_levers(nominal: NominalModel, desc: RobotDescription, arm: Sequence[float]) -> np.ndarray:
@@ -188,12 +204,10 @@ def build_robot(
     arm = desc.press_configuration if arm is None else tuple(arm)
     if len(arm) != len(desc.arm_joints):
         raise InvalidParameterError("initial.arm", list(arm), f"needs one value per arm joint ({len(desc.arm_joints)})")
-    nominal = build_nominal(desc, urdf=urdf)
-    dims = robot_dims(desc, nominal, arm=arm, dependent=dependent)
-    scale_inertias(nominal.model, nominal_scale)
+    nominal = robot_model(desc, urdf=urdf, scale=nominal_scale,
+                          payload_kg=nominal_payload_kg if nominal_payload_kg > 0 else None)  # fmt: skip
+    dims = robot_dims(desc, nominal, arm=arm, dependent=dependent)  # (the levers are kinematic: the scale is moot)
     radius = Payload().radius_m
-    if nominal_payload_kg > 0:
-        add_payload(nominal, nominal_payload_kg, radius)
     red = Reduction(nominal, drive_geometry(desc), table_plane(desc), dims=dims, joints=desc.actuated_joints)
     q0 = initial_state(red, x=x, y=y, theta=theta, arm=arm)
     plant = build_plant(desc, urdf=urdf, force_sensor=force_sensor, inertia_scale=plant_scale, timestep_s=timestep_s,
