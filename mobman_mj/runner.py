@@ -181,14 +181,22 @@ def compile_model(scenario: Scenario, part: str) -> NominalModel:
     if not desc.is_mjcf:
         from mobman_mj.robots.setup import robot_model
 
-        if part == "nominal":
-            payload_kg = scenario.nominal.payload_kg if scenario.nominal.payload_kg > 0 else None
-        else:
-            payload_kg = urdf_payload_kg(scenario)
+        scale, payload_kg = urdf_model_inputs(scenario, part)
         with _naming("robot", scenario.source):
-            return robot_model(desc, scale=spec.scale, payload_kg=payload_kg)
+            return robot_model(desc, scale=scale, payload_kg=payload_kg)
     with _naming(part, scenario.source):
         return build_nominal(desc, scene=scenario.scene_path, variation=spec.build())
+
+
+def urdf_model_inputs(scenario: Scenario, part: str) -> tuple[float, float | None]:
+    """What ``compile_model(scenario, part)`` builds a URDF robot's model from: (the inertias' scale, the payload
+    at the tip in kg or None for no payload body); "nominal": ``[nominal] scale`` and ``payload_kg`` where above 0;
+    "plant": ``[plant] scale`` and ``urdf_payload_kg``."""
+    if part == "nominal":
+        return scenario.nominal.scale, scenario.nominal.payload_kg if scenario.nominal.payload_kg > 0 else None
+    if part == "plant":
+        return scenario.plant.scale, urdf_payload_kg(scenario)
+    raise InvalidParameterError("part", part, "must be 'nominal' or 'plant'")
 
 
 def true_payload_step(scenario: Scenario) -> Callable[[NominalModel, float], NominalModel] | None:

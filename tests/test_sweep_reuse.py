@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import inspect
 import shutil
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -45,7 +46,8 @@ def _arrays(obj, model=None) -> dict[str, bytes]:
         adr, nnz = getattr(obj, stem + "rowadr", None), getattr(obj, stem + "rownnz", None)
         if isinstance(adr, np.ndarray) and isinstance(nnz, np.ndarray):
             col = getattr(obj, name)
-            out[name] = b"".join(col[a : a + n].tobytes() for a, n in zip(adr.ravel(), nnz.ravel(), strict=True))
+            pairs = zip(adr.ravel().tolist(), nnz.ravel().tolist(), strict=True)  # (Python ints: no overflow)
+            out[name] = b"".join(col[a : a + n].tobytes() for a, n in pairs)
     if model is not None and not mujoco.mj_isSparse(model):
         for name in SPARSE_J:
             out.pop(name, None)
@@ -85,15 +87,58 @@ def step_scenario() -> scn.Scenario:
     return overrides.apply_to(sc, {"plant.payload_kg": 0.5})
 
 
-def test_a_rewound_plant_is_the_built_plant_array_for_array(step_scenario):
+def _urdf_scenarios() -> dict[str, scn.Scenario | str]:
+    """A scenario of every registered robot read from a URDF (the first shipped scenario naming it) and of the
+    example robot (examples/rover), by robot; a registered robot without one maps to the reason."""
+    import tomllib
+
+    from mobman_mj import robots
+
+    shipped = {n: tomllib.loads(p.read_text()).get("robot", "") for n, p in scn.shipped().items()}
+    out: dict[str, scn.Scenario | str] = {}
+    for name in robots.registered():
+        if robots.written_in_mjcf(name):
+            continue
+        names = [n for n, r in shipped.items() if r == name]
+        out[name] = scn.resolve(names[0]) if names else f"no shipped scenario names robot {name}"
+    out["rover"] = scn.resolve(ROVER)
+    return out
+
+
+ROVER = str(Path(__file__).parents[1] / "examples" / "rover" / "rover_press.toml")
+
+
+@pytest.fixture(scope="module")
+def urdf_scenarios() -> dict[str, scn.Scenario | str]:
+    return _urdf_scenarios()
+
+
+def _urdf_scenario(urdf_scenarios, robot: str) -> scn.Scenario:
+    sc = urdf_scenarios[robot]
+    assert not isinstance(sc, str), sc
+    return sc
+
+
+def _payload_scenario(which: str, urdf_scenarios) -> scn.Scenario:
+    """The rewind test's scenario: the scene's (``step_scenario``) or a URDF robot's with a payload at its tip."""
+    if which == "fault_step":
+        return overrides.apply_to(scn.resolve("fault_step"), {"plant.payload_kg": 0.5})
+    return overrides.apply_to(_urdf_scenario(urdf_scenarios, which), {"plant.payload_kg": 0.5})
+
+
+@pytest.mark.parametrize("which", ["fault_step", "rover"])
+def test_a_rewound_plant_is_the_built_plant_array_for_array(which, urdf_scenarios):
     """After every method that changes a plant, ``rewind`` gives the model, the data (from the run's initial
-    state on, over 200 steps) and the plant's own arrays of a plant built afresh, to the bit."""
-    sc = step_scenario
+    state on, over 200 steps) and the plant's own arrays of a plant built afresh, to the bit: a scene's plant with
+    surface tiles and a payload, and a URDF robot's with a payload body at its tip."""
+    sc = _payload_scenario(which, urdf_scenarios)
     fresh, used = runner.compile_models(sc), runner.compile_models(sc)
     a, b = fresh.scene, used.scene
-    q0 = runner.build(sc, models=fresh).q0
-    qd0 = np.zeros(7)
-    tau = np.array([3.0, -2.0, 5.0, -1.0])
+    setup = runner.build(sc, models=fresh)
+    q0, ntau = setup.q0, setup.reduction.dims.ntau
+    qd0 = np.zeros(q0.shape[0])
+    tau = np.array([3.0, -2.0, 5.0, -1.0, 2.0, -3.0, 1.0, 0.5, -0.5, 1.5][:ntau])
+    assert tau.shape == (ntau,)
     b.pose(q0, qd0)
     b.set_state(q0, qd0, height_m=b.rest_height + 0.01)
     b.reset(q0, qd0)
@@ -105,7 +150,8 @@ def test_a_rewound_plant_is_the_built_plant_array_for_array(step_scenario):
     b.set_payload_mass(3.0)
     b.set_wheel_friction(0, 0.1)
     b.set_wheel_friction(1, 0.2)
-    b.use_surface(next(iter(b.surface_parts)))
+    if b.surface_parts:  # (a URDF robot's table has no tiles)
+        b.use_surface(next(iter(b.surface_parts)))
     b.push_platform(np.array([4.0, 0.0, 0.0]))
     assert _differing(_arrays(a.model), _arrays(b.model))  # (the changes show)
     b.rewind()
@@ -184,6 +230,80 @@ def test_reused_runs_give_the_bits_of_fresh_runs():
     st = cache.stats
     assert (st["plant_misses"], st["plant_hits"]) == (len(plants), len(runs) - len(plants))
     assert (st["model_misses"], st["model_hits"]) == (len(models), n_models - len(models))
+
+
+def _urdf_sequence(sc: scn.Scenario) -> list[scn.Scenario]:
+    """Runs of a URDF robot's scenario interleaved, each a key an earlier run left changed: a payload with steps
+    and a nominal payload, a payload dropped (a fault) and the same payload carried, the ideal engine with and
+    without a payload step, another plant scale."""
+    pay = {"plant.payload_kg": 0.5}
+    payload = overrides.apply_to(sc, {**pay, "nominal.payload_kg": 0.3,
+                                      "plant.payload_steps": [{"time_s": 0.1, "mass_kg": 1.0}]})  # fmt: skip
+    drop = overrides.apply_to(sc, {**pay, "faults": [{"kind": "payload_drop", "start_s": 0.1}]})
+    carried = overrides.apply_to(sc, pay)
+    ideal = overrides.apply_to(sc, {"plant.engine": "ideal"})
+    ideal_step = overrides.apply_to(ideal, {"plant.payload_steps": [{"time_s": 0.1, "mass_kg": 1.0}]})
+    heavier = overrides.apply_to(sc, {"plant.scale": 1.1})
+    return [sc, payload, sc, drop, carried, drop, ideal, ideal_step, ideal, ideal_step, heavier, payload, sc]
+
+
+@pytest.mark.parametrize("robot", sorted(_urdf_scenarios()))
+def test_a_urdf_robots_reused_runs_give_the_bits_of_fresh_runs(robot, urdf_scenarios):
+    """A URDF robot's compiled plant and models, reused by a sweep's cache across runs of its scenario (payload
+    steps, a payload drop, the ideal engine), give each run the metrics and every row of the same run built
+    afresh; the cache was hit for every key it had seen."""
+    base = _urdf_scenario(urdf_scenarios, robot)
+    runs = _urdf_sequence(base)
+    cache = reuse.BuildCache(size=16)
+    law = base.controllers[0]
+    kw = {"duration_s": RUN_S, "record": False, "figures": False, "keep_rows": True}
+    for i, sc in enumerate(runs):
+        fresh = runner.run_scenario(sc, law, **kw)
+        with cache.checkout(sc) as models:
+            reused = runner.run_scenario(sc, law, models=models, **kw)
+        what = f"{robot} run {i}"
+        assert _no_timing(reused.metrics) == _no_timing(fresh.metrics), what
+        for col, arr in fresh.traj.arrays.items():
+            assert np.array_equal(reused.traj.arrays[col], arr, equal_nan=True), f"{what}: {col}"
+    plants = {reuse.plant_key(sc) for sc in runs}
+    models = {reuse.model_key(sc, "nominal") for sc in runs}
+    models |= {reuse.model_key(sc, "plant") for sc in runs if sc.plant.engine == "ideal"}
+    n_models = len(runs) + sum(sc.plant.engine == "ideal" for sc in runs)
+    st = cache.stats
+    assert st["plant_hits"] > 0 and st["model_hits"] > 0
+    assert (st["plant_misses"], st["plant_hits"]) == (len(plants), len(runs) - len(plants))
+    assert (st["model_misses"], st["model_hits"]) == (len(models), n_models - len(models))
+
+
+URDF_PLANT_INPUTS = [{"timestep_s": 0.0005}, {"plant.scale": 0.9}, {"plant.payload_kg": 0.2},
+                     {"plant.force_sensor": "contact"}]  # fmt: skip
+URDF_MODEL_INPUTS = [{"nominal.scale": 0.9}, {"nominal.payload_kg": 0.3}]
+URDF_OTHER_INPUTS = [{"seed": 3}, {"initial.x": 0.1}, {"plant.engine": "ideal"}, {"sensors.delay_steps": 2},
+                     {"faults": [{"kind": "torque_bias", "start_s": 1.0, "actuator": "shoulder_lift_joint",
+                                  "bias_nm": 1.0}]}]  # fmt: skip
+
+
+@pytest.mark.parametrize("change", URDF_PLANT_INPUTS + URDF_MODEL_INPUTS + URDF_OTHER_INPUTS,
+                         ids=lambda c: next(iter(c)))  # fmt: skip
+def test_a_urdf_robots_keys_change_with_what_their_part_is_compiled_from_and_nothing_else(change, urdf_scenarios):
+    """As for a scene: the plant key follows the timestep, the plant's scale, its payload and its force sensor;
+    the nominal model's key the nominal scale and payload; the true model's key the plant's scale and payload."""
+    sc = _urdf_scenario(urdf_scenarios, "rover")
+    base, other = _keys(sc), _keys(overrides.apply_to(sc, change))
+    key = next(iter(change))
+    assert (base[0] != other[0]) == (change in URDF_PLANT_INPUTS)
+    assert (base[1] != other[1]) == (change in URDF_MODEL_INPUTS)
+    assert (base[2] != other[2]) == (key in ("plant.scale", "plant.payload_kg"))
+
+
+def test_a_urdf_robots_nominal_model_serves_as_a_true_model_where_their_inputs_match(urdf_scenarios):
+    """One pool of Pinocchio models: a URDF robot's nominal model at [nominal] scale s and no payload is its true
+    model at [plant] scale s without a payload; a payload body of 0 kg is another model (its frame and inertia
+    sum differ)."""
+    sc = overrides.apply_to(_urdf_scenario(urdf_scenarios, "rover"), {"nominal.scale": 0.9, "plant.scale": 0.9})
+    assert reuse.model_key(sc, "nominal") == reuse.model_key(sc, "plant")
+    steps = overrides.apply_to(sc, {"plant.payload_steps": [{"time_s": 1.0, "mass_kg": 1.0}]})
+    assert reuse.model_key(steps, "nominal") != reuse.model_key(steps, "plant")
 
 
 def test_a_task_runs_on_the_workers_cache_and_gives_the_same_row_again():

@@ -82,7 +82,7 @@ class Episode:
             source=sc.source, spec=law or DirectTorque.name, law=cls, seed=seed, call=call,
         )  # fmt: skip
         models = self._stack.enter_context(cache.checkout(sc))
-        setup = runner.build(sc) if models is None else runner.build(sc, models=models)
+        setup = runner.build(sc, models=models)
         dims = setup.reduction.dims
         start_inertia = functools.partial(setup.reduction.inertia_diagonal, setup.q0)  # (scale_by_inertia gains)
         ctrl = DirectTorque(dims=dims) if law is None else scn.make_controller(sc, law, dims, inertia=start_inertia)

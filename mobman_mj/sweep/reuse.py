@@ -5,10 +5,12 @@ and a Pinocchio model per ``NominalModel`` (about 6 ms each: the nominal model, 
 true one). A worker keeps them in a ``BuildCache``, in two pools of a few entries each, least recently used out
 first:
 
-* plants, keyed by ``plant_key``: the scene (the file and the files it includes, by content: SHA-256), the
-  timestep, the ``[plant]`` variation (scale, body scales, payload), the tip friction, and the plant faults that
-  add scene geometry (their index and table: ``surface_step``, ``surface_gap``, ``friction_patch``);
-* Pinocchio models, keyed by ``model_key``: the scene and a variation, as the nominal model (``[nominal]``) or as
+* plants, keyed by ``plant_key``: the robot (``robot_fingerprint``: a scene, the file and the files it includes,
+  by content: SHA-256; a robot read from a URDF, its description and its URDF file), the timestep, the
+  ``[plant]`` variation (scale, body scales, payload), and for a scene the tip friction and the plant faults that
+  add scene geometry (their index and table: ``surface_step``, ``surface_gap``, ``friction_patch``), for a URDF
+  robot its force sensor and the payload body at its tip (``runner.urdf_payload_kg``);
+* Pinocchio models, keyed by ``model_key``: the robot and a variation, as the nominal model (``[nominal]``) or as
   the ideal engine's true robot (``[plant]``): one pool, so that a model compiled as a run's nominal model
   serves as another's true robot where their variations match.
 
@@ -25,8 +27,8 @@ engine) with fresh runs, metric for metric and row for row.
 Where a run does not reuse (the rule): a run whose scenario's keys have no free entry compiles its own (the first
 run of a key, or a key evicted since; a second run of the same key at the same time, on another thread of the
 worker); and a run that raises gives nothing back (its plant may be half-way through a change). Every other run
-reuses. Not in the keys: asset files a scene loads besides its includes (meshes, textures): the shipped scenes
-have none; a worker does not see such a file change while it runs.
+reuses. Not in the keys: asset files a scene or a URDF loads besides its includes (meshes, textures): a worker
+does not see such a file change while it runs.
 """
 
 from __future__ import annotations
@@ -43,8 +45,8 @@ from typing import Any
 
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.faults import PlantFault
-from mobman_mj.runner import Models, compile_model, compile_plant
-from mobman_mj.scenario import Scenario
+from mobman_mj.runner import Models, compile_model, compile_plant, urdf_model_inputs, urdf_payload_kg
+from mobman_mj.scenario import Scenario, scenario_robot, written_in_mjcf
 from mobman_mj.sweep.spec import canonical_json
 
 #: entries each pool holds (plants; Pinocchio models)
@@ -94,6 +96,23 @@ def scene_fingerprint(path: str | Path) -> Fingerprint:
     return tuple(out)
 
 
+def robot_fingerprint(scenario: Scenario) -> Fingerprint:
+    """What a scenario's robot is compiled from, by content: a robot written in MJCF, its scene's files
+    (``scene_fingerprint``); a robot read from a URDF, its description (its fields' ``repr``) and its URDF file, by
+    their SHA-256 (None for a file that cannot be read)."""
+    if written_in_mjcf(scenario):
+        return scene_fingerprint(scenario.scene_path)
+    from mobman_mj.robots.urdf import urdf_path
+
+    desc = scenario_robot(scenario)
+    path, _version = urdf_path(desc)
+    try:
+        digest: str | None = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        digest = None
+    return (("description", hashlib.sha256(repr(desc).encode()).hexdigest()), (str(path), digest))
+
+
 def _variation(spec: Any) -> dict[str, Any]:
     """An inertial variation (``scenario.ModelError`` or ``PlantSpec``, built) as plain data."""
     v = spec.build()
@@ -106,25 +125,35 @@ def _edits_geometry(fault: Any) -> bool:
 
 
 def plant_key(scenario: Scenario, *, scene: Fingerprint | None = None) -> str:
-    """What ``runner.compile_plant`` compiles from (canonical JSON): scene, timestep, variation, tip friction and
-    the scene geometry of the plant faults (each fault's index names its geometry). ``scene``: the scene's
-    ``scene_fingerprint`` if known."""
-    return canonical_json({
-        "scene": scene_fingerprint(scenario.scene_path) if scene is None else scene,
+    """What ``runner.compile_plant`` compiles from (canonical JSON): the robot (``robot_fingerprint``), the
+    timestep, the variation, and for a robot written in MJCF the tip friction and the scene geometry of the plant
+    faults (each fault's index names its geometry), for a robot read from a URDF the force sensor and the payload
+    at the tip (``runner.urdf_payload_kg``). ``scene``: the robot's ``robot_fingerprint`` if known."""
+    key: dict[str, Any] = {
+        "scene": robot_fingerprint(scenario) if scene is None else scene,
         "timestep_s": scenario.timestep_s,
         "variation": _variation(scenario.plant),
-        "tip_friction": scenario.plant.tip_friction,
-        "scene_edits": [(i, f.to_table()) for i, f in enumerate(scenario.faults) if _edits_geometry(f)],
-    })  # fmt: skip
+    }
+    if written_in_mjcf(scenario):
+        key["tip_friction"] = scenario.plant.tip_friction
+        key["scene_edits"] = [(i, f.to_table()) for i, f in enumerate(scenario.faults) if _edits_geometry(f)]
+    else:
+        key["force_sensor"] = scenario.plant.force_sensor
+        key["payload_kg"] = urdf_payload_kg(scenario)
+    return canonical_json(key)
 
 
 def model_key(scenario: Scenario, part: str, *, scene: Fingerprint | None = None) -> str:
-    """What ``runner.compile_model(scenario, part)`` compiles from (canonical JSON): the scene and the variation
-    of ``part`` ("nominal" or "plant"). ``scene``: as in ``plant_key``."""
+    """What ``runner.compile_model(scenario, part)`` compiles from (canonical JSON): the robot and the variation
+    of ``part`` ("nominal" or "plant"); for a robot read from a URDF, its scale and payload
+    (``runner.urdf_model_inputs``). ``scene``: as in ``plant_key``."""
     if part not in ("nominal", "plant"):
         raise InvalidParameterError("part", part, "must be 'nominal' or 'plant'")
+    scene = robot_fingerprint(scenario) if scene is None else scene
+    if not written_in_mjcf(scenario):
+        scale, payload_kg = urdf_model_inputs(scenario, part)
+        return canonical_json({"scene": scene, "scale": scale, "payload_kg": payload_kg})
     spec = scenario.nominal if part == "nominal" else scenario.plant
-    scene = scene_fingerprint(scenario.scene_path) if scene is None else scene
     return canonical_json({"scene": scene, "variation": _variation(spec)})
 
 
@@ -176,16 +205,12 @@ class BuildCache:
         self.plants, self.models = _Pool(size), _Pool(size)
 
     @contextlib.contextmanager
-    def checkout(self, scenario: Scenario, engine: str | None = None) -> Iterator[Models | None]:
+    def checkout(self, scenario: Scenario, engine: str | None = None) -> Iterator[Models]:
         """The ``runner.Models`` of a run of ``scenario`` in ``engine`` (default: its ``[plant] engine``), from
         the cache where it has them free (else compiled), for ``runner.run_scenario(models=...)`` (which rewinds
-        them). Given back when the block ends; dropped if it raises. A described robot's scenario (``robot = ...``)
-        gets None: it is built afresh each run (``robots.setup``; about 1 % of a 20 s run of TIAGo)."""
-        if scenario.robot:
-            yield None
-            return
+        them), for every robot. Given back when the block ends; dropped if it raises."""
         engine = scenario.plant.engine if engine is None else engine
-        scene = scene_fingerprint(scenario.scene_path)
+        scene = robot_fingerprint(scenario)
         pk, nk = plant_key(scenario, scene=scene), model_key(scenario, "nominal", scene=scene)
         plant = self.plants.take(pk, lambda: compile_plant(scenario))
         taken: list[tuple[_Pool, str, Any]] = [(self.plants, pk, plant)]
