@@ -46,9 +46,11 @@ from mobman_mj.plant import Plant
 from mobman_mj.plant_interface import ENGINES, PlantInterface
 from mobman_mj.reduction import Reduction
 from mobman_mj.robots.pinocchio_model import build_nominal
-from mobman_mj.robots.setup import drive_geometry
+from mobman_mj.robots.setup import build_plant, drive_geometry, robot_model, table_plane
+from mobman_mj.robots.urdf import load_urdf
 from mobman_mj.scenario import Scenario, ScenarioError, law_of, make_controller, to_dict
 from mobman_mj.stop import StopRequest
+from mobman_mj.variation import Payload
 
 #: what a run writes in its folder (an earlier run's copies are deleted first); the figures are added from
 #: ``figures.FIGURE_NAMES`` (``run_outputs``)
@@ -95,9 +97,9 @@ class Setup:
 
 @dataclass
 class Models:
-    """What ``build`` compiles, its costly part (MjSpec compile and Pinocchio, 8-12 ms): the MuJoCo plant of the
-    scene with its drive geometry and surface, the nominal model, and the true model the ideal engine integrates
-    (None for MuJoCo's engine).
+    """What ``build`` compiles, its costly part (MjSpec compile and Pinocchio, 8-12 ms on the 2-link robot): the
+    MuJoCo plant of the robot (a scene, or a URDF robot's model) with its drive geometry and surface, the nominal
+    model, and the true model the ideal engine integrates (None for MuJoCo's engine); for every robot.
 
     A run changes the plant (its MjData; through its methods the payload, the wheels' friction, the surface in
     use) and the models' Pinocchio data, nothing else of these: ``rewind`` restores all of it, so that one Models
@@ -156,9 +158,6 @@ def urdf_payload_kg(scenario: Scenario) -> float | None:
 
 def _compile_urdf_plant(scenario: Scenario, desc: Any) -> tuple[Plant, DriveGeometry, PlaneSurface]:
     """``compile_plant`` of a robot read from a URDF (``desc``)."""
-    from mobman_mj.robots.setup import build_plant, table_plane
-    from mobman_mj.variation import Payload
-
     payload_kg = urdf_payload_kg(scenario)
     with _naming("robot", scenario.source):
         scene = build_plant(desc, force_sensor=scenario.plant.force_sensor, inertia_scale=scenario.plant.scale,
@@ -179,8 +178,6 @@ def compile_model(scenario: Scenario, part: str) -> NominalModel:
     spec = scenario.nominal if part == "nominal" else scenario.plant
     desc = scn.scenario_description(scenario)
     if not desc.is_mjcf:
-        from mobman_mj.robots.setup import robot_model
-
         scale, payload_kg = urdf_model_inputs(scenario, part)
         with _naming("robot", scenario.source):
             return robot_model(desc, scale=scale, payload_kg=payload_kg)
@@ -208,9 +205,6 @@ def true_payload_step(scenario: Scenario) -> Callable[[NominalModel, float], Nom
         return mjcf_payload_step
     if urdf_payload_kg(scenario) is None:
         return None
-    from mobman_mj.robots.setup import robot_model
-    from mobman_mj.robots.urdf import load_urdf
-
     desc, scale = scn.scenario_robot(scenario), scenario.plant.scale
     urdf = load_urdf(desc)
 
