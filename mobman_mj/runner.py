@@ -47,7 +47,7 @@ from mobman_mj.plant_interface import ENGINES, PlantInterface
 from mobman_mj.reduction import Reduction
 from mobman_mj.robots.pinocchio_model import build_nominal
 from mobman_mj.robots.setup import build_plant, drive_geometry, robot_model, table_plane
-from mobman_mj.robots.urdf import load_urdf
+from mobman_mj.robots.urdf import RobotURDF, load_urdf
 from mobman_mj.scenario import Scenario, ScenarioError, law_of, make_controller, to_dict
 from mobman_mj.stop import StopRequest
 from mobman_mj.variation import Payload
@@ -124,16 +124,17 @@ class Models:
             self.true_model.reset_data()
 
 
-def compile_plant(scenario: Scenario) -> tuple[Plant, DriveGeometry, PlaneSurface]:
+def compile_plant(scenario: Scenario, *, urdf: RobotURDF | None = None) -> tuple[Plant, DriveGeometry, PlaneSurface]:
     """The MuJoCo plant of ``scenario``'s robot, its drive geometry (its description's) and the surface its tip
     presses. A robot written in MJCF: its scene with the ``[plant]`` variation, the tip friction, the plant faults'
     scene geometry and the timestep, the surface read from the scene. A robot read from a URDF
     (``robots.setup.build_plant``): its model with every body's inertia times ``[plant] scale``, the force sensor
     ``[plant] force_sensor``, the timestep, a payload body at the tip where the run carries one
-    (``urdf_payload_kg``), and its description's table."""
+    (``urdf_payload_kg``), and its description's table; ``urdf``: its URDF loaded already (``robots.urdf.load_urdf``),
+    to reuse."""
     desc = scn.scenario_description(scenario)
     if not desc.is_mjcf:
-        return _compile_urdf_plant(scenario, desc)
+        return _compile_urdf_plant(scenario, desc, urdf)
     path, src = scenario.scene_path, scenario.source
     with _naming("plant", src):
         scene = Plant.from_mjcf(
@@ -156,23 +157,25 @@ def urdf_payload_kg(scenario: Scenario) -> float | None:
     return scenario.plant.payload_kg if carries else None
 
 
-def _compile_urdf_plant(scenario: Scenario, desc: Any) -> tuple[Plant, DriveGeometry, PlaneSurface]:
+def _compile_urdf_plant(
+    scenario: Scenario, desc: Any, urdf: RobotURDF | None
+) -> tuple[Plant, DriveGeometry, PlaneSurface]:
     """``compile_plant`` of a robot read from a URDF (``desc``)."""
     payload_kg = urdf_payload_kg(scenario)
     with _naming("robot", scenario.source):
-        scene = build_plant(desc, force_sensor=scenario.plant.force_sensor, inertia_scale=scenario.plant.scale,
-                            timestep_s=scenario.timestep_s or None,
+        scene = build_plant(desc, urdf=urdf, force_sensor=scenario.plant.force_sensor,
+                            inertia_scale=scenario.plant.scale, timestep_s=scenario.timestep_s or None,
                             payload=None if payload_kg is None else (payload_kg, Payload().radius_m))  # fmt: skip
     return scene, drive_geometry(desc), table_plane(desc)
 
 
-def compile_model(scenario: Scenario, part: str) -> NominalModel:
+def compile_model(scenario: Scenario, part: str, *, urdf: RobotURDF | None = None) -> NominalModel:
     """The Pinocchio model (``robots.pinocchio_model.build_nominal``) of ``scenario``'s robot with the variation of
     ``part``: "nominal" (the controller's model, with its error) or "plant" (the true robot, for the ideal engine).
     A robot written in MJCF: its scene's model with the part's inertial variation. A robot read from a URDF
     (``robots.setup.robot_model``): every inertia times the part's ``scale``, and a payload at the tip: the
     nominal model's ``[nominal] payload_kg`` where it is above 0, the true model's where the run carries one
-    (``urdf_payload_kg``)."""
+    (``urdf_payload_kg``); ``urdf``: as in ``compile_plant``."""
     if part not in ("nominal", "plant"):
         raise InvalidParameterError("part", part, "must be 'nominal' or 'plant'")
     spec = scenario.nominal if part == "nominal" else scenario.plant
@@ -180,7 +183,7 @@ def compile_model(scenario: Scenario, part: str) -> NominalModel:
     if not desc.is_mjcf:
         scale, payload_kg = urdf_model_inputs(scenario, part)
         with _naming("robot", scenario.source):
-            return robot_model(desc, scale=scale, payload_kg=payload_kg)
+            return robot_model(desc, urdf=urdf, scale=scale, payload_kg=payload_kg)
     with _naming(part, scenario.source):
         return build_nominal(desc, scene=scenario.scene_path, variation=spec.build())
 
@@ -206,10 +209,12 @@ def true_payload_step(scenario: Scenario) -> Callable[[NominalModel, float], Nom
     if urdf_payload_kg(scenario) is None:
         return None
     desc, scale = scn.scenario_robot(scenario), scenario.plant.scale
-    urdf = load_urdf(desc)
+    loaded: list[RobotURDF] = []  # (its URDF read at the first step, once: a run without steps never reads it)
 
     def payload_step(_true_model: NominalModel, mass_kg: float) -> NominalModel:
-        return robot_model(desc, urdf=urdf, scale=scale, payload_kg=mass_kg)
+        if not loaded:
+            loaded.append(load_urdf(desc))
+        return robot_model(desc, urdf=loaded[0], scale=scale, payload_kg=mass_kg)
 
     return payload_step
 
@@ -219,9 +224,11 @@ def compile_models(scenario: Scenario, *, engine: str | None = None) -> Models:
     engine = scenario.plant.engine if engine is None else engine
     if engine not in ENGINES:
         raise UnknownNameError("plant", engine, ENGINES)
-    scene, geometry, surface = compile_plant(scenario)
-    true_model = compile_model(scenario, "plant") if engine == "ideal" else None
-    return Models(scene, geometry, surface, compile_model(scenario, "nominal"), true_model)
+    desc = scn.scenario_description(scenario)
+    urdf = None if desc.is_mjcf else load_urdf(desc)  # (read once for every part)
+    scene, geometry, surface = compile_plant(scenario, urdf=urdf)
+    true_model = compile_model(scenario, "plant", urdf=urdf) if engine == "ideal" else None
+    return Models(scene, geometry, surface, compile_model(scenario, "nominal", urdf=urdf), true_model)
 
 
 def build(scenario: Scenario, *, engine: str | None = None, models: Models | None = None) -> Setup:

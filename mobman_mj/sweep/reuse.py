@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import threading
 import xml.etree.ElementTree as ET
@@ -43,7 +44,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from mobman_mj.errors import InvalidParameterError
+from mobman_mj.errors import InvalidParameterError, MobmanError
 from mobman_mj.faults import PlantFault
 from mobman_mj.runner import Models, compile_model, compile_plant, urdf_model_inputs, urdf_payload_kg
 from mobman_mj.scenario import Scenario, scenario_robot, written_in_mjcf
@@ -102,15 +103,27 @@ def robot_fingerprint(scenario: Scenario) -> Fingerprint:
     their SHA-256 (None for a file that cannot be read)."""
     if written_in_mjcf(scenario):
         return scene_fingerprint(scenario.scene_path)
-    from mobman_mj.robots.urdf import urdf_path
-
     desc = scenario_robot(scenario)
-    path, _version = urdf_path(desc)
+    described = ("description", hashlib.sha256(repr(desc).encode()).hexdigest())
     try:
-        digest: str | None = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        path = _urdf_file(desc)
+    except MobmanError:  # (no URDF to be found: the compile says why, naming the scenario's robot)
+        return (described, ("urdf", None))
+    try:
+        digest: str | None = hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError:
         digest = None
-    return (("description", hashlib.sha256(repr(desc).encode()).hexdigest()), (str(path), digest))
+    return (described, (str(path), digest))
+
+
+@functools.lru_cache(maxsize=32)
+def _urdf_file(desc: Any) -> Path:
+    """The URDF file of the description ``desc`` (``robots.urdf.urdf_path``), located once per worker process:
+    finding an installed distribution's file walks its record of files (about 10 ms for TIAGo's); a worker does
+    not see a distribution reinstalled while it runs."""
+    from mobman_mj.robots.urdf import urdf_path
+
+    return urdf_path(desc)[0]
 
 
 def _variation(spec: Any) -> dict[str, Any]:
