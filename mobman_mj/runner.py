@@ -225,7 +225,8 @@ def compile_models(scenario: Scenario, *, engine: str | None = None) -> Models:
     if engine not in ENGINES:
         raise UnknownNameError("plant", engine, ENGINES)
     desc = scn.scenario_description(scenario)
-    urdf = None if desc.is_mjcf else load_urdf(desc)  # (read once for every part)
+    with _naming("robot", scenario.source):
+        urdf = None if desc.is_mjcf else load_urdf(desc)  # (read once for every part)
     scene, geometry, surface = compile_plant(scenario, urdf=urdf)
     true_model = compile_model(scenario, "plant", urdf=urdf) if engine == "ideal" else None
     return Models(scene, geometry, surface, compile_model(scenario, "nominal", urdf=urdf), true_model)
