@@ -175,10 +175,11 @@ def command_ok(tau, dp, fdist, t):
 
 
 @numba.njit(cache=True)
-def write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports, lx):
+def write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports, lx, q_seen, qd_seen):
     """Row j of the flat chunk F (``chunks.layout``) from the measurement ``mb`` (``measurement``), the controller
     input ``x`` (the reference; what the controller received), the commanded and applied torques, the controller's
-    report block ``rep`` (``Controller.report_layout``), the plant's qpos and the law's declared reports, every
+    report block ``rep`` (``Controller.report_layout``), the plant's qpos and the law's declared reports, the
+    sensors' output of every nominal coordinate ``q_seen``, ``qd_seen`` (nq,) (q_measured, qd_measured), every
     offset from ``lx`` (``index_table``); returns the guards' flags F_CLIPPED, F_NO_CONTACT, F_WHEEL_OFF (a driven
     wheel's floor force <= 0, as ``min(wn[0], wn[1]) <= 0``)."""
     row = F[j]
@@ -186,9 +187,12 @@ def write_row(F, j, t, mb, x, tau_cmd, tau_applied, clipped, rep, qpos, reports,
     mq, mqd = lx[LI_MQ], lx[LI_MQD]
     row[lx[LI_T]] = t
     rq, rqd = lx[LI_Q], lx[LI_QD]
+    rqm, rqdm = lx[LI_QMEAS], lx[LI_QDMEAS]
     for i in range(nq):
         row[rq + i] = mb[mq + i]
         row[rqd + i] = mb[mqd + i]
+        row[rqm + i] = q_seen[i]
+        row[rqdm + i] = qd_seen[i]
     rz, rzd, rd, rd1, rr = lx[LI_ZETA], lx[LI_ZETAD], lx[LI_ZD], lx[LI_ZD1], lx[LI_R]
     xd, xd1, rep_r = lx[LI_XZD], lx[LI_XZD1], lx[LI_REP_R]
     rzm, rzdm, xz, xzd = lx[LI_ZMEAS], lx[LI_ZDMEAS], lx[LI_XZETA], lx[LI_XZETAD]

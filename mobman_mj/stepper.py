@@ -282,9 +282,6 @@ class ClosedLoop:
         )  # fmt: skip
         self._which = (plant, a["events_at"], fx, decimation, refp, ideal, emit, mj_warnings)  # what ``step`` reads
         self._traj, self._chunks, self._fx, self._lx, self._zq = traj, chunks, fx, lx, zq
-        # the sensors' output of every coordinate (``chunks.columns``: q_measured, qd_measured), beside the truth
-        oq, oqd = chunks.layout["q_measured"][0], chunks.layout["qd_measured"][0]
-        self._measured = (seen, oq, oq + nq, oqd, oqd + nq)
         self._law_error = law_error
 
         chunks.begin(dt)
@@ -378,7 +375,6 @@ class ClosedLoop:
         measure_flat, actuate, advance = plant.measure_flat, plant.actuate, plant.advance
         q_seen, zeta_dot, wheel_normal, item = seen.q, inp.zeta_dot, true_m.wheel_normal, x.item
         qd_seen = seen.qd
-        _, oq0, oq1, oqd0, oqd1 = self._measured
         dist_given = dp[0] == DIST_GIVEN
         k, t = k0, plant.time
         for k in range(k0, end):
@@ -401,10 +397,7 @@ class ClosedLoop:
             if not command_ok(tau, dp, f_dist, t):
                 return k, t, tau, f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s", None
             clipped = actuate(tau, force)
-            flags = write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports, lx)
-            row = F[chunks.j]  # ideal sensors: what the law read is the truth
-            row[oq0:oq1] = q_seen
-            row[oqd0:oqd1] = qd_seen
+            flags = write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports, lx, q_seen, qd_seen)
             if flags or not guards.quiet:
                 events, tripped = guards.update(t, k, flags, wheel_normal)
                 for ev in events:
@@ -429,7 +422,6 @@ class ClosedLoop:
             controller, tau_applied, qpos, F, rep, reports, chunks, guards, emit, mj_warnings,
         ) = self._bound  # fmt: skip
         tau_cmd, hw = self._tau_cmd, self._hw
-        _, oq0, oq1, oqd0, oqd1 = self._measured
         k, t = k0, plant.time
         for k in range(k0, end):
             t = plant.time
@@ -482,10 +474,8 @@ class ClosedLoop:
                 tau_plant = hw.actuate(tau_plant, mb)
             clipped = (plant.actuate(tau_plant, force) or (fx is not None and fx.limited)
                        or (hw is not None and hw.limited))  # fmt: skip
-            flags = write_row(F, chunks.j, t, mb, x, cmd, tau_applied, clipped, rep, qpos, reports, lx)
-            row = F[chunks.j]  # the sensors' output beside the truth
-            row[oq0:oq1] = seen.q
-            row[oqd0:oqd1] = seen.qd
+            flags = write_row(F, chunks.j, t, mb, x, cmd, tau_applied, clipped, rep, qpos, reports, lx, seen.q,
+                              seen.qd)  # fmt: skip
             # events and guards (nothing to do while all is quiet: nothing clipped, in contact, wheels down)
             if flags or not guards.quiet:
                 events, tripped = guards.update(t, k, flags, true_m.wheel_normal)
