@@ -527,14 +527,13 @@ def finalize(metrics: dict[str, Any]) -> dict[str, Any]:
 
 @functools.cache
 def _validator(dims: Dims) -> Any:
-    """``schema(dims)``'s validator, built (and the schema checked) once per robot: ``jsonschema.validate``
-    re-checks the schema on every call, about 35 ms, more than a short run's loop."""
+    """``schema(dims)``'s validator, built once per robot. The schema itself is not checked here: it is this
+    module's code, not input, and checking it against the draft's metaschema (``check_schema``, 70 ms, more than a
+    short run's loop, every process) is what ``tests/test_metrics.py`` does for each robot instead."""
     import jsonschema
 
     sch = schema(dims)
-    cls = jsonschema.validators.validator_for(sch)
-    cls.check_schema(sch)
-    return cls(sch)
+    return jsonschema.validators.validator_for(sch)(sch)
 
 
 def validate(metrics: Mapping[str, Any], dims: Dims) -> None:

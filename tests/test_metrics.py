@@ -282,6 +282,17 @@ def test_the_schema_of_each_robot_takes_its_document_and_only_it(dims, documents
                 validate(bad, dims)
 
 
+@ROBOTS
+def test_the_schema_of_each_robot_is_a_valid_draft_2020_12_schema(dims):
+    # validate() builds its validator without checking the schema (a run would pay for it): this is that check
+    sch = schema(dims)
+    assert jsonschema.validators.validator_for(sch) is jsonschema.Draft202012Validator
+    jsonschema.Draft202012Validator.check_schema(sch)
+    broken = {**sch, "properties": {**sch["properties"], "status": {"type": "no-such-type"}}}
+    with pytest.raises(jsonschema.SchemaError):
+        jsonschema.Draft202012Validator.check_schema(broken)
+
+
 def test_schema_and_validator_are_built_once_per_robot():
     assert schema(TWO_LINK) is schema(Dims(arm=("theta1", "theta2"), dependent=1, along="y"))
     assert schema(SEVEN) is schema(Dims(arm=tuple(f"arm_{i}" for i in range(1, 8)), dependent=3, along="x"))
