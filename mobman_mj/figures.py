@@ -30,7 +30,8 @@ A run that aborted gets a dotted vertical line in its colour at the abort time, 
 :class:`matplotlib.figure.Figure` objects with the Agg canvas (no pyplot, no window, no global state), so
 calls are thread-safe and leak nothing. The margins are fixed (``subplots_adjust``), not computed by
 matplotlib's constrained layout, which cost about half the writing time; ``write_figures`` reuses one figure
-per panel count (emptied, its axes and tick objects kept), which gives the same PNG bytes as fresh figures.
+per size and its axes (emptied, their tick objects kept, a figure of fewer panels hiding the rest), which gives
+the same PNG bytes as fresh figures.
 
 Decimation (:func:`decimate` on a whole line, :class:`FigureSink` streaming): a line of ``n >
 max_points`` samples (default :data:`MAX_POINTS` = 2000) is cut into contiguous bins of ``width =
@@ -549,17 +550,21 @@ _TITLE_LINE_IN = 0.24  # inches per line of the 12 pt suptitle
 
 
 class _Canvases:
-    """Figures with their Agg canvas and ``nrows`` panels sharing x. With ``reuse``, one per panel count: its
-    axes are emptied and kept, with their tick objects, which cost most of a figure's drawing time to make."""
+    """Figures with their Agg canvas and ``nrows`` panels sharing x. With ``reuse``, one figure per size (one
+    canvas, so one renderer: its caches of text metrics and parsed mathtext serve all the figures of that size)
+    and one pool of axes in it, the first ``nrows`` of which a figure of ``nrows`` panels shows, laid out on an
+    ``nrows`` x 1 grid, the rest hidden (an invisible axes is not drawn). An axes is emptied and kept with its tick
+    objects, which cost most of a figure's drawing time to make: the six figures make four axes, not nine."""
 
     def __init__(self, reuse: bool):
         self.reuse = reuse
-        self._kept: dict[int, tuple[Figure, list[Axes]]] = {}
+        self._kept: dict[tuple[float, float], tuple[Figure, list[Axes]]] = {}
 
     def get(self, nrows: int) -> tuple[Figure, list[Axes]]:
-        if nrows in self._kept:
-            fig, axes = self._kept[nrows]
-            for ax in axes:
+        size = _figsize(nrows)
+        if size in self._kept:
+            fig, pool = self._kept[size]
+            for ax in pool:
                 for artist in (*ax.lines, *ax.texts, *ax.collections, *ax.patches, *ax.artists):
                     artist.remove()
                 if ax.legend_ is not None:
@@ -568,19 +573,28 @@ class _Canvases:
                 ax.set_ylabel("")
                 ax.relim()
                 ax.autoscale(True)
-            return fig, axes
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+        else:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
 
-        fig = Figure(figsize=_figsize(nrows))
-        FigureCanvasAgg(fig)
-        axes = list(np.atleast_1d(fig.subplots(nrows, 1, sharex=True)))
-        for ax in axes:
-            ax.grid(True, alpha=0.3)
-        axes[-1].set_xlabel("t [s]")
-        if self.reuse:
-            self._kept[nrows] = fig, axes
-        return fig, axes
+            fig, pool = Figure(figsize=size), []
+            FigureCanvasAgg(fig)
+            if self.reuse:
+                self._kept[size] = fig, pool
+        grid = fig.add_gridspec(nrows, 1)
+        for i in range(nrows):
+            if i < len(pool):
+                pool[i].set_subplotspec(grid[i])
+            else:  # as Figure.subplots(nrows, 1, sharex=True) makes them
+                pool.append(fig.add_subplot(grid[i], sharex=pool[0] if pool else None))
+                pool[-1].grid(True, alpha=0.3)
+        for i, ax in enumerate(pool):  # the x tick labels and label on the bottom panel only (Axes.label_outer)
+            bottom = i == nrows - 1
+            ax.set_visible(i < nrows)
+            ax.xaxis.set_tick_params(which="both", labelbottom=bottom)
+            ax.xaxis.offsetText.set_visible(bottom)
+            ax.set_xlabel("t [s]" if bottom else "")
+        return fig, pool[:nrows]
 
 
 def _new_figure(

@@ -152,16 +152,21 @@ def test_estimates_legend_marks_exact_duplicates_only():
     assert _legend_labels(build_figures([("x", tr)])["estimates.png"].axes[0])[4] == r"$\hat c_5$"
 
 
-def test_written_figures_are_the_built_ones(tmp_path):
-    """write_figures reuses one figure per panel count; each PNG is byte for byte the fresh figure's."""
-    runs = [("a", synthetic(3000, estimates=True, aborted=True, abort_step=2000)), ("b", synthetic(estimates=False))]
-    paths = write_figures(runs, out_dir=tmp_path / "reused", dpi=50)
+def assert_as_fresh(runs, paths, tmp_path, dpi):
+    """Each PNG that write_figures wrote (reusing one figure per size and its axes) is byte for byte the one of
+    the fresh figure that build_figures makes, saved plainly."""
     fresh = build_figures(runs)
+    assert [p.name for p in paths] == list(fresh)
     for p in paths:
-        fresh[p.name].savefig(
-            tmp_path / p.name, dpi=50, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL}
-        )
-        assert p.read_bytes() == (tmp_path / p.name).read_bytes(), p.name
+        plain = tmp_path / "fresh" / p.name
+        plain.parent.mkdir(exist_ok=True)
+        fresh[p.name].savefig(plain, dpi=dpi, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+        assert p.read_bytes() == plain.read_bytes(), p.name
+
+
+def test_written_figures_are_the_built_ones(tmp_path):
+    runs = [("a", synthetic(3000, estimates=True, aborted=True, abort_step=2000)), ("b", synthetic(estimates=False))]
+    assert_as_fresh(runs, write_figures(runs, out_dir=tmp_path / "reused", dpi=50), tmp_path, 50)
 
 
 def test_missing_parent_dirs_are_created(tmp_path):
@@ -534,6 +539,7 @@ def test_write_figures_of_any_robot(dims, tmp_path):
     b, _ = robot_sink(dims, 2000)
     paths = write_figures([("a", a), ("b", b)], out_dir=tmp_path, dpi=40)
     assert_pngs(paths, FIGURE_NAMES)
+    assert_as_fresh([("a", a), ("b", b)], paths, tmp_path, 40)  # the larger figures of a robot of > 4 panels too
 
 
 def test_runs_of_different_robots_do_not_mix_and_rows_must_fit_the_sink(tmp_path):
