@@ -459,12 +459,29 @@ def write_figures(
     try:
         for name, fig in _figures(checked, reuse=True):
             path = out / f"{prefix}{name}"
-            fig.savefig(path, dpi=dpi, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+            _save_png(fig, path, dpi)
             written.append(path)
     finally:
         if collecting:
             gc.enable()
     return written
+
+
+def _save_png(fig: Figure, path: Path, dpi: int) -> None:
+    """``fig`` drawn at ``dpi`` and written as ``savefig(path, dpi=dpi, format="png")`` writes it (its pixels, its
+    dpi, its "Software" text), at zlib level PNG_COMPRESS_LEVEL, but as 8-bit RGB where every pixel is opaque (a
+    figure's face is, unless a style makes it transparent): savefig's RGBA PNG carries an alpha channel of 255
+    everywhere, which costs a quarter more bytes to filter and compress."""
+    import matplotlib
+    from PIL import Image, PngImagePlugin
+
+    fig.set_dpi(dpi)
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
+    image = Image.fromarray(rgba[..., :3] if rgba[..., 3].min() == 255 else rgba)
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
+    image.save(path, format="png", compress_level=PNG_COMPRESS_LEVEL, pnginfo=info, dpi=(dpi, dpi))
 
 
 # -- validation ---------------------------------------------------------------------------------

@@ -153,20 +153,43 @@ def test_estimates_legend_marks_exact_duplicates_only():
 
 
 def assert_as_fresh(runs, paths, tmp_path, dpi):
-    """Each PNG that write_figures wrote (reusing one figure per size and its axes) is byte for byte the one of
-    the fresh figure that build_figures makes, saved plainly."""
+    """Each PNG that write_figures wrote (reusing one figure per size and its axes, and writing RGB) has pixel for
+    pixel the colours, the size and the dpi of the fresh figure that build_figures makes, saved plainly by
+    savefig, whose alpha channel is 255 everywhere."""
+    from PIL import Image
+
     fresh = build_figures(runs)
     assert [p.name for p in paths] == list(fresh)
     for p in paths:
         plain = tmp_path / "fresh" / p.name
         plain.parent.mkdir(exist_ok=True)
         fresh[p.name].savefig(plain, dpi=dpi, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
-        assert p.read_bytes() == plain.read_bytes(), p.name
+        with Image.open(p) as got, Image.open(plain) as want:
+            assert (got.mode, want.mode) == ("RGB", "RGBA"), p.name
+            assert got.info["dpi"] == pytest.approx(want.info["dpi"]) and got.text == want.text, p.name
+            want_px = np.asarray(want)
+            assert (want_px[..., 3] == 255).all(), p.name
+            np.testing.assert_array_equal(np.asarray(got), want_px[..., :3], err_msg=p.name)
 
 
 def test_written_figures_are_the_built_ones(tmp_path):
     runs = [("a", synthetic(3000, estimates=True, aborted=True, abort_step=2000)), ("b", synthetic(estimates=False))]
     assert_as_fresh(runs, write_figures(runs, out_dir=tmp_path / "reused", dpi=50), tmp_path, 50)
+
+
+def test_a_transparent_figure_face_keeps_its_alpha_channel(tmp_path):
+    import matplotlib
+    from PIL import Image
+
+    runs = [("a", synthetic(estimates=False))]
+    with matplotlib.rc_context({"figure.facecolor": (1.0, 1.0, 1.0, 0.0)}):
+        paths = write_figures(runs, out_dir=tmp_path, dpi=30)
+        plain = tmp_path / "plain.png"
+        build_figures(runs)["force.png"].savefig(plain, dpi=30, format="png")
+    with Image.open(tmp_path / "force.png") as got, Image.open(plain) as want:
+        assert got.mode == want.mode == "RGBA"
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+    assert len(paths) == len(FIGURE_NAMES) - 1
 
 
 def test_missing_parent_dirs_are_created(tmp_path):
