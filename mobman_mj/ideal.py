@@ -26,8 +26,11 @@ order. What the controller sees is what it sees on MuJoCo: the state at the step
 the previous step (MuJoCo's contact force is the one solved in the last step); a push (``push_platform``, the
 faults ``impulse`` and ``step_force``) adds to the base force; ``lambda_sensed`` is ``lambda_h``
 (an ideal force sensor; a described robot's wrist sensor is not modelled). There is no floor contact: the floor
-contacts' normal forces are NaN (not modelled), tilt and slip are 0 exactly. For the recording's 3D scene the
-MuJoCo model of the same robot is posed (``scene.pose``) at the nominal state after each step.
+contacts' normal forces are NaN (not modelled), tilt and slip are 0 exactly. After each step the MuJoCo model of
+the same robot is posed at the nominal state (``_pose``: ``coordinates.coords_to_mj``, the platform level at its
+rest height, then ``mj_kinematics``, the bodies' and geoms' placements a viewer draws; no collision detection or
+dynamics, which the ideal world does not use); the rows keep its ``qpos``, the recording draws its 3D scene from
+them.
 """
 
 from __future__ import annotations
@@ -37,12 +40,14 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+import mujoco
 import numba
 import numpy as np
 import pinocchio as pin
 
 from mobman_mj import measurement
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
+from mobman_mj.coordinates import coords_to_mj
 from mobman_mj.dims import Dims
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.nominal import NominalModel
@@ -254,10 +259,10 @@ def mjcf_payload_step(true_model: NominalModel, mass_kg: float) -> NominalModel:
 class IdealPlant:
     """The ideal-constraint plant (see the module docstring); implements ``plant_interface.PlantInterface``.
 
-    scene: the MuJoCo plant of the same robot (it provides ``model``, ``data`` (the model the recording draws),
-    ``tau_min``/``tau_max``, ``timestep``, ``nq``, ``qpos``, ``platform_body``, ``set_payload_mass`` and
-    ``pose(q, qd)``); true_model: the true robot's Pinocchio model (``model``, ``data``, ``tip_frame``: the
-    ``[plant]`` variation's); geometry, surface: the drive and the constraint's plane; dims, joints: the robot's
+    scene: the MuJoCo plant of the same robot (it provides ``model``, ``data`` (the model a viewer draws),
+    ``tau_min``/``tau_max``, ``timestep``, ``nq``, ``qpos``, ``platform_body``, ``set_payload_mass``, and ``layout``,
+    ``rest_height`` to pose it); true_model: the true robot's Pinocchio model (``model``, ``data``, ``tip_frame``:
+    the ``[plant]`` variation's); geometry, surface: the drive and the constraint's plane; dims, joints: the robot's
     sizes and its actuated joints (wheel_R, wheel_L, the arm's) as the nominal reduction has them;
     payload_step: ``(true_model, mass_kg) -> true_model`` with the payload's new mass, for payload steps
     (``mjcf_payload_step``; ``runner.true_payload_step`` gives a scenario's), or None where the robot carries no
@@ -278,7 +283,7 @@ class IdealPlant:
         payload_step: Callable[[Any, float], Any] | None = None,
     ):
         self.scene = scene
-        self.model, self.data = scene.model, scene.data  # what the recorder draws
+        self.model, self.data = scene.model, scene.data  # what a viewer draws
         self.tau_min, self.tau_max = scene.tau_min, scene.tau_max
         self.dims, self.joints = dims, tuple(joints)
         self._geometry, self._surface = geometry, surface
@@ -431,7 +436,16 @@ class IdealPlant:
         _manifold_rates(o.w, red.ix, self._q[2], self._qd)
         self._v[:] = o.v
         self._tip[:] = red.tip_position
-        self.scene.pose(self._q, self._qd)
+        self._pose()
+
+    def _pose(self) -> None:
+        """The scene's MuJoCo data at the current state: qpos and qvel (the platform level at its rest height),
+        then the bodies' and geoms' placements (``mj_kinematics``; ``Plant.pose`` would run a full ``mj_forward``,
+        collisions and dynamics included, which nothing reads in the ideal world)."""
+        sc = self.scene
+        d = sc.data
+        coords_to_mj(sc.layout, self._q, self._qd, d.qpos, d.qvel, height_m=sc.rest_height)
+        mujoco.mj_kinematics(sc.model, d)
 
     # --- checks ---------------------------------------------------------------------------------------------
     def energy(self) -> float:

@@ -284,7 +284,8 @@ def test_a_robots_ideal_world_takes_the_faults_the_2_link_ideal_world_takes(kind
 
 def test_the_scene_is_posed_at_the_ideal_state(ideal):
     """After each step the MuJoCo scene the recording draws (the rows' qpos) holds the ideal state: the platform's
-    x, y and heading, each actuated joint's angle (``scene.pose``)."""
+    x, y and heading, each actuated joint's angle; and its kinematics ran there (the platform body's world position
+    is the state's x, y)."""
     _sc, setup = ideal
     plant = setup.plant
     tau = _start(setup, 6)
@@ -297,5 +298,6 @@ def test_the_scene_is_posed_at_the_ideal_state(ideal):
     assert qpos[root : root + 2] == pytest.approx(q[:2], abs=1e-15)
     w, z = qpos[root + 3], qpos[root + 6]
     assert 2.0 * math.atan2(z, w) == pytest.approx(q[2], abs=1e-14)
+    assert plant.data.xpos[plant.scene.platform_body][:2] == pytest.approx(q[:2], abs=1e-15)
     for i, name in enumerate(plant.joints):
         assert qpos[m.jnt_qposadr[m.joint(name).id]] == q[3 + i], name
