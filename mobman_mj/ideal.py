@@ -5,8 +5,9 @@ The state is the nominal configuration ``q`` (5 + n,) = [x, y, theta, phi_R, phi
 reduced velocity ``zeta'`` (1 + n,). Both constraints hold exactly: the wheels roll without slipping (eq. (6):
 the platform moves along its heading only, ``x' = -tan(theta) y'`` facing +y, ``y' = tan(theta) x'`` facing +x,
 the wheel rates from ``S``), and the tip stays on the surface (eq. (14): the dependent coordinate's rate is
-``l(zeta) zeta'``, and after each step the dependent coordinate is solved back onto ``h(q) = 0``,
-``Reduction.solve_dependent``). The contact is bilateral: it pulls as well as pushes, and is never lost.
+``l(zeta) zeta'``, and after each step the dependent coordinate is solved back onto ``h(q) = 0`` by Newton's
+iteration of ``Reduction.solve_dependent``). The contact is bilateral: it pulls as well as pushes, and is never
+lost.
 
 Dynamics, eq. (17) on the TRUE model (Pinocchio, with the scenario's ``[plant]`` variations: scale, body scales
 (the 2-link robot), payload, payload steps)::
@@ -16,21 +17,36 @@ Dynamics, eq. (17) on the TRUE model (Pinocchio, with the scenario's ``[plant]``
 with ``d`` the base disturbance mapped as MuJoCo applies it (``xfrc_applied``: a world force F at the platform
 body's centre of mass r, in the platform's frame), in Pinocchio's velocity coordinates (the planar root's
 velocity [v_x, v_y, omega] in the platform's frame, first): ``d = -[(R^T F)_x, (R^T F)_y, (R r x F)_z, 0, ...]``.
-The constraint force is eq. (18), ``lambda_h = Z (C^1 zeta' + G^1 + d^1 - u)`` (``reduction.predicted_lambda``).
+The constraint force is eq. (18), ``lambda_h = Z (C^1 zeta' + G^1 + d^1 - u)``.
 
-Integration: classical RK4 over the timestep ``dt`` of (q, zeta'), the torque and the disturbance held over the
-step (as the MuJoCo loop holds them), ``q'`` from ``zeta'`` on both manifolds. One compiled kernel per RK4 stage
-(``_rates_kernel``) reads the reduction's workspace through its offsets (``Reduction.ix``, ``reduced_fields``),
-sized by the robot; the stages' sums run in compiled loops too (``_rk4_stage``, ``_rk4_finish``), each in a fixed
-order. What the controller sees is what it sees on MuJoCo: the state at the step's start and ``lambda_h`` from
-the previous step (MuJoCo's contact force is the one solved in the last step); a push (``push_platform``, the
-faults ``impulse`` and ``step_force``) adds to the base force; ``lambda_sensed`` is ``lambda_h``
-(an ideal force sensor; a described robot's wrist sensor is not modelled). There is no floor contact: the floor
-contacts' normal forces are NaN (not modelled), tilt and slip are 0 exactly. After each step the MuJoCo model of
-the same robot is posed at the nominal state (``_pose``: ``coordinates.coords_to_mj``, the platform level at its
-rest height, then ``mj_kinematics``, the bodies' and geoms' placements a viewer draws; no collision detection or
-dynamics, which the ideal world does not use); the rows keep its ``qpos``, the recording draws its 3D scene from
-them.
+The plant needs the products of (16)-(17) with zeta', not the matrices C^1, C_L (``reduction.Reduction.evaluate``
+forms those for the laws). With ``v = S L zeta'`` (both manifolds) and the drift acceleration
+``a_d = W' zeta' = S' xi' + S L' zeta'`` (v' when zeta'' = 0; L' zeta' is zero but on the dependent row,
+``-(J^1' xi') / J^1_dep``, and ``J^1' xi' = n^T (J_tip' v) + J_h S' xi'``)::
+
+    C^1 zeta' + G^1 = S^T (M a_d + C(q, v) v + G) = S^T (M a_d + nle(q, v)),      C_L zeta' + G_L = L^T (that)
+
+so one stage takes three Pinocchio calls on the true model (its own data, not the controller's nominal model):
+``computeFrameJacobian`` (J_tip and the tip's placement at q, for L and v), then at (q, v) ``computeAllTerms`` (M by
+CRBA, ``nle = C(q, v) v + G`` by RNEA at zero acceleration, the joints' accelerations at zero joint acceleration)
+and ``getFrameClassicalAcceleration`` (``J_tip' v``: the tip's acceleration at zero joint acceleration); the algebra
+runs in two compiled kernels (``_kinematics``: S, L, xi', v; ``_dynamics``: a_d, M^1 = S^T M S, M_L = L^T M^1 L,
+zeta'' by Cholesky, lambda_h, q' and the next stage's state), every sum in a fixed order, on one flat workspace
+whose layout comes from one field table (``plant_fields``). ``IdealPlant.rates`` gives this right-hand side at any
+state; the tests hold it against the plain one of ``Reduction.evaluate`` (``reduction.predicted_zeta_ddot``,
+``predicted_lambda``, ``manifold_rates``).
+
+Integration: classical RK4 over the timestep ``dt`` of (q, zeta'), the torque and the disturbance held over the step
+(as the MuJoCo loop holds them), ``q'`` from ``zeta'`` on both manifolds; the first stage reuses the kinematics of
+the last step's end. What the controller sees is what it sees on MuJoCo: the state at the step's start and
+``lambda_h`` from the previous step (MuJoCo's contact force is the one solved in the last step); a push
+(``push_platform``, the faults ``impulse`` and ``step_force``) adds to the base force; ``lambda_sensed`` is
+``lambda_h`` (an ideal force sensor; a described robot's wrist sensor is not modelled). There is no floor contact:
+the floor contacts' normal forces are NaN (not modelled), tilt and slip are 0 exactly. After each step the MuJoCo
+model of the same robot is posed at the nominal state (``_pose``: qpos and qvel as ``coordinates.coords_to_mj``
+writes them, the platform level at its rest height, then ``mj_kinematics``, the bodies' and geoms' placements a
+viewer draws; no collision detection or dynamics, which the ideal world does not use); the rows keep its ``qpos``,
+the recording draws its 3D scene from them.
 """
 
 from __future__ import annotations
@@ -47,34 +63,18 @@ import pinocchio as pin
 
 from mobman_mj import measurement
 from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.coordinates import coords_to_mj
 from mobman_mj.dims import Dims
-from mobman_mj.errors import InvalidParameterError
+from mobman_mj.errors import ConstraintViolationError, InvalidParameterError, SingularConfigurationError
+from mobman_mj.layout import offsets
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant_interface import ENGINES
-from mobman_mj.reduction import (
-    R_B1,
-    R_CL,
-    R_GL,
-    R_L,
-    R_ML,
-    R_S,
-    R_Z,
-    Guards,
-    R_dJh,
-    R_h1,
-    R_Jh,
-    R_v,
-    R_xid,
-    Reduction,
-    field_mat,
-    field_vec,
-    index_maps,
-)
+from mobman_mj.reduction import Guards, Reduction, index_maps
 from mobman_mj.variation import InertialVariation
 
 #: the ideal plant's own domain: wider than a controller's (reduction.Guards), so that a law's guard trips first
 PLANT_GUARDS = Guards(theta_max_rad=1.55, min_lever_m=1e-3, manifold_tol_m=1.0)
+#: Newton's tolerance and iterations onto h(q) = 0 (m of the dependent coordinate's step; Reduction.solve_dependent's)
+NEWTON_TOL, NEWTON_ITER = 1e-13, 50
 
 # the measurement's fields, by the index of measurement.offset_table
 _MQ, _MQD, _MWN, _MCP, _MTILT, _MSLIP, _MLAM, _MINC, _MLS = (
@@ -83,16 +83,76 @@ _MQ, _MQD, _MWN, _MCP, _MTILT, _MSLIP, _MLAM, _MINC, _MLS = (
 )  # fmt: skip
 
 
+def plant_fields(dims: Dims, nv: int, nq_pin: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """The plant's workspace: its field table for a robot of ``dims`` whose true model has ``nv`` velocities and
+    ``nq_pin`` configuration entries. The state (q, zeta') at the step's start, the RK4 stage's state and its
+    rates, the held inputs, the constants, and one stage's terms (views of it are the plant's arrays)."""
+    nq, nxi, nz, ntau = dims.nq, dims.nxi, dims.nz, dims.ntau
+    return (
+        ("q", (nq,)), ("zd", (nz,)),                  # the state: q (5 + n,), zeta' (1 + n,)
+        ("q_dot", (nq,)), ("v_state", (nv,)), ("tip", (3,)),  # at the state: q' (both manifolds), v, the tip (m)
+        ("qs", (nq,)), ("zs", (nz,)), ("kq", (4, nq)), ("kz", (4, nz)),  # RK4: a stage's state, the rates
+        ("qp", (nq_pin,)),                            # Pinocchio's configuration of the stage's q
+        ("tau", (ntau,)), ("force", (3,)), ("r_com", (2,)),  # held: torque (N m), base force (N), its point (m)
+        ("geo", (2,)), ("normal", (3,)), ("offset", (1,)),  # half axle l, wheel radius r (m); the plane n.p = c
+        ("theta_max", (1,)),                          # the plant's guard on |theta| (rad)
+        ("S", (nv, nxi)), ("Jh", (nv,)), ("J1", (nxi,)), ("L", (nxi, nz)),  # a stage's terms, eqs. (6)-(14)
+        ("xid", (nxi,)), ("v", (nv,)),
+    )  # fmt: skip
+
+
+#: the workspace's field names, in the table's order; ``W[name]`` indexes the offsets array ``fo``
+_ANY = Dims(arm=("a1",), dependent=0)
+PLANT_NAMES = tuple(name for name, _ in plant_fields(_ANY, 6, 7))
+W = {name: i for i, name in enumerate(PLANT_NAMES)}
+(W_Q, W_ZD, W_QDOT, W_VSTATE, W_TIP, W_QS, W_ZS, W_KQ, W_KZ, W_QP, W_TAU, W_FORCE, W_RCOM, W_GEO, W_NORMAL,
+ W_OFFSET, W_THMAX, W_S, W_JH, W_J1, W_L, W_XID, W_V) = (W[n] for n in PLANT_NAMES)  # fmt: skip
+
+
 @numba.njit(cache=True, inline="always")
-def _manifold_rates(w, ix, theta, qd):
-    """q' (5 + n,) on both manifolds from the workspace's xi' = L zeta' and v = S xi' (eqs. (6), (14)): xi's
-    coordinates (eta_1, theta, the arm), the other planar coordinate from the heading (x' = -tan(theta) y' when
-    eta_1 is y, y' = tan(theta) x' when it is x), the wheel rates from v."""
-    _dep, vidx, _xz, _qadr, _qnq = index_maps(ix)
+def _vec(w, fo, k, n):
+    """Field ``k`` (a ``W`` index) of the workspace ``w`` with offsets ``fo`` as a vector of ``n``."""
+    return w[fo[k] : fo[k] + n]
+
+
+@numba.njit(cache=True, inline="always")
+def _mat(w, fo, k, rows, cols):
+    """Field ``k`` of the workspace ``w`` with offsets ``fo`` as a (rows, cols) matrix."""
+    return w[fo[k] : fo[k] + rows * cols].reshape(rows, cols)
+
+
+@numba.njit(cache=True, inline="always")
+def _to_pinocchio(q, qadr, qnq, qp):
+    """Pinocchio's configuration ``qp`` from nominal ``q`` (5 + n,): the planar root's angle as (cos, sin), then
+    each joint (wheels, arm) at its address ``qadr``, as (cos, sin) where ``qnq`` is 2 (an unbounded joint)."""
+    qp[0] = q[0]
+    qp[1] = q[1]
+    qp[2] = math.cos(q[2])
+    qp[3] = math.sin(q[2])
+    for i in range(qadr.shape[0]):
+        a = qadr[i]
+        if qnq[i] == 1:
+            qp[a] = q[3 + i]
+        else:
+            qp[a] = math.cos(q[3 + i])
+            qp[a + 1] = math.sin(q[3 + i])
+
+
+@numba.njit(cache=True)
+def _configure(w, fo, ix, k):
+    """The workspace's Pinocchio configuration ``qp`` (its entries by address, from the field's offset on) of its
+    field ``k`` (W_Q, the state, or W_QS, a stage's)."""
+    _dep, vidx, _xz, qadr, qnq = index_maps(ix)
+    nq = vidx.shape[0] + 2
+    _to_pinocchio(_vec(w, fo, k, nq), qadr, qnq, w[fo[W_QP] :])
+
+
+@numba.njit(cache=True, inline="always")
+def _manifold_rates(xid, v, vidx, theta, qd):
+    """q' (5 + n,) on both manifolds from xi' = L zeta' and v = S xi' (eqs. (6), (14)): xi's coordinates
+    (eta_1, theta, the arm), the other planar coordinate from the heading (x' = -tan(theta) y' when eta_1 is y,
+    y' = tan(theta) x' when it is x), the wheel rates from v."""
     nxi = vidx.shape[0] - 1
-    nv = ix[R_dJh] - ix[R_Jh]
-    xid = field_vec(w, ix, R_xid, nxi)
-    v = field_vec(w, ix, R_v, nv)
     qd[vidx[0]] = xid[0]  # vidx[0]: Pinocchio's forward velocity entry, 0 (v_x) or 1 (v_y), also eta_1's index in q
     qd[2] = xid[1]
     for i in range(nxi - 2):
@@ -105,106 +165,300 @@ def _manifold_rates(w, ix, theta, qd):
 
 
 @numba.njit(cache=True)
-def _rates_kernel(w, ix, q, zd, tau, has_force, force, r_com, qd, zdd):
-    """The rates of one RK4 stage at (q, zeta') from the reduction's workspace ``w`` (offsets and maps ``ix``,
-    ``Reduction.ix``): with d^1 = S^T d of the held platform force ``force`` (3,) N at the platform's centre of
-    mass ``r_com`` (2,) m (its frame; d = 0 unless ``has_force``) and u = B^1 tau, zeta'' = M_L^-1 (L^T (u - d^1)
-    - C_L zeta' - G_L) into ``zdd`` (nz,) (17); q' (5 + n,) on both manifolds into ``qd`` (``_manifold_rates``);
-    returns lambda_h of (18), Z (C^1 zeta' + G^1 + d^1 - u). Every sum runs in a fixed order."""
-    _dep, vidx, xz, _qadr, _qnq = index_maps(ix)
+def _kinematics(w, fo, ix, k, kz, Jtip, tip, keep):
+    """At the workspace's state, q the field ``k`` and zeta' the field ``kz`` (W_Q, W_ZD or W_QS, W_ZS): S(theta)
+    of eq. (6), J_h = n^T J_tip (``Jtip`` (6, nv), Pinocchio's LOCAL_WORLD_ALIGNED frame Jacobian), J^1 = J_h S,
+    L of eq. (14) (the identity on zeta's rows, ``L[dep, :] = -J^1_zeta / J^1_dep``), xi' = L zeta' and v = S xi'. With
+    ``keep`` (the state's): q' on both manifolds, v and the tip position ``tip`` (3,) into the state's fields.
+    Returns the lever J^1_dep = dh/dq_dep (m/rad), NaN (nothing computed) where |theta| is beyond the guard."""
+    dep, vidx, xz, _qadr, _qnq = index_maps(ix)
     nxi = vidx.shape[0] - 1
     nz = xz.shape[0]
-    ntau = nxi
-    nv = ix[R_dJh] - ix[R_Jh]
+    nv = Jtip.shape[1]
+    nq = nxi + 3
+    q = _vec(w, fo, k, nq)
+    zd = _vec(w, fo, kz, nz)
+    geo = _vec(w, fo, W_GEO, 2)
+    n = _vec(w, fo, W_NORMAL, 3)
+    S = _mat(w, fo, W_S, nv, nxi)
+    Jh = _vec(w, fo, W_JH, nv)
+    J1 = _vec(w, fo, W_J1, nxi)
+    L = _mat(w, fo, W_L, nxi, nz)
+    xid = _vec(w, fo, W_XID, nxi)
+    v = _vec(w, fo, W_V, nv)
     theta = q[2]
-    S = field_mat(w, ix, R_S, nv, nxi)
-    B1 = field_mat(w, ix, R_B1, nxi, ntau)
-    L = field_mat(w, ix, R_L, nxi, nz)
-    ML = field_mat(w, ix, R_ML, nz, nz)
-    CL = field_mat(w, ix, R_CL, nz, nz)
-    GL = field_vec(w, ix, R_GL, nz)
-    h1 = field_vec(w, ix, R_h1, nxi)
-    Z = field_vec(w, ix, R_Z, nxi)
-    # d in Pinocchio's velocity coordinates: minus the generalised force of a world force at the centre of mass
-    d = np.zeros(nv)
-    if has_force:
-        c, s = math.cos(theta), math.sin(theta)
-        rx = c * r_com[0] - s * r_com[1]
-        ry = s * r_com[0] + c * r_com[1]
-        d[0] = -(c * force[0] + s * force[1])
-        d[1] = -(-s * force[0] + c * force[1])
-        d[2] = -(rx * force[1] - ry * force[0])
-    d1 = np.empty(nxi)
-    for j in range(nxi):  # d^1 = S^T d
-        acc = 0.0
-        for i in range(nv):
-            acc += d[i] * S[i, j]
-        d1[j] = acc
-    u = np.empty(nxi)
-    lam = 0.0
+    if not abs(theta) <= w[fo[W_THMAX]]:  # also catches NaN
+        return math.nan
+    ll, r = geo[0], geo[1]
+    sec = 1.0 / math.cos(theta)
+    S[:] = 0.0
+    S[vidx[0], 0] = sec
+    S[2, 1] = 1.0
+    S[vidx[1], 0] = sec / r
+    S[vidx[1], 1] = ll / r
+    S[vidx[2], 0] = sec / r
+    S[vidx[2], 1] = -ll / r
+    for i in range(nxi - 2):
+        S[vidx[3 + i], 2 + i] = 1.0
+    for j in range(nv):
+        Jh[j] = n[0] * Jtip[0, j] + n[1] * Jtip[1, j] + n[2] * Jtip[2, j]
     for i in range(nxi):
         acc = 0.0
-        for j in range(ntau):
-            acc += B1[i, j] * tau[j]
-        u[i] = acc
-        lam += Z[i] * (h1[i] + d1[i] - acc)
-    rhs = np.empty(nz)
+        for j in range(nv):
+            acc += Jh[j] * S[j, i]
+        J1[i] = acc
+    L[:] = 0.0
     for i in range(nz):
-        acc = -GL[i]
-        for j in range(nxi):
-            acc += L[j, i] * (u[j] - d1[j])
+        L[xz[i], i] = 1.0
+        L[dep, i] = -J1[xz[i]] / J1[dep]
+    for i in range(nxi):
+        acc = 0.0
         for j in range(nz):
-            acc -= CL[i, j] * zd[j]
-        rhs[i] = acc
-    # M_L is symmetric positive definite (Property 2.1): Cholesky
-    c = np.zeros((nz, nz))
-    for j in range(nz):
-        dsum = ML[j, j]
+            acc += L[i, j] * zd[j]
+        xid[i] = acc
+    for i in range(nv):
+        acc = 0.0
+        for j in range(nxi):
+            acc += S[i, j] * xid[j]
+        v[i] = acc
+    if keep:
+        _manifold_rates(xid, v, vidx, theta, _vec(w, fo, W_QDOT, nq))
+        vs = _vec(w, fo, W_VSTATE, nv)
+        for i in range(nv):
+            vs[i] = v[i]
+        t = _vec(w, fo, W_TIP, 3)
+        for i in range(3):
+            t[i] = tip[i]
+    return J1[dep]
+
+
+@numba.njit(cache=True, inline="always")
+def _cholesky(A, c):
+    """The lower Cholesky factor ``c`` of the symmetric positive definite ``A`` (m, m)."""
+    m = A.shape[0]
+    c[:] = 0.0
+    for j in range(m):
+        dsum = A[j, j]
         for k in range(j):
             dsum -= c[j, k] * c[j, k]
         c[j, j] = math.sqrt(dsum)
-        for i in range(j + 1, nz):
-            acc = ML[i, j]
+        for i in range(j + 1, m):
+            acc = A[i, j]
             for k in range(j):
                 acc -= c[i, k] * c[j, k]
             c[i, j] = acc / c[j, j]
-    y = np.empty(nz)
-    for i in range(nz):
-        acc = rhs[i]
+
+
+@numba.njit(cache=True, inline="always")
+def _cholesky_solve(c, b, x):
+    """x = A^-1 b from A's lower Cholesky factor ``c``."""
+    m = c.shape[0]
+    y = np.empty(m)
+    for i in range(m):
+        acc = b[i]
         for k in range(i):
             acc -= c[i, k] * y[k]
         y[i] = acc / c[i, i]
-    for i in range(nz - 1, -1, -1):
+    for i in range(m - 1, -1, -1):
         acc = y[i]
-        for k in range(i + 1, nz):
-            acc -= c[k, i] * zdd[k]
-        zdd[i] = acc / c[i, i]
-    _manifold_rates(w, ix, theta, qd)
+        for k in range(i + 1, m):
+            acc -= c[k, i] * x[k]
+        x[i] = acc / c[i, i]
+
+
+@numba.njit(cache=True)
+def _dynamics(w, fo, ix, k, stage, h_next, M_upper, nle, acc_tip, has_force, want_lambda):
+    """One RK4 stage's rates at the workspace's state ``k`` (W_Q or W_QS) whose ``_kinematics`` ran, from the true
+    model's M (``M_upper``, Pinocchio's upper triangle), ``nle`` = C(q, v) v + G (nv,) and the tip's acceleration at
+    zero joint acceleration ``acc_tip`` (its first 3: J_tip' v, m/s^2, world axes):
+
+    a_d = W' zeta' = S' xi' + S L' zeta' (the drift acceleration), h^1 = C^1 zeta' + G^1 = S^T (M a_d + nle),
+    M^1 = S^T M S, M_L = L^T M^1 L; with u = B^1 tau and d^1 = S^T d of the held force (d = 0 unless
+    ``has_force``), zeta'' = M_L^-1 (L^T (u - d^1) - L^T h^1) (eq. (17), Cholesky) into ``kz[stage]``, q' on both
+    manifolds into ``kq[stage]``; where ``h_next`` > 0 the next stage's state q0 + h_next kq, zeta'0 + h_next kz into
+    the stage fields and its Pinocchio configuration. Returns lambda_h of eq. (18), Z (h^1 + d^1 - u) with
+    Z = (J^1 M^1^-1 J^1T)^-1 J^1 M^1^-1, where ``want_lambda`` (else 0). Every sum runs in a fixed order."""
+    dep, vidx, xz, qadr, qnq = index_maps(ix)
+    nxi = vidx.shape[0] - 1
+    nz = xz.shape[0]
+    ntau = nxi
+    nv = nle.shape[0]
+    nq = nxi + 3
+    q = _vec(w, fo, k, nq)
+    geo = _vec(w, fo, W_GEO, 2)
+    n = _vec(w, fo, W_NORMAL, 3)
+    S = _mat(w, fo, W_S, nv, nxi)
+    Jh = _vec(w, fo, W_JH, nv)
+    J1 = _vec(w, fo, W_J1, nxi)
+    L = _mat(w, fo, W_L, nxi, nz)
+    xid = _vec(w, fo, W_XID, nxi)
+    v = _vec(w, fo, W_V, nv)
+    tau = _vec(w, fo, W_TAU, ntau)
+    force = _vec(w, fo, W_FORCE, 3)
+    r_com = _vec(w, fo, W_RCOM, 2)
+    r = geo[1]
+    theta = q[2]
+    # S' xi': S' = dS/dtheta theta' has only its first column, [sec' at forward, sec'/r at both wheels]
+    c = math.cos(theta)
+    dsec = math.sin(theta) / (c * c) * xid[1]
+    sdx = np.zeros(nv)
+    sdx[vidx[0]] = dsec * xid[0]
+    sdx[vidx[1]] = dsec / r * xid[0]
+    sdx[vidx[2]] = dsec / r * xid[0]
+    # J^1' xi' = n^T J_tip' v + J_h S' xi', and (L' zeta')_dep = -(J^1' xi') / J^1_dep
+    j1dx = n[0] * acc_tip[0] + n[1] * acc_tip[1] + n[2] * acc_tip[2]
+    for j in range(nv):
+        j1dx += Jh[j] * sdx[j]
+    ldz = -j1dx / J1[dep]
+    # M (symmetric from the upper triangle); hv = M a_d + nle with a_d = S' xi' + S[:, dep] (L' zeta')_dep
+    M = np.empty((nv, nv))
+    for i in range(nv):
+        for j in range(nv):
+            M[i, j] = M_upper[i, j] if j >= i else M_upper[j, i]
+    ad = np.empty(nv)
+    for i in range(nv):
+        ad[i] = sdx[i] + S[i, dep] * ldz
+    hv = np.empty(nv)
+    for i in range(nv):
+        acc = nle[i]
+        for j in range(nv):
+            acc += M[i, j] * ad[j]
+        hv[i] = acc
+    # M^1 = S^T M S, h^1 = S^T hv
+    MS = np.empty((nv, nxi))
+    for i in range(nv):
+        for j in range(nxi):
+            acc = 0.0
+            for m in range(nv):
+                acc += M[i, m] * S[m, j]
+            MS[i, j] = acc
+    M1 = np.empty((nxi, nxi))
+    h1 = np.empty(nxi)
+    for i in range(nxi):
+        for j in range(nxi):
+            acc = 0.0
+            for m in range(nv):
+                acc += S[m, i] * MS[m, j]
+            M1[i, j] = acc
+        acc = 0.0
+        for m in range(nv):
+            acc += S[m, i] * hv[m]
+        h1[i] = acc
+    # d in Pinocchio's velocity coordinates: minus the generalised force of a world force at the centre of mass
+    d = np.zeros(nv)
+    if has_force:
+        cs, sn = math.cos(theta), math.sin(theta)
+        rx = cs * r_com[0] - sn * r_com[1]
+        ry = sn * r_com[0] + cs * r_com[1]
+        d[0] = -(cs * force[0] + sn * force[1])
+        d[1] = -(-sn * force[0] + cs * force[1])
+        d[2] = -(rx * force[1] - ry * force[0])
+    # f = u - d^1 - h^1 with u = B^1 tau, B^1 = S^T B (B selects the actuated velocities vidx[1:]), d^1 = S^T d
+    f = np.empty(nxi)
+    for i in range(nxi):
+        u = 0.0
+        for j in range(ntau):
+            u += S[vidx[1 + j], i] * tau[j]
+        d1 = 0.0
+        for m in range(nv):
+            d1 += d[m] * S[m, i]
+        f[i] = u - d1 - h1[i]
+    # M_L = L^T M^1 L, rhs = L^T f; zeta'' = M_L^-1 rhs (M_L symmetric positive definite, Property 2.1)
+    M1L = np.empty((nxi, nz))
+    for i in range(nxi):
+        for j in range(nz):
+            acc = 0.0
+            for m in range(nxi):
+                acc += M1[i, m] * L[m, j]
+            M1L[i, j] = acc
+    ML = np.empty((nz, nz))
+    rhs = np.empty(nz)
+    for i in range(nz):
+        for j in range(nz):
+            acc = 0.0
+            for m in range(nxi):
+                acc += L[m, i] * M1L[m, j]
+            ML[i, j] = acc
+        acc = 0.0
+        for m in range(nxi):
+            acc += L[m, i] * f[m]
+        rhs[i] = acc
+    cz = np.empty((nz, nz))
+    _cholesky(ML, cz)
+    zdd = _mat(w, fo, W_KZ, 4, nz)[stage]
+    _cholesky_solve(cz, rhs, zdd)
+    qd = _mat(w, fo, W_KQ, 4, nq)[stage]
+    _manifold_rates(xid, v, vidx, theta, qd)
+    lam = 0.0
+    if want_lambda:  # Z^T = M^1^-1 J^1T / (J^1 M^1^-1 J^1T); lambda_h = -Z f
+        c1 = np.empty((nxi, nxi))
+        _cholesky(M1, c1)
+        y = np.empty(nxi)
+        _cholesky_solve(c1, J1, y)
+        den = 0.0
+        for i in range(nxi):
+            den += J1[i] * y[i]
+        for i in range(nxi):
+            lam -= y[i] / den * f[i]
+    if h_next > 0.0:
+        q0 = _vec(w, fo, W_Q, nq)
+        z0 = _vec(w, fo, W_ZD, nz)
+        qs = _vec(w, fo, W_QS, nq)
+        zs = _vec(w, fo, W_ZS, nz)
+        for i in range(nq):
+            qs[i] = q0[i] + h_next * qd[i]
+        for i in range(nz):
+            zs[i] = z0[i] + h_next * zdd[i]
+        _to_pinocchio(qs, qadr, qnq, w[fo[W_QP] :])
     return lam
 
 
 @numba.njit(cache=True)
-def _rk4_stage(q0, z0, kq, kz, h, q, z):
-    """An RK4 stage's state: q = q0 + h kq, z = z0 + h kz."""
-    for i in range(q0.shape[0]):
-        q[i] = q0[i] + h * kq[i]
-    for i in range(z0.shape[0]):
-        z[i] = z0[i] + h * kz[i]
+def _rk4_finish(w, fo, ix, dt):
+    """RK4's step in place: q = q0 + dt/6 (k1 + 2 k2 + 2 k3 + k4) for the stages' rates ``kq`` (4, nq), ``kz``
+    (4, nz), and its Pinocchio configuration; returns whether the new state is finite."""
+    _dep, vidx, xz, qadr, qnq = index_maps(ix)
+    nq = vidx.shape[0] + 2
+    nz = xz.shape[0]
+    q = _vec(w, fo, W_Q, nq)
+    z = _vec(w, fo, W_ZD, nz)
+    kq = _mat(w, fo, W_KQ, 4, nq)
+    kz = _mat(w, fo, W_KZ, 4, nz)
+    c = dt / 6.0
+    ok = True
+    for i in range(nq):
+        q[i] = q[i] + c * (kq[0, i] + 2.0 * kq[1, i] + 2.0 * kq[2, i] + kq[3, i])
+        ok = ok and math.isfinite(q[i])
+    for i in range(nz):
+        z[i] = z[i] + c * (kz[0, i] + 2.0 * kz[1, i] + 2.0 * kz[2, i] + kz[3, i])
+        ok = ok and math.isfinite(z[i])
+    _to_pinocchio(q, qadr, qnq, w[fo[W_QP] :])
+    return ok
 
 
 @numba.njit(cache=True)
-def _rk4_finish(q0, z0, kq, kz, dt, q, z):
-    """RK4's step: q = q0 + dt/6 (k1 + 2 k2 + 2 k3 + k4) for the stages' rates ``kq`` (4, nq), ``kz`` (4, nz);
-    returns whether the new state is finite."""
-    c = dt / 6.0
-    ok = True
-    for i in range(q0.shape[0]):
-        q[i] = q0[i] + c * (kq[0, i] + 2.0 * kq[1, i] + 2.0 * kq[2, i] + kq[3, i])
-        ok = ok and math.isfinite(q[i])
-    for i in range(z0.shape[0]):
-        z[i] = z0[i] + c * (kz[0, i] + 2.0 * kz[1, i] + 2.0 * kz[2, i] + kz[3, i])
-        ok = ok and math.isfinite(z[i])
-    return ok
+def _newton_step(w, fo, ix, Jtip, tip, vdep, qdep, min_lever):
+    """One Newton step of the state's dependent coordinate (index ``qdep`` in q, Pinocchio velocity ``vdep``)
+    onto h(q) = n . tip - c = 0 (``Reduction.solve_dependent``'s): dh = n . J_tip[:3, vdep] at the tip position
+    ``tip`` (3,), q_dep -= h / dh, and the new Pinocchio configuration. Returns the step (rad), NaN where
+    |dh| < ``min_lever`` (the constraint cannot be solved for it; nothing changed)."""
+    _dep, vidx, _xz, qadr, qnq = index_maps(ix)
+    nq = vidx.shape[0] + 2
+    n = _vec(w, fo, W_NORMAL, 3)
+    h = 0.0
+    for i in range(3):  # as fixed_order.dot
+        h += n[i] * tip[i]
+    h -= w[fo[W_OFFSET]]
+    dh = 0.0
+    for i in range(3):
+        dh += n[i] * Jtip[i, vdep]
+    if abs(dh) < min_lever:
+        return math.nan
+    step = h / dh
+    q = _vec(w, fo, W_Q, nq)
+    q[qdep] -= step
+    _to_pinocchio(q, qadr, qnq, w[fo[W_QP] :])
+    return step
 
 
 @numba.njit(cache=True)
@@ -244,6 +498,34 @@ def _measure_kernel(q, qd, tip, lam, mo, mb):
     mb[mo[_MLAM]] = lam
     mb[mo[_MLS]] = lam
     mb[mo[_MINC]] = 1.0
+
+
+@numba.njit(cache=True)
+def _pose_kernel(w, fo, pix, height, qpos, qvel):
+    """MuJoCo's ``qpos``, ``qvel`` of the state (q and q' of the workspace) as ``coordinates.coords_to_mj`` writes
+    them: the platform level at ``height`` (m), its quaternion a turn by theta about z; ``pix`` = [root_qpos,
+    root_qvel, then the hinges' qpos addresses, then their qvel addresses] (``MjLayout``'s)."""
+    nh = (pix.shape[0] - 2) // 2
+    q = _vec(w, fo, W_Q, 3 + nh)
+    qd = _vec(w, fo, W_QDOT, 3 + nh)
+    a, b = pix[0], pix[1]
+    th = q[2]
+    qpos[a] = q[0]
+    qpos[a + 1] = q[1]
+    qpos[a + 2] = height
+    qpos[a + 3] = math.cos(th / 2)
+    qpos[a + 4] = 0.0
+    qpos[a + 5] = 0.0
+    qpos[a + 6] = math.sin(th / 2)
+    qvel[b] = qd[0]
+    qvel[b + 1] = qd[1]
+    qvel[b + 2] = 0.0
+    qvel[b + 3] = 0.0
+    qvel[b + 4] = 0.0
+    qvel[b + 5] = qd[2]
+    for i in range(nh):
+        qpos[pix[2 + i]] = q[3 + i]
+        qvel[pix[2 + nh + i]] = qd[3 + i]
 
 
 def mjcf_payload_step(true_model: NominalModel, mass_kg: float) -> NominalModel:
@@ -288,30 +570,82 @@ class IdealPlant:
         self.dims, self.joints = dims, tuple(joints)
         self._geometry, self._surface = geometry, surface
         self._payload_step = payload_step
-        self._set_true_model(true_model)
+        # one workspace for the plant's life (the loop holds views of it: tau_applied), sized by the true model
+        nv, nq_pin = true_model.model.nv, true_model.model.nq
+        fields = plant_fields(dims, nv, nq_pin)
+        off, size = offsets(fields)
+        self._fo = np.array([off[name] for name in PLANT_NAMES], dtype=np.int64)
+        self._w = w = np.zeros(size)
+        self._view = view = {name: w[off[name] : off[name] + int(np.prod(shape))].reshape(shape)
+                             for name, shape in fields}  # fmt: skip
+        self._q, self._zd, self._qd, self._v, self._tip = (view[k] for k in ("q", "zd", "q_dot", "v_state", "tip"))
+        self._tau_applied, self._force, self._vw, self._qp = view["tau"], view["force"], view["v"], view["qp"]
         # the platform body's centre of mass in its frame (MuJoCo applies xfrc_applied there), m
-        self._r_com = np.array(scene.model.body_ipos[scene.platform_body][:2], dtype=float)
-        nq, nz = dims.nq, dims.nz
+        view["r_com"][:] = scene.model.body_ipos[scene.platform_body][:2]
+        view["geo"][:] = (geometry.half_axle_m, geometry.wheel_radius_m)
+        view["normal"][:] = surface.normal
+        view["offset"][0] = surface.offset
+        view["theta_max"][0] = PLANT_GUARDS.theta_max_rad
+        lay = scene.layout
+        self._pix = np.array([lay.root_qpos, lay.root_qvel, *lay.hinge_qpos, *lay.hinge_qvel], dtype=np.int64)
+        self._set_true_model(true_model)
         self._mo = measurement.offset_table(dims)
-        self._q, self._zd, self._qd = np.zeros(nq), np.zeros(nz), np.zeros(nq)
-        self._q0, self._z0, self._qs, self._zs = np.zeros(nq), np.zeros(nz), np.zeros(nq), np.zeros(nz)
-        self._kq, self._kz = np.zeros((4, nq)), np.zeros((4, nz))
-        self._v = np.zeros(true_model.model.nv)
         self._t = 0.0
         self._lam = 0.0
-        self._tau_applied = np.zeros(dims.ntau)
-        self._force = np.zeros(3)
         self._has_force = False
         self._push = np.zeros(3)
         self._has_push = False
-        self._tip = np.zeros(3)
 
     def _set_true_model(self, true_model: Any) -> None:
-        self._fresh = False  # a new model: the next step evaluates anew
+        """Integrate ``true_model`` (the same robot's, as sized: a payload step changes inertias only) from now on:
+        its reduction (for its maps and the plant's guards) and its Pinocchio data."""
+        if (true_model.model.nv, true_model.model.nq) != (self._vw.shape[0], self._qp.shape[0]):
+            raise InvalidParameterError("true_model", true_model.model.name, "is not sized as the plant's robot")
         self.true_model = true_model
         # the controller's reduction trips its guards (|theta| 1.3 rad, ...) before the plant's looser ones
-        self.reduction = Reduction(true_model, self._geometry, self._surface, guards=PLANT_GUARDS, dims=self.dims,
-                                   joints=self.joints)  # fmt: skip
+        self.reduction = red = Reduction(true_model, self._geometry, self._surface, guards=PLANT_GUARDS,
+                                         dims=self.dims, joints=self.joints)  # fmt: skip
+        self._ix = red.ix
+        self._qdep, self._vdep = red.dependent_index, int(red.velocity_indices()[3 + self.dims.dependent])
+        self._bind()
+        self._fresh = False  # the first stage of the next step evaluates the kinematics anew
+
+    def _bind(self) -> None:
+        """The true model's Pinocchio objects the stages use, and views into its data (they do not move while that
+        data lives): the tip frame's placement (its translation), M and nle."""
+        tm = self.true_model
+        self._pm, self._pd, self._fid = tm.model, tm.data, tm.tip_frame
+        self._oMf_tip = tm.data.oMf[self._fid]  # a reference into data.oMf, kept alive with its view
+        self._tip_pin = self._oMf_tip.translation
+        self._M, self._nle = tm.data.M, tm.data.nle
+
+    def _refuse(self, k: int, lever: float) -> None:
+        """Raise what the plant's guards refuse at the workspace's state ``k`` (W_Q or W_QS) whose ``_kinematics``
+        returned ``lever``: |theta| too close to the tan(theta) singularity, or a lever |dh/dq_dep| too small."""
+        theta = float(self._w[self._fo[k] + 2])
+        if not abs(theta) <= PLANT_GUARDS.theta_max_rad:  # Reduction.evaluate's guards, the plant's values
+            why = "too close to the tan(theta) singularity of H at +-pi/2 (note E10)"
+            raise SingularConfigurationError("theta", theta, PLANT_GUARDS.theta_max_rad, why)
+        name = self.dims.dependent_name
+        raise SingularConfigurationError(f"dh/d{name} (m/rad)", lever, PLANT_GUARDS.min_lever_m,
+                                         f"the constraint cannot be solved for {name}")  # fmt: skip
+
+    def _stage(self, k: int, kz: int, stage: int, h_next: float, kinematics: bool) -> float:
+        """RK4 stage ``stage`` at the workspace's state (q in field ``k``, zeta' in ``kz``; its ``qp`` set): with
+        ``kinematics``, J_tip and the tip's placement (``computeFrameJacobian``), then ``_kinematics`` (else they
+        are the state's, from ``_update_outputs``); then M, nle and the tip's acceleration at zero joint
+        acceleration at (qp, v) (``computeAllTerms``, ``getFrameClassicalAcceleration``), and ``_dynamics``: the
+        stage's rates and (``h_next`` > 0) the next stage's state. Returns lambda_h at stage 0 (else 0); raises
+        where the plant's guards refuse the state."""
+        pm, pd, fid, qp, w, fo, ix = self._pm, self._pd, self._fid, self._qp, self._w, self._fo, self._ix
+        if kinematics:
+            J = pin.computeFrameJacobian(pm, pd, qp, fid, pin.LOCAL_WORLD_ALIGNED)
+            lever = _kinematics(w, fo, ix, k, kz, J, self._tip_pin, False)
+            if not abs(lever) >= PLANT_GUARDS.min_lever_m:
+                self._refuse(k, lever)
+        pin.computeAllTerms(pm, pd, qp, self._vw)
+        acc = pin.getFrameClassicalAcceleration(pm, pd, fid, pin.LOCAL_WORLD_ALIGNED).np
+        return _dynamics(w, fo, ix, k, stage, h_next, self._M, self._nle, acc, self._has_force, stage == 0)
 
     # --- the loop's interface --------------------------------------------------------------------------------
     @property
@@ -338,8 +672,9 @@ class IdealPlant:
         """Start at nominal ``q`` (5 + n,) with zeta' the rates ``qd`` (5 + n,) of zeta's coordinates (the other rates
         follow from the constraints); the dependent coordinate is solved onto the surface; ``lambda_h(0) = 0``
         (note E7)."""
+        q = np.asarray(q, dtype=float)
         self._q[:] = q
-        self._q[self.reduction.dependent_index] = self.reduction.solve_dependent(self._q)
+        self._q[self._qdep] = self.reduction.solve_dependent(q)
         self._zd[:] = np.asarray(qd, dtype=float)[self.dims.zeta_q]
         self._t = 0.0
         self._lam = 0.0
@@ -383,40 +718,70 @@ class IdealPlant:
         """One RK4 step of (q, zeta'); lambda_h of eq. (18) at the step's start for the next measurement.
         False if the state became non-finite or left the reduction's domain."""
         dt = self.timestep
-        q0, z0, qs, zs, kq, kz = self._q0, self._z0, self._qs, self._zs, self._kq, self._kz
-        q0[:] = self._q
-        z0[:] = self._zd
-        red, ix = self.reduction, self.reduction.ix
-        w = red.out.w
-        tau, hf, F, r = self._tau_applied, self._has_force, self._force, self._r_com
+        if self.true_model.data is not self._pd:  # the true model's data was replaced (a rewind)
+            self._bind()
+        stage = self._stage
         try:
-            if not self._fresh:  # else the workspace holds (q0, z0) from _update_outputs
-                red.evaluate(q0, z0, check_manifold=False)
-            lam = _rates_kernel(w, ix, q0, z0, tau, hf, F, r, kq[0], kz[0])
-            _rk4_stage(q0, z0, kq[0], kz[0], 0.5 * dt, qs, zs)
-            red.evaluate(qs, zs, check_manifold=False)
-            _rates_kernel(w, ix, qs, zs, tau, hf, F, r, kq[1], kz[1])
-            _rk4_stage(q0, z0, kq[1], kz[1], 0.5 * dt, qs, zs)
-            red.evaluate(qs, zs, check_manifold=False)
-            _rates_kernel(w, ix, qs, zs, tau, hf, F, r, kq[2], kz[2])
-            _rk4_stage(q0, z0, kq[2], kz[2], dt, qs, zs)
-            red.evaluate(qs, zs, check_manifold=False)
-            _rates_kernel(w, ix, qs, zs, tau, hf, F, r, kq[3], kz[3])
+            if not self._fresh:  # else the workspace holds the state's kinematics from _update_outputs
+                _configure(self._w, self._fo, self._ix, W_Q)
+            lam = stage(W_Q, W_ZD, 0, 0.5 * dt, not self._fresh)
+            stage(W_QS, W_ZS, 1, 0.5 * dt, True)
+            stage(W_QS, W_ZS, 2, dt, True)
+            stage(W_QS, W_ZS, 3, 0.0, True)
         except ArithmeticError:
             return False
         self._fresh = False
-        finite = _rk4_finish(q0, z0, kq, kz, dt, self._q, self._zd)
+        finite = _rk4_finish(self._w, self._fo, self._ix, dt)
         self._lam = lam
         self._t += dt
         if not finite:
             return False
         try:
-            k = red.dependent_index
-            self._q[k] = red.solve_dependent(self._q)  # back onto h(q) = 0 (RK4 leaves O(dt^5))
-            self._update_outputs()
+            self._project()  # back onto h(q) = 0 (RK4 leaves O(dt^5))
+            self._update_outputs(configured=True)
         except ArithmeticError:
             return False
         return True
+
+    def _project(self) -> None:
+        """The state's dependent coordinate back onto h(q) = 0: ``Reduction.solve_dependent``'s Newton iteration
+        (its tolerance, iterations and errors) from the workspace's configuration, in place."""
+        pm, pd, fid, qp = self._pm, self._pd, self._fid, self._qp
+        w, fo, ix, tip = self._w, self._fo, self._ix, self._tip_pin
+        for _ in range(NEWTON_ITER):
+            J = pin.computeFrameJacobian(pm, pd, qp, fid, pin.LOCAL_WORLD_ALIGNED)
+            step = _newton_step(w, fo, ix, J, tip, self._vdep, self._qdep, PLANT_GUARDS.min_lever_m)
+            if step != step:
+                name = self.dims.dependent_name
+                raise SingularConfigurationError(f"dh/d{name} (m/rad)", float("nan"), PLANT_GUARDS.min_lever_m,
+                                                 f"the constraint cannot be solved for {name}")  # fmt: skip
+            if abs(step) < NEWTON_TOL:
+                return
+        raise ConstraintViolationError(f"h(q) after Newton's iterations for {self.dims.dependent_name} (m)",
+                                       self.reduction.constraint(self._q)[0], NEWTON_TOL)  # fmt: skip
+
+    def rates(self, q: np.ndarray, zeta_dot: np.ndarray, tau: np.ndarray, force_world: np.ndarray | None = None,
+              ) -> tuple[np.ndarray, np.ndarray, float]:  # fmt: skip
+        """The right-hand side the plant integrates, at nominal ``q`` (5 + n,) (on the surface) and ``zeta_dot``
+        (1 + n,) with the torque ``tau`` (ntau,) N m as given (not clipped) and the base force ``force_world`` (3,) N
+        (world, at the platform's centre of mass) or none: new arrays (q' (5 + n,) on both manifolds, zeta''
+        (1 + n,)) and lambda_h of eq. (18) (N). The plant's state is left as it was."""
+        if self.true_model.data is not self._pd:
+            self._bind()
+        view, has_force, held = self._view, self._has_force, (self._tau_applied.copy(), self._force.copy())
+        view["qs"][:] = q
+        view["zs"][:] = zeta_dot
+        self._fresh = False  # the kinematics below are not the state's
+        try:
+            view["tau"][:] = tau
+            self._has_force = force_world is not None
+            view["force"][:] = 0.0 if force_world is None else force_world
+            _configure(self._w, self._fo, self._ix, W_QS)
+            lam = self._stage(W_QS, W_ZS, 0, 0.0, True)
+        finally:
+            self._has_force = has_force
+            view["tau"][:], view["force"][:] = held
+        return view["kq"][0].copy(), view["kz"][0].copy(), lam
 
     def set_payload_mass(self, mass_kg: float) -> None:
         """A payload step: the true model's payload (and the scene's) becomes ``mass_kg`` (kg) (a solid sphere)."""
@@ -427,24 +792,29 @@ class IdealPlant:
         self.scene.set_payload_mass(mass_kg)
         self._set_true_model(self._payload_step(self.true_model, mass_kg))
 
-    def _update_outputs(self) -> None:
-        """q' and Pinocchio's v at the current state (for the measurement and the energy), the tip position, and
-        the scene posed for the drawing."""
-        red = self.reduction
-        o = red.evaluate(self._q, self._zd, check_manifold=False)
+    def _update_outputs(self, *, configured: bool = False) -> None:
+        """The state's kinematics (q' on both manifolds and Pinocchio's v for the measurement and the energy, the
+        tip position, and the next step's first RK4 stage), then the scene posed; ``configured``: the workspace's
+        Pinocchio configuration is already the state's."""
+        if self.true_model.data is not self._pd:
+            self._bind()
+        if not configured:
+            _configure(self._w, self._fo, self._ix, W_Q)
+        J = pin.computeFrameJacobian(self._pm, self._pd, self._qp, self._fid, pin.LOCAL_WORLD_ALIGNED)
+        lever = _kinematics(self._w, self._fo, self._ix, W_Q, W_ZD, J, self._tip_pin, True)
+        if not abs(lever) >= PLANT_GUARDS.min_lever_m:
+            self._refuse(W_Q, lever)
         self._fresh = True  # the next step's first RK4 stage is at this state
-        _manifold_rates(o.w, red.ix, self._q[2], self._qd)
-        self._v[:] = o.v
-        self._tip[:] = red.tip_position
         self._pose()
 
     def _pose(self) -> None:
-        """The scene's MuJoCo data at the current state: qpos and qvel (the platform level at its rest height),
-        then the bodies' and geoms' placements (``mj_kinematics``; ``Plant.pose`` would run a full ``mj_forward``,
-        collisions and dynamics included, which nothing reads in the ideal world)."""
+        """The scene's MuJoCo data at the current state: qpos and qvel as ``coordinates.coords_to_mj`` writes them
+        (the platform level at its rest height; ``_pose_kernel``), then the bodies' and geoms' placements
+        (``mj_kinematics``; ``Plant.pose`` would run a full ``mj_forward``, collisions and dynamics included, which
+        nothing reads in the ideal world)."""
         sc = self.scene
         d = sc.data
-        coords_to_mj(sc.layout, self._q, self._qd, d.qpos, d.qvel, height_m=sc.rest_height)
+        _pose_kernel(self._w, self._fo, self._pix, sc.rest_height, d.qpos, d.qvel)
         mujoco.mj_kinematics(sc.model, d)
 
     # --- checks ---------------------------------------------------------------------------------------------

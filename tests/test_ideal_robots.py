@@ -1,7 +1,9 @@
 """The ideal world (ideal.py) on every described robot: the registered robots and the example robots under
-``examples/`` (parameterised over both, no list to edit), each through its first scenario in the ideal engine.
+``examples/`` (parameterised over both, no list to edit), each through its first scenario in the ideal engine
+(the right-hand side's identity on the seed's 2-link robot too).
 
-Identities, one per test, on the true Pinocchio model: the tip stays on the table and the wheels roll along an
+Identities, one per test, on the true Pinocchio model: the plant's right-hand side is the plain one of
+``Reduction.evaluate`` (eqs. (17), (18), (14)); the tip stays on the table and the wheels roll along an
 ideal run; the applied torques' power equals dE/dt (energy balance, the constraint forces do no work); the
 base force's power too (its map d of eq. (17)); lambda_h of eq. (18) is the reduction's ``predicted_lambda``;
 payload steps change the true model; and a short ``--plant ideal`` run of each robot's scenario completes.
@@ -19,23 +21,27 @@ from helpers import REPO
 
 from mobman_mj import faults, robots
 from mobman_mj import scenario as scn
+from mobman_mj.coordinates import coords_to_mj
 from mobman_mj.ideal import IdealPlant
 from mobman_mj.measurement import M_LAM, M_Q, M_QD, layout, offset_table
-from mobman_mj.reduction import manifold_rates, predicted_lambda
+from mobman_mj.reduction import manifold_rates, predicted_lambda, predicted_zeta_ddot
 from mobman_mj.runner import build, run_scenario, with_engine
 
-STEPS = 150  # each TIAGo step evaluates the reduction of its Pinocchio model five times: keep runs short
+STEPS = 150  # a TIAGo step runs its Pinocchio model's terms at each RK4 stage: keep runs short
 NO_FORCE = np.zeros(0)
 
 
-def _robot_scenarios() -> dict[str, str]:
-    """Each described robot's first scenario file, by robot: the registered robots' shipped scenarios, then the
-    examples' scenario files (``examples/*/*.toml`` with a ``robot`` key, one per robot)."""
+def _robot_scenarios(*, seed: bool = False) -> dict[str, str]:
+    """Each described robot's first scenario file, by robot: the registered robots' first shipped scenario without
+    faults, then the examples' scenario files (``examples/*/*.toml`` with a ``robot`` key, one per robot). With
+    ``seed``, the seed's 2-link robot (a scenario without a ``robot`` key) too: its surface constrains theta_2
+    alone (note E6), so its dependent joint never moves and the identities below that need it to are not for it."""
     out: dict[str, str] = {}
     registered = set(robots.registered())
     for path in scn.shipped().values():
-        robot = tomllib.loads(path.read_text()).get("robot")
-        if robot in registered:
+        data = tomllib.loads(path.read_text())
+        robot = data.get("robot") or (robots.SEED_ROBOT if seed else None)
+        if robot in registered and "faults" not in data:
             out.setdefault(robot, str(path))
     for path in sorted((REPO / "examples").glob("*/*.toml")):
         robot = tomllib.loads(path.read_text()).get("robot")
@@ -44,19 +50,35 @@ def _robot_scenarios() -> dict[str, str]:
     return out
 
 
+def _ids(scenarios: dict[str, str]) -> list[str]:
+    return [k if "/" not in k else k.rsplit("/", 2)[-2] for k in scenarios]
+
+
 SCENARIOS = _robot_scenarios()
-IDS = [k if "/" not in k else k.rsplit("/", 2)[-2] for k in SCENARIOS]
+IDS = _ids(SCENARIOS)
+EVERY_ROBOT = _robot_scenarios(seed=True)
+
+
+def _ideal_setup(path: str):
+    """(the scenario at ``path`` in the ideal engine, its ``runner.Setup``) with no base disturbance."""
+    data = tomllib.loads(open(path).read())
+    data["disturbance"] = {"sin_amp": [0.0, 0.0], "cos_amp": [0.0, 0.0], "omega": 1.0}
+    sc = with_engine(scn.from_dict(data, source=path), "ideal")
+    setup = build(sc)
+    assert isinstance(setup.plant, IdealPlant)
+    return sc, setup
 
 
 @pytest.fixture(scope="module", params=list(SCENARIOS.values()), ids=IDS)
 def ideal(request):
-    """(the scenario in the ideal engine, its ``runner.Setup``) with no base disturbance."""
-    data = tomllib.loads(open(request.param).read())
-    data["disturbance"] = {"sin_amp": [0.0, 0.0], "cos_amp": [0.0, 0.0], "omega": 1.0}
-    sc = with_engine(scn.from_dict(data, source=request.param), "ideal")
-    setup = build(sc)
-    assert isinstance(setup.plant, IdealPlant)
-    return sc, setup
+    """(a described robot's scenario in the ideal engine, its ``runner.Setup``) with no base disturbance."""
+    return _ideal_setup(request.param)
+
+
+@pytest.fixture(scope="module", params=list(EVERY_ROBOT.values()), ids=_ids(EVERY_ROBOT))
+def any_robot(request):
+    """As ``ideal``, for every robot, the seed's 2-link robot too."""
+    return _ideal_setup(request.param)
 
 
 def _start(setup, seed: int = 0):
@@ -92,6 +114,53 @@ def _run(plant, tau, steps: int, force: np.ndarray | None = None):
             plant.actuate(tau, NO_FORCE if force is None else force)
             assert plant.advance(), f"step {k}"
     return np.array(Q), np.array(QD), np.array(LAM), np.array(E), np.array(V)
+
+
+def _base_force_map(plant, q, F) -> np.ndarray:
+    """d (nv,) of eq. (17) for a world force ``F`` (3,) N at the platform body's centre of mass, in Pinocchio's
+    velocity coordinates: minus its generalised force on the planar root (the force in the platform's frame, the
+    moment about z of the centre of mass's lever)."""
+    c, s = math.cos(q[2]), math.sin(q[2])
+    rc = plant.scene.model.body_ipos[plant.scene.platform_body]
+    rx, ry = c * rc[0] - s * rc[1], s * rc[0] + c * rc[1]
+    d = np.zeros(plant.true_model.model.nv)
+    d[:3] = -np.array([c * F[0] + s * F[1], -s * F[0] + c * F[1], rx * F[1] - ry * F[0]])
+    return d
+
+
+def test_the_right_hand_side_is_the_plain_one_of_the_reduction(any_robot):
+    """What RK4 integrates (``IdealPlant.rates``: C_L zeta' + G_L from one RNEA at zero acceleration and the tip's
+    drift acceleration, never the Coriolis matrix) is the plain right-hand side of ``Reduction.evaluate`` on the
+    true model: zeta'' of eq. (17) (``predicted_zeta_ddot``, NumPy's solve), lambda_h of eq. (18)
+    (``predicted_lambda``) and q' of eq. (14) (``manifold_rates``), to 1e-12 of each one's size, at random states
+    on the surface around q0 with random torques and base forces; and it leaves the plant's state as it was."""
+    _sc, setup = any_robot
+    plant = setup.plant
+    red = plant.reduction
+    rng = np.random.default_rng(7)
+    _start(setup)
+    before = plant.state()
+    for _ in range(5):
+        q = setup.q0.copy()
+        q[:3] += rng.uniform(-0.3, 0.3, 3)
+        q[5:] += rng.uniform(-0.1, 0.1, q.shape[0] - 5)
+        q[red.dependent_index] = red.solve_dependent(q)
+        zd = rng.uniform(-0.5, 0.5, red.dims.nz)
+        tau = 0.3 * rng.uniform(-1, 1, red.dims.ntau) * plant.tau_max
+        F = np.array([*rng.uniform(-20, 20, 2), 0.0])
+        qd, zdd, lam = plant.rates(q, zd, tau, F)
+        o = red.evaluate(q, zd)
+        u, d1 = o.B1 @ tau, o.S.T @ _base_force_map(plant, q, F)
+        zdd_ref, lam_ref = predicted_zeta_ddot(o, u, d1), predicted_lambda(o, u, d1)
+        qd_ref = manifold_rates(red, q, zd)
+        assert np.abs(zdd - zdd_ref).max() <= 1e-12 * np.abs(zdd_ref).max(), (zdd, zdd_ref)
+        assert abs(lam - lam_ref) <= 1e-12 * abs(lam_ref), (lam, lam_ref)
+        assert np.abs(qd - qd_ref).max() <= 1e-12 * np.abs(qd_ref).max(), (qd, qd_ref)
+        no_force = plant.rates(q, zd, tau)  # no base force: d = 0
+        u = o.B1 @ tau
+        assert np.abs(no_force[1] - predicted_zeta_ddot(o, u)).max() <= 1e-12 * np.abs(zdd_ref).max()
+    after = plant.state()
+    assert all(np.array_equal(a, b) for a, b in zip(before, after, strict=True))
 
 
 def test_the_tip_stays_on_the_table_and_moves_as_eq_14_says(ideal):
@@ -194,12 +263,7 @@ def test_lambda_is_eq_18_of_the_true_model(ideal):
     F = np.array([10.0, 5.0, 0.0])
     q, zd = plant.state()
     o = plant.reduction.evaluate(q, zd)
-    c, s = math.cos(q[2]), math.sin(q[2])
-    rc = plant.scene.model.body_ipos[plant.scene.platform_body]
-    rx, ry = c * rc[0] - s * rc[1], s * rc[0] + c * rc[1]
-    d = np.zeros(o.S.shape[0])
-    d[:3] = -np.array([c * F[0] + s * F[1], -s * F[0] + c * F[1], rx * F[1] - ry * F[0]])
-    expected = predicted_lambda(o, o.B1 @ tau, o.S.T @ d)
+    expected = predicted_lambda(o, o.B1 @ tau, o.S.T @ _base_force_map(plant, q, F))
     mo = offset_table(plant.dims)
     mb = np.zeros(layout(plant.dims)[1])
     plant.actuate(tau, F)
@@ -301,3 +365,23 @@ def test_the_scene_is_posed_at_the_ideal_state(ideal):
     assert plant.data.xpos[plant.scene.platform_body][:2] == pytest.approx(q[:2], abs=1e-15)
     for i, name in enumerate(plant.joints):
         assert qpos[m.jnt_qposadr[m.joint(name).id]] == q[3 + i], name
+
+
+def test_the_scenes_state_is_what_coords_to_mj_writes(ideal):
+    """The compiled pose writes the scene's qpos and qvel as the plain ``coordinates.coords_to_mj`` does (the
+    platform level at its rest height), bit for bit, after steps."""
+    _sc, setup = ideal
+    plant = setup.plant
+    tau = _start(setup, 7)
+    for _ in range(5):
+        plant.actuate(tau, NO_FORCE)
+        assert plant.advance()
+    mo = offset_table(plant.dims)
+    mb = plant.measure_flat(np.zeros(layout(plant.dims)[1]))
+    nq = plant.dims.nq
+    d = plant.scene.data
+    qpos, qvel = d.qpos.copy(), d.qvel.copy()
+    coords_to_mj(plant.scene.layout, mb[mo[M_Q] : mo[M_Q] + nq], mb[mo[M_QD] : mo[M_QD] + nq], qpos, qvel,
+                 height_m=plant.scene.rest_height)  # fmt: skip
+    assert np.array_equal(qpos, d.qpos) and np.array_equal(qvel, d.qvel)
+    assert np.abs(qvel).max() > 1e-6  # it moves
