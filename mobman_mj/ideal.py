@@ -43,10 +43,10 @@ the last step's end. What the controller sees is what it sees on MuJoCo: the sta
 (``push_platform``, the faults ``impulse`` and ``step_force``) adds to the base force; ``lambda_sensed`` is
 ``lambda_h`` (an ideal force sensor; a described robot's wrist sensor is not modelled). There is no floor contact:
 the floor contacts' normal forces are NaN (not modelled), tilt and slip are 0 exactly. After each step the MuJoCo
-model of the same robot is posed at the nominal state (``_pose``: qpos and qvel as ``coordinates.coords_to_mj``
-writes them, the platform level at its rest height, then ``mj_kinematics``, the bodies' and geoms' placements a
-viewer draws; no collision detection or dynamics, which the ideal world does not use); the rows keep its ``qpos``,
-the recording draws its 3D scene from them.
+model of the same robot is posed at the nominal state (``_update_outputs``: qpos and qvel as
+``coordinates.coords_to_mj`` writes them, the platform level at its rest height, then ``mj_kinematics``, the bodies'
+and geoms' placements a viewer draws; no collision detection or dynamics, which the ideal world does not use); the
+rows keep its ``qpos``, the recording draws its 3D scene from them.
 """
 
 from __future__ import annotations
@@ -73,6 +73,8 @@ from mobman_mj.variation import InertialVariation
 
 #: the ideal plant's own domain: wider than a controller's (reduction.Guards), so that a law's guard trips first
 PLANT_GUARDS = Guards(theta_max_rad=1.55, min_lever_m=1e-3, manifold_tol_m=1.0)
+_MIN_LEVER = PLANT_GUARDS.min_lever_m
+_LWA = pin.LOCAL_WORLD_ALIGNED  # Pinocchio's frame: at the frame's origin, the world's axes
 #: Newton's tolerance and iterations onto h(q) = 0 (m of the dependent coordinate's step; Reduction.solve_dependent's)
 NEWTON_TOL, NEWTON_ITER = 1e-13, 50
 
@@ -98,6 +100,9 @@ def plant_fields(dims: Dims, nv: int, nq_pin: int) -> tuple[tuple[str, tuple[int
         ("theta_max", (1,)),                          # the plant's guard on |theta| (rad)
         ("S", (nv, nxi)), ("Jh", (nv,)), ("J1", (nxi,)), ("L", (nxi, nz)),  # a stage's terms, eqs. (6)-(14)
         ("xid", (nxi,)), ("v", (nv,)),
+        ("sdx", (nv,)), ("M", (nv, nv)), ("ad", (nv,)), ("hv", (nv,)), ("MS", (nv, nxi)),  # _dynamics' terms
+        ("M1", (nxi, nxi)), ("h1", (nxi,)), ("d", (nv,)), ("f", (nxi,)), ("M1L", (nxi, nz)), ("ML", (nz, nz)),
+        ("rhs", (nz,)), ("cz", (nz, nz)), ("c1", (nxi, nxi)), ("y", (nxi,)), ("tmp", (nxi,)),
     )  # fmt: skip
 
 
@@ -106,7 +111,10 @@ _ANY = Dims(arm=("a1",), dependent=0)
 PLANT_NAMES = tuple(name for name, _ in plant_fields(_ANY, 6, 7))
 W = {name: i for i, name in enumerate(PLANT_NAMES)}
 (W_Q, W_ZD, W_QDOT, W_VSTATE, W_TIP, W_QS, W_ZS, W_KQ, W_KZ, W_QP, W_TAU, W_FORCE, W_RCOM, W_GEO, W_NORMAL,
- W_OFFSET, W_THMAX, W_S, W_JH, W_J1, W_L, W_XID, W_V) = (W[n] for n in PLANT_NAMES)  # fmt: skip
+ W_OFFSET, W_THMAX, W_S, W_JH, W_J1, W_L, W_XID, W_V, W_SDX, W_M, W_AD, W_HV, W_MS, W_M1, W_H1, W_D, W_F, W_M1L,
+ W_ML, W_RHS, W_CZ, W_C1, W_Y, W_TMP) = (W[n] for n in PLANT_NAMES)  # fmt: skip
+#: the kernels' integer table ``ti``: the workspace's offsets (indexed by ``W``), then ``Reduction.ix`` from here on
+NW = len(PLANT_NAMES)
 
 
 @numba.njit(cache=True, inline="always")
@@ -139,12 +147,12 @@ def _to_pinocchio(q, qadr, qnq, qp):
 
 
 @numba.njit(cache=True)
-def _configure(w, fo, ix, k):
+def _configure(w, ti, k):
     """The workspace's Pinocchio configuration ``qp`` (its entries by address, from the field's offset on) of its
     field ``k`` (W_Q, the state, or W_QS, a stage's)."""
-    _dep, vidx, _xz, qadr, qnq = index_maps(ix)
+    _dep, vidx, _xz, qadr, qnq = index_maps(ti[NW:])
     nq = vidx.shape[0] + 2
-    _to_pinocchio(_vec(w, fo, k, nq), qadr, qnq, w[fo[W_QP] :])
+    _to_pinocchio(_vec(w, ti, k, nq), qadr, qnq, w[ti[W_QP] :])
 
 
 @numba.njit(cache=True, inline="always")
@@ -164,30 +172,57 @@ def _manifold_rates(xid, v, vidx, theta, qd):
     qd[3], qd[4] = v[vidx[1]], v[vidx[2]]
 
 
-@numba.njit(cache=True)
-def _kinematics(w, fo, ix, k, kz, Jtip, tip, keep):
+@numba.njit(cache=True, inline="always")
+def _pose_into(w, ti, pix, height, qpos, qvel):
+    """MuJoCo's ``qpos``, ``qvel`` of the state (q and q' of the workspace) as ``coordinates.coords_to_mj`` writes
+    them: the platform level at ``height`` (m), its quaternion a turn by theta about z; ``pix`` = [root_qpos,
+    root_qvel, then the hinges' qpos addresses, then their qvel addresses] (``MjLayout``'s)."""
+    nh = (pix.shape[0] - 2) // 2
+    q = _vec(w, ti, W_Q, 3 + nh)
+    qd = _vec(w, ti, W_QDOT, 3 + nh)
+    a, b = pix[0], pix[1]
+    th = q[2]
+    qpos[a] = q[0]
+    qpos[a + 1] = q[1]
+    qpos[a + 2] = height
+    qpos[a + 3] = math.cos(th / 2)
+    qpos[a + 4] = 0.0
+    qpos[a + 5] = 0.0
+    qpos[a + 6] = math.sin(th / 2)
+    qvel[b] = qd[0]
+    qvel[b + 1] = qd[1]
+    qvel[b + 2] = 0.0
+    qvel[b + 3] = 0.0
+    qvel[b + 4] = 0.0
+    qvel[b + 5] = qd[2]
+    for i in range(nh):
+        qpos[pix[2 + i]] = q[3 + i]
+        qvel[pix[2 + nh + i]] = qd[3 + i]
+
+
+@numba.njit(cache=True, inline="always")
+def _kinematics_body(w, ti, k, kz, Jtip):
     """At the workspace's state, q the field ``k`` and zeta' the field ``kz`` (W_Q, W_ZD or W_QS, W_ZS): S(theta)
     of eq. (6), J_h = n^T J_tip (``Jtip`` (6, nv), Pinocchio's LOCAL_WORLD_ALIGNED frame Jacobian), J^1 = J_h S,
-    L of eq. (14) (the identity on zeta's rows, ``L[dep, :] = -J^1_zeta / J^1_dep``), xi' = L zeta' and v = S xi'. With
-    ``keep`` (the state's): q' on both manifolds, v and the tip position ``tip`` (3,) into the state's fields.
+    L of eq. (14) (the identity on zeta's rows, ``L[dep, :] = -J^1_zeta / J^1_dep``), xi' = L zeta' and v = S xi'.
     Returns the lever J^1_dep = dh/dq_dep (m/rad), NaN (nothing computed) where |theta| is beyond the guard."""
-    dep, vidx, xz, _qadr, _qnq = index_maps(ix)
+    dep, vidx, xz, _qadr, _qnq = index_maps(ti[NW:])
     nxi = vidx.shape[0] - 1
     nz = xz.shape[0]
     nv = Jtip.shape[1]
     nq = nxi + 3
-    q = _vec(w, fo, k, nq)
-    zd = _vec(w, fo, kz, nz)
-    geo = _vec(w, fo, W_GEO, 2)
-    n = _vec(w, fo, W_NORMAL, 3)
-    S = _mat(w, fo, W_S, nv, nxi)
-    Jh = _vec(w, fo, W_JH, nv)
-    J1 = _vec(w, fo, W_J1, nxi)
-    L = _mat(w, fo, W_L, nxi, nz)
-    xid = _vec(w, fo, W_XID, nxi)
-    v = _vec(w, fo, W_V, nv)
+    q = _vec(w, ti, k, nq)
+    zd = _vec(w, ti, kz, nz)
+    geo = _vec(w, ti, W_GEO, 2)
+    n = _vec(w, ti, W_NORMAL, 3)
+    S = _mat(w, ti, W_S, nv, nxi)
+    Jh = _vec(w, ti, W_JH, nv)
+    J1 = _vec(w, ti, W_J1, nxi)
+    L = _mat(w, ti, W_L, nxi, nz)
+    xid = _vec(w, ti, W_XID, nxi)
+    v = _vec(w, ti, W_V, nv)
     theta = q[2]
-    if not abs(theta) <= w[fo[W_THMAX]]:  # also catches NaN
+    if not abs(theta) <= w[ti[W_THMAX]]:  # also catches NaN
         return math.nan
     ll, r = geo[0], geo[1]
     sec = 1.0 / math.cos(theta)
@@ -221,15 +256,36 @@ def _kinematics(w, fo, ix, k, kz, Jtip, tip, keep):
         for j in range(nxi):
             acc += S[i, j] * xid[j]
         v[i] = acc
-    if keep:
-        _manifold_rates(xid, v, vidx, theta, _vec(w, fo, W_QDOT, nq))
-        vs = _vec(w, fo, W_VSTATE, nv)
-        for i in range(nv):
-            vs[i] = v[i]
-        t = _vec(w, fo, W_TIP, 3)
-        for i in range(3):
-            t[i] = tip[i]
     return J1[dep]
+
+
+@numba.njit(cache=True)
+def _kinematics(w, ti, k, kz, Jtip):
+    """``_kinematics_body`` at a stage's state (fields ``k``, ``kz``); returns the lever (m/rad) or NaN."""
+    return _kinematics_body(w, ti, k, kz, Jtip)
+
+
+@numba.njit(cache=True)
+def _state_kinematics(w, ti, Jtip, tip, pix, height, qpos, qvel):
+    """``_kinematics_body`` at the state (W_Q, W_ZD), then the state's outputs: q' on both manifolds, v and the tip
+    position ``tip`` (3,) into their fields, and MuJoCo's ``qpos``, ``qvel`` (``_pose_into``). Returns the lever
+    (m/rad) or NaN (nothing but the kinematics written)."""
+    lever = _kinematics_body(w, ti, W_Q, W_ZD, Jtip)
+    if not abs(lever) >= 0.0:
+        return lever
+    _dep, vidx, _xz, _qadr, _qnq = index_maps(ti[NW:])
+    nxi = vidx.shape[0] - 1
+    nv = Jtip.shape[1]
+    v = _vec(w, ti, W_V, nv)
+    _manifold_rates(_vec(w, ti, W_XID, nxi), v, vidx, w[ti[W_Q] + 2], _vec(w, ti, W_QDOT, nxi + 3))
+    vs = _vec(w, ti, W_VSTATE, nv)
+    for i in range(nv):
+        vs[i] = v[i]
+    t = _vec(w, ti, W_TIP, 3)
+    for i in range(3):
+        t[i] = tip[i]
+    _pose_into(w, ti, pix, height, qpos, qvel)
+    return lever
 
 
 @numba.njit(cache=True, inline="always")
@@ -250,10 +306,9 @@ def _cholesky(A, c):
 
 
 @numba.njit(cache=True, inline="always")
-def _cholesky_solve(c, b, x):
-    """x = A^-1 b from A's lower Cholesky factor ``c``."""
+def _cholesky_solve(c, b, x, y):
+    """x = A^-1 b from A's lower Cholesky factor ``c`` (``y``: scratch of b's size)."""
     m = c.shape[0]
-    y = np.empty(m)
     for i in range(m):
         acc = b[i]
         for k in range(i):
@@ -266,8 +321,31 @@ def _cholesky_solve(c, b, x):
         x[i] = acc / c[i, i]
 
 
+@numba.njit(cache=True, inline="always")
+def _rk4_finish_body(w, ti, dt):
+    """RK4's step in place: q = q0 + dt/6 (k1 + 2 k2 + 2 k3 + k4) for the stages' rates ``kq`` (4, nq), ``kz``
+    (4, nz), and its Pinocchio configuration; returns whether the new state is finite."""
+    _dep, vidx, xz, qadr, qnq = index_maps(ti[NW:])
+    nq = vidx.shape[0] + 2
+    nz = xz.shape[0]
+    q = _vec(w, ti, W_Q, nq)
+    z = _vec(w, ti, W_ZD, nz)
+    kq = _mat(w, ti, W_KQ, 4, nq)
+    kz = _mat(w, ti, W_KZ, 4, nz)
+    c = dt / 6.0
+    ok = True
+    for i in range(nq):
+        q[i] = q[i] + c * (kq[0, i] + 2.0 * kq[1, i] + 2.0 * kq[2, i] + kq[3, i])
+        ok = ok and math.isfinite(q[i])
+    for i in range(nz):
+        z[i] = z[i] + c * (kz[0, i] + 2.0 * kz[1, i] + 2.0 * kz[2, i] + kz[3, i])
+        ok = ok and math.isfinite(z[i])
+    _to_pinocchio(q, qadr, qnq, w[ti[W_QP] :])
+    return ok
+
+
 @numba.njit(cache=True)
-def _dynamics(w, fo, ix, k, stage, h_next, M_upper, nle, acc_tip, has_force, want_lambda):
+def _dynamics(w, ti, k, stage, h_next, M_upper, nle, acc_tip, has_force, want_lambda):
     """One RK4 stage's rates at the workspace's state ``k`` (W_Q or W_QS) whose ``_kinematics`` ran, from the true
     model's M (``M_upper``, Pinocchio's upper triangle), ``nle`` = C(q, v) v + G (nv,) and the tip's acceleration at
     zero joint acceleration ``acc_tip`` (its first 3: J_tip' v, m/s^2, world axes):
@@ -275,33 +353,36 @@ def _dynamics(w, fo, ix, k, stage, h_next, M_upper, nle, acc_tip, has_force, wan
     a_d = W' zeta' = S' xi' + S L' zeta' (the drift acceleration), h^1 = C^1 zeta' + G^1 = S^T (M a_d + nle),
     M^1 = S^T M S, M_L = L^T M^1 L; with u = B^1 tau and d^1 = S^T d of the held force (d = 0 unless
     ``has_force``), zeta'' = M_L^-1 (L^T (u - d^1) - L^T h^1) (eq. (17), Cholesky) into ``kz[stage]``, q' on both
-    manifolds into ``kq[stage]``; where ``h_next`` > 0 the next stage's state q0 + h_next kq, zeta'0 + h_next kz into
-    the stage fields and its Pinocchio configuration. Returns lambda_h of eq. (18), Z (h^1 + d^1 - u) with
-    Z = (J^1 M^1^-1 J^1T)^-1 J^1 M^1^-1, where ``want_lambda`` (else 0). Every sum runs in a fixed order."""
-    dep, vidx, xz, qadr, qnq = index_maps(ix)
+    manifolds into ``kq[stage]``; where ``h_next`` > 0, the next stage's state q0 + h_next kq, zeta'0 + h_next kz
+    into the stage fields and its Pinocchio configuration, or at ``stage`` 3 RK4's step of ``h_next`` = dt into the
+    state (``_rk4_finish_body``). Returns lambda_h of eq. (18), Z (h^1 + d^1 - u) with
+    Z = (J^1 M^1^-1 J^1T)^-1 J^1 M^1^-1, where ``want_lambda`` (else 0); after RK4's step, 0 if the new state is
+    finite, else NaN. Every sum runs in a fixed order."""
+    dep, vidx, xz, qadr, qnq = index_maps(ti[NW:])
     nxi = vidx.shape[0] - 1
     nz = xz.shape[0]
     ntau = nxi
     nv = nle.shape[0]
     nq = nxi + 3
-    q = _vec(w, fo, k, nq)
-    geo = _vec(w, fo, W_GEO, 2)
-    n = _vec(w, fo, W_NORMAL, 3)
-    S = _mat(w, fo, W_S, nv, nxi)
-    Jh = _vec(w, fo, W_JH, nv)
-    J1 = _vec(w, fo, W_J1, nxi)
-    L = _mat(w, fo, W_L, nxi, nz)
-    xid = _vec(w, fo, W_XID, nxi)
-    v = _vec(w, fo, W_V, nv)
-    tau = _vec(w, fo, W_TAU, ntau)
-    force = _vec(w, fo, W_FORCE, 3)
-    r_com = _vec(w, fo, W_RCOM, 2)
+    q = _vec(w, ti, k, nq)
+    geo = _vec(w, ti, W_GEO, 2)
+    n = _vec(w, ti, W_NORMAL, 3)
+    S = _mat(w, ti, W_S, nv, nxi)
+    Jh = _vec(w, ti, W_JH, nv)
+    J1 = _vec(w, ti, W_J1, nxi)
+    L = _mat(w, ti, W_L, nxi, nz)
+    xid = _vec(w, ti, W_XID, nxi)
+    v = _vec(w, ti, W_V, nv)
+    tau = _vec(w, ti, W_TAU, ntau)
+    force = _vec(w, ti, W_FORCE, 3)
+    r_com = _vec(w, ti, W_RCOM, 2)
     r = geo[1]
     theta = q[2]
     # S' xi': S' = dS/dtheta theta' has only its first column, [sec' at forward, sec'/r at both wheels]
     c = math.cos(theta)
     dsec = math.sin(theta) / (c * c) * xid[1]
-    sdx = np.zeros(nv)
+    sdx = _vec(w, ti, W_SDX, nv)
+    sdx[:] = 0.0
     sdx[vidx[0]] = dsec * xid[0]
     sdx[vidx[1]] = dsec / r * xid[0]
     sdx[vidx[2]] = dsec / r * xid[0]
@@ -311,29 +392,29 @@ def _dynamics(w, fo, ix, k, stage, h_next, M_upper, nle, acc_tip, has_force, wan
         j1dx += Jh[j] * sdx[j]
     ldz = -j1dx / J1[dep]
     # M (symmetric from the upper triangle); hv = M a_d + nle with a_d = S' xi' + S[:, dep] (L' zeta')_dep
-    M = np.empty((nv, nv))
+    M = _mat(w, ti, W_M, nv, nv)
     for i in range(nv):
         for j in range(nv):
             M[i, j] = M_upper[i, j] if j >= i else M_upper[j, i]
-    ad = np.empty(nv)
+    ad = _vec(w, ti, W_AD, nv)
     for i in range(nv):
         ad[i] = sdx[i] + S[i, dep] * ldz
-    hv = np.empty(nv)
+    hv = _vec(w, ti, W_HV, nv)
     for i in range(nv):
         acc = nle[i]
         for j in range(nv):
             acc += M[i, j] * ad[j]
         hv[i] = acc
     # M^1 = S^T M S, h^1 = S^T hv
-    MS = np.empty((nv, nxi))
+    MS = _mat(w, ti, W_MS, nv, nxi)
     for i in range(nv):
         for j in range(nxi):
             acc = 0.0
             for m in range(nv):
                 acc += M[i, m] * S[m, j]
             MS[i, j] = acc
-    M1 = np.empty((nxi, nxi))
-    h1 = np.empty(nxi)
+    M1 = _mat(w, ti, W_M1, nxi, nxi)
+    h1 = _vec(w, ti, W_H1, nxi)
     for i in range(nxi):
         for j in range(nxi):
             acc = 0.0
@@ -345,7 +426,8 @@ def _dynamics(w, fo, ix, k, stage, h_next, M_upper, nle, acc_tip, has_force, wan
             acc += S[m, i] * hv[m]
         h1[i] = acc
     # d in Pinocchio's velocity coordinates: minus the generalised force of a world force at the centre of mass
-    d = np.zeros(nv)
+    d = _vec(w, ti, W_D, nv)
+    d[:] = 0.0
     if has_force:
         cs, sn = math.cos(theta), math.sin(theta)
         rx = cs * r_com[0] - sn * r_com[1]
@@ -354,7 +436,7 @@ def _dynamics(w, fo, ix, k, stage, h_next, M_upper, nle, acc_tip, has_force, wan
         d[1] = -(-sn * force[0] + cs * force[1])
         d[2] = -(rx * force[1] - ry * force[0])
     # f = u - d^1 - h^1 with u = B^1 tau, B^1 = S^T B (B selects the actuated velocities vidx[1:]), d^1 = S^T d
-    f = np.empty(nxi)
+    f = _vec(w, ti, W_F, nxi)
     for i in range(nxi):
         u = 0.0
         for j in range(ntau):
@@ -364,15 +446,15 @@ def _dynamics(w, fo, ix, k, stage, h_next, M_upper, nle, acc_tip, has_force, wan
             d1 += d[m] * S[m, i]
         f[i] = u - d1 - h1[i]
     # M_L = L^T M^1 L, rhs = L^T f; zeta'' = M_L^-1 rhs (M_L symmetric positive definite, Property 2.1)
-    M1L = np.empty((nxi, nz))
+    M1L = _mat(w, ti, W_M1L, nxi, nz)
     for i in range(nxi):
         for j in range(nz):
             acc = 0.0
             for m in range(nxi):
                 acc += M1[i, m] * L[m, j]
             M1L[i, j] = acc
-    ML = np.empty((nz, nz))
-    rhs = np.empty(nz)
+    ML = _mat(w, ti, W_ML, nz, nz)
+    rhs = _vec(w, ti, W_RHS, nz)
     for i in range(nz):
         for j in range(nz):
             acc = 0.0
@@ -383,81 +465,61 @@ def _dynamics(w, fo, ix, k, stage, h_next, M_upper, nle, acc_tip, has_force, wan
         for m in range(nxi):
             acc += L[m, i] * f[m]
         rhs[i] = acc
-    cz = np.empty((nz, nz))
+    cz = _mat(w, ti, W_CZ, nz, nz)
     _cholesky(ML, cz)
-    zdd = _mat(w, fo, W_KZ, 4, nz)[stage]
-    _cholesky_solve(cz, rhs, zdd)
-    qd = _mat(w, fo, W_KQ, 4, nq)[stage]
+    zdd = _mat(w, ti, W_KZ, 4, nz)[stage]
+    tmp = _vec(w, ti, W_TMP, nxi)
+    _cholesky_solve(cz, rhs, zdd, tmp[:nz])
+    qd = _mat(w, ti, W_KQ, 4, nq)[stage]
     _manifold_rates(xid, v, vidx, theta, qd)
     lam = 0.0
     if want_lambda:  # Z^T = M^1^-1 J^1T / (J^1 M^1^-1 J^1T); lambda_h = -Z f
-        c1 = np.empty((nxi, nxi))
+        c1 = _mat(w, ti, W_C1, nxi, nxi)
         _cholesky(M1, c1)
-        y = np.empty(nxi)
-        _cholesky_solve(c1, J1, y)
+        y = _vec(w, ti, W_Y, nxi)
+        _cholesky_solve(c1, J1, y, tmp)
         den = 0.0
         for i in range(nxi):
             den += J1[i] * y[i]
         for i in range(nxi):
             lam -= y[i] / den * f[i]
+    if h_next > 0.0 and stage == 3:  # RK4's step
+        return 0.0 if _rk4_finish_body(w, ti, h_next) else math.nan
     if h_next > 0.0:
-        q0 = _vec(w, fo, W_Q, nq)
-        z0 = _vec(w, fo, W_ZD, nz)
-        qs = _vec(w, fo, W_QS, nq)
-        zs = _vec(w, fo, W_ZS, nz)
+        q0 = _vec(w, ti, W_Q, nq)
+        z0 = _vec(w, ti, W_ZD, nz)
+        qs = _vec(w, ti, W_QS, nq)
+        zs = _vec(w, ti, W_ZS, nz)
         for i in range(nq):
             qs[i] = q0[i] + h_next * qd[i]
         for i in range(nz):
             zs[i] = z0[i] + h_next * zdd[i]
-        _to_pinocchio(qs, qadr, qnq, w[fo[W_QP] :])
+        _to_pinocchio(qs, qadr, qnq, w[ti[W_QP] :])
     return lam
 
 
 @numba.njit(cache=True)
-def _rk4_finish(w, fo, ix, dt):
-    """RK4's step in place: q = q0 + dt/6 (k1 + 2 k2 + 2 k3 + k4) for the stages' rates ``kq`` (4, nq), ``kz``
-    (4, nz), and its Pinocchio configuration; returns whether the new state is finite."""
-    _dep, vidx, xz, qadr, qnq = index_maps(ix)
-    nq = vidx.shape[0] + 2
-    nz = xz.shape[0]
-    q = _vec(w, fo, W_Q, nq)
-    z = _vec(w, fo, W_ZD, nz)
-    kq = _mat(w, fo, W_KQ, 4, nq)
-    kz = _mat(w, fo, W_KZ, 4, nz)
-    c = dt / 6.0
-    ok = True
-    for i in range(nq):
-        q[i] = q[i] + c * (kq[0, i] + 2.0 * kq[1, i] + 2.0 * kq[2, i] + kq[3, i])
-        ok = ok and math.isfinite(q[i])
-    for i in range(nz):
-        z[i] = z[i] + c * (kz[0, i] + 2.0 * kz[1, i] + 2.0 * kz[2, i] + kz[3, i])
-        ok = ok and math.isfinite(z[i])
-    _to_pinocchio(q, qadr, qnq, w[fo[W_QP] :])
-    return ok
-
-
-@numba.njit(cache=True)
-def _newton_step(w, fo, ix, Jtip, tip, vdep, qdep, min_lever):
+def _newton_step(w, ti, Jtip, tip, vdep, qdep, min_lever):
     """One Newton step of the state's dependent coordinate (index ``qdep`` in q, Pinocchio velocity ``vdep``)
     onto h(q) = n . tip - c = 0 (``Reduction.solve_dependent``'s): dh = n . J_tip[:3, vdep] at the tip position
     ``tip`` (3,), q_dep -= h / dh, and the new Pinocchio configuration. Returns the step (rad), NaN where
     |dh| < ``min_lever`` (the constraint cannot be solved for it; nothing changed)."""
-    _dep, vidx, _xz, qadr, qnq = index_maps(ix)
+    _dep, vidx, _xz, qadr, qnq = index_maps(ti[NW:])
     nq = vidx.shape[0] + 2
-    n = _vec(w, fo, W_NORMAL, 3)
+    n = _vec(w, ti, W_NORMAL, 3)
     h = 0.0
     for i in range(3):  # as fixed_order.dot
         h += n[i] * tip[i]
-    h -= w[fo[W_OFFSET]]
+    h -= w[ti[W_OFFSET]]
     dh = 0.0
     for i in range(3):
         dh += n[i] * Jtip[i, vdep]
     if abs(dh) < min_lever:
         return math.nan
     step = h / dh
-    q = _vec(w, fo, W_Q, nq)
+    q = _vec(w, ti, W_Q, nq)
     q[qdep] -= step
-    _to_pinocchio(q, qadr, qnq, w[fo[W_QP] :])
+    _to_pinocchio(q, qadr, qnq, w[ti[W_QP] :])
     return step
 
 
@@ -498,34 +560,6 @@ def _measure_kernel(q, qd, tip, lam, mo, mb):
     mb[mo[_MLAM]] = lam
     mb[mo[_MLS]] = lam
     mb[mo[_MINC]] = 1.0
-
-
-@numba.njit(cache=True)
-def _pose_kernel(w, fo, pix, height, qpos, qvel):
-    """MuJoCo's ``qpos``, ``qvel`` of the state (q and q' of the workspace) as ``coordinates.coords_to_mj`` writes
-    them: the platform level at ``height`` (m), its quaternion a turn by theta about z; ``pix`` = [root_qpos,
-    root_qvel, then the hinges' qpos addresses, then their qvel addresses] (``MjLayout``'s)."""
-    nh = (pix.shape[0] - 2) // 2
-    q = _vec(w, fo, W_Q, 3 + nh)
-    qd = _vec(w, fo, W_QDOT, 3 + nh)
-    a, b = pix[0], pix[1]
-    th = q[2]
-    qpos[a] = q[0]
-    qpos[a + 1] = q[1]
-    qpos[a + 2] = height
-    qpos[a + 3] = math.cos(th / 2)
-    qpos[a + 4] = 0.0
-    qpos[a + 5] = 0.0
-    qpos[a + 6] = math.sin(th / 2)
-    qvel[b] = qd[0]
-    qvel[b + 1] = qd[1]
-    qvel[b + 2] = 0.0
-    qvel[b + 3] = 0.0
-    qvel[b + 4] = 0.0
-    qvel[b + 5] = qd[2]
-    for i in range(nh):
-        qpos[pix[2 + i]] = q[3 + i]
-        qvel[pix[2 + nh + i]] = qd[3 + i]
 
 
 def mjcf_payload_step(true_model: NominalModel, mass_kg: float) -> NominalModel:
@@ -588,6 +622,8 @@ class IdealPlant:
         view["theta_max"][0] = PLANT_GUARDS.theta_max_rad
         lay = scene.layout
         self._pix = np.array([lay.root_qpos, lay.root_qvel, *lay.hinge_qpos, *lay.hinge_qvel], dtype=np.int64)
+        self._mj_qpos, self._mj_qvel = scene.data.qpos, scene.data.qvel  # views (Plant.rewind keeps the buffers)
+        self._opt = scene.model.opt
         self._set_true_model(true_model)
         self._mo = measurement.offset_table(dims)
         self._t = 0.0
@@ -605,7 +641,7 @@ class IdealPlant:
         # the controller's reduction trips its guards (|theta| 1.3 rad, ...) before the plant's looser ones
         self.reduction = red = Reduction(true_model, self._geometry, self._surface, guards=PLANT_GUARDS,
                                          dims=self.dims, joints=self.joints)  # fmt: skip
-        self._ix = red.ix
+        self._ti = np.concatenate([self._fo, red.ix])  # the kernels' integer table
         self._qdep, self._vdep = red.dependent_index, int(red.velocity_indices()[3 + self.dims.dependent])
         self._bind()
         self._fresh = False  # the first stage of the next step evaluates the kinematics anew
@@ -622,7 +658,7 @@ class IdealPlant:
     def _refuse(self, k: int, lever: float) -> None:
         """Raise what the plant's guards refuse at the workspace's state ``k`` (W_Q or W_QS) whose ``_kinematics``
         returned ``lever``: |theta| too close to the tan(theta) singularity, or a lever |dh/dq_dep| too small."""
-        theta = float(self._w[self._fo[k] + 2])
+        theta = float(self._w[self._ti[k] + 2])
         if not abs(theta) <= PLANT_GUARDS.theta_max_rad:  # Reduction.evaluate's guards, the plant's values
             why = "too close to the tan(theta) singularity of H at +-pi/2 (note E10)"
             raise SingularConfigurationError("theta", theta, PLANT_GUARDS.theta_max_rad, why)
@@ -637,15 +673,15 @@ class IdealPlant:
         acceleration at (qp, v) (``computeAllTerms``, ``getFrameClassicalAcceleration``), and ``_dynamics``: the
         stage's rates and (``h_next`` > 0) the next stage's state. Returns lambda_h at stage 0 (else 0); raises
         where the plant's guards refuse the state."""
-        pm, pd, fid, qp, w, fo, ix = self._pm, self._pd, self._fid, self._qp, self._w, self._fo, self._ix
+        pm, pd, fid, qp, w, ti = self._pm, self._pd, self._fid, self._qp, self._w, self._ti
         if kinematics:
-            J = pin.computeFrameJacobian(pm, pd, qp, fid, pin.LOCAL_WORLD_ALIGNED)
-            lever = _kinematics(w, fo, ix, k, kz, J, self._tip_pin, False)
-            if not abs(lever) >= PLANT_GUARDS.min_lever_m:
+            J = pin.computeFrameJacobian(pm, pd, qp, fid, _LWA)
+            lever = _kinematics(w, ti, k, kz, J)
+            if not abs(lever) >= _MIN_LEVER:
                 self._refuse(k, lever)
         pin.computeAllTerms(pm, pd, qp, self._vw)
-        acc = pin.getFrameClassicalAcceleration(pm, pd, fid, pin.LOCAL_WORLD_ALIGNED).np
-        return _dynamics(w, fo, ix, k, stage, h_next, self._M, self._nle, acc, self._has_force, stage == 0)
+        acc = pin.getFrameClassicalAcceleration(pm, pd, fid, _LWA).np
+        return _dynamics(w, ti, k, stage, h_next, self._M, self._nle, acc, self._has_force, stage == 0)
 
     # --- the loop's interface --------------------------------------------------------------------------------
     @property
@@ -716,47 +752,57 @@ class IdealPlant:
 
     def advance(self) -> bool:
         """One RK4 step of (q, zeta'); lambda_h of eq. (18) at the step's start for the next measurement.
-        False if the state became non-finite or left the reduction's domain."""
-        dt = self.timestep
+        False if the state became non-finite or left the reduction's domain. Each stage as ``_stage`` (written out
+        here: this runs every step)."""
+        dt = self._opt.timestep  # the scene's (Plant.timestep), read through its MjOption
         if self.true_model.data is not self._pd:  # the true model's data was replaced (a rewind)
             self._bind()
-        stage = self._stage
+        pm, pd, fid, qp, v, w, ti = self._pm, self._pd, self._fid, self._qp, self._vw, self._w, self._ti
+        M, nle, hf = self._M, self._nle, self._has_force
+        frame_jacobian, all_terms, acceleration = (pin.computeFrameJacobian, pin.computeAllTerms,
+                                                   pin.getFrameClassicalAcceleration)  # fmt: skip
         try:
             if not self._fresh:  # else the workspace holds the state's kinematics from _update_outputs
-                _configure(self._w, self._fo, self._ix, W_Q)
-            lam = stage(W_Q, W_ZD, 0, 0.5 * dt, not self._fresh)
-            stage(W_QS, W_ZS, 1, 0.5 * dt, True)
-            stage(W_QS, W_ZS, 2, dt, True)
-            stage(W_QS, W_ZS, 3, 0.0, True)
+                _configure(w, ti, W_Q)
+                if not abs(_kinematics(w, ti, W_Q, W_ZD, frame_jacobian(pm, pd, qp, fid, _LWA))) >= _MIN_LEVER:
+                    return False
+            all_terms(pm, pd, qp, v)
+            lam = _dynamics(w, ti, W_Q, 0, 0.5 * dt, M, nle, acceleration(pm, pd, fid, _LWA).np, hf, True)
+            for stage, h in ((1, 0.5 * dt), (2, dt), (3, dt)):  # stage 3's h: RK4's step itself
+                if not abs(_kinematics(w, ti, W_QS, W_ZS, frame_jacobian(pm, pd, qp, fid, _LWA))) >= _MIN_LEVER:
+                    return False
+                all_terms(pm, pd, qp, v)
+                finite = _dynamics(w, ti, W_QS, stage, h, M, nle, acceleration(pm, pd, fid, _LWA).np, hf, False)
         except ArithmeticError:
             return False
         self._fresh = False
-        finite = _rk4_finish(self._w, self._fo, self._ix, dt)
         self._lam = lam
         self._t += dt
-        if not finite:
+        if finite != 0.0:  # NaN: the new state is not finite
             return False
         try:
-            self._project()  # back onto h(q) = 0 (RK4 leaves O(dt^5))
-            self._update_outputs(configured=True)
+            J = self._project()  # back onto h(q) = 0 (RK4 leaves O(dt^5))
+            self._update_outputs(configured=True, J=J)
         except ArithmeticError:
             return False
         return True
 
-    def _project(self) -> None:
+    def _project(self) -> np.ndarray | None:
         """The state's dependent coordinate back onto h(q) = 0: ``Reduction.solve_dependent``'s Newton iteration
-        (its tolerance, iterations and errors) from the workspace's configuration, in place."""
+        (its tolerance, iterations and errors) from the workspace's configuration, in place. Returns J_tip at the
+        result where the last step was exactly 0 (the configuration did not move since it was computed), else
+        None."""
         pm, pd, fid, qp = self._pm, self._pd, self._fid, self._qp
-        w, fo, ix, tip = self._w, self._fo, self._ix, self._tip_pin
+        w, ti, tip = self._w, self._ti, self._tip_pin
         for _ in range(NEWTON_ITER):
-            J = pin.computeFrameJacobian(pm, pd, qp, fid, pin.LOCAL_WORLD_ALIGNED)
-            step = _newton_step(w, fo, ix, J, tip, self._vdep, self._qdep, PLANT_GUARDS.min_lever_m)
+            J = pin.computeFrameJacobian(pm, pd, qp, fid, _LWA)
+            step = _newton_step(w, ti, J, tip, self._vdep, self._qdep, _MIN_LEVER)
             if step != step:
                 name = self.dims.dependent_name
-                raise SingularConfigurationError(f"dh/d{name} (m/rad)", float("nan"), PLANT_GUARDS.min_lever_m,
+                raise SingularConfigurationError(f"dh/d{name} (m/rad)", float("nan"), _MIN_LEVER,
                                                  f"the constraint cannot be solved for {name}")  # fmt: skip
             if abs(step) < NEWTON_TOL:
-                return
+                return J if step == 0.0 else None
         raise ConstraintViolationError(f"h(q) after Newton's iterations for {self.dims.dependent_name} (m)",
                                        self.reduction.constraint(self._q)[0], NEWTON_TOL)  # fmt: skip
 
@@ -776,7 +822,7 @@ class IdealPlant:
             view["tau"][:] = tau
             self._has_force = force_world is not None
             view["force"][:] = 0.0 if force_world is None else force_world
-            _configure(self._w, self._fo, self._ix, W_QS)
+            _configure(self._w, self._ti, W_QS)
             lam = self._stage(W_QS, W_ZS, 0, 0.0, True)
         finally:
             self._has_force = has_force
@@ -792,30 +838,29 @@ class IdealPlant:
         self.scene.set_payload_mass(mass_kg)
         self._set_true_model(self._payload_step(self.true_model, mass_kg))
 
-    def _update_outputs(self, *, configured: bool = False) -> None:
+    def _update_outputs(self, *, configured: bool = False, J: np.ndarray | None = None) -> None:
         """The state's kinematics (q' on both manifolds and Pinocchio's v for the measurement and the energy, the
-        tip position, and the next step's first RK4 stage), then the scene posed; ``configured``: the workspace's
-        Pinocchio configuration is already the state's."""
+        tip position, and the next step's first RK4 stage), and the scene posed there: qpos, qvel as
+        ``coordinates.coords_to_mj`` writes them, the platform level at its rest height, then ``mj_kinematics``;
+        ``configured``: the workspace's Pinocchio configuration is already the state's; ``J``: J_tip there, computed
+        last (else computed here)."""
         if self.true_model.data is not self._pd:
             self._bind()
+            J = None
         if not configured:
-            _configure(self._w, self._fo, self._ix, W_Q)
-        J = pin.computeFrameJacobian(self._pm, self._pd, self._qp, self._fid, pin.LOCAL_WORLD_ALIGNED)
-        lever = _kinematics(self._w, self._fo, self._ix, W_Q, W_ZD, J, self._tip_pin, True)
-        if not abs(lever) >= PLANT_GUARDS.min_lever_m:
+            _configure(self._w, self._ti, W_Q)
+            J = None
+        if J is None:
+            J = pin.computeFrameJacobian(self._pm, self._pd, self._qp, self._fid, _LWA)
+        sc = self.scene
+        lever = _state_kinematics(self._w, self._ti, J, self._tip_pin, self._pix, sc.rest_height, self._mj_qpos,
+                                  self._mj_qvel)  # fmt: skip
+        if not abs(lever) >= _MIN_LEVER:
             self._refuse(W_Q, lever)
         self._fresh = True  # the next step's first RK4 stage is at this state
-        self._pose()
-
-    def _pose(self) -> None:
-        """The scene's MuJoCo data at the current state: qpos and qvel as ``coordinates.coords_to_mj`` writes them
-        (the platform level at its rest height; ``_pose_kernel``), then the bodies' and geoms' placements
-        (``mj_kinematics``; ``Plant.pose`` would run a full ``mj_forward``, collisions and dynamics included, which
-        nothing reads in the ideal world)."""
-        sc = self.scene
-        d = sc.data
-        _pose_kernel(self._w, self._fo, self._pix, sc.rest_height, d.qpos, d.qvel)
-        mujoco.mj_kinematics(sc.model, d)
+        # the scene's bodies and geoms placed (Plant.pose would run a full mj_forward, collisions and dynamics
+        # included, which nothing reads in the ideal world)
+        mujoco.mj_kinematics(sc.model, sc.data)
 
     # --- checks ---------------------------------------------------------------------------------------------
     def energy(self) -> float:

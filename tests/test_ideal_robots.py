@@ -163,6 +163,36 @@ def test_the_right_hand_side_is_the_plain_one_of_the_reduction(any_robot):
     assert all(np.array_equal(a, b) for a, b in zip(before, after, strict=True))
 
 
+def test_a_step_is_classical_rk4_of_the_right_hand_side(any_robot):
+    """``advance`` is classical RK4 over dt of ``rates`` (the applied torque and the base force held), then the
+    dependent coordinate solved back onto h(q) = 0 (``Reduction.solve_dependent``): the same state to 1e-14 of its
+    size, and the reported lambda_h is the first stage's."""
+    _sc, setup = any_robot
+    plant = setup.plant
+    tau = _start(setup, 8)
+    F = np.array([5.0, -3.0, 0.0])
+    for _ in range(3):
+        plant.actuate(tau, F)
+        tau_applied = plant.tau_applied.copy()
+        q0, z0 = plant.state()
+        dt = plant.timestep
+        kq, kz, lams = [], [], []
+        for h in (0.0, 0.5 * dt, 0.5 * dt, dt):
+            qd, zdd, lam = plant.rates(q0 + h * kq[-1] if kq else q0, z0 + h * kz[-1] if kz else z0, tau_applied, F)
+            kq.append(qd)
+            kz.append(zdd)
+            lams.append(lam)
+        q = q0 + dt / 6.0 * (kq[0] + 2.0 * kq[1] + 2.0 * kq[2] + kq[3])
+        z = z0 + dt / 6.0 * (kz[0] + 2.0 * kz[1] + 2.0 * kz[2] + kz[3])
+        q[plant.reduction.dependent_index] = plant.reduction.solve_dependent(q)
+        assert plant.advance()
+        q1, z1 = plant.state()
+        assert np.abs(q1 - q).max() <= 1e-14 * np.abs(q).max(), np.abs(q1 - q).max()
+        assert np.abs(z1 - z).max() <= 1e-14 * np.abs(z).max(), np.abs(z1 - z).max()
+        mo = offset_table(plant.dims)
+        assert plant.measure_flat(np.zeros(layout(plant.dims)[1]))[mo[M_LAM]] == pytest.approx(lams[0], rel=1e-14)
+
+
 def test_the_tip_stays_on_the_table_and_moves_as_eq_14_says(ideal):
     """h(q) of the true model stays at 0 to 1e-10 m along the run, while the dependent coordinate really moves,
     and its rate is the one eq. (14) gives (its central difference matches the measured rate to O(dt^2))."""
