@@ -812,6 +812,11 @@ class IdealPlant:
         (1 + n,) with the torque ``tau`` (ntau,) N m as given (not clipped) and the base force ``force_world`` (3,) N
         (world, at the platform's centre of mass) or none: new arrays (q' (5 + n,) on both manifolds, zeta''
         (1 + n,)) and lambda_h of eq. (18) (N). The plant's state is left as it was."""
+        dims = self.dims
+        for name, x, n in (("q", q, dims.nq), ("zeta_dot", zeta_dot, dims.nz), ("tau", tau, dims.ntau),
+                           ("force_world", np.zeros(3) if force_world is None else force_world, 3)):  # fmt: skip
+            if np.shape(x) != (n,):
+                raise InvalidParameterError(name, x, f"must be {n} numbers")
         if self.true_model.data is not self._pd:
             self._bind()
         view, has_force, held = self._view, self._has_force, (self._tau_applied.copy(), self._force.copy())

@@ -127,3 +127,16 @@ def test_the_two_worlds_agree_on_the_smooth_laws(law):
         assert m["mujoco"]["tracking"]["tail_rms"][z] == pytest.approx(v, rel=0.02), z
     assert m["mujoco"]["force"]["tail_mean_error"] == pytest.approx(m["ideal"]["force"]["tail_mean_error"], rel=5e-3)
     assert m["ideal"]["plant"] == "ideal" and m["mujoco"]["plant"] == "mujoco"
+
+
+@pytest.mark.parametrize("arg", ["q", "zeta_dot", "tau", "force_world"])
+def test_rates_refuses_an_argument_of_the_wrong_size_naming_it(arg):
+    """``IdealPlant.rates`` with one argument one entry short: an InvalidParameterError naming it."""
+    from mobman_mj.errors import InvalidParameterError
+
+    plant, red = _ideal()
+    q0 = initial_state(red, x=0.0, y=0.4, theta=0.785, theta1=0.1, preload_m=0.0)
+    args = {"q": q0, "zeta_dot": np.zeros(3), "tau": np.zeros(4), "force_world": np.zeros(3)}
+    args[arg] = args[arg][:-1]
+    with pytest.raises(InvalidParameterError, match=arg):
+        plant.rates(**args)

@@ -415,3 +415,13 @@ def test_the_scenes_state_is_what_coords_to_mj_writes(ideal):
                  height_m=plant.scene.rest_height)  # fmt: skip
     assert np.array_equal(qpos, d.qpos) and np.array_equal(qvel, d.qvel)
     assert np.abs(qvel).max() > 1e-6  # it moves
+
+
+def test_the_plant_works_on_its_own_true_model(ideal):
+    """The ideal plant's Pinocchio model and data are the true model's own, not the controller's nominal model's:
+    its stages never overwrite what the law reads (the nominal model's data)."""
+    _sc, setup = ideal
+    plant = setup.plant
+    assert plant.true_model is not setup.reduction.nominal
+    assert plant.true_model.data is not setup.reduction.nominal.data
+    assert plant.true_model.model is not setup.reduction.nominal.model
