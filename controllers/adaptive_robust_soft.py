@@ -107,24 +107,36 @@ from mobman_mj.controllers.adaptive_robust import (
     PF_GAMMA,
     PF_METRIC,
     AdaptiveRobust,
-    k_robust_and_adapt,
     k_robust_direction,
 )
 from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlusGains
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
+    PF_COMP,
     PF_KFI,
     SF_CHAT,
     SF_INT_EL,
+    SF_PHI,
     SF_PSI,
     SF_R,
+    SF_REP_C,
+    SF_REP_DELTA,
+    SF_REP_LTUA,
+    SF_TMP_XI,
+    SF_TMP_Z,
     SF_W,
     ControlInput,
+    k_feedback,
+    k_finish,
+    k_force_feedback,
+    k_force_feedforward,
+    k_phi_m,
     k_psi_r,
     k_signals,
 )
 from mobman_mj.controllers.gains import gain
 from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.fixed_order import dot
 from mobman_mj.layout import offsets
 from mobman_mj.reduction import field_vec
 
@@ -133,10 +145,10 @@ from mobman_mj.reduction import field_vec
 class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
     K_zeta: float | tuple[float, ...] = gain(4.0, per_coordinate=True, unit="1/s", minimum=0.0, strict=True,
                                              doc="zeta_r' = zeta_s' - K_zeta e")  # fmt: skip
-    startup_s: float = gain(1.0, unit="s", minimum=0.0, doc="the soft start: the internal reference and the force "
+    startup_s: float = gain(1.5, unit="s", minimum=0.0, doc="the soft start: the internal reference and the force "
                             "set-point blend from the measured state into the reference over this time "
                             "(0: off)")  # fmt: skip
-    robust_gain_max: float = gain(1000.0, unit="N s/m, N m s/rad", minimum=0.0, strict=True,
+    robust_gain_max: float = gain(100.0, unit="N s/m, N m s/rad", minimum=0.0, strict=True,
                                   doc="bound on the robust term's gain sum_i c_i w_i (per-estimate boundary "
                                   "layers delta_i = max(delta, 5 c_i Psi_i^2 / robust_gain_max))")  # fmt: skip
     startup_force_fraction: float = gain(0.25, unit="1", minimum=0.0, maximum=1.0,
@@ -151,6 +163,13 @@ class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
     force_integral_max: float = gain(1.5, unit="1", minimum=0.0,
                                      doc="anti-windup: the force loop's integral term K_fi int(e_lambda) is "
                                      "clamped to +-(this x the set-point) (0: off)")  # fmt: skip
+    inertia_adapt_gain: float = gain(0.05, unit="1/J (theta^' in 1/s per W of r^T Phi^)", minimum=0.0,
+                                     doc="adaptation gain of the model's scale theta^ on Phi^: theta^' = -this x "
+                                     "r^T Phi^ (0: off, theta^ = 1)")  # fmt: skip
+    inertia_scale_0: float = gain(1.0, unit="1", minimum=0.0, strict=True,
+                                  doc="theta^ at the first step (1: the nominal model as it is)")  # fmt: skip
+    inertia_scale_range: tuple[float, ...] = gain((0.25, 4.0), length=2, unit="1", minimum=0.0, strict=True,
+                                                  doc="theta^ is projected onto [min, max]")  # fmt: skip
     velocity_filter_s: float = gain(0.005, unit="s", minimum=0.0, doc="time constant of the first-order low-pass "
                                     "on zeta' in r, Psi_r and the adaptation (0: off)")  # fmt: skip
 
@@ -161,13 +180,13 @@ def own_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
     whether the start was taken (1.0 once the first step ran)."""
     nz = dims.nz
     return (("p0", nz), ("v0", nz), ("a0", nz), ("zf", nz), ("zs", nz), ("zs1", nz), ("zs2", nz), ("lam0", 1),
-            ("lamf", 1), ("t0", 1), ("started", 1))  # fmt: skip
+            ("lamf", 1), ("t0", 1), ("started", 1), ("theta_hat", 1))  # fmt: skip
 
 
 OWN_NAMES = tuple(name for name, _ in own_fields(TWO_LINK))
 OF_P0, OF_V0, OF_A0, OF_ZF, OF_ZS, OF_ZS1, OF_ZS2, OF_LAM0, OF_T0, OF_STARTED = (
     OWN_NAMES.index(n) for n in ("p0", "v0", "a0", "zf", "zs", "zs1", "zs2", "lam0", "t0", "started"))
-OF_LAMF = OWN_NAMES.index("lamf")  # fmt: skip
+OF_LAMF, OF_TH = OWN_NAMES.index("lamf"), OWN_NAMES.index("theta_hat")
 
 
 @numba.njit(cache=True)
@@ -208,6 +227,9 @@ class AdaptiveRobustSoft(AdaptiveRobust):
         "force_error_max",
         "force_filter_s",
         "force_integral_max",
+        "inertia_adapt_gain",
+        "inertia_scale_0",
+        "inertia_scale_range",
     )
 
     def __init__(self, gains=None, **overrides):
@@ -219,6 +241,14 @@ class AdaptiveRobustSoft(AdaptiveRobust):
     def reset(self) -> None:
         super().reset()
         self._own[:] = 0.0
+
+    @property
+    def theta_hat(self) -> float:
+        """The adapted scale of the nominal feed-forward Phi^ (1), as the next step will use it (``inertia_scale_0``
+        until the first step)."""
+        if self._own[self._oix[OF_STARTED]] == 0.0:
+            return float(self.gains.inertia_scale_0)
+        return float(self._own[self._oix[OF_TH]])
 
     def kernel_step(self, inp: ControlInput) -> None:
         t, red = inp.t, inp.red
@@ -234,9 +264,49 @@ PF_FF0 = AdaptiveRobustSoft.param_index("startup_force_fraction")
 PF_EMAX = AdaptiveRobustSoft.param_index("force_error_max")
 PF_FFL = AdaptiveRobustSoft.param_index("force_filter_s")
 PF_IMAX = AdaptiveRobustSoft.param_index("force_integral_max")
+PF_GTH = AdaptiveRobustSoft.param_index("inertia_adapt_gain")
+PF_THR = AdaptiveRobustSoft.param_index("inertia_scale_range")
+PF_TH0 = AdaptiveRobustSoft.param_index("inertia_scale_0")
 # the inherited parameters sit at the same indices as in adaptive_robust (its param_names come first)
 assert (PF_GAMMA, PF_FF, PF_METRIC) == tuple(AdaptiveRobustSoft.param_index(n)
                                              for n in ("gamma", "feedforward", "inertia_metric"))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def k_robust_adapt_scaled(dt, lam, lam_ref, zeta_ref_acc, redw, ro, p, s, ix, w, Mr, nr, delta, omega, own, oth):
+    """adaptive_robust's k_robust_and_adapt with the nominal feed-forward scaled by the adapted theta^
+    (own[oth]): L^T u_a = feedback - Mr (c^T w) + theta^ Phi^; theta^' = -gain r^T Phi^, projected on its range."""
+    nz = Mr.shape[0]
+    c = field_vec(s, ix, SF_CHAT, N_ESTIMATES)
+    cw = dot(c, w)
+    LTua = field_vec(s, ix, SF_REP_LTUA, nz)
+    for i in range(nz):
+        LTua[i] = k_feedback(p, s, ix, i) - Mr[i] * cw
+    th = own[oth]
+    rphi = 0.0
+    if p[ix[PF_FF]] != 0.0:
+        phi = field_vec(s, ix, SF_PHI, nz)
+        k_phi_m(redw, ro, s, ix, phi)
+        for i in range(nz):
+            LTua[i] += th * phi[i]
+        rphi = dot(field_vec(s, ix, SF_R, nz), phi)
+    ub = k_force_feedback(lam, lam_ref, redw, ro, p, s, ix, LTua, field_vec(s, ix, SF_TMP_XI, nz + 1))
+    if p[ix[PF_COMP]] == 0.0:
+        ub += k_force_feedforward(redw, ro, zeta_ref_acc, c[0], delta, field_vec(s, ix, SF_TMP_Z, nz))
+    rc = field_vec(s, ix, SF_REP_C, N_ESTIMATES)
+    for i in range(N_ESTIMATES):
+        rc[i] = c[i]
+    s[ix[SF_REP_DELTA]] = delta
+    nr2 = nr * nr
+    den = 1.0 + dt * omega
+    og = ix[PF_GAMMA]
+    for i in range(N_ESTIMATES):
+        c[i] = (c[i] + dt * p[og + i] * w[i] * nr2) / den
+    gth = p[ix[PF_GTH]]
+    if gth > 0.0:
+        othr = ix[PF_THR]
+        own[oth] = min(max(th - dt * gth * rphi, p[othr]), p[othr + 1])
+    k_finish(dt, lam, lam_ref, redw, ro, s, ix, ub, nz)
 
 
 @numba.njit(cache=True)
@@ -254,6 +324,7 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
         own[oix[OF_LAM0]] = max(lam, p[ix[PF_FF0]] * lamd)
         own[oix[OF_T0]] = t
         own[oix[OF_STARTED]] = 1.0
+        own[oix[OF_TH]] = p[ix[PF_TH0]]
     # the rates' low-pass
     tv = p[ix[PF_VF]]
     if tv > 0.0:
@@ -271,8 +342,8 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
         for i in range(nz):
             p0, v0, a0 = own[op0 + i], own[ov0 + i], own[oa0 + i]
             own[ozs + i] = zd[i] + (h0 * p0 + T * h1 * v0 + T * T * h2 * a0)
-            own[ozs1 + i] = zd1[i] + (h0d * p0 + T * h1d * v0 + T * T * h2d * a0) / T
-            own[ozs2 + i] = zd2[i] + (h0dd * p0 + T * h1dd * v0 + T * T * h2dd * a0) / (T * T)
+            own[ozs1 + i] = zd1[i] + (h0d * p0 / T + h1d * v0 + T * h2d * a0)
+            own[ozs2 + i] = zd2[i] + (h0dd * p0 / (T * T) + h1dd * v0 / T + h2dd * a0)
         lam0 = own[oix[OF_LAM0]]
         lams = lam0 + (lamd - lam0) * smoothstep(sg)
     else:
@@ -312,7 +383,7 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
         own[olf] = own[olf] + dt / (tf + dt) * (lamc - own[olf])
     lamc = own[olf]
     oint = ix[SF_INT_EL]
-    k_robust_and_adapt(dt, lamc, lams, zs2, redw, ro, p, s, ix, w, Mr, nr, delta, omega)
+    k_robust_adapt_scaled(dt, lamc, lams, zs2, redw, ro, p, s, ix, w, Mr, nr, delta, omega, own, oix[OF_TH])
     imax = p[ix[PF_IMAX]] * lams
     kfi = p[ix[PF_KFI]]
     if imax > 0.0 and kfi > 0.0:

@@ -176,12 +176,14 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
         self._start = None
         self.zf = None
         self.lambda_f = None
+        self.theta_hat = self.gains.inertia_scale_0
 
     def reset(self):
         super().reset()
         self._start = None  # (p0, v0, a0, lambda(t0), t0), taken at the first step
         self.zf = None
         self.lambda_f = None  # the filtered clipped force
+        self.theta_hat = self.gains.inertia_scale_0  # the adapted scale of Phi^
 
     def signals(self, inp):
         g, nz = self.gains, self.dims.nz
@@ -203,8 +205,8 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
             h0, h0d, h0dd, h1, h1d, h1dd, h2, h2d, h2dd = quintic_basis(sg)
             for i in range(nz):
                 zs[i] += h0 * p0[i] + T * h1 * v0[i] + T * T * h2 * a0[i]
-                zs1[i] += (h0d * p0[i] + T * h1d * v0[i] + T * T * h2d * a0[i]) / T
-                zs2[i] += (h0dd * p0[i] + T * h1dd * v0[i] + T * T * h2dd * a0[i]) / (T * T)
+                zs1[i] += h0d * p0[i] / T + h1d * v0[i] + T * h2d * a0[i]
+                zs2[i] += h0dd * p0[i] / (T * T) + h1dd * v0[i] / T + h2dd * a0[i]
             s3 = sg * sg * sg
             self.lambda_s = lam0 + (inp.lambda_ref - lam0) * (s3 * (10.0 - 15.0 * sg + 6.0 * sg * sg))
         self.zeta_s_ddot = zs2
@@ -227,9 +229,16 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
             pp = psi[i] * psi[i]
             self._w[i] = pp / (nr * psi[i] + max(delta, 5 * c[i] * pp / g.robust_gain_max))
         LTua = self.feedback() - Mr * dot(c, self._w)
+        th = self.theta_hat
+        rphi = 0.0
         if g.feedforward:
             red = inp.red
-            LTua += mv(red.ML, self.zeta_r_ddot) + mv(red.CL, self.zeta_r_dot) + red.GL
+            phi = mv(red.ML, self.zeta_r_ddot) + mv(red.CL, self.zeta_r_dot) + red.GL
+            LTua += th * phi
+            rphi = dot(self.r, phi)
+        if g.inertia_adapt_gain > 0.0:  # theta^' = -gain r^T Phi^, projected onto its range
+            lo, hi = g.inertia_scale_range
+            self.theta_hat = min(max(th - inp.dt * g.inertia_adapt_gain * rphi, lo), hi)
         # the force loop against the ramped set-point (force_feedback with lambda_ref -> lambda_s)
         self.lambda_c = inp.lambda_h  # the sensed force, its error clipped to +-force_error_max x the set-point
         emax = g.force_error_max * self.lambda_s

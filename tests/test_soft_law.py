@@ -89,38 +89,69 @@ def test_the_robust_terms_gain_never_exceeds_its_bound(k_max):
     assert plus_worst > 2 * k_max  # the bound is what holds it, not the inputs
 
 
-def _lyapunov_residual(timestep: float, startup_s: float) -> tuple[float, float]:
-    """The module docstring's identity with the exact model (c* = 0), K_i = 0, the filter off:
-    V = r^T M_L r / 2 + sum_i c_i^2 / (2 gamma_i), V(t) - V(0) + int (r^T K_p r + omega sum_i c_i^2 / gamma_i) dt
-    = 0, in the ideal world, from E7's state (the torques unclipped: the identity is the law's, not the
-    actuators'). Returns (max |residual|, the integral)."""
+class _RecordingTheta(controllers.AdaptiveRobustSoft):
+    """The soft law, recording theta^ as each step used it (``theta_used[k]``: step k's)."""
+
+    name = "recording_theta"
+
+    def __init__(self, gains=None, **overrides):
+        super().__init__(gains, **overrides)
+        self.theta_used = []
+
+    def reset(self):
+        super().reset()
+        self.theta_used = []
+
+    def compute(self, inp):
+        self.theta_used.append(self.theta_hat)
+        return super().compute(inp)
+
+
+def _lyapunov_residual(timestep: float, startup_s: float, inertia_adapt_gain: float) -> tuple[float, float, float]:
+    """The module docstring's identity with the exact model (c* = 0, theta* = 1), K_i = 0, the filter off, theta^
+    from 0.9 when it is adapted:
+    V = r^T M_L r / 2 + sum_i c_i^2 / (2 gamma_i) + (theta^ - 1)^2 / (2 gamma_theta),
+    V(t) - V(0) + int (r^T K_p r + omega sum_i c_i^2 / gamma_i) dt = 0, in the ideal world, from E7's state (the
+    torques unclipped: the identity is the law's, not the actuators'). Returns (max |residual|, the integral,
+    max of the theta^ term)."""
     plant, red = ideal_two_link(timestep)
-    ctrl = controllers.make(SOFT, velocity_filter_s=0.0, startup_s=startup_s, gamma=2.5, c0=(1.0,) * 5)
+    ctrl = _RecordingTheta(velocity_filter_s=0.0, startup_s=startup_s, gamma=2.5, c0=(1.0,) * 5,
+                           inertia_adapt_gain=inertia_adapt_gain,
+                           inertia_scale_0=0.9 if inertia_adapt_gain > 0.0 else 1.0)  # fmt: skip
     q0 = initial_state(red, x=0.0, y=0.4, theta=0.785, theta1=0.1, preload_m=0.0)
     tr = run(plant=plant, reduction=red, controller=ctrl, reference=SEED, q0=q0, duration_s=1.5)
     assert tr.status == "completed", tr.reason
     assert not tr.saturated.any()
+    theta = np.array(ctrl.theta_used[-tr.steps :])
+    lo, hi = ctrl.gains.inertia_scale_range
+    assert lo < theta.min() and theta.max() < hi  # the projection never acts: the identity is the unprojected law's
     K_p, gamma = np.array(ctrl.gains.K_p), np.array(ctrl.gains.gamma)
+    theta_term = 0.5 * (theta - 1.0) ** 2 / inertia_adapt_gain if inertia_adapt_gain > 0.0 else 0.0 * theta
     V = np.empty(tr.steps)
     for k in range(tr.steps):
         o = red.evaluate(tr.q[k], tr.zetad[k], check_manifold=False)
-        V[k] = 0.5 * tr.r[k] @ o.ML @ tr.r[k] + 0.5 * np.sum(tr.c_hat[k] ** 2 / gamma)
+        V[k] = 0.5 * tr.r[k] @ o.ML @ tr.r[k] + 0.5 * np.sum(tr.c_hat[k] ** 2 / gamma) + theta_term[k]
     omega = np.array([ctrl.omega(t) for t in tr.t])
     p = np.einsum("ki,i,ki->k", tr.r, K_p, tr.r) + omega * np.sum(tr.c_hat**2 / gamma, axis=1)
     dissipated = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * tr.dt)])  # trapezoid
     residual = V - V[0] + dissipated
-    return float(np.abs(residual).max()), float(dissipated[-1])
+    return float(np.abs(residual).max()), float(dissipated[-1]), float(np.max(theta_term))
 
 
-@pytest.mark.parametrize("startup_s", [0.0, 1.0], ids=["from_the_error", "soft_start"])
-def test_the_lyapunov_identity_holds_to_order_dt(startup_s):
+@pytest.mark.parametrize(("startup_s", "inertia_adapt_gain"), [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0)],
+                         ids=["from_the_error", "soft_start", "soft_start_theta_adapted"])  # fmt: skip
+def test_the_lyapunov_identity_holds_to_order_dt(startup_s, inertia_adapt_gain):
     """Without the soft start r(0) = -0.7 m/s on y: the identity holds through the robust term and the
-    adaptation at large r; with it r stays near 0 and the identity holds along the internal reference."""
-    r1, total = _lyapunov_residual(1e-3, startup_s)
-    r2, _ = _lyapunov_residual(5e-4, startup_s)
+    adaptation at large r; with it r stays near 0 and the identity holds along the internal reference. With
+    theta^ adapted (from 0.9) its term (theta^ - 1)^2 / (2 gamma_theta) is in V, and it is no rounding error: it
+    exceeds the residual many times over. (From the error with theta^ = 0.9 the first step's torque clips.)"""
+    r1, total, th1 = _lyapunov_residual(1e-3, startup_s, inertia_adapt_gain)
+    r2, _, _ = _lyapunov_residual(5e-4, startup_s, inertia_adapt_gain)
     assert total > 0.5  # the estimates' leakage and the tracking dissipate a real amount
     assert r1 / total < 0.02, (r1, total)
     assert 1.6 < r1 / r2 < 2.4, (r1, r2)
+    if inertia_adapt_gain > 0.0:
+        assert th1 > 5 * r1, (th1, r1)
 
 
 @pytest.mark.parametrize("spike", [25.0, 900.0])
