@@ -1,8 +1,8 @@
 """A law that survives the robustness map: the adaptive robust law (38)-(41) with a soft start, a robust term of
-bounded gain and filtered rates.
+bounded gain, filtered rates, a bounded force loop and the nominal model's scale adapted.
 
 ``adaptive_robust_plus`` (nominal feed-forward Phi^ of (26), delta/omega floors, force-bias compensation, an
-integral of e_lambda) with four changes, each chosen by measurement (the numbers below, and the `survival`
+integral of e_lambda) with five changes, each chosen by measurement (the numbers below, and the `survival`
 sweep's, in the README):
 
 1. **Soft start.** The law tracks an internal reference ``zeta_s = zeta_ref + o(t)`` whose offset ``o`` starts at
@@ -45,52 +45,83 @@ sweep's, in the README):
    ``K_f``; at 10 ms the force tail RMS there falls from 0.24 to 0.064 N, the variation of theta2's torque
    from 158 to 20 N m/s.
 
-Gains (measured on the seed's robot; one set for every scenario on it): K_zeta = 4, K_p = 20, Gamma = 25,
-``robust_gain_max`` = 1000, ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1 s, ``force_error_max`` = 1,
-``force_integral_max`` = 1.5 (in units of the set-point), ``force_filter_s`` = 0.01 s. The clamp's 1.5: at 1
+5. **The model's scale, adapted** (what lets the robust term's gain be low). The nominal feed-forward enters
+   as ``theta^ Phi^`` (Phi^ of (26)), with ``theta^' = -gamma_theta r^T Phi^`` projected onto
+   ``inertia_scale_range`` and ``theta^(0) = inertia_scale_0``. A nominal model whose masses and inertias are all
+   off by one factor (the `robustness` and `survival` sweeps' ``nominal.scale``, the paper's 0.7) has
+   ``M_L = theta* M^_L``, ``C_L = theta* C^_L``, ``G_L = theta* G^_L`` (the reduction is linear in them), so
+   its error is ``(theta* - 1) Phi^`` exactly, a one-parameter regressor (Slotine and Li), ``theta* = 1/scale``.
+   Why: with the error left to the robust term, accuracy and delay pull its gain bound apart. Measured on
+   `paper` (y tail RMS) and on `paper` at the exact model with a constant 30 ms delay (the `survival` sweep's
+   point), before this change: ``robust_gain_max`` = 1000: 0.0045 m, aborts at 4.44 s (theta1's torque
+   oscillates between the +-40 N m limits from 2.6 s); 600: 0.0051 m, aborts; 400: 0.0062 m, aborts at 8.7 s;
+   300: 0.0075 m; 100: 0.0165 m, completes. No single bound meets both; with theta^ adapted, the bound 100 gives
+   0.0013 m on `paper` and completes every 30 ms point.
+
+Gains (measured on the seed's robot; one set for every scenario on it, and TIAGo's file changes only K_zeta,
+K_p, K_i and the metric): K_zeta = 4, K_p = 20, Gamma = 25, ``robust_gain_max`` = 100, ``inertia_adapt_gain``
+(gamma_theta) = 0.05 1/J, ``inertia_scale_range`` = [0.25, 4] (the sweeps' scales 0.4-1.4 need theta* in
+[0.71, 2.5]), ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1.5 s, ``force_error_max`` = 1,
+``force_integral_max`` = 1.5 (in units of the set-point), ``force_filter_s`` = 0.01 s. gamma_theta (measured at
+``robust_gain_max`` = 100, ``startup_s`` = 1): 0.2 aborts the 30 ms point in the start-up (theta^ rises while
+the delayed loop lags), 2 aborts `paper` at 0.43 s (theta^ runs to its bound 4 while the start-up's torques
+clip); 0.05 takes `paper`'s y from 0.0045 to 0.0013 m.
+``startup_s`` = 1.5 (1 before): at nominal scale 1.4 with a 30 ms delay the 1 s blend's start-up torque (29 and
+42 N m on the wheels at 0.2 s) loses the tip at 0.3 s; at 1.5 s those points complete. The clamp's 1.5: at 1
 `payload` (whose force bias the integral carries) holds its force to 3.2 N tail RMS, at 1.5 to 0.65 N, at 2 to
-0.47 N, but `wall_friction` then aborts (at 7.1 s; at 3, at 5.3 s). K_zeta = 4 (3 before):
-over `robustness` the tail RMS of y at the light models (scale 0.4, A = 2 N) falls from 0.0109 to 0.0088 m.
+0.47 N, but `wall_friction` then aborts (at 7.1 s; at 3, at 5.3 s). K_zeta = 4 (3 before): over `robustness`
+the tail RMS of y at the light models (scale 0.4, A = 2 N) falls from 0.0109 to 0.0088 m.
 
 **The closed loop's argument** (Theorem 3.3 of the seed, extended; notation of adaptive_robust.py). With the
-force loop decoupled by (21) and Phi^ in the motion law, (16) reads ``M_L r' + C_L r = L^T u_a - Phi^ - mu~``,
-``mu~`` the model's error and the disturbance, ``||mu~|| <= c*^T Psi_r`` (Assumption 3.2, note E2). Take
+force loop decoupled by (21) and ``theta^ Phi^`` in the motion law, (16) reads
+``M_L r' + C_L r = L^T u_a - theta* Phi^ - mu~``, ``mu~`` the model's error beyond the scale and the
+disturbance, ``||mu~|| <= c*^T Psi_r`` (Assumption 3.2, note E2). Take
 
-    V = r^T M_L r / 2 + sum_i (c_i - c*_i)^2 / (2 gamma_i).
+    V = r^T M_L r / 2 + sum_i (c_i - c*_i)^2 / (2 gamma_i) + (theta^ - theta*)^2 / (2 gamma_theta).
 
-By Property 2.4 (``M_L' - 2 C_L`` skew), (38) and (40) with E3:
+By Property 2.4 (``M_L' - 2 C_L`` skew), (38) and (40) with E3, the scale's term ``r^T (theta^ - theta*) Phi^``
+cancelling against ``(theta^ - theta*) theta^' / gamma_theta``:
 
     V' = -r^T K_p r - r^T mu~ - ||r||^2 sum_i c*_i w_i - sum_i (omega / gamma_i) (c_i - c*_i) c_i
        <= -r^T K_p r + sum_i c*_i delta_i - sum_i (omega / (2 gamma_i)) (c_i - c*_i)^2
           + sum_i omega c*_i^2 / (2 gamma_i)
 
-since ``||r|| Psi_i - ||r||^2 w_i = ||r|| Psi_i delta_i / (||r|| Psi_i + delta_i) <= delta_i``. This is the
-seed's bound with ``delta_i`` in place of its vanishing ``delta``: the floors (E12) keep ``omega`` and ``delta``
-positive, so r and the estimates are uniformly ultimately bounded rather than convergent. The gain bound adds
-``c*_i N c_i Psi_i^2 / k_max`` to the residual: the set where V' < 0 shrinks as ``k_max`` falls (the accuracy the
-bound costs), and it stays bounded while Psi_r is (a bounded reference and bounded rates). The soft start changes
+since ``||r|| Psi_i - ||r||^2 w_i = ||r|| Psi_i delta_i / (||r|| Psi_i + delta_i) <= delta_i``. The projection
+only lowers V' (theta* inside the range: where it acts, ``(theta^ - theta*) theta^'`` is at most the
+unprojected one). This is the seed's bound with ``delta_i`` in place of its vanishing ``delta``: the floors
+(E12) keep ``omega`` and ``delta`` positive, so r and the estimates are uniformly ultimately bounded rather than
+convergent (theta^ is bounded by its projection; it has no leakage, and it converges only where Phi^ is
+exciting). The gain bound adds ``c*_i N c_i Psi_i^2 / k_max`` to the residual: the set where V' < 0 shrinks as
+``k_max`` falls (the accuracy the bound costs, which the scale's adaptation now carries where the error is a
+scale), and it stays bounded while Psi_r is (a bounded reference and bounded rates). The soft start changes
 only the reference: the argument holds for any reference with bounded ``zeta_s, zeta_s', zeta_s''``, and the
-blend is one (``o`` is C^2 and zero after T). With the exact model and no disturbance (c* = 0) the bound is the
-identity ``V(t) - V(0) + int (r^T K_p r + omega sum_i c_i^2 / gamma_i) dt = 0``; tests/test_soft_law.py checks it
-along an ideal-world run, to order dt, as test_ideal.py checks Theorem 3.1.
+blend is one (``o`` is C^2 and zero after T). With the exact model and no disturbance (c* = 0, theta* = 1) the
+bound is the identity ``V(t) - V(0) + int (r^T K_p r + omega sum_i c_i^2 / gamma_i) dt = 0``;
+tests/test_soft_law.py checks it along ideal-world runs, to order dt, with theta^ fixed and adapted (from 0.9),
+as test_ideal.py checks Theorem 3.1.
 
 **Where the argument stops.** It assumes the measured state is the state. With a measurement delay tau_d or
-quantised angles (and the rate filter, a lag of its own) V' picks up ``r^T (K_p + sum c_i w_i) (r - r_measured)``,
-which no Lyapunov bound here covers; what the law offers there is the bounded loop gain (``K_p + k_max`` over the
-smallest inertia sets the loop's bandwidth) and the filter, and what holds is measured (`fault_delay`,
-`fault_encoder`, the `survival` sweep), not proved. Nor does it cover a lost contact (the reduction assumes the
-constraint), nor the force loop (decoupled by (21), it is a saturated, filtered PI on the force error, outside
-V): the clip and the clamp bound what an impact or a loss can do to ``u_b`` (``|u_b - lambda_s - bias| <=
-(K_f force_error_max + force_integral_max) lambda_s``), which is measured (`fault_step`, `fault_gap`,
-`wall_friction`), not proved. `fault_slippery` still aborts: the tip hammers the surface while the wheels
-slip, its force spikes (up to 140 N) exceed the 90 N the floor carries and lift the platform off its wheels, and a
-loss outlasts 50 ms (the force loop's clip and clamp, its gains, the adaptation's and the robust term's
-gains all measured without a change of outcome: see docs/soft-law.md).
+quantised angles (and the rate filter, a lag of its own) V' picks up ``r^T (K_p + sum c_i w_i) (r - r_measured)``
+(and the adaptation laws integrate the delayed r), which no Lyapunov bound here covers; what the law offers
+there is the bounded loop gain (``K_p + k_max``), the filter and an adaptation that carries the model's error
+instead of high gain, and what holds is measured (`fault_delay`, `fault_encoder`, the `survival` sweep: every
+point completes with a constant 30 ms delay, tracking y to about 0.04 m there), not proved. Nor does it cover a
+lost contact (the reduction assumes the constraint), nor the force loop (decoupled by (21), it is a saturated,
+filtered PI on the force error, outside V): the clip and the clamp bound what an impact or a loss can do to
+``u_b`` (``|u_b - lambda_s - bias| <= (K_f force_error_max + force_integral_max) lambda_s``), which is measured
+(`fault_step`, `fault_gap`, `wall_friction`), not proved. Nor does it cover the wheels leaving the rolling
+constraint: `fault_slippery` still aborts. On the friction-0.15 patch the wheels slip and then spin backwards
+(wheel rim speed -7.2 m/s against the platform's -0.6 m/s at 14.5 s) while the law, seeing the platform lag
+its deceleration, raises the wheels' common torque to 55-60 N m; without the floor's grip that torque's reaction
+pitches the chassis, lifts the wheels (both normal forces 0, tilt up to 0.004 rad), and the tip, 2.4 m out,
+bounces off the surface (force spikes up to 310 N) until one loss outlasts 50 ms (abort at 14.52 s). The law
+cannot see the slip: its input is the platform's zeta and zeta' and the force, and the wheels' rates (the
+measurement's phi_R', phi_L') do not reach it (see docs/soft-law.md).
 
 Each claim's test, in tests/test_soft_law.py: the soft start's first step (e = e' = r = 0, e_lambda = 0) and
 its end (the signals are plus's), the blend's end conditions, the gain bound ``sum_i c_i w_i <= k_max``, the
-Lyapunov identity (with and without the soft start), the force error's band (a spike acts as the band's edge)
-and the force integral's clamp.
+Lyapunov identity (with and without the soft start, with theta^ adapted), the force error's band (a spike acts
+as the band's edge) and the force integral's clamp.
 
 Compiled; its plain NumPy reference is ``tests/reference_laws.py`` (``RefAdaptiveRobustSoft``).
 """

@@ -189,9 +189,8 @@ VARIANTS = [
     # the force error clipped on both sides (|e_lambda| up to 2 N against a 0.5 N band), the force's integral
     # clamped (at +-0.01 N of K_fi int(e_lambda))
     ("adaptive_robust_soft", {"force_error_max": 0.05, "force_integral_max": 0.001, "startup_s": 0.3}),
-    # the model's scale theta^ adapted, projected on a narrow range (its edges reached); in the metric
-    ("adaptive_robust_soft", {"inertia_adapt_gain": 50.0,
-                              "inertia_scale_range": (0.9, 1.2), "startup_s": 0.2}),
+    # the model's scale theta^ adapted: projected on a narrow range (its edges reached); from 1.3, in the metric
+    ("adaptive_robust_soft", {"inertia_adapt_gain": 50.0, "inertia_scale_range": (0.9, 1.2), "startup_s": 0.2}),
     ("adaptive_robust_soft", {"inertia_adapt_gain": 0.5, "inertia_scale_0": 1.3, "inertia_metric": True}),
 ]
 #: the robots the kernels are checked on: the seed's, with its nominal model's reduction or random numbers, and
