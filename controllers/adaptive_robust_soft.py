@@ -1,8 +1,8 @@
 """A law that survives the robustness map: the adaptive robust law (38)-(41) with a soft start, a robust term of
-bounded gain and filtered rates.
+bounded gain, filtered rates, a bounded force loop and the nominal model's scale adapted.
 
 ``adaptive_robust_plus`` (nominal feed-forward Phi^ of (26), delta/omega floors, force-bias compensation, an
-integral of e_lambda) with four changes, each chosen by measurement (the numbers below, and the `survival`
+integral of e_lambda) with five changes, each chosen by measurement (the numbers below, and the `survival`
 sweep's, in the README):
 
 1. **Soft start.** The law tracks an internal reference ``zeta_s = zeta_ref + o(t)`` whose offset ``o`` starts at
@@ -45,52 +45,83 @@ sweep's, in the README):
    ``K_f``; at 10 ms the force tail RMS there falls from 0.24 to 0.064 N, the variation of theta2's torque
    from 158 to 20 N m/s.
 
-Gains (measured on the seed's robot; one set for every scenario on it): K_zeta = 4, K_p = 20, Gamma = 25,
-``robust_gain_max`` = 1000, ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1 s, ``force_error_max`` = 1,
-``force_integral_max`` = 1.5 (in units of the set-point), ``force_filter_s`` = 0.01 s. The clamp's 1.5: at 1
+5. **The model's scale, adapted** (what lets the robust term's gain be low). The nominal feed-forward enters
+   as ``theta^ Phi^`` (Phi^ of (26)), with ``theta^' = -gamma_theta r^T Phi^`` projected onto
+   ``inertia_scale_range`` and ``theta^(0) = inertia_scale_0``. A nominal model whose masses and inertias are all
+   off by one factor (the `robustness` and `survival` sweeps' ``nominal.scale``, the paper's 0.7) has
+   ``M_L = theta* M^_L``, ``C_L = theta* C^_L``, ``G_L = theta* G^_L`` (the reduction is linear in them), so
+   its error is ``(theta* - 1) Phi^`` exactly, a one-parameter regressor (Slotine and Li), ``theta* = 1/scale``.
+   Why: with the error left to the robust term, accuracy and delay pull its gain bound apart. Measured on
+   `paper` (y tail RMS) and on `paper` at the exact model with a constant 30 ms delay (the `survival` sweep's
+   point), before this change: ``robust_gain_max`` = 1000: 0.0045 m, aborts at 4.44 s (theta1's torque
+   oscillates between the +-40 N m limits from 2.6 s); 600: 0.0051 m, aborts; 400: 0.0062 m, aborts at 8.7 s;
+   300: 0.0075 m; 100: 0.0165 m, completes. No single bound meets both; with theta^ adapted, the bound 100 gives
+   0.0013 m on `paper` and completes every 30 ms point.
+
+Gains (measured on the seed's robot; one set for every scenario on it, and TIAGo's file changes only K_zeta,
+K_p, K_i and the metric): K_zeta = 4, K_p = 20, Gamma = 25, ``robust_gain_max`` = 100, ``inertia_adapt_gain``
+(gamma_theta) = 0.05 1/J, ``inertia_scale_range`` = [0.25, 4] (the sweeps' scales 0.4-1.4 need theta* in
+[0.71, 2.5]), ``velocity_filter_s`` = 0.005 s, ``startup_s`` = 1.5 s, ``force_error_max`` = 1,
+``force_integral_max`` = 1.5 (in units of the set-point), ``force_filter_s`` = 0.01 s. gamma_theta (measured at
+``robust_gain_max`` = 100, ``startup_s`` = 1): 0.2 aborts the 30 ms point in the start-up (theta^ rises while
+the delayed loop lags), 2 aborts `paper` at 0.43 s (theta^ runs to its bound 4 while the start-up's torques
+clip); 0.05 takes `paper`'s y from 0.0045 to 0.0013 m.
+``startup_s`` = 1.5 (1 before): at nominal scale 1.4 with a 30 ms delay the 1 s blend's start-up torque (29 and
+42 N m on the wheels at 0.2 s) loses the tip at 0.3 s; at 1.5 s those points complete. The clamp's 1.5: at 1
 `payload` (whose force bias the integral carries) holds its force to 3.2 N tail RMS, at 1.5 to 0.65 N, at 2 to
-0.47 N, but `wall_friction` then aborts (at 7.1 s; at 3, at 5.3 s). K_zeta = 4 (3 before):
-over `robustness` the tail RMS of y at the light models (scale 0.4, A = 2 N) falls from 0.0109 to 0.0088 m.
+0.47 N, but `wall_friction` then aborts (at 7.1 s; at 3, at 5.3 s). K_zeta = 4 (3 before): over `robustness`
+the tail RMS of y at the light models (scale 0.4, A = 2 N) falls from 0.0109 to 0.0088 m.
 
 **The closed loop's argument** (Theorem 3.3 of the seed, extended; notation of adaptive_robust.py). With the
-force loop decoupled by (21) and Phi^ in the motion law, (16) reads ``M_L r' + C_L r = L^T u_a - Phi^ - mu~``,
-``mu~`` the model's error and the disturbance, ``||mu~|| <= c*^T Psi_r`` (Assumption 3.2, note E2). Take
+force loop decoupled by (21) and ``theta^ Phi^`` in the motion law, (16) reads
+``M_L r' + C_L r = L^T u_a - theta* Phi^ - mu~``, ``mu~`` the model's error beyond the scale and the
+disturbance, ``||mu~|| <= c*^T Psi_r`` (Assumption 3.2, note E2). Take
 
-    V = r^T M_L r / 2 + sum_i (c_i - c*_i)^2 / (2 gamma_i).
+    V = r^T M_L r / 2 + sum_i (c_i - c*_i)^2 / (2 gamma_i) + (theta^ - theta*)^2 / (2 gamma_theta).
 
-By Property 2.4 (``M_L' - 2 C_L`` skew), (38) and (40) with E3:
+By Property 2.4 (``M_L' - 2 C_L`` skew), (38) and (40) with E3, the scale's term ``r^T (theta^ - theta*) Phi^``
+cancelling against ``(theta^ - theta*) theta^' / gamma_theta``:
 
     V' = -r^T K_p r - r^T mu~ - ||r||^2 sum_i c*_i w_i - sum_i (omega / gamma_i) (c_i - c*_i) c_i
        <= -r^T K_p r + sum_i c*_i delta_i - sum_i (omega / (2 gamma_i)) (c_i - c*_i)^2
           + sum_i omega c*_i^2 / (2 gamma_i)
 
-since ``||r|| Psi_i - ||r||^2 w_i = ||r|| Psi_i delta_i / (||r|| Psi_i + delta_i) <= delta_i``. This is the
-seed's bound with ``delta_i`` in place of its vanishing ``delta``: the floors (E12) keep ``omega`` and ``delta``
-positive, so r and the estimates are uniformly ultimately bounded rather than convergent. The gain bound adds
-``c*_i N c_i Psi_i^2 / k_max`` to the residual: the set where V' < 0 shrinks as ``k_max`` falls (the accuracy the
-bound costs), and it stays bounded while Psi_r is (a bounded reference and bounded rates). The soft start changes
+since ``||r|| Psi_i - ||r||^2 w_i = ||r|| Psi_i delta_i / (||r|| Psi_i + delta_i) <= delta_i``. The projection
+only lowers V' (theta* inside the range: where it acts, ``(theta^ - theta*) theta^'`` is at most the
+unprojected one). This is the seed's bound with ``delta_i`` in place of its vanishing ``delta``: the floors
+(E12) keep ``omega`` and ``delta`` positive, so r and the estimates are uniformly ultimately bounded rather than
+convergent (theta^ is bounded by its projection; it has no leakage, and it converges only where Phi^ is
+exciting). The gain bound adds ``c*_i N c_i Psi_i^2 / k_max`` to the residual: the set where V' < 0 shrinks as
+``k_max`` falls (the accuracy the bound costs, which the scale's adaptation now carries where the error is a
+scale), and it stays bounded while Psi_r is (a bounded reference and bounded rates). The soft start changes
 only the reference: the argument holds for any reference with bounded ``zeta_s, zeta_s', zeta_s''``, and the
-blend is one (``o`` is C^2 and zero after T). With the exact model and no disturbance (c* = 0) the bound is the
-identity ``V(t) - V(0) + int (r^T K_p r + omega sum_i c_i^2 / gamma_i) dt = 0``; tests/test_soft_law.py checks it
-along an ideal-world run, to order dt, as test_ideal.py checks Theorem 3.1.
+blend is one (``o`` is C^2 and zero after T). With the exact model and no disturbance (c* = 0, theta* = 1) the
+bound is the identity ``V(t) - V(0) + int (r^T K_p r + omega sum_i c_i^2 / gamma_i) dt = 0``;
+tests/test_soft_law.py checks it along ideal-world runs, to order dt, with theta^ fixed and adapted (from 0.9),
+as test_ideal.py checks Theorem 3.1.
 
 **Where the argument stops.** It assumes the measured state is the state. With a measurement delay tau_d or
-quantised angles (and the rate filter, a lag of its own) V' picks up ``r^T (K_p + sum c_i w_i) (r - r_measured)``,
-which no Lyapunov bound here covers; what the law offers there is the bounded loop gain (``K_p + k_max`` over the
-smallest inertia sets the loop's bandwidth) and the filter, and what holds is measured (`fault_delay`,
-`fault_encoder`, the `survival` sweep), not proved. Nor does it cover a lost contact (the reduction assumes the
-constraint), nor the force loop (decoupled by (21), it is a saturated, filtered PI on the force error, outside
-V): the clip and the clamp bound what an impact or a loss can do to ``u_b`` (``|u_b - lambda_s - bias| <=
-(K_f force_error_max + force_integral_max) lambda_s``), which is measured (`fault_step`, `fault_gap`,
-`wall_friction`), not proved. `fault_slippery` still aborts: the tip hammers the surface while the wheels
-slip, its force spikes (up to 140 N) exceed the 90 N the floor carries and lift the platform off its wheels, and a
-loss outlasts 50 ms (the force loop's clip and clamp, its gains, the adaptation's and the robust term's
-gains all measured without a change of outcome: see docs/soft-law.md).
+quantised angles (and the rate filter, a lag of its own) V' picks up ``r^T (K_p + sum c_i w_i) (r - r_measured)``
+(and the adaptation laws integrate the delayed r), which no Lyapunov bound here covers; what the law offers
+there is the bounded loop gain (``K_p + k_max``), the filter and an adaptation that carries the model's error
+instead of high gain, and what holds is measured (`fault_delay`, `fault_encoder`, the `survival` sweep: every
+point completes with a constant 30 ms delay, tracking y to about 0.04 m there), not proved. Nor does it cover a
+lost contact (the reduction assumes the constraint), nor the force loop (decoupled by (21), it is a saturated,
+filtered PI on the force error, outside V): the clip and the clamp bound what an impact or a loss can do to
+``u_b`` (``|u_b - lambda_s - bias| <= (K_f force_error_max + force_integral_max) lambda_s``), which is measured
+(`fault_step`, `fault_gap`, `wall_friction`), not proved. Nor does it cover the wheels leaving the rolling
+constraint: `fault_slippery` still aborts. On the friction-0.15 patch the wheels slip and then spin backwards
+(wheel rim speed -7.2 m/s against the platform's -0.6 m/s at 14.5 s) while the law, seeing the platform lag
+its deceleration, raises the wheels' common torque to 55-60 N m; without the floor's grip that torque's reaction
+pitches the chassis, lifts the wheels (both normal forces 0, tilt up to 0.004 rad), and the tip, 2.4 m out,
+bounces off the surface (force spikes up to 310 N) until one loss outlasts 50 ms (abort at 14.52 s). The law
+cannot see the slip: its input is the platform's zeta and zeta' and the force, and the wheels' rates (the
+measurement's phi_R', phi_L') do not reach it (see docs/soft-law.md).
 
 Each claim's test, in tests/test_soft_law.py: the soft start's first step (e = e' = r = 0, e_lambda = 0) and
 its end (the signals are plus's), the blend's end conditions, the gain bound ``sum_i c_i w_i <= k_max``, the
-Lyapunov identity (with and without the soft start), the force error's band (a spike acts as the band's edge)
-and the force integral's clamp.
+Lyapunov identity (with and without the soft start, with theta^ adapted), the force error's band (a spike acts
+as the band's edge) and the force integral's clamp.
 
 Compiled; its plain NumPy reference is ``tests/reference_laws.py`` (``RefAdaptiveRobustSoft``).
 """
@@ -107,24 +138,36 @@ from mobman_mj.controllers.adaptive_robust import (
     PF_GAMMA,
     PF_METRIC,
     AdaptiveRobust,
-    k_robust_and_adapt,
     k_robust_direction,
 )
 from mobman_mj.controllers.adaptive_robust_plus import AdaptiveRobustPlusGains
 from mobman_mj.controllers.base import (
     N_ESTIMATES,
+    PF_COMP,
     PF_KFI,
     SF_CHAT,
     SF_INT_EL,
+    SF_PHI,
     SF_PSI,
     SF_R,
+    SF_REP_C,
+    SF_REP_DELTA,
+    SF_REP_LTUA,
+    SF_TMP_XI,
+    SF_TMP_Z,
     SF_W,
     ControlInput,
+    k_feedback,
+    k_finish,
+    k_force_feedback,
+    k_force_feedforward,
+    k_phi_m,
     k_psi_r,
     k_signals,
 )
 from mobman_mj.controllers.gains import gain
 from mobman_mj.dims import TWO_LINK, Dims
+from mobman_mj.fixed_order import dot
 from mobman_mj.layout import offsets
 from mobman_mj.reduction import field_vec
 
@@ -133,10 +176,10 @@ from mobman_mj.reduction import field_vec
 class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
     K_zeta: float | tuple[float, ...] = gain(4.0, per_coordinate=True, unit="1/s", minimum=0.0, strict=True,
                                              doc="zeta_r' = zeta_s' - K_zeta e")  # fmt: skip
-    startup_s: float = gain(1.0, unit="s", minimum=0.0, doc="the soft start: the internal reference and the force "
+    startup_s: float = gain(1.5, unit="s", minimum=0.0, doc="the soft start: the internal reference and the force "
                             "set-point blend from the measured state into the reference over this time "
                             "(0: off)")  # fmt: skip
-    robust_gain_max: float = gain(1000.0, unit="N s/m, N m s/rad", minimum=0.0, strict=True,
+    robust_gain_max: float = gain(100.0, unit="N s/m, N m s/rad", minimum=0.0, strict=True,
                                   doc="bound on the robust term's gain sum_i c_i w_i (per-estimate boundary "
                                   "layers delta_i = max(delta, 5 c_i Psi_i^2 / robust_gain_max))")  # fmt: skip
     startup_force_fraction: float = gain(0.25, unit="1", minimum=0.0, maximum=1.0,
@@ -151,6 +194,13 @@ class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
     force_integral_max: float = gain(1.5, unit="1", minimum=0.0,
                                      doc="anti-windup: the force loop's integral term K_fi int(e_lambda) is "
                                      "clamped to +-(this x the set-point) (0: off)")  # fmt: skip
+    inertia_adapt_gain: float = gain(0.05, unit="1/J (theta^' in 1/s per W of r^T Phi^)", minimum=0.0,
+                                     doc="adaptation gain of the model's scale theta^ on Phi^: theta^' = -this x "
+                                     "r^T Phi^ (0: off, theta^ = 1)")  # fmt: skip
+    inertia_scale_0: float = gain(1.0, unit="1", minimum=0.0, strict=True,
+                                  doc="theta^ at the first step (1: the nominal model as it is)")  # fmt: skip
+    inertia_scale_range: tuple[float, ...] = gain((0.25, 4.0), length=2, unit="1", minimum=0.0, strict=True,
+                                                  doc="theta^ is projected onto [min, max]")  # fmt: skip
     velocity_filter_s: float = gain(0.005, unit="s", minimum=0.0, doc="time constant of the first-order low-pass "
                                     "on zeta' in r, Psi_r and the adaptation (0: off)")  # fmt: skip
 
@@ -161,13 +211,13 @@ def own_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
     whether the start was taken (1.0 once the first step ran)."""
     nz = dims.nz
     return (("p0", nz), ("v0", nz), ("a0", nz), ("zf", nz), ("zs", nz), ("zs1", nz), ("zs2", nz), ("lam0", 1),
-            ("lamf", 1), ("t0", 1), ("started", 1))  # fmt: skip
+            ("lamf", 1), ("t0", 1), ("started", 1), ("theta_hat", 1))  # fmt: skip
 
 
 OWN_NAMES = tuple(name for name, _ in own_fields(TWO_LINK))
 OF_P0, OF_V0, OF_A0, OF_ZF, OF_ZS, OF_ZS1, OF_ZS2, OF_LAM0, OF_T0, OF_STARTED = (
     OWN_NAMES.index(n) for n in ("p0", "v0", "a0", "zf", "zs", "zs1", "zs2", "lam0", "t0", "started"))
-OF_LAMF = OWN_NAMES.index("lamf")  # fmt: skip
+OF_LAMF, OF_TH = OWN_NAMES.index("lamf"), OWN_NAMES.index("theta_hat")
 
 
 @numba.njit(cache=True)
@@ -208,6 +258,9 @@ class AdaptiveRobustSoft(AdaptiveRobust):
         "force_error_max",
         "force_filter_s",
         "force_integral_max",
+        "inertia_adapt_gain",
+        "inertia_scale_0",
+        "inertia_scale_range",
     )
 
     def __init__(self, gains=None, **overrides):
@@ -219,6 +272,14 @@ class AdaptiveRobustSoft(AdaptiveRobust):
     def reset(self) -> None:
         super().reset()
         self._own[:] = 0.0
+
+    @property
+    def theta_hat(self) -> float:
+        """The adapted scale of the nominal feed-forward Phi^ (1), as the next step will use it (``inertia_scale_0``
+        until the first step)."""
+        if self._own[self._oix[OF_STARTED]] == 0.0:
+            return float(self.gains.inertia_scale_0)
+        return float(self._own[self._oix[OF_TH]])
 
     def kernel_step(self, inp: ControlInput) -> None:
         t, red = inp.t, inp.red
@@ -234,9 +295,49 @@ PF_FF0 = AdaptiveRobustSoft.param_index("startup_force_fraction")
 PF_EMAX = AdaptiveRobustSoft.param_index("force_error_max")
 PF_FFL = AdaptiveRobustSoft.param_index("force_filter_s")
 PF_IMAX = AdaptiveRobustSoft.param_index("force_integral_max")
+PF_GTH = AdaptiveRobustSoft.param_index("inertia_adapt_gain")
+PF_THR = AdaptiveRobustSoft.param_index("inertia_scale_range")
+PF_TH0 = AdaptiveRobustSoft.param_index("inertia_scale_0")
 # the inherited parameters sit at the same indices as in adaptive_robust (its param_names come first)
 assert (PF_GAMMA, PF_FF, PF_METRIC) == tuple(AdaptiveRobustSoft.param_index(n)
                                              for n in ("gamma", "feedforward", "inertia_metric"))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def k_robust_adapt_scaled(dt, lam, lam_ref, zeta_ref_acc, redw, ro, p, s, ix, w, Mr, nr, delta, omega, own, oth):
+    """adaptive_robust's k_robust_and_adapt with the nominal feed-forward scaled by the adapted theta^
+    (own[oth]): L^T u_a = feedback - Mr (c^T w) + theta^ Phi^; theta^' = -gain r^T Phi^, projected on its range."""
+    nz = Mr.shape[0]
+    c = field_vec(s, ix, SF_CHAT, N_ESTIMATES)
+    cw = dot(c, w)
+    LTua = field_vec(s, ix, SF_REP_LTUA, nz)
+    for i in range(nz):
+        LTua[i] = k_feedback(p, s, ix, i) - Mr[i] * cw
+    th = own[oth]
+    rphi = 0.0
+    if p[ix[PF_FF]] != 0.0:
+        phi = field_vec(s, ix, SF_PHI, nz)
+        k_phi_m(redw, ro, s, ix, phi)
+        for i in range(nz):
+            LTua[i] += th * phi[i]
+        rphi = dot(field_vec(s, ix, SF_R, nz), phi)
+    ub = k_force_feedback(lam, lam_ref, redw, ro, p, s, ix, LTua, field_vec(s, ix, SF_TMP_XI, nz + 1))
+    if p[ix[PF_COMP]] == 0.0:
+        ub += k_force_feedforward(redw, ro, zeta_ref_acc, c[0], delta, field_vec(s, ix, SF_TMP_Z, nz))
+    rc = field_vec(s, ix, SF_REP_C, N_ESTIMATES)
+    for i in range(N_ESTIMATES):
+        rc[i] = c[i]
+    s[ix[SF_REP_DELTA]] = delta
+    nr2 = nr * nr
+    den = 1.0 + dt * omega
+    og = ix[PF_GAMMA]
+    for i in range(N_ESTIMATES):
+        c[i] = (c[i] + dt * p[og + i] * w[i] * nr2) / den
+    gth = p[ix[PF_GTH]]
+    if gth > 0.0:
+        othr = ix[PF_THR]
+        own[oth] = min(max(th - dt * gth * rphi, p[othr]), p[othr + 1])
+    k_finish(dt, lam, lam_ref, redw, ro, s, ix, ub, nz)
 
 
 @numba.njit(cache=True)
@@ -254,6 +355,7 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
         own[oix[OF_LAM0]] = max(lam, p[ix[PF_FF0]] * lamd)
         own[oix[OF_T0]] = t
         own[oix[OF_STARTED]] = 1.0
+        own[oix[OF_TH]] = p[ix[PF_TH0]]
     # the rates' low-pass
     tv = p[ix[PF_VF]]
     if tv > 0.0:
@@ -271,8 +373,8 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
         for i in range(nz):
             p0, v0, a0 = own[op0 + i], own[ov0 + i], own[oa0 + i]
             own[ozs + i] = zd[i] + (h0 * p0 + T * h1 * v0 + T * T * h2 * a0)
-            own[ozs1 + i] = zd1[i] + (h0d * p0 + T * h1d * v0 + T * T * h2d * a0) / T
-            own[ozs2 + i] = zd2[i] + (h0dd * p0 + T * h1dd * v0 + T * T * h2dd * a0) / (T * T)
+            own[ozs1 + i] = zd1[i] + (h0d * p0 / T + h1d * v0 + T * h2d * a0)
+            own[ozs2 + i] = zd2[i] + (h0dd * p0 / (T * T) + h1dd * v0 / T + h2dd * a0)
         lam0 = own[oix[OF_LAM0]]
         lams = lam0 + (lamd - lam0) * smoothstep(sg)
     else:
@@ -312,7 +414,7 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
         own[olf] = own[olf] + dt / (tf + dt) * (lamc - own[olf])
     lamc = own[olf]
     oint = ix[SF_INT_EL]
-    k_robust_and_adapt(dt, lamc, lams, zs2, redw, ro, p, s, ix, w, Mr, nr, delta, omega)
+    k_robust_adapt_scaled(dt, lamc, lams, zs2, redw, ro, p, s, ix, w, Mr, nr, delta, omega, own, oix[OF_TH])
     imax = p[ix[PF_IMAX]] * lams
     kfi = p[ix[PF_KFI]]
     if imax > 0.0 and kfi > 0.0:
