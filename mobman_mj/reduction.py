@@ -27,7 +27,9 @@ W^T (M' - 2C) W`` is skew too (Property 2.3). The multiplier (eq. (18)) is
 The dense algebra runs in two numba kernels on one flat workspace (no per-step allocation of outputs); its
 layout comes from one field table (``reduced_fields``), sized by the robot; kernels find a field through
 the offsets array ``Reduced.o`` indexed by ``R[name]``. The tests hold a plain NumPy reference the kernels
-must match. The seed's 2-link robot is ``dims.TWO_LINK`` (nv = 7, nxi = 4, nz = 3).
+must match. The second kernel has a sparse form for robots of many joints (``_phase2_sparse``: the
+products by S's and L's exact zeros left out, the same bits as the dense ``_phase2_dense``;
+tests/test_reduction_sparse.py). The seed's 2-link robot is ``dims.TWO_LINK`` (nv = 7, nxi = 4, nz = 3).
 """
 
 from __future__ import annotations
@@ -201,8 +203,9 @@ def _phase1(theta, l, r, n, c, tip, Jtip, w, ix):
 
 
 @numba.njit(cache=True)
-def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w, ix):
-    """Everything of eqs. (16)-(18) given Pinocchio's M (upper triangle), C, G and J_tip'."""
+def _phase2_dense(theta, l, r, n, M_upper, C, G, dJtip, w, ix):
+    """Everything of eqs. (16)-(18) given Pinocchio's M (upper triangle), C, G and J_tip', every product formed:
+    the plain reference ``_phase2_sparse`` must match bit for bit, and its fallback."""
     o = ix
     dep, vidx, xz, _qadr, _qnq = index_maps(ix)
     nv = M_upper.shape[0]
@@ -362,6 +365,256 @@ def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w, ix):
             for k in range(nz):
                 acc += L[i, k] * LtLinv[k, j]
             Lpt[i, j] = acc
+
+
+_MAX_FLOAT = float(np.finfo(np.float64).max)
+
+
+@numba.njit(cache=True, inline="always")
+def _finite_vec(a):
+    """Whether every entry of the vector ``a`` is finite (no early exit, so that the loop vectorizes)."""
+    ok = True
+    for i in range(a.shape[0]):
+        ok &= abs(a[i]) <= _MAX_FLOAT  # False for NaN and +-inf
+    return ok
+
+
+@numba.njit(cache=True, inline="always")
+def _finite_mat(a):
+    """Whether every entry of the matrix ``a`` (any layout) is finite."""
+    ok = True
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            ok &= abs(a[i, j]) <= _MAX_FLOAT
+    return ok
+
+
+@numba.njit(cache=True, inline="always")
+def _columns_support(A, B, idx, cnt):
+    """For each column j of A and B (rows, cols): the rows k where A[k, j] or B[k, j] is not 0.0, ascending, into
+    idx[j, :cnt[j]] (A's alone: B = A)."""
+    for j in range(A.shape[1]):
+        c = 0
+        for k in range(A.shape[0]):
+            if A[k, j] != 0.0 or B[k, j] != 0.0:
+                idx[j, c] = k
+                c += 1
+        cnt[j] = c
+
+
+@numba.njit(cache=True)
+def _phase2_sparse(theta, l, r, n, M_upper, C, G, dJtip, w, ix):
+    """``_phase2_dense``'s outputs, the same bits, with the terms that S's and L's exact zeros make zero left out.
+
+    Each sum adds the dense kernel's terms in the same index order, from 0.0, and leaves out only terms of which
+    every product has an exact 0.0 factor (an entry of S or S' of eq. (6), of L or L' of eq. (14), or a row of
+    W and W' that S leaves zero). Such a term is +-0.0 where the other factors are finite, and adding +-0.0 to a
+    sum that started at +0.0 never changes it (in round to nearest x + y is -0.0 only if x and y both are, so
+    such a sum is never -0.0 and x + (+-0.0) = x). S has 3 + 3 + n non-zeros of nv (2 + n) and L 2 nz of nxi nz:
+    on TIAGo (nv 15) most of the dense products are by zeros. M_L = L^T (M^1 L) forms M^1 L once, where the
+    dense kernel forms it again for each row of M_L (the same sums).
+
+    Returns False, its outputs then unusable, where a factor it may have left out is not finite (a non-finite
+    entry times 0.0 is NaN): M, C, G, the workspace or a scratch product holds a NaN or an infinity."""
+    o = ix
+    dep, vidx, xz, _qadr, _qnq = index_maps(ix)
+    nv = M_upper.shape[0]
+    nxi = vidx.shape[0] - 1
+    nz = xz.shape[0]
+    ntau = nxi
+    S = field_mat(w, o, R_S, nv, nxi)
+    Sd = field_mat(w, o, R_Sd, nv, nxi)
+    Jh = field_vec(w, o, R_Jh, nv)
+    dJh = field_vec(w, o, R_dJh, nv)
+    J1 = field_vec(w, o, R_J1, nxi)
+    J1d = field_vec(w, o, R_J1d, nxi)
+    L = field_mat(w, o, R_L, nxi, nz)
+    Ld = field_mat(w, o, R_Ld, nxi, nz)
+    Lpt = field_mat(w, o, R_Lpt, nxi, nz)
+    W = field_mat(w, o, R_W, nv, nz)
+    Wd = field_mat(w, o, R_Wd, nv, nz)
+    xid = field_vec(w, o, R_xid, nxi)
+    M = field_mat(w, o, R_M, nv, nv)
+    M1 = field_mat(w, o, R_M1, nxi, nxi)
+    M1inv = field_mat(w, o, R_M1inv, nxi, nxi)
+    C1 = field_mat(w, o, R_C1, nxi, nz)
+    G1 = field_vec(w, o, R_G1, nxi)
+    h1 = field_vec(w, o, R_h1, nxi)
+    ML = field_mat(w, o, R_ML, nz, nz)
+    CL = field_mat(w, o, R_CL, nz, nz)
+    GL = field_vec(w, o, R_GL, nz)
+    B1 = field_mat(w, o, R_B1, nxi, ntau)
+    B1inv = field_mat(w, o, R_B1inv, ntau, nxi)
+    Z = field_vec(w, o, R_Z, nxi)
+    zetad = field_vec(w, o, R_zetad, nz)
+    thetad = xid[1]
+    for i in range(nv):
+        for j in range(nv):
+            M[i, j] = M_upper[i, j] if j >= i else M_upper[j, i]
+    c = math.cos(theta)
+    dsec = math.sin(theta) / (c * c) * thetad
+    Sd[:] = 0.0
+    Sd[vidx[0], 0] = dsec
+    Sd[vidx[1], 0] = dsec / r
+    Sd[vidx[2], 0] = dsec / r
+    for j in range(nv):
+        dJh[j] = n[0] * dJtip[0, j] + n[1] * dJtip[1, j] + n[2] * dJtip[2, j]
+    # where S, S' and L are not zero: sc_k[j, :sc_n[j]] the rows of column j of S or S', sr_k[i, :sr_n[i]] the
+    # columns of row i of S or S', lc_k / lr_k those of L or L'
+    sc_k, sc_n = np.empty((nxi, nv), dtype=np.int64), np.empty(nxi, dtype=np.int64)
+    _columns_support(S, Sd, sc_k, sc_n)
+    sr_k, sr_n = np.empty((nv, nxi), dtype=np.int64), np.empty(nv, dtype=np.int64)
+    _columns_support(S.T, Sd.T, sr_k, sr_n)
+    # J^1' = J_h' S + J_h S'
+    for i in range(nxi):
+        acc = 0.0
+        for a in range(sc_n[i]):
+            j = sc_k[i, a]
+            acc += dJh[j] * S[j, i] + Jh[j] * Sd[j, i]
+        J1d[i] = acc
+    Ld[:] = 0.0
+    a4, da4 = J1[dep], J1d[dep]
+    for i in range(nz):
+        Ld[dep, i] = -(J1d[xz[i]] * a4 - J1[xz[i]] * da4) / (a4 * a4)
+    lc_k, lc_n = np.empty((nz, nxi), dtype=np.int64), np.empty(nz, dtype=np.int64)
+    _columns_support(L, L, lc_k, lc_n)
+    lr_k, lr_n = np.empty((nxi, nz), dtype=np.int64), np.empty(nxi, dtype=np.int64)
+    _columns_support(L.T, L.T, lr_k, lr_n)
+    # W = S L, W' = S' L + S L'
+    for i in range(nv):
+        for j in range(nz):
+            acc_w = 0.0
+            acc_wd = 0.0
+            for a in range(sr_n[i]):
+                k = sr_k[i, a]
+                acc_w += S[i, k] * L[k, j]
+                acc_wd += Sd[i, k] * L[k, j] + S[i, k] * Ld[k, j]
+            W[i, j] = acc_w
+            Wd[i, j] = acc_wd
+    # M^1 = S^T M S, G^1 = S^T G
+    MS = np.empty((nv, nxi))
+    for i in range(nv):
+        for j in range(nxi):
+            acc = 0.0
+            for a in range(sc_n[j]):
+                k = sc_k[j, a]
+                acc += M[i, k] * S[k, j]
+            MS[i, j] = acc
+    for i in range(nxi):
+        for j in range(nxi):
+            acc = 0.0
+            for a in range(sc_n[i]):
+                k = sc_k[i, a]
+                acc += S[k, i] * MS[k, j]
+            M1[i, j] = acc
+        acc = 0.0
+        for a in range(sc_n[i]):
+            k = sc_k[i, a]
+            acc += S[k, i] * G[k]
+        G1[i] = acc
+    # C^1 = S^T (M W' + C W); a row of W and W' is zero where that row of S and S' is
+    # (each T[i, j] sums over k in order from 0.0, as the dense kernel's acc; the j loop inside runs the nz sums
+    # side by side)
+    T = np.zeros((nv, nz))
+    for i in range(nv):
+        for k in range(nv):
+            if sr_n[k] > 0:
+                m_ik, c_ik = M[i, k], C[i, k]
+                for j in range(nz):
+                    T[i, j] += m_ik * Wd[k, j] + c_ik * W[k, j]
+    for i in range(nxi):
+        for j in range(nz):
+            acc = 0.0
+            for a in range(sc_n[i]):
+                k = sc_k[i, a]
+                acc += S[k, i] * T[k, j]
+            C1[i, j] = acc
+    # M_L, C_L, G_L (eq. (17)), M^1 L formed once
+    M1L = np.empty((nxi, nz))
+    for k in range(nxi):
+        for j in range(nz):
+            mlj = 0.0
+            for a in range(lc_n[j]):
+                m = lc_k[j, a]
+                mlj += M1[k, m] * L[m, j]
+            M1L[k, j] = mlj
+    for i in range(nz):
+        for j in range(nz):
+            am = 0.0
+            ac = 0.0
+            for a in range(lc_n[i]):
+                k = lc_k[i, a]
+                am += L[k, i] * M1L[k, j]
+                ac += L[k, i] * C1[k, j]
+            ML[i, j] = am
+            CL[i, j] = ac
+        acc = 0.0
+        for a in range(lc_n[i]):
+            k = lc_k[i, a]
+            acc += L[k, i] * G1[k]
+        GL[i] = acc
+    # h^1 = C^1 zeta' + G^1
+    for i in range(nxi):
+        acc = G1[i]
+        for j in range(nz):
+            acc += C1[i, j] * zetad[j]
+        h1[i] = acc
+    # B^1 = S^T B and its closed-form inverse (as _phase2_dense)
+    for i in range(nxi):
+        for j in range(ntau):
+            B1[i, j] = S[vidx[1 + j], i]
+    B1inv[:] = 0.0
+    B1inv[0, 0] = 0.5 / B1[0, 0]
+    B1inv[1, 0] = 0.5 / B1[0, 0]
+    B1inv[0, 1] = 0.5 / B1[1, 0]
+    B1inv[1, 1] = -0.5 / B1[1, 0]
+    for i in range(2, ntau):
+        B1inv[i, i] = 1.0
+    # Z (eq. (18)), as _phase2_dense
+    if not spd_inverse(M1, M1inv):
+        M1inv[:] = np.nan
+    den = 0.0
+    for i in range(nxi):
+        acc = 0.0
+        for j in range(nxi):
+            acc += J1[j] * M1inv[j, i]
+        Z[i] = acc
+        den += acc * J1[i]
+    for i in range(nxi):
+        Z[i] /= den
+    # L^{+T} = L (L^T L)^-1 (Sherman-Morrison, as _phase2_dense)
+    ll = 0.0
+    for i in range(nz):
+        ll += L[dep, i] * L[dep, i]
+    LtLinv = np.empty((nz, nz))
+    for i in range(nz):
+        for j in range(nz):
+            LtLinv[i, j] = (1.0 if i == j else 0.0) - L[dep, i] * L[dep, j] / (1.0 + ll)
+    for i in range(nxi):
+        for j in range(nz):
+            acc = 0.0
+            for a in range(lr_n[i]):
+                k = lr_k[i, a]
+                acc += L[i, k] * LtLinv[k, j]
+            Lpt[i, j] = acc
+    # every factor a left-out term had is finite, or the dense kernel redoes it all
+    return (_finite_vec(w) and _finite_mat(C) and _finite_vec(G) and _finite_mat(MS) and _finite_mat(T)
+            and _finite_mat(M1L) and _finite_mat(LtLinv))  # fmt: skip
+
+
+#: the nominal model's velocities from which ``_phase2`` takes the sparse kernel: below, its scans of S and L, its
+#: scratch and its finiteness checks cost more than the zeros save (measured: the 2-link robot, nv 7, 1.4 us dense
+#: and 1.9 us sparse; TIAGo, nv 15, 6.1 us dense and 4.5 us sparse, the fastest of 25 batches each)
+SPARSE_FROM_NV = 10
+
+
+@numba.njit(cache=True)
+def _phase2(theta, l, r, n, M_upper, C, G, dJtip, w, ix):
+    """Everything of eqs. (16)-(18) given Pinocchio's M (upper triangle), C, G and J_tip': ``_phase2_sparse`` from
+    ``SPARSE_FROM_NV`` velocities on, ``_phase2_dense`` below and where the sparse kernel met a non-finite factor
+    (the same bits either way)."""
+    if M_upper.shape[0] < SPARSE_FROM_NV or not _phase2_sparse(theta, l, r, n, M_upper, C, G, dJtip, w, ix):
+        _phase2_dense(theta, l, r, n, M_upper, C, G, dJtip, w, ix)
 
 
 # --- the container and the evaluator ------------------------------------------------------
