@@ -43,6 +43,7 @@ from mobman_mj.hardware import Hardware
 from mobman_mj.layout import offsets
 from mobman_mj.limits import MAX_KEPT_EVENTS
 from mobman_mj.measurement import MEASUREMENT_NAMES
+from mobman_mj.plant import actuate_kernel
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import Reduction
 from mobman_mj.reference import Reference, evaluate_flat
@@ -172,6 +173,19 @@ def command_ok(tau, dp, fdist, t):
         fdist[1] = dp[2] * s + dp[4] * c
         fdist[2] = 0.0
     return True
+
+
+@numba.njit(cache=True)
+def actuate_and_row(tau, dp, fdist, t, force, lo, hi, act, ctrl, xfrc, applied, F, j, mb, x, rep, qpos, reports, lx,
+                    q_seen, qd_seen):  # fmt: skip
+    """``command_ok``, the plant's ``actuate_kernel`` and ``write_row`` in one call, for the lean loop on a plant
+    that exposes its actuation (``Plant.actuation``: lo, hi, act, ctrl, xfrc, applied): -1 where tau is not
+    finite (nothing actuated, no row written), else ``write_row``'s flags. ``force``: fdist, or fdist[:0] without
+    a disturbance. The same arithmetic, in the same order, as the three calls."""
+    if not command_ok(tau, dp, fdist, t):
+        return -1
+    clipped = actuate_kernel(tau, lo, hi, act, ctrl, force, xfrc, applied)
+    return write_row(F, j, t, mb, x, tau, applied, clipped, rep, qpos, reports, lx, q_seen, qd_seen)
 
 
 @numba.njit(cache=True)

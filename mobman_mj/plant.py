@@ -729,6 +729,13 @@ class Plant:
         return actuate_kernel(tau, self.tau_min, self.tau_max, self.actuators, self._ctrl, force_world,
                               self._xfrc_platform, self._tau_applied)  # fmt: skip
 
+    def actuation(self) -> tuple[np.ndarray, ...]:
+        """What ``actuate`` hands ``actuate_kernel`` besides the torques and the force: (tau_min, tau_max, the
+        actuators' indices, MuJoCo's ctrl, the platform's applied force, the applied torques), for a caller that
+        runs ``actuate_kernel`` inside its own compiled step (the loop's lean step: ``loop.actuate_and_row``); the
+        arrays are MuJoCo's and this plant's own, valid while their attributes are not replaced."""
+        return (self.tau_min, self.tau_max, self.actuators, self._ctrl, self._xfrc_platform, self._tau_applied)
+
     def advance(self) -> bool:
         """``mj_step``; False if the simulation became unstable (a non-finite acceleration, or MuJoCo's
         bad-acceleration warning)."""

@@ -43,6 +43,7 @@ from mobman_mj.loop import (
     INPUT_NAMES,
     Disturbance,
     Trajectory,
+    actuate_and_row,
     check_arguments,
     command_ok,
     disturbance_params,
@@ -376,6 +377,11 @@ class ClosedLoop:
         q_seen, zeta_dot, wheel_normal, item = seen.q, inp.zeta_dot, true_m.wheel_normal, x.item
         qd_seen = seen.qd
         dist_given = dp[0] == DIST_GIVEN
+        # a plant that exposes its actuation (``Plant.actuation``): the command's check, the actuators and the row
+        # in one compiled call (``loop.actuate_and_row``), else the three calls of ``_full_steps``
+        actuation = getattr(plant, "actuation", None)
+        fused = actuation is not None
+        lo, hi, act, ctrl, xfrc, applied = actuation() if fused else (None,) * 6
         k, t = k0, plant.time
         for k in range(k0, end):
             t = plant.time
@@ -394,10 +400,17 @@ class ClosedLoop:
                 return k, t, tau, why, exc if isinstance(exc, UserLawError) else None
             if dist_given:
                 disturbance.force(t, f_dist)
-            if not command_ok(tau, dp, f_dist, t):
+            if fused:
+                flags = actuate_and_row(tau, dp, f_dist, t, force, lo, hi, act, ctrl, xfrc, applied, F, chunks.j, mb,
+                                        x, rep, qpos, reports, lx, q_seen, qd_seen)  # fmt: skip
+            elif command_ok(tau, dp, f_dist, t):
+                clipped = actuate(tau, force)
+                flags = write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports, lx, q_seen,
+                                  qd_seen)  # fmt: skip
+            else:
+                flags = -1
+            if flags < 0:
                 return k, t, tau, f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s", None
-            clipped = actuate(tau, force)
-            flags = write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports, lx, q_seen, qd_seen)
             if flags or not guards.quiet:
                 events, tripped = guards.update(t, k, flags, wheel_normal)
                 for ev in events:

@@ -338,3 +338,32 @@ def test_compiling_during_a_run_is_timed_apart_from_it():
     assert first.status == second.status == "completed"
     assert 0.0 < first.compile_s < first.wall_s
     assert second.compile_s == 0.0
+
+
+@pytest.mark.parametrize("name", ["paper", "paper_ideal"], ids=["actuation-exposed", "actuation-not-exposed"])
+def test_the_lean_loop_aborts_on_a_non_finite_torque_as_the_full_loop(monkeypatch, name):
+    """A non-finite torque ends the lean loop with the full loop's rows, reason and plant command: nothing of the
+    bad step is actuated or written, on a plant that exposes its actuation (MuJoCo's: one compiled call,
+    ``loop.actuate_and_row``) and on one that does not (the ideal plant: the three calls)."""
+    from mobman_mj.controllers.pd import PD
+
+    class NaNLater(PD):
+        def compute(self, inp):
+            tau = super().compute(inp)
+            return tau * np.nan if inp.t > 0.005 else tau
+
+    out = {}
+    for lean in (True, False):
+        with monkeypatch.context() as m:
+            m.setattr(stepper, "LEAN_LOOP", lean)
+            sc = _scenario(name)
+            setup = runner.build(sc)
+            traj = run(plant=setup.plant, reduction=setup.reduction, controller=NaNLater(dims=setup.reduction.dims),
+                       reference=sc.reference.build(), q0=setup.q0, duration_s=0.02)  # fmt: skip
+            out[lean] = (traj, setup.plant.tau_applied.copy())
+    (a, tau_a), (b, tau_b) = out[True], out[False]
+    assert a.status == b.status == "aborted" and "non-finite torque" in a.reason and a.reason == b.reason
+    assert a.steps == b.steps > 0
+    for col, arr in a.arrays.items():
+        assert arr.tobytes() == b.arrays[col].tobytes(), col
+    assert np.isfinite(tau_a).all() and tau_a.tobytes() == tau_b.tobytes()
