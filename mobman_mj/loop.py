@@ -45,7 +45,7 @@ from mobman_mj.limits import MAX_KEPT_EVENTS
 from mobman_mj.measurement import MEASUREMENT_NAMES
 from mobman_mj.plant import actuate_kernel
 from mobman_mj.plant_interface import PlantInterface
-from mobman_mj.reduction import Reduction
+from mobman_mj.reduction import Reduction, prepare
 from mobman_mj.reference import Reference, evaluate_flat
 from mobman_mj.sensors import SensorModel
 from mobman_mj.stop import StopRequest
@@ -157,6 +157,16 @@ def reference_and_input(t, refp, mb, x, fill, lx):
             k = lx[LI_ZQ + i]
             x[xz + i] = mb[mq + k]
             x[xzd + i] = mb[mqd + k]
+
+
+@numba.njit(cache=True)
+def reference_input_prepare(t, refp, mb, x, lx, rix, qp, rw):
+    """``reference_and_input`` with ``fill`` (ideal sensors: the controller's input from the true measurement),
+    then the reduction's ``prepare`` at the measured q and the input's zeta' (``Reduction.prepare_buffers``:
+    rix, qp, rw), for the lean loop's ``Reduction.evaluate_prepared``: one compiled call for two."""
+    reference_and_input(t, refp, mb, x, True, lx)
+    mq, xzd = lx[LI_MQ], lx[LI_XZETAD]
+    prepare(mb[mq : mq + lx[LI_NQ]], x[xzd : xzd + lx[LI_NZ]], rix, qp, rw)
 
 
 @numba.njit(cache=True)

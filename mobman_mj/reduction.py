@@ -149,14 +149,23 @@ def _to_pinocchio(q, qadr, qnq, qp):
             qp[a + 1] = math.sin(q[3 + i])
 
 
-@numba.njit(cache=True)
-def _prepare(q, zetad, ix, qp, w):
-    """``_to_pinocchio``, and the workspace's zeta' (nz,)."""
+@numba.njit(cache=True, inline="always")
+def prepare(q, zetad, ix, qp, w):
+    """The first step of ``Reduction.evaluate``: Pinocchio's configuration ``qp`` from ``q`` (``_to_pinocchio``),
+    and zeta' (nz,) into the workspace ``w``; ``ix`` the reduction's integer table. For a caller's kernel that
+    runs it inside its own call (the loop's ``loop.reference_input_prepare``), then ``Reduction.evaluate_prepared``;
+    the arrays are ``Reduction.prepare_buffers()``."""
     _dep, _vidx, _xz, qadr, qnq = index_maps(ix)
     _to_pinocchio(q, qadr, qnq, qp)
     zw = w[ix[R_zetad] : ix[R_zetad] + zetad.shape[0]]
     for i in range(zetad.shape[0]):
         zw[i] = zetad[i]
+
+
+@numba.njit(cache=True)
+def _prepare(q, zetad, ix, qp, w):
+    """``prepare`` in a call of its own (``Reduction.evaluate``)."""
+    prepare(q, zetad, ix, qp, w)
 
 
 @numba.njit(cache=True)
@@ -791,18 +800,39 @@ class Reduction:
         both manifolds, ``v = S L zeta'`` (the measured dependent rate and any slip are not used). Raises
         ``SingularConfigurationError`` near the singularities and ``ConstraintViolationError`` off the manifold.
         """
+        theta = self._theta(q)
+        _prepare(q, zetad, self.ix, self._q_pin, self.out.w)
+        return self._evaluate_prepared(theta, check_manifold)
+
+    def prepare_buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(ix, qp, w)``: the integer table, Pinocchio's configuration (nq_pin,) and the workspace that the
+        kernel ``prepare`` fills from (q, zeta'), for a caller that runs it inside its own compiled call and then
+        ``evaluate_prepared``; the same arrays for this reduction's life."""
+        return self.ix, self._q_pin, self.out.w
+
+    def evaluate_prepared(self, q: np.ndarray, *, check_manifold: bool = True) -> Reduced:
+        """``evaluate(q, zetad)`` where ``prepare`` has already run on ``q`` and that ``zetad`` (into
+        ``prepare_buffers()``): the same guards, Pinocchio calls, kernels and bits, one compiled call fewer."""
+        return self._evaluate_prepared(self._theta(q), check_manifold)
+
+    def _theta(self, q: np.ndarray) -> float:
+        """q's heading theta (rad), refused near the tan(theta) singularity (and NaN)."""
         g = self.guards
         theta = float(q[2])
         if not abs(theta) <= g.theta_max_rad:  # also catches NaN
             raise SingularConfigurationError(
                 "theta", theta, g.theta_max_rad, "too close to the tan(theta) singularity of H at +-pi/2 (note E10)"
             )
+        return theta
+
+    def _evaluate_prepared(self, theta: float, check_manifold: bool) -> Reduced:
+        """``evaluate`` after ``prepare``: the Pinocchio calls, both kernels and the guards between them."""
+        g = self.guards
         if self.nominal.data is not self._data:
             self._bind()
         model, data, fid, qp = self._model, self._data, self._fid, self._q_pin
         o = self.out
         w, ix = o.w, self.ix
-        _prepare(q, zetad, ix, qp, w)
         pin.computeJointJacobians(model, data, qp)
         # (getFrameJacobian also places the frame: data.oMf[fid], the tip position h is taken from)
         Jtip = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)

@@ -50,6 +50,7 @@ from mobman_mj.loop import (
     index_table,
     input_fields,
     reference_and_input,
+    reference_input_prepare,
     write_row,
 )  # fmt: skip
 from mobman_mj.mjwarnings import Capture
@@ -369,12 +370,15 @@ class ClosedLoop:
         (the next step, its time, the law's torque, an abort reason or None, the user law's error or None); a
         stop request sets the status itself."""
         (
-            plant, stop, _, _, _, mb, x, lx, refp, _, _, inp, true_m, _, seen, _, _, _, _, _, X_LAM, X_LAMD, evaluate,
+            plant, stop, _, _, _, mb, x, lx, refp, _, _, inp, true_m, _, seen, _, _, _, _, _, X_LAM, X_LAMD, _,
             compute, dp, disturbance, f_dist, force, controller, tau_applied, qpos, F, rep, reports, chunks, guards,
             emit, mj_warnings,
         ) = self._bound  # fmt: skip
         measure_flat, actuate, advance = plant.measure_flat, plant.actuate, plant.advance
-        q_seen, zeta_dot, wheel_normal, item = seen.q, inp.zeta_dot, true_m.wheel_normal, x.item
+        # the reduction's first step inside the reference and input's call (``loop.reference_input_prepare``)
+        evaluate_prepared = self.reduction.evaluate_prepared
+        rix, qp, rw = self.reduction.prepare_buffers()
+        q_seen, wheel_normal, item = seen.q, true_m.wheel_normal, x.item
         qd_seen = seen.qd
         dist_given = dp[0] == DIST_GIVEN
         # a plant that exposes its actuation (``Plant.actuation``): the command's check, the actuators and the row
@@ -390,10 +394,10 @@ class ClosedLoop:
                 emit(Event(t, k, "interrupt", stop.reason))
                 return k, t, tau, None, None
             measure_flat(mb)
-            reference_and_input(t, refp, mb, x, True, lx)
+            reference_input_prepare(t, refp, mb, x, lx, rix, qp, rw)
             inp.t, inp.lambda_h, inp.lambda_ref = t, item(X_LAM), item(X_LAMD)
             try:
-                inp.red = evaluate(q_seen, zeta_dot)
+                inp.red = evaluate_prepared(q_seen)
                 tau = compute(inp)
             except (MobmanError, ArithmeticError) as exc:  # a guard, or arithmetic on a wild state
                 why = str(exc) if isinstance(exc, MobmanError) else f"{exc!r} at t = {t:g} s"

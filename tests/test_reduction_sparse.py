@@ -4,7 +4,8 @@ product. One identity per test, on every robot of ``test_reduction_n.ROBOTS``:
 
 * at random states on both manifolds both kernels write the same workspace, bit for bit;
 * where a factor the sparse kernel may leave out is not finite (a NaN in Pinocchio's C in the column of the
-  planar velocity S has no entry for), the sparse kernel says so, and ``_phase2`` gives the dense kernel's bits.
+  planar velocity S has no entry for), the sparse kernel says so, and ``_phase2`` gives the dense kernel's bits;
+* ``prepare`` then ``evaluate_prepared`` (the lean loop's split of ``evaluate``) writes evaluate's bytes.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 from test_reduction_n import random_state, robot  # noqa: F401 (robot: the fixture)
 
-from mobman_mj.reduction import _phase2, _phase2_dense, _phase2_sparse
+from mobman_mj.reduction import _phase2, _phase2_dense, _phase2_sparse, _prepare
 
 N_RANDOM = 12
 
@@ -55,3 +56,21 @@ def test_a_non_finite_factor_falls_back_to_the_dense_kernel(robot):  # noqa: F81
     _phase2(theta, l, r, n, M, C, G, dJtip, w_any, ix)
     assert w_any.tobytes() == w_dense.tobytes()
     assert np.isnan(w_dense).any()
+
+
+def test_prepare_then_evaluate_prepared_is_evaluate(robot):  # noqa: F811
+    """``prepare`` (into ``prepare_buffers()``) and ``evaluate_prepared``, the lean loop's split of ``evaluate``,
+    leave the workspace and Pinocchio's configuration with evaluate's bytes."""
+    red = robot.red
+    rng = np.random.default_rng(33)
+    for _ in range(4):
+        q, zd = random_state(robot, rng)
+        ix, qp, w = red.prepare_buffers()
+        red.evaluate(q, zd)
+        whole, qp_whole = w.copy(), qp.copy()
+        w[:] = np.nan
+        qp[:] = np.nan
+        _prepare(q, zd, ix, qp, w)
+        out = red.evaluate_prepared(q)
+        assert out is red.out and out.w is w
+        assert w.tobytes() == whole.tobytes() and qp.tobytes() == qp_whole.tobytes()
