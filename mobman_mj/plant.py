@@ -732,8 +732,9 @@ class Plant:
     def actuation(self) -> tuple[np.ndarray, ...]:
         """What ``actuate`` hands ``actuate_kernel`` besides the torques and the force: (tau_min, tau_max, the
         actuators' indices, MuJoCo's ctrl, the platform's applied force, the applied torques), for a caller that
-        runs ``actuate_kernel`` inside its own compiled step (the loop's lean step: ``loop.actuate_and_row``); the
-        arrays are MuJoCo's and this plant's own, valid while their attributes are not replaced."""
+        runs ``actuate_kernel`` inside its own compiled step (the loop's lean step: ``loop.actuate_and_row``, on a
+        plant whose ``actuate`` is this class's); the arrays are MuJoCo's and this plant's own, valid while their
+        attributes are not replaced."""
         return (self.tau_min, self.tau_max, self.actuators, self._ctrl, self._xfrc_platform, self._tau_applied)
 
     def advance(self) -> bool:

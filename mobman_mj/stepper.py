@@ -54,7 +54,7 @@ from mobman_mj.loop import (
     write_row,
 )  # fmt: skip
 from mobman_mj.mjwarnings import Capture
-from mobman_mj.plant import Measurement
+from mobman_mj.plant import Measurement, Plant
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import Reduction
 from mobman_mj.reference import Reference
@@ -381,11 +381,10 @@ class ClosedLoop:
         q_seen, wheel_normal, item = seen.q, true_m.wheel_normal, x.item
         qd_seen = seen.qd
         dist_given = dp[0] == DIST_GIVEN
-        # a plant that exposes its actuation (``Plant.actuation``): the command's check, the actuators and the row
-        # in one compiled call (``loop.actuate_and_row``), else the three calls of ``_full_steps``
-        actuation = getattr(plant, "actuation", None)
-        fused = actuation is not None
-        lo, hi, act, ctrl, xfrc, applied = actuation() if fused else (None,) * 6
+        # MuJoCo's plant, its actuate not overridden: the command's check, the actuators (``Plant.actuation``'s
+        # arrays) and the row in one compiled call (``loop.actuate_and_row``); another plant: the three calls
+        fused = isinstance(plant, Plant) and type(plant).actuate is Plant.actuate
+        lo, hi, act, ctrl, xfrc, applied = plant.actuation() if fused else (None,) * 6
         k, t = k0, plant.time
         for k in range(k0, end):
             t = plant.time
