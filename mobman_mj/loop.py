@@ -43,8 +43,9 @@ from mobman_mj.hardware import Hardware
 from mobman_mj.layout import offsets
 from mobman_mj.limits import MAX_KEPT_EVENTS
 from mobman_mj.measurement import MEASUREMENT_NAMES
+from mobman_mj.plant import actuate_kernel
 from mobman_mj.plant_interface import PlantInterface
-from mobman_mj.reduction import Reduction
+from mobman_mj.reduction import Reduction, prepare
 from mobman_mj.reference import Reference, evaluate_flat
 from mobman_mj.sensors import SensorModel
 from mobman_mj.stop import StopRequest
@@ -159,6 +160,16 @@ def reference_and_input(t, refp, mb, x, fill, lx):
 
 
 @numba.njit(cache=True)
+def reference_input_prepare(t, refp, mb, x, lx, rix, qp, rw):
+    """``reference_and_input`` with ``fill`` (ideal sensors: the controller's input from the true measurement),
+    then the reduction's ``prepare`` at the measured q and the input's zeta' (``Reduction.prepare_buffers``:
+    rix, qp, rw), for the lean loop's ``Reduction.evaluate_prepared``: one compiled call for two."""
+    reference_and_input(t, refp, mb, x, True, lx)
+    mq, xzd = lx[LI_MQ], lx[LI_XZETAD]
+    prepare(mb[mq : mq + lx[LI_NQ]], x[xzd : xzd + lx[LI_NZ]], rix, qp, rw)
+
+
+@numba.njit(cache=True)
 def command_ok(tau, dp, fdist, t):
     """False if tau is not finite; else the disturbance force into ``fdist`` (dp: DIST_* mode, then sin_amp,
     cos_amp, omega of ``Disturbance``, its ``force``'s arithmetic; DIST_GIVEN: fdist already holds it)."""
@@ -172,6 +183,19 @@ def command_ok(tau, dp, fdist, t):
         fdist[1] = dp[2] * s + dp[4] * c
         fdist[2] = 0.0
     return True
+
+
+@numba.njit(cache=True)
+def actuate_and_row(tau, dp, fdist, t, force, lo, hi, act, ctrl, xfrc, applied, F, j, mb, x, rep, qpos, reports, lx,
+                    q_seen, qd_seen):  # fmt: skip
+    """``command_ok``, the plant's ``actuate_kernel`` and ``write_row`` in one call, for the lean loop on a plant
+    that exposes its actuation (``Plant.actuation``: lo, hi, act, ctrl, xfrc, applied): -1 where tau is not
+    finite (nothing actuated, no row written), else ``write_row``'s flags. ``force``: fdist, or fdist[:0] without
+    a disturbance. The same arithmetic, in the same order, as the three calls."""
+    if not command_ok(tau, dp, fdist, t):
+        return -1
+    clipped = actuate_kernel(tau, lo, hi, act, ctrl, force, xfrc, applied)
+    return write_row(F, j, t, mb, x, tau, applied, clipped, rep, qpos, reports, lx, q_seen, qd_seen)
 
 
 @numba.njit(cache=True)

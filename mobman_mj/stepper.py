@@ -43,16 +43,18 @@ from mobman_mj.loop import (
     INPUT_NAMES,
     Disturbance,
     Trajectory,
+    actuate_and_row,
     check_arguments,
     command_ok,
     disturbance_params,
     index_table,
     input_fields,
     reference_and_input,
+    reference_input_prepare,
     write_row,
 )  # fmt: skip
 from mobman_mj.mjwarnings import Capture
-from mobman_mj.plant import Measurement
+from mobman_mj.plant import Measurement, Plant
 from mobman_mj.plant_interface import PlantInterface
 from mobman_mj.reduction import Reduction
 from mobman_mj.reference import Reference
@@ -368,14 +370,21 @@ class ClosedLoop:
         (the next step, its time, the law's torque, an abort reason or None, the user law's error or None); a
         stop request sets the status itself."""
         (
-            plant, stop, _, _, _, mb, x, lx, refp, _, _, inp, true_m, _, seen, _, _, _, _, _, X_LAM, X_LAMD, evaluate,
+            plant, stop, _, _, _, mb, x, lx, refp, _, _, inp, true_m, _, seen, _, _, _, _, _, X_LAM, X_LAMD, _,
             compute, dp, disturbance, f_dist, force, controller, tau_applied, qpos, F, rep, reports, chunks, guards,
             emit, mj_warnings,
         ) = self._bound  # fmt: skip
         measure_flat, actuate, advance = plant.measure_flat, plant.actuate, plant.advance
-        q_seen, zeta_dot, wheel_normal, item = seen.q, inp.zeta_dot, true_m.wheel_normal, x.item
+        # the reduction's first step inside the reference and input's call (``loop.reference_input_prepare``)
+        evaluate_prepared = self.reduction.evaluate_prepared
+        rix, qp, rw = self.reduction.prepare_buffers()
+        q_seen, wheel_normal, item = seen.q, true_m.wheel_normal, x.item
         qd_seen = seen.qd
         dist_given = dp[0] == DIST_GIVEN
+        # MuJoCo's plant, its actuate not overridden: the command's check, the actuators (``Plant.actuation``'s
+        # arrays) and the row in one compiled call (``loop.actuate_and_row``); another plant: the three calls
+        fused = isinstance(plant, Plant) and type(plant).actuate is Plant.actuate
+        lo, hi, act, ctrl, xfrc, applied = plant.actuation() if fused else (None,) * 6
         k, t = k0, plant.time
         for k in range(k0, end):
             t = plant.time
@@ -384,20 +393,27 @@ class ClosedLoop:
                 emit(Event(t, k, "interrupt", stop.reason))
                 return k, t, tau, None, None
             measure_flat(mb)
-            reference_and_input(t, refp, mb, x, True, lx)
+            reference_input_prepare(t, refp, mb, x, lx, rix, qp, rw)
             inp.t, inp.lambda_h, inp.lambda_ref = t, item(X_LAM), item(X_LAMD)
             try:
-                inp.red = evaluate(q_seen, zeta_dot)
+                inp.red = evaluate_prepared(q_seen)
                 tau = compute(inp)
             except (MobmanError, ArithmeticError) as exc:  # a guard, or arithmetic on a wild state
                 why = str(exc) if isinstance(exc, MobmanError) else f"{exc!r} at t = {t:g} s"
                 return k, t, tau, why, exc if isinstance(exc, UserLawError) else None
             if dist_given:
                 disturbance.force(t, f_dist)
-            if not command_ok(tau, dp, f_dist, t):
+            if fused:
+                flags = actuate_and_row(tau, dp, f_dist, t, force, lo, hi, act, ctrl, xfrc, applied, F, chunks.j, mb,
+                                        x, rep, qpos, reports, lx, q_seen, qd_seen)  # fmt: skip
+            elif command_ok(tau, dp, f_dist, t):
+                clipped = actuate(tau, force)
+                flags = write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports, lx, q_seen,
+                                  qd_seen)  # fmt: skip
+            else:
+                flags = -1
+            if flags < 0:
                 return k, t, tau, f"non-finite torque {tau.tolist()} from {controller.name} at t = {t:.4f} s", None
-            clipped = actuate(tau, force)
-            flags = write_row(F, chunks.j, t, mb, x, tau, tau_applied, clipped, rep, qpos, reports, lx, q_seen, qd_seen)
             if flags or not guards.quiet:
                 events, tripped = guards.update(t, k, flags, wheel_normal)
                 for ev in events:
