@@ -35,6 +35,36 @@ def shipped_run(scenario: str, law: str, plant: str | None = None):
     return run_scenario(scn.resolve(scenario), law, record=False, figures=False, keep_rows=False, plant=plant)
 
 
+#: set by tests/conftest.py in a pytest-xdist controller: the folder of this session's kernel warm-up
+#: (tests/warm_kernels.py --warmup): cache/ (the compiled kernels), scan.out and scan.err (its output), done (its
+#: exit status, written once it has ended); the workers inherit it
+WARM_ENV = "MOBMAN_TEST_WARM_DIR"
+
+
+def wait_for_warm_up() -> Path | None:
+    """The folder of this session's kernel warm-up once it has ended (None outside a pytest-xdist session)."""
+    import os
+    import time
+
+    folder = os.environ.get(WARM_ENV)
+    if not folder:
+        return None
+    done = Path(folder) / "done"
+    while not done.exists():
+        time.sleep(0.05)
+    return Path(folder)
+
+
+def session_kernel_scan() -> tuple[int, str, str] | None:
+    """(exit status, stdout, stderr) of this session's tests/warm_kernels.py, run by the controller into an empty
+    cache (tests/conftest.py); None outside a pytest-xdist session."""
+    folder = wait_for_warm_up()
+    if folder is None:
+        return None
+    rc = int((folder / "done").read_text())
+    return rc, (folder / "scan.out").read_text(), (folder / "scan.err").read_text()
+
+
 def shipped_group(scenario: str, law: str, plant: str | None = None) -> pytest.MarkDecorator:
     """The xdist group of :func:`shipped_run`'s run: the tests reading it go to one test process."""
     return pytest.mark.xdist_group(f"shipped-{scenario}-{law}-{plant or 'default'}")

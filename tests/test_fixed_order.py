@@ -7,7 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -92,46 +92,31 @@ def test_spd_inverse_refuses_a_matrix_that_is_not_positive_definite():
     assert not fo.spd_inverse(np.array([[0.0, 0.0], [0.0, 1.0]]), inv)
 
 
-_SCAN = textwrap.dedent(
-    """
-    import re, sys
-    import numba
-    from mobman_mj import scenario as scn
-    from mobman_mj.runner import run_scenario
-    for name, law in (("paper", "adaptive_robust"), ("paper", "adaptive_robust_plus"), ("paper", "model_based"),
-                      ("paper", "robust"), ("paper", "pd"), ("paper_ideal", "adaptive_robust"),
-                      ("noisy", "adaptive_robust_plus"), ("tiago_table", "adaptive_robust_plus")):
-        run_scenario(scn.resolve(name), law, duration_s=0.05, record=False, figures=False)
-    # substrings, on purpose: a kernel's variable named like a BLAS routine (z_ddot) matches too; name it otherwise
-    bad = re.compile(
-        r"llvm\\.fma|llvm\\.fmuladd|\\bcontract\\b|\\bfast\\b|reassoc|numba_x+\\w*|cblas|gemv|gemm|ddot|lapack", re.I
-    )
-    seen = 0
-    for mod in [m for k, m in sorted(sys.modules.items()) if k.startswith("mobman_mj") and m is not None]:
-        for attr, obj in sorted(vars(mod).items()):
-            if isinstance(obj, numba.core.registry.CPUDispatcher) and obj.signatures:
-                for sig, ir in obj.inspect_llvm().items():
-                    seen += 1
-                    hits = sorted(set(bad.findall(ir)))
-                    if hits:
-                        print(f"{mod.__name__}.{attr}{sig}: {hits}")
-                for sig, asm in obj.inspect_asm().items():
-                    if re.search(r"\\bv?fn?m(add|sub)\\d+[sp]d", asm):
-                        print(f"{mod.__name__}.{attr}{sig}: an FMA instruction")
-    print(f"kernels scanned: {seen}")
-    """
-)
+PROBE = Path(__file__).with_name("warm_kernels.py")
+
+
+def _scan_run(tmp_path) -> tuple[int, str, str]:
+    """(exit status, stdout, stderr) of tests/warm_kernels.py run with an empty cache: this session's own run when
+    the controller started one (tests/conftest.py, under pytest-xdist: it fills the workers' cache too), else a
+    subprocess run here."""
+    from helpers import session_kernel_scan
+
+    session_scan = session_kernel_scan()
+    if session_scan is not None:
+        return session_scan
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    proc = subprocess.run([sys.executable, "-P", str(PROBE)], env=env, capture_output=True, text=True)
+    return proc.returncode, proc.stdout, proc.stderr
 
 
 @pytest.mark.slow
 def test_no_compiled_kernel_calls_a_blas_or_fuses_a_multiply_add(tmp_path):
     """Every numba kernel the package compiled for short runs of every built-in law, the ideal world, the sensor
     model and TIAGo: its LLVM IR has no fast-math flags, no fma/fmuladd, no call into numba's BLAS/LAPACK
-    helpers; its machine code has no FMA instruction. In a subprocess with an empty cache, so every kernel is
-    compiled there (a kernel loaded from the cache has no IR to read)."""
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    proc = subprocess.run([sys.executable, "-P", "-c", _SCAN], env=env, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    lines = proc.stdout.strip().splitlines()
-    assert lines[-1].startswith("kernels scanned: ") and int(lines[-1].split(": ")[1]) >= 10, proc.stdout
+    helpers; its machine code has no FMA instruction. In a process with an empty cache, so every kernel is
+    compiled there (a kernel loaded from the cache has no IR to read): tests/warm_kernels.py."""
+    rc, stdout, stderr = _scan_run(tmp_path)
+    assert rc == 0, stderr[-3000:]
+    lines = stdout.strip().splitlines()
+    assert lines[-1].startswith("kernels scanned: ") and int(lines[-1].split(": ")[1]) >= 10, stdout
     assert lines[:-1] == [], "\n".join(lines[:-1])
