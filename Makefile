@@ -12,7 +12,8 @@ LOCK := requirements.lock
 # a throwaway venv with the newest releases the ranges in pyproject.toml allow (make test-latest)
 LATEST ?= $(shell mktemp -d -u /tmp/mobman-latest.XXXXXX)
 TOOLS := .venv-tools
-# test processes (pytest-xdist); each compiles the kernels into its own fresh numba cache (tests/conftest.py)
+# test processes (pytest-xdist); the kernels are compiled once per session into a fresh numba cache, which each
+# process copies into its own fresh cache before its first test (tests/conftest.py)
 WORKERS ?= 2
 
 .PHONY: paper test test-fast test-latest test-next lock lint check bench baseline readme docs docs-serve clean
