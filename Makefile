@@ -24,6 +24,9 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet --require-hashes -r $(LOCK)
 	$(BIN)/pip install --quiet --no-deps -e .
+# the checkout's bytecode, written once here: where PYTHONDONTWRITEBYTECODE is set, every start would compile
+# each of the project's modules again (0.3-0.4 s a process)
+	$(BIN)/python -m compileall -q mobman_mj controllers >/dev/null
 	touch $(STAMP)
 
 paper: $(STAMP)
