@@ -70,8 +70,8 @@ def _plant_arrays(p: Plant) -> dict[str, bytes]:
 #: what Plant's public methods do to it: change what a run leaves behind (each exercised below) or only read
 CHANGES = {"set_state", "pose", "reset", "set_payload_mass", "push_platform", "set_wheel_friction", "use_surface",
            "apply", "actuate", "step", "advance", "rewind"}  # fmt: skip
-READS = {"from_mjcf", "measure", "measure_flat", "normal_forces", "wheel_positions", "nominal_acceleration",
-         "joint_resistance"}  # fmt: skip
+READS = {"from_mjcf", "measure", "measure_flat", "actuation", "normal_forces", "wheel_positions",
+         "nominal_acceleration", "joint_resistance"}  # fmt: skip
 
 
 def test_every_public_method_of_the_plant_is_classified():
