@@ -68,7 +68,7 @@ from mobman_mj.errors import ConstraintViolationError, InvalidParameterError, Si
 from mobman_mj.layout import offsets
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant_interface import ENGINES
-from mobman_mj.reduction import Guards, Reduction, index_maps
+from mobman_mj.reduction import Guards, Reduction, index_maps, to_pinocchio
 from mobman_mj.variation import InertialVariation
 
 #: the ideal plant's own domain: wider than a controller's (reduction.Guards), so that a law's guard trips first
@@ -129,30 +129,13 @@ def _mat(w, fo, k, rows, cols):
     return w[fo[k] : fo[k] + rows * cols].reshape(rows, cols)
 
 
-@numba.njit(cache=True, inline="always")
-def _to_pinocchio(q, qadr, qnq, qp):
-    """Pinocchio's configuration ``qp`` from nominal ``q`` (5 + n,): the planar root's angle as (cos, sin), then
-    each joint (wheels, arm) at its address ``qadr``, as (cos, sin) where ``qnq`` is 2 (an unbounded joint)."""
-    qp[0] = q[0]
-    qp[1] = q[1]
-    qp[2] = math.cos(q[2])
-    qp[3] = math.sin(q[2])
-    for i in range(qadr.shape[0]):
-        a = qadr[i]
-        if qnq[i] == 1:
-            qp[a] = q[3 + i]
-        else:
-            qp[a] = math.cos(q[3 + i])
-            qp[a + 1] = math.sin(q[3 + i])
-
-
 @numba.njit(cache=True)
 def _configure(w, ti, k):
     """The workspace's Pinocchio configuration ``qp`` (its entries by address, from the field's offset on) of its
     field ``k`` (W_Q, the state, or W_QS, a stage's)."""
     _dep, vidx, _xz, qadr, qnq = index_maps(ti[NW:])
     nq = vidx.shape[0] + 2
-    _to_pinocchio(_vec(w, ti, k, nq), qadr, qnq, w[ti[W_QP] :])
+    to_pinocchio(_vec(w, ti, k, nq), qadr, qnq, w[ti[W_QP] :])
 
 
 @numba.njit(cache=True, inline="always")
@@ -340,7 +323,7 @@ def _rk4_finish_body(w, ti, dt):
     for i in range(nz):
         z[i] = z[i] + c * (kz[0, i] + 2.0 * kz[1, i] + 2.0 * kz[2, i] + kz[3, i])
         ok = ok and math.isfinite(z[i])
-    _to_pinocchio(q, qadr, qnq, w[ti[W_QP] :])
+    to_pinocchio(q, qadr, qnq, w[ti[W_QP] :])
     return ok
 
 
@@ -494,7 +477,7 @@ def _dynamics(w, ti, k, stage, h_next, M_upper, nle, acc_tip, has_force, want_la
             qs[i] = q0[i] + h_next * qd[i]
         for i in range(nz):
             zs[i] = z0[i] + h_next * zdd[i]
-        _to_pinocchio(qs, qadr, qnq, w[ti[W_QP] :])
+        to_pinocchio(qs, qadr, qnq, w[ti[W_QP] :])
     return lam
 
 
@@ -519,7 +502,7 @@ def _newton_step(w, ti, Jtip, tip, vdep, qdep, min_lever):
     step = h / dh
     q = _vec(w, ti, W_Q, nq)
     q[qdep] -= step
-    _to_pinocchio(q, qadr, qnq, w[ti[W_QP] :])
+    to_pinocchio(q, qadr, qnq, w[ti[W_QP] :])
     return step
 
 

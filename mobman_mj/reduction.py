@@ -133,7 +133,7 @@ def _selection(theta, l, r, vidx, S):
 
 
 @numba.njit(cache=True)
-def _to_pinocchio(q, qadr, qnq, qp):
+def to_pinocchio(q, qadr, qnq, qp):
     """Pinocchio's configuration ``qp`` from nominal ``q`` (5 + n,): the planar root's angle as (cos, sin), then
     each joint (wheels, arm) at its address ``qadr``, as (cos, sin) where ``qnq`` is 2 (an unbounded joint)."""
     qp[0] = q[0]
@@ -151,12 +151,12 @@ def _to_pinocchio(q, qadr, qnq, qp):
 
 @numba.njit(cache=True, inline="always")
 def prepare(q, zetad, ix, qp, w):
-    """The first step of ``Reduction.evaluate``: Pinocchio's configuration ``qp`` from ``q`` (``_to_pinocchio``),
+    """The first step of ``Reduction.evaluate``: Pinocchio's configuration ``qp`` from ``q`` (``to_pinocchio``),
     and zeta' (nz,) into the workspace ``w``; ``ix`` the reduction's integer table. For a caller's kernel that
     runs it inside its own call (the loop's ``loop.reference_input_prepare``), then ``Reduction.evaluate_prepared``;
     the arrays are ``Reduction.prepare_buffers()``."""
     _dep, _vidx, _xz, qadr, qnq = index_maps(ix)
-    _to_pinocchio(q, qadr, qnq, qp)
+    to_pinocchio(q, qadr, qnq, qp)
     zw = w[ix[R_zetad] : ix[R_zetad] + zetad.shape[0]]
     for i in range(zetad.shape[0]):
         zw[i] = zetad[i]
@@ -706,7 +706,7 @@ class Guards:
 
 
 def _joint_maps(model: pin.Model, joints: tuple[str, ...], dims: Dims) -> tuple[np.ndarray, ...]:
-    """(qadr, qnq, vidx) of ``_to_pinocchio`` and the kernels for ``joints`` = (wheel_R, wheel_L, arm ...)."""
+    """(qadr, qnq, vidx) of ``to_pinocchio`` and the kernels for ``joints`` = (wheel_R, wheel_L, arm ...)."""
     if len(joints) != dims.ntau:
         raise InvalidParameterError("joints", joints, f"must name the 2 wheels and the {dims.n_arm} arm joints")
     if model.joints[1].shortname() != "JointModelPlanar" or model.joints[1].idx_v != 0:
@@ -873,7 +873,7 @@ class Reduction:
     def pinocchio_configuration(self, q: np.ndarray) -> np.ndarray:
         """Pinocchio's configuration (nq_pin,) of nominal coordinates ``q`` (5 + n,), a new array."""
         qp = np.zeros(self._model.nq)
-        _to_pinocchio(np.asarray(q, dtype=float), self._qadr, self._qnq, qp)
+        to_pinocchio(np.asarray(q, dtype=float), self._qadr, self._qnq, qp)
         return qp
 
     def velocity_indices(self) -> np.ndarray:
@@ -884,7 +884,7 @@ class Reduction:
         """``(h(q), dh/dq_dep)`` at nominal coordinates ``q`` (5 + n,) (m, m/rad)."""
         model, data, fid = self.nominal.model, self.nominal.data, self.nominal.tip_frame
         qp = self._q_pin
-        _to_pinocchio(np.asarray(q, dtype=float), self._qadr, self._qnq, qp)
+        to_pinocchio(np.asarray(q, dtype=float), self._qadr, self._qnq, qp)
         J = pin.computeFrameJacobian(model, data, qp, fid, pin.LOCAL_WORLD_ALIGNED)
         h = dot(self._n, np.ascontiguousarray(data.oMf[fid].translation)) - self._c
         return h, dot(self._n, np.ascontiguousarray(J[:3, self._vdep]))
