@@ -27,13 +27,13 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from mobman_mj import __version__, baseline, bench, check, commands, provenance, replay_command, rows_commands
+from mobman_mj import __version__, baseline, bench, check_command, commands, provenance, replay_command, rows_commands
 from mobman_mj.errors import MobmanError, UserLawError
 from mobman_mj.stop import StopRequest, stop_on_signals
 from mobman_mj.sweep import command as sweep_command
 
 SUBCOMMANDS = (
-    check.add_parser, commands.add_parsers, baseline.add_parser, bench.add_parser, sweep_command.add_parser,
+    check_command.add_parser, commands.add_parsers, baseline.add_parser, bench.add_parser, sweep_command.add_parser,
     rows_commands.add_parsers, replay_command.add_parser,
 )  # fmt: skip
 

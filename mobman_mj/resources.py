@@ -34,3 +34,7 @@ def scenarios_dir() -> Path:
 def scene_file(name: str) -> Path:
     """A shipped MJCF file by its file name, e.g. ``scene_surface.xml``."""
     return models_dir() / name
+
+
+#: the seed's robot on its surface: the MJCF ``mobman check`` compares when given no model
+SURFACE_SCENE = scene_file("scene_surface.xml")
