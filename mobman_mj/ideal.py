@@ -69,6 +69,8 @@ from mobman_mj.layout import offsets
 from mobman_mj.nominal import NominalModel
 from mobman_mj.plant_interface import ENGINES
 from mobman_mj.reduction import Guards, Reduction, index_maps, to_pinocchio
+from mobman_mj.reduction import field_mat as _mat
+from mobman_mj.reduction import field_vec as _vec
 from mobman_mj.variation import InertialVariation
 
 #: the ideal plant's own domain: wider than a controller's (reduction.Guards), so that a law's guard trips first
@@ -115,18 +117,6 @@ W = {name: i for i, name in enumerate(PLANT_NAMES)}
  W_ML, W_RHS, W_CZ, W_C1, W_Y, W_TMP) = (W[n] for n in PLANT_NAMES)  # fmt: skip
 #: the kernels' integer table ``ti``: the workspace's offsets (indexed by ``W``), then ``Reduction.ix`` from here on
 NW = len(PLANT_NAMES)
-
-
-@numba.njit(cache=True, inline="always")
-def _vec(w, fo, k, n):
-    """Field ``k`` (a ``W`` index) of the workspace ``w`` with offsets ``fo`` as a vector of ``n``."""
-    return w[fo[k] : fo[k] + n]
-
-
-@numba.njit(cache=True, inline="always")
-def _mat(w, fo, k, rows, cols):
-    """Field ``k`` of the workspace ``w`` with offsets ``fo`` as a (rows, cols) matrix."""
-    return w[fo[k] : fo[k] + rows * cols].reshape(rows, cols)
 
 
 @numba.njit(cache=True)
