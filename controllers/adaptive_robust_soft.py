@@ -1,8 +1,8 @@
 """A law that survives the robustness map: the adaptive robust law (38)-(41) with a soft start, a robust term of
-bounded gain, filtered rates, a bounded force loop and the nominal model's scale adapted.
+bounded gain, filtered rates, a bounded force loop, the nominal model's scale adapted and traction control.
 
 ``adaptive_robust_plus`` (nominal feed-forward Phi^ of (26), delta/omega floors, force-bias compensation, an
-integral of e_lambda) with five changes, each chosen by measurement (the numbers below, and the `survival`
+integral of e_lambda) with six changes, each chosen by measurement (the numbers below, and the `survival`
 sweep's, in the README):
 
 1. **Soft start.** The law tracks an internal reference ``zeta_s = zeta_ref + o(t)`` whose offset ``o`` starts at
@@ -58,6 +58,23 @@ sweep's, in the README):
    300: 0.0075 m; 100: 0.0165 m, completes. No single bound meets both; with theta^ adapted, the bound 100 gives
    0.0013 m on `paper` and completes every 30 ms point.
 
+6. **Traction control** (the one change that reads more than zeta, zeta' and the force: the wheels' measured
+   rates, ``ControlInput.q_dot[3:5]``). The slip rate of wheel w, ``s_w = phi_w' - phi_w,roll'`` (rad/s), the
+   measured rate less the one the rolling constraint (6) gives the measured zeta' (``Reduced.wheel_rates``),
+   passes a first-order low-pass of ``traction_filter_s`` (50 ms); beyond ``traction_deadband`` (0.5 rad/s) the
+   filtered ``sf_w`` takes ``traction_gain (|sf_w| - s0) sign(sf_w)`` (50 N m s/rad) off that wheel's torque,
+   after (21). Inside the deadband nothing is computed, so a run whose wheels roll keeps its bits.
+   Why: on `fault_slippery`'s friction-0.15 patch the floor carries at most 0.15 x 71 N (the driven wheels'
+   load) = 10.7 N, 1.07 m/s^2 for the 10 kg robot, where the reference decelerates at up to 1.5 m/s^2; the law,
+   seeing the platform lag, raised the wheels' common torque to 55-60 N m, the wheels spun backwards (rim speed
+   -7.2 m/s against the platform's -0.6 m/s at 14.5 s), the torque's reaction pitched the chassis off its
+   wheels and the tip, 2.4 m out, bounced off the surface until one loss outlasted 50 ms (abort at 14.52 s).
+   With traction control the wheels' torque stays near what the grip carries and the run completes. The
+   filter and the deadband: with the raw slip rate and a 0.2 rad/s band, `fault_encoder`'s differenced
+   512-count encoders (12.3 rad/s a count at 1 ms) drove the term on noise (y tail RMS 0.0061 -> 0.17 m); at
+   50 ms and 0.5 rad/s its bits are back. Gains 20-1000 N m s/rad all complete `fault_slippery` (recovery
+   3.6-3.8 s), 5 does not; 50 is the best measured on `fault_slippery` and `fault_push`.
+
 Gains (measured on the seed's robot; one set for every scenario on it, and TIAGo's file changes only K_zeta,
 K_p, K_i and the metric): K_zeta = 4, K_p = 20, Gamma = 25, ``robust_gain_max`` = 100, ``inertia_adapt_gain``
 (gamma_theta) = 0.05 1/J, ``inertia_scale_range`` = [0.25, 4] (the sweeps' scales 0.4-1.4 need theta* in
@@ -110,18 +127,17 @@ lost contact (the reduction assumes the constraint), nor the force loop (decoupl
 filtered PI on the force error, outside V): the clip and the clamp bound what an impact or a loss can do to
 ``u_b`` (``|u_b - lambda_s - bias| <= (K_f force_error_max + force_integral_max) lambda_s``), which is measured
 (`fault_step`, `fault_gap`, `wall_friction`), not proved. Nor does it cover the wheels leaving the rolling
-constraint: `fault_slippery` still aborts. On the friction-0.15 patch the wheels slip and then spin backwards
-(wheel rim speed -7.2 m/s against the platform's -0.6 m/s at 14.5 s) while the law, seeing the platform lag
-its deceleration, raises the wheels' common torque to 55-60 N m; without the floor's grip that torque's reaction
-pitches the chassis, lifts the wheels (both normal forces 0, tilt up to 0.004 rad), and the tip, 2.4 m out,
-bounces off the surface (force spikes up to 310 N) until one loss outlasts 50 ms (abort at 14.52 s). The law
-cannot see the slip: its input is the platform's zeta and zeta' and the force, and the wheels' rates (the
-measurement's phi_R', phi_L') do not reach it (see docs/soft-law.md).
+constraint (the reduction assumes it): traction control acts only there (``|sf_w| > s0``, which the rolling
+wheels never reach), so the argument above is untouched where it applies, and where the wheels slip what holds
+is measured (`fault_slippery` completes; the patch's grip cannot carry the reference's deceleration, so the
+error grows while the wheels are on it: recovery is bounded below by the wheels leaving the patch).
 
 Each claim's test, in tests/test_soft_law.py: the soft start's first step (e = e' = r = 0, e_lambda = 0) and
 its end (the signals are plus's), the blend's end conditions, the gain bound ``sum_i c_i w_i <= k_max``, the
 Lyapunov identity (with and without the soft start, with theta^ adapted), the force error's band (a spike acts
-as the band's edge) and the force integral's clamp.
+as the band's edge), the force integral's clamp, and traction control (nothing while the wheels roll, bit for
+bit; beyond the deadband the excess slip times the gain off the wheels' torques); in tests/test_reduction.py,
+``Reduced.wheel_rates`` against the rolling constraint.
 
 Compiled; its plain NumPy reference is ``tests/reference_laws.py`` (``RefAdaptiveRobustSoft``).
 """
@@ -153,6 +169,7 @@ from mobman_mj.controllers.base import (
     SF_REP_C,
     SF_REP_DELTA,
     SF_REP_LTUA,
+    SF_TAU,
     SF_TMP_XI,
     SF_TMP_Z,
     SF_W,
@@ -169,7 +186,7 @@ from mobman_mj.controllers.gains import gain
 from mobman_mj.dims import TWO_LINK, Dims
 from mobman_mj.fixed_order import dot
 from mobman_mj.layout import offsets
-from mobman_mj.reduction import field_vec
+from mobman_mj.reduction import R_wheel_rates, field_vec
 
 
 @dataclass(frozen=True)
@@ -203,21 +220,32 @@ class AdaptiveRobustSoftGains(AdaptiveRobustPlusGains):
                                                   doc="theta^ is projected onto [min, max]")  # fmt: skip
     velocity_filter_s: float = gain(0.005, unit="s", minimum=0.0, doc="time constant of the first-order low-pass "
                                     "on zeta' in r, Psi_r and the adaptation (0: off)")  # fmt: skip
+    traction_gain: float = gain(50.0, unit="N m s/rad", minimum=0.0,
+                                doc="traction control: a wheel whose filtered slip rate (its measured rate less "
+                                "the rate the rolling constraint gives the platform's, red.wheel_rates) exceeds "
+                                "traction_deadband has its torque reduced by this x the excess (0: off)")  # fmt: skip
+    traction_deadband: float = gain(0.5, unit="rad/s", minimum=0.0,
+                                    doc="the filtered slip rate below which traction control does nothing "
+                                    "(above the ripple that differenced 512-count encoders leave after the "
+                                    "filter)")  # fmt: skip
+    traction_filter_s: float = gain(0.05, unit="s", minimum=0.0, doc="time constant of the first-order low-pass on "
+                                    "the wheels' slip rates (0: off)")  # fmt: skip
 
 
 def own_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
     """The law's own state (name, length) for a robot of ``dims``: the soft start's p0, v0, a0 (nz each), the
-    filtered rates zf (nz,), the internal reference zeta_s, zeta_s', zeta_s'' (nz each), lambda(t0), t0 and
-    whether the start was taken (1.0 once the first step ran)."""
+    filtered rates zf (nz,), the internal reference zeta_s, zeta_s', zeta_s'' (nz each), lambda(t0), the filtered
+    force, t0, whether the start was taken (1.0 once the first step ran), theta^ and the wheels' filtered slip
+    rates (2,) (rad/s)."""
     nz = dims.nz
     return (("p0", nz), ("v0", nz), ("a0", nz), ("zf", nz), ("zs", nz), ("zs1", nz), ("zs2", nz), ("lam0", 1),
-            ("lamf", 1), ("t0", 1), ("started", 1), ("theta_hat", 1))  # fmt: skip
+            ("lamf", 1), ("t0", 1), ("started", 1), ("theta_hat", 1), ("slip_f", 2))  # fmt: skip
 
 
 OWN_NAMES = tuple(name for name, _ in own_fields(TWO_LINK))
 OF_P0, OF_V0, OF_A0, OF_ZF, OF_ZS, OF_ZS1, OF_ZS2, OF_LAM0, OF_T0, OF_STARTED = (
     OWN_NAMES.index(n) for n in ("p0", "v0", "a0", "zf", "zs", "zs1", "zs2", "lam0", "t0", "started"))
-OF_LAMF, OF_TH = OWN_NAMES.index("lamf"), OWN_NAMES.index("theta_hat")
+OF_LAMF, OF_TH, OF_SLIP = OWN_NAMES.index("lamf"), OWN_NAMES.index("theta_hat"), OWN_NAMES.index("slip_f")
 
 
 @numba.njit(cache=True)
@@ -261,6 +289,9 @@ class AdaptiveRobustSoft(AdaptiveRobust):
         "inertia_adapt_gain",
         "inertia_scale_0",
         "inertia_scale_range",
+        "traction_gain",
+        "traction_deadband",
+        "traction_filter_s",
     )
 
     def __init__(self, gains=None, **overrides):
@@ -284,8 +315,8 @@ class AdaptiveRobustSoft(AdaptiveRobust):
     def kernel_step(self, inp: ControlInput) -> None:
         t, red = inp.t, inp.red
         _step(inp.dt, t, inp.lambda_h, inp.lambda_ref, inp.zeta, inp.zeta_dot, inp.zeta_ref, inp.zeta_ref_dot,
-              inp.zeta_ref_ddot, red.w, red.o, self._p, self._s, self._ix, self._own, self._oix, self.delta(t),
-              self.omega(t))  # fmt: skip
+              inp.zeta_ref_ddot, inp.q_dot, red.w, red.o, self._p, self._s, self._ix, self._own, self._oix,
+              self.delta(t), self.omega(t))  # fmt: skip
 
 
 PF_TS = AdaptiveRobustSoft.param_index("startup_s")
@@ -298,6 +329,9 @@ PF_IMAX = AdaptiveRobustSoft.param_index("force_integral_max")
 PF_GTH = AdaptiveRobustSoft.param_index("inertia_adapt_gain")
 PF_THR = AdaptiveRobustSoft.param_index("inertia_scale_range")
 PF_TH0 = AdaptiveRobustSoft.param_index("inertia_scale_0")
+PF_KTR = AdaptiveRobustSoft.param_index("traction_gain")
+PF_STR = AdaptiveRobustSoft.param_index("traction_deadband")
+PF_TTR = AdaptiveRobustSoft.param_index("traction_filter_s")
 # the inherited parameters sit at the same indices as in adaptive_robust (its param_names come first)
 assert (PF_GAMMA, PF_FF, PF_METRIC) == tuple(AdaptiveRobustSoft.param_index(n)
                                              for n in ("gamma", "feedforward", "inertia_metric"))  # fmt: skip
@@ -341,7 +375,33 @@ def k_robust_adapt_scaled(dt, lam, lam_ref, zeta_ref_acc, redw, ro, p, s, ix, w,
 
 
 @numba.njit(cache=True)
-def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, oix, delta, omega):
+def k_traction(dt, first, qd, redw, ro, p, s, ix, sf):
+    """Traction control on the wheels' torques tau[0:2] (N m) in the state. The slip rate of wheel w,
+    ``s_w = phi_w' - phi_w,roll'`` (rad/s; phi_R', phi_L' the measured rates qd[3], qd[4]; phi_roll' the rates the
+    rolling constraint (6) gives zeta', ``Reduced.wheel_rates``), passes a first-order low-pass into ``sf`` (2,)
+    (from the first step's value); beyond the deadband ``s0`` the filtered ``sf_w`` takes
+    ``k_tr (|sf_w| - s0) sign(sf_w)`` off the wheel's torque, continuous at the edge; inside it the torques keep
+    their bits."""
+    wr = field_vec(redw, ro, R_wheel_rates, 2)
+    tf = p[ix[PF_TTR]]
+    a = dt / (tf + dt) if tf > 0.0 else 1.0
+    for i in range(2):
+        slip = qd[3 + i] - wr[i]
+        sf[i] = slip if first else sf[i] + a * (slip - sf[i])
+    ktr = p[ix[PF_KTR]]
+    if ktr <= 0.0:
+        return
+    s0 = p[ix[PF_STR]]
+    otau = ix[SF_TAU]
+    for i in range(2):
+        if sf[i] > s0:
+            s[otau + i] -= ktr * (sf[i] - s0)
+        elif sf[i] < -s0:
+            s[otau + i] -= ktr * (sf[i] + s0)
+
+
+@numba.njit(cache=True)
+def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, qd, redw, ro, p, s, ix, own, oix, delta, omega):
     nz = zeta.shape[0]
     op0, ov0, oa0, ozf = oix[OF_P0], oix[OF_V0], oix[OF_A0], oix[OF_ZF]
     ozs, ozs1, ozs2 = oix[OF_ZS], oix[OF_ZS1], oix[OF_ZS2]
@@ -422,3 +482,5 @@ def _step(dt, t, lam, lamd, zeta, zetad, zd, zd1, zd2, redw, ro, p, s, ix, own, 
             s[oint] = imax / kfi
         elif kfi * s[oint] < -imax:
             s[oint] = -imax / kfi
+    osl = oix[OF_SLIP]
+    k_traction(dt, first, qd, redw, ro, p, s, ix, own[osl : osl + 2])

@@ -102,8 +102,10 @@ class ControlInput:
 
     t, dt (s); zeta, zeta_dot (nz,) measured (m, rad; m/s, rad/s); lambda_h (N) measured; zeta_ref,
     zeta_ref_dot, zeta_ref_ddot (nz,) and lambda_ref (N) desired; red: the nominal reduced dynamics at the
-    measured state. The default arrays are the seed's robot's (nz = 3); ``ControlInput.zeros(dims)`` sizes
-    them for another.
+    measured state. q, q_dot (nq = 5 + n,): every nominal coordinate and its rate as measured, [x, y, theta,
+    phi_R, phi_L, arm ...] (m, rad; m/s, rad/s; ``dims.Dims.coordinates``): what zeta leaves out, the wheels'
+    rates among them (with the wheels rolling, ``red.wheel_rates``; apart, they slip). The default arrays are
+    the seed's robot's (nz = 3, nq = 7); ``ControlInput.zeros(dims)`` sizes them for another.
     """
 
     t: float = 0.0
@@ -116,13 +118,15 @@ class ControlInput:
     zeta_ref_ddot: np.ndarray = field(default_factory=lambda: np.zeros(TWO_LINK.nz))
     lambda_ref: float = 0.0
     red: Reduced | None = None
+    q: np.ndarray = field(default_factory=lambda: np.zeros(TWO_LINK.nq))
+    q_dot: np.ndarray = field(default_factory=lambda: np.zeros(TWO_LINK.nq))
 
     @classmethod
     def zeros(cls, dims: Dims) -> ControlInput:
-        """An input for a robot of ``dims``: every array (nz,) zero, no reduction yet."""
-        nz = dims.nz
+        """An input for a robot of ``dims``: every array ((nz,), q and q_dot (nq,)) zero, no reduction yet."""
+        nz, nq = dims.nz, dims.nq
         return cls(zeta=np.zeros(nz), zeta_dot=np.zeros(nz), zeta_ref=np.zeros(nz), zeta_ref_dot=np.zeros(nz),
-                   zeta_ref_ddot=np.zeros(nz))  # fmt: skip
+                   zeta_ref_ddot=np.zeros(nz), q=np.zeros(nq), q_dot=np.zeros(nq))  # fmt: skip
 
 
 # --- the flat state of a law: one field table sized by the robot, every offset derived from it -------------

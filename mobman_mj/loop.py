@@ -87,13 +87,14 @@ SEED_DISTURBANCE = Disturbance(sin_amp=(0.1, 0.0), cos_amp=(0.0, 0.1))
 #: the controller's input's fields: name and length, 1 or "nz" (``input_fields`` sizes them for a robot)
 _INPUT_TABLE = (
     ("lambda_h", 1), ("lambda_ref", 1), ("zeta", "nz"), ("zeta_dot", "nz"), ("zeta_ref", "nz"),
-    ("zeta_ref_dot", "nz"), ("zeta_ref_ddot", "nz"),
+    ("zeta_ref_dot", "nz"), ("zeta_ref_ddot", "nz"), ("q", "nq"), ("q_dot", "nq"),
 )  # fmt: skip
 
 
 def input_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
     """The controller's input, flat, for a robot of ``dims`` (ControlInput's arrays are views into it)."""
-    return tuple((name, dims.nz if n == "nz" else n) for name, n in _INPUT_TABLE)
+    sizes = {"nz": dims.nz, "nq": dims.nq}
+    return tuple((name, sizes.get(n, n)) for name, n in _INPUT_TABLE)
 
 
 INPUT_NAMES = tuple(name for name, _ in _INPUT_TABLE)
@@ -110,7 +111,7 @@ LI = {name: i for i, name in enumerate(INDEX_NAMES)}
 (LI_MQ, LI_MQD, LI_MWN, LI_MCP, LI_MTILT, LI_MSLIP, LI_MLAM, LI_MINC, LI_MLSENS) = (
     LI[f"m_{n}"] for n in MEASUREMENT_NAMES
 )
-LI_XLAM, LI_XLAMD, LI_XZETA, LI_XZETAD, LI_XZD, LI_XZD1, LI_XZD2 = (LI[f"x_{n}"] for n in INPUT_NAMES)
+LI_XLAM, LI_XLAMD, LI_XZETA, LI_XZETAD, LI_XZD, LI_XZD1, LI_XZD2, LI_XQ, LI_XQD = (LI[f"x_{n}"] for n in INPUT_NAMES)
 LI_REP_R, LI_REP_C, LI_REP_DELTA = (LI[f"rep_{n}"] for n in REPORT_NAMES)
 LI_NQ, LI_NZ, LI_NTAU, LI_NF = (LI[n] for n in ("nq", "nz", "ntau", "n_floor"))
 LI_ZQ = len(INDEX_NAMES)
@@ -144,8 +145,8 @@ DIST_NONE, DIST_PARAMS, DIST_GIVEN = 0.0, 1.0, 2.0
 @numba.njit(cache=True)
 def reference_and_input(t, refp, mb, x, fill, lx):
     """The reference at ``t`` into ``x`` (``Reference.evaluate`` on ``refp`` = ``Reference.flat``; none if refp is
-    empty); if ``fill``, the controller's zeta, zeta' and lambda_h from the true measurement (ideal sensors: the
-    force sensor's reading, ``lambda_sensed``). ``lx``: ``index_table``."""
+    empty); if ``fill``, the controller's zeta, zeta', q, q' and lambda_h from the true measurement (ideal sensors:
+    the force sensor's reading, ``lambda_sensed``). ``lx``: ``index_table``."""
     nz = lx[LI_NZ]
     if refp.shape[0] > 0:
         zd, zd1, zd2 = lx[LI_XZD], lx[LI_XZD1], lx[LI_XZD2]
@@ -157,6 +158,10 @@ def reference_and_input(t, refp, mb, x, fill, lx):
             k = lx[LI_ZQ + i]
             x[xz + i] = mb[mq + k]
             x[xzd + i] = mb[mqd + k]
+        xq, xqd = lx[LI_XQ], lx[LI_XQD]
+        for i in range(lx[LI_NQ]):
+            x[xq + i] = mb[mq + i]
+            x[xqd + i] = mb[mqd + i]
 
 
 @numba.njit(cache=True)

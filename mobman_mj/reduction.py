@@ -58,7 +58,7 @@ def reduced_fields(dims: Dims, nv: int) -> tuple[tuple[str, tuple[int, ...]], ..
         ("L", (nxi, nz)), ("Ld", (nxi, nz)), ("Lpt", (nxi, nz)), ("W", (nv, nz)), ("Wd", (nv, nz)),
         ("v", (nv,)), ("xid", (nxi,)), ("M", (nv, nv)), ("M1", (nxi, nxi)), ("M1inv", (nxi, nxi)),
         ("C1", (nxi, nz)), ("G1", (nxi,)), ("h1", (nxi,)), ("ML", (nz, nz)), ("CL", (nz, nz)), ("GL", (nz,)),
-        ("B1", (nxi, ntau)), ("B1inv", (ntau, nxi)), ("Z", (nxi,)), ("zetad", (nz,)),
+        ("B1", (nxi, ntau)), ("B1inv", (ntau, nxi)), ("Z", (nxi,)), ("zetad", (nz,)), ("wheel_rates", (2,)),
     )  # fmt: skip
 
 
@@ -68,7 +68,7 @@ _ANY = Dims(arm=("a1",), dependent=0)
 REDUCED_NAMES = tuple(name for name, _ in reduced_fields(_ANY, 6))
 R = {name: i for i, name in enumerate(REDUCED_NAMES)}
 (R_S, R_Sd, R_Jh, R_dJh, R_J1, R_J1d, R_L, R_Ld, R_Lpt, R_W, R_Wd, R_v, R_xid, R_M, R_M1, R_M1inv, R_C1, R_G1,
- R_h1, R_ML, R_CL, R_GL, R_B1, R_B1inv, R_Z, R_zetad) = (R[n] for n in REDUCED_NAMES)  # fmt: skip
+ R_h1, R_ML, R_CL, R_GL, R_B1, R_B1inv, R_Z, R_zetad, R_wheel_rates) = (R[n] for n in REDUCED_NAMES)  # fmt: skip
 
 def index_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
     """The kernels' integer table ``Reduction.ix``: the workspace's offsets (``o``, indexed by ``R``), then the
@@ -170,7 +170,7 @@ def _prepare(q, zetad, ix, qp, w):
 
 @numba.njit(cache=True)
 def _phase1(theta, l, r, n, c, tip, Jtip, w, ix):
-    """S, J_h = n^T J_tip, J^1 = J_h S, L (eq. (14)), and v = S L zeta' on both manifolds.
+    """S, J_h = n^T J_tip, J^1 = J_h S, L (eq. (14)), v = S L zeta' on both manifolds and the wheels' rates in it.
 
     Returns (h, J^1_dep): the constraint h = n . tip - c (m) at the tip position ``tip`` (3,), as NumPy's
     ``n . tip - c`` (``fixed_order.dot``), and the lever dh/dq_dep (m/rad)."""
@@ -208,6 +208,9 @@ def _phase1(theta, l, r, n, c, tip, Jtip, w, ix):
         for j in range(nxi):
             acc += S[i, j] * xid[j]
         v[i] = acc
+    wr = field_vec(w, o, R_wheel_rates, 2)
+    wr[0] = v[vidx[1]]
+    wr[1] = v[vidx[2]]
     return dot(n, tip) - c, J1[dep]
 
 
@@ -637,7 +640,9 @@ class Reduced:
     rate); L, Ld, Lpt (nxi, nz) (L, L', L^{+T}); W, Wd (nv, nz); v (nv,) (Pinocchio velocity on both
     manifolds); xid (nxi,); M (nv, nv); M1, M1inv (nxi, nxi); C1 (nxi, nz); G1, h1 (nxi,)
     (h1 = C^1 zeta' + G^1); ML, CL (nz, nz); GL (nz,); B1 (nxi, ntau); B1inv (ntau, nxi); Z (nxi,) (the
-    k = 1 row of Z); zetad (nz,). h: constraint value (m); lever: J^1_dep = dh/dq_dep (m/rad).
+    k = 1 row of Z); zetad (nz,); wheel_rates (2,): phi_R', phi_L' in v (rad/s), the wheels' rates the rolling
+    constraint (6) gives zeta' (a measured rate apart from them is slip). h: constraint value (m); lever:
+    J^1_dep = dh/dq_dep (m/rad).
     All arrays are views into one flat workspace ``w``; ``o[R[name]]`` is the offset of field ``name``.
     """
 
@@ -667,6 +672,7 @@ class Reduced:
     B1inv: np.ndarray
     Z: np.ndarray
     zetad: np.ndarray
+    wheel_rates: np.ndarray
 
     def __init__(self, dims: Dims, nv: int) -> None:
         self.dims = dims

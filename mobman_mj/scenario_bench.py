@@ -60,7 +60,7 @@ def scenario_loop(name: str, controller: str, *, steps: int, repeat: int) -> dic
     q, qd = mb[mo["q"] : mo["q"] + dims.nq].copy(), mb[mo["qd"] : mo["qd"] + dims.nq].copy()
     inp = ControlInput(zeta=q[dims.zeta_q], zeta_dot=qd[dims.zeta_q], lambda_h=float(mb[mo["lambda_h"]]),
                        zeta_ref=np.zeros(dims.nz), zeta_ref_dot=np.zeros(dims.nz), zeta_ref_ddot=np.zeros(dims.nz),
-                       t=SETTLE_S, dt=plant.timestep)  # fmt: skip
+                       q=q.copy(), q_dot=qd.copy(), t=SETTLE_S, dt=plant.timestep)  # fmt: skip
     inp.lambda_ref = reference.evaluate(SETTLE_S, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot)
     inp.red = red.evaluate(q, inp.zeta_dot)
 

@@ -40,7 +40,6 @@ from mobman_mj.limits import MAX_STEPS
 from mobman_mj.loop import (
     DIST_GIVEN,
     DIST_NONE,
-    INPUT_NAMES,
     Disturbance,
     Trajectory,
     actuate_and_row,
@@ -240,7 +239,7 @@ class ClosedLoop:
         # the step's flat arrays: the true measurement (``measurement``), the controller's input, the disturbance
         mo, m_size = measurement.layout(dims)
         mb = np.zeros(m_size)
-        nq, nz, nf = dims.nq, dims.nz, dims.n_floor
+        nq, nf = dims.nq, dims.n_floor
         true_m = Measurement(
             q=mb[mo["q"] : mo["q"] + nq], qd=mb[mo["qd"] : mo["qd"] + nq],
             wheel_normal=mb[mo["wheel_normal"] : mo["wheel_normal"] + nf],
@@ -262,7 +261,8 @@ class ClosedLoop:
         xo, x_size = offsets(input_fields(dims))
         x = np.zeros(x_size)
         X_LAM, X_LAMD = xo["lambda_h"], xo["lambda_ref"]
-        inp = ControlInput(**{name: x[xo[name] : xo[name] + nz] for name in INPUT_NAMES[2:]}, dt=decimation * dt)
+        inp = ControlInput(**{name: x[xo[name] : xo[name] + n] for name, n in input_fields(dims)[2:]},
+                           dt=decimation * dt)  # fmt: skip
         zq = dims.zeta_q
         # a plain Reference is evaluated inside the compiled step; a subclass through its evaluate method
         refp = reference.flat if type(reference) is Reference else np.zeros(0)
@@ -467,6 +467,8 @@ class ClosedLoop:
                 if control:
                     inp.zeta[:] = seen.q[zq]
                     inp.zeta_dot[:] = seen.qd[zq]
+                    inp.q[:] = seen.q
+                    inp.q_dot[:] = seen.qd
                     x[X_LAM] = seen.lambda_h
             # the law, on the nominal reduced dynamics at the sensed state
             if control:

@@ -21,7 +21,7 @@ from pathlib import Path
 from mobman_mj import scenario as scn
 from mobman_mj.runner import run_scenario
 
-LAWS = ("adaptive_robust", "adaptive_robust_plus", "model_based")
+LAWS = ("adaptive_robust", "adaptive_robust_plus", "adaptive_robust_soft", "model_based")
 PAGE = Path(__file__).resolve().parent.parent / "docs" / "faults.md"
 BEGIN, END = "<!-- fault-table:begin -->", "<!-- fault-table:end -->"
 

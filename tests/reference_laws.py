@@ -177,6 +177,7 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
         self.zf = None
         self.lambda_f = None
         self.theta_hat = self.gains.inertia_scale_0
+        self.slip_f = None
 
     def reset(self):
         super().reset()
@@ -184,6 +185,7 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
         self.zf = None
         self.lambda_f = None  # the filtered clipped force
         self.theta_hat = self.gains.inertia_scale_0  # the adapted scale of Phi^
+        self.slip_f = None  # the wheels' filtered slip rates (rad/s)
 
     def signals(self, inp):
         g, nz = self.gains, self.dims.nz
@@ -290,6 +292,19 @@ class RefAdaptiveRobustSoft(RefAdaptiveRobust):
                 self.int_e_lambda = imax / kfi
             elif kfi * self.int_e_lambda < -imax:
                 self.int_e_lambda = -imax / kfi
+        # traction control: the wheels' slip rates (measured less rolling), low-passed, beyond the deadband
+        g = self.gains
+        slip = inp.q_dot[3:5] - inp.red.wheel_rates
+        if self.slip_f is None:
+            self.slip_f = slip.copy()
+        else:
+            a = inp.dt / (g.traction_filter_s + inp.dt) if g.traction_filter_s > 0.0 else 1.0
+            self.slip_f = self.slip_f + a * (slip - self.slip_f)
+        if g.traction_gain > 0.0:
+            for i in range(2):
+                excess = abs(self.slip_f[i]) - g.traction_deadband
+                if excess > 0.0:
+                    self.tau[i] -= g.traction_gain * math.copysign(excess, self.slip_f[i])
         return self.tau
 
 
@@ -357,6 +372,8 @@ def random_input(dims: Dims, rng: np.random.Generator, t: float = 0.7) -> Contro
     inp.t, inp.dt = t, 1e-3
     for a in (inp.zeta, inp.zeta_dot, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot):
         a[:] = rng.uniform(-1.0, 1.0, nz)
+    inp.q[:] = rng.uniform(-1.0, 1.0, dims.nq)
+    inp.q_dot[:] = rng.uniform(-1.0, 1.0, dims.nq)
     inp.lambda_h = 9.0 + rng.uniform(-1.0, 1.0)
     inp.lambda_ref = 10.0 + rng.uniform(-1.0, 1.0)
     inp.red = random_reduced(dims, rng, inp.zeta_dot)

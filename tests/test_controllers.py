@@ -29,7 +29,9 @@ def reduction() -> Reduction:
         dims=TWO_LINK, joints=JOINTS)
 
 
-def _input(reduction: Reduction, rng: np.random.Generator, t: float = 0.7) -> ControlInput:
+def _input(reduction: Reduction, rng: np.random.Generator, t: float = 0.7, *, slip: bool = False) -> ControlInput:
+    """A measured state on the constraints (the wheels rolling: q' from zeta'), or with ``slip`` the wheels'
+    measured rates random (traction control acting)."""
     q = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1), 0.3, -0.2, rng.uniform(-1, 1), -0.5])
     q[6] = reduction.solve_dependent(q)
     inp = ControlInput()
@@ -40,6 +42,12 @@ def _input(reduction: Reduction, rng: np.random.Generator, t: float = 0.7) -> Co
     inp.lambda_h = 9.0 + rng.uniform(-1, 1)
     inp.lambda_ref = SEED.evaluate(t, inp.zeta_ref, inp.zeta_ref_dot, inp.zeta_ref_ddot)
     inp.red = reduction.evaluate(q, inp.zeta_dot)
+    inp.q[:] = q
+    red = inp.red
+    y_dot, theta_dot = inp.zeta_dot[0], inp.zeta_dot[1]
+    inp.q_dot[:] = (-np.tan(q[2]) * y_dot, y_dot, theta_dot, *red.wheel_rates, inp.zeta_dot[2], red.xid[3])
+    if slip:
+        inp.q_dot[3:5] = rng.uniform(-2, 2, 2)
     return inp
 
 
@@ -192,6 +200,9 @@ VARIANTS = [
     # the model's scale theta^ adapted: projected on a narrow range (its edges reached); from 1.3, in the metric
     ("adaptive_robust_soft", {"inertia_adapt_gain": 50.0, "inertia_scale_range": (0.9, 1.2), "startup_s": 0.2}),
     ("adaptive_robust_soft", {"inertia_adapt_gain": 0.5, "inertia_scale_0": 1.3, "inertia_metric": True}),
+    # traction control on the raw slip rates with a narrow deadband (every step slips), and off
+    ("adaptive_robust_soft", {"traction_filter_s": 0.0, "traction_deadband": 0.1, "traction_gain": 7.0}),
+    ("adaptive_robust_soft", {"traction_gain": 0.0}),
 ]
 #: the robots the kernels are checked on: the seed's, with its nominal model's reduction or random numbers, and
 #: a 7-joint arm with random numbers (``reference_laws.random_reduced``)
@@ -221,7 +232,7 @@ def test_compiled_law_matches_its_plain_reference_bit_for_bit(name, gains, robot
     rng = np.random.default_rng(6)
     for k in range(30):
         t = 0.05 * k
-        inp = _input(reduction, rng, t=t) if robot == "two_link" else random_input(dims, rng, t=t)
+        inp = _input(reduction, rng, t=t, slip=True) if robot == "two_link" else random_input(dims, rng, t=t)
         tf = fast.compute(inp).copy()
         tr = ref.compute(inp).copy()
         assert tf.shape == (dims.ntau,) and np.isfinite(tf).all()

@@ -300,6 +300,21 @@ def test_structural_identities(sc):
         assert np.max(np.abs(o.L.T @ o.Lpt - np.eye(3))) <= 1e-12
 
 
+def test_wheel_rates_are_the_rolling_rates(sc):
+    """Reduced.wheel_rates is the rolling wheels' (phi_R', phi_L') of constraints.py: with xi' = L zeta',
+    r phi_R' = y' / cos(theta) + l theta' and r phi_L' = y' / cos(theta) - l theta' (1e-12)."""
+    g = sc.red.geometry
+    l, r = g.half_axle_m, g.wheel_radius_m
+    rng = np.random.default_rng(12)
+    for _ in range(N_RANDOM):
+        q, zd = random_state(sc, rng)
+        o = sc.red.evaluate(q, zd)
+        y_dot, theta_dot = o.xid[0], o.xid[1]
+        forward = y_dot / math.cos(q[2])
+        expected = np.array([forward + l * theta_dot, forward - l * theta_dot]) / r
+        np.testing.assert_allclose(o.wheel_rates, expected, rtol=1e-12, atol=1e-12)
+
+
 def test_skew_symmetry_property_2_3(sc):
     """M_L' - 2 C_L is skew: M_L' (central differences along exact trajectories) = C_L + C_L^T."""
     worst = 0.0

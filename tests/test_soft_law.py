@@ -196,3 +196,36 @@ def test_the_force_integral_stays_in_its_band(lam):
     assert ends[0.5] <= 0.5 * 10.0 * (1 + 1e-12)
     assert ends[0.5] >= 0.5 * 10.0 * (1 - 1e-12)
     assert ends[0.0] > 2 * 0.5 * 10.0
+
+
+@pytest.mark.parametrize("dims", [controllers.AdaptiveRobustSoft().dims, SEVEN], ids=["two_link", "seven"])
+def test_traction_control_leaves_rolling_wheels_alone(dims):
+    """Wheels whose measured rates stay within traction_deadband of the rolling ones (Reduced.wheel_rates): the
+    torques are those of the law without traction control, bit for bit, over a run of steps."""
+    on, off = controllers.make(SOFT, dims=dims), controllers.make(SOFT, dims=dims, traction_gain=0.0)
+    s0 = on.gains.traction_deadband
+    rng = np.random.default_rng(8)
+    for k in range(20):
+        inp = random_input(dims, rng, t=0.01 * k)
+        inp.q_dot[3:5] = inp.red.wheel_rates + rng.uniform(-0.99 * s0, 0.99 * s0, 2)
+        np.testing.assert_array_equal(on.compute(inp), off.compute(inp))
+
+
+@pytest.mark.parametrize("dims", [controllers.AdaptiveRobustSoft().dims, SEVEN], ids=["two_link", "seven"])
+def test_traction_control_takes_the_excess_slip_off_the_wheels(dims):
+    """Beyond the deadband each wheel's torque falls by traction_gain (|s| - s0) sign(s), s the (filtered) slip
+    rate; the arm's torques are untouched. The filter: sf_k = sf_(k-1) + dt / (tau + dt) (s_k - sf_(k-1)) from the
+    first step's s."""
+    k_tr, s0, tf = 30.0, 0.5, 0.05
+    on = controllers.make(SOFT, dims=dims, traction_gain=k_tr, traction_deadband=s0, traction_filter_s=tf)
+    off = controllers.make(SOFT, dims=dims, traction_gain=0.0)
+    rng = np.random.default_rng(9)
+    sf = None
+    for k in range(10):
+        inp = random_input(dims, rng, t=0.01 * k)
+        slip = np.array([3.0, -2.0]) + rng.uniform(-0.5, 0.5, 2)
+        inp.q_dot[3:5] = inp.red.wheel_rates + slip
+        sf = slip if sf is None else sf + inp.dt / (tf + inp.dt) * (slip - sf)
+        d = on.compute(inp) - off.compute(inp)
+        np.testing.assert_allclose(d[:2], -k_tr * (np.abs(sf) - s0) * np.sign(sf), rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(d[2:], 0.0)
