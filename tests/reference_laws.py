@@ -365,8 +365,9 @@ def random_reduced(dims: Dims, rng: np.random.Generator, zetad: np.ndarray) -> R
     return red
 
 
-def random_input(dims: Dims, rng: np.random.Generator, t: float = 0.7) -> ControlInput:
-    """A control input for ``dims`` at time ``t``: random measurement and reference, a ``random_reduced``."""
+def random_input(dims: Dims, rng: np.random.Generator, t: float = 0.7, *, slip: bool = False) -> ControlInput:
+    """A control input for ``dims`` at time ``t``: random measurement and reference, a ``random_reduced``; the
+    wheels' measured rates are the rolling ones (``Reduced.wheel_rates``), or with ``slip`` random."""
     nz = dims.nz
     inp = ControlInput.zeros(dims)
     inp.t, inp.dt = t, 1e-3
@@ -377,4 +378,6 @@ def random_input(dims: Dims, rng: np.random.Generator, t: float = 0.7) -> Contro
     inp.lambda_h = 9.0 + rng.uniform(-1.0, 1.0)
     inp.lambda_ref = 10.0 + rng.uniform(-1.0, 1.0)
     inp.red = random_reduced(dims, rng, inp.zeta_dot)
+    if not slip:
+        inp.q_dot[3:5] = inp.red.wheel_rates
     return inp

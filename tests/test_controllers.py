@@ -232,7 +232,10 @@ def test_compiled_law_matches_its_plain_reference_bit_for_bit(name, gains, robot
     rng = np.random.default_rng(6)
     for k in range(30):
         t = 0.05 * k
-        inp = _input(reduction, rng, t=t, slip=True) if robot == "two_link" else random_input(dims, rng, t=t)
+        if robot == "two_link":
+            inp = _input(reduction, rng, t=t, slip=True)
+        else:
+            inp = random_input(dims, rng, t=t, slip=True)
         tf = fast.compute(inp).copy()
         tr = ref.compute(inp).copy()
         assert tf.shape == (dims.ntau,) and np.isfinite(tf).all()
