@@ -10,7 +10,10 @@ tests/warm_kernels.py --warmup into a new, empty folder of its own as the sessio
 start and collect), and each worker, before its first test, copies that folder's kernels into its own fresh
 cache folder (a kernel the worker has compiled already stays its own). The copy is this session's compile of
 the sources as they are, so it cannot be stale; and no two processes write one cache folder. The warm-up's
-scan of the compiled kernels is tests/test_fixed_order.py's (helpers.session_kernel_scan).
+scan of the compiled kernels is tests/test_fixed_order.py's (helpers.session_kernel_scan). A completed warm-up
+is stored under a key of the content of every source file it compiles from and of the machine
+(tests/warm_store.py); a later session of the very same sources reuses it (its kernels and its scan) instead of
+compiling again, and an edit anywhere in those files is another key.
 
 Scheduling (``make test``: ``--dist loadgroup``): the tests of a module that share a module- or class-scoped
 fixture go to one worker (the fixture is computed once, not once per worker), unless a test names its own
@@ -33,6 +36,7 @@ os.environ["NUMBA_CACHE_DIR"] = _NUMBA_CACHE
 
 import pytest  # noqa: E402
 from helpers import SCENES, WARM_ENV, wait_for_warm_up  # noqa: E402
+from warm_store import store_warm_up, stored, warm_key  # noqa: E402
 
 _WARM: dict[str, object] = {}  # the controller's warm-up: its folder and process
 
@@ -47,9 +51,15 @@ def _is_xdist_controller(config) -> bool:
 
 
 def pytest_configure(config) -> None:
-    """In a pytest-xdist controller: start the session's kernel warm-up (tests/warm_kernels.py --warmup) into an
-    empty folder of its own; the workers, started after this, inherit its folder (helpers.WARM_ENV)."""
+    """In a pytest-xdist controller: the session's kernel warm-up, the stored one of these very sources if there
+    is one (tests/warm_store.py), else tests/warm_kernels.py --warmup started into an empty folder of its own and
+    stored once it succeeds; the workers, started after this, inherit its folder (helpers.WARM_ENV)."""
     if not _is_xdist_controller(config):
+        return
+    key = warm_key()
+    reuse = stored(key)
+    if reuse is not None:
+        os.environ[WARM_ENV] = str(reuse)
         return
     folder = Path(tempfile.mkdtemp(prefix="mobman-numba-warm-"))
     cache = folder / "cache"
@@ -67,6 +77,8 @@ def pytest_configure(config) -> None:
         tmp = folder / "done.tmp"
         tmp.write_text(str(rc))
         tmp.replace(folder / "done")
+        if rc == 0:
+            store_warm_up(folder, key)
 
     threading.Thread(target=_mark_done, daemon=True).start()
     _WARM.update(folder=folder, proc=proc)
