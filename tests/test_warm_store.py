@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from warm_store import stored, store_warm_up, warm_key
+from warm_store import store_warm_up, stored, warm_key
 
 ROOTS = ("pkg", "laws")
 
