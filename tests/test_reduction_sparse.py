@@ -29,8 +29,10 @@ def _inputs(rb, q, zd):
     model, data = nom.model, nom.data
     dJtip = pin.getFrameJacobianTimeVariation(model, data, nom.tip_frame, pin.LOCAL_WORLD_ALIGNED)
     g, n = red.geometry, np.asarray(red.surface.normal, dtype=float)
-    return (float(q[2]), g.half_axle_m, g.wheel_radius_m, n, data.M.copy(), data.C.copy(), data.g.copy(), dJtip,
-            red.out.w.copy(), red.ix)  # fmt: skip
+    # (M copied in its own memory order, Fortran's, as evaluate passes data.M itself: the kernels' compiled
+    # signatures are evaluate's, not new ones for this test)
+    return (float(q[2]), g.half_axle_m, g.wheel_radius_m, n, data.M.copy(order="K"), data.C.copy(), data.g.copy(),
+            dJtip, red.out.w.copy(), red.ix)  # fmt: skip
 
 
 def test_sparse_kernel_writes_the_dense_kernels_bits(robot):  # noqa: F811
