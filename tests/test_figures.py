@@ -337,14 +337,21 @@ def _chunking(n: int, kind: str) -> list[int]:
     return [n]  # one chunk
 
 
+@functools.lru_cache(maxsize=4)
+def _streamed_cached(n: int, chunks: str) -> FigureSink:
+    """``_streamed`` of ``rough_cached(n)`` in ``chunks``, once for every series checked on it (only read after)."""
+    return _streamed(rough_cached(n), _chunking(n, chunks))
+
+
+@pytest.mark.xdist_group("figures-envelope")  # (one process: its streamed sinks are computed once)
+@pytest.mark.parametrize("series", list(SERIES))  # (varying fastest: one streamed sink serves each series in turn)
 @pytest.mark.parametrize("n", [1, 1999, 2000, 2001, 20_000, 300_007])
 @pytest.mark.parametrize("chunks", ["loop", "random", "one"])
-@pytest.mark.parametrize("series", list(SERIES))
 def test_streamed_envelope_is_the_full_rows_min_max_per_bin(n, chunks, series):
     """Per bin of ``width`` steps: the sink's min and max equal the plain min/max of the full rows (NaN ignored,
     NaN for a whole-NaN bin); its line equals decimate() of the full rows, bit for bit."""
     tr = rough_cached(n)
-    sink = _streamed(tr, _chunking(n, chunks))
+    sink = _streamed_cached(n, chunks)
     full = _full(tr, series)
     w = sink.width
     assert w == bin_width(n) and sink.nbins == -(-n // w) <= max(n, MAX_POINTS // 2)
