@@ -5,7 +5,8 @@ numba's own cache is unsafe across edits (it keys a kernel on its own file, not 
 other files), so a session never trusts it. A warm-up stored here is instead keyed on the content of every file
 under the package's source roots (``SOURCE_ROOTS``: the package, the built-in laws, the shipped models and
 scenarios the warm-up runs, and tests/warm_kernels.py itself), the Python, numba, llvmlite and NumPy versions,
-the host CPU's model and feature flags, and every ``NUMBA_*`` setting but the cache folder: an edit anywhere in
+the host CPU's model and feature flags, where the package is imported from, and every ``NUMBA_*`` setting but the
+cache folder: an edit anywhere in
 those files, another interpreter or another CPU is another key, so a stored warm-up is reused only for the very
 sources (and machine) that compiled it. A session whose key is stored skips the warm-up (about 50 s on two
 cores); the others run it and store it. The newest ``KEEP`` are kept.
@@ -14,6 +15,7 @@ cores); the others run it and store it. The newest ``KEEP`` are kept.
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import os
 import platform
 import shutil
@@ -47,6 +49,17 @@ def _cpu() -> str:
     return f"{platform.machine()} {sorted(keep.items())}"
 
 
+def _package_origin() -> str:
+    """Where the package the tests import lives (the checkout for an editable install, site-packages for a wheel):
+    numba's cache files are per source path, so a warm-up of one is no use to the other. Found without importing
+    it."""
+    try:
+        spec = importlib.util.find_spec("mobman_mj")
+    except (ImportError, ValueError):
+        return "none"
+    return str(spec.origin) if spec is not None else "none"
+
+
 def warm_key(repo: Path = REPO, roots: tuple[str, ...] = SOURCE_ROOTS) -> str:
     """The key of a warm-up of the sources under ``repo``'s ``roots`` on this machine (a hex digest)."""
     h = hashlib.sha256()
@@ -60,7 +73,7 @@ def warm_key(repo: Path = REPO, roots: tuple[str, ...] = SOURCE_ROOTS) -> str:
         h.update(data)
     warm = Path(__file__).with_name("warm_kernels.py")
     h.update(warm.read_bytes() if warm.exists() else b"")
-    versions = [sys.version, _cpu()]
+    versions = [sys.version, _cpu(), f"package at {_package_origin()}"]
     for dist in ("numba", "llvmlite", "numpy"):
         try:
             versions.append(f"{dist} {metadata.version(dist)}")
