@@ -8,7 +8,8 @@ empty cache folder, set before anything imports numba (subprocesses the tests st
 Under pytest-xdist the kernels are compiled once per session, not once per worker: the controller starts
 tests/warm_kernels.py --warmup into a new, empty folder of its own as the session begins (while the workers
 start and collect), and each worker, before its first test, copies that folder's kernels into its own fresh
-cache folder (a kernel the worker has compiled already stays its own). The copy is this session's compile of
+cache folder (a kernel the worker has compiled already stays its own), as soon as the warm-up's runs have
+filled it (its scan of the kernels, which follows, goes on beside the tests). The copy is this session's compile of
 the sources as they are, so it cannot be stale; and no two processes write one cache folder. The warm-up's
 scan of the compiled kernels is tests/test_fixed_order.py's (helpers.session_kernel_scan). A completed warm-up
 is stored under a key of the content of every source file it compiles from and of the machine
@@ -66,7 +67,8 @@ def pytest_configure(config) -> None:
     cache.mkdir()
     with open(folder / "scan.out", "w") as out, open(folder / "scan.err", "w") as err:
         proc = subprocess.Popen(
-            [sys.executable, "-P", str(Path(__file__).with_name("warm_kernels.py")), "--warmup"],
+            [sys.executable, "-P", str(Path(__file__).with_name("warm_kernels.py")), "--warmup", "--ready",
+             str(folder / "ready")],  # fmt: skip
             env={**os.environ, "NUMBA_CACHE_DIR": str(cache)},
             stdout=out,
             stderr=err,
@@ -112,7 +114,7 @@ def pytest_runtestloop(session) -> None:
     if not hasattr(session.config, "workerinput"):
         return
     folder = wait_for_warm_up()
-    if folder is not None and (folder / "done").read_text() == "0":
+    if folder is not None and (folder / "ready").exists():
         _copy_warm_kernels(folder / "cache", Path(_NUMBA_CACHE))
 
 

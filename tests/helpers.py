@@ -36,21 +36,22 @@ def shipped_run(scenario: str, law: str, plant: str | None = None):
 
 
 #: set by tests/conftest.py in a pytest-xdist controller: the folder of this session's kernel warm-up
-#: (tests/warm_kernels.py --warmup): cache/ (the compiled kernels), scan.out and scan.err (its output), done (its
-#: exit status, written once it has ended); the workers inherit it
+#: (tests/warm_kernels.py --warmup): cache/ (the compiled kernels), ready (written once they are all in), scan.out
+#: and scan.err (its output), done (its exit status, written once it has ended); the workers inherit it
 WARM_ENV = "MOBMAN_TEST_WARM_DIR"
 
 
-def wait_for_warm_up() -> Path | None:
-    """The folder of this session's kernel warm-up once it has ended (None outside a pytest-xdist session)."""
+def wait_for_warm_up(*, ended: bool = False) -> Path | None:
+    """The folder of this session's kernel warm-up (None outside a pytest-xdist session) once its cache is filled
+    (``ready``) or it has ended (``done``: its exit status); with ``ended``, once it has ended (its scan read)."""
     import os
     import time
 
     folder = os.environ.get(WARM_ENV)
     if not folder:
         return None
-    done = Path(folder) / "done"
-    while not done.exists():
+    marks = (Path(folder) / "done",) if ended else (Path(folder) / "ready", Path(folder) / "done")
+    while not any(m.exists() for m in marks):
         time.sleep(0.05)
     return Path(folder)
 
@@ -58,7 +59,7 @@ def wait_for_warm_up() -> Path | None:
 def session_kernel_scan() -> tuple[int, str, str] | None:
     """(exit status, stdout, stderr) of this session's tests/warm_kernels.py, run by the controller into an empty
     cache (tests/conftest.py); None outside a pytest-xdist session."""
-    folder = wait_for_warm_up()
+    folder = wait_for_warm_up(ended=True)
     if folder is None:
         return None
     rc = int((folder / "done").read_text())

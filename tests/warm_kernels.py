@@ -5,10 +5,11 @@ LAPACK call or a fused multiply-add (tests/test_fixed_order.py's identity); prin
     NUMBA_CACHE_DIR=EMPTY python -P tests/warm_kernels.py [--warmup]
 
 The scan needs the kernels compiled in this process (a kernel loaded from the cache has no IR to read), so
-``NUMBA_CACHE_DIR`` must name an empty folder. With ``--warmup`` it then also runs ``mobman warmup``'s short
-runs (every shipped scenario with every law): the test session's controller (tests/conftest.py) starts it so,
-into a fresh cache made for that session, before its pytest-xdist workers run any test; each worker then starts
-from a copy of that cache instead of compiling every kernel itself, and tests/test_fixed_order.py reads this
+``NUMBA_CACHE_DIR`` must name an empty folder. With ``--warmup`` it also runs ``mobman warmup``'s short runs
+(every shipped scenario with every law) before the scan, which then reads their kernels too: the test session's
+controller (tests/conftest.py) starts it so, into a fresh cache made for that session, with ``--ready FILE``,
+written once the cache is filled; from then on each pytest-xdist worker starts from a copy of that cache
+instead of compiling every kernel itself (while the scan goes on), and tests/test_fixed_order.py reads this
 scan's output instead of compiling everything once more.
 """
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import re
 import sys
+from pathlib import Path
 
 #: the short runs whose kernels are scanned: every built-in law, the ideal world, the sensor model and TIAGo
 SCAN_RUNS = (
@@ -60,6 +62,8 @@ def scan() -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--warmup", action="store_true", help="then compile every shipped scenario's kernels too")
+    p.add_argument("--ready", type=Path, help="with --warmup: a file to write once the cache is filled, before the "
+                   "scan (the session's workers copy the cache from then on)")  # fmt: skip
     args = p.parse_args(argv)
 
     from mobman_mj import scenario as scn
@@ -67,11 +71,15 @@ def main(argv: list[str] | None = None) -> int:
 
     for name, law in SCAN_RUNS:
         run_scenario(scn.resolve(name), law, duration_s=0.05, record=False, figures=False)
-    print("\n".join(scan()), flush=True)
     if args.warmup:
         from mobman_mj.bench import warmup
 
         warmup(argparse.Namespace(quiet=True))
+        if args.ready is not None:
+            tmp = args.ready.with_name(args.ready.name + ".tmp")
+            tmp.write_text("ready")
+            tmp.replace(args.ready)
+    print("\n".join(scan()), flush=True)
     return 0
 
 
