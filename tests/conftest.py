@@ -65,10 +65,10 @@ def pytest_configure(config) -> None:
     folder = Path(tempfile.mkdtemp(prefix="mobman-numba-warm-"))
     cache = folder / "cache"
     cache.mkdir()
+    ready = folder / "ready"
     with open(folder / "scan.out", "w") as out, open(folder / "scan.err", "w") as err:
         proc = subprocess.Popen(
-            [sys.executable, "-P", str(Path(__file__).with_name("warm_kernels.py")), "--warmup", "--ready",
-             str(folder / "ready")],  # fmt: skip
+            [sys.executable, "-P", str(Path(__file__).with_name("warm_kernels.py")), "--warmup", "--ready", str(ready)],
             env={**os.environ, "NUMBA_CACHE_DIR": str(cache)},
             stdout=out,
             stderr=err,
