@@ -14,7 +14,9 @@ the sources as they are, so it cannot be stale; and no two processes write one c
 scan of the compiled kernels is tests/test_fixed_order.py's (helpers.session_kernel_scan). A completed warm-up
 is stored under a key of the content of every source file it compiles from and of the machine
 (tests/warm_store.py); a later session of the very same sources reuses it (its kernels and its scan) instead of
-compiling again, and an edit anywhere in those files is another key.
+compiling again, and an edit anywhere in those files is another key. A session that runs
+tests/test_portable_bits.py also starts its generic-CPU probe (every kernel compiled anew for a generic x86-64,
+in an empty cache of its own) beside the warm-up, on the core the warm-up leaves idle; the test reads its runs.
 
 Scheduling (``make test``: ``--dist loadgroup``): the tests of a module that share a module- or class-scoped
 fixture go to one worker (the fixture is computed once, not once per worker), unless a test names its own
@@ -36,10 +38,12 @@ _NUMBA_CACHE = tempfile.mkdtemp(prefix="mobman-numba-cache-")
 os.environ["NUMBA_CACHE_DIR"] = _NUMBA_CACHE
 
 import pytest  # noqa: E402
-from helpers import SCENES, WARM_ENV, wait_for_warm_up  # noqa: E402
+from helpers import GENERIC_ENV_VAR, SCENES, WARM_ENV, wait_for_warm_up  # noqa: E402
+from portable_probe import GENERIC_ENV, RUNS, probe_env  # noqa: E402
 from warm_store import store_warm_up, stored, warm_key  # noqa: E402
 
 _WARM: dict[str, object] = {}  # the controller's warm-up: its folder and process
+_GENERIC: dict[str, object] = {}  # the controller's generic-CPU probe: its folder and process
 
 
 def _is_xdist_controller(config) -> bool:
@@ -57,6 +61,8 @@ def pytest_configure(config) -> None:
     stored once it succeeds; the workers, started after this, inherit its folder (helpers.WARM_ENV)."""
     if not _is_xdist_controller(config):
         return
+    if _runs_the_portable_bits(config):
+        _start_generic_probe()
     key = warm_key()
     reuse = stored(key)
     if reuse is not None:
@@ -85,6 +91,44 @@ def pytest_configure(config) -> None:
     threading.Thread(target=_mark_done, daemon=True).start()
     _WARM.update(folder=folder, proc=proc)
     os.environ[WARM_ENV] = str(folder)
+
+
+def _runs_the_portable_bits(config) -> bool:
+    """Whether the session selects tests/test_portable_bits.py (slow): no ``-k``, a ``-m`` that keeps the slow
+    tests, and every path given the tests folder or that file."""
+    marks = (config.option.markexpr or "").strip()
+    if config.option.keyword or marks not in ("", "slow"):
+        return False
+    here = Path(__file__).resolve().parent
+    for arg in config.args:
+        path = Path(arg.split("::")[0]).resolve()
+        if path not in (here, here / "test_portable_bits.py"):
+            return False
+    return True
+
+
+def _start_generic_probe() -> None:
+    """tests/portable_probe.py for numba's generic CPU into a new folder (helpers.GENERIC_ENV_VAR), in its own
+    empty cache, beside the warm-up: every kernel is compiled anew for that CPU, on the core the warm-up leaves
+    idle, instead of in tests/test_portable_bits.py's own process later. Its exit status is written to ``done``."""
+    folder = Path(tempfile.mkdtemp(prefix="mobman-generic-probe-"))
+    (folder / "cache").mkdir()
+    env = probe_env({**os.environ, "NUMBA_CACHE_DIR": str(folder / "cache")}, GENERIC_ENV)
+    with open(folder / "probe.err", "w") as err:
+        proc = subprocess.Popen(
+            [sys.executable, "-P", str(Path(__file__).with_name("portable_probe.py")), str(folder), *RUNS],
+            env=env, stdout=subprocess.DEVNULL, stderr=err,
+        )  # fmt: skip
+
+    def _mark_done() -> None:
+        rc = proc.wait()
+        tmp = folder / "done.tmp"
+        tmp.write_text(str(rc))
+        tmp.replace(folder / "done")
+
+    threading.Thread(target=_mark_done, daemon=True).start()
+    _GENERIC.update(folder=folder, proc=proc)
+    os.environ[GENERIC_ENV_VAR] = str(folder)
 
 
 def _copy_warm_kernels(warm_cache: Path, own_cache: Path) -> int:
@@ -160,12 +204,13 @@ def pytest_collection_modifyitems(config, items) -> None:
 
 def pytest_unconfigure(config) -> None:
     shutil.rmtree(_NUMBA_CACHE, ignore_errors=True)
-    if _WARM:  # the controller: its warm-up ended (or stopped, the session cut short) and its folder removed
-        proc = _WARM["proc"]
-        if proc.poll() is None:
-            proc.terminate()
-            proc.wait()
-        shutil.rmtree(_WARM["folder"], ignore_errors=True)
+    for started in (_WARM, _GENERIC):  # the controller's: ended (or stopped, the session cut short), folder removed
+        if started:
+            proc = started["proc"]
+            if proc.poll() is None:
+                proc.terminate()
+                proc.wait()
+            shutil.rmtree(started["folder"], ignore_errors=True)
 
 
 @pytest.fixture(params=sorted(SCENES), ids=sorted(SCENES))

@@ -56,6 +56,27 @@ def wait_for_warm_up(*, ended: bool = False) -> Path | None:
     return Path(folder)
 
 
+#: set by tests/conftest.py in a pytest-xdist controller of a session that runs the slow tests: the folder where
+#: tests/portable_probe.py runs for numba's generic CPU beside the warm-up (its runs and probe.npz, cache/ its own
+#: empty cache, probe.err, done: its exit status once it has ended)
+GENERIC_ENV_VAR = "MOBMAN_TEST_GENERIC_PROBE_DIR"
+
+
+def session_generic_probe() -> tuple[int, Path, str] | None:
+    """(exit status, folder, stderr) of this session's generic-CPU probe once it has ended (tests/conftest.py);
+    None where the session did not start one."""
+    import os
+    import time
+
+    folder = os.environ.get(GENERIC_ENV_VAR)
+    if not folder:
+        return None
+    done = Path(folder) / "done"
+    while not done.exists():
+        time.sleep(0.05)
+    return int(done.read_text()), Path(folder), (Path(folder) / "probe.err").read_text()
+
+
 def session_kernel_scan() -> tuple[int, str, str] | None:
     """(exit status, stdout, stderr) of this session's tests/warm_kernels.py, run by the controller into an empty
     cache (tests/conftest.py); None outside a pytest-xdist session."""

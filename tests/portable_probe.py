@@ -16,8 +16,29 @@ from pathlib import Path
 
 import numpy as np
 
-from mobman_mj import scenario as scn
-from mobman_mj.runner import run_scenario
+#: the runs each CPU path writes (NAME:SCENARIO:LAW:DURATION_S): the chattering seed law (paper, where a last-bit
+#: difference grows into a different run within a second), adaptive_robust_plus, the noisy sensors, a surface-step
+#: fault, the ideal world, TIAGo and the hardware models
+RUNS = (
+    "seed_law:paper:adaptive_robust:2",
+    "plus:paper:adaptive_robust_plus:2",
+    "noisy:noisy:adaptive_robust_plus:1",
+    "surface_step:fault_step:adaptive_robust:2",
+    "ideal:paper_ideal:adaptive_robust:1",
+    "tiago:tiago_table:adaptive_robust:1",
+    "hardware:paper_hardware:adaptive_robust_plus:1",
+)
+#: numba's code for a generic x86-64: the path whose probe compiles every kernel anew (tests/conftest.py starts it
+#: beside the session's warm-up)
+GENERIC_ENV = {"NUMBA_CPU_NAME": "generic"}
+#: the variables a path sets, taken out of the parent's environment first
+PATH_VARIABLES = ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")
+
+
+def probe_env(base: dict[str, str], env: dict[str, str]) -> dict[str, str]:
+    """The probe's environment for a path: ``base`` without the path variables, then ``env``."""
+    return {**{k: v for k, v in base.items() if k not in PATH_VARIABLES}, **env}
+
 
 #: metrics about the machine and the clock, not the run's numbers
 MACHINE_KEYS = ("timing", "versions", "determinism", "provenance", "scenario_file", "platform")
@@ -48,6 +69,9 @@ def cpu_path() -> dict[str, object]:
 
 
 def main(out: str, specs: list[str]) -> None:
+    from mobman_mj import scenario as scn  # (here: tests/conftest.py imports this module's RUNS before numba)
+    from mobman_mj.runner import run_scenario
+
     arrays: dict[str, np.ndarray] = {"cpu_path": np.array(json.dumps(cpu_path()))}
     for spec in specs:
         name, scenario, law, duration = spec.split(":")

@@ -20,20 +20,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import session_generic_probe
 from numpy._core import _multiarray_umath as umath
+from portable_probe import GENERIC_ENV, RUNS, probe_env
 
 from mobman_mj.rundiff import compare_runs
 
 PROBE = Path(__file__).with_name("portable_probe.py")
-RUNS = (
-    "seed_law:paper:adaptive_robust:2",
-    "plus:paper:adaptive_robust_plus:2",
-    "noisy:noisy:adaptive_robust_plus:1",
-    "surface_step:fault_step:adaptive_robust:2",
-    "ideal:paper_ideal:adaptive_robust:1",
-    "tiago:tiago_table:adaptive_robust:1",
-    "hardware:paper_hardware:adaptive_robust_plus:1",
-)
 
 
 def _has_avx512() -> bool:
@@ -52,7 +45,7 @@ PATHS = {
     "openblas_haswell": ({"OPENBLAS_CORETYPE": "Haswell"}, {"openblas_kernel": "Haswell"}),
     "openblas_prescott": ({"OPENBLAS_CORETYPE": "Prescott"}, {"openblas_kernel": "Prescott"}),
     "numpy_baseline_only": ({"NPY_DISABLE_CPU_FEATURES": " ".join(_DISPATCHED)}, {"numpy_dispatch_on": []}),
-    "numba_generic_cpu": ({"NUMBA_CPU_NAME": "generic"}, {"numba_cpu": "generic"}),
+    "numba_generic_cpu": (GENERIC_ENV, {"numba_cpu": "generic"}),
 }
 if _has_avx512():
     PATHS["openblas_skylakex"] = ({"OPENBLAS_CORETYPE": "SkylakeX"}, {"openblas_kernel": "SkylakeX"})
@@ -62,13 +55,25 @@ pytestmark = pytest.mark.slow
 
 def _probe(out: Path, env: dict[str, str]) -> dict[str, np.ndarray]:
     """The probe's runs under ``env``: run folders under ``out``, and the in-memory rows and metrics."""
-    base = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
     proc = subprocess.run(
-        [sys.executable, "-P", str(PROBE), str(out), *RUNS], env={**base, **env}, capture_output=True, text=True
-    )
+        [sys.executable, "-P", str(PROBE), str(out), *RUNS], env=probe_env(dict(os.environ), env),
+        capture_output=True, text=True,
+    )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     with np.load(out / "probe.npz") as f:
         return {k: f[k] for k in f.files}
+
+
+def _probe_of(path: str, out: Path) -> tuple[Path, dict[str, np.ndarray]]:
+    """The path's probe: the generic CPU's as the session's controller ran it beside the warm-up (its own empty
+    cache: every kernel compiled for that CPU in this session; helpers.session_generic_probe), else run here into
+    ``out``. Returns (its run folders' parent, its arrays)."""
+    if path == "numba_generic_cpu" and (session := session_generic_probe()) is not None:
+        rc, folder, stderr = session
+        assert rc == 0, stderr[-3000:]
+        with np.load(folder / "probe.npz") as f:
+            return folder, {k: f[k] for k in f.files}
+    return out, _probe(out, PATHS[path][0])
 
 
 @pytest.fixture(scope="module")
@@ -84,9 +89,9 @@ def _kernel_name(reported: str) -> str:
 
 @pytest.mark.parametrize("path", sorted(PATHS))
 def test_every_run_writes_the_same_bits_on_another_cpu_path(path, default_path, tmp_path):
-    env, expect = PATHS[path]
+    _env, expect = PATHS[path]
     default_out, default = default_path
-    other = _probe(tmp_path / path, env)
+    other_out, other = _probe_of(path, tmp_path / path)
     seen = json.loads(str(other.pop("cpu_path")))
     seen["openblas_kernel"] = _kernel_name(seen["openblas_kernel"])
     assert {k: seen[k] for k in expect} == expect, f"the path {path} did not take effect: {seen}"
@@ -103,7 +108,7 @@ def test_every_run_writes_the_same_bits_on_another_cpu_path(path, default_path, 
     # the files a user compares: metrics.json and rows.parquet, as `mobman diff` reads them (bit for bit)
     for spec in RUNS:
         name = spec.split(":")[0]
-        diff = compare_runs(default_out / name, tmp_path / path / name)
+        diff = compare_runs(default_out / name, other_out / name)
         assert diff is None, f"{name}: {diff.describe()}"
 
 
