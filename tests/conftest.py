@@ -26,6 +26,7 @@ session on one worker while the other idles.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -87,9 +88,11 @@ def pytest_configure(config) -> None:
         tmp.replace(folder / "done")
         if rc == 0:
             store_warm_up(folder, key)
+        stored_event.set()
 
+    stored_event = threading.Event()
     threading.Thread(target=_mark_done, daemon=True).start()
-    _WARM.update(folder=folder, proc=proc)
+    _WARM.update(folder=folder, proc=proc, stored=stored_event)
     os.environ[WARM_ENV] = str(folder)
 
 
@@ -204,6 +207,10 @@ def pytest_collection_modifyitems(config, items) -> None:
 
 def pytest_unconfigure(config) -> None:
     shutil.rmtree(_NUMBA_CACHE, ignore_errors=True)
+    if _WARM and (_WARM["folder"] / "ready").exists():  # its kernels all in: let its scan end, so that it is stored
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            _WARM["proc"].wait(timeout=60)
+        _WARM["stored"].wait(timeout=30)
     for started in (_WARM, _GENERIC):  # the controller's: ended (or stopped, the session cut short), folder removed
         if started:
             proc = started["proc"]
