@@ -81,19 +81,27 @@ def pytest_configure(config) -> None:
             stderr=err,
         )
 
-    def _mark_done() -> None:  # the exit status, written once the process has ended (the workers wait for it)
+    stored_event = _watch(proc, folder, then=lambda rc: rc == 0 and store_warm_up(folder, key))
+    _WARM.update(folder=folder, proc=proc, stored=stored_event)
+    os.environ[WARM_ENV] = str(folder)
+
+
+def _watch(proc: subprocess.Popen, folder: Path, then=None) -> threading.Event:
+    """Once ``proc`` has ended: its exit status into ``folder/done`` (renamed into place: what waits for it never
+    reads half a file), then ``then(rc)``; the returned event is set after both."""
+    ended = threading.Event()
+
+    def _mark_done() -> None:
         rc = proc.wait()
         tmp = folder / "done.tmp"
         tmp.write_text(str(rc))
         tmp.replace(folder / "done")
-        if rc == 0:
-            store_warm_up(folder, key)
-        stored_event.set()
+        if then is not None:
+            then(rc)
+        ended.set()
 
-    stored_event = threading.Event()
     threading.Thread(target=_mark_done, daemon=True).start()
-    _WARM.update(folder=folder, proc=proc, stored=stored_event)
-    os.environ[WARM_ENV] = str(folder)
+    return ended
 
 
 def _runs_the_portable_bits(config) -> bool:
@@ -123,13 +131,7 @@ def _start_generic_probe() -> None:
             env=env, stdout=subprocess.DEVNULL, stderr=err,
         )  # fmt: skip
 
-    def _mark_done() -> None:
-        rc = proc.wait()
-        tmp = folder / "done.tmp"
-        tmp.write_text(str(rc))
-        tmp.replace(folder / "done")
-
-    threading.Thread(target=_mark_done, daemon=True).start()
+    _watch(proc, folder)
     _GENERIC.update(folder=folder, proc=proc)
     os.environ[GENERIC_ENV_VAR] = str(folder)
 
