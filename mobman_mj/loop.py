@@ -84,7 +84,7 @@ SEED_DISTURBANCE = Disturbance(sin_amp=(0.1, 0.0), cos_amp=(0.0, 0.1))
 
 
 # --- the flat layouts the compiled pieces share, each from one field table -------------------------------------
-#: the controller's input's fields: name and length, 1 or "nz" (``input_fields`` sizes them for a robot)
+#: the controller's input's fields: name and length, 1, "nz" or "nq" (``input_fields`` sizes them for a robot)
 _INPUT_TABLE = (
     ("lambda_h", 1), ("lambda_ref", 1), ("zeta", "nz"), ("zeta_dot", "nz"), ("zeta_ref", "nz"),
     ("zeta_ref_dot", "nz"), ("zeta_ref_ddot", "nz"), ("q", "nq"), ("q_dot", "nq"),
