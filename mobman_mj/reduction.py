@@ -780,6 +780,9 @@ class Reduction:
         self._q_pin = np.zeros(nominal.model.nq)
         self._l = geometry.half_axle_m
         self._r = geometry.wheel_radius_m
+        # _phase2's choice made once, by the model's size: below SPARSE_FROM_NV velocities it is the dense kernel,
+        # called directly (the same bits), so that a small robot's first run does not compile the sparse one
+        self._phase2_kernel = _phase2 if nominal.model.nv >= SPARSE_FROM_NV else _phase2_dense
         self._data = None
         self._bind()
 
@@ -858,7 +861,7 @@ class Reduction:
         G = pin.computeGeneralizedGravity(model, data, qp)
         pin.computeJointJacobiansTimeVariation(model, data, qp, v)
         dJtip = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        _phase2(theta, self._l, self._r, self._n, self._M, C, G, dJtip, w, ix)
+        self._phase2_kernel(theta, self._l, self._r, self._n, self._M, C, G, dJtip, w, ix)
         return o
 
     def inertia_diagonal(self, q: np.ndarray) -> np.ndarray:
