@@ -367,3 +367,43 @@ def test_the_lean_loop_aborts_on_a_non_finite_torque_as_the_full_loop(monkeypatc
     for col, arr in a.arrays.items():
         assert arr.tobytes() == b.arrays[col].tobytes(), col
     assert np.isfinite(tau_a).all() and tau_a.tobytes() == tau_b.tobytes()
+
+
+class _SeenInputs(controllers.Controller):
+    """A plain law that keeps what it was given of every nominal coordinate (ControlInput.q, q_dot) at each step."""
+
+    name = "seen_inputs"
+    Gains = controllers.MotionForceGains
+
+    def reset(self) -> None:
+        super().reset()
+        self.seen: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def law(self, inp):
+        self.seen.append((inp.q.copy(), inp.q_dot.copy()))
+        return inp.red.GL.copy(), inp.lambda_ref
+
+
+@pytest.mark.parametrize("name", ["paper", "noisy", "tiago_table"])
+def test_the_law_sees_every_nominal_coordinate_as_measured(name):
+    """ControlInput.q and q_dot (nq,) are the sensors' output of every nominal coordinate (the rows' q_measured,
+    qd_measured) at each control step: the true measurement under ideal sensors (paper: the lean loop; tiago_table:
+    nq 15), the sensor model's under noisy (the full loop)."""
+    sc = _scenario(name)
+    setup = runner.build(sc)
+    law = _SeenInputs(dims=setup.reduction.dims)
+    loop = ClosedLoop(
+        plant=setup.plant, reduction=setup.reduction, controller=law, reference=sc.reference.build(), q0=setup.q0,
+        duration_s=0.02, disturbance=sc.disturbance.build(), sensors=sc.sensors.build(), seed=sc.seed,
+    )  # fmt: skip
+    loop.reset()
+    loop.step(1_000)
+    done = loop.finish()
+    assert done.steps == len(law.seen) > 0
+    nq = setup.reduction.dims.nq
+    for k, (q, q_dot) in enumerate(law.seen):
+        assert q.shape == q_dot.shape == (nq,)
+        np.testing.assert_array_equal(q, done.q_measured[k])
+        np.testing.assert_array_equal(q_dot, done.qd_measured[k])
+    if name == "noisy":  # the sensor model's output, not the truth
+        assert not np.array_equal(done.qd_measured[: done.steps], done.qd[: done.steps])
