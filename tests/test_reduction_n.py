@@ -172,6 +172,26 @@ def test_the_compiled_reduction_matches_the_numpy_reference(robot):
     assert not bad, f"fields beyond 1e-10 relative: {bad}"
 
 
+def test_the_coriolis_pass_leaves_the_joint_jacobians_time_variation(robot):
+    """Reduction.evaluate reads the tip's dJ after computeCoriolisMatrix and computeGeneralizedGravity, without
+    computeJointJacobiansTimeVariation: that pass's data.J, data.dJ and data.ov are the ones the Coriolis pass left,
+    bit for bit (the tip's J and dJ in the world-aligned frame), at random states on both manifolds."""
+    red = robot.red
+    model, fid, world = red.nominal.model, red.nominal.tip_frame, pin.LOCAL_WORLD_ALIGNED
+    after_coriolis, own_pass = model.createData(), model.createData()
+    rng = np.random.default_rng(11)
+    for _ in range(N_RANDOM):
+        q, zd = random_state(robot, rng)
+        qp, v = red.pinocchio_configuration(q), red.evaluate(q, zd).v.copy()
+        pin.crba(model, after_coriolis, qp)
+        pin.computeCoriolisMatrix(model, after_coriolis, qp, v)
+        pin.computeGeneralizedGravity(model, after_coriolis, qp)
+        pin.computeJointJacobiansTimeVariation(model, own_pass, qp, v)
+        for get in (pin.getFrameJacobianTimeVariation, pin.getFrameJacobian):
+            a, b = get(model, after_coriolis, fid, world), get(model, own_pass, fid, world)
+            assert np.array_equal(a, b), (get.__name__, np.max(np.abs(a - b)))
+
+
 def test_J1_L_is_zero(robot):
     """Eq. (15): J^1 L = 0, so that xi' = L zeta' keeps the tip on the surface."""
     rng = np.random.default_rng(6)

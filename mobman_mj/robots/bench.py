@@ -127,7 +127,7 @@ def reduction_cost(desc: RobotDescription, ns: tuple[int, ...], *, calls: int = 
     """us per ``Reduction.evaluate`` of ``desc`` with its first n arm joints (the rest held), for each n of ``ns``,
     at its start on the table with a random zeta'; the median over ``batches`` of ``calls`` calls, the robots'
     batches alternating. Also the part spent in Pinocchio's calls alone (``computeJointJacobians``, ``crba``, the
-    Coriolis matrix, gravity, the Jacobians' time variation, as ``evaluate`` makes them)."""
+    Coriolis matrix, gravity, the tip's Jacobian and its time variation, as ``evaluate`` makes them)."""
     import pinocchio as pin
 
     from mobman_mj.robots.setup import build_robot
@@ -154,7 +154,6 @@ def reduction_cost(desc: RobotDescription, ns: tuple[int, ...], *, calls: int = 
             pin.crba(model, data, qp)
             pin.computeCoriolisMatrix(model, data, qp, v)
             pin.computeGeneralizedGravity(model, data, qp)
-            pin.computeJointJacobiansTimeVariation(model, data, qp, v)
             pin.getFrameJacobianTimeVariation(model, data, fid, world)
         return (time.perf_counter_ns() - t0) / calls / 1e3
 
