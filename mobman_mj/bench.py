@@ -682,8 +682,8 @@ def user_path_memory(short_s: float, long_s: float) -> dict:
           f"{rec_s:.3f} MB per simulated s")  # fmt: skip
     sparse = user_memory(short_s, scene_every=SPARSE_SCENE_EVERY)
     print(f"  with --scene-every {SPARSE_SCENE_EVERY} (the 3D scene every {SPARSE_SCENE_EVERY} steps, not every "
-          f"{POSE_EVERY}): the {short_s:g} s recording {sparse['rrd_bytes'] / 1e6:.1f} MB against "
-          f"{a['rrd_bytes'] / 1e6:.1f} MB, peak {sparse['peak_kib'] / 1024:.1f} MiB")  # fmt: skip
+          f"{POSE_EVERY}): the {short_s:g} s recording {sparse['rrd_bytes'] / 1e6:.3f} MB against "
+          f"{a['rrd_bytes'] / 1e6:.3f} MB, peak {sparse['peak_kib'] / 1024:.1f} MiB")  # fmt: skip
     return {"ratio": ratio}
 
 

@@ -7,9 +7,9 @@ import re
 
 import pytest
 
-from mobman_mj import controllers
+from mobman_mj import bench, controllers
 from mobman_mj import scenario as scn
-from mobman_mj.bench import _PART_LABELS, startup_parts, user_memory
+from mobman_mj.bench import _PART_LABELS, startup_parts
 from mobman_mj.cli import main
 
 # the benchmark itself: fresh processes, a cold numba cache, memory runs (the largest part of the fast suite's time,
@@ -67,9 +67,14 @@ def test_startup_parts_add_up_to_the_process():
     assert all(p[k] >= 0 for k in parts if k != "kernels")  # kernels is a difference of two loops
 
 
-def test_user_memory_run_writes_the_outputs():
-    m = user_memory(0.05)
-    assert m["rc"] == 0 and m["status"] == "completed" and m["figures"] == 6 and m["rrd_bytes"] > 0
+def test_user_memory_run_writes_the_outputs(quick_out):
+    """The user's-path memory runs (fresh processes of ``mobman run``, recording and figures on) completed and wrote
+    their six figures and a recording."""
+    runs = re.findall(
+        r"^  (\d+(?:\.\d+)?) s: peak \d+\.\d MiB, recording (\d+\.\d) MB, (\d+) figures, (\w+) ", quick_out, re.M
+    )
+    assert [r[0] for r in runs] == ["0.5", "2"], runs
+    assert all(float(mb) > 0 and figures == "6" and status == "completed" for _, mb, figures, status in runs), runs
 
 
 def test_warmup_runs_every_scenario_and_law(capsys):
@@ -81,13 +86,42 @@ def test_warmup_runs_every_scenario_and_law(capsys):
     assert f"kernels of {len(scn.shipped()) * len(controllers.CONTROLLERS)} runs" in out
 
 
-def test_scene_every_makes_a_smaller_recording():
-    """--scene-every N (the option for long runs) thins the 3D scene: a smaller file for the same run."""
-    dense, sparse = user_memory(0.5), user_memory(0.5, scene_every=100)
-    assert sparse["rc"] == dense["rc"] == 0 and sparse["rrd_bytes"] < dense["rrd_bytes"]
+def test_scene_every_makes_a_smaller_recording(quick_out):
+    """--scene-every N (the option for long runs) thins the 3D scene: a smaller file for the same run (the bench's
+    own pair of fresh 0.5 s runs, their sizes printed to the kB)."""
+    m = re.search(r"with --scene-every 100 .*: the 0\.5 s recording (\d+\.\d{3}) MB against (\d+\.\d{3}) MB", quick_out)
+    assert m is not None
+    sparse, dense = float(m.group(1)), float(m.group(2))
+    assert 0 < sparse < dense, (sparse, dense)
 
 
-def test_only_runs_the_sections_asked(capsys):
-    assert main(["bench", "--quick", "--only", "user-memory"]) == 0
+@pytest.mark.parametrize("section", bench.SECTIONS)
+def test_only_runs_the_sections_asked(section, monkeypatch, capsys):
+    """``--only S`` calls S's measurement and no other's (each section's function replaced by a recorder: what runs
+    inside them is the quick fixture's), and prints S's target lines."""
+    called = []
+    lines = {"loop": "  closed loop ok", "start-up": None, "user-memory": None}
+
+    def loop(*args):
+        called.append("loop")
+        return [lines["loop"]]
+
+    def start(repeat, cold_commands=True):
+        called.append("start-up")
+        return {"no_figures_cmd": "cmd", "no_figures_warm": 0.5, "no_figures_warm_cpu": 0.5, "first_run": None,
+                "warm": {"figures": 0.5, "figures cpu": 0.5}}  # fmt: skip
+
+    def user(short_s, long_s):
+        called.append("user-memory")
+        return {"ratio": 1.0}
+
+    monkeypatch.setattr(bench, "_loop_sections", loop)
+    monkeypatch.setattr(bench, "startup", start)
+    monkeypatch.setattr(bench, "user_path_memory", user)
+    assert main(["bench", "--quick", "--only", section]) == 0
     out = capsys.readouterr().out
-    assert "memory on the user's path" in out and "raw mj_step" not in out and "start-up" not in out
+    assert called == [section]
+    expected = {"loop": "closed loop ok", "start-up": "warm start without figures (cmd) = 0.50 s",
+                "user-memory": "memory on the user's path 2 s / 0.5 s = 1.000"}  # fmt: skip
+    for name, text in expected.items():
+        assert (text in out) == (name == section), (name, out)
