@@ -100,11 +100,10 @@ def test_only_runs_the_sections_asked(section, monkeypatch, capsys):
     """``--only S`` calls S's measurement and no other's (each section's function replaced by a recorder: what runs
     inside them is the quick fixture's), and prints S's target lines."""
     called = []
-    lines = {"loop": "  closed loop ok", "start-up": None, "user-memory": None}
 
     def loop(*args):
         called.append("loop")
-        return [lines["loop"]]
+        return ["  closed loop ok"]
 
     def start(repeat, cold_commands=True):
         called.append("start-up")
