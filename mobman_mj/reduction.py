@@ -860,7 +860,7 @@ class Reduction:
         # computeCoriolisMatrix's forward pass also fills data.J, data.dJ and data.ov as
         # computeJointJacobiansTimeVariation does (the same operations in the same order: Pinocchio's rnea.hxx and
         # jacobian.hxx), and the gravity's pass leaves them alone: the tip's dJ is read without a seventh call
-        # (tests/test_reduction.py::test_the_coriolis_pass_leaves_the_joint_jacobians_time_variation)
+        # (tests/test_reduction_n.py::test_the_coriolis_pass_leaves_the_joint_jacobians_time_variation)
         C = pin.computeCoriolisMatrix(model, data, qp, v)
         G = pin.computeGeneralizedGravity(model, data, qp)
         dJtip = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)

@@ -258,11 +258,11 @@ class ClosedLoop:
         ideal = sens.model.is_ideal and not (fx is not None and fx.senses) and not (hw_on and hardware.senses)
         # ideal sensors: the controller reads the measurement itself
         seen = true_m if ideal else Measurement(q=np.zeros(nq), qd=np.zeros(nq), wheel_normal=np.zeros(nf))
-        xo, x_size = offsets(input_fields(dims))
+        x_fields = input_fields(dims)
+        xo, x_size = offsets(x_fields)
         x = np.zeros(x_size)
         X_LAM, X_LAMD = xo["lambda_h"], xo["lambda_ref"]
-        inp = ControlInput(**{name: x[xo[name] : xo[name] + n] for name, n in input_fields(dims)[2:]},
-                           dt=decimation * dt)  # fmt: skip
+        inp = ControlInput(**{name: x[xo[name] : xo[name] + n] for name, n in x_fields[2:]}, dt=decimation * dt)
         zq = dims.zeta_q
         # a plain Reference is evaluated inside the compiled step; a subclass through its evaluate method
         refp = reference.flat if type(reference) is Reference else np.zeros(0)
