@@ -329,17 +329,25 @@ def _stop(p: subprocess.Popen) -> None:
             p.wait(timeout=15)
 
 
+def _scheduler_address(sched_file: Path, proc: subprocess.Popen, log: Path, timeout_s: float = 60.0) -> str:
+    """The address in the scheduler's `--scheduler-file`, once the file holds all of it. The scheduler creates the file
+    and then writes it, so a file that exists can still be empty or cut short: wait until it parses."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            return json.loads(sched_file.read_text())["address"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            time.sleep(0.1)
+    raise AssertionError(f"no scheduler address in {sched_file} after {timeout_s:.0f} s:\n{log.read_text()}")
+
+
 def test_a_loopback_scheduler_and_worker_give_the_serial_rows(issue, tmp_path):
     """`dask scheduler` and `dask worker` started on 127.0.0.1 (as docs/sweeps.md shows), torn down after."""
     sched_file = tmp_path / "scheduler.json"
     procs = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
                    str(sched_file), log=tmp_path / "scheduler.log")]  # fmt: skip
     try:
-        deadline = time.monotonic() + 60
-        while not sched_file.exists() and time.monotonic() < deadline and procs[0].poll() is None:
-            time.sleep(0.1)
-        assert sched_file.exists(), (tmp_path / "scheduler.log").read_text()
-        address = json.loads(sched_file.read_text())["address"]
+        address = _scheduler_address(sched_file, procs[0], tmp_path / "scheduler.log")
         assert address.startswith("tcp://127.0.0.1:")
         procs.append(_dask("worker", address, "--nthreads", "1", "--no-nanny", "--host", "127.0.0.1",
                            "--no-dashboard", "--death-timeout", "60", log=tmp_path / "worker.log"))  # fmt: skip

@@ -43,6 +43,14 @@ def _write(folder: Path, text: str, name: str = "sweep.toml") -> Path:
     return p
 
 
+def _lock_text(folder: Path) -> str:
+    """What the output folder's lock file says ("" while it is not there)."""
+    try:
+        return (folder / LOCK_NAME).read_text()
+    except FileNotFoundError:
+        return ""
+
+
 def _ids(table: Path) -> list[str]:
     return pq.read_table(table, columns=["run_id"]).column("run_id").to_pylist()
 
@@ -333,7 +341,8 @@ def test_a_second_sweep_into_a_running_sweeps_folder_is_refused_and_no_row_is_lo
                              "--out", str(out), "--quiet"], stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
         t0 = time.monotonic()
-        while not (out / LOCK_NAME).exists() and proc.poll() is None and time.monotonic() - t0 < 120:
+        # the lock is created, then taken, then given the holder's pid: wait for the pid, which the refusals name
+        while not _lock_text(out).startswith("pid ") and proc.poll() is None and time.monotonic() - t0 < 120:
             time.sleep(0.05)
         assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
         rc, _, err = cli(["sweep", str(second), "--workers", "0", "--out", str(out), "--resume", "--quiet"], capsys)
