@@ -244,7 +244,8 @@ def own_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
 
 OWN_NAMES = tuple(name for name, _ in own_fields(TWO_LINK))
 OF_P0, OF_V0, OF_A0, OF_ZF, OF_ZS, OF_ZS1, OF_ZS2, OF_LAM0, OF_T0, OF_STARTED = (
-    OWN_NAMES.index(n) for n in ("p0", "v0", "a0", "zf", "zs", "zs1", "zs2", "lam0", "t0", "started"))
+    OWN_NAMES.index(n) for n in ("p0", "v0", "a0", "zf", "zs", "zs1", "zs2", "lam0", "t0", "started")
+)
 OF_LAMF, OF_TH, OF_SLIP = OWN_NAMES.index("lamf"), OWN_NAMES.index("theta_hat"), OWN_NAMES.index("slip_f")
 
 

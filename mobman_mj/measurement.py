@@ -94,4 +94,3 @@ def offset_table(dims: Dims) -> np.ndarray:
 
 #: indices into ``offset_table``
 M_Q, M_QD, M_WN, M_CP, M_TILT, M_SLIP, M_LAM, M_INC, M_LSENS = range(len(MEASUREMENT_NAMES))
-

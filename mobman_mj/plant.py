@@ -664,8 +664,14 @@ class Plant:
         nq, nf = self.nq_nominal, self.n_floor
         if out.q is None and out.qd is None and out.wheel_normal is None:  # unsized: this robot's sizes
             out.q, out.qd, out.wheel_normal = np.zeros(nq), np.zeros(nq), np.zeros(nf)
-        if out.q is None or out.qd is None or out.wheel_normal is None or out.q.shape != (nq,) or \
-                out.qd.shape != (nq,) or out.wheel_normal.shape != (nf,):
+        if (
+            out.q is None
+            or out.qd is None
+            or out.wheel_normal is None
+            or out.q.shape != (nq,)
+            or out.qd.shape != (nq,)
+            or out.wheel_normal.shape != (nf,)
+        ):
             shapes = tuple(None if v is None else v.shape for v in (out.q, out.qd, out.wheel_normal))
             raise InvalidParameterError("measurement", shapes,
                                         f"this plant measures {nq} coordinates and {nf} floor contacts")  # fmt: skip

@@ -70,6 +70,7 @@ R = {name: i for i, name in enumerate(REDUCED_NAMES)}
 (R_S, R_Sd, R_Jh, R_dJh, R_J1, R_J1d, R_L, R_Ld, R_Lpt, R_W, R_Wd, R_v, R_xid, R_M, R_M1, R_M1inv, R_C1, R_G1,
  R_h1, R_ML, R_CL, R_GL, R_B1, R_B1inv, R_Z, R_zetad, R_wheel_rates) = (R[n] for n in REDUCED_NAMES)  # fmt: skip
 
+
 def index_fields(dims: Dims) -> tuple[tuple[str, int], ...]:
     """The kernels' integer table ``Reduction.ix``: the workspace's offsets (``o``, indexed by ``R``), then the
     robot's maps: n_arm, the dependent coordinate's index in xi (``dep``), Pinocchio's velocity index of

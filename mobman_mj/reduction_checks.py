@@ -271,8 +271,13 @@ def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None
     plant = Plant.from_mjcf(scene_path)
     nominal = nominal or NominalModel.from_mjcf(scene_path)
     seed = seed_description()
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
-        dims=mjcf_dims(seed), joints=seed.actuated_joints)
+    red = Reduction(
+        nominal,
+        DriveGeometry.from_model(plant.model),
+        PlaneSurface.from_model(plant.model),
+        dims=mjcf_dims(seed),
+        joints=seed.actuated_joints,
+    )
     try:
         q0 = contact_state(red)
     except MobmanError as exc:

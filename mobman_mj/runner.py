@@ -667,8 +667,16 @@ def _write_text(path: Path, text: str) -> None:
 
 # --- for a loop driven outside run_scenario (mobman_mj.gym's episodes): the same document and files -------------
 def metrics_document(
-    scenario: Scenario, controller: str, seed: int, sink: MetricsSink, fault_sink: faults.FaultMetrics, steps: int,
-    dt: float, wall_s: float, cpu_s: float, prov: Mapping[str, Any],
+    scenario: Scenario,
+    controller: str,
+    seed: int,
+    sink: MetricsSink,
+    fault_sink: faults.FaultMetrics,
+    steps: int,
+    dt: float,
+    wall_s: float,
+    cpu_s: float,
+    prov: Mapping[str, Any],
 ) -> dict[str, Any]:
     """metrics.json's document of a run that ended as ``sink`` saw it, as ``run_scenario`` makes it (validated)."""
     return _metrics(scenario, controller, seed, sink, fault_sink, steps, dt, wall_s, cpu_s, prov)

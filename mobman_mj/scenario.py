@@ -766,8 +766,9 @@ def from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
 #: the keys a scenario of a robot read from a URDF may not hold (those of a robot written in MJCF), and why
 _NOT_FOR_A_DESCRIBED_ROBOT = {
     "scene": "selects a scene of a robot written in MJCF; a URDF robot's table comes with its description",
-    "initial.theta1": "is the first joint of a robot written in MJCF (the seed's); a URDF robot's arm starts at "
-                      "initial.arm",
+    "initial.theta1": (
+        "is the first joint of a robot written in MJCF (the seed's); a URDF robot's arm starts at initial.arm"
+    ),
 }
 
 

@@ -58,8 +58,13 @@ def main() -> None:
 
     plant = Plant.from_mjcf(SCENE)
     nominal = NominalModel.from_mjcf(SCENE)
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
-        dims=TWO_LINK, joints=JOINTS)
+    red = Reduction(
+        nominal,
+        DriveGeometry.from_model(plant.model),
+        PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK,
+        joints=JOINTS,
+    )
     m, d = plant.model, plant.data
     moving_contact_state(plant, red)
     meas = Measurement.of(TWO_LINK)

@@ -25,8 +25,13 @@ from mobman_mj.reference import SEED
 def reduction() -> Reduction:
     plant = Plant.from_mjcf(SURFACE_SCENE)
     nominal = NominalModel.from_mjcf(SURFACE_SCENE)
-    return Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
-        dims=TWO_LINK, joints=JOINTS)
+    return Reduction(
+        nominal,
+        DriveGeometry.from_model(plant.model),
+        PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK,
+        joints=JOINTS,
+    )
 
 
 def _input(reduction: Reduction, rng: np.random.Generator, t: float = 0.7, *, slip: bool = False) -> ControlInput:
@@ -190,8 +195,10 @@ VARIANTS = [
     ("adaptive_robust_plus", {"inertia_metric": True, "K_p": "ramp", "K_i": "ramp"}),
     # the soft start reaches past the 30 steps (t up to 1.45 s) and ends inside them; the filter off; the gain
     # bound tight (the per-estimate boundary layers active); the printed force feed-forward; the metric
-    ("adaptive_robust_soft", {"startup_s": 2.0, "velocity_filter_s": 0.0, "robust_gain_max": 1.0,
-                              "force_filter_s": 0.0}),
+    (
+        "adaptive_robust_soft",
+        {"startup_s": 2.0, "velocity_filter_s": 0.0, "robust_gain_max": 1.0, "force_filter_s": 0.0},
+    ),
     ("adaptive_robust_soft", {"startup_s": 0.5, "compensate_bias": False, "inertia_metric": True, "K_i": "ramp"}),
     ("adaptive_robust_soft", {"startup_s": 0.0, "velocity_filter_s": 0.02, "K_zeta": "ramp"}),
     # the force error clipped on both sides (|e_lambda| up to 2 N against a 0.5 N band), the force's integral

@@ -54,8 +54,13 @@ def test_adaptive_robust_tracks_better_than_model_based_on_every_coordinate(pape
 def _exact_reduction() -> Reduction:
     plant = Plant.from_mjcf(SURFACE_SCENE)
     nominal = NominalModel.from_mjcf(SURFACE_SCENE)
-    return Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
-        dims=TWO_LINK, joints=JOINTS)
+    return Reduction(
+        nominal,
+        DriveGeometry.from_model(plant.model),
+        PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK,
+        joints=JOINTS,
+    )
 
 
 def _expected_bias(tr, K_f: float) -> float:

@@ -76,8 +76,13 @@ def _scene(name: str) -> Scene:
     path = SCENE_FILES[name]
     plant = Plant.from_mjcf(path)
     nominal = NominalModel.from_mjcf(path)
-    red = Reduction(nominal, DriveGeometry.from_model(plant.model), PlaneSurface.from_model(plant.model),
-        dims=TWO_LINK, joints=JOINTS)
+    red = Reduction(
+        nominal,
+        DriveGeometry.from_model(plant.model),
+        PlaneSurface.from_model(plant.model),
+        dims=TWO_LINK,
+        joints=JOINTS,
+    )
     return Scene(name, path, plant, nominal, red)
 
 
@@ -690,8 +695,9 @@ def test_guard_off_the_manifold():
             o = sc.red.evaluate(qq, np.zeros(3))
             assert o.h == pytest.approx(h, rel=1e-12)
     # a tighter guard moves the boundary
-    strict = Reduction(sc.nominal, sc.red.geometry, sc.red.surface, guards=Guards(manifold_tol_m=1e-4),
-        dims=TWO_LINK, joints=JOINTS)
+    strict = Reduction(
+        sc.nominal, sc.red.geometry, sc.red.surface, guards=Guards(manifold_tol_m=1e-4), dims=TWO_LINK, joints=JOINTS
+    )
     qq = q.copy()
     qq[6] += 2e-4 / lever
     with pytest.raises(ConstraintViolationError):

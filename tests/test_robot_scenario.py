@@ -82,8 +82,21 @@ def _tiago(**changes) -> dict:
     [
         ({"robot": "wall-e"}, "robot"),
         ({"dependent": "arm_9"}, "dependent"),
-        ({"faults": [{"kind": "surface_gap", "start_s": 1.0, "end_s": 2.0, "edge_axis": "y", "edge_m": 1.5,
-                      "width_m": 0.02}]}, "faults[0].kind"),
+        (
+            {
+                "faults": [
+                    {
+                        "kind": "surface_gap",
+                        "start_s": 1.0,
+                        "end_s": 2.0,
+                        "edge_axis": "y",
+                        "edge_m": 1.5,
+                        "width_m": 0.02,
+                    }
+                ]
+            },
+            "faults[0].kind",
+        ),
         ({"plant": {"engine": "warp"}}, "plant.engine"),
         ({"plant": {"body_scales": {"arm_1_link": 0.9}}}, "plant.body_scales"),
         ({"plant": {"force_sensor": "knee"}}, "plant.force_sensor"),

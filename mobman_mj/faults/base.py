@@ -59,8 +59,8 @@ def param(
     """A fault parameter: its ``default`` (none: required), ``unit``, a one-line ``doc``; for numbers a range
     (``minimum``/``maximum``, ``strict``/``strict_max`` exclude the bound itself), ``whole`` for a count,
     ``length`` for a vector of that many; ``choices`` for a string from a fixed set; ``names`` for a string naming one
-of the robot's parts of that kind ("actuator": checked against the robot in ``check_robot``); a bool default: a
-switch."""
+    of the robot's parts of that kind ("actuator": checked against the robot in ``check_robot``); a bool default: a
+    switch."""
     meta = {
         "unit": unit, "doc": doc, "minimum": minimum, "maximum": maximum, "strict": strict, "strict_max": strict_max,
         "length": length, "choices": choices, "names": names, "whole": whole,

@@ -145,8 +145,12 @@ SURFACE_KEYS: dict[str, Key] = {
 #: the keys of a description file of a robot written in MJCF (``mjcf`` instead of ``urdf``), in the reference's order
 MJCF_KEYS: dict[str, Key] = {
     "name": KEYS["name"],
-    "mjcf": Key(True, "a path", "the robot's MJCF file, relative to the description file (the seed's robot.xml): "
-                "a body with a free joint, joint torque motors of gear 1 on the wheels and the arm"),
+    "mjcf": Key(
+        True,
+        "a path",
+        "the robot's MJCF file, relative to the description file (the seed's robot.xml): "
+        "a body with a free joint, joint torque motors of gear 1 on the wheels and the arm",
+    ),
     "platform_body": Key(True, "a body", "the body that carries the MJCF's free joint: the platform"),
     "forward_axis": KEYS["forward_axis"],
     "wheel_joints": Key(True, "2 joints", "the driven wheels' hinge joints, right then left, each with a motor"),
@@ -156,16 +160,25 @@ MJCF_KEYS: dict[str, Key] = {
     "caster_geoms": Key(True, "geoms", "the passive casters' contact spheres; may be empty"),
     "arm_joints": Key(True, "joints", "the arm's hinge joints, base to tip along one chain, each with a motor"),
     "tip_geom": Key(True, "a geom", "the tip sphere (its body is the tool, its position and size the tip's)"),
-    "press_configuration": Key(True, "one number per arm joint", "the arm's pose (rad) at which the tip touches the "
-                               "surface of the first scene with the platform at the origin"),
-    "scenes": Key(True, "a table name = path", "the worlds a scenario's `scene` chooses from (the first is the "
-                  "default), each an MJCF file relative to the description file: the robot, a floor, and a plane "
-                  "geom `surface` the tip presses (a table top, a wall)"),
+    "press_configuration": Key(
+        True,
+        "one number per arm joint",
+        "the arm's pose (rad) at which the tip touches the surface of the first scene with the platform at the origin",
+    ),
+    "scenes": Key(
+        True,
+        "a table name = path",
+        "the worlds a scenario's `scene` chooses from (the first is the "
+        "default), each an MJCF file relative to the description file: the robot, a floor, and a plane "
+        "geom `surface` the tip presses (a table top, a wall)",
+    ),
 }
 #: keys of a URDF robot's file that this version does not read yet, and what to do instead
 NOT_YET = {
-    "wall": "a [wall] is not available on a robot read from a URDF yet: its tip presses the [surface] table "
-            "(a robot written in MJCF names its wall scene in [scenes])",
+    "wall": (
+        "a [wall] is not available on a robot read from a URDF yet: its tip presses the [surface] table "
+        "(a robot written in MJCF names its wall scene in [scenes])"
+    ),
 }
 
 
@@ -577,7 +590,7 @@ def from_mjcf_table(table: Mapping[str, Any], *, source: str = "", base_dir: Pat
     press = r.numbers("press_configuration", len(arm), f" (rad), one per arm joint ({len(arm)})")
     scenes_table = r.names_to("scenes", str)
     if not scenes_table:
-        raise r.fail("scenes", "must name at least one scene (name = \"scene.xml\")")
+        raise r.fail("scenes", 'must name at least one scene (name = "scene.xml")')
     scenes = []
     for sname, file in scenes_table.items():
         key = f"scenes.{sname}"

@@ -222,7 +222,10 @@ def add_payload(spec: mujoco.MjSpec, desc: RobotDescription, mass_kg: float, rad
 
 
 def build_model(
-    desc: RobotDescription, *, urdf: RobotURDF | None = None, link_contacts: bool = False,
+    desc: RobotDescription,
+    *,
+    urdf: RobotURDF | None = None,
+    link_contacts: bool = False,
     payload: tuple[float, float] | None = None,
 ) -> mujoco.MjModel:
     """The compiled plant of ``desc`` (see ``build_spec``); ``payload``: (mass kg, radius m) of a payload body at the
