@@ -43,6 +43,7 @@ bench: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/pytest -q -n $(WORKERS) --dist loadgroup
 
 test-fast: $(STAMP)
