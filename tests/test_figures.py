@@ -4,7 +4,6 @@ lines, and streamed by the figure sink)."""
 from __future__ import annotations
 
 import functools
-import time
 
 import numpy as np
 import pytest
@@ -268,12 +267,16 @@ def test_decimate_nan_and_validation():
         decimate(np.arange(3.0), np.arange(3.0), max_points=1)
 
 
-def test_long_run_is_fast(tmp_path):
+def test_a_long_runs_lines_are_drawn_decimated(tmp_path):
+    """600,000 rows (10 min at 1 kHz): every line of every figure has at most MAX_POINTS samples, and the six PNGs
+    are written. (Drawing time follows the points drawn; it is measured by `mobman bench`, not here.)"""
     tr = synthetic(600_000, estimates=True)
-    t0 = time.perf_counter()
+    figures = build_figures([("long", tr)])
+    sizes = [len(line.get_xdata()) for fig in figures.values() for ax in fig.axes for line in ax.get_lines()]
+    assert sizes and max(sizes) <= MAX_POINTS, max(sizes)
+    assert max(sizes) > MAX_POINTS // 2  # decimated to the limit, not to nothing
     paths = write_figures([("long", tr)], out_dir=tmp_path, dpi=50)
     assert len(paths) == len(FIGURE_NAMES)
-    assert time.perf_counter() - t0 < 20.0
 
 
 # -- the streaming decimation (FigureSink) against the full rows -----------------------------------

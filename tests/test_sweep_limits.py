@@ -100,15 +100,13 @@ def test_a_huge_sweep_is_refused_by_its_count_before_anything_is_expanded(tmp_pa
     for fn in ("_axes", "_points", "_runs", "_runs_of_space", "_laws", "_tables", "_seeds"):
         monkeypatch.setattr(spec, fn, never)
     tracemalloc.start()
-    t0 = time.perf_counter()
     rc, _, err = cli(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "out")], capsys)
-    took = time.perf_counter() - t0
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     count = {"seeds": "2,000,000", "samples": "200,000,000", "grid": "200,000,000"}[kind]
     assert rc == 2 and f"has {count} runs" in err and f"limit of {limits.MAX_SWEEP_RUNS:,} runs" in err, err
     assert "--max-runs N" in err or "ceiling" in err, err
-    assert took < 10 and peak < 50e6, (took, peak)
+    assert peak < 50e6, peak  # nothing expanded (the expanding functions raise); its count alone refused it
     assert not (tmp_path / "out").exists()
 
 
@@ -143,23 +141,36 @@ def _grid(n1: int, n2: int, extra: str = "") -> str:
             f'"nominal.scale" = [{a}]\n"initial.theta" = [{b}]\n')  # fmt: skip
 
 
-def test_a_grid_of_ten_thousand_points_starts_running_within_seconds(tmp_path):
-    """A 100 x 100 grid: its parameter space is validated once (200 values), not 10^4 points one by one."""
+def test_a_grid_of_ten_thousand_points_is_validated_by_its_axes_and_starts_running(tmp_path, monkeypatch):
+    """A 100 x 100 grid: its parameter space is validated once (each axis's 100 values, then the spot checks), not
+    10^4 points one by one; the first run then starts. Counted in scenario builds (``overrides.apply``), not timed."""
+    from mobman_mj import overrides
+
     path = _write(tmp_path, _grid(100, 100))
-    started: list[float] = []
+    builds = 0
+    apply = overrides.apply
+
+    def counted(*args, **kwargs):
+        nonlocal builds
+        builds += 1
+        return apply(*args, **kwargs)
+
+    monkeypatch.setattr(overrides, "apply", counted)
+    started: list[str] = []
 
     def first_task(task):
-        started.append(time.perf_counter())
-        raise KeyboardInterrupt  # stop at the first run: only the time to it is measured
+        started.append(task)
+        raise KeyboardInterrupt  # stop at the first run
 
     t0 = time.perf_counter()
     sweep = spec.load(path)
     loaded = time.perf_counter() - t0
+    assert len(sweep.runs) == 10_000
+    # the base (its [set]), each axis's values, the spot checks; validated point by point it would be 10^4 + 1
+    assert builds == 1 + 200 + spec.SPOT_CHECKS, builds
     outcome = execute.run_sweep(sweep, tmp_path / "out", workers=0, progress=False, report=False, task=first_task)
-    assert len(sweep.runs) == 10_000 and outcome.interrupted
-    took = started[0] - t0
-    print(f"10^4-point grid: loaded in {loaded:.2f} s, first run after {took:.2f} s")
-    assert took < 6.0, took  # about 1 s on one core; generous for a loaded machine
+    assert outcome.interrupted and len(started) == 1
+    print(f"10^4-point grid: {builds} scenario builds, loaded in {loaded:.2f} s")
 
 
 @pytest.mark.parametrize(
