@@ -156,10 +156,10 @@ def test_a_grid_of_ten_thousand_points_is_validated_by_its_axes_and_starts_runni
         return apply(*args, **kwargs)
 
     monkeypatch.setattr(overrides, "apply", counted)
-    started: list[str] = []
+    started: list[float] = []
 
     def first_task(task):
-        started.append(task)
+        started.append(time.perf_counter())
         raise KeyboardInterrupt  # stop at the first run
 
     t0 = time.perf_counter()
@@ -170,7 +170,9 @@ def test_a_grid_of_ten_thousand_points_is_validated_by_its_axes_and_starts_runni
     assert builds == 1 + 200 + spec.SPOT_CHECKS, builds
     outcome = execute.run_sweep(sweep, tmp_path / "out", workers=0, progress=False, report=False, task=first_task)
     assert outcome.interrupted and len(started) == 1
-    print(f"10^4-point grid: {builds} scenario builds, loaded in {loaded:.2f} s")
+    print(
+        f"10^4-point grid: {builds} scenario builds, loaded in {loaded:.2f} s, first run after {started[0] - t0:.2f} s"
+    )
 
 
 @pytest.mark.parametrize(
