@@ -262,22 +262,31 @@ def checks_at(
     return rows
 
 
+def seed_scene(scene_path: str | Path, nominal: NominalModel | None = None) -> tuple[Plant, Reduction]:
+    """The MuJoCo plant of a scene of the seed's 2-link robot (an MJCF file, ``scene_surface.xml`` and the like)
+    and the seed robot's ``Reduction`` on it: the wheels' geometry and the surface read from that model.
+
+    nominal: the controllers' model (default: the scene's own, exact: ``NominalModel.from_mjcf(scene_path)``).
+    """
+    plant = Plant.from_mjcf(scene_path)
+    seed = seed_description()
+    red = Reduction(
+        nominal or NominalModel.from_mjcf(scene_path),
+        DriveGeometry.from_model(plant.model),
+        PlaneSurface.from_model(plant.model),
+        dims=mjcf_dims(seed),
+        joints=seed.actuated_joints,
+    )
+    return plant, red
+
+
 def reduction_checks(scene_path: str | Path, nominal: NominalModel | None = None) -> list[Row]:
     """Run the reduction's checks on the scene ``scene_path``; rows ``(name, value, limit, ok)``.
 
     nominal: the nominal model to check (default: the scene's own, exact); with a wrong one the
     identities still hold and the predictions against MuJoCo fail.
     """
-    plant = Plant.from_mjcf(scene_path)
-    nominal = nominal or NominalModel.from_mjcf(scene_path)
-    seed = seed_description()
-    red = Reduction(
-        nominal,
-        DriveGeometry.from_model(plant.model),
-        PlaneSurface.from_model(plant.model),
-        dims=mjcf_dims(seed),
-        joints=seed.actuated_joints,
-    )
+    plant, red = seed_scene(scene_path, nominal)
     try:
         q0 = contact_state(red)
     except MobmanError as exc:

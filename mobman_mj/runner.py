@@ -526,7 +526,7 @@ def run_scenario(
                 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
                 with contextlib.suppress(Exception):  # the exception on its way out is the one to report
                     dt = sink.dt or setup.plant.timestep
-                    doc = _metrics(scenario, controller, seed, sink, fault_sink, sink.n, dt, wall, cpu, prov)
+                    doc = metrics_document(scenario, controller, seed, sink, fault_sink, sink.n, dt, wall, cpu, prov)
                     _write_json(out_dir / "metrics.json", doc)
             raise
         finally:
@@ -534,8 +534,8 @@ def run_scenario(
         in_sinks = sum(tm.get(k, 0.0) - before[k] for k in before)
         tm["loop"] = time.perf_counter() - clock - in_sinks
         clock = time.perf_counter()
-        metrics = _metrics(scenario, controller, seed, sink, fault_sink, traj.steps, traj.dt, traj.wall_s, traj.cpu_s,
-                           prov, compile_s=traj.compile_s)  # fmt: skip
+        metrics = metrics_document(scenario, controller, seed, sink, fault_sink, traj.steps, traj.dt, traj.wall_s,
+                                   traj.cpu_s, prov, compile_s=traj.compile_s)  # fmt: skip
         res = RunResult(scenario, controller, traj, metrics, out_dir, files, fig_sink, scenario_toml, warnings)
         if out_dir is not None:
             files["metrics"] = out_dir / "metrics.json"
@@ -594,14 +594,14 @@ def _not_started(scenario, controller, seed, setup, sink, fault_sink, law_error,
     dt, dims = setup.plant.timestep, setup.reduction.dims
     traj = Trajectory(capacity=1, nq=setup.plant.nq, dt=dt, keep_rows=False, dims=dims)
     traj.status, traj.reason, traj.law_error = "aborted", str(law_error), law_error
-    metrics = _metrics(scenario, controller, seed, sink, fault_sink, 0, setup.plant.timestep, 0.0, 0.0, prov)
+    metrics = metrics_document(scenario, controller, seed, sink, fault_sink, 0, setup.plant.timestep, 0.0, 0.0, prov)
     if out_dir is not None:
         files["metrics"] = out_dir / "metrics.json"
         _write_json(files["metrics"], metrics)
     return RunResult(scenario, controller, traj, metrics, out_dir, files, None, toml, warnings)
 
 
-def _metrics(
+def metrics_document(
     scenario: Scenario,
     controller: str,
     seed: int,
@@ -615,7 +615,8 @@ def _metrics(
     *,
     compile_s: float = 0.0,
 ) -> dict[str, Any]:
-    """metrics.json of a run that ended as ``sink`` saw it (non-finite numbers as null, ``metrics.finalize``);
+    """metrics.json's document of a run that ended as ``sink`` saw it (non-finite numbers as null,
+    ``metrics.finalize``; validated), as ``run_scenario`` writes it and ``mobman_mj.gym``'s episodes return it;
     ``prov``: its provenance (``provenance.gather``); ``compile_s``: the part of ``wall_s`` numba spent compiling
     kernels (``Trajectory.compile_s``), left out of the real-time factor and the time per step."""
     simulated = steps * dt
@@ -665,23 +666,7 @@ def _write_text(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
-# --- for a loop driven outside run_scenario (mobman_mj.gym's episodes): the same document and files -------------
-def metrics_document(
-    scenario: Scenario,
-    controller: str,
-    seed: int,
-    sink: MetricsSink,
-    fault_sink: faults.FaultMetrics,
-    steps: int,
-    dt: float,
-    wall_s: float,
-    cpu_s: float,
-    prov: Mapping[str, Any],
-) -> dict[str, Any]:
-    """metrics.json's document of a run that ended as ``sink`` saw it, as ``run_scenario`` makes it (validated)."""
-    return _metrics(scenario, controller, seed, sink, fault_sink, steps, dt, wall_s, cpu_s, prov)
-
-
+# --- for a loop driven outside run_scenario (mobman_mj.gym's episodes): the same files (and metrics_document) ---
 def write_json(path: Path, doc: dict[str, Any]) -> None:
     """Write ``doc`` as ``run_scenario`` writes metrics.json: whole or not at all."""
     _write_json(path, doc)

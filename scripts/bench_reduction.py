@@ -22,12 +22,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.coordinates import JOINTS
 from mobman_mj.dims import TWO_LINK
-from mobman_mj.nominal import NominalModel
 from mobman_mj.plant import Measurement, Plant
 from mobman_mj.reduction import Reduction
+from mobman_mj.reduction_checks import seed_scene
 
 SCENE = Path(__file__).resolve().parent.parent / "models" / "scene_surface.xml"
 
@@ -56,15 +54,7 @@ def main() -> None:
     ap.add_argument("--batches", type=int, default=9, help="batches (the median is reported)")
     args = ap.parse_args()
 
-    plant = Plant.from_mjcf(SCENE)
-    nominal = NominalModel.from_mjcf(SCENE)
-    red = Reduction(
-        nominal,
-        DriveGeometry.from_model(plant.model),
-        PlaneSurface.from_model(plant.model),
-        dims=TWO_LINK,
-        joints=JOINTS,
-    )
+    plant, red = seed_scene(SCENE)
     m, d = plant.model, plant.data
     moving_contact_state(plant, red)
     meas = Measurement.of(TWO_LINK)

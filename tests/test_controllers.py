@@ -9,29 +9,18 @@ import pytest
 from reference_laws import REFERENCES, SEVEN, random_input
 
 from mobman_mj import controllers
-from mobman_mj.constraints import DriveGeometry, PlaneSurface
 from mobman_mj.controllers.base import ControlInput, Vanishing
-from mobman_mj.coordinates import JOINTS
 from mobman_mj.dims import TWO_LINK
 from mobman_mj.errors import ControllerLoadError, InvalidParameterError, UnknownNameError
-from mobman_mj.nominal import NominalModel
 from mobman_mj.paper import SURFACE_SCENE
-from mobman_mj.plant import Plant
 from mobman_mj.reduction import Reduction, predicted_lambda, predicted_zeta_ddot
+from mobman_mj.reduction_checks import seed_scene
 from mobman_mj.reference import SEED
 
 
 @pytest.fixture(scope="module")
 def reduction() -> Reduction:
-    plant = Plant.from_mjcf(SURFACE_SCENE)
-    nominal = NominalModel.from_mjcf(SURFACE_SCENE)
-    return Reduction(
-        nominal,
-        DriveGeometry.from_model(plant.model),
-        PlaneSurface.from_model(plant.model),
-        dims=TWO_LINK,
-        joints=JOINTS,
-    )
+    return seed_scene(SURFACE_SCENE)[1]
 
 
 def _input(reduction: Reduction, rng: np.random.Generator, t: float = 0.7, *, slip: bool = False) -> ControlInput:

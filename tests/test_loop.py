@@ -13,14 +13,11 @@ from reference_laws import psi_r
 
 from mobman_mj import controllers
 from mobman_mj import scenario as scn
-from mobman_mj.constraints import DriveGeometry, PlaneSurface
-from mobman_mj.coordinates import JOINTS
-from mobman_mj.dims import TWO_LINK
 from mobman_mj.loop import SEED_DISTURBANCE, initial_state, run
-from mobman_mj.nominal import NominalModel
 from mobman_mj.paper import SURFACE_SCENE, run_paper
 from mobman_mj.plant import Plant
 from mobman_mj.reduction import Reduction, force_bias, manifold_rates
+from mobman_mj.reduction_checks import seed_scene
 from mobman_mj.reference import SEED
 
 pytestmark = pytest.mark.slow
@@ -52,15 +49,7 @@ def test_adaptive_robust_tracks_better_than_model_based_on_every_coordinate(pape
 
 
 def _exact_reduction() -> Reduction:
-    plant = Plant.from_mjcf(SURFACE_SCENE)
-    nominal = NominalModel.from_mjcf(SURFACE_SCENE)
-    return Reduction(
-        nominal,
-        DriveGeometry.from_model(plant.model),
-        PlaneSurface.from_model(plant.model),
-        dims=TWO_LINK,
-        joints=JOINTS,
-    )
+    return seed_scene(SURFACE_SCENE)[1]
 
 
 def _expected_bias(tr, K_f: float) -> float:

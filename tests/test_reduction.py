@@ -53,6 +53,7 @@ from mobman_mj.reduction import (
     predicted_zeta_ddot,
     torque,
 )
+from mobman_mj.reduction_checks import seed_scene
 
 MODELS = resources.models_dir()
 SCENE_FILES = {"surface": MODELS / "scene_surface.xml", "wall": MODELS / "scene_wall.xml"}
@@ -74,16 +75,8 @@ class Scene:
 @cache
 def _scene(name: str) -> Scene:
     path = SCENE_FILES[name]
-    plant = Plant.from_mjcf(path)
-    nominal = NominalModel.from_mjcf(path)
-    red = Reduction(
-        nominal,
-        DriveGeometry.from_model(plant.model),
-        PlaneSurface.from_model(plant.model),
-        dims=TWO_LINK,
-        joints=JOINTS,
-    )
-    return Scene(name, path, plant, nominal, red)
+    plant, red = seed_scene(path)
+    return Scene(name, path, plant, red.nominal, red)
 
 
 @pytest.fixture(params=sorted(SCENE_FILES), ids=sorted(SCENE_FILES))
@@ -724,6 +717,14 @@ def test_solve_dependent_without_solution():
 
 
 # --- the checks a user runs after editing a model ------------------------------------------------
+
+
+def test_the_seed_scene_is_the_two_link_robot_on_that_scenes_surface(sc):
+    """``seed_scene``: the seed's coordinates (TWO_LINK, the hinge joints in nominal order) and the scene's own
+    surface and wheel geometry, read from its MuJoCo model."""
+    assert (sc.red.dims, sc.red.joints) == (TWO_LINK, JOINTS)
+    assert sc.red.surface == PlaneSurface.from_model(sc.plant.model)
+    assert sc.red.geometry == DriveGeometry.from_model(sc.plant.model)
 
 
 def test_reduction_checks_pass_on_the_shipped_scenes(sc):
