@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 import pytest
 from helpers import cli
 
-from mobman_mj import limits, runner
+from mobman_mj import limits, overrides, runner
 from mobman_mj import scenario as scn
 from mobman_mj.errors import InvalidParameterError
 from mobman_mj.outputs import LOCK_NAME, OutputFolder
@@ -144,8 +144,6 @@ def _grid(n1: int, n2: int, extra: str = "") -> str:
 def test_a_grid_of_ten_thousand_points_is_validated_by_its_axes_and_starts_running(tmp_path, monkeypatch):
     """A 100 x 100 grid: its parameter space is validated once (each axis's 100 values, then the spot checks), not
     10^4 points one by one; the first run then starts. Counted in scenario builds (``overrides.apply``), not timed."""
-    from mobman_mj import overrides
-
     path = _write(tmp_path, _grid(100, 100))
     builds = 0
     apply = overrides.apply
