@@ -44,17 +44,12 @@ class StepCost:
 
 
 def _settled_two_link() -> tuple[mujoco.MjModel, mujoco.MjData]:
-    from mobman_mj.constraints import DriveGeometry, PlaneSurface
-    from mobman_mj.plant import Plant
-    from mobman_mj.reduction import Reduction
+    from mobman_mj.reduction_checks import seed_scene
     from mobman_mj.robots import SEED_ROBOT, get
     from mobman_mj.robots.pinocchio_model import build_nominal
 
     scene = resources.scene_file("scene_surface.xml")
-    plant = Plant.from_mjcf(scene)
-    seed = get(SEED_ROBOT)
-    red = Reduction(build_nominal(seed, scene=scene), DriveGeometry.from_model(plant.model),
-                    PlaneSurface.from_model(plant.model))  # fmt: skip
+    plant, red = seed_scene(scene, build_nominal(get(SEED_ROBOT), scene=scene))
     q = np.array([0.0, 0.4, 0.785, 0.0, 0.0, 0.1, 0.0])
     q[6] = red.solve_dependent(q)
     o = red.evaluate(q, np.zeros(3))
